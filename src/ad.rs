@@ -1,0 +1,430 @@
+//! Forward-mode automatic differentiation with nestable dual numbers.
+//!
+//! A dual number `a + b ε` with `ε² = 0` carries a value and one directional derivative:
+//! `f(a + b ε) = f(a) + f'(a) b ε`. [`Dual<T>`] is generic over its component type, so duals
+//! nest: `Dual<Dual<f64>>` seeded with directions `eᵢ` (outer) and `eⱼ` (inner) yields
+//! `∂²f/∂xᵢ∂xⱼ` in its `eps.eps` part, and `Dual<Dual<Dual<f64>>>` a third derivative.
+//! Code written once against the [`Real`] trait (a mass matrix, a potential, an objective)
+//! is evaluated with `f64` for values and with duals for exact derivatives.
+//!
+//! All types are `Copy` and allocation-free.
+
+use std::fmt::Debug;
+use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A real scalar: `f64` or a (nested) dual number over `f64`.
+pub trait Real:
+    Copy
+    + Debug
+    + PartialEq
+    + PartialOrd
+    + Send
+    + Sync
+    + 'static
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<f64, Output = Self>
+    + Sub<f64, Output = Self>
+    + Mul<f64, Output = Self>
+    + Div<f64, Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + DivAssign
+{
+    /// A constant (all derivative parts zero).
+    fn cst(v: f64) -> Self;
+    /// The `f64` value at the bottom of the nesting.
+    fn value(&self) -> f64;
+    fn sin(self) -> Self;
+    fn cos(self) -> Self;
+    fn tan(self) -> Self;
+    fn exp(self) -> Self;
+    fn ln(self) -> Self;
+    fn sqrt(self) -> Self;
+    fn powi(self, n: i32) -> Self;
+    /// `self^p` for a constant exponent.
+    fn powf(self, p: f64) -> Self;
+    fn atan(self) -> Self;
+    fn asin(self) -> Self;
+    fn acos(self) -> Self;
+    fn sinh(self) -> Self;
+    fn cosh(self) -> Self;
+    fn tanh(self) -> Self;
+    /// `|x|` (derivative `sign(x)`, 0 at 0).
+    fn abs(self) -> Self {
+        if self.value() < 0.0 {
+            -self
+        } else {
+            self
+        }
+    }
+    /// `self^y` for a variable exponent (`exp(y ln self)`).
+    fn pow(self, y: Self) -> Self {
+        (self.ln() * y).exp()
+    }
+    fn zero() -> Self {
+        Self::cst(0.0)
+    }
+    fn one() -> Self {
+        Self::cst(1.0)
+    }
+}
+
+impl Real for f64 {
+    fn cst(v: f64) -> Self {
+        v
+    }
+    fn value(&self) -> f64 {
+        *self
+    }
+    fn sin(self) -> Self {
+        f64::sin(self)
+    }
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    fn tan(self) -> Self {
+        f64::tan(self)
+    }
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
+    fn ln(self) -> Self {
+        f64::ln(self)
+    }
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    fn powi(self, n: i32) -> Self {
+        f64::powi(self, n)
+    }
+    fn powf(self, p: f64) -> Self {
+        f64::powf(self, p)
+    }
+    fn atan(self) -> Self {
+        f64::atan(self)
+    }
+    fn asin(self) -> Self {
+        f64::asin(self)
+    }
+    fn acos(self) -> Self {
+        f64::acos(self)
+    }
+    fn sinh(self) -> Self {
+        f64::sinh(self)
+    }
+    fn cosh(self) -> Self {
+        f64::cosh(self)
+    }
+    fn tanh(self) -> Self {
+        f64::tanh(self)
+    }
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+}
+
+/// `re + eps·ε` with `ε² = 0`.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Dual<T> {
+    pub re: T,
+    pub eps: T,
+}
+
+/// Second-order (hyper-dual) number: `Dual<Dual<f64>>`.
+pub type Dual2 = Dual<Dual<f64>>;
+/// Third-order nesting.
+pub type Dual3 = Dual<Dual2>;
+
+impl<T: Real> Dual<T> {
+    pub fn new(re: T, eps: T) -> Self {
+        Dual { re, eps }
+    }
+    /// A variable seeded with derivative `1` in this direction.
+    pub fn var(re: T) -> Self {
+        Dual {
+            re,
+            eps: T::one(),
+        }
+    }
+    /// Chain rule: `f(re) + f'(re)·eps ε`.
+    #[inline]
+    fn chain(self, f: T, df: T) -> Self {
+        Dual {
+            re: f,
+            eps: df * self.eps,
+        }
+    }
+}
+
+impl Dual2 {
+    /// Seed `x` with outer direction `a` and inner direction `b` (each 0 or 1).
+    pub fn seed(x: f64, a: f64, b: f64) -> Self {
+        Dual {
+            re: Dual { re: x, eps: b },
+            eps: Dual { re: a, eps: 0.0 },
+        }
+    }
+    /// `(value, d/da, d/db, d²/dadb)`.
+    pub fn parts(&self) -> (f64, f64, f64, f64) {
+        (self.re.re, self.eps.re, self.re.eps, self.eps.eps)
+    }
+}
+
+impl<T: Real> PartialOrd for Dual<T> {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        self.re.partial_cmp(&other.re)
+    }
+}
+
+impl<T: Real> Add for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn add(self, o: Self) -> Self {
+        Dual::new(self.re + o.re, self.eps + o.eps)
+    }
+}
+impl<T: Real> Sub for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn sub(self, o: Self) -> Self {
+        Dual::new(self.re - o.re, self.eps - o.eps)
+    }
+}
+impl<T: Real> Mul for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn mul(self, o: Self) -> Self {
+        Dual::new(self.re * o.re, self.re * o.eps + self.eps * o.re)
+    }
+}
+impl<T: Real> Div for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn div(self, o: Self) -> Self {
+        let inv = T::one() / o.re;
+        let re = self.re * inv;
+        Dual::new(re, (self.eps - re * o.eps) * inv)
+    }
+}
+impl<T: Real> Neg for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn neg(self) -> Self {
+        Dual::new(-self.re, -self.eps)
+    }
+}
+impl<T: Real> Add<f64> for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn add(self, o: f64) -> Self {
+        Dual::new(self.re + o, self.eps)
+    }
+}
+impl<T: Real> Sub<f64> for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn sub(self, o: f64) -> Self {
+        Dual::new(self.re - o, self.eps)
+    }
+}
+impl<T: Real> Mul<f64> for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn mul(self, o: f64) -> Self {
+        Dual::new(self.re * o, self.eps * o)
+    }
+}
+impl<T: Real> Div<f64> for Dual<T> {
+    type Output = Self;
+    #[inline]
+    fn div(self, o: f64) -> Self {
+        Dual::new(self.re / o, self.eps / o)
+    }
+}
+impl<T: Real> Add<Dual<T>> for f64 {
+    type Output = Dual<T>;
+    fn add(self, o: Dual<T>) -> Dual<T> {
+        o + self
+    }
+}
+impl<T: Real> Sub<Dual<T>> for f64 {
+    type Output = Dual<T>;
+    fn sub(self, o: Dual<T>) -> Dual<T> {
+        -o + self
+    }
+}
+impl<T: Real> Mul<Dual<T>> for f64 {
+    type Output = Dual<T>;
+    fn mul(self, o: Dual<T>) -> Dual<T> {
+        o * self
+    }
+}
+impl<T: Real> Div<Dual<T>> for f64 {
+    type Output = Dual<T>;
+    fn div(self, o: Dual<T>) -> Dual<T> {
+        Dual::cst(self) / o
+    }
+}
+
+macro_rules! assign_ops {
+    ($($tr:ident $m:ident $op:tt),*) => {$(
+        impl<T: Real> $tr for Dual<T> {
+            #[inline]
+            fn $m(&mut self, o: Self) {
+                *self = *self $op o;
+            }
+        }
+    )*};
+}
+assign_ops!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *, DivAssign div_assign /);
+
+impl<T: Real> Real for Dual<T> {
+    fn cst(v: f64) -> Self {
+        Dual::new(T::cst(v), T::zero())
+    }
+    fn value(&self) -> f64 {
+        self.re.value()
+    }
+    fn sin(self) -> Self {
+        self.chain(self.re.sin(), self.re.cos())
+    }
+    fn cos(self) -> Self {
+        self.chain(self.re.cos(), -self.re.sin())
+    }
+    fn tan(self) -> Self {
+        let t = self.re.tan();
+        self.chain(t, t * t + 1.0)
+    }
+    fn exp(self) -> Self {
+        let e = self.re.exp();
+        self.chain(e, e)
+    }
+    fn ln(self) -> Self {
+        self.chain(self.re.ln(), T::one() / self.re)
+    }
+    fn sqrt(self) -> Self {
+        let s = self.re.sqrt();
+        self.chain(s, T::one() / (s * 2.0))
+    }
+    fn powi(self, n: i32) -> Self {
+        if n == 0 {
+            return Self::one();
+        }
+        self.chain(self.re.powi(n), self.re.powi(n - 1) * n as f64)
+    }
+    fn powf(self, p: f64) -> Self {
+        self.chain(self.re.powf(p), self.re.powf(p - 1.0) * p)
+    }
+    fn atan(self) -> Self {
+        self.chain(self.re.atan(), T::one() / (self.re * self.re + 1.0))
+    }
+    fn asin(self) -> Self {
+        let d = T::one() / (-(self.re * self.re) + 1.0).sqrt();
+        self.chain(self.re.asin(), d)
+    }
+    fn acos(self) -> Self {
+        let d = -(T::one() / (-(self.re * self.re) + 1.0).sqrt());
+        self.chain(self.re.acos(), d)
+    }
+    fn sinh(self) -> Self {
+        self.chain(self.re.sinh(), self.re.cosh())
+    }
+    fn cosh(self) -> Self {
+        self.chain(self.re.cosh(), self.re.sinh())
+    }
+    fn tanh(self) -> Self {
+        let t = self.re.tanh();
+        self.chain(t, -(t * t) + 1.0)
+    }
+}
+
+/// Gradient of a scalar function by `n` forward passes (for small `n`, outside hot loops).
+pub fn gradient<F>(f: F, x: &[f64], grad: &mut [f64])
+where
+    F: Fn(&[Dual<f64>]) -> Dual<f64>,
+{
+    let mut xd: Vec<Dual<f64>> = x.iter().map(|&v| Dual::cst(v)).collect();
+    for i in 0..x.len() {
+        xd[i].eps = 1.0;
+        grad[i] = f(&xd).eps;
+        xd[i].eps = 0.0;
+    }
+}
+
+/// Dense Hessian (row-major `n × n`) of a scalar function by `n(n+1)/2` hyper-dual passes.
+pub fn hessian<F>(f: F, x: &[f64], hess: &mut [f64])
+where
+    F: Fn(&[Dual2]) -> Dual2,
+{
+    let n = x.len();
+    let mut xd: Vec<Dual2> = x.iter().map(|&v| Dual2::seed(v, 0.0, 0.0)).collect();
+    for i in 0..n {
+        for j in 0..=i {
+            xd[i].eps.re = 1.0;
+            xd[j].re.eps = 1.0;
+            let h = f(&xd).eps.eps;
+            hess[i * n + j] = h;
+            hess[j * n + i] = h;
+            xd[i].eps.re = 0.0;
+            xd[j].re.eps = 0.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn f<T: Real>(x: &[T]) -> T {
+        (x[0] * x[1]).sin() + x[0].exp() * x[1].powi(3) - (x[1] * x[1] + 1.0).ln() / x[0]
+    }
+
+    #[test]
+    fn gradient_matches_analytic() {
+        let x = [0.7, -1.3];
+        let mut g = [0.0; 2];
+        gradient(|v| f(v), &x, &mut g);
+        let (a, b) = (x[0], x[1]);
+        let ga = b * (a * b).cos() + a.exp() * b.powi(3) + (b * b + 1.0).ln() / (a * a);
+        let gb = a * (a * b).cos() + 3.0 * a.exp() * b * b - 2.0 * b / ((b * b + 1.0) * a);
+        assert!((g[0] - ga).abs() < 1e-13 && (g[1] - gb).abs() < 1e-13);
+    }
+
+    #[test]
+    fn hessian_matches_finite_differences_of_gradient() {
+        let x = [0.7, -1.3];
+        let mut h = [0.0; 4];
+        hessian(|v| f(v), &x, &mut h);
+        let step = 1e-6;
+        for j in 0..2 {
+            let (mut xp, mut xm) = (x, x);
+            xp[j] += step;
+            xm[j] -= step;
+            let (mut gp, mut gm) = ([0.0; 2], [0.0; 2]);
+            gradient(|v| f(v), &xp, &mut gp);
+            gradient(|v| f(v), &xm, &mut gm);
+            for i in 0..2 {
+                let fd = (gp[i] - gm[i]) / (2.0 * step);
+                assert!((h[i * 2 + j] - fd).abs() < 1e-7, "{i}{j}: {} vs {fd}", h[i * 2 + j]);
+            }
+        }
+    }
+
+    #[test]
+    fn third_derivative_by_nesting() {
+        // d³/dx³ sin(x²) at x
+        let x = 0.9_f64;
+        let v: Dual3 = Dual::new(
+            Dual::new(Dual::new(x, 1.0), Dual::new(1.0, 0.0)),
+            Dual::new(Dual::new(1.0, 0.0), Dual::new(0.0, 0.0)),
+        );
+        let y = (v * v).sin();
+        let exact = -12.0 * x * (x * x).sin() - 8.0 * x.powi(3) * (x * x).cos();
+        assert!((y.eps.eps.eps - exact).abs() < 1e-12);
+    }
+}

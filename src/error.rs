@@ -1,0 +1,88 @@
+//! Typed errors of the library. How a solve *ended* is a [`crate::nlp::Status`], not an error;
+//! these are the cases where no meaningful solve happened or user code misbehaved.
+
+/// Errors raised by dmoc's library functions.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The problem's description is inconsistent (sizes, bounds, patterns).
+    #[error("invalid problem: {0}")]
+    InvalidProblem(String),
+
+    /// A sparsity pattern refers to a position outside its matrix.
+    #[error(
+        "{what} sparsity entry {entry} at ({row}, {col}) is out of range for a {nrows}×{ncols} matrix"
+    )]
+    SparsityIndex {
+        what: &'static str,
+        entry: usize,
+        row: usize,
+        col: usize,
+        nrows: usize,
+        ncols: usize,
+    },
+
+    /// A slice had the wrong length.
+    #[error("dimension mismatch in {what}: expected {expected}, got {got}")]
+    Dimension {
+        what: String,
+        expected: usize,
+        got: usize,
+    },
+
+    /// A user callback panicked; the solve was stopped and the panic message kept.
+    #[error("callback `{callback}` panicked: {message}")]
+    CallbackPanic {
+        callback: &'static str,
+        message: String,
+    },
+
+    /// A user callback returned NaN or ±∞.
+    #[error("callback `{callback}` returned a non-finite value ({value}) at index {index}")]
+    NonFinite {
+        callback: &'static str,
+        index: usize,
+        value: f64,
+    },
+
+    /// An option name or value was rejected.
+    #[error("invalid option `{name}`: {reason}")]
+    InvalidOption { name: String, reason: String },
+
+    /// Ipopt refused to create or run the problem.
+    #[error("Ipopt: {0}")]
+    Ipopt(String),
+
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A file could not be parsed.
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+
+    /// A problem evaluation failed outside a solve (e.g. in the derivative checker).
+    #[error(transparent)]
+    Eval(#[from] crate::nlp::EvalError),
+
+    /// A simulation (integrator) failed.
+    #[error("simulation failed: {0}")]
+    Simulation(String),
+}
+
+/// Library result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Panic payload to text.
+pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "non-string panic payload".to_string()
+    }
+}
