@@ -146,10 +146,7 @@ impl<T: Real> Dual<T> {
     }
     /// A variable seeded with derivative `1` in this direction.
     pub fn var(re: T) -> Self {
-        Dual {
-            re,
-            eps: T::one(),
-        }
+        Dual { re, eps: T::one() }
     }
     /// Chain rule: `f(re) + f'(re)·eps ε`.
     #[inline]
@@ -410,7 +407,11 @@ mod tests {
             gradient(|v| f(v), &xm, &mut gm);
             for i in 0..2 {
                 let fd = (gp[i] - gm[i]) / (2.0 * step);
-                assert!((h[i * 2 + j] - fd).abs() < 1e-7, "{i}{j}: {} vs {fd}", h[i * 2 + j]);
+                assert!(
+                    (h[i * 2 + j] - fd).abs() < 1e-7,
+                    "{i}{j}: {} vs {fd}",
+                    h[i * 2 + j]
+                );
             }
         }
     }

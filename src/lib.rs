@@ -4,7 +4,12 @@
 
 pub mod ad;
 pub mod error;
+pub mod hs;
 pub mod ipopt;
 pub mod nlp;
+pub mod solver;
 
 pub use error::{Error, Result};
+
+/// Version of the Ipopt library dmoc was built against (read from `IpoptConfig.h`).
+pub const IPOPT_VERSION: &str = env!("DMOC_IPOPT_VERSION");

@@ -1,3 +1,40 @@
-fn main() {
-    println!("dmoc");
+//! The `dmoc` command line. Each subcommand lives in `src/cli/<name>.rs` as an `Args` struct
+//! and a `run` function; this file only dispatches.
+
+use clap::{Parser, Subcommand};
+
+mod cli;
+
+#[derive(Parser)]
+#[command(
+    name = "dmoc",
+    version = concat!(env!("CARGO_PKG_VERSION"), " (Ipopt ", env!("DMOC_IPOPT_VERSION"), ")"),
+    about = "Discrete mechanics and optimal control under uncertainty"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve the built-in Hock-Schittkowski problems (or one of them) and print a table.
+    Hs(cli::hs::Args),
+    /// Check a problem's derivatives against central differences.
+    Check(cli::check::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Hs(a) => cli::hs::run(a),
+        Command::Check(a) => cli::check::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
 }

@@ -8,7 +8,9 @@ fn hs071_smoke() {
         .bounds(&[1.0; 4], &[5.0; 4])
         .objective(|x| x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2])
         .constraint(25.0, f64::INFINITY, |x| x[0] * x[1] * x[2] * x[3])
-        .constraint(40.0, 40.0, |x| x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3])
+        .constraint(40.0, 40.0, |x| {
+            x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3]
+        })
         .build()
         .unwrap();
     let s = IpoptSolver::default().solve(&mut p).unwrap();

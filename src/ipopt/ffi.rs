@@ -107,6 +107,32 @@ fn eval_err(e: crate::nlp::EvalError) -> Guarded {
     Guarded::Eval(e.0)
 }
 
+/// A slice over `len` values at `p`; empty when `len == 0` (C may pass null then).
+///
+/// # Safety
+/// When `len > 0`, `p` must point to `len` initialized values valid for `'a`.
+unsafe fn slice<'a, T>(p: *const T, len: usize) -> &'a [T] {
+    if len == 0 || p.is_null() {
+        &[]
+    } else {
+        // SAFETY: guaranteed by the caller.
+        unsafe { std::slice::from_raw_parts(p, len) }
+    }
+}
+
+/// Mutable variant of [`slice`].
+///
+/// # Safety
+/// When `len > 0`, `p` must point to `len` writable values valid for `'a`, not aliased.
+unsafe fn slice_mut<'a, T>(p: *mut T, len: usize) -> &'a mut [T] {
+    if len == 0 || p.is_null() {
+        &mut []
+    } else {
+        // SAFETY: guaranteed by the caller.
+        unsafe { std::slice::from_raw_parts_mut(p, len) }
+    }
+}
+
 /// # Safety
 /// `user_data` must be the `Context<P>` passed to `cnlp_solve` for this problem.
 unsafe fn ctx<'c, P: Nlp + ?Sized>(user_data: sys::CNLP_UserDataPtr) -> &'c mut Context<'c, P> {
@@ -154,12 +180,12 @@ unsafe extern "C" fn init<P: Nlp + ?Sized>(
     // SAFETY: Ipopt passes arrays of length n (x, z) and m (lambda) when the flags are set.
     unsafe {
         if init_x != 0 {
-            std::slice::from_raw_parts_mut(x, nn).copy_from_slice(&c.x0);
+            slice_mut(x, nn).copy_from_slice(&c.x0);
         }
         let warm = c.warm;
         if init_z != 0 {
-            let zl = std::slice::from_raw_parts_mut(z_l, nn);
-            let zu = std::slice::from_raw_parts_mut(z_u, nn);
+            let zl = slice_mut(z_l, nn);
+            let zu = slice_mut(z_u, nn);
             match warm.and_then(|w| {
                 Some((
                     w.lower_bound_multipliers.as_ref()?,
@@ -177,7 +203,7 @@ unsafe extern "C" fn init<P: Nlp + ?Sized>(
             }
         }
         if init_lambda != 0 {
-            let lam = std::slice::from_raw_parts_mut(lambda, mm);
+            let lam = slice_mut(lambda, mm);
             match warm.and_then(|w| w.constraint_multipliers.as_ref()) {
                 Some(l) if l.len() == mm => lam.copy_from_slice(l),
                 _ => lam.fill(0.0),
@@ -211,7 +237,7 @@ unsafe extern "C" fn bounds<P: Nlp + ?Sized>(
             (g_u, &c.bounds.g_upper),
         ];
         for (ptr, src) in out {
-            let dst = std::slice::from_raw_parts_mut(ptr, src.len());
+            let dst = slice_mut(ptr, src.len());
             for (d, &s) in dst.iter_mut().zip(src.iter()) {
                 *d = clip(s);
             }
@@ -232,7 +258,7 @@ unsafe extern "C" fn eval_f<P: Nlp + ?Sized>(
     c.guard("objective", |c| {
         let n = length("objective", c.n, n)?;
         // SAFETY: x has n entries; obj is a valid out-pointer.
-        let x = unsafe { std::slice::from_raw_parts(x, n) };
+        let x = unsafe { slice(x, n) };
         c.counts.objective += 1;
         let f = c.nlp.objective(x).map_err(eval_err)?;
         finite("objective", &[f])?;
@@ -253,12 +279,7 @@ unsafe extern "C" fn eval_grad_f<P: Nlp + ?Sized>(
     c.guard("gradient", |c| {
         let n = length("gradient", c.n, n)?;
         // SAFETY: x and grad have n entries.
-        let (x, grad) = unsafe {
-            (
-                std::slice::from_raw_parts(x, n),
-                std::slice::from_raw_parts_mut(grad, n),
-            )
-        };
+        let (x, grad) = unsafe { (slice(x, n), slice_mut(grad, n)) };
         c.counts.gradient += 1;
         c.nlp.gradient(x, grad).map_err(eval_err)?;
         finite("gradient", grad)
@@ -279,12 +300,7 @@ unsafe extern "C" fn eval_g<P: Nlp + ?Sized>(
         let n = length("constraints", c.n, n)?;
         let m = length("constraints", c.m, m)?;
         // SAFETY: x has n entries, g has m entries.
-        let (x, g) = unsafe {
-            (
-                std::slice::from_raw_parts(x, n),
-                std::slice::from_raw_parts_mut(g, m),
-            )
-        };
+        let (x, g) = unsafe { (slice(x, n), slice_mut(g, m)) };
         c.counts.constraints += 1;
         c.nlp.constraints(x, g).map_err(eval_err)?;
         finite("constraints", g)
@@ -297,12 +313,7 @@ unsafe extern "C" fn eval_g<P: Nlp + ?Sized>(
 /// `rows` and `cols` must point to `p.nnz()` writable entries.
 unsafe fn write_structure(p: &Pattern, rows: *mut sys::CNLP_Index, cols: *mut sys::CNLP_Index) {
     // SAFETY: guaranteed by the caller.
-    let (r, c) = unsafe {
-        (
-            std::slice::from_raw_parts_mut(rows, p.nnz()),
-            std::slice::from_raw_parts_mut(cols, p.nnz()),
-        )
-    };
+    let (r, c) = unsafe { (slice_mut(rows, p.nnz()), slice_mut(cols, p.nnz())) };
     for k in 0..p.nnz() {
         r[k] = p.rows[k] as i32;
         c[k] = p.cols[k] as i32;
@@ -331,12 +342,7 @@ unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
         }
         let n = length("jacobian", c.n, n)?;
         // SAFETY: x has n entries, values has nnz entries.
-        let (x, v) = unsafe {
-            (
-                std::slice::from_raw_parts(x, n),
-                std::slice::from_raw_parts_mut(values, nnz),
-            )
-        };
+        let (x, v) = unsafe { (slice(x, n), slice_mut(values, nnz)) };
         c.counts.jacobian += 1;
         c.nlp.jacobian_values(x, v).map_err(eval_err)?;
         finite("jacobian", v)
@@ -374,17 +380,7 @@ unsafe extern "C" fn eval_h<P: Nlp + ?Sized>(
         let n = length("hessian", c.n, n)?;
         let m = length("hessian", c.m, m)?;
         // SAFETY: x has n entries, lambda m, values nnz.
-        let (x, lambda, v) = unsafe {
-            (
-                std::slice::from_raw_parts(x, n),
-                if m == 0 {
-                    &[][..]
-                } else {
-                    std::slice::from_raw_parts(lambda, m)
-                },
-                std::slice::from_raw_parts_mut(values, nnz),
-            )
-        };
+        let (x, lambda, v) = unsafe { (slice(x, n), slice(lambda, m), slice_mut(values, nnz)) };
         c.counts.hessian += 1;
         c.nlp
             .hessian_values(x, obj_factor, lambda, v)
@@ -487,7 +483,9 @@ impl Handle {
             )
         };
         if status != sys::CNLP_CreateProblemStatus_CNLP_SUCCESS || ptr.is_null() {
-            return Err(Error::Ipopt(format!("could not create the problem (code {status})")));
+            return Err(Error::Ipopt(format!(
+                "could not create the problem (code {status})"
+            )));
         }
         let handle = Handle { ptr };
         // SAFETY: ptr is a live problem; the callback has the cnlp signature.
@@ -528,13 +526,7 @@ impl Handle {
             sys::cnlp_init_solution(self.ptr, user_data);
             let r = sys::cnlp_solve(self.ptr, user_data);
             let (n, m) = (ctx.n, ctx.m);
-            let copy = |p: *const f64, len: usize| {
-                if len == 0 || p.is_null() {
-                    Vec::new()
-                } else {
-                    std::slice::from_raw_parts(p, len).to_vec()
-                }
-            };
+            let copy = |p: *const f64, len: usize| slice(p, len).to_vec();
             RawResult {
                 status: r.status,
                 x: copy(r.data.x, n),

@@ -209,10 +209,19 @@ impl IpoptSolver {
         let mut handle = ffi::Handle::new::<P>()?;
         let mut options: Vec<(String, OptionValue)> = vec![
             ("sb".into(), OptionValue::Str("yes".into())),
-            ("print_level".into(), OptionValue::Int(self.options.print_level)),
+            (
+                "print_level".into(),
+                OptionValue::Int(self.options.print_level),
+            ),
             ("tol".into(), OptionValue::Num(self.options.tol)),
-            ("acceptable_tol".into(), OptionValue::Num(self.options.acceptable_tol)),
-            ("max_iter".into(), OptionValue::Int(self.options.max_iter.min(i32::MAX as usize) as i32)),
+            (
+                "acceptable_tol".into(),
+                OptionValue::Num(self.options.acceptable_tol),
+            ),
+            (
+                "max_iter".into(),
+                OptionValue::Int(self.options.max_iter.min(i32::MAX as usize) as i32),
+            ),
         ];
         if let Some(t) = self.options.max_cpu_time {
             options.push(("max_cpu_time".into(), OptionValue::Num(t)));
@@ -224,7 +233,10 @@ impl IpoptSolver {
             ));
         }
         if has_multipliers {
-            options.push(("warm_start_init_point".into(), OptionValue::Str("yes".into())));
+            options.push((
+                "warm_start_init_point".into(),
+                OptionValue::Str("yes".into()),
+            ));
         }
         for (name, value) in &options {
             if !handle.set_option(name, value)? {
@@ -313,13 +325,22 @@ fn map_status(
     let s = match code {
         c::SUCCEEDED | c::FEASIBLE_POINT => (Status::Optimal, "optimal solution found".into()),
         c::ACCEPTABLE => (Status::Acceptable, "solved to acceptable level".into()),
-        c::INFEASIBLE => (Status::Infeasible, "converged to a point of local infeasibility".into()),
-        c::DIVERGING => (Status::Unbounded, "iterates diverge (objective unbounded?)".into()),
+        c::INFEASIBLE => (
+            Status::Infeasible,
+            "converged to a point of local infeasibility".into(),
+        ),
+        c::DIVERGING => (
+            Status::Unbounded,
+            "iterates diverge (objective unbounded?)".into(),
+        ),
         c::USER_STOP if user_stopped => (Status::UserStop, "stopped by the callback".into()),
         c::USER_STOP => (Status::Failure, "stopped".into()),
         c::MAX_ITER => (Status::MaxIterations, "maximum number of iterations".into()),
         c::MAX_CPU => (Status::MaxIterations, "maximum CPU time".into()),
-        c::STEP_TOO_SMALL => (Status::Failure, with_eval("search direction becomes too small")),
+        c::STEP_TOO_SMALL => (
+            Status::Failure,
+            with_eval("search direction becomes too small"),
+        ),
         c::RESTORATION_FAILED => (Status::Failure, with_eval("restoration phase failed")),
         c::STEP_ERROR => (Status::Failure, with_eval("error in step computation")),
         c::INVALID_NUMBER => (
@@ -339,7 +360,10 @@ fn map_status(
         c::INVALID_PROBLEM => {
             return Err(Error::Ipopt("invalid problem definition".into()));
         }
-        other => (Status::Failure, with_eval(&format!("Ipopt failure (code {other})"))),
+        other => (
+            Status::Failure,
+            with_eval(&format!("Ipopt failure (code {other})")),
+        ),
     };
     Ok(s)
 }

@@ -189,9 +189,9 @@ impl DenseProblemBuilder {
                 .map(|i| 0.0_f64.clamp(self.x_lower[i], self.x_upper[i].max(self.x_lower[i])))
                 .collect(),
         };
-        let objective = self.objective.ok_or_else(|| {
-            Error::InvalidProblem(format!("`{}` has no objective", self.name))
-        })?;
+        let objective = self
+            .objective
+            .ok_or_else(|| Error::InvalidProblem(format!("`{}` has no objective", self.name)))?;
         Ok(DenseProblem {
             name: self.name,
             n,

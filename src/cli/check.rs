@@ -1,0 +1,39 @@
+//! `dmoc check PROBLEM`: compare a problem's derivatives with central differences.
+
+use std::process::ExitCode;
+
+use dmoc::hs;
+use dmoc::nlp::{check_derivatives, CheckOptions};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A built-in problem name (see `dmoc hs`).
+    problem: String,
+    /// Relative finite-difference step.
+    #[arg(long, default_value_t = 1e-6)]
+    step: f64,
+    /// Error tolerance for an entry to pass.
+    #[arg(long, default_value_t = 1e-6)]
+    tolerance: f64,
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let opts = CheckOptions {
+        step: a.step,
+        tolerance: a.tolerance,
+        ..Default::default()
+    };
+    let Some(mut nlp) = hs::by_name(&a.problem) else {
+        anyhow::bail!(
+            "unknown problem `{}` (try `dmoc hs` for the list)",
+            a.problem
+        );
+    };
+    let report = check_derivatives(&mut nlp, None, &opts)?;
+    print!("{}: {report}", a.problem);
+    Ok(if report.passed() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}

@@ -1,0 +1,4 @@
+//! Subcommands of the `dmoc` binary (thin layers over the library).
+
+pub mod check;
+pub mod hs;
