@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Install what dmoc needs on Debian 12 when it is missing (idempotent): the Debian packages
+# for Ipopt and for building ipopt-sys (cmake, libclang for bindgen, pkg-config, a C++
+# compiler), and a Rust toolchain check.
+set -euo pipefail
+packages=(coinor-libipopt-dev cmake libclang-dev pkg-config g++ python3-venv)
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "deps: installing ${missing[*]}"
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+if ! command -v cargo >/dev/null 2>&1; then
+  echo "deps: cargo not found; install Rust (https://rustup.rs) and re-run" >&2
+  exit 1
+fi
