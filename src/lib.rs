@@ -6,8 +6,10 @@ pub mod ad;
 pub mod error;
 pub mod hs;
 pub mod ipopt;
+pub mod mechanics;
 pub mod nlp;
 pub mod solver;
+pub mod vi;
 
 pub use error::{Error, Result};
 

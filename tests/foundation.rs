@@ -119,8 +119,18 @@ fn hs_set_reaches_published_optima_with_ipopt() {
         let fstar = p.fstar.unwrap();
         assert_eq!(s.status, Status::Optimal, "{}: {}", p.name, s.message);
         let err = hs::relative_error(s.objective, fstar);
-        assert!(err < 1e-5, "{}: f = {} vs f* = {fstar} (rel {err:e})", p.name, s.objective);
-        assert!(s.constraint_violation < 1e-6, "{}: {}", p.name, s.constraint_violation);
+        assert!(
+            err < 1e-5,
+            "{}: f = {} vs f* = {fstar} (rel {err:e})",
+            p.name,
+            s.objective
+        );
+        assert!(
+            s.constraint_violation < 1e-6,
+            "{}: {}",
+            p.name,
+            s.constraint_violation
+        );
     }
 }
 
@@ -140,9 +150,10 @@ fn hs071_by_hand_matches_builder_and_published_value() {
     let mut jv = [0.0; 8];
     p.jacobian_values(&s.x, &mut jv).unwrap();
     for j in 0..4 {
-        let r = g[j] + jv[j] * s.constraint_multipliers[0] + jv[4 + j] * s.constraint_multipliers[1]
-            - s.lower_bound_multipliers[j]
-            + s.upper_bound_multipliers[j];
+        let r =
+            g[j] + jv[j] * s.constraint_multipliers[0] + jv[4 + j] * s.constraint_multipliers[1]
+                - s.lower_bound_multipliers[j]
+                + s.upper_bound_multipliers[j];
         assert!(r.abs() < 1e-6, "stationarity residual {r} at {j}");
     }
     assert!(s.evaluations.objective > 0 && s.evaluations.hessian > 0);
@@ -195,7 +206,11 @@ fn nan_from_callback_names_the_callback() {
     };
     let err = IpoptSolver::default().solve(&mut p).unwrap_err();
     match err {
-        Error::NonFinite { callback, index, value } => {
+        Error::NonFinite {
+            callback,
+            index,
+            value,
+        } => {
             assert_eq!(callback, "gradient");
             assert_eq!(index, 1);
             assert!(value.is_nan());
@@ -211,7 +226,18 @@ fn out_of_range_sparsity_index_is_refused_before_ipopt() {
         ..Default::default()
     };
     let err = IpoptSolver::default().solve(&mut p).unwrap_err();
-    assert!(matches!(err, Error::SparsityIndex { what: "jacobian", entry: 5, col: 4, .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            Error::SparsityIndex {
+                what: "jacobian",
+                entry: 5,
+                col: 4,
+                ..
+            }
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("out of range"));
 }
 
@@ -295,8 +321,12 @@ fn derivative_checker_finds_a_wrong_hessian_entry() {
             Ok(())
         }
     }
-    let r = check_derivatives(&mut WrongHessian(Hs071::default()), None, &CheckOptions::default())
-        .unwrap();
+    let r = check_derivatives(
+        &mut WrongHessian(Hs071::default()),
+        None,
+        &CheckOptions::default(),
+    )
+    .unwrap();
     assert!(!r.passed());
     let h = r.hessian.unwrap();
     assert!((h.row, h.col) == (3, 1) || (h.row, h.col) == (1, 3), "{r}");
@@ -310,7 +340,12 @@ fn warm_start_from_a_solution_needs_fewer_iterations() {
     let mut p = Hs071::default();
     let again = solver.solve_with(&mut p, Some(&warm), None).unwrap();
     assert_eq!(again.status, Status::Optimal);
-    assert!(again.iterations < cold.iterations, "{} vs {}", again.iterations, cold.iterations);
+    assert!(
+        again.iterations < cold.iterations,
+        "{} vs {}",
+        again.iterations,
+        cold.iterations
+    );
     assert!((again.objective - cold.objective).abs() < 1e-7);
     // A primal-only warm start of the wrong length is a dimension error.
     let bad = WarmStart::primal(vec![1.0; 3]);
@@ -348,8 +383,13 @@ fn options_pass_through_and_bad_options_are_errors() {
 
     let mut opts = IpoptOptions::default();
     opts.set("no_such_option=3").unwrap();
-    let err = IpoptSolver::new(opts).solve(&mut Hs071::default()).unwrap_err();
-    assert!(matches!(&err, Error::InvalidOption { name, .. } if name == "no_such_option"), "{err}");
+    let err = IpoptSolver::new(opts)
+        .solve(&mut Hs071::default())
+        .unwrap_err();
+    assert!(
+        matches!(&err, Error::InvalidOption { name, .. } if name == "no_such_option"),
+        "{err}"
+    );
 
     let mut opts = IpoptOptions::default();
     assert!(opts.set("tol").is_err());

@@ -1,0 +1,214 @@
+//! Lagrangian mechanical systems with parameters.
+//!
+//! A system with `N` degrees of freedom, parameters `p` and controls `u ∈ Rᵐ` is
+//!
+//! ```text
+//!     L(q, q̇; p) = ½ q̇ᵀ M(q; p) q̇ − V(q; p),       generalized forces  f = B u
+//! ```
+//!
+//! with a symmetric positive definite mass matrix `M` and a constant input map `B` (`N × m`).
+//! A user writes `M` and `V` once, generically over [`Real`]; everything the integrator, the
+//! transcription and the adjoint need (first and second derivatives of `M` and `V` in `q`) is
+//! derived by forward-mode automatic differentiation in [`LagrangianSystem::derivatives`].
+//! A system may override that method with hand-coded derivatives for speed (the robot arm
+//! does). Higher derivatives (for exact Hessians of the transcription) come from evaluating the
+//! generic `M` and `V` with nested dual numbers.
+//!
+//! A [`Task`] is the terminal requirement `r(q(t_f), q̇(t_f); p) = 0` (for the robot arm: tip at
+//! the goal, at rest); it is also the residual of the performance measure `Y = |r|²`.
+
+pub mod robot_arm;
+
+use crate::ad::{Dual, Dual2, Real};
+
+/// Parameters are passed to generic code as a slice; at most this many.
+pub const MAX_PARAMS: usize = 8;
+
+/// A Lagrangian system `L = ½ q̇ᵀM(q;p)q̇ − V(q;p)` with `N` degrees of freedom.
+pub trait LagrangianSystem<const N: usize>: Sync {
+    /// Number of controls `m`.
+    fn num_controls(&self) -> usize;
+
+    /// Names of the parameters, in order (at most [`MAX_PARAMS`]).
+    fn param_names(&self) -> &[&'static str];
+
+    /// The mass matrix `M(q; p)` (symmetric).
+    fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[T]) -> [[T; N]; N];
+
+    /// The potential `V(q; p)`.
+    fn potential<T: Real>(&self, q: &[T; N], p: &[T]) -> T;
+
+    /// The input map `B` as `N` rows of `m` entries (row-major, length `N·m`).
+    fn input_matrix(&self) -> Vec<f64>;
+
+    /// `M`, `∂M`, `∂²M`, `∇V`, `∇²V` at `q` (default: automatic differentiation).
+    fn derivatives(&self, q: &[f64; N], p: &[f64]) -> MechDerivs<N> {
+        derivatives_by_ad(self, q, p)
+    }
+}
+
+/// Derivatives of `M` and `V` at one configuration.
+///
+/// `dm[k][i][j] = ∂M_ij/∂q_k`, `d2m[k][l][i][j] = ∂²M_ij/∂q_k∂q_l`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MechDerivs<const N: usize> {
+    pub m: [[f64; N]; N],
+    pub dm: [[[f64; N]; N]; N],
+    pub d2m: [[[[f64; N]; N]; N]; N],
+    pub dv: [f64; N],
+    pub d2v: [[f64; N]; N],
+}
+
+impl<const N: usize> MechDerivs<N> {
+    pub fn zero() -> Self {
+        MechDerivs {
+            m: [[0.0; N]; N],
+            dm: [[[0.0; N]; N]; N],
+            d2m: [[[[0.0; N]; N]; N]; N],
+            dv: [0.0; N],
+            d2v: [[0.0; N]; N],
+        }
+    }
+}
+
+/// Copy `p` into a fixed array of `T` constants (no allocation).
+#[inline]
+pub fn lift_params<T: Real>(p: &[f64]) -> [T; MAX_PARAMS] {
+    assert!(p.len() <= MAX_PARAMS, "at most {MAX_PARAMS} parameters");
+    let mut out = [T::zero(); MAX_PARAMS];
+    for (o, &v) in out.iter_mut().zip(p) {
+        *o = T::cst(v);
+    }
+    out
+}
+
+/// [`MechDerivs`] by hyper-dual numbers: one evaluation of `M` and `V` per pair `k ≥ l`.
+pub fn derivatives_by_ad<S, const N: usize>(sys: &S, q: &[f64; N], p: &[f64]) -> MechDerivs<N>
+where
+    S: LagrangianSystem<N> + ?Sized,
+{
+    let np = p.len();
+    let pp = lift_params::<Dual2>(p);
+    let mut d = MechDerivs::zero();
+    for k in 0..N {
+        for l in 0..=k {
+            let mut qd = [Dual2::cst(0.0); N];
+            for i in 0..N {
+                qd[i] = Dual2::seed(q[i], (i == k) as u8 as f64, (i == l) as u8 as f64);
+            }
+            let m = sys.mass_matrix(&qd, &pp[..np]);
+            let v = sys.potential(&qd, &pp[..np]);
+            for i in 0..N {
+                for j in 0..N {
+                    let (val, dk, dl, dkl) = m[i][j].parts();
+                    d.m[i][j] = val;
+                    d.dm[k][i][j] = dk;
+                    d.dm[l][i][j] = dl;
+                    d.d2m[k][l][i][j] = dkl;
+                    d.d2m[l][k][i][j] = dkl;
+                }
+            }
+            let (_, dk, dl, dkl) = v.parts();
+            d.dv[k] = dk;
+            d.dv[l] = dl;
+            d.d2v[k][l] = dkl;
+            d.d2v[l][k] = dkl;
+        }
+    }
+    d
+}
+
+/// `∂L/∂q` at `(c, v)` for any scalar type, by one more dual layer per coordinate:
+/// `(∂L/∂q)_i = ½ vᵀ ∂ᵢM(c) v − ∂ᵢV(c)`.
+pub fn lagrangian_dq<S, T, const N: usize>(sys: &S, c: &[T; N], v: &[T; N], p: &[T]) -> [T; N]
+where
+    S: LagrangianSystem<N> + ?Sized,
+    T: Real,
+{
+    let mut pd = [Dual::<T>::cst(0.0); MAX_PARAMS];
+    for (o, &x) in pd.iter_mut().zip(p) {
+        *o = Dual::new(x, T::zero());
+    }
+    let mut out = [T::zero(); N];
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut cd = [Dual::<T>::cst(0.0); N];
+        for j in 0..N {
+            cd[j] = Dual::new(c[j], if i == j { T::one() } else { T::zero() });
+        }
+        let m = sys.mass_matrix(&cd, &pd[..p.len()]);
+        let mut kin = T::zero();
+        for a in 0..N {
+            for b in 0..N {
+                kin += v[a] * m[a][b].eps * v[b];
+            }
+        }
+        *o = kin * 0.5 - sys.potential(&cd, &pd[..p.len()]).eps;
+    }
+    out
+}
+
+/// `M(q) y` for any scalar type.
+pub fn mass_times<S, T, const N: usize>(sys: &S, q: &[T; N], y: &[T; N], p: &[T]) -> [T; N]
+where
+    S: LagrangianSystem<N> + ?Sized,
+    T: Real,
+{
+    let m = sys.mass_matrix(q, p);
+    let mut out = [T::zero(); N];
+    for i in 0..N {
+        for j in 0..N {
+            out[i] += m[i][j] * y[j];
+        }
+    }
+    out
+}
+
+/// Solve `A x = b` for a small dense matrix over any scalar type (Gaussian elimination with
+/// partial pivoting on the values). `None` if singular.
+pub fn solve_small<T: Real, const N: usize>(mut a: [[T; N]; N], mut b: [T; N]) -> Option<[T; N]> {
+    for col in 0..N {
+        let piv = (col..N).max_by(|&i, &j| {
+            a[i][col]
+                .value()
+                .abs()
+                .partial_cmp(&a[j][col].value().abs())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })?;
+        if a[piv][col].value() == 0.0 {
+            return None;
+        }
+        a.swap(col, piv);
+        b.swap(col, piv);
+        for r in col + 1..N {
+            let f = a[r][col] / a[col][col];
+            for c in col..N {
+                let t = a[col][c];
+                a[r][c] -= f * t;
+            }
+            let t = b[col];
+            b[r] -= f * t;
+        }
+    }
+    let mut x = [T::zero(); N];
+    for r in (0..N).rev() {
+        let mut s = b[r];
+        for c in r + 1..N {
+            s -= a[r][c] * x[c];
+        }
+        x[r] = s / a[r][r];
+    }
+    Some(x)
+}
+
+/// The terminal requirement `r(q, q̇; p) = 0` (dimension [`Task::dim`]).
+pub trait Task<const N: usize>: Sync {
+    /// Number of residual components.
+    fn dim(&self) -> usize;
+    /// Names of the components (for reports).
+    fn component_names(&self) -> Vec<String>;
+    /// Write `r(q, q̇; p)` into `out` (length `dim`).
+    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[T], out: &mut [T]);
+}
+
+/// Maximum task dimension supported without allocation.
+pub const MAX_TASK: usize = 8;

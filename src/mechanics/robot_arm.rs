@@ -1,0 +1,199 @@
+//! The two-link manipulator of the paper, in a vertical plane.
+//!
+//! Absolute angles `θ₁, θ₂` counterclockwise from the positive horizontal axis; uniform rods of
+//! mass `mᵢ` and length `Lᵢ`, centre of mass at mid-link, inertia about it `Jᵢ = mᵢLᵢ²/12`:
+//!
+//! ```text
+//!     M₁₁ = m₁L₁²/4 + m₂L₁² + J₁ = (m₁/3 + m₂) L₁²
+//!     M₂₂ = m₂L₂²/4 + J₂         = m₂L₂²/3
+//!     M₁₂ = ½ m₂ L₁ L₂ cos(θ₁ − θ₂)
+//!     V   = (m₁/2 + m₂) g L₁ sin θ₁ + (m₂/2) g L₂ sin θ₂
+//!     f   = B u,  B = [[1, −1], [0, 1]],  u = (τ₁, τ₂)
+//! ```
+//!
+//! (`τ₁` acts at the base, `τ₂` at the joint between the links; with absolute angles the joint
+//! torque enters both equations.) Parameters, in order: `p = (L₁, L₂, m₁, m₂)`.
+//! The tip is `(L₁cos θ₁ + L₂cos θ₂, L₁sin θ₁ + L₂sin θ₂)`, its velocity the time derivative.
+
+use super::{LagrangianSystem, MechDerivs, Task};
+use crate::ad::Real;
+
+/// Gravity in m/s².
+pub const G: f64 = 9.81;
+
+/// The two-link arm (see the module docs). `g` is gravity in m/s².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoLinkArm {
+    pub g: f64,
+}
+
+impl Default for TwoLinkArm {
+    fn default() -> Self {
+        TwoLinkArm { g: G }
+    }
+}
+
+/// Nominal parameters `(L₁, L₂, m₁, m₂) = (1, 1, 1, 1)`.
+pub const NOMINAL: [f64; 4] = [1.0, 1.0, 1.0, 1.0];
+
+impl LagrangianSystem<2> for TwoLinkArm {
+    fn num_controls(&self) -> usize {
+        2
+    }
+
+    fn param_names(&self) -> &[&'static str] {
+        &["L1", "L2", "m1", "m2"]
+    }
+
+    fn mass_matrix<T: Real>(&self, q: &[T; 2], p: &[T]) -> [[T; 2]; 2] {
+        let (l1, l2, m1, m2) = (p[0], p[1], p[2], p[3]);
+        let m11 = (m1 / 3.0 + m2) * l1 * l1;
+        let m22 = m2 * l2 * l2 / 3.0;
+        let m12 = m2 * l1 * l2 * (q[0] - q[1]).cos() * 0.5;
+        [[m11, m12], [m12, m22]]
+    }
+
+    fn potential<T: Real>(&self, q: &[T; 2], p: &[T]) -> T {
+        let (l1, l2, m1, m2) = (p[0], p[1], p[2], p[3]);
+        (m1 * 0.5 + m2) * l1 * q[0].sin() * self.g + m2 * l2 * q[1].sin() * (0.5 * self.g)
+    }
+
+    fn input_matrix(&self) -> Vec<f64> {
+        vec![1.0, -1.0, 0.0, 1.0]
+    }
+
+    /// Hand-coded: only `M₁₂` depends on `q`, through `θ₁ − θ₂`.
+    fn derivatives(&self, q: &[f64; 2], p: &[f64]) -> MechDerivs<2> {
+        let (l1, l2, m1, m2) = (p[0], p[1], p[2], p[3]);
+        let (s, c) = (q[0] - q[1]).sin_cos();
+        let k = 0.5 * m2 * l1 * l2;
+        let m12 = k * c;
+        let d12 = [-k * s, k * s];
+        let dd = -k * c; // ∂²/∂θ₁² = ∂²/∂θ₂² = −k cos, mixed = +k cos
+        let mut d = MechDerivs::zero();
+        d.m = [[(m1 / 3.0 + m2) * l1 * l1, m12], [m12, m2 * l2 * l2 / 3.0]];
+        for kq in 0..2 {
+            d.dm[kq][0][1] = d12[kq];
+            d.dm[kq][1][0] = d12[kq];
+        }
+        let d2 = [[dd, -dd], [-dd, dd]];
+        for a in 0..2 {
+            for b in 0..2 {
+                d.d2m[a][b][0][1] = d2[a][b];
+                d.d2m[a][b][1][0] = d2[a][b];
+            }
+        }
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let a1 = (0.5 * m1 + m2) * l1 * self.g;
+        let a2 = 0.5 * m2 * l2 * self.g;
+        d.dv = [a1 * c1, a2 * c2];
+        d.d2v = [[-a1 * s1, 0.0], [0.0, -a2 * s2]];
+        d
+    }
+}
+
+/// Tip position for any scalar type.
+pub fn tip<T: Real>(q: &[T; 2], p: &[T]) -> [T; 2] {
+    [
+        p[0] * q[0].cos() + p[1] * q[1].cos(),
+        p[0] * q[0].sin() + p[1] * q[1].sin(),
+    ]
+}
+
+/// Tip velocity for any scalar type.
+pub fn tip_velocity<T: Real>(q: &[T; 2], qdot: &[T; 2], p: &[T]) -> [T; 2] {
+    [
+        -(p[0] * qdot[0] * q[0].sin()) - p[1] * qdot[1] * q[1].sin(),
+        p[0] * qdot[0] * q[0].cos() + p[1] * qdot[1] * q[1].cos(),
+    ]
+}
+
+/// Task: tip at `target` with velocity `target_velocity` (the paper's `x_ref`).
+/// Residual `r = (tip − target, tip velocity − target velocity)`, four components.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TipTask {
+    pub target: [f64; 2],
+    pub target_velocity: [f64; 2],
+}
+
+impl Task<2> for TipTask {
+    fn dim(&self) -> usize {
+        4
+    }
+    fn component_names(&self) -> Vec<String> {
+        ["tip_x", "tip_y", "tip_vx", "tip_vy"]
+            .map(String::from)
+            .to_vec()
+    }
+    fn residual<T: Real>(&self, q: &[T; 2], qdot: &[T; 2], p: &[T], out: &mut [T]) {
+        let x = tip(q, p);
+        let v = tip_velocity(q, qdot, p);
+        out[0] = x[0] - self.target[0];
+        out[1] = x[1] - self.target[1];
+        out[2] = v[0] - self.target_velocity[0];
+        out[3] = v[1] - self.target_velocity[1];
+    }
+}
+
+/// The two inverse-kinematics solutions `(θ₁, θ₂)` putting the tip at `target`
+/// (elbow one way, then the other), or `None` if out of reach.
+pub fn inverse_kinematics(target: [f64; 2], l1: f64, l2: f64) -> Option<[[f64; 2]; 2]> {
+    let (x, y) = (target[0], target[1]);
+    let r2 = x * x + y * y;
+    let c = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2); // cos of the relative angle
+    if !(-1.0..=1.0).contains(&c) {
+        return None;
+    }
+    let mut out = [[0.0; 2]; 2];
+    for (k, sign) in [1.0, -1.0].into_iter().enumerate() {
+        let rel = sign * c.acos(); // θ₂ − θ₁
+        let t1 = y.atan2(x) - (l2 * rel.sin()).atan2(l1 + l2 * rel.cos());
+        out[k] = [t1, t1 + rel];
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mechanics::derivatives_by_ad;
+
+    #[test]
+    fn hand_coded_derivatives_match_automatic_ones() {
+        let arm = TwoLinkArm::default();
+        let p = [1.003, 0.998, 1.2, 0.9];
+        for q in [[0.3, -1.1], [-1.5708, -1.5708], [2.0, 0.4]] {
+            let a = arm.derivatives(&q, &p);
+            let b = derivatives_by_ad(&arm, &q, &p);
+            let close = |x: f64, y: f64| (x - y).abs() < 1e-13;
+            for i in 0..2 {
+                assert!(close(a.dv[i], b.dv[i]));
+                for j in 0..2 {
+                    assert!(close(a.m[i][j], b.m[i][j]));
+                    assert!(close(a.d2v[i][j], b.d2v[i][j]));
+                    for k in 0..2 {
+                        assert!(close(a.dm[k][i][j], b.dm[k][i][j]));
+                        for l in 0..2 {
+                            assert!(close(a.d2m[k][l][i][j], b.d2m[k][l][i][j]));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn inverse_kinematics_reaches_the_target_on_both_branches() {
+        let sols = inverse_kinematics([0.0, 1.5], 1.0, 1.0).unwrap();
+        for q in sols {
+            let t = tip(&q, &NOMINAL);
+            assert!((t[0]).abs() < 1e-12 && (t[1] - 1.5).abs() < 1e-12, "{q:?}");
+        }
+        // The paper's branch: θ = (0.8481, 2.2935).
+        assert!(sols
+            .iter()
+            .any(|q| (q[0] - 0.8481).abs() < 1e-4 && (q[1] - 2.2935).abs() < 1e-4));
+        assert!(inverse_kinematics([0.0, 2.5], 1.0, 1.0).is_none());
+    }
+}
