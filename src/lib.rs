@@ -3,12 +3,16 @@
 //! See `ARCHITECTURE.md` for the module map and the data flow.
 
 pub mod ad;
+pub mod dmoc;
 pub mod error;
 pub mod hs;
 pub mod ipopt;
 pub mod mechanics;
+pub mod moo;
 pub mod nlp;
+pub mod problem_file;
 pub mod solver;
+pub mod uncertainty;
 pub mod vi;
 
 pub use error::{Error, Result};

@@ -1,0 +1,72 @@
+//! `dmoc ocp [FILE.toml] [--solver S] [--json]`: the deterministic DMOC solve.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use dmoc::dmoc::solve_ocp;
+use dmoc::problem_file::ProblemFile;
+use dmoc::solver::SolverKind;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Problem file (default: the built-in robot arm, problems/two_link.toml).
+    file: Option<PathBuf>,
+    /// Solver (default: the file's).
+    #[arg(long)]
+    solver: Option<SolverKind>,
+    /// Solver option `key=value` (repeatable; added to the file's).
+    #[arg(long = "option", short = 'o')]
+    options: Vec<String>,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    json: bool,
+    /// Show the solver's console output.
+    #[arg(long, short)]
+    verbose: bool,
+}
+
+/// Load the problem file named on the command line, or the built-in one.
+pub fn load(file: &Option<PathBuf>) -> anyhow::Result<ProblemFile> {
+    Ok(match file {
+        Some(p) => ProblemFile::load(p)?,
+        None => ProblemFile::builtin(),
+    })
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let pf = load(&a.file)?;
+    let kind = a.solver.unwrap_or(pf.solver.name);
+    let mut settings = pf.solver.settings(kind)?;
+    settings.verbose(a.verbose);
+    for o in &a.options {
+        settings.set(kind, o)?;
+    }
+    let r = solve_ocp(&pf, kind, &settings, None)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "problem        {} ({} variables, {} constraints)",
+            r.problem, r.n_variables, r.n_constraints
+        );
+        println!("solver         {}", r.solver);
+        println!("status         {}", r.status);
+        println!("J1             {:.10}", r.j1);
+        println!("max violation  {:.3e}", r.max_violation);
+        println!(
+            "q final        ({:.6}, {:.6}) rad",
+            r.q_final[0], r.q_final[1]
+        );
+        println!(
+            "tip final      ({:.6}, {:.6}) m, velocity ({:.2e}, {:.2e}) m/s",
+            r.tip_final[0], r.tip_final[1], r.tip_final[2], r.tip_final[3]
+        );
+        println!("iterations     {}", r.iterations);
+        println!("time           {:.2} ms", r.time_s * 1e3);
+    }
+    Ok(if r.status.is_success() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}

@@ -1,0 +1,513 @@
+//! DMOC: the optimal control problem transcribed with the variational integrator as
+//! constraints (Ober-Blöbaum, Junge, Marsden), as a sparse [`Nlp`].
+//!
+//! Variables `x = (q_0, …, q_K, u_0, …, u_{K−1})` (`K` intervals, `(K+1)N + Km` entries).
+//!
+//! ```text
+//!   minimize   J_d = Σ_k h · ½ |u_k|²
+//!   subject to q_0 − q_init = 0                                           (N)
+//!              p_0 + D₁L_d(q_0, q_1) + (h/2)B u_0 = 0,   p_0 = M(q_init) q̇_0  (N)
+//!              D₂L_d(q_{k−1}, q_k) + D₁L_d(q_k, q_{k+1}) + (h/2)B(u_{k−1} + u_k) = 0,
+//!                                                         k = 1..K−1      (N each)
+//!              r(q_K, q̇_K) = 0,  q̇_K = M(q_K)⁻¹ p_K,
+//!                                p_K = D₂L_d(q_{K−1}, q_K) + (h/2)B u_{K−1}   (dim r)
+//!              u_min ≤ u_k ≤ u_max (optional)
+//! ```
+//!
+//! For the robot arm (K = 19, N = 2, m = 2, r = tip position and velocity) this is the paper's
+//! problem with 78 variables and 44 equality constraints.
+//!
+//! Derivatives are exact and sparse. The Jacobian uses the slot blocks `D₁₁, D₁₂, D₂₁, D₂₂` of
+//! [`crate::vi`]; the terminal rows chain `∂r/∂(q_K, p_K)` through `p_K`. The Hessian of the
+//! Lagrangian is `σ h I` on the controls plus, per interval `k`, the Hessian in `(q_k, q_{k+1})`
+//! of `ψ_k = μ₁ᵀD₁L_d + μ₂ᵀD₂L_d` (`μ₁, μ₂` the multipliers of the constraints containing the
+//! two slots), and for the last interval the Hessian in `(q_{K−1}, q_K, u_{K−1})` of
+//! `μ₁ᵀD₁L_d + λ_rᵀ r`. Those second derivatives (third derivatives of `M` and `V`) come from
+//! evaluating the generic `M` and `V` with nested dual numbers. Structures are built once.
+
+pub mod run;
+
+pub use run::{solve_ocp, OcpResult};
+
+use std::collections::BTreeMap;
+
+use crate::ad::{Dual, Dual2, Real};
+use crate::mechanics::{lift_params, mass_times, solve_small, LagrangianSystem, Task, MAX_TASK};
+use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
+use crate::vi::{half_force, ld_blocks, ld_slots_generic, terminal_jacobian, LdBlocks};
+
+/// The deterministic optimal control problem (every number of it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OcpSpec<const N: usize> {
+    /// Initial configuration `q_init`.
+    pub q0: [f64; N],
+    /// Initial velocity `q̇_0`.
+    pub qdot0: [f64; N],
+    /// Final time `t_f` (s).
+    pub t_final: f64,
+    /// Number of intervals `K` (`K + 1` nodes).
+    pub intervals: usize,
+    /// System parameters (nominal values).
+    pub params: Vec<f64>,
+    /// Optional bounds on every control component: `(lower, upper)`, each of length `m`.
+    pub control_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    /// Configuration the initial guess interpolates towards (linearly from `q0`).
+    pub guess_final: [f64; N],
+}
+
+/// The DMOC NLP for a system `S` and a task `Tk`.
+pub struct DmocProblem<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
+    sys: &'a S,
+    task: &'a Tk,
+    spec: OcpSpec<N>,
+    h: f64,
+    b: Vec<f64>,
+    m: usize,
+    p0: [f64; N],
+    jac: Pattern,
+    hess: Pattern,
+    /// Hessian entry index of each local pair `(i ≥ j)` of interval blocks `0..K−1`.
+    interval_index: Vec<Vec<usize>>,
+    /// Same for the last interval's `(q_{K−1}, q_K, u_{K−1})` block.
+    last_index: Vec<usize>,
+    /// Hessian entry index of the diagonal of every control.
+    control_diag: Vec<usize>,
+    blocks: Vec<LdBlocks<N>>,
+}
+
+impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S, Tk, N> {
+    /// Build the transcription (patterns are computed here, once).
+    pub fn new(sys: &'a S, task: &'a Tk, spec: OcpSpec<N>) -> Result<Self, crate::Error> {
+        let k = spec.intervals;
+        if k < 2 {
+            return Err(crate::Error::InvalidProblem(
+                "DMOC needs at least 2 intervals".into(),
+            ));
+        }
+        if !(spec.t_final > 0.0) {
+            return Err(crate::Error::InvalidProblem(
+                "t_final must be positive".into(),
+            ));
+        }
+        if spec.params.len() != sys.param_names().len() {
+            return Err(crate::Error::Dimension {
+                what: "system parameters".into(),
+                expected: sys.param_names().len(),
+                got: spec.params.len(),
+            });
+        }
+        if task.dim() > MAX_TASK {
+            return Err(crate::Error::InvalidProblem(format!(
+                "task dimension above {MAX_TASK}"
+            )));
+        }
+        let m = sys.num_controls();
+        if let Some((lo, up)) = &spec.control_bounds {
+            if lo.len() != m || up.len() != m {
+                return Err(crate::Error::Dimension {
+                    what: "control bounds".into(),
+                    expected: m,
+                    got: lo.len().min(up.len()),
+                });
+            }
+        }
+        let h = spec.t_final / k as f64;
+        let p0 = mass_times(sys, &spec.q0, &spec.qdot0, &spec.params);
+        let mut me = DmocProblem {
+            sys,
+            task,
+            h,
+            b: sys.input_matrix(),
+            m,
+            p0,
+            jac: Pattern::default(),
+            hess: Pattern::default(),
+            interval_index: Vec::new(),
+            last_index: Vec::new(),
+            control_diag: Vec::new(),
+            blocks: Vec::with_capacity(k),
+            spec,
+        };
+        me.jac = me.build_jacobian_pattern();
+        me.build_hessian_pattern();
+        Ok(me)
+    }
+
+    /// Step `h = t_f / K`.
+    pub fn step(&self) -> f64 {
+        self.h
+    }
+
+    pub fn spec(&self) -> &OcpSpec<N> {
+        &self.spec
+    }
+
+    fn nq(&self) -> usize {
+        (self.spec.intervals + 1) * N
+    }
+    fn qi(&self, k: usize) -> usize {
+        k * N
+    }
+    fn ui(&self, k: usize) -> usize {
+        self.nq() + k * self.m
+    }
+
+    /// Split `x` into nodes and controls.
+    pub fn unpack(&self, x: &[f64]) -> (Vec<[f64; N]>, Vec<f64>) {
+        let q = (0..=self.spec.intervals)
+            .map(|k| std::array::from_fn(|i| x[k * N + i]))
+            .collect();
+        (q, x[self.nq()..].to_vec())
+    }
+
+    fn node(&self, x: &[f64], k: usize) -> [f64; N] {
+        std::array::from_fn(|i| x[k * N + i])
+    }
+
+    fn compute_blocks(&mut self, x: &[f64]) {
+        self.blocks.clear();
+        for k in 0..self.spec.intervals {
+            let (a, b) = (self.node(x, k), self.node(x, k + 1));
+            self.blocks
+                .push(ld_blocks(self.sys, &a, &b, self.h, &self.spec.params));
+        }
+    }
+
+    fn build_jacobian_pattern(&self) -> Pattern {
+        let (k_int, m) = (self.spec.intervals, self.m);
+        let rows = self.nq() + self.task.dim();
+        let mut p = Pattern::empty(rows, self.nq() + k_int * m);
+        let block = |p: &mut Pattern, r0: usize, c0: usize, nr: usize, nc: usize| {
+            for i in 0..nr {
+                for j in 0..nc {
+                    p.push(r0 + i, c0 + j);
+                }
+            }
+        };
+        for i in 0..N {
+            p.push(i, i);
+        }
+        // initial condition (rows N..2N)
+        block(&mut p, N, self.qi(0), N, 2 * N);
+        block(&mut p, N, self.ui(0), N, m);
+        for k in 1..k_int {
+            let r0 = (k + 1) * N;
+            block(&mut p, r0, self.qi(k - 1), N, 3 * N);
+            block(&mut p, r0, self.ui(k - 1), N, 2 * m);
+        }
+        let r0 = self.nq();
+        let d = self.task.dim();
+        block(&mut p, r0, self.qi(k_int - 1), d, 2 * N);
+        block(&mut p, r0, self.ui(k_int - 1), d, m);
+        p
+    }
+
+    fn build_hessian_pattern(&mut self) {
+        let (k_int, m) = (self.spec.intervals, self.m);
+        let n = self.nq() + k_int * m;
+        let mut map: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        let entry = |map: &mut BTreeMap<(usize, usize), usize>, r: usize, c: usize| {
+            let key = if r >= c { (r, c) } else { (c, r) };
+            let len = map.len();
+            *map.entry(key).or_insert(len)
+        };
+        let globals = |k: usize, with_u: bool| -> Vec<usize> {
+            let mut g: Vec<usize> = (self.qi(k)..self.qi(k) + 2 * N).collect();
+            if with_u {
+                g.extend(self.ui(k)..self.ui(k) + m);
+            }
+            g
+        };
+        let mut interval_index = Vec::new();
+        for k in 0..k_int - 1 {
+            let g = globals(k, false);
+            let mut idx = Vec::new();
+            for i in 0..g.len() {
+                for j in 0..=i {
+                    idx.push(entry(&mut map, g[i], g[j]));
+                }
+            }
+            interval_index.push(idx);
+        }
+        let g = globals(k_int - 1, true);
+        let mut last = Vec::new();
+        for i in 0..g.len() {
+            for j in 0..=i {
+                last.push(entry(&mut map, g[i], g[j]));
+            }
+        }
+        let diag: Vec<usize> = (0..k_int * m)
+            .map(|j| entry(&mut map, self.nq() + j, self.nq() + j))
+            .collect();
+        let mut pat = Pattern::empty(n, n);
+        pat.rows = vec![0; map.len()];
+        pat.cols = vec![0; map.len()];
+        for (&(r, c), &i) in &map {
+            pat.rows[i] = r;
+            pat.cols[i] = c;
+        }
+        self.hess = pat;
+        self.interval_index = interval_index;
+        self.last_index = last;
+        self.control_diag = diag;
+    }
+
+    /// The task residual and `p_K` at `x` (for reports).
+    pub fn terminal(&self, x: &[f64]) -> (Vec<f64>, [f64; N]) {
+        let k = self.spec.intervals;
+        let (a, b) = (self.node(x, k - 1), self.node(x, k));
+        let blk = ld_blocks(self.sys, &a, &b, self.h, &self.spec.params);
+        let f = half_force::<N>(&self.b, &x[self.ui(k - 1)..self.ui(k - 1) + self.m], self.h);
+        let pk: [f64; N] = (blk.d2 + f).into();
+        let tj = terminal_jacobian(self.sys, self.task, &b, &pk, &self.spec.params);
+        (tj.r[..tj.dim].to_vec(), pk)
+    }
+
+    /// Add `Σ_{i≥j} w · ∂²ψ/∂zᵢ∂zⱼ` of a scalar function of the local variables `z` to the
+    /// Hessian values through `index`.
+    fn add_local_hessian(
+        z: &[f64],
+        index: &[usize],
+        values: &mut [f64],
+        psi: impl Fn(&[Dual2]) -> Dual2,
+    ) {
+        let mut zd: Vec<Dual2> = z.iter().map(|&v| Dual2::seed(v, 0.0, 0.0)).collect();
+        let mut t = 0;
+        for i in 0..z.len() {
+            for j in 0..=i {
+                zd[i].eps.re = 1.0;
+                zd[j].re.eps = 1.0;
+                values[index[t]] += psi(&zd).eps.eps;
+                zd[i].eps.re = 0.0;
+                zd[j].re.eps = 0.0;
+                t += 1;
+            }
+        }
+    }
+}
+
+fn dot<T: Real, const N: usize>(w: &[f64], v: &[T; N]) -> T {
+    let mut s = T::zero();
+    for i in 0..N {
+        s += v[i] * w[i];
+    }
+    s
+}
+
+impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_, S, Tk, N> {
+    fn num_variables(&self) -> usize {
+        self.nq() + self.spec.intervals * self.m
+    }
+    fn num_constraints(&self) -> usize {
+        self.nq() + self.task.dim()
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(f64::INFINITY);
+        if let Some((lo, up)) = &self.spec.control_bounds {
+            for k in 0..self.spec.intervals {
+                for j in 0..self.m {
+                    lower[self.ui(k) + j] = lo[j];
+                    upper[self.ui(k) + j] = up[j];
+                }
+            }
+        }
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(0.0);
+        upper.fill(0.0);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        let k_int = self.spec.intervals;
+        for k in 0..=k_int {
+            let s = k as f64 / k_int as f64;
+            for i in 0..N {
+                x[k * N + i] = (1.0 - s) * self.spec.q0[i] + s * self.spec.guess_final[i];
+            }
+        }
+        x[self.nq()..].fill(0.0);
+    }
+    fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
+        Ok(0.5 * self.h * x[self.nq()..].iter().map(|u| u * u).sum::<f64>())
+    }
+    fn gradient(&mut self, x: &[f64], grad: &mut [f64]) -> EvalResult {
+        let nq = self.nq();
+        grad[..nq].fill(0.0);
+        for (g, u) in grad[nq..].iter_mut().zip(&x[nq..]) {
+            *g = self.h * u;
+        }
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], g: &mut [f64]) -> EvalResult {
+        self.compute_blocks(x);
+        let (k_int, m, h) = (self.spec.intervals, self.m, self.h);
+        let f = |k: usize| half_force::<N>(&self.b, &x[self.ui(k)..self.ui(k) + m], h);
+        for i in 0..N {
+            g[i] = x[i] - self.spec.q0[i];
+        }
+        let ic = self.blocks[0].d1 + f(0);
+        for i in 0..N {
+            g[N + i] = self.p0[i] + ic[i];
+        }
+        for k in 1..k_int {
+            let del = self.blocks[k - 1].d2 + self.blocks[k].d1 + f(k - 1) + f(k);
+            for i in 0..N {
+                g[(k + 1) * N + i] = del[i];
+            }
+        }
+        let b = self.node(x, k_int);
+        let pk: [f64; N] = (self.blocks[k_int - 1].d2 + f(k_int - 1)).into();
+        let tj = terminal_jacobian(self.sys, self.task, &b, &pk, &self.spec.params);
+        g[self.nq()..].copy_from_slice(&tj.r[..tj.dim]);
+        if g.iter().any(|v| !v.is_finite()) {
+            return Err(EvalError("non-finite constraint value".into()));
+        }
+        Ok(())
+    }
+    fn jacobian_structure(&self) -> Pattern {
+        self.jac.clone()
+    }
+    fn jacobian_values(&mut self, x: &[f64], v: &mut [f64]) -> EvalResult {
+        self.compute_blocks(x);
+        let (k_int, m, h) = (self.spec.intervals, self.m, self.h);
+        let hb = |i: usize, j: usize| 0.5 * h * self.b[i * m + j];
+        let mut t = 0;
+        let mut put = |val: f64| {
+            v[t] = val;
+            t += 1;
+        };
+        for _ in 0..N {
+            put(1.0);
+        }
+        let b0 = &self.blocks[0];
+        for i in 0..N {
+            for j in 0..N {
+                put(b0.d11[(i, j)]);
+            }
+            for j in 0..N {
+                put(b0.d12[(i, j)]);
+            }
+        }
+        for i in 0..N {
+            for j in 0..m {
+                put(hb(i, j));
+            }
+        }
+        for k in 1..k_int {
+            let (prev, cur) = (&self.blocks[k - 1], &self.blocks[k]);
+            for i in 0..N {
+                for j in 0..N {
+                    put(prev.d21[(i, j)]);
+                }
+                for j in 0..N {
+                    put(prev.d22[(i, j)] + cur.d11[(i, j)]);
+                }
+                for j in 0..N {
+                    put(cur.d12[(i, j)]);
+                }
+            }
+            for i in 0..N {
+                for _ in 0..2 {
+                    for j in 0..m {
+                        put(hb(i, j));
+                    }
+                }
+            }
+        }
+        // terminal rows: r(q_K, p_K(q_{K-1}, q_K, u_{K-1}))
+        let last = &self.blocks[k_int - 1];
+        let b = self.node(x, k_int);
+        let f = half_force::<N>(&self.b, &x[self.ui(k_int - 1)..self.ui(k_int - 1) + m], h);
+        let pk: [f64; N] = (last.d2 + f).into();
+        let tj = terminal_jacobian(self.sys, self.task, &b, &pk, &self.spec.params);
+        for r in 0..tj.dim {
+            for j in 0..N {
+                // ∂r/∂q_{K−1} = ∂r/∂p · D₂₁
+                let mut s = 0.0;
+                for l in 0..N {
+                    s += tj.dp[r][l] * last.d21[(l, j)];
+                }
+                put(s);
+            }
+            for j in 0..N {
+                let mut s = tj.dq[r][j];
+                for l in 0..N {
+                    s += tj.dp[r][l] * last.d22[(l, j)];
+                }
+                put(s);
+            }
+        }
+        for r in 0..tj.dim {
+            for j in 0..m {
+                let mut s = 0.0;
+                for l in 0..N {
+                    s += tj.dp[r][l] * hb(l, j);
+                }
+                put(s);
+            }
+        }
+        debug_assert_eq!(t, v.len());
+        Ok(())
+    }
+    fn hessian_structure(&self) -> Option<Pattern> {
+        Some(self.hess.clone())
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        v: &mut [f64],
+    ) -> EvalResult {
+        v.fill(0.0);
+        let (k_int, m, h) = (self.spec.intervals, self.m, self.h);
+        for &i in &self.control_diag {
+            v[i] += sigma * h;
+        }
+        let np = self.spec.params.len();
+        let pp = lift_params::<Dual2>(&self.spec.params);
+        let sys = self.sys;
+        // rows holding D₁L_d(q_k, ·): IC for k = 0, DEL_k otherwise; D₂L_d(q_k, q_{k+1}) sits in
+        // DEL_{k+1} (rows (k+2)N..).
+        let mu1 = |k: usize| &lambda[(k + 1) * N..(k + 2) * N];
+        for k in 0..k_int - 1 {
+            let z: Vec<f64> = x[self.qi(k)..self.qi(k) + 2 * N].to_vec();
+            let (w1, w2) = (mu1(k), &lambda[(k + 2) * N..(k + 3) * N]);
+            Self::add_local_hessian(&z, &self.interval_index[k], v, |zd| {
+                let a: [Dual2; N] = std::array::from_fn(|i| zd[i]);
+                let b: [Dual2; N] = std::array::from_fn(|i| zd[N + i]);
+                let (d1, d2) = ld_slots_generic(sys, &a, &b, h, &pp[..np]);
+                dot(w1, &d1) + dot(w2, &d2)
+            });
+        }
+        let k = k_int - 1;
+        let mut z: Vec<f64> = x[self.qi(k)..self.qi(k) + 2 * N].to_vec();
+        z.extend_from_slice(&x[self.ui(k)..self.ui(k) + m]);
+        let w1 = mu1(k);
+        let lr = &lambda[self.nq()..];
+        let dim = self.task.dim();
+        let bmat = &self.b;
+        let task = self.task;
+        Self::add_local_hessian(&z, &self.last_index, v, |zd| {
+            let a: [Dual2; N] = std::array::from_fn(|i| zd[i]);
+            let b: [Dual2; N] = std::array::from_fn(|i| zd[N + i]);
+            let (d1, d2) = ld_slots_generic(sys, &a, &b, h, &pp[..np]);
+            let mut pk = d2;
+            for i in 0..N {
+                for j in 0..m {
+                    pk[i] += zd[2 * N + j] * (0.5 * h * bmat[i * m + j]);
+                }
+            }
+            let qdot =
+                solve_small(sys.mass_matrix(&b, &pp[..np]), pk).unwrap_or([Dual::cst(f64::NAN); N]);
+            let mut r = [Dual2::cst(0.0); MAX_TASK];
+            task.residual(&b, &qdot, &pp[..np], &mut r[..dim]);
+            let mut s = dot(w1, &d1);
+            for i in 0..dim {
+                s += r[i] * lr[i];
+            }
+            s
+        });
+        Ok(())
+    }
+}

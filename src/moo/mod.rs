@@ -1,0 +1,10 @@
+//! Multiobjective optimal control under uncertainty (the paper's sections III–V).
+//!
+//! - [`objectives`]: `F(u) = (Ĵ₁, Ĵ₂)` over the samples by single shooting, with the exact
+//!   adjoint gradient and a Gauss–Newton Hessian, parallel over samples.
+//! - [`refpoint`]: the reference-point NLP `min_u |s(F(u)) − T|²` (normalized objectives).
+//! - [`front`]: the Pareto-front driver that walks targets along the front.
+
+pub mod settings;
+
+pub use settings::{HessianChoice, ParetoSettings};

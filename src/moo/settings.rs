@@ -1,0 +1,44 @@
+//! Settings of the Pareto-front computation (the `[pareto]` section of a problem file).
+
+use serde::{Deserialize, Serialize};
+
+/// Second-order information given to the solver of each reference-point problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum HessianChoice {
+    /// `2 Σᵢ (∇sᵢ∇sᵢᵀ + (sᵢ − Tᵢ)∇²sᵢ)` with `∇²Ĵ₁` exact (`h I`) and `∇²Ĵ₂` by Gauss–Newton
+    /// `2 Σⱼ wⱼ J_rⱼᵀ J_rⱼ` (one adjoint sweep per residual component and sample).
+    #[default]
+    GaussNewton,
+    /// No Hessian: the solver's quasi-Newton approximation (Ipopt's L-BFGS, SQP's BFGS).
+    QuasiNewton,
+}
+
+/// How the front is computed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ParetoSettings {
+    /// Number of Pareto points requested (the first one included).
+    pub points: usize,
+    /// Step along the front between consecutive targets, in normalized objective units
+    /// (`h₁` of the target rule).
+    pub step_along: f64,
+    /// Distance of each target from the front, normalized units (`h₂`).
+    pub step_away: f64,
+    /// A solution with `|s(F) − T|` below this (normalized) means the target was reachable.
+    pub reachable_tol: f64,
+    /// Hessian of the reference-point problems.
+    pub hessian: HessianChoice,
+}
+
+impl Default for ParetoSettings {
+    fn default() -> Self {
+        ParetoSettings {
+            points: 36,
+            step_along: 0.05,
+            step_away: 0.1,
+            reachable_tol: 1e-4,
+            hessian: HessianChoice::GaussNewton,
+        }
+    }
+}

@@ -1,0 +1,81 @@
+//! The DMOC transcription of the robot arm: derivatives, Ipopt solve, replay.
+
+use dmoc::dmoc::{solve_ocp, DmocProblem};
+use dmoc::nlp::{check_derivatives, CheckOptions, Nlp, Status};
+use dmoc::problem_file::ProblemFile;
+use dmoc::solver::{SolverKind, SolverSettings};
+use dmoc::vi::{Trajectory, VariationalIntegrator};
+
+#[test]
+fn paper_dimensions() {
+    let pf = ProblemFile::builtin();
+    let (arm, task) = (pf.system.two_link(), pf.ocp.task());
+    let nlp = DmocProblem::new(&arm, &task, pf.ocp_spec().unwrap()).unwrap();
+    assert_eq!(nlp.num_variables(), 78);
+    assert_eq!(nlp.num_constraints(), 44);
+}
+
+#[test]
+fn derivatives_pass_the_checker_at_random_points() {
+    let pf = ProblemFile::builtin();
+    let (arm, task) = (pf.system.two_link(), pf.ocp.task());
+    let mut nlp = DmocProblem::new(&arm, &task, pf.ocp_spec().unwrap()).unwrap();
+    let n = nlp.num_variables();
+    let mut x0 = vec![0.0; n];
+    nlp.initial_point(&mut x0);
+    let mut state = 99u64;
+    for seed in 0..3 {
+        let x: Vec<f64> = x0
+            .iter()
+            .map(|v| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let r = ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0;
+                v + 0.3 * r + if seed > 0 { 3.0 * r } else { 0.0 }
+            })
+            .collect();
+        let opts = CheckOptions {
+            seed,
+            ..Default::default()
+        };
+        let r = check_derivatives(&mut nlp, Some(&x), &opts).unwrap();
+        assert!(r.passed(), "point {seed}: {r}");
+        assert!(r.hessian.is_some());
+    }
+}
+
+#[test]
+fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
+    let pf = ProblemFile::builtin();
+    let mut settings = SolverSettings::default();
+    settings.set(SolverKind::Ipopt, "tol=1e-10").unwrap();
+    let r = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
+    assert_eq!(r.status, Status::Optimal);
+    assert!(r.max_violation < 1e-9, "violation {}", r.max_violation);
+    assert!((r.tip_final[0]).abs() < 1e-9 && (r.tip_final[1] - 1.5).abs() < 1e-9);
+    assert!(r.tip_final[2].abs() < 1e-8 && r.tip_final[3].abs() < 1e-8);
+    assert!(r.j1 > 1.0 && r.j1 < 1e3, "J1 = {}", r.j1);
+    // Replay the controls through the integrator.
+    let arm = pf.system.two_link();
+    let spec = pf.ocp_spec().unwrap();
+    let integ =
+        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
+    let mut traj = Trajectory::new(spec.intervals);
+    integ
+        .simulate(
+            &spec.q0,
+            &spec.qdot0,
+            &r.controls_flat(),
+            &spec.params,
+            &mut traj,
+        )
+        .unwrap();
+    let worst = traj
+        .q
+        .iter()
+        .zip(&r.q)
+        .flat_map(|(a, b)| [(a[0] - b[0]).abs(), (a[1] - b[1]).abs()])
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-10, "replay differs by {worst:e}");
+}
