@@ -11,6 +11,7 @@ pub mod mechanics;
 pub mod moo;
 pub mod nlp;
 pub mod problem_file;
+pub mod report;
 pub mod solver;
 pub mod uncertainty;
 pub mod vi;

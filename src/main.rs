@@ -24,6 +24,8 @@ enum Command {
     Check(cli::check::Args),
     /// Solve the deterministic optimal control problem (DMOC) of a problem file.
     Ocp(cli::ocp::Args),
+    /// Compute the Pareto front under uncertainty (reference-point method) and its figures.
+    Pareto(cli::pareto::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -32,6 +34,7 @@ fn main() -> std::process::ExitCode {
         Command::Hs(a) => cli::hs::run(a),
         Command::Check(a) => cli::check::run(a),
         Command::Ocp(a) => cli::ocp::run(a),
+        Command::Pareto(a) => cli::pareto::run(a),
     };
     match result {
         Ok(code) => code,

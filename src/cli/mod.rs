@@ -3,3 +3,4 @@
 pub mod check;
 pub mod hs;
 pub mod ocp;
+pub mod pareto;

@@ -5,6 +5,14 @@
 //! - [`refpoint`]: the reference-point NLP `min_u |s(F(u)) − T|²` (normalized objectives).
 //! - [`front`]: the Pareto-front driver that walks targets along the front.
 
+pub mod front;
+pub mod objectives;
+pub mod refpoint;
+pub mod run;
 pub mod settings;
 
+pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
+pub use objectives::{Evaluation, Level, Objective, SampledObjectives, PAPER_OBJECTIVES};
+pub use refpoint::{Normalization, ReferencePointProblem};
+pub use run::{pareto_front, samples_of};
 pub use settings::{HessianChoice, ParetoSettings};

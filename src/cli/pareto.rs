@@ -1,0 +1,119 @@
+//! `dmoc pareto [FILE.toml] [--solver S] [--points N] [--out DIR] [--resume DIR]`:
+//! the robot-arm Pareto front under uncertainty (the paper's main result).
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use dmoc::moo::{pareto_front, FrontState, HessianChoice, ParetoPoint};
+use dmoc::report;
+use dmoc::solver::SolverKind;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Problem file (default: the built-in robot arm).
+    file: Option<PathBuf>,
+    /// Solver for the reference-point problems (default: the file's).
+    #[arg(long)]
+    solver: Option<SolverKind>,
+    /// Number of Pareto points (default: the file's, 36).
+    #[arg(long)]
+    points: Option<usize>,
+    /// Hessian of the reference-point problems: gauss-newton or quasi-newton.
+    #[arg(long, value_parser = parse_hessian)]
+    hessian: Option<HessianChoice>,
+    /// Output directory for front.json, front.csv and the figures.
+    #[arg(long, default_value = "out/robot-arm")]
+    out: PathBuf,
+    /// Continue the run saved in DIR/front.json (writes back to DIR).
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Solver option `key=value` (repeatable).
+    #[arg(long = "option", short = 'o')]
+    options: Vec<String>,
+}
+
+fn parse_hessian(s: &str) -> Result<HessianChoice, String> {
+    match s {
+        "gauss-newton" => Ok(HessianChoice::GaussNewton),
+        "quasi-newton" => Ok(HessianChoice::QuasiNewton),
+        _ => Err("expected gauss-newton or quasi-newton".into()),
+    }
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let mut pf = super::ocp::load(&a.file)?;
+    let out = a.resume.clone().unwrap_or(a.out.clone());
+    let resume = match &a.resume {
+        Some(dir) => Some(report::read_front_json(&dir.join("front.json"))?),
+        None => None,
+    };
+    let kind = a
+        .solver
+        .or(resume.as_ref().map(|s| s.solver))
+        .unwrap_or(pf.solver.name);
+    let mut settings = pf.solver.settings(kind)?;
+    for o in &a.options {
+        settings.set(kind, o)?;
+    }
+    let mut pareto = pf.pareto.clone().unwrap_or_default();
+    if let Some(n) = a.points {
+        pareto.points = n;
+    }
+    if let Some(h) = a.hessian {
+        pareto.hessian = h;
+    }
+    pf.pareto = Some(pareto.clone());
+    std::fs::create_dir_all(&out)?;
+    let tty = std::io::stdout().is_terminal();
+    let json = out.join("front.json");
+    let csv = out.join("front.csv");
+    println!(
+        "dmoc pareto: {} with {}, {} points requested, output in {}",
+        pf.name,
+        kind,
+        pareto.points,
+        out.display()
+    );
+    let total = pareto.points;
+    let on_point = |state: &FrontState, p: &ParetoPoint| {
+        report::write_front_json(&json, state)?;
+        report::write_atomic(&csv, report::front_csv(state).as_bytes())?;
+        let done = state.points.len();
+        let bar = if tty {
+            let w = 20 * done / total.max(1);
+            format!("[{}{}] ", "#".repeat(w.min(20)), " ".repeat(20 - w.min(20)))
+        } else {
+            String::new()
+        };
+        println!(
+            "{bar}{done:>3}/{total} along {:>+3}  J1 {:>10.5}  J2 {:.5e}  target ({:.4}, {:.4e})  {} iter  {:.2} s{}",
+            p.along,
+            p.j1,
+            p.j2,
+            p.target[0],
+            p.target[1],
+            p.iterations,
+            p.time_s,
+            if p.pushes > 0 { format!("  ({} pushes)", p.pushes) } else { String::new() }
+        );
+        Ok(())
+    };
+    let state = pareto_front(&pf, kind, &settings, resume, on_point)?;
+    report::write_front_json(&json, &state)?;
+    report::write_atomic(&csv, report::front_csv(&state).as_bytes())?;
+    println!(
+        "deterministic J1 {:.5} J2 {:.5e}; {} Pareto points ({} samples) in {:.2} s total, {:.3} s per point",
+        state.deterministic.j1,
+        state.deterministic.j2,
+        state.points.len(),
+        state.samples,
+        state.timing.total_s,
+        state.timing.per_point_s
+    );
+    Ok(if state.complete {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}

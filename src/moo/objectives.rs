@@ -1,0 +1,292 @@
+//! Objectives as expectations over the samples, by single shooting over the controls.
+//!
+//! For controls `u` (`K × m`) and samples `ξⱼ` with weights `wⱼ` (the discretized density):
+//!
+//! ```text
+//!   effort   E(u)  = Σ_k h · ½ |u_k|²                      (Lagrange term, sample-independent)
+//!   miss     Y_j(u) = |r(q_K(ξⱼ), q̇_K(ξⱼ); ξⱼ)|²,  Ŷ(u) = Σⱼ wⱼ Yⱼ(u)   (Mayer term)
+//!   Fᵢ(u)   = aᵢ E(u) + bᵢ Ŷ(u)                              i = 1, 2
+//! ```
+//!
+//! with `(a, b) = (1, 0)` for `Ĵ₁` (control effort) and `(0, 1)` for `Ĵ₂` (mean squared
+//! terminal miss, the paper's eq. 11). Each sample's trajectory is simulated by the variational
+//! integrator; `∇Yⱼ` comes from one exact adjoint sweep seeded with `2 J_rᵀ r`, and the
+//! Gauss–Newton Hessian `∇²Ŷ ≈ 2 Σⱼ wⱼ Rⱼᵀ Rⱼ` (`Rⱼ = ∂r/∂u`) from one sweep per residual
+//! component. `∇²E = h I` exactly.
+//!
+//! Samples are split into fixed contiguous chunks, one workspace each, processed in parallel by
+//! rayon and reduced in a fixed order (results do not depend on thread scheduling). All
+//! workspaces are allocated at construction: an evaluation allocates nothing.
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::mechanics::{LagrangianSystem, Task};
+use crate::uncertainty::Samples;
+use crate::vi::{terminal_jacobian, Adjoint, SimError, Trajectory, VariationalIntegrator};
+
+/// Weights of the Lagrange term (control effort) and the Mayer term (mean squared miss) in one
+/// objective.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Objective {
+    pub effort: f64,
+    pub miss: f64,
+}
+
+/// `Ĵ₁ = E`, `Ĵ₂ = Ŷ`.
+pub const PAPER_OBJECTIVES: [Objective; 2] = [
+    Objective {
+        effort: 1.0,
+        miss: 0.0,
+    },
+    Objective {
+        effort: 0.0,
+        miss: 1.0,
+    },
+];
+
+/// How much to compute.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Level {
+    Value,
+    Gradient,
+    GaussNewton,
+}
+
+/// The effort and miss terms with derivatives, as computed at one `u`.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    pub level: Level,
+    pub effort: f64,
+    pub miss: f64,
+    pub grad_effort: Vec<f64>,
+    pub grad_miss: Vec<f64>,
+    /// Gauss–Newton Hessian of the miss (only at [`Level::GaussNewton`]).
+    pub gn_miss: DMatrix<f64>,
+}
+
+impl Evaluation {
+    pub fn new(nu: usize) -> Self {
+        Evaluation {
+            level: Level::Value,
+            effort: 0.0,
+            miss: 0.0,
+            grad_effort: vec![0.0; nu],
+            grad_miss: vec![0.0; nu],
+            gn_miss: DMatrix::zeros(nu, nu),
+        }
+    }
+
+    /// `Fᵢ` for an objective.
+    pub fn value(&self, o: &Objective) -> f64 {
+        o.effort * self.effort + o.miss * self.miss
+    }
+}
+
+struct Workspace<const N: usize> {
+    range: std::ops::Range<usize>,
+    traj: Trajectory<N>,
+    miss: f64,
+    grad: Vec<f64>,
+    row: Vec<f64>,
+    /// `√(2wⱼ) ∂rᵢ/∂u` as rows (chunk samples × task dim).
+    rows: DMatrix<f64>,
+    gn: DMatrix<f64>,
+    error: Option<(usize, SimError)>,
+}
+
+/// Expectation objectives of one system and task over a sample set.
+pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
+    pub integ: VariationalIntegrator<'a, S, N>,
+    pub task: &'a Tk,
+    pub q0: [f64; N],
+    pub qdot0: [f64; N],
+    pub samples: &'a Samples,
+    pub intervals: usize,
+    workspaces: Vec<Workspace<N>>,
+}
+
+/// A sample whose simulation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("sample {sample}: {error}")]
+pub struct SampleError {
+    pub sample: usize,
+    pub error: SimError,
+}
+
+impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<'a, S, Tk, N> {
+    /// Set up workspaces: one chunk per rayon thread of the current pool.
+    pub fn new(
+        integ: VariationalIntegrator<'a, S, N>,
+        task: &'a Tk,
+        q0: [f64; N],
+        qdot0: [f64; N],
+        samples: &'a Samples,
+        intervals: usize,
+    ) -> Self {
+        let threads = rayon::current_num_threads().max(1);
+        let ns = samples.len();
+        let chunks = threads.min(ns.max(1));
+        let nu = intervals * integ.m;
+        let dim = task.dim();
+        let workspaces = (0..chunks)
+            .map(|c| {
+                let range = (c * ns / chunks)..((c + 1) * ns / chunks);
+                Workspace {
+                    traj: Trajectory::new(intervals),
+                    miss: 0.0,
+                    grad: vec![0.0; nu],
+                    row: vec![0.0; nu],
+                    rows: DMatrix::zeros(range.len() * dim, nu),
+                    gn: DMatrix::zeros(nu, nu),
+                    error: None,
+                    range,
+                }
+            })
+            .collect();
+        SampledObjectives {
+            integ,
+            task,
+            q0,
+            qdot0,
+            samples,
+            intervals,
+            workspaces,
+        }
+    }
+
+    /// Number of control variables `K·m`.
+    pub fn num_controls(&self) -> usize {
+        self.intervals * self.integ.m
+    }
+
+    /// Evaluate at `u` up to `level` into `out`.
+    pub fn evaluate(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        let nu = self.num_controls();
+        assert_eq!(u.len(), nu, "control vector length");
+        let h = self.integ.h;
+        out.level = level;
+        out.effort = 0.5 * h * u.iter().map(|v| v * v).sum::<f64>();
+        for (g, v) in out.grad_effort.iter_mut().zip(u) {
+            *g = h * v;
+        }
+        let (integ, task, samples) = (&self.integ, self.task, self.samples);
+        let (q0, qdot0) = (self.q0, self.qdot0);
+        self.workspaces.par_iter_mut().for_each(|ws| {
+            ws.miss = 0.0;
+            ws.error = None;
+            if level >= Level::Gradient {
+                ws.grad.fill(0.0);
+            }
+            let dim = task.dim();
+            for (local, j) in ws.range.clone().enumerate() {
+                let params = &samples.params[j];
+                let w = samples.weights[j];
+                if let Err(e) = integ.simulate(&q0, &qdot0, u, params, &mut ws.traj) {
+                    ws.error = Some((j, e));
+                    return;
+                }
+                let tj = terminal_jacobian(
+                    integ.sys,
+                    task,
+                    &ws.traj.q_final(),
+                    &ws.traj.p_final(),
+                    params,
+                );
+                let y: f64 = tj.r[..dim].iter().map(|r| r * r).sum();
+                ws.miss += w * y;
+                match level {
+                    Level::Value => {}
+                    Level::Gradient => {
+                        let mut dq = [0.0; N];
+                        let mut dp = [0.0; N];
+                        for i in 0..dim {
+                            for l in 0..N {
+                                dq[l] += 2.0 * tj.r[i] * tj.dq[i][l];
+                                dp[l] += 2.0 * tj.r[i] * tj.dp[i][l];
+                            }
+                        }
+                        if let Err(e) =
+                            Adjoint::backward(integ, &ws.traj, &dq, &dp, w, &mut ws.grad)
+                        {
+                            ws.error = Some((j, e));
+                            return;
+                        }
+                    }
+                    Level::GaussNewton => {
+                        let scale = (2.0 * w).sqrt();
+                        for i in 0..dim {
+                            ws.row.fill(0.0);
+                            if let Err(e) = Adjoint::backward(
+                                integ,
+                                &ws.traj,
+                                &tj.dq[i],
+                                &tj.dp[i],
+                                1.0,
+                                &mut ws.row,
+                            ) {
+                                ws.error = Some((j, e));
+                                return;
+                            }
+                            let two_wr = 2.0 * w * tj.r[i];
+                            for (g, rv) in ws.grad.iter_mut().zip(&ws.row) {
+                                *g += two_wr * rv;
+                            }
+                            let ri = local * dim + i;
+                            for (c, rv) in ws.row.iter().enumerate() {
+                                ws.rows[(ri, c)] = scale * rv;
+                            }
+                        }
+                    }
+                }
+            }
+            if level == Level::GaussNewton {
+                ws.gn.gemm_tr(1.0, &ws.rows, &ws.rows, 0.0);
+            }
+        });
+        if let Some((sample, error)) = self
+            .workspaces
+            .iter()
+            .filter_map(|ws| ws.error.clone())
+            .min_by_key(|(j, _)| *j)
+        {
+            return Err(SampleError { sample, error });
+        }
+        out.miss = self.workspaces.iter().map(|ws| ws.miss).sum();
+        if level >= Level::Gradient {
+            out.grad_miss.fill(0.0);
+            for ws in &self.workspaces {
+                for (g, v) in out.grad_miss.iter_mut().zip(&ws.grad) {
+                    *g += v;
+                }
+            }
+        }
+        if level == Level::GaussNewton {
+            out.gn_miss.fill(0.0);
+            for ws in &self.workspaces {
+                out.gn_miss += &ws.gn;
+            }
+        }
+        Ok(())
+    }
+
+    /// Final states `(q_K, q̇_K)` of every sample under `u` (for clouds and figures).
+    pub fn final_states(&mut self, u: &[f64]) -> Result<Vec<([f64; N], [f64; N])>, SampleError> {
+        let mut traj = Trajectory::new(self.intervals);
+        let mut out = Vec::with_capacity(self.samples.len());
+        for (j, params) in self.samples.params.iter().enumerate() {
+            self.integ
+                .simulate(&self.q0, &self.qdot0, u, params, &mut traj)
+                .map_err(|error| SampleError { sample: j, error })?;
+            let (q, p) = (traj.q_final(), traj.p_final());
+            out.push((q, self.integ.velocity(&q, &p, params)));
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,199 @@
+//! The reference-point problem (the paper's eq. 6, squared): for a target `T` in normalized
+//! objective space,
+//!
+//! ```text
+//!   minimize_u  φ(u) = Σᵢ (sᵢ(u) − Tᵢ)²,     sᵢ(u) = (Fᵢ(u) − oᵢ) / cᵢ
+//!   ∇φ  = 2 Σᵢ (sᵢ − Tᵢ) ∇Fᵢ / cᵢ
+//!   ∇²φ ≈ 2 Σᵢ [∇Fᵢ∇Fᵢᵀ / cᵢ² + (sᵢ − Tᵢ) ∇²Fᵢ / cᵢ]      (∇²E = hI exact, ∇²Ŷ Gauss–Newton)
+//! ```
+//!
+//! over the controls only (single shooting: the states are simulated for every sample). The
+//! offsets `o` and scales `c` normalize the objectives (see [`Normalization`]). Evaluations are
+//! cached by `u`, so the solver's objective, gradient and Hessian calls at one point share one
+//! pass over the samples. A sample whose simulation fails makes the evaluation fail
+//! ([`EvalError`]), and the solver backs off.
+
+use serde::{Deserialize, Serialize};
+
+use super::objectives::{Evaluation, Level, Objective, SampledObjectives};
+use super::HessianChoice;
+use crate::mechanics::{LagrangianSystem, Task};
+use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
+
+/// Affine normalization `s = (F − offset) / scale` of the two objectives.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Normalization {
+    pub offset: [f64; 2],
+    pub scale: [f64; 2],
+}
+
+impl Normalization {
+    pub fn apply(&self, f: [f64; 2]) -> [f64; 2] {
+        [
+            (f[0] - self.offset[0]) / self.scale[0],
+            (f[1] - self.offset[1]) / self.scale[1],
+        ]
+    }
+    pub fn invert(&self, s: [f64; 2]) -> [f64; 2] {
+        [
+            s[0] * self.scale[0] + self.offset[0],
+            s[1] * self.scale[1] + self.offset[1],
+        ]
+    }
+}
+
+/// `min |s(F(u)) − T|²` as an [`Nlp`] over the controls.
+pub struct ReferencePointProblem<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
+    pub objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+    pub functions: [Objective; 2],
+    pub norm: Normalization,
+    /// Target in normalized coordinates.
+    pub target: [f64; 2],
+    pub start: Vec<f64>,
+    pub bounds: Option<(Vec<f64>, Vec<f64>)>,
+    pub hessian: HessianChoice,
+    cache_u: Vec<f64>,
+    cache: Evaluation,
+    cache_valid: bool,
+    /// Number of passes over all samples, by level.
+    pub passes: [usize; 3],
+}
+
+impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
+    ReferencePointProblem<'o, 'a, S, Tk, N>
+{
+    pub fn new(
+        objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+        functions: [Objective; 2],
+        norm: Normalization,
+        target: [f64; 2],
+        start: Vec<f64>,
+        hessian: HessianChoice,
+    ) -> Self {
+        let nu = objectives.num_controls();
+        ReferencePointProblem {
+            objectives,
+            functions,
+            norm,
+            target,
+            start,
+            bounds: None,
+            hessian,
+            cache_u: vec![f64::NAN; nu],
+            cache: Evaluation::new(nu),
+            cache_valid: false,
+            passes: [0; 3],
+        }
+    }
+
+    /// Evaluate (cached) at `u` up to `level`.
+    pub fn eval(&mut self, u: &[f64], level: Level) -> EvalResult<&Evaluation> {
+        let same = self.cache_valid && self.cache_u.as_slice() == u;
+        if !(same && self.cache.level >= level) {
+            self.cache_valid = false;
+            self.objectives
+                .evaluate(u, level, &mut self.cache)
+                .map_err(|e| EvalError(e.to_string()))?;
+            self.passes[level as usize] += 1;
+            self.cache_u.copy_from_slice(u);
+            self.cache_valid = true;
+        }
+        Ok(&self.cache)
+    }
+
+    /// Normalized objective values at the last evaluation.
+    fn s(&self) -> [f64; 2] {
+        let f = [
+            self.cache.value(&self.functions[0]),
+            self.cache.value(&self.functions[1]),
+        ];
+        self.norm.apply(f)
+    }
+
+    /// Objective values `F(u)` (unnormalized).
+    pub fn values(&mut self, u: &[f64]) -> EvalResult<[f64; 2]> {
+        let fs = self.functions;
+        let e = self.eval(u, Level::Value)?;
+        Ok([e.value(&fs[0]), e.value(&fs[1])])
+    }
+
+    fn grad_f(&self, i: usize, j: usize) -> f64 {
+        let o = &self.functions[i];
+        o.effort * self.cache.grad_effort[j] + o.miss * self.cache.grad_miss[j]
+    }
+}
+
+impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp
+    for ReferencePointProblem<'_, '_, S, Tk, N>
+{
+    fn num_variables(&self) -> usize {
+        self.start.len()
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        match &self.bounds {
+            Some((lo, up)) => {
+                lower.copy_from_slice(lo);
+                upper.copy_from_slice(up);
+            }
+            None => {
+                lower.fill(f64::NEG_INFINITY);
+                upper.fill(f64::INFINITY);
+            }
+        }
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.start);
+    }
+    fn objective(&mut self, u: &[f64]) -> EvalResult<f64> {
+        self.eval(u, Level::Value)?;
+        let s = self.s();
+        Ok((s[0] - self.target[0]).powi(2) + (s[1] - self.target[1]).powi(2))
+    }
+    fn gradient(&mut self, u: &[f64], grad: &mut [f64]) -> EvalResult {
+        self.eval(u, Level::Gradient)?;
+        let s = self.s();
+        let c = [
+            2.0 * (s[0] - self.target[0]) / self.norm.scale[0],
+            2.0 * (s[1] - self.target[1]) / self.norm.scale[1],
+        ];
+        for (j, g) in grad.iter_mut().enumerate() {
+            *g = c[0] * self.grad_f(0, j) + c[1] * self.grad_f(1, j);
+        }
+        Ok(())
+    }
+    fn hessian_structure(&self) -> Option<Pattern> {
+        match self.hessian {
+            HessianChoice::GaussNewton => Some(Pattern::dense_lower(self.start.len())),
+            HessianChoice::QuasiNewton => None,
+        }
+    }
+    fn hessian_values(
+        &mut self,
+        u: &[f64],
+        sigma: f64,
+        _lambda: &[f64],
+        values: &mut [f64],
+    ) -> EvalResult {
+        self.eval(u, Level::GaussNewton)?;
+        let s = self.s();
+        let nu = self.start.len();
+        let h = self.objectives.integ.h;
+        let mut k = 0;
+        for r in 0..nu {
+            for c in 0..=r {
+                let mut v = 0.0;
+                for i in 0..2 {
+                    let ci = self.norm.scale[i];
+                    let o = &self.functions[i];
+                    let curv = o.effort * if r == c { h } else { 0.0 }
+                        + o.miss * self.cache.gn_miss[(r, c)];
+                    v += self.grad_f(i, r) * self.grad_f(i, c) / (ci * ci)
+                        + (s[i] - self.target[i]) * curv / ci;
+                }
+                values[k] = 2.0 * sigma * v;
+                k += 1;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,65 @@
+//! Writing results: JSON and CSV (atomically: write a temporary file, then rename), and the
+//! figures of the paper (SVG).
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::error::Error;
+use crate::moo::FrontState;
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Write `bytes` to `path` atomically: a reader sees the old or the new file, never a torn one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        path.file_name().and_then(|s| s.to_str()).unwrap_or("out"),
+        std::process::id()
+    ));
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+        f.write_all(bytes).map_err(io_err(&tmp))?;
+        f.sync_all().map_err(io_err(&tmp))?;
+    }
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}
+
+/// `front.json`.
+pub fn write_front_json(path: &Path, state: &FrontState) -> Result<(), Error> {
+    let text = serde_json::to_string_pretty(state).map_err(|e| Error::Parse {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    write_atomic(path, text.as_bytes())
+}
+
+/// Read a saved `front.json`.
+pub fn read_front_json(path: &Path) -> Result<FrontState, Error> {
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    serde_json::from_str(&text).map_err(|e| Error::Parse {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// `front.csv`: one row per Pareto point, ordered along the front.
+pub fn front_csv(state: &FrontState) -> String {
+    let mut s = String::from("along,J1,J2,target_J1,target_J2,status,iterations,time_s\n");
+    for p in &state.points {
+        s.push_str(&format!(
+            "{},{:.12e},{:.12e},{:.12e},{:.12e},{},{},{:.4}\n",
+            p.along, p.j1, p.j2, p.target[0], p.target[1], p.status, p.iterations, p.time_s
+        ));
+    }
+    s
+}
