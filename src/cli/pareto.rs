@@ -31,6 +31,9 @@ pub struct Args {
     /// Solver option `key=value` (repeatable).
     #[arg(long = "option", short = 'o')]
     options: Vec<String>,
+    /// Do not write the figures (SVG) after the run.
+    #[arg(long)]
+    no_figures: bool,
 }
 
 fn parse_hessian(s: &str) -> Result<HessianChoice, String> {
@@ -111,6 +114,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         state.timing.total_s,
         state.timing.per_point_s
     );
+    if !a.no_figures && !state.points.is_empty() {
+        for f in report::figures::write_all(&pf, &state, &out)? {
+            println!("figure {}", f.display());
+        }
+    }
     Ok(if state.complete {
         ExitCode::SUCCESS
     } else {

@@ -1,6 +1,8 @@
 //! Writing results: JSON and CSV (atomically: write a temporary file, then rename), and the
 //! figures of the paper (SVG).
 
+pub mod figures;
+
 use std::io::Write;
 use std::path::Path;
 

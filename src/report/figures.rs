@@ -1,0 +1,672 @@
+//! The figures of the paper's section V as SVG files, drawn from a computed front
+//! ([`FrontState`]) and the problem file it was computed for. `dmoc pareto` writes them next to
+//! `front.json` ([`write_all`]).
+//!
+//! | file | content | paper |
+//! | --- | --- | --- |
+//! | `fig1_probability.svg` | weight `P` of every grid cell over the two uncertain components (`L₁`, `L₂`), colour-coded, with a colour scale | Fig. 1 right |
+//! | `fig2_final_states_deterministic.svg` | final tip positions (left) and tip velocities (right) of all samples under the deterministic DMOC control, coloured by `P`, goal `q_ref` / `v_ref` marked | Fig. 2 |
+//! | `fig3_front.svg` | the front, `J₁` (control effort) against `J₂` (mean squared terminal miss), as line and points; the deterministic solution as a blue cross; PP1–PP3 marked | Fig. 3 left |
+//! | `fig3_trajectories.svg` | tip coordinates over time for PP1–PP3 at the nominal lengths (`x` solid, `y` dashed, one colour per point) | Fig. 3 right |
+//! | `fig4_final_clouds.svg` | final tip positions (left column) and velocities (right column) of all samples for PP1 (a, b), PP2 (c, d) and PP3 (e, f), coloured by `P`, on common axes per column | Fig. 4 |
+//!
+//! Colours follow the paper: PP1 red, PP2 green, PP3 magenta, the deterministic point blue.
+//! The sample clouds are drawn in order of increasing probability (the likeliest on top) with
+//! one colour scale per figure, `0 … max P`.
+//!
+//! Figure 1 shows the weights of the grid nodes (the paper's `P_kl`, its eq. 10), each as a
+//! cell centred at its node and reaching halfway to the neighbouring nodes; it is only written
+//! when the problem has exactly two uncertain components. Figures 2 and 4 re-simulate every
+//! sample under the respective controls ([`SampledObjectives::final_states`]); figure 3 right
+//! simulates the nominal system once per marked point.
+//!
+//! PP1–PP3 are chosen by [`marked_points`]:
+//! - **PP1**: among the front points that dominate the deterministic point (no worse in both
+//!   objectives), the one closest to it in normalized objective space (`J / J(u_det)`); if none
+//!   dominates it, the closest front point. (The paper: "dominated by a less expensive control
+//!   belonging to the closest point on the Pareto front".)
+//! - **PP3**: the point of highest control effort (the high-effort end of the front).
+//! - **PP2**: the point strictly between PP1 and PP3 (in effort) closest to the middle of the
+//!   front between them, measured by arc length in normalized objective space.
+
+use std::error::Error as StdError;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::error::Error;
+use crate::mechanics::robot_arm::{tip, tip_velocity, TipTask, TwoLinkArm};
+use crate::moo::{samples_of, FrontState, SampledObjectives};
+use crate::problem_file::ProblemFile;
+use crate::uncertainty::Samples;
+use crate::vi::{Trajectory, VariationalIntegrator};
+
+/// File name of figure 1 (probability of the grid cells).
+pub const FIG1: &str = "fig1_probability.svg";
+/// File name of figure 2 (final states under the deterministic control).
+pub const FIG2: &str = "fig2_final_states_deterministic.svg";
+/// File name of figure 3 left (the front).
+pub const FIG3_FRONT: &str = "fig3_front.svg";
+/// File name of figure 3 right (nominal tip trajectories of PP1–PP3).
+pub const FIG3_TRAJECTORIES: &str = "fig3_trajectories.svg";
+/// File name of figure 4 (final-state clouds of PP1–PP3).
+pub const FIG4: &str = "fig4_final_clouds.svg";
+
+/// Colours of PP1, PP2, PP3 (red, green, magenta as in the paper).
+const PP_COLOURS: [RGBColor; 3] = [
+    RGBColor(220, 0, 0),
+    RGBColor(0, 150, 0),
+    RGBColor(200, 0, 200),
+];
+/// Colour of the deterministic solution.
+const DET_COLOUR: RGBColor = RGBColor(0, 0, 230);
+const FONT: &str = "sans-serif";
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+type DrawResult<T = ()> = Result<T, Box<dyn StdError>>;
+
+/// Indices into `state.points` of PP1, PP2 and PP3 (see the module docs for the rule), or
+/// `None` for a front without points. With fewer than three points, or no point of more effort
+/// than PP1, some of the three coincide.
+pub fn marked_points(state: &FrontState) -> Option<[usize; 3]> {
+    if state.points.is_empty() {
+        return None;
+    }
+    let norm = state.normalization;
+    let s: Vec<[f64; 2]> = state
+        .points
+        .iter()
+        .map(|p| norm.apply([p.j1, p.j2]))
+        .collect();
+    let det = &state.deterministic;
+    let s_det = norm.apply([det.j1, det.j2]);
+    let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let closest = |candidates: &mut dyn Iterator<Item = usize>| {
+        candidates.min_by(|&a, &b| dist(s[a], s_det).total_cmp(&dist(s[b], s_det)))
+    };
+    let dominating = |&i: &usize| state.points[i].j1 <= det.j1 && state.points[i].j2 <= det.j2;
+    let n = state.points.len();
+    let pp1 = closest(&mut (0..n).filter(dominating)).or(closest(&mut (0..n)))?;
+    // order along the front by effort
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| state.points[a].j1.total_cmp(&state.points[b].j1));
+    let pp3 = *order.last()?;
+    let start = order.iter().position(|&i| i == pp1)?;
+    let end = order.len() - 1;
+    // arc length from PP1 along the effort-ordered points
+    let mut arc = vec![0.0; order.len()];
+    for k in start + 1..=end {
+        arc[k] = arc[k - 1] + dist(s[order[k - 1]], s[order[k]]);
+    }
+    let middle = 0.5 * arc[end];
+    let inner = if end > start + 1 {
+        start + 1..end
+    } else {
+        start..end + 1
+    };
+    let pp2 = inner
+        .min_by(|&a, &b| (arc[a] - middle).abs().total_cmp(&(arc[b] - middle).abs()))
+        .map(|k| order[k])?;
+    Some([pp1, pp2, pp3])
+}
+
+/// Final tip positions and velocities of every sample under one control sequence.
+struct Cloud {
+    tips: Vec<[f64; 2]>,
+    velocities: Vec<[f64; 2]>,
+}
+
+/// The simulations behind the figures.
+struct Simulator<'a> {
+    objectives: SampledObjectives<'a, TwoLinkArm, TipTask, 2>,
+    nominal: Vec<f64>,
+    h: f64,
+}
+
+impl Simulator<'_> {
+    fn check(&self, u: &[f64]) -> Result<(), Error> {
+        let expected = self.objectives.num_controls();
+        if u.len() != expected {
+            return Err(Error::Dimension {
+                what: "controls of a front point".into(),
+                expected,
+                got: u.len(),
+            });
+        }
+        Ok(())
+    }
+
+    fn cloud(&mut self, u: &[f64]) -> Result<Cloud, Error> {
+        self.check(u)?;
+        let finals = self
+            .objectives
+            .final_states(u)
+            .map_err(|e| Error::Simulation(e.to_string()))?;
+        let params = &self.objectives.samples.params;
+        Ok(Cloud {
+            tips: finals
+                .iter()
+                .zip(params)
+                .map(|((q, _), p)| tip(q, p))
+                .collect(),
+            velocities: finals
+                .iter()
+                .zip(params)
+                .map(|((q, v), p)| tip_velocity(q, v, p))
+                .collect(),
+        })
+    }
+
+    /// `(t_k, tip(q_k))` at the nominal parameters.
+    fn nominal_tip(&self, u: &[f64]) -> Result<Vec<(f64, [f64; 2])>, Error> {
+        self.check(u)?;
+        let o = &self.objectives;
+        let mut traj = Trajectory::new(o.intervals);
+        o.integ
+            .simulate(&o.q0, &o.qdot0, u, &self.nominal, &mut traj)
+            .map_err(|e| Error::Simulation(e.to_string()))?;
+        Ok(traj
+            .q
+            .iter()
+            .enumerate()
+            .map(|(k, q)| (k as f64 * self.h, tip(q, &self.nominal)))
+            .collect())
+    }
+}
+
+/// Write all figures for `state` (computed for `pf`) into `out`; returns the files written.
+pub fn write_all(pf: &ProblemFile, state: &FrontState, out: &Path) -> Result<Vec<PathBuf>, Error> {
+    let samples = samples_of(pf);
+    if samples.len() != state.samples {
+        return Err(Error::InvalidProblem(format!(
+            "the front has {} samples, the problem file {}",
+            state.samples,
+            samples.len()
+        )));
+    }
+    let marked = marked_points(state)
+        .ok_or_else(|| Error::InvalidProblem("the front has no points to plot".into()))?;
+    let arm = pf.system.two_link();
+    let task = pf.ocp.task();
+    let spec = pf.ocp_spec()?;
+    let h = spec.t_final / spec.intervals as f64;
+    let integ = VariationalIntegrator::new(&arm, h, pf.ocp.newton);
+    let mut sim = Simulator {
+        objectives: SampledObjectives::new(
+            integ,
+            &task,
+            spec.q0,
+            spec.qdot0,
+            &samples,
+            spec.intervals,
+        ),
+        nominal: spec.params.clone(),
+        h,
+    };
+    let goal = Goal {
+        position: task.target,
+        velocity: task.target_velocity,
+    };
+    let det_cloud = sim.cloud(&state.deterministic.controls)?;
+    let mut clouds = Vec::new();
+    let mut trajectories = Vec::new();
+    for &i in &marked {
+        clouds.push(sim.cloud(&state.points[i].controls)?);
+        trajectories.push(sim.nominal_tip(&state.points[i].controls)?);
+    }
+    let weights = Weights::new(&samples);
+
+    let mut files = Vec::new();
+    if samples.names.len() == 2 {
+        files.push(render(&out.join(FIG1), (700, 600), |a| {
+            fig1(a, &samples, &weights)
+        })?);
+    }
+    files.push(render(&out.join(FIG2), (1150, 520), |a| {
+        fig2(a, &det_cloud, &weights, &goal)
+    })?);
+    files.push(render(&out.join(FIG3_FRONT), (800, 600), |a| {
+        fig3_front(a, state, &marked)
+    })?);
+    files.push(render(&out.join(FIG3_TRAJECTORIES), (800, 600), |a| {
+        fig3_trajectories(a, &trajectories, &goal, spec.t_final)
+    })?);
+    files.push(render(&out.join(FIG4), (1000, 1250), |a| {
+        fig4(a, &clouds, &weights, &goal)
+    })?);
+    Ok(files)
+}
+
+/// Draw into an SVG of `size` pixels and write it to `path` atomically.
+fn render(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Area) -> DrawResult,
+) -> Result<PathBuf, Error> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(Into::into)
+            .and_then(|_| draw(&root))
+            .and_then(|_| root.present().map_err(Into::into))
+            .map_err(|e| Error::Io {
+                path: path.display().to_string(),
+                source: std::io::Error::other(e.to_string()),
+            })?;
+    }
+    super::write_atomic(path, svg.as_bytes())?;
+    Ok(path.to_path_buf())
+}
+
+/// The goal state of the tip.
+struct Goal {
+    position: [f64; 2],
+    velocity: [f64; 2],
+}
+
+/// Sample weights with the drawing order (increasing weight) and the colour scale.
+struct Weights<'a> {
+    w: &'a [f64],
+    order: Vec<usize>,
+    max: f64,
+}
+
+impl<'a> Weights<'a> {
+    fn new(samples: &'a Samples) -> Self {
+        let w = &samples.weights[..];
+        let mut order: Vec<usize> = (0..w.len()).collect();
+        order.sort_by(|&a, &b| w[a].total_cmp(&w[b]));
+        let max = w.iter().copied().fold(0.0, f64::max);
+        Weights {
+            w,
+            order,
+            max: if max > 0.0 { max } else { 1.0 },
+        }
+    }
+
+    fn colour(&self, p: f64) -> RGBColor {
+        viridis(p / self.max)
+    }
+}
+
+/// The viridis colour map at `t ∈ [0, 1]` (linear between nine anchors of matplotlib's map).
+fn viridis(t: f64) -> RGBColor {
+    const ANCHORS: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let x = t.clamp(0.0, 1.0) * (ANCHORS.len() - 1) as f64;
+    let k = (x.floor() as usize).min(ANCHORS.len() - 2);
+    let f = x - k as f64;
+    let (a, b) = (ANCHORS[k], ANCHORS[k + 1]);
+    let mix = |u: u8, v: u8| (f64::from(u) + f * (f64::from(v) - f64::from(u))).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// A padded axis range covering `values`.
+fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    let width = (hi - lo).max(1e-9 * lo.abs().max(hi.abs())).max(1e-12);
+    (lo - pad * width, hi + pad * width)
+}
+
+/// A padded 2-d box covering `points`.
+fn bounds<'p>(points: impl Iterator<Item = &'p [f64; 2]> + Clone) -> [(f64, f64); 2] {
+    [
+        range(points.clone().map(|p| p[0]), 0.08),
+        range(points.map(|p| p[1]), 0.08),
+    ]
+}
+
+/// Tick labels with as many decimals as the tick spacing of `r` needs.
+fn tick_format(r: (f64, f64)) -> impl Fn(&f64) -> String {
+    let step = (r.1 - r.0) / 8.0;
+    let decimals = (-step.log10().floor()).clamp(0.0, 12.0) as usize;
+    let scientific = r.0.abs().max(r.1.abs()) < 1e-3;
+    move |v: &f64| {
+        if scientific {
+            format!("{v:.1e}")
+        } else {
+            format!("{v:.decimals$}")
+        }
+    }
+}
+
+/// A chart with title, axis labels and formatted ticks on `area`.
+fn chart<'a, 'b>(
+    area: &'a Area<'b>,
+    title: &str,
+    labels: (&str, &str),
+    [x, y]: [(f64, f64); 2],
+) -> DrawResult<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 18))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+    let (fx, fy) = (tick_format(x), tick_format(y));
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE.mix(0.0))
+        .x_desc(labels.0)
+        .y_desc(labels.1)
+        .x_labels(6)
+        .y_labels(8)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 15))
+        .draw()?;
+    Ok(chart)
+}
+
+/// Legend box in the upper right corner.
+fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, position: SeriesLabelPosition) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 13))
+        .draw()?;
+    Ok(())
+}
+
+/// A vertical colour scale `0 … max P` on `area`.
+fn colour_bar(area: &Area, weights: &Weights) -> DrawResult {
+    let mut chart = ChartBuilder::on(area)
+        .caption("P", (FONT, 16))
+        .margin_top(40)
+        .margin_bottom(60)
+        .margin_right(10)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..1.0, 0.0..weights.max)?;
+    let fy = tick_format((0.0, weights.max));
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_y_mesh()
+        .disable_x_axis()
+        .y_labels(8)
+        .y_label_formatter(&fy)
+        .label_style((FONT, 12))
+        .draw()?;
+    let steps = 100;
+    chart.draw_series((0..steps).map(|k| {
+        let (a, b) = (k as f64 / steps as f64, (k + 1) as f64 / steps as f64);
+        Rectangle::new(
+            [(0.0, a * weights.max), (1.0, b * weights.max)],
+            weights.colour(a * weights.max).filled(),
+        )
+    }))?;
+    Ok(())
+}
+
+/// Split off a colour bar on the right of `area`; returns the rest.
+fn with_colour_bar<'b>(area: &Area<'b>, weights: &Weights) -> DrawResult<Area<'b>> {
+    let (w, _) = area.dim_in_pixel();
+    let (main, bar) = area.split_horizontally(w.saturating_sub(120));
+    colour_bar(&bar, weights)?;
+    Ok(main)
+}
+
+/// The weight of every grid cell, coloured (paper's Fig. 1 right).
+fn fig1(area: &Area, samples: &Samples, weights: &Weights) -> DrawResult {
+    let main = with_colour_bar(area, weights)?;
+    let axes: Vec<Vec<f64>> = (0..2)
+        .map(|c| {
+            let mut v: Vec<f64> = samples.coords.iter().map(|x| x[c]).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        })
+        .collect();
+    // cell of a node: halfway to its neighbours (a half spacing beyond the ends)
+    let cell = |axis: &[f64], x: f64| -> (f64, f64) {
+        let k = axis.partition_point(|&a| a < x);
+        let spacing = if axis.len() > 1 {
+            (axis[axis.len() - 1] - axis[0]) / (axis.len() - 1) as f64
+        } else {
+            1e-3 * x.abs().max(1.0)
+        };
+        let lo = if k > 0 {
+            0.5 * (axis[k - 1] + x)
+        } else {
+            x - 0.5 * spacing
+        };
+        let hi = if k + 1 < axis.len() {
+            0.5 * (axis[k + 1] + x)
+        } else {
+            x + 0.5 * spacing
+        };
+        (lo, hi)
+    };
+    let extent = |c: usize| {
+        let (a, b) = (axes[c][0], axes[c][axes[c].len() - 1]);
+        (cell(&axes[c], a).0, cell(&axes[c], b).1)
+    };
+    let title = format!(
+        "Probability P of the grid cells ({} × {} nodes)",
+        axes[0].len(),
+        axes[1].len()
+    );
+    let names = (samples.names[0].as_str(), samples.names[1].as_str());
+    let mut chart = chart(&main, &title, names, [extent(0), extent(1)])?;
+    chart.draw_series(samples.coords.iter().zip(weights.w).map(|(x, &p)| {
+        let (x0, x1) = cell(&axes[0], x[0]);
+        let (y0, y1) = cell(&axes[1], x[1]);
+        Rectangle::new([(x0, y0), (x1, y1)], weights.colour(p).filled())
+    }))?;
+    Ok(())
+}
+
+/// One cloud of sample points coloured by probability, with the goal marked.
+fn cloud_panel(
+    area: &Area,
+    title: &str,
+    labels: (&str, &str),
+    box_: [(f64, f64); 2],
+    points: &[[f64; 2]],
+    weights: &Weights,
+    goal: [f64; 2],
+) -> DrawResult {
+    let mut chart = chart(area, title, labels, box_)?;
+    chart
+        .draw_series(weights.order.iter().map(|&j| {
+            Circle::new(
+                (points[j][0], points[j][1]),
+                3,
+                weights.colour(weights.w[j]).filled(),
+            )
+        }))?
+        .label("samples (colour: P)")
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, weights.colour(weights.max).filled()));
+    chart
+        .draw_series(std::iter::once(Cross::new(
+            (goal[0], goal[1]),
+            8,
+            BLACK.stroke_width(2),
+        )))?
+        .label(format!("goal ({}, {})", goal[0], goal[1]))
+        .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+const TIP_LABELS: (&str, &str) = ("tip x (m)", "tip y (m)");
+const VELOCITY_LABELS: (&str, &str) = ("tip velocity x (m/s)", "tip velocity y (m/s)");
+
+/// Position and velocity boxes covering `clouds` and the goal.
+fn cloud_bounds(clouds: &[&Cloud], goal: &Goal) -> [[(f64, f64); 2]; 2] {
+    let tips = clouds.iter().flat_map(|c| &c.tips).chain([&goal.position]);
+    let vels = clouds
+        .iter()
+        .flat_map(|c| &c.velocities)
+        .chain([&goal.velocity]);
+    [bounds(tips), bounds(vels)]
+}
+
+/// Final states under the deterministic control (paper's Fig. 2).
+fn fig2(area: &Area, cloud: &Cloud, weights: &Weights, goal: &Goal) -> DrawResult {
+    let main = with_colour_bar(area, weights)?;
+    let panels = main.split_evenly((1, 2));
+    let [bt, bv] = cloud_bounds(&[cloud], goal);
+    let what = "under the deterministic control";
+    cloud_panel(
+        &panels[0],
+        &format!("Final tip positions {what}"),
+        TIP_LABELS,
+        bt,
+        &cloud.tips,
+        weights,
+        goal.position,
+    )?;
+    cloud_panel(
+        &panels[1],
+        &format!("Final tip velocities {what}"),
+        VELOCITY_LABELS,
+        bv,
+        &cloud.velocities,
+        weights,
+        goal.velocity,
+    )
+}
+
+/// Final-state clouds of PP1–PP3 on common axes (paper's Fig. 4).
+fn fig4(area: &Area, clouds: &[Cloud], weights: &Weights, goal: &Goal) -> DrawResult {
+    let main = with_colour_bar(area, weights)?;
+    let panels = main.split_evenly((clouds.len(), 2));
+    let all: Vec<&Cloud> = clouds.iter().collect();
+    let [bt, bv] = cloud_bounds(&all, goal);
+    for (i, cloud) in clouds.iter().enumerate() {
+        let (a, b) = ((b'a' + 2 * i as u8) as char, (b'b' + 2 * i as u8) as char);
+        let pp = i + 1;
+        cloud_panel(
+            &panels[2 * i],
+            &format!("({a}) PP{pp}: final tip positions"),
+            TIP_LABELS,
+            bt,
+            &cloud.tips,
+            weights,
+            goal.position,
+        )?;
+        cloud_panel(
+            &panels[2 * i + 1],
+            &format!("({b}) PP{pp}: final tip velocities"),
+            VELOCITY_LABELS,
+            bv,
+            &cloud.velocities,
+            weights,
+            goal.velocity,
+        )?;
+    }
+    Ok(())
+}
+
+/// The front with the deterministic point and PP1–PP3 (paper's Fig. 3 left).
+fn fig3_front(area: &Area, state: &FrontState, marked: &[usize; 3]) -> DrawResult {
+    let det = &state.deterministic;
+    let mut front: Vec<(f64, f64)> = state.points.iter().map(|p| (p.j1, p.j2)).collect();
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let all = || front.iter().copied().chain([(det.j1, det.j2)]);
+    let box_ = [
+        range(all().map(|p| p.0), 0.08),
+        range(all().map(|p| p.1), 0.08),
+    ];
+    let labels = ("J1: control effort", "J2: mean squared terminal miss");
+    let mut chart = chart(area, "Pareto front (reference-point method)", labels, box_)?;
+    chart
+        .draw_series(LineSeries::new(
+            front.iter().copied(),
+            BLACK.stroke_width(2),
+        ))?
+        .label(format!("Pareto front ({} points)", front.len()))
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    chart.draw_series(front.iter().map(|&p| Circle::new(p, 3, BLACK.filled())))?;
+    chart
+        .draw_series(std::iter::once(Cross::new(
+            (det.j1, det.j2),
+            8,
+            DET_COLOUR.stroke_width(3),
+        )))?
+        .label("deterministic DMOC solution")
+        .legend(|(x, y)| Cross::new((x + 10, y), 5, DET_COLOUR.stroke_width(3)));
+    for (k, &i) in marked.iter().enumerate() {
+        let (p, c) = (&state.points[i], PP_COLOURS[k]);
+        let name = format!("PP{}", k + 1);
+        chart
+            .draw_series(std::iter::once(
+                EmptyElement::at((p.j1, p.j2))
+                    + Circle::new((0, 0), 8, c.stroke_width(3))
+                    + Text::new(name.clone(), (10, -22), (FONT, 15).into_font().color(&c)),
+            ))?
+            .label(format!("{name}: J1 {:.4}, J2 {:.3e}", p.j1, p.j2))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.stroke_width(3)));
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+/// Nominal tip coordinates over time of PP1–PP3 (paper's Fig. 3 right).
+fn fig3_trajectories(
+    area: &Area,
+    trajectories: &[Vec<(f64, [f64; 2])>],
+    goal: &Goal,
+    t_final: f64,
+) -> DrawResult {
+    let values = trajectories
+        .iter()
+        .flatten()
+        .flat_map(|(_, x)| *x)
+        .chain(goal.position);
+    let box_ = [(0.0, t_final), range(values, 0.05)];
+    let title = "Tip at nominal lengths for PP1–PP3 (x solid, y dashed)";
+    let mut chart = chart(area, title, ("time t (s)", "tip coordinate (m)"), box_)?;
+    for (k, traj) in trajectories.iter().enumerate() {
+        let c = PP_COLOURS[k];
+        let pp = k + 1;
+        chart
+            .draw_series(LineSeries::new(
+                traj.iter().map(|(t, x)| (*t, x[0])),
+                c.stroke_width(2),
+            ))?
+            .label(format!("PP{pp}: tip x"))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart
+            .draw_series(DashedLineSeries::new(
+                traj.iter().map(|(t, x)| (*t, x[1])),
+                8,
+                5,
+                c.stroke_width(2),
+            ))?
+            .label(format!("PP{pp}: tip y"))
+            .legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new([(0, 0), (7, 0)], c.stroke_width(2))
+                    + PathElement::new([(12, 0), (20, 0)], c.stroke_width(2))
+            });
+    }
+    chart
+        .draw_series(
+            goal.position
+                .map(|g| Cross::new((t_final, g), 7, BLACK.stroke_width(2))),
+        )?
+        .label(format!(
+            "goal at t_f: x = {}, y = {}",
+            goal.position[0], goal.position[1]
+        ))
+        .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
