@@ -323,6 +323,11 @@ fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     (lo - pad * width, hi + pad * width)
 }
 
+/// `r` extended upwards by `fraction` of its width (room for a legend above the data).
+fn headroom(r: (f64, f64), fraction: f64) -> (f64, f64) {
+    (r.0, r.1 + fraction * (r.1 - r.0))
+}
+
 /// A padded 2-d box covering `points`.
 fn bounds<'p>(points: impl Iterator<Item = &'p [f64; 2]> + Clone) -> [(f64, f64); 2] {
     [
@@ -337,10 +342,15 @@ fn tick_format(r: (f64, f64)) -> impl Fn(&f64) -> String {
     let decimals = (-step.log10().floor()).clamp(0.0, 12.0) as usize;
     let scientific = r.0.abs().max(r.1.abs()) < 1e-3;
     move |v: &f64| {
-        if scientific {
+        let text = if scientific {
             format!("{v:.1e}")
         } else {
             format!("{v:.decimals$}")
+        };
+        // no "-0.00" for a tick at zero
+        match text.strip_prefix('-') {
+            Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+            _ => text,
         }
     }
 }
@@ -353,10 +363,11 @@ fn chart<'a, 'b>(
     [x, y]: [(f64, f64); 2],
 ) -> DrawResult<Chart<'a, 'b>> {
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 18))
+        .caption(title, (FONT, 20))
         .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(75)
+        .margin_right(24)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
         .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
     let (fx, fy) = (tick_format(x), tick_format(y));
     chart
@@ -368,8 +379,8 @@ fn chart<'a, 'b>(
         .y_labels(8)
         .x_label_formatter(&fx)
         .y_label_formatter(&fy)
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 15))
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
         .draw()?;
     Ok(chart)
 }
@@ -381,7 +392,7 @@ fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, position: SeriesLabelPosition) 
         .position(position)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .label_font((FONT, 13))
+        .label_font((FONT, 15))
         .draw()?;
     Ok(())
 }
@@ -485,25 +496,44 @@ fn cloud_panel(
     goal: [f64; 2],
 ) -> DrawResult {
     let mut chart = chart(area, title, labels, box_)?;
-    chart
-        .draw_series(weights.order.iter().map(|&j| {
-            Circle::new(
-                (points[j][0], points[j][1]),
-                3,
-                weights.colour(weights.w[j]).filled(),
-            )
-        }))?
-        .label("samples (colour: P)")
-        .legend(|(x, y)| Circle::new((x + 10, y), 3, weights.colour(weights.max).filled()));
-    chart
-        .draw_series(std::iter::once(Cross::new(
-            (goal[0], goal[1]),
-            8,
-            BLACK.stroke_width(2),
-        )))?
-        .label(format!("goal ({}, {})", goal[0], goal[1]))
-        .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
-    legend(&mut chart, SeriesLabelPosition::UpperRight)
+    chart.draw_series(weights.order.iter().map(|&j| {
+        let c = weights.colour(weights.w[j]);
+        Circle::new((points[j][0], points[j][1]), 3, c.filled())
+    }))?;
+    chart.draw_series(goal_marker((goal[0], goal[1])))?;
+    Ok(())
+}
+
+/// The goal as a black cross on a white halo (visible on top of the clouds).
+fn goal_marker<C: Copy>(at: C) -> [Cross<C, i32>; 2] {
+    [
+        Cross::new(at, 9, WHITE.stroke_width(6)),
+        Cross::new(at, 9, BLACK.stroke_width(2)),
+    ]
+}
+
+/// A legend strip across the top of a cloud figure (sample colours, goal marker); returns the
+/// rest of `area`.
+fn with_cloud_legend<'b>(area: &Area<'b>, weights: &Weights) -> DrawResult<Area<'b>> {
+    let (strip, rest) = area.split_vertically(34);
+    let font = (FONT, 16).into_font();
+    let y = 17;
+    strip.draw(&Circle::new(
+        (80, y),
+        4,
+        weights.colour(weights.max).filled(),
+    ))?;
+    strip.draw(&Circle::new((94, y), 4, weights.colour(0.0).filled()))?;
+    strip.draw(&Text::new(
+        "final state of one sample, coloured by its probability P (scale at the right)",
+        (106, y - 7),
+        font.clone(),
+    ))?;
+    for m in goal_marker((700, y)) {
+        strip.draw(&m)?;
+    }
+    strip.draw(&Text::new("goal state", (716, y - 7), font))?;
+    Ok(rest)
 }
 
 const TIP_LABELS: (&str, &str) = ("tip x (m)", "tip y (m)");
@@ -521,7 +551,7 @@ fn cloud_bounds(clouds: &[&Cloud], goal: &Goal) -> [[(f64, f64); 2]; 2] {
 
 /// Final states under the deterministic control (paper's Fig. 2).
 fn fig2(area: &Area, cloud: &Cloud, weights: &Weights, goal: &Goal) -> DrawResult {
-    let main = with_colour_bar(area, weights)?;
+    let main = with_colour_bar(&with_cloud_legend(area, weights)?, weights)?;
     let panels = main.split_evenly((1, 2));
     let [bt, bv] = cloud_bounds(&[cloud], goal);
     let what = "under the deterministic control";
@@ -547,7 +577,7 @@ fn fig2(area: &Area, cloud: &Cloud, weights: &Weights, goal: &Goal) -> DrawResul
 
 /// Final-state clouds of PP1–PP3 on common axes (paper's Fig. 4).
 fn fig4(area: &Area, clouds: &[Cloud], weights: &Weights, goal: &Goal) -> DrawResult {
-    let main = with_colour_bar(area, weights)?;
+    let main = with_colour_bar(&with_cloud_legend(area, weights)?, weights)?;
     let panels = main.split_evenly((clouds.len(), 2));
     let all: Vec<&Cloud> = clouds.iter().collect();
     let [bt, bv] = cloud_bounds(&all, goal);
@@ -584,7 +614,7 @@ fn fig3_front(area: &Area, state: &FrontState, marked: &[usize; 3]) -> DrawResul
     let all = || front.iter().copied().chain([(det.j1, det.j2)]);
     let box_ = [
         range(all().map(|p| p.0), 0.08),
-        range(all().map(|p| p.1), 0.08),
+        headroom(range(all().map(|p| p.1), 0.08), 0.35),
     ];
     let labels = ("J1: control effort", "J2: mean squared terminal miss");
     let mut chart = chart(area, "Pareto front (reference-point method)", labels, box_)?;
@@ -631,37 +661,33 @@ fn fig3_trajectories(
         .flatten()
         .flat_map(|(_, x)| *x)
         .chain(goal.position);
-    let box_ = [(0.0, t_final), range(values, 0.05)];
+    let box_ = [(0.0, t_final), headroom(range(values, 0.05), 0.3)];
     let title = "Tip at nominal lengths for PP1–PP3 (x solid, y dashed)";
     let mut chart = chart(area, title, ("time t (s)", "tip coordinate (m)"), box_)?;
     for (k, traj) in trajectories.iter().enumerate() {
-        let c = PP_COLOURS[k];
-        let pp = k + 1;
+        let c = PP_COLOURS[k].stroke_width(2);
+        chart.draw_series(DashedLineSeries::new(
+            traj.iter().map(|(t, x)| (*t, x[1])),
+            8,
+            5,
+            c,
+        ))?;
         chart
-            .draw_series(LineSeries::new(
-                traj.iter().map(|(t, x)| (*t, x[0])),
-                c.stroke_width(2),
-            ))?
-            .label(format!("PP{pp}: tip x"))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
-        chart
-            .draw_series(DashedLineSeries::new(
-                traj.iter().map(|(t, x)| (*t, x[1])),
-                8,
-                5,
-                c.stroke_width(2),
-            ))?
-            .label(format!("PP{pp}: tip y"))
+            .draw_series(LineSeries::new(traj.iter().map(|(t, x)| (*t, x[0])), c))?
+            .label(format!("PP{}: tip x (solid), tip y (dashed)", k + 1))
             .legend(move |(x, y)| {
                 EmptyElement::at((x, y))
-                    + PathElement::new([(0, 0), (7, 0)], c.stroke_width(2))
-                    + PathElement::new([(12, 0), (20, 0)], c.stroke_width(2))
+                    + PathElement::new([(0, -3), (20, -3)], c)
+                    + PathElement::new([(0, 3), (7, 3)], c)
+                    + PathElement::new([(12, 3), (20, 3)], c)
             });
     }
     chart
         .draw_series(
             goal.position
-                .map(|g| Cross::new((t_final, g), 7, BLACK.stroke_width(2))),
+                .map(|g| goal_marker((t_final, g)))
+                .into_iter()
+                .flatten(),
         )?
         .label(format!(
             "goal at t_f: x = {}, y = {}",
