@@ -414,7 +414,7 @@ fn colour_bar(area: &Area, weights: &Weights) -> DrawResult {
         .disable_x_axis()
         .y_labels(8)
         .y_label_formatter(&fy)
-        .label_style((FONT, 12))
+        .label_style((FONT, 14))
         .draw()?;
     let steps = 100;
     chart.draw_series((0..steps).map(|k| {
@@ -695,4 +695,132 @@ fn fig3_trajectories(
         ))
         .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
     legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::moo::{ObjectivePoint, ParetoPoint, ParetoSettings};
+    use crate::nlp::Status;
+    use crate::solver::SolverKind;
+
+    /// A front through `points` (J1, J2) with the deterministic point `det`.
+    fn front(det: (f64, f64), points: &[(f64, f64)]) -> FrontState {
+        let mut s = FrontState::new(
+            "test",
+            SolverKind::Ipopt,
+            1,
+            ParetoSettings::default(),
+            ObjectivePoint {
+                j1: det.0,
+                j2: det.1,
+                controls: Vec::new(),
+            },
+            0.0,
+        )
+        .unwrap();
+        for (k, &(j1, j2)) in points.iter().enumerate() {
+            s.points.push(ParetoPoint {
+                j1,
+                j2,
+                target: [0.0; 2],
+                target_normalized: [0.0; 2],
+                along: k as i32,
+                controls: Vec::new(),
+                status: Status::Optimal,
+                iterations: 0,
+                sample_passes: [0; 3],
+                pushes: 0,
+                time_s: 0.0,
+            });
+        }
+        s
+    }
+
+    fn dominates(p: &ParetoPoint, det: &ObjectivePoint) -> bool {
+        p.j1 <= det.j1 && p.j2 <= det.j2
+    }
+
+    #[test]
+    fn pp1_is_the_closest_dominating_point() {
+        // J2 falls with J1; the deterministic point (10, 1) lies above the front. The
+        // closest point overall is (10.2, 0.7) (more effort), the closest dominating one
+        // (9.5, 0.9).
+        let pts = [
+            (8.0, 1.5),
+            (9.0, 1.05),
+            (9.5, 0.9),
+            (10.2, 0.7),
+            (11.0, 0.5),
+            (12.0, 0.35),
+            (13.0, 0.3),
+        ];
+        let s = front((10.0, 1.0), &pts);
+        let [pp1, pp2, pp3] = marked_points(&s).unwrap();
+        assert_eq!(pp1, 2);
+        assert!(dominates(&s.points[pp1], &s.deterministic));
+        // every other dominating point is further away (normalized)
+        let d = |i: usize| {
+            let p = &s.points[i];
+            ((p.j1 / 10.0 - 1.0).powi(2) + (p.j2 - 1.0).powi(2)).sqrt()
+        };
+        for i in 0..pts.len() {
+            if dominates(&s.points[i], &s.deterministic) {
+                assert!(d(i) >= d(pp1));
+            }
+        }
+        assert_eq!(pp3, 6, "PP3 is the high-effort end");
+        assert!(s.points[pp1].j1 < s.points[pp2].j1 && s.points[pp2].j1 < s.points[pp3].j1);
+    }
+
+    #[test]
+    fn pp2_halves_the_arc_between_pp1_and_pp3() {
+        // straight front, unequal spacing: PP1 = (1, 3) dominates (1.05, 3.05); the arc from
+        // PP1 to PP3 = (4, 0) has its middle at (2.5, 1.5), nearest point (2.4, 1.6).
+        let pts = [
+            (0.5, 3.5),
+            (1.0, 3.0),
+            (1.2, 2.8),
+            (2.4, 1.6),
+            (3.9, 0.1),
+            (4.0, 0.0),
+        ];
+        let s = front((1.05, 3.05), &pts);
+        let m = marked_points(&s).unwrap();
+        assert_eq!(m, [1, 3, 5]);
+    }
+
+    #[test]
+    fn without_a_dominating_point_pp1_is_the_closest() {
+        // the deterministic point lies below the (badly approximated) front
+        let s = front((10.0, 0.8), &[(9.0, 2.0), (10.5, 0.9), (12.0, 0.6)]);
+        let m = marked_points(&s).unwrap();
+        assert!(!s.points.iter().any(|p| dominates(p, &s.deterministic)));
+        assert_eq!(m, [1, 1, 2], "nothing lies strictly between PP1 and PP3");
+    }
+
+    #[test]
+    fn single_point_and_empty_fronts() {
+        assert_eq!(marked_points(&front((1.0, 1.0), &[])), None);
+        assert_eq!(
+            marked_points(&front((1.0, 1.0), &[(0.9, 0.9)])),
+            Some([0, 0, 0])
+        );
+    }
+
+    #[test]
+    fn tick_labels_follow_the_spacing_and_hide_negative_zero() {
+        let f = tick_format((1.495, 1.505));
+        assert_eq!(f(&1.5), "1.500");
+        assert_eq!(f(&-0.0), "0.000");
+        assert_eq!(tick_format((-0.4, 0.6))(&-1e-17), "0.0");
+        assert_eq!(tick_format((0.0, 1e-4))(&5e-5), "5.0e-5");
+    }
+
+    #[test]
+    fn viridis_ends() {
+        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+        assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+        assert_eq!(viridis(7.0), viridis(1.0));
+    }
 }

@@ -1,0 +1,115 @@
+//! The figures of `dmoc pareto` for a short front on a small sample grid.
+
+use std::path::PathBuf;
+
+use dmoc::moo::{pareto_front, samples_of};
+use dmoc::problem_file::ProblemFile;
+use dmoc::report::figures::{self, marked_points};
+use dmoc::solver::SolverKind;
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dmoc-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn a_short_front_gives_all_figures_with_their_labels() {
+    let mut pf = ProblemFile::builtin();
+    for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
+        p.nodes = 5;
+    }
+    let mut pareto = pf.pareto.clone().unwrap_or_default();
+    pareto.points = 4;
+    pf.pareto = Some(pareto);
+    let kind = SolverKind::Ipopt;
+    let settings = pf.solver.settings(kind).unwrap();
+    let state = pareto_front(&pf, kind, &settings, None, |_, _| Ok(())).unwrap();
+    assert_eq!(state.samples, samples_of(&pf).len());
+    assert!(state.points.len() >= 3, "{} points", state.points.len());
+
+    let [pp1, pp2, pp3] = marked_points(&state).unwrap();
+    let det = &state.deterministic;
+    let dom = |i: usize| state.points[i].j1 <= det.j1 && state.points[i].j2 <= det.j2;
+    if (0..state.points.len()).any(dom) {
+        assert!(dom(pp1), "PP1 dominates the deterministic point");
+    }
+    let effort = |i: usize| state.points[i].j1;
+    assert!(effort(pp1) <= effort(pp2) && effort(pp2) <= effort(pp3));
+    assert!(state.points.iter().all(|p| p.j1 <= effort(pp3)));
+
+    let out = scratch_dir("figures");
+    let files = figures::write_all(&pf, &state, &out).unwrap();
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            figures::FIG1,
+            figures::FIG2,
+            figures::FIG3_FRONT,
+            figures::FIG3_TRAJECTORIES,
+            figures::FIG4
+        ]
+    );
+    let expect: [&[&str]; 5] = [
+        &["Probability P", "L1", "L2", "5 × 5 nodes"],
+        &[
+            "tip x (m)",
+            "tip velocity y (m/s)",
+            "deterministic",
+            "goal state",
+        ],
+        &[
+            "J1: control effort",
+            "J2: mean squared",
+            "PP1",
+            "PP2",
+            "PP3",
+            "deterministic DMOC",
+        ],
+        &["time t (s)", "PP1: tip x (solid)", "PP3", "goal at t_f"],
+        &[
+            "(a) PP1",
+            "(d) PP2",
+            "(f) PP3: final tip velocities",
+            "tip y (m)",
+        ],
+    ];
+    for (f, labels) in files.iter().zip(expect) {
+        let text = std::fs::read_to_string(f).unwrap();
+        assert!(text.starts_with("<svg"), "{} is no SVG", f.display());
+        assert!(
+            text.trim_end().ends_with("</svg>"),
+            "{} is cut",
+            f.display()
+        );
+        for l in labels {
+            assert!(text.contains(l), "{} lacks {l:?}", f.display());
+        }
+    }
+    // the clouds show every sample: 25 per panel, six panels
+    let fig4 = std::fs::read_to_string(&files[4]).unwrap();
+    assert!(fig4.matches("<circle").count() >= 6 * 25);
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn figures_refuse_a_front_of_another_sample_set() {
+    let pf = ProblemFile::builtin();
+    let mut small = pf.clone();
+    for p in &mut small.uncertainty.as_mut().unwrap().parameters {
+        p.nodes = 3;
+    }
+    let mut pareto = small.pareto.clone().unwrap_or_default();
+    pareto.points = 1;
+    small.pareto = Some(pareto);
+    let kind = SolverKind::Ipopt;
+    let settings = small.solver.settings(kind).unwrap();
+    let state = pareto_front(&small, kind, &settings, None, |_, _| Ok(())).unwrap();
+    let out = scratch_dir("figures-mismatch");
+    let err = figures::write_all(&pf, &state, &out).unwrap_err();
+    assert!(err.to_string().contains("samples"), "{err}");
+}
