@@ -2,10 +2,25 @@
 
 use std::path::PathBuf;
 
-use dmoc::moo::{pareto_front, samples_of};
+use dmoc::moo::{pareto_front, samples_of, FrontState};
 use dmoc::problem_file::ProblemFile;
 use dmoc::report::figures::{self, marked_points};
 use dmoc::solver::SolverKind;
+
+/// The robot arm on a `nodes × nodes` grid with a front of (up to) `points` points.
+fn small_front(nodes: usize, points: usize) -> (ProblemFile, FrontState) {
+    let mut pf = ProblemFile::builtin();
+    for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
+        p.nodes = nodes;
+    }
+    let mut pareto = pf.pareto.clone().unwrap_or_default();
+    pareto.points = points;
+    pf.pareto = Some(pareto);
+    let kind = SolverKind::Ipopt;
+    let settings = pf.solver.settings(kind).unwrap();
+    let state = pareto_front(&pf, kind, &settings, None, |_, _| Ok(())).unwrap();
+    (pf, state)
+}
 
 fn scratch_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("dmoc-{name}-{}", std::process::id()));
@@ -15,16 +30,7 @@ fn scratch_dir(name: &str) -> PathBuf {
 
 #[test]
 fn a_short_front_gives_all_figures_with_their_labels() {
-    let mut pf = ProblemFile::builtin();
-    for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
-        p.nodes = 5;
-    }
-    let mut pareto = pf.pareto.clone().unwrap_or_default();
-    pareto.points = 4;
-    pf.pareto = Some(pareto);
-    let kind = SolverKind::Ipopt;
-    let settings = pf.solver.settings(kind).unwrap();
-    let state = pareto_front(&pf, kind, &settings, None, |_, _| Ok(())).unwrap();
+    let (pf, state) = small_front(5, 4);
     assert_eq!(state.samples, samples_of(&pf).len());
     assert!(state.points.len() >= 3, "{} points", state.points.len());
 
@@ -99,16 +105,7 @@ fn a_short_front_gives_all_figures_with_their_labels() {
 #[test]
 fn figures_refuse_a_front_of_another_sample_set() {
     let pf = ProblemFile::builtin();
-    let mut small = pf.clone();
-    for p in &mut small.uncertainty.as_mut().unwrap().parameters {
-        p.nodes = 3;
-    }
-    let mut pareto = small.pareto.clone().unwrap_or_default();
-    pareto.points = 1;
-    small.pareto = Some(pareto);
-    let kind = SolverKind::Ipopt;
-    let settings = small.solver.settings(kind).unwrap();
-    let state = pareto_front(&small, kind, &settings, None, |_, _| Ok(())).unwrap();
+    let (_, state) = small_front(3, 1);
     let out = scratch_dir("figures-mismatch");
     let err = figures::write_all(&pf, &state, &out).unwrap_err();
     assert!(err.to_string().contains("samples"), "{err}");

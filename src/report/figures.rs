@@ -549,29 +549,43 @@ fn cloud_bounds(clouds: &[&Cloud], goal: &Goal) -> [[(f64, f64); 2]; 2] {
     [bounds(tips), bounds(vels)]
 }
 
-/// Final states under the deterministic control (paper's Fig. 2).
-fn fig2(area: &Area, cloud: &Cloud, weights: &Weights, goal: &Goal) -> DrawResult {
-    let main = with_colour_bar(&with_cloud_legend(area, weights)?, weights)?;
-    let panels = main.split_evenly((1, 2));
-    let [bt, bv] = cloud_bounds(&[cloud], goal);
-    let what = "under the deterministic control";
+/// A position panel and a velocity panel of one cloud, titled `titles`.
+fn cloud_panels(
+    panels: [&Area; 2],
+    titles: [String; 2],
+    cloud: &Cloud,
+    [bt, bv]: [[(f64, f64); 2]; 2],
+    weights: &Weights,
+    goal: &Goal,
+) -> DrawResult {
+    let [tt, tv] = titles;
     cloud_panel(
-        &panels[0],
-        &format!("Final tip positions {what}"),
+        panels[0],
+        &tt,
         TIP_LABELS,
         bt,
         &cloud.tips,
         weights,
         goal.position,
     )?;
-    cloud_panel(
-        &panels[1],
-        &format!("Final tip velocities {what}"),
-        VELOCITY_LABELS,
-        bv,
-        &cloud.velocities,
+    let (points, at) = (&cloud.velocities, goal.velocity);
+    cloud_panel(panels[1], &tv, VELOCITY_LABELS, bv, points, weights, at)
+}
+
+/// Final states under the deterministic control (paper's Fig. 2).
+fn fig2(area: &Area, cloud: &Cloud, weights: &Weights, goal: &Goal) -> DrawResult {
+    let main = with_colour_bar(&with_cloud_legend(area, weights)?, weights)?;
+    let panels = main.split_evenly((1, 2));
+    let titles = ["positions", "velocities"]
+        .map(|w| format!("Final tip {w} under the deterministic control"));
+    let bounds = cloud_bounds(&[cloud], goal);
+    cloud_panels(
+        [&panels[0], &panels[1]],
+        titles,
+        cloud,
+        bounds,
         weights,
-        goal.velocity,
+        goal,
     )
 }
 
@@ -580,28 +594,13 @@ fn fig4(area: &Area, clouds: &[Cloud], weights: &Weights, goal: &Goal) -> DrawRe
     let main = with_colour_bar(&with_cloud_legend(area, weights)?, weights)?;
     let panels = main.split_evenly((clouds.len(), 2));
     let all: Vec<&Cloud> = clouds.iter().collect();
-    let [bt, bv] = cloud_bounds(&all, goal);
+    let bounds = cloud_bounds(&all, goal);
     for (i, cloud) in clouds.iter().enumerate() {
-        let (a, b) = ((b'a' + 2 * i as u8) as char, (b'b' + 2 * i as u8) as char);
-        let pp = i + 1;
-        cloud_panel(
-            &panels[2 * i],
-            &format!("({a}) PP{pp}: final tip positions"),
-            TIP_LABELS,
-            bt,
-            &cloud.tips,
-            weights,
-            goal.position,
-        )?;
-        cloud_panel(
-            &panels[2 * i + 1],
-            &format!("({b}) PP{pp}: final tip velocities"),
-            VELOCITY_LABELS,
-            bv,
-            &cloud.velocities,
-            weights,
-            goal.velocity,
-        )?;
+        let letters = [2 * i, 2 * i + 1].map(|k| char::from(b'a' + k as u8));
+        let titles = [("positions", letters[0]), ("velocities", letters[1])]
+            .map(|(w, l)| format!("({l}) PP{}: final tip {w}", i + 1));
+        let pair = [&panels[2 * i], &panels[2 * i + 1]];
+        cloud_panels(pair, titles, cloud, bounds, weights, goal)?;
     }
     Ok(())
 }
