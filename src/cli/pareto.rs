@@ -1,5 +1,6 @@
-//! `dmoc pareto [FILE.toml] [--solver S] [--points N] [--out DIR] [--resume DIR]`:
-//! the robot-arm Pareto front under uncertainty (the paper's main result).
+//! `dmoc pareto [FILE.toml] [--solver S] [--points N] [--out DIR] [--resume DIR] [--no-figures]`:
+//! the robot-arm Pareto front under uncertainty (the paper's main result), with its figures
+//! (`dmoc::report::figures`).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
