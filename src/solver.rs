@@ -60,6 +60,11 @@ impl SolverSettings {
         }
     }
 
+    /// Set the convergence tolerance of every solver (Ipopt's `tol`).
+    pub fn set_tolerance(&mut self, tol: f64) {
+        self.ipopt.tol = tol;
+    }
+
     /// Console output of the chosen solver on (`true`) or off.
     pub fn verbose(&mut self, on: bool) {
         self.ipopt.print_level = if on { 5 } else { 0 };

@@ -13,7 +13,8 @@
 //!    pushed further away (`T ← T − h₂ αᵢ/|αᵢ|`) and solved again.
 //! 4. The walk goes both ways from `P₀` (increasing effort first, then decreasing) until the
 //!    requested number of points, or until a step no longer moves along the front (its end).
-//!    Every solve is warm-started from its neighbour's controls.
+//!    Every solve is warm-started from its neighbours' controls (a secant predictor
+//!    `2uᵢ − u_{i−1}` once two points exist in that direction).
 //!
 //! After every accepted point the caller's hook runs (the CLI rewrites `front.json`
 //! atomically there), and a run can resume from a saved [`FrontState`].
@@ -310,7 +311,18 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> FrontDriver<'o
                     s_prev[0] + settings.step_along * t[0] - settings.step_away * n[0],
                     s_prev[1] + settings.step_along * t[1] - settings.step_away * n[1],
                 ];
-                let (mut p, s) = self.solve_unreachable(state, target, n, &prev.controls)?;
+                // Secant predictor along the front: with evenly spaced points,
+                // u_{i+1} ≈ 2u_i − u_{i−1} starts the solve much closer than u_i.
+                let start = match state.points.iter().find(|q| q.along == prev.along - dir) {
+                    Some(before) => prev
+                        .controls
+                        .iter()
+                        .zip(&before.controls)
+                        .map(|(a, b)| 2.0 * a - b)
+                        .collect(),
+                    None => prev.controls.clone(),
+                };
+                let (mut p, s) = self.solve_unreachable(state, target, n, &start)?;
                 let moved = (s[0] - s_prev[0]) * t[0] + (s[1] - s_prev[1]) * t[1];
                 let valid = p.status.is_success() && s[0] >= 0.0 && s[1] >= 0.0;
                 if !valid || moved < 0.2 * settings.step_along {

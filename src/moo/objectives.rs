@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::mechanics::{LagrangianSystem, Task};
 use crate::uncertainty::Samples;
-use crate::vi::{terminal_jacobian, Adjoint, SimError, Trajectory, VariationalIntegrator};
+use crate::vi::{terminal_jacobian, Adjoint, Guess, SimError, Trajectory, VariationalIntegrator};
 
 /// Weights of the Lagrange term (control effort) and the Mayer term (mean squared miss) in one
 /// objective.
@@ -188,7 +188,13 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             for (local, j) in ws.range.clone().enumerate() {
                 let params = &samples.params[j];
                 let w = samples.weights[j];
-                if let Err(e) = integ.simulate(&q0, &qdot0, u, params, &mut ws.traj) {
+                // Neighbouring samples have nearby trajectories: start Newton from the last one.
+                let guess = if local == 0 {
+                    Guess::Extrapolate
+                } else {
+                    Guess::Previous
+                };
+                if let Err(e) = integ.simulate_with(&q0, &qdot0, u, params, &mut ws.traj, guess) {
                     ws.error = Some((j, e));
                     return;
                 }

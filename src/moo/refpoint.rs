@@ -9,8 +9,8 @@
 //!
 //! over the controls only (single shooting: the states are simulated for every sample). The
 //! offsets `o` and scales `c` normalize the objectives (see [`Normalization`]). Evaluations are
-//! cached by `u`, so the solver's objective, gradient and Hessian calls at one point share one
-//! pass over the samples. A sample whose simulation fails makes the evaluation fail
+//! cached by `u`, and each pass computes value, gradient and (if used) Hessian together, so
+//! the solver's calls at one point share one pass over the samples. A sample whose simulation fails makes the evaluation fail
 //! ([`EvalError`]), and the solver backs off.
 
 use serde::{Deserialize, Serialize};
@@ -86,8 +86,15 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
         }
     }
 
-    /// Evaluate (cached) at `u` up to `level`.
+    /// Evaluate (cached) at `u` up to `level`. A pass over the samples is dominated by the
+    /// forward simulations, and the solver usually asks for the value, the gradient and the
+    /// Hessian at the same point, so every pass computes all that the solver will need:
+    /// the gradient always, the Gauss–Newton Hessian when that is the Hessian in use.
     pub fn eval(&mut self, u: &[f64], level: Level) -> EvalResult<&Evaluation> {
+        let level = level.max(match self.hessian {
+            HessianChoice::GaussNewton => Level::GaussNewton,
+            HessianChoice::QuasiNewton => Level::Gradient,
+        });
         let same = self.cache_valid && self.cache_u.as_slice() == u;
         if !(same && self.cache.level >= level) {
             self.cache_valid = false;

@@ -35,7 +35,9 @@ pub fn pareto_front(
         VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
     let mut objectives =
         SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
-    let mut driver = FrontDriver::new(&mut objectives, kind, settings.clone());
+    let mut point_settings = settings.clone();
+    point_settings.set_tolerance(pareto.tol);
+    let mut driver = FrontDriver::new(&mut objectives, kind, point_settings);
     driver.control_bounds = spec
         .control_bounds
         .as_ref()

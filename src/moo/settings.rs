@@ -29,6 +29,10 @@ pub struct ParetoSettings {
     pub reachable_tol: f64,
     /// Hessian of the reference-point problems.
     pub hessian: HessianChoice,
+    /// Convergence tolerance of each reference-point solve (Ipopt's `tol`). The objectives
+    /// carry the integrator's Newton tolerance as noise (about 1e-12 relative), which puts the
+    /// attainable gradient accuracy near 1e-8; 1e-7 stays clear of that floor.
+    pub tol: f64,
 }
 
 impl Default for ParetoSettings {
@@ -39,6 +43,7 @@ impl Default for ParetoSettings {
             step_away: 0.1,
             reachable_tol: 1e-4,
             hessian: HessianChoice::GaussNewton,
+            tol: 1e-7,
         }
     }
 }

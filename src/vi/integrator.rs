@@ -42,6 +42,15 @@ pub enum SimError {
     NonFinite { step: usize },
 }
 
+/// Starting guess of each step's Newton iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Guess {
+    /// Linear extrapolation from the last two nodes (explicit Euler at the first step).
+    Extrapolate,
+    /// The trajectory already stored in the workspace, shifted (see `simulate_with`).
+    Previous,
+}
+
 /// A simulated trajectory: nodes, momenta and the converged slot blocks of every interval
 /// (kept for the adjoint). Allocated once and reused.
 #[derive(Debug, Clone)]
@@ -122,8 +131,25 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
         params: &[f64],
         traj: &mut Trajectory<N>,
     ) -> Result<(), SimError> {
+        self.simulate_with(q0, qdot0, u, params, traj, Guess::Extrapolate)
+    }
+
+    /// [`Self::simulate`] with a choice of Newton starting guess. [`Guess::Previous`] reuses the
+    /// trajectory already in `traj` (a simulation for nearby parameters or controls), shifted by
+    /// the current deviation: `q_{k+1} ≈ q̃_{k+1} + (q_k − q̃_k)`. Over a fine sample grid this
+    /// saves Newton iterations; the result is the same to the Newton tolerance.
+    pub fn simulate_with(
+        &self,
+        q0: &[f64; N],
+        qdot0: &[f64; N],
+        u: &[f64],
+        params: &[f64],
+        traj: &mut Trajectory<N>,
+        guess: Guess,
+    ) -> Result<(), SimError> {
         let k_int = traj.intervals();
         debug_assert_eq!(u.len(), k_int * self.m);
+        let mut old_k = traj.q[0];
         traj.q[0] = *q0;
         traj.p[0] = mass_times(self.sys, q0, qdot0, params);
         traj.newton_iterations = 0;
@@ -133,9 +159,14 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
             let f = half_force::<N>(&self.b, uk, h);
             let qk = traj.q[k];
             let pk = SVector::<f64, N>::from(traj.p[k]);
-            // Initial guess: linear extrapolation (explicit Euler at the first step).
+            let old_next = traj.q[k + 1];
             let mut b = [0.0; N];
-            if k == 0 {
+            if guess == Guess::Previous {
+                for i in 0..N {
+                    b[i] = old_next[i] + (qk[i] - old_k[i]);
+                }
+            } else if k == 0 {
+                // explicit Euler at the first step
                 let m0 = self.sys.derivatives(&qk, params).m;
                 let mm = SMatrix::<f64, N, N>::from_fn(|i, j| m0[i][j]);
                 let v = super::solve(&mm, &pk).unwrap_or_else(SVector::zeros);
@@ -143,11 +174,13 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
                     b[i] = qk[i] + h * v[i];
                 }
             } else {
+                // linear extrapolation
                 let qm = traj.q[k - 1];
                 for i in 0..N {
                     b[i] = 2.0 * qk[i] - qm[i];
                 }
             }
+            old_k = old_next;
             let scale = pk.amax().max(1.0);
             let mut converged = None;
             let mut residual = f64::INFINITY;

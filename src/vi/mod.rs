@@ -31,7 +31,7 @@ pub mod adjoint;
 pub mod integrator;
 
 pub use adjoint::{terminal_jacobian, Adjoint};
-pub use integrator::{NewtonSettings, SimError, Trajectory, VariationalIntegrator};
+pub use integrator::{Guess, NewtonSettings, SimError, Trajectory, VariationalIntegrator};
 
 use nalgebra::{SMatrix, SVector};
 
