@@ -31,6 +31,9 @@ pub struct Args {
     /// Solver option `key=value` (repeatable).
     #[arg(long = "option", short = 'o')]
     options: Vec<String>,
+    /// Skip the figures.
+    #[arg(long)]
+    no_figures: bool,
 }
 
 fn parse_hessian(s: &str) -> Result<HessianChoice, String> {
