@@ -11,7 +11,8 @@ build: deps
 	cargo build --release
 
 run: build
-	./target/release/dmoc hs
+	./target/release/dmoc ocp
+	./target/release/dmoc pareto --out $(OUT)
 
 test: deps
 	cargo test --release
