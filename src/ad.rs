@@ -385,7 +385,7 @@ mod tests {
     fn gradient_matches_analytic() {
         let x = [0.7, -1.3];
         let mut g = [0.0; 2];
-        gradient(|v| f(v), &x, &mut g);
+        gradient(f, &x, &mut g);
         let (a, b) = (x[0], x[1]);
         let ga = b * (a * b).cos() + a.exp() * b.powi(3) + (b * b + 1.0).ln() / (a * a);
         let gb = a * (a * b).cos() + 3.0 * a.exp() * b * b - 2.0 * b / ((b * b + 1.0) * a);
@@ -396,15 +396,15 @@ mod tests {
     fn hessian_matches_finite_differences_of_gradient() {
         let x = [0.7, -1.3];
         let mut h = [0.0; 4];
-        hessian(|v| f(v), &x, &mut h);
+        hessian(f, &x, &mut h);
         let step = 1e-6;
         for j in 0..2 {
             let (mut xp, mut xm) = (x, x);
             xp[j] += step;
             xm[j] -= step;
             let (mut gp, mut gm) = ([0.0; 2], [0.0; 2]);
-            gradient(|v| f(v), &xp, &mut gp);
-            gradient(|v| f(v), &xm, &mut gm);
+            gradient(f, &xp, &mut gp);
+            gradient(f, &xm, &mut gm);
             for i in 0..2 {
                 let fd = (gp[i] - gm[i]) / (2.0 * step);
                 assert!(

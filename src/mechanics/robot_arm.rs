@@ -163,7 +163,7 @@ mod tests {
     fn hand_coded_derivatives_match_automatic_ones() {
         let arm = TwoLinkArm::default();
         let p = [1.003, 0.998, 1.2, 0.9];
-        for q in [[0.3, -1.1], [-1.5708, -1.5708], [2.0, 0.4]] {
+        for q in [[0.3, -1.1], [-1.2, -2.9], [2.0, 0.4]] {
             let a = arm.derivatives(&q, &p);
             let b = derivatives_by_ad(&arm, &q, &p);
             let close = |x: f64, y: f64| (x - y).abs() < 1e-13;

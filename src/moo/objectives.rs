@@ -107,6 +107,9 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     workspaces: Vec<Workspace<N>>,
 }
 
+/// Final configuration and velocity `(q_K, q̇_K)` of one sample.
+pub type FinalState<const N: usize> = ([f64; N], [f64; N]);
+
 /// A sample whose simulation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("sample {sample}: {error}")]
@@ -283,7 +286,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
     }
 
     /// Final states `(q_K, q̇_K)` of every sample under `u` (for clouds and figures).
-    pub fn final_states(&mut self, u: &[f64]) -> Result<Vec<([f64; N], [f64; N])>, SampleError> {
+    pub fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState<N>>, SampleError> {
         let mut traj = Trajectory::new(self.intervals);
         let mut out = Vec::with_capacity(self.samples.len());
         for (j, params) in self.samples.params.iter().enumerate() {
