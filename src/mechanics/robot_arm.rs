@@ -65,7 +65,10 @@ impl LagrangianSystem<2> for TwoLinkArm {
     /// Hand-coded: only `M₁₂` depends on `q`, through `θ₁ − θ₂`.
     fn derivatives(&self, q: &[f64; 2], p: &[f64]) -> MechDerivs<2> {
         let (l1, l2, m1, m2) = (p[0], p[1], p[2], p[3]);
-        let (s, c) = (q[0] - q[1]).sin_cos();
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        // sin and cos of θ₁ − θ₂ from those of θ₁ and θ₂ (two trigonometric calls, not three)
+        let (s, c) = (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2);
         let k = 0.5 * m2 * l1 * l2;
         let m12 = k * c;
         let d12 = [-k * s, k * s];
@@ -83,8 +86,6 @@ impl LagrangianSystem<2> for TwoLinkArm {
                 d.d2m[a][b][1][0] = d2[a][b];
             }
         }
-        let (s1, c1) = q[0].sin_cos();
-        let (s2, c2) = q[1].sin_cos();
         let a1 = (0.5 * m1 + m2) * l1 * self.g;
         let a2 = 0.5 * m2 * l2 * self.g;
         d.dv = [a1 * c1, a2 * c2];

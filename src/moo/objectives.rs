@@ -87,6 +87,9 @@ impl Evaluation {
 struct Workspace<const N: usize> {
     range: std::ops::Range<usize>,
     traj: Trajectory<N>,
+    /// Nodes of the sample before the previous one, and a buffer (Newton predictors).
+    older: Vec<[f64; N]>,
+    held: Vec<[f64; N]>,
     miss: f64,
     grad: Vec<f64>,
     row: Vec<f64>,
@@ -138,6 +141,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 let range = (c * ns / chunks)..((c + 1) * ns / chunks);
                 Workspace {
                     traj: Trajectory::new(intervals),
+                    older: vec![[0.0; N]; intervals + 1],
+                    held: vec![[0.0; N]; intervals + 1],
                     miss: 0.0,
                     grad: vec![0.0; nu],
                     row: vec![0.0; nu],
@@ -191,13 +196,17 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             for (local, j) in ws.range.clone().enumerate() {
                 let params = &samples.params[j];
                 let w = samples.weights[j];
-                // Neighbouring samples have nearby trajectories: start Newton from the last one.
-                let guess = if local == 0 {
-                    Guess::Extrapolate
-                } else {
-                    Guess::Previous
+                // Neighbouring samples have nearby trajectories: start Newton from a secant
+                // through the last two (`older` holds the nodes of the one before the last).
+                ws.held.copy_from_slice(&ws.traj.q);
+                let guess = match local {
+                    0 => Guess::Extrapolate,
+                    1 => Guess::Previous,
+                    _ => Guess::Secant(&ws.older),
                 };
-                if let Err(e) = integ.simulate_with(&q0, &qdot0, u, params, &mut ws.traj, guess) {
+                let result = integ.simulate_with(&q0, &qdot0, u, params, &mut ws.traj, guess);
+                std::mem::swap(&mut ws.held, &mut ws.older);
+                if let Err(e) = result {
                     ws.error = Some((j, e));
                     return;
                 }

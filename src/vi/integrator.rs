@@ -43,12 +43,15 @@ pub enum SimError {
 }
 
 /// Starting guess of each step's Newton iteration.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Guess {
+#[derive(Debug, Clone, Copy)]
+pub enum Guess<'t, const N: usize> {
     /// Linear extrapolation from the last two nodes (explicit Euler at the first step).
     Extrapolate,
     /// The trajectory already stored in the workspace, shifted (see `simulate_with`).
     Previous,
+    /// Secant in parameter space: the workspace holds the trajectory of the previous sample,
+    /// the argument the nodes of the one before; the step increments are extrapolated linearly.
+    Secant(&'t [[f64; N]]),
 }
 
 /// A simulated trajectory: nodes, momenta and the converged slot blocks of every interval
@@ -145,7 +148,7 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
         u: &[f64],
         params: &[f64],
         traj: &mut Trajectory<N>,
-        guess: Guess,
+        guess: Guess<'_, N>,
     ) -> Result<(), SimError> {
         let k_int = traj.intervals();
         debug_assert_eq!(u.len(), k_int * self.m);
@@ -161,7 +164,13 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
             let pk = SVector::<f64, N>::from(traj.p[k]);
             let old_next = traj.q[k + 1];
             let mut b = [0.0; N];
-            if guess == Guess::Previous {
+            if let Guess::Secant(before) = guess {
+                // q_{k+1} ≈ q_k + 2(q̃_{k+1} − q̃_k) − (q̂_{k+1} − q̂_k)
+                for i in 0..N {
+                    b[i] =
+                        qk[i] + 2.0 * (old_next[i] - old_k[i]) - (before[k + 1][i] - before[k][i]);
+                }
+            } else if matches!(guess, Guess::Previous) {
                 for i in 0..N {
                     b[i] = old_next[i] + (qk[i] - old_k[i]);
                 }
