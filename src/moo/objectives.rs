@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::mechanics::{LagrangianSystem, Task};
 use crate::uncertainty::Samples;
-use crate::vi::{terminal_jacobian, Adjoint, SimError, Trajectory, VariationalIntegrator};
+use crate::vi::{terminal_jacobian, Adjoint, Guess, SimError, Trajectory, VariationalIntegrator};
 
 /// Weights of the Lagrange term (control effort) and the Mayer term (mean squared miss) in one
 /// objective.
@@ -87,6 +87,9 @@ impl Evaluation {
 struct Workspace<const N: usize> {
     range: std::ops::Range<usize>,
     traj: Trajectory<N>,
+    /// Nodes of the sample before the previous one, and a buffer (Newton predictors).
+    older: Vec<[f64; N]>,
+    held: Vec<[f64; N]>,
     miss: f64,
     grad: Vec<f64>,
     row: Vec<f64>,
@@ -106,6 +109,9 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     pub intervals: usize,
     workspaces: Vec<Workspace<N>>,
 }
+
+/// Final configuration and velocity `(q_K, q̇_K)` of one sample.
+pub type FinalState<const N: usize> = ([f64; N], [f64; N]);
 
 /// A sample whose simulation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -135,6 +141,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 let range = (c * ns / chunks)..((c + 1) * ns / chunks);
                 Workspace {
                     traj: Trajectory::new(intervals),
+                    older: vec![[0.0; N]; intervals + 1],
+                    held: vec![[0.0; N]; intervals + 1],
                     miss: 0.0,
                     grad: vec![0.0; nu],
                     row: vec![0.0; nu],
@@ -188,7 +196,17 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             for (local, j) in ws.range.clone().enumerate() {
                 let params = &samples.params[j];
                 let w = samples.weights[j];
-                if let Err(e) = integ.simulate(&q0, &qdot0, u, params, &mut ws.traj) {
+                // Neighbouring samples have nearby trajectories: start Newton from a secant
+                // through the last two (`older` holds the nodes of the one before the last).
+                ws.held.copy_from_slice(&ws.traj.q);
+                let guess = match local {
+                    0 => Guess::Extrapolate,
+                    1 => Guess::Previous,
+                    _ => Guess::Secant(&ws.older),
+                };
+                let result = integ.simulate_with(&q0, &qdot0, u, params, &mut ws.traj, guess);
+                std::mem::swap(&mut ws.held, &mut ws.older);
+                if let Err(e) = result {
                     ws.error = Some((j, e));
                     return;
                 }
@@ -277,7 +295,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
     }
 
     /// Final states `(q_K, q̇_K)` of every sample under `u` (for clouds and figures).
-    pub fn final_states(&mut self, u: &[f64]) -> Result<Vec<([f64; N], [f64; N])>, SampleError> {
+    pub fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState<N>>, SampleError> {
         let mut traj = Trajectory::new(self.intervals);
         let mut out = Vec::with_capacity(self.samples.len());
         for (j, params) in self.samples.params.iter().enumerate() {
