@@ -8,6 +8,7 @@ pub mod hs;
 pub mod ipopt;
 pub mod nlp;
 pub mod solver;
+pub mod sqp;
 
 pub use error::{Error, Result};
 

@@ -1,0 +1,2 @@
+//! Built-in SQP solver (work in progress).
+pub mod qp;
