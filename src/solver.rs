@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::ipopt::{IpoptOptions, IpoptSolver};
 use crate::nlp::{IterCallback, Nlp, Solution, WarmStart};
+use crate::sqp::{SqpOptions, SqpSolver};
 
 /// The solvers dmoc can run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -14,14 +15,17 @@ pub enum SolverKind {
     /// Ipopt 3.11.9 (interior point, sparse, MUMPS).
     #[default]
     Ipopt,
+    /// The built-in dense SQP solver ([`crate::sqp`]).
+    Sqp,
 }
 
 impl SolverKind {
-    pub const ALL: &'static [SolverKind] = &[SolverKind::Ipopt];
+    pub const ALL: &'static [SolverKind] = &[SolverKind::Ipopt, SolverKind::Sqp];
 
     pub fn as_str(self) -> &'static str {
         match self {
             SolverKind::Ipopt => "ipopt",
+            SolverKind::Sqp => "sqp",
         }
     }
 }
@@ -37,9 +41,10 @@ impl std::str::FromStr for SolverKind {
     fn from_str(s: &str) -> Result<Self, Error> {
         match s.to_ascii_lowercase().as_str() {
             "ipopt" => Ok(SolverKind::Ipopt),
+            "sqp" => Ok(SolverKind::Sqp),
             other => Err(Error::InvalidOption {
                 name: "solver".into(),
-                reason: format!("unknown solver `{other}` (known: ipopt)"),
+                reason: format!("unknown solver `{other}` (known: ipopt, sqp)"),
             }),
         }
     }
@@ -50,6 +55,7 @@ impl std::str::FromStr for SolverKind {
 #[serde(default)]
 pub struct SolverSettings {
     pub ipopt: IpoptOptions,
+    pub sqp: SqpOptions,
 }
 
 impl SolverSettings {
@@ -57,12 +63,14 @@ impl SolverSettings {
     pub fn set(&mut self, kind: SolverKind, key_value: &str) -> Result<(), Error> {
         match kind {
             SolverKind::Ipopt => self.ipopt.set(key_value),
+            SolverKind::Sqp => self.sqp.set(key_value),
         }
     }
 
     /// Console output of the chosen solver on (`true`) or off.
     pub fn verbose(&mut self, on: bool) {
         self.ipopt.print_level = if on { 5 } else { 0 };
+        self.sqp.print_level = i32::from(on);
     }
 }
 
@@ -78,5 +86,6 @@ pub fn solve<'a, P: Nlp + ?Sized>(
         SolverKind::Ipopt => {
             IpoptSolver::new(settings.ipopt.clone()).solve_with(nlp, warm, callback)
         }
+        SolverKind::Sqp => SqpSolver::new(settings.sqp.clone()).solve_with(nlp, warm, callback),
     }
 }
