@@ -65,7 +65,7 @@ impl DampedBfgs {
         }
         let sbs = dot(s, &self.bs);
         let ss = dot(s, s);
-        if !(sbs > 1e-16 * ss.max(f64::MIN_POSITIVE)) || ss == 0.0 {
+        if sbs.is_nan() || sbs <= 1e-16 * ss.max(f64::MIN_POSITIVE) || ss == 0.0 {
             return BfgsUpdate::Skipped;
         }
         let theta = if sy >= 0.2 * sbs {

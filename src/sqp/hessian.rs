@@ -25,7 +25,7 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>, min_pivot: f64) -> bool {
         for k in 0..j {
             djj -= a[(j, k)] * a[(j, k)];
         }
-        if !(djj > min_pivot) {
+        if djj.is_nan() || djj <= min_pivot {
             return false;
         }
         let ljj = djj.sqrt();

@@ -53,6 +53,9 @@
 //! the solve with [`Status::EvaluationError`] if the point where it happens cannot be
 //! avoided. All matrices and vectors are allocated once per solve.
 
+// Dense linear algebra indexes several arrays in step; iterator chains would obscure it.
+#![allow(clippy::needless_range_loop)]
+
 pub mod bfgs;
 mod eval;
 pub mod hessian;
@@ -144,7 +147,16 @@ impl Default for SqpOptions {
 impl SqpOptions {
     /// Parse `key=value` (the field names above; `hessian=exact|bfgs`,
     /// `hessian_approximation=exact|limited-memory` as in Ipopt, `max_time_s=none`).
+    /// A rejected value leaves the options unchanged.
     pub fn set(&mut self, key_value: &str) -> Result<(), Error> {
+        let mut next = self.clone();
+        next.set_unchecked(key_value)?;
+        next.validate()?;
+        *self = next;
+        Ok(())
+    }
+
+    fn set_unchecked(&mut self, key_value: &str) -> Result<(), Error> {
         let (k, v) = key_value
             .split_once('=')
             .ok_or_else(|| Error::InvalidOption {
@@ -196,7 +208,7 @@ impl SqpOptions {
                 })
             }
         }
-        self.validate()
+        Ok(())
     }
 
     fn validate(&self) -> Result<(), Error> {
@@ -563,10 +575,7 @@ impl SqpSolver {
                 ev.last_error.as_deref().unwrap_or("evaluation error")
             )
         };
-        let mut f = match ev.objective(&x)? {
-            Some(f) => f,
-            None => f64::NAN,
-        };
+        let mut f = ev.objective(&x)?.unwrap_or(f64::NAN);
         let start_ok = f.is_finite()
             && ev.constraints(&x, &mut g)?
             && ev.gradient(&x, &mut grad)?
@@ -641,7 +650,11 @@ impl SqpSolver {
                     },
                     &warm_active,
                 );
-                let in_elastic = qp_status != QpStatus::Optimal;
+                // A consistent QP whose multipliers need a penalty beyond `penalty_max` has a
+                // nearly inconsistent linearization: treat it like an inconsistent one.
+                let lmax = qp.lambda().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                let in_elastic =
+                    qp_status != QpStatus::Optimal || update_penalty(nu, lmax) > o.penalty_max;
                 let mut viol_lin;
                 if !in_elastic {
                     warm_active.clear();
@@ -652,7 +665,6 @@ impl SqpSolver {
                     zu.copy_from_slice(qp.z_upper());
                     lin_violation(&jt, &d, &g, &bounds, &mut jd, &mut glin);
                     viol_lin = l1_violation(&glin, &bounds.g_lower, &bounds.g_upper);
-                    let lmax = lam_qp.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                     nu = update_penalty(nu, lmax);
                 } else {
                     let el = elastic.get_or_insert_with(|| Elastic::new(n, m));
