@@ -22,6 +22,8 @@ enum Command {
     Hs(cli::hs::Args),
     /// Check a problem's derivatives against central differences.
     Check(cli::check::Args),
+    /// Solve problems with each solver (Ipopt, SQP) and print a comparison table.
+    Compare(cli::compare::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -29,6 +31,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Hs(a) => cli::hs::run(a),
         Command::Check(a) => cli::check::run(a),
+        Command::Compare(a) => cli::compare::run(a),
     };
     match result {
         Ok(code) => code,

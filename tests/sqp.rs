@@ -124,7 +124,7 @@ enum Mode {
     EvalErrorAlways,
 }
 
-struct Quad(Mode, usize);
+struct Quad(Mode);
 
 impl Nlp for Quad {
     fn num_variables(&self) -> usize {
@@ -154,14 +154,14 @@ impl Nlp for Quad {
 #[test]
 fn callback_failures_are_errors_not_crashes() {
     let e = SqpSolver::default()
-        .solve(&mut Quad(Mode::PanicInObjective, 0))
+        .solve(&mut Quad(Mode::PanicInObjective))
         .unwrap_err();
     assert!(
         matches!(&e, Error::CallbackPanic { callback: "objective", message } if message.contains("exploded")),
         "{e}"
     );
     let e = SqpSolver::default()
-        .solve(&mut Quad(Mode::NanGradient, 0))
+        .solve(&mut Quad(Mode::NanGradient))
         .unwrap_err();
     assert!(
         matches!(
@@ -177,7 +177,7 @@ fn callback_failures_are_errors_not_crashes() {
     // a panicking intermediate callback
     let cb: IterCallback = Box::new(|_| panic!("callback exploded"));
     let e = SqpSolver::default()
-        .solve_with(&mut Quad(Mode::Fine, 0), None, Some(cb))
+        .solve_with(&mut Quad(Mode::Fine), None, Some(cb))
         .unwrap_err();
     assert!(
         matches!(
@@ -194,12 +194,12 @@ fn callback_failures_are_errors_not_crashes() {
 #[test]
 fn evaluation_errors_back_off_or_end_the_solve() {
     let s = SqpSolver::default()
-        .solve(&mut Quad(Mode::EvalErrorRegion, 0))
+        .solve(&mut Quad(Mode::EvalErrorRegion))
         .unwrap();
     assert_eq!(s.status, Status::Optimal, "{s:?}");
     assert!((s.x[0] - 3.0).abs() < 1e-6);
     let s = SqpSolver::default()
-        .solve(&mut Quad(Mode::EvalErrorAlways, 0))
+        .solve(&mut Quad(Mode::EvalErrorAlways))
         .unwrap();
     assert_eq!(s.status, Status::EvaluationError);
     assert!(s.message.contains("never"), "{}", s.message);

@@ -1,4 +1,5 @@
 //! Subcommands of the `dmoc` binary (thin layers over the library).
 
 pub mod check;
+pub mod compare;
 pub mod hs;
