@@ -34,19 +34,20 @@ fn main() {
             find(&c.name, SolverKind::Ipopt),
             find(&c.name, SolverKind::Sqp),
         );
-        let ratio = rs.time_s / ri.time_s;
+        let (ti, ts) = (ri.time_s.unwrap_or(f64::NAN), rs.time_s.unwrap_or(f64::NAN));
+        let ratio = ts / ti;
         if ratio.is_finite() && ratio > 0.0 {
             log_sum += ratio.ln();
             count += 1;
         }
-        tot_i += ri.time_s;
-        tot_s += rs.time_s;
+        tot_i += ti;
+        tot_s += ts;
         let st = |r: &Row| r.status.map_or("error", |s| s.as_str()).to_string();
         println!(
             "{:<12} {:>10.1} {:>10.1} {:>9.3}   {:<14} {:<14}",
             c.name,
-            ri.time_s * 1e6,
-            rs.time_s * 1e6,
+            ti * 1e6,
+            ts * 1e6,
             ratio,
             st(ri),
             st(rs)

@@ -83,8 +83,9 @@ pub struct Row {
     /// Objective evaluations.
     pub function_evaluations: usize,
     pub gradient_evaluations: usize,
-    /// Wall time of the solve in seconds (median over the repeats).
-    pub time_s: f64,
+    /// Wall time of the solve in seconds (median over the repeats); `None` when the problem
+    /// could not be built.
+    pub time_s: Option<f64>,
     pub repeats: usize,
     pub message: String,
     pub error: Option<String>,
@@ -102,15 +103,15 @@ impl Row {
     }
 }
 
-fn median(v: &mut [f64]) -> f64 {
+fn median(v: &mut [f64]) -> Option<f64> {
     v.sort_by(f64::total_cmp);
     let k = v.len();
     if k == 0 {
-        f64::NAN
+        None
     } else if k % 2 == 1 {
-        v[k / 2]
+        Some(v[k / 2])
     } else {
-        0.5 * (v[k / 2 - 1] + v[k / 2])
+        Some(0.5 * (v[k / 2 - 1] + v[k / 2]))
     }
 }
 
@@ -140,7 +141,7 @@ pub fn run(
                 iterations: 0,
                 function_evaluations: 0,
                 gradient_evaluations: 0,
-                time_s: f64::NAN,
+                time_s: None,
                 repeats,
                 message: String::new(),
                 error: None,
@@ -226,9 +227,7 @@ pub fn summarize(rows: &[Row], tol: f64) -> Vec<SolverSummary> {
         s.solved += usize::from(r.solved());
         s.with_reference += usize::from(r.reference.is_some());
         s.reached += usize::from(r.reached(tol));
-        if r.time_s.is_finite() {
-            s.total_time_s += r.time_s;
-        }
+        s.total_time_s += r.time_s.unwrap_or(0.0);
     }
     out
 }
@@ -275,9 +274,12 @@ pub fn format_table(rows: &[Row]) -> String {
         let err = r
             .relative_error
             .map_or_else(|| "-".to_string(), |e| format!("{e:.1e}"));
+        let time = r
+            .time_s
+            .map_or_else(|| "-".to_string(), |t| format!("{:.2}ms", t * 1e3));
         let _ = writeln!(
             s,
-            "{:<12} {:>4} {:>4} {:<6} {:<16} {:>17} {:>9} {:>6} {:>6} {:>8.2}ms",
+            "{:<12} {:>4} {:>4} {:<6} {:<16} {:>17} {:>9} {:>6} {:>6} {:>10}",
             r.problem,
             r.n,
             r.m,
@@ -287,7 +289,7 @@ pub fn format_table(rows: &[Row]) -> String {
             err,
             r.iterations,
             r.function_evaluations,
-            r.time_s * 1e3
+            time
         );
         if let Some(e) = &r.error {
             let _ = writeln!(s, "    error: {e}");
@@ -312,7 +314,7 @@ mod tests {
         assert_eq!(rows.len(), 8);
         for r in &rows[..6] {
             assert!(r.solved() && r.reached(1e-5), "{r:?}");
-            assert!(r.time_s > 0.0 && r.function_evaluations > 0 && r.n == 2);
+            assert!(r.time_s.unwrap() > 0.0 && r.function_evaluations > 0 && r.n == 2);
         }
         assert!(rows[6].error.as_deref().unwrap().contains("cannot build"));
         assert!(rows[7].status.is_none());
@@ -342,7 +344,7 @@ mod tests {
             iterations: 1,
             function_evaluations: 1,
             gradient_evaluations: 1,
-            time_s: 1e-3,
+            time_s: Some(1e-3),
             repeats: 1,
             message: String::new(),
             error: None,
@@ -354,7 +356,8 @@ mod tests {
 
     #[test]
     fn median_of_even_and_odd() {
-        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(&mut []), None);
     }
 }

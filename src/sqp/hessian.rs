@@ -1,15 +1,25 @@
 //! Making the QP Hessian positive definite, and its Cholesky factor.
 //!
 //! The dual QP method needs `H ≻ 0`. With the exact Hessian `W = ∇²ₓₓL(x, λ)` the solver
-//! factors `H = W + τI` with the smallest `τ` of the sequence `0, τ₀, 10τ₀, 100τ₀, …` for which
-//! the Cholesky factorization succeeds with pivots `L_jj² ≥ δ·s` (`s = max(1, maxᵢ|Wᵢᵢ|)`,
-//! `δ = 1e-10`), where `τ₀ = max(τ_min·s, τ_prev/4)` reuses the shift of the previous
-//! iteration (`τ_min = 1e-4`), so indefinite regions do not restart the search from scratch.
-//! This is the classical modified-Newton regularization (Nocedal & Wright, Alg. 3.3): it
-//! convexifies in the *full* space, which is more than SQP needs (positive curvature on the
-//! null space of the active constraints), so convergence on problems whose Lagrangian is
-//! indefinite only off that null space becomes linear instead of quadratic. A BFGS matrix is
-//! positive definite by construction and factors with `τ = 0`.
+//! tries, in this order, and takes the first matrix whose Cholesky factorization succeeds
+//! with pivots `L_jj² > δ·s` (`s = max(1, maxᵢ|Wᵢᵢ|)`, `δ = 1e-10`):
+//!
+//! 1. `H = W` itself;
+//! 2. `H = W + ρ·A_𝒜A_𝒜ᵀ` for `ρ = ρ₀, 10²ρ₀, 10⁴ρ₀` (`ρ₀ = s / maxᵢ‖aᵢ‖²`), where the
+//!    columns of `A_𝒜` are the gradients of the constraints and bounds expected active (the
+//!    equalities and the final working set of the previous QP). On the QP's feasible set with
+//!    these constraints active, `aᵢᵀd` is fixed, so `½ρ‖A_𝒜ᵀd‖²` is constant and the QP
+//!    solution is unchanged while the active set stays the same: this convexifies `W` only
+//!    off the null space of the active constraints, which keeps the fast local convergence of
+//!    the exact Hessian when `W` is positive definite on that null space (second-order
+//!    sufficient conditions) but indefinite in the full space;
+//! 3. `H = W + τI` with the smallest `τ` of `τ₀, 10τ₀, 100τ₀, …` that works, where `τ₀ =
+//!    max(τ_min·s, τ_prev/4)` reuses the shift of the previous iteration (`τ_min = 1e-4`):
+//!    the classical modified-Newton regularization (Nocedal & Wright, Alg. 3.3), which
+//!    convexifies in the full space and therefore slows the local convergence to linear
+//!    where it is needed near a solution.
+//!
+//! A BFGS matrix is positive definite by construction and factors in step 1.
 
 use nalgebra::DMatrix;
 
@@ -44,22 +54,55 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>, min_pivot: f64) -> bool {
     true
 }
 
+/// Which modification made the Hessian positive definite.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shift {
+    /// None needed.
+    None,
+    /// `W + ρ·A_𝒜A_𝒜ᵀ`.
+    Augmented(f64),
+    /// `W + τI`.
+    Identity(f64),
+}
+
 /// Remembers the last shift between iterations.
 #[derive(Debug, Clone, Default)]
 pub struct Regularization {
-    /// Shift used in the last successful factorization.
+    /// Identity shift used in the last factorization that needed one.
     pub last_tau: f64,
 }
 
 impl Regularization {
-    /// Factor `h + τI` into `factor` (lower Cholesky factor) and return `τ`; `None` when even
-    /// `τ = 1e20·s` fails (a non-finite matrix).
-    pub fn factor(&mut self, h: &DMatrix<f64>, factor: &mut DMatrix<f64>) -> Option<f64> {
+    /// Factor `h` (modified as in the module docs, `aat = A_𝒜A_𝒜ᵀ` if given) into `factor`
+    /// (lower Cholesky factor); `None` when even `τ = 1e20·s` fails (a non-finite matrix).
+    pub fn factor(
+        &mut self,
+        h: &DMatrix<f64>,
+        aat: Option<&DMatrix<f64>>,
+        factor: &mut DMatrix<f64>,
+    ) -> Option<Shift> {
         let n = h.nrows();
         let s = (0..n).map(|i| h[(i, i)].abs()).fold(1.0, f64::max);
         let min_pivot = PIVOT_REL * s;
-        let mut tau = 0.0;
-        let mut next = (1e-4 * s).max(self.last_tau / 4.0);
+        factor.copy_from(h);
+        if cholesky_in_place(factor, min_pivot) {
+            return Some(Shift::None);
+        }
+        if let Some(aat) = aat {
+            let amax = (0..n).map(|i| aat[(i, i)]).fold(0.0, f64::max);
+            if amax > 0.0 {
+                let mut rho = s / amax;
+                for _ in 0..3 {
+                    factor.copy_from(h);
+                    factor.zip_apply(aat, |f, a| *f += rho * a);
+                    if cholesky_in_place(factor, min_pivot) {
+                        return Some(Shift::Augmented(rho));
+                    }
+                    rho *= 1e2;
+                }
+            }
+        }
+        let mut tau = (1e-4 * s).max(self.last_tau / 4.0);
         loop {
             factor.copy_from(h);
             for i in 0..n {
@@ -67,13 +110,12 @@ impl Regularization {
             }
             if cholesky_in_place(factor, min_pivot) {
                 self.last_tau = tau;
-                return Some(tau);
+                return Some(Shift::Identity(tau));
             }
             if tau > 1e20 * s {
                 return None;
             }
-            tau = next;
-            next *= 10.0;
+            tau *= 10.0;
         }
     }
 }
@@ -86,8 +128,8 @@ mod tests {
     fn pd_matrix_is_factored_without_shift() {
         let h = DMatrix::from_row_slice(2, 2, &[4.0, 2.0, 2.0, 3.0]);
         let mut f = DMatrix::zeros(2, 2);
-        let tau = Regularization::default().factor(&h, &mut f).unwrap();
-        assert_eq!(tau, 0.0);
+        let shift = Regularization::default().factor(&h, None, &mut f).unwrap();
+        assert_eq!(shift, Shift::None);
         let back = &f * f.transpose();
         assert!((back - h).norm() < 1e-14);
     }
@@ -96,10 +138,34 @@ mod tests {
     fn indefinite_matrix_gets_a_shift() {
         let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -2.0]);
         let mut f = DMatrix::zeros(2, 2);
-        let tau = Regularization::default().factor(&h, &mut f).unwrap();
+        let Some(Shift::Identity(tau)) = Regularization::default().factor(&h, None, &mut f) else {
+            panic!("expected an identity shift")
+        };
         assert!(tau > 2.0 && tau < 30.0, "{tau}");
         let back = &f * f.transpose();
         let shifted = &h + DMatrix::identity(2, 2) * tau;
         assert!((back - shifted).norm() < 1e-12);
+    }
+
+    #[test]
+    fn indefinite_off_the_active_null_space_uses_the_augmented_shift() {
+        // W = diag(1, −2) is positive on the null space of the active a = e₂.
+        let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -2.0]);
+        let aat = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, 1.0]);
+        let mut f = DMatrix::zeros(2, 2);
+        let shift = Regularization::default()
+            .factor(&h, Some(&aat), &mut f)
+            .unwrap();
+        let Shift::Augmented(rho) = shift else {
+            panic!("{shift:?}")
+        };
+        let back = &f * f.transpose();
+        assert!((back - (&h + &aat * rho)).norm() < 1e-12);
+        // … but not when W is indefinite on that null space
+        let h = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, 1.0]);
+        let shift = Regularization::default()
+            .factor(&h, Some(&aat), &mut f)
+            .unwrap();
+        assert!(matches!(shift, Shift::Identity(_)), "{shift:?}");
     }
 }

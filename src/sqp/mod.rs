@@ -556,6 +556,7 @@ impl SqpSolver {
         let mut glin = vec![0.0; m];
         let mut hmat = DMatrix::zeros(n, n);
         let mut factor = DMatrix::zeros(n, n);
+        let mut aat = DMatrix::zeros(n, n);
         let (mut dl, mut du) = (vec![0.0; n], vec![0.0; n]);
         let (mut cl, mut cu) = (vec![0.0; m], vec![0.0; m]);
         let (mut cl_soc, mut cu_soc) = (vec![0.0; m], vec![0.0; m]);
@@ -622,12 +623,35 @@ impl SqpSolver {
                 } else if let Some(b) = &bfgs {
                     hmat.copy_from(&b.b);
                 }
-                if reg.factor(&hmat, &mut factor).is_none() {
+                // A_𝒜A_𝒜ᵀ of the equalities and the previous working set (exact Hessian only)
+                let aat_ref = if exact {
+                    aat.fill(0.0);
+                    for i in 0..m {
+                        if bounds.g_lower[i] == bounds.g_upper[i] {
+                            add_outer(&mut aat, &jt.as_slice()[i * n..(i + 1) * n]);
+                        }
+                    }
+                    for &id in &warm_active {
+                        if id < 2 * m {
+                            let i = id % m;
+                            if bounds.g_lower[i] != bounds.g_upper[i] {
+                                add_outer(&mut aat, &jt.as_slice()[i * n..(i + 1) * n]);
+                            }
+                        } else {
+                            let j = (id - 2 * m) % n;
+                            aat[(j, j)] += 1.0;
+                        }
+                    }
+                    Some(&aat)
+                } else {
+                    None
+                };
+                let Some(shift) = reg.factor(&hmat, aat_ref, &mut factor) else {
                     break (
                         Status::Failure,
                         "the QP Hessian could not be made positive definite".into(),
                     );
-                }
+                };
                 // ---- QP ----
                 for j in 0..n {
                     dl[j] = bounds.x_lower[j] - x[j];
@@ -696,7 +720,7 @@ impl SqpSolver {
                 let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                 if o.print_level > 0 {
                     eprintln!(
-                        "sqp {iter:4} f={f:+.10e} pr={:.2e} du={:.2e} co={:.2e} |d|={dnorm:.2e} nu={nu:.1e}{}",
+                        "sqp {iter:4} f={f:+.10e} pr={:.2e} du={:.2e} co={:.2e} |d|={dnorm:.2e} nu={nu:.1e} {shift:?}{}",
                         kkt.primal,
                         kkt.dual,
                         kkt.compl,
@@ -923,6 +947,18 @@ impl SqpSolver {
             time_s: start.elapsed().as_secs_f64(),
             message,
         })
+    }
+}
+
+/// `a += v vᵀ`.
+fn add_outer(a: &mut DMatrix<f64>, v: &[f64]) {
+    let n = v.len();
+    for j in 0..n {
+        if v[j] != 0.0 {
+            for i in 0..n {
+                a[(i, j)] += v[i] * v[j];
+            }
+        }
     }
 }
 
