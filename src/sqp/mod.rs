@@ -928,10 +928,12 @@ impl SqpSolver {
             message = outcome.1;
         }
 
+        // multipliers of the last QP (solved at x itself, or at the previous iterate when the
+        // solve ended before the next QP)
         let (lam_out, zl_out, zu_out) = if have_qp_multipliers {
             (lam_qp, zl, zu)
         } else {
-            (lam, vec![0.0; n], vec![0.0; n])
+            (lam, zl, zu)
         };
         Ok(Solution {
             status,
