@@ -5,7 +5,7 @@
 //! with pivots `L_jj² > δ·s` (`s = max(1, maxᵢ|Wᵢᵢ|)`, `δ = 1e-10`):
 //!
 //! 1. `H = W` itself;
-//! 2. `H = W + ρ·A_𝒜A_𝒜ᵀ` for `ρ = ρ₀, 10²ρ₀, 10⁴ρ₀` (`ρ₀ = s / maxᵢ‖aᵢ‖²`), where the
+//! 2. `H = W + ρ·A_𝒜A_𝒜ᵀ` for `ρ = ρ₀, 10²ρ₀, …, 10¹⁰ρ₀` (`ρ₀ = s / maxᵢ‖aᵢ‖²`), where the
 //!    columns of `A_𝒜` are the gradients of the constraints and bounds expected active (the
 //!    equalities and the final working set of the previous QP). On the QP's feasible set with
 //!    these constraints active, `aᵢᵀd` is fixed, so `½ρ‖A_𝒜ᵀd‖²` is constant and the QP
@@ -13,8 +13,9 @@
 //!    off the null space of the active constraints, which keeps the fast local convergence of
 //!    the exact Hessian when `W` is positive definite on that null space (second-order
 //!    sufficient conditions) but indefinite in the full space;
-//! 3. `H = W + τI` with the smallest `τ` of `τ₀, 10τ₀, 100τ₀, …` that works, where `τ₀ =
-//!    max(τ_min·s, τ_prev/4)` reuses the shift of the previous iteration (`τ_min = 1e-4`):
+//! 3. `H = W + τI` with the smallest `τ` of `τ₀, 4τ₀, 16τ₀, …` that works, where `τ₀ =
+//!    max(τ_min·s, τ_prev/4)` reuses the shift of the previous iteration (`τ_min = 1e-8`),
+//!    so `τ` ends within a factor 4 of the smallest workable shift:
 //!    the classical modified-Newton regularization (Nocedal & Wright, Alg. 3.3), which
 //!    convexifies in the full space and therefore slows the local convergence to linear
 //!    where it is needed near a solution.
@@ -25,6 +26,10 @@ use nalgebra::DMatrix;
 
 /// Relative pivot threshold of the factorization.
 const PIVOT_REL: f64 = 1e-10;
+/// Smallest identity shift, relative to `s`.
+const TAU_MIN: f64 = 1e-8;
+/// Growth factor of the identity shift between attempts.
+const TAU_GROWTH: f64 = 4.0;
 
 /// In-place Cholesky of the symmetric `a` (lower triangle read and overwritten by `L`, upper
 /// triangle zeroed). `false` when a pivot falls below `min_pivot`.
@@ -92,7 +97,7 @@ impl Regularization {
             let amax = (0..n).map(|i| aat[(i, i)]).fold(0.0, f64::max);
             if amax > 0.0 {
                 let mut rho = s / amax;
-                for _ in 0..3 {
+                for _ in 0..6 {
                     factor.copy_from(h);
                     factor.zip_apply(aat, |f, a| *f += rho * a);
                     if cholesky_in_place(factor, min_pivot) {
@@ -102,7 +107,7 @@ impl Regularization {
                 }
             }
         }
-        let mut tau = (1e-4 * s).max(self.last_tau / 4.0);
+        let mut tau = (TAU_MIN * s).max(self.last_tau / 4.0);
         loop {
             factor.copy_from(h);
             for i in 0..n {
@@ -115,7 +120,7 @@ impl Regularization {
             if tau > 1e20 * s {
                 return None;
             }
-            tau *= 10.0;
+            tau *= TAU_GROWTH;
         }
     }
 }
@@ -141,7 +146,7 @@ mod tests {
         let Some(Shift::Identity(tau)) = Regularization::default().factor(&h, None, &mut f) else {
             panic!("expected an identity shift")
         };
-        assert!(tau > 2.0 && tau < 30.0, "{tau}");
+        assert!(tau > 2.0 && tau < 8.0 + 1e-6, "{tau}");
         let back = &f * f.transpose();
         let shifted = &h + DMatrix::identity(2, 2) * tau;
         assert!((back - shifted).norm() < 1e-12);

@@ -29,7 +29,7 @@
 //! (Fletcher's Sl1QP without trust region; the tiny `ε = 1e-6·max(1, maxᵢ Hᵢᵢ)` keeps the QP
 //! strictly convex). Steering: while the step removes less than 10 % of the violation of the
 //! linearization (`v(x) − v_lin(d) < 0.1·v(x)`), `ν` is multiplied by 10, up to
-//! [`SqpOptions::penalty_max`]. At `ν = ν_max`, a violated point where the linearization
+//! `ν_max = penalty_max·max(1, ‖∇f(x₀)‖_∞)` ([`SqpOptions::penalty_max`]). At `ν = ν_max`, a violated point where the linearization
 //! admits no reduction of `v` (`v − v_lin ≤ 1e-9·max(1, v)`), or where the line search makes
 //! no progress, is a stationary point of the infeasibility: the solve ends with
 //! [`Status::Infeasible`].
@@ -114,7 +114,8 @@ pub struct SqpOptions {
     pub max_dense_constraints: usize,
     /// Try a second-order correction when the full step is rejected. Default `true`.
     pub second_order_correction: bool,
-    /// Largest l1 penalty `ν` of elastic mode; reaching it with no progress on the
+    /// Largest l1 penalty of elastic mode, relative to the objective's scale: the cap is
+    /// `ν_max = penalty_max · max(1, ‖∇f(x₀)‖_∞)`. Reaching it with no progress on the
     /// infeasibility means [`Status::Infeasible`]. Default `1e8`.
     pub penalty_max: f64,
     /// Armijo constant `η` of the line search. Default `1e-4`.
@@ -582,9 +583,12 @@ impl SqpSolver {
             && ev.gradient(&x, &mut grad)?
             && ev.jacobian(&x, &mut jt)?;
 
+        // the penalty cap scales with the objective: ν_max = penalty_max·max(1, ‖∇f(x₀)‖_∞)
+        let nu_max = o.penalty_max * grad.iter().fold(1.0f64, |a, v| a.max(v.abs()));
         let mut nu: f64 = 0.0;
         let mut iter = 0usize;
         let mut last_step = 0.0;
+        let mut last_alpha = 0.0;
         let mut bfgs_reset_pending = false;
         let mut have_qp_multipliers = false;
         let (status, message): (Status, String);
@@ -678,7 +682,7 @@ impl SqpSolver {
                 // nearly inconsistent linearization: treat it like an inconsistent one.
                 let lmax = qp.lambda().iter().fold(0.0f64, |a, v| a.max(v.abs()));
                 let in_elastic =
-                    qp_status != QpStatus::Optimal || update_penalty(nu, lmax) > o.penalty_max;
+                    qp_status != QpStatus::Optimal || update_penalty(nu, lmax) > nu_max;
                 let mut viol_lin;
                 if !in_elastic {
                     warm_active.clear();
@@ -692,7 +696,7 @@ impl SqpSolver {
                     nu = update_penalty(nu, lmax);
                 } else {
                     let el = elastic.get_or_insert_with(|| Elastic::new(n, m));
-                    nu = nu.max(1.0).min(o.penalty_max);
+                    nu = nu.max(1.0).min(nu_max);
                     loop {
                         let st = el.solve(&factor, &grad, &jt, &cl, &cu, &dl, &du, nu);
                         if st != QpStatus::Optimal {
@@ -704,10 +708,10 @@ impl SqpSolver {
                         d.copy_from_slice(&el.qp.x()[..n]);
                         lin_violation(&jt, &d, &g, &bounds, &mut jd, &mut glin);
                         viol_lin = l1_violation(&glin, &bounds.g_lower, &bounds.g_upper);
-                        if viol - viol_lin >= 0.1 * viol || nu >= o.penalty_max {
+                        if viol - viol_lin >= 0.1 * viol || nu >= nu_max {
                             break;
                         }
-                        nu = (10.0 * nu).min(o.penalty_max);
+                        nu = (10.0 * nu).min(nu_max);
                     }
                     lam_qp.copy_from_slice(el.qp.lambda());
                     zl.copy_from_slice(&el.qp.z_lower()[..n]);
@@ -720,7 +724,7 @@ impl SqpSolver {
                 let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                 if o.print_level > 0 {
                     eprintln!(
-                        "sqp {iter:4} f={f:+.10e} pr={:.2e} du={:.2e} co={:.2e} |d|={dnorm:.2e} nu={nu:.1e} {shift:?}{}",
+                        "sqp {iter:4} f={f:+.10e} pr={:.2e} du={:.2e} co={:.2e} |d|={dnorm:.2e} a={last_alpha:.1e} nu={nu:.1e} {shift:?}{}",
                         kkt.primal,
                         kkt.dual,
                         kkt.compl,
@@ -761,7 +765,7 @@ impl SqpSolver {
                     break (Status::Unbounded, "iterates diverge (|x| ≥ 1e20)".into());
                 }
                 let infeasible_stationary = in_elastic
-                    && nu >= o.penalty_max
+                    && nu >= nu_max
                     && kkt.primal > o.constr_viol_tol
                     && viol - viol_lin <= 1e-9 * viol.max(1.0);
                 if infeasible_stationary {
@@ -800,6 +804,7 @@ impl SqpSolver {
                     if armijo(phi0, phit, alpha, dphi, o.armijo) {
                         if ev.gradient(&x_t, &mut grad_t)? && ev.jacobian(&x_t, &mut jt_t)? {
                             f_t = ft;
+                            last_alpha = alpha;
                             break LineSearch::Accepted;
                         }
                         eval_error = true;
@@ -839,6 +844,7 @@ impl SqpSolver {
                                         && ev.jacobian(&x_t, &mut jt_t)?
                                     {
                                         f_t = fs;
+                                        last_alpha = -1.0; // second-order correction
                                         break LineSearch::Accepted;
                                     }
                                 }
@@ -896,7 +902,7 @@ impl SqpSolver {
                                 "solved to acceptable level (no further progress)".into(),
                             );
                         }
-                        if in_elastic && nu >= o.penalty_max && kkt.primal > o.constr_viol_tol {
+                        if in_elastic && nu >= nu_max && kkt.primal > o.constr_viol_tol {
                             break (
                                 Status::Infeasible,
                                 "no progress on the infeasibility at the largest penalty (elastic mode)".into(),
