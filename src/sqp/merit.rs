@@ -12,8 +12,10 @@
 //! (`v_lin = 0` for a consistent QP; positive in elastic mode). For a QP step with
 //! multipliers `λ` and a positive definite `B`, `D ≤ −dᵀBd − (ν − ‖λ‖_∞)·v(x)`, hence a
 //! descent direction once `ν > ‖λ‖_∞` (Nocedal & Wright, Thm. 18.2). The penalty is
-//! therefore raised to `ν = 1.5‖λ‖_∞ + ν_δ` whenever `ν < 1.1‖λ‖_∞ + ν_δ` (never lowered
-//! during a solve; `ν_δ = 1e-3`). A step length `α` is accepted when the Armijo condition
+//! therefore raised to `ν* = 1.5‖λ‖_∞ + ν_δ` whenever `ν < 1.1‖λ‖_∞ + ν_δ`, and otherwise
+//! moved halfway down towards `ν*` (Powell's non-monotone rule; `ν_δ = 1e-3`): a monotone
+//! penalty inflated by the large multipliers of an early iterate makes the merit function
+//! reject the (Maratos-affected) steps near the solution even with the correction below. A step length `α` is accepted when the Armijo condition
 //! `φ_ν(x + αd) ≤ φ_ν(x) + η α D` holds (`η = 1e-4`, plus a rounding allowance of
 //! `10ε·|φ_ν(x)|`).
 //!
@@ -52,12 +54,16 @@ pub fn model_derivative(grad_dot_d: f64, violation: f64, violation_lin: f64, pen
 /// Additive safety margin of the penalty update.
 pub const PENALTY_DELTA: f64 = 1e-3;
 
-/// Penalty update: raise `ν` to `1.5‖λ‖_∞ + ν_δ` when it is below `1.1‖λ‖_∞ + ν_δ`.
+/// Penalty update (Powell's rule with a single penalty): with the target
+/// `ν* = 1.5‖λ‖_∞ + ν_δ`, raise `ν` to `ν*` when `ν < 1.1‖λ‖_∞ + ν_δ`, otherwise move it
+/// halfway down towards `ν*`, so that a penalty inflated by the large multipliers of an
+/// early iterate does not block the steps near the solution.
 pub fn update_penalty(penalty: f64, lambda_max: f64) -> f64 {
+    let target = 1.5 * lambda_max + PENALTY_DELTA;
     if penalty < 1.1 * lambda_max + PENALTY_DELTA {
-        1.5 * lambda_max + PENALTY_DELTA
+        target
     } else {
-        penalty
+        target.max(0.5 * (penalty + target))
     }
 }
 
@@ -76,7 +82,9 @@ mod tests {
         let v = l1_violation(&[0.0, 5.0, 2.0], &[1.0, -inf, 2.0], &[2.0, 3.0, 2.0]);
         assert_eq!(v, 3.0);
         assert_eq!(max_violation(&[0.0, 5.0], &[1.0, -inf], &[2.0, 3.0]), 2.0);
-        assert_eq!(update_penalty(10.0, 2.0), 10.0);
+        assert!((update_penalty(10.0, 2.0) - 0.5 * (10.0 + 3.001)).abs() < 1e-12);
+        assert!((update_penalty(2.0, 2.0) - 3.001).abs() < 1e-12);
+        assert!((update_penalty(3.1, 2.0) - 3.0505).abs() < 1e-12);
         assert!((update_penalty(1.0, 2.0) - 3.001).abs() < 1e-12);
         assert!(armijo(1.0, 0.9, 1.0, -1.0, 1e-4));
         assert!(!armijo(1.0, 1.0, 1.0, -1.0, 1e-4));

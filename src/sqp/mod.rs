@@ -713,6 +713,17 @@ impl SqpSolver {
                         }
                         nu = (10.0 * nu).min(nu_max);
                     }
+                    // the elastic working set in the ids of the plain QP (slack bounds
+                    // dropped): warm start of the next QP and the active set of the shift
+                    let ne = n + 2 * m;
+                    warm_active.clear();
+                    for &e in el.qp.active_set() {
+                        if e < 2 * m + n {
+                            warm_active.push(e);
+                        } else if (2 * m + ne..2 * m + ne + n).contains(&e) {
+                            warm_active.push(e - ne + n);
+                        }
+                    }
                     lam_qp.copy_from_slice(el.qp.lambda());
                     zl.copy_from_slice(&el.qp.z_lower()[..n]);
                     zu.copy_from_slice(&el.qp.z_upper()[..n]);
