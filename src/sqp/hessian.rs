@@ -32,29 +32,33 @@ const TAU_MIN: f64 = 1e-8;
 const TAU_GROWTH: f64 = 4.0;
 
 /// In-place Cholesky of the symmetric `a` (lower triangle read and overwritten by `L`, upper
-/// triangle zeroed). `false` when a pivot falls below `min_pivot`.
+/// triangle zeroed). `false` when a pivot falls below `min_pivot`. Left-looking and column
+/// oriented (contiguous in nalgebra's column-major storage).
 pub fn cholesky_in_place(a: &mut DMatrix<f64>, min_pivot: f64) -> bool {
     let n = a.nrows();
+    let buf = a.as_mut_slice();
     for j in 0..n {
-        let mut djj = a[(j, j)];
+        let (left, right) = buf.split_at_mut(j * n);
+        let colj = &mut right[..n];
         for k in 0..j {
-            djj -= a[(j, k)] * a[(j, k)];
+            let colk = &left[k * n..(k + 1) * n];
+            let ljk = colk[j];
+            if ljk != 0.0 {
+                for i in j..n {
+                    colj[i] -= ljk * colk[i];
+                }
+            }
         }
+        let djj = colj[j];
         if djj.is_nan() || djj <= min_pivot {
             return false;
         }
         let ljj = djj.sqrt();
-        a[(j, j)] = ljj;
-        for i in j + 1..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
-            }
-            a[(i, j)] = s / ljj;
+        colj[j] = ljj;
+        for v in &mut colj[j + 1..] {
+            *v /= ljj;
         }
-        for i in 0..j {
-            a[(i, j)] = 0.0;
-        }
+        colj[..j].fill(0.0);
     }
     true
 }
@@ -78,12 +82,15 @@ pub struct Regularization {
 }
 
 impl Regularization {
-    /// Factor `h` (modified as in the module docs, `aat = A_𝒜A_𝒜ᵀ` if given) into `factor`
-    /// (lower Cholesky factor); `None` when even `τ = 1e20·s` fails (a non-finite matrix).
+    /// Factor `h` (modified as in the module docs) into `factor` (lower Cholesky factor);
+    /// `build_aat` writes `A_𝒜A_𝒜ᵀ` into `aat` and is only called when `h` itself is not
+    /// positive definite (it returns `false` when there is no active constraint). `None` when
+    /// even `τ = 1e20·s` fails (a non-finite matrix).
     pub fn factor(
         &mut self,
         h: &DMatrix<f64>,
-        aat: Option<&DMatrix<f64>>,
+        build_aat: Option<&mut dyn FnMut(&mut DMatrix<f64>) -> bool>,
+        aat: &mut DMatrix<f64>,
         factor: &mut DMatrix<f64>,
     ) -> Option<Shift> {
         let n = h.nrows();
@@ -93,8 +100,12 @@ impl Regularization {
         if cholesky_in_place(factor, min_pivot) {
             return Some(Shift::None);
         }
-        if let Some(aat) = aat {
-            let amax = (0..n).map(|i| aat[(i, i)]).fold(0.0, f64::max);
+        if let Some(build) = build_aat {
+            let amax = if build(aat) {
+                (0..n).map(|i| aat[(i, i)]).fold(0.0, f64::max)
+            } else {
+                0.0
+            };
             if amax > 0.0 {
                 let mut rho = s / amax;
                 for _ in 0..6 {
@@ -130,10 +141,22 @@ mod tests {
     use super::*;
 
     #[test]
+    fn cholesky_matches_nalgebra() {
+        let m = DMatrix::from_fn(6, 6, |i, j| ((i * 7 + j * 3) % 5) as f64 - 2.0);
+        let a = m.transpose() * &m + DMatrix::identity(6, 6);
+        let mut l = a.clone();
+        assert!(cholesky_in_place(&mut l, 1e-12));
+        let reference = a.clone().cholesky().unwrap().l();
+        assert!((l - reference).norm() < 1e-12);
+    }
+
+    #[test]
     fn pd_matrix_is_factored_without_shift() {
         let h = DMatrix::from_row_slice(2, 2, &[4.0, 2.0, 2.0, 3.0]);
         let mut f = DMatrix::zeros(2, 2);
-        let shift = Regularization::default().factor(&h, None, &mut f).unwrap();
+        let shift = Regularization::default()
+            .factor(&h, None, &mut DMatrix::zeros(2, 2), &mut f)
+            .unwrap();
         assert_eq!(shift, Shift::None);
         let back = &f * f.transpose();
         assert!((back - h).norm() < 1e-14);
@@ -143,7 +166,9 @@ mod tests {
     fn indefinite_matrix_gets_a_shift() {
         let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -2.0]);
         let mut f = DMatrix::zeros(2, 2);
-        let Some(Shift::Identity(tau)) = Regularization::default().factor(&h, None, &mut f) else {
+        let Some(Shift::Identity(tau)) =
+            Regularization::default().factor(&h, None, &mut DMatrix::zeros(2, 2), &mut f)
+        else {
             panic!("expected an identity shift")
         };
         assert!(tau > 2.0 && tau < 8.0 + 1e-6, "{tau}");
@@ -157,9 +182,14 @@ mod tests {
         // W = diag(1, −2) is positive on the null space of the active a = e₂.
         let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -2.0]);
         let aat = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, 1.0]);
+        let mut build = |m: &mut DMatrix<f64>| {
+            m.copy_from(&aat);
+            true
+        };
         let mut f = DMatrix::zeros(2, 2);
+        let mut buf = DMatrix::zeros(2, 2);
         let shift = Regularization::default()
-            .factor(&h, Some(&aat), &mut f)
+            .factor(&h, Some(&mut build), &mut buf, &mut f)
             .unwrap();
         let Shift::Augmented(rho) = shift else {
             panic!("{shift:?}")
@@ -169,7 +199,7 @@ mod tests {
         // … but not when W is indefinite on that null space
         let h = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, 1.0]);
         let shift = Regularization::default()
-            .factor(&h, Some(&aat), &mut f)
+            .factor(&h, Some(&mut build), &mut buf, &mut f)
             .unwrap();
         assert!(matches!(shift, Shift::Identity(_)), "{shift:?}");
     }

@@ -627,30 +627,34 @@ impl SqpSolver {
                 } else if let Some(b) = &bfgs {
                     hmat.copy_from(&b.b);
                 }
-                // A_𝒜A_𝒜ᵀ of the equalities and the previous working set (exact Hessian only)
-                let aat_ref = if exact {
-                    aat.fill(0.0);
+                // A_𝒜A_𝒜ᵀ of the equalities and the previous working set (exact Hessian only;
+                // built only when W itself is not positive definite)
+                let mut build_aat = |a: &mut DMatrix<f64>| {
+                    a.fill(0.0);
+                    let mut any = false;
                     for i in 0..m {
                         if bounds.g_lower[i] == bounds.g_upper[i] {
-                            add_outer(&mut aat, &jt.as_slice()[i * n..(i + 1) * n]);
+                            add_outer(a, &jt.as_slice()[i * n..(i + 1) * n]);
+                            any = true;
                         }
                     }
                     for &id in &warm_active {
                         if id < 2 * m {
                             let i = id % m;
                             if bounds.g_lower[i] != bounds.g_upper[i] {
-                                add_outer(&mut aat, &jt.as_slice()[i * n..(i + 1) * n]);
+                                add_outer(a, &jt.as_slice()[i * n..(i + 1) * n]);
                             }
                         } else {
                             let j = (id - 2 * m) % n;
-                            aat[(j, j)] += 1.0;
+                            a[(j, j)] += 1.0;
                         }
+                        any = true;
                     }
-                    Some(&aat)
-                } else {
-                    None
+                    any
                 };
-                let Some(shift) = reg.factor(&hmat, aat_ref, &mut factor) else {
+                let build: Option<&mut dyn FnMut(&mut DMatrix<f64>) -> bool> =
+                    if exact { Some(&mut build_aat) } else { None };
+                let Some(shift) = reg.factor(&hmat, build, &mut aat, &mut factor) else {
                     break (
                         Status::Failure,
                         "the QP Hessian could not be made positive definite".into(),
