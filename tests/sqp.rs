@@ -298,3 +298,22 @@ fn invalid_problems_are_rejected() {
     o.set("hessian=bfgs").unwrap();
     assert_eq!(o.hessian, SqpHessian::Bfgs);
 }
+
+/// CUTE BT1: the first multipliers are ~50× the optimal one; with a monotone penalty the
+/// merit function rejected every step near the circle (stalled at f ≈ −0.84). Powell's
+/// non-monotone penalty rule lets it reach f* = −1 (slowly: the l1 merit still limits the
+/// tangential steps, see docs/sqp.md).
+#[test]
+fn bt1_inflated_penalty_recovers() {
+    let mut p = dmoc::nlp::DenseProblem::builder("bt1", 2)
+        .start(&[0.08, 0.06])
+        .objective(|x| x[0] * x[0] * 100.0 + x[1] * x[1] * 100.0 - x[0] - 100.0)
+        .constraint(0.0, 0.0, |x| x[0] * x[0] + x[1] * x[1] - 1.0)
+        .build()
+        .unwrap();
+    let s = SqpSolver::default().solve(&mut p).unwrap();
+    assert_eq!(s.status, Status::Optimal, "{s:?}");
+    assert!((s.objective + 1.0).abs() < 1e-8);
+    // λ* = −99.5 in Ipopt's convention (∇f + λ∇c = 0 at x* = (1, 0))
+    assert!((s.constraint_multipliers[0] + 99.5).abs() < 1e-6);
+}

@@ -63,6 +63,9 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>, min_pivot: f64) -> bool {
     true
 }
 
+/// Writes `A_𝒜A_𝒜ᵀ` into its argument; `false` when no constraint is expected active.
+pub type BuildAat<'a> = &'a mut dyn FnMut(&mut DMatrix<f64>) -> bool;
+
 /// Which modification made the Hessian positive definite.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Shift {
@@ -89,7 +92,7 @@ impl Regularization {
     pub fn factor(
         &mut self,
         h: &DMatrix<f64>,
-        build_aat: Option<&mut dyn FnMut(&mut DMatrix<f64>) -> bool>,
+        build_aat: Option<BuildAat<'_>>,
         aat: &mut DMatrix<f64>,
         factor: &mut DMatrix<f64>,
     ) -> Option<Shift> {

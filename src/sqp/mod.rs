@@ -652,7 +652,7 @@ impl SqpSolver {
                     }
                     any
                 };
-                let build: Option<&mut dyn FnMut(&mut DMatrix<f64>) -> bool> =
+                let build: Option<hessian::BuildAat<'_>> =
                     if exact { Some(&mut build_aat) } else { None };
                 let Some(shift) = reg.factor(&hmat, build, &mut aat, &mut factor) else {
                     break (
