@@ -21,6 +21,12 @@
 //!    where it is needed near a solution.
 //!
 //! A BFGS matrix is positive definite by construction and factors in step 1.
+//!
+//! **Damping.** After a short line-search step (`α < 0.1`) the driver imposes a floor on the
+//! identity shift for the next iteration, `τ ≥ max(10·τ_used, 10⁻⁴·s)`, skipping steps 1–2;
+//! after full steps the floor decays by 4 per iteration and vanishes below `10⁻⁸·s`
+//! (Levenberg–Marquardt-style control of the step length when the quadratic model is poor
+//! far from the solution, e.g. along a curved constraint; exact Hessian only).
 
 use nalgebra::DMatrix;
 
@@ -82,6 +88,9 @@ pub enum Shift {
 pub struct Regularization {
     /// Identity shift used in the last factorization that needed one.
     pub last_tau: f64,
+    /// Minimum identity shift imposed by the driver (Levenberg–Marquardt-style damping
+    /// after short line-search steps); `0` for none.
+    pub damping: f64,
 }
 
 impl Regularization {
@@ -99,6 +108,9 @@ impl Regularization {
         let n = h.nrows();
         let s = (0..n).map(|i| h[(i, i)].abs()).fold(1.0, f64::max);
         let min_pivot = PIVOT_REL * s;
+        if self.damping > 0.0 {
+            return self.identity_shift(h, factor, s, self.damping);
+        }
         factor.copy_from(h);
         if cholesky_in_place(factor, min_pivot) {
             return Some(Shift::None);
@@ -121,7 +133,20 @@ impl Regularization {
                 }
             }
         }
-        let mut tau = (TAU_MIN * s).max(self.last_tau / 4.0);
+        self.identity_shift(h, factor, s, 0.0)
+    }
+
+    /// `h + τI` with the smallest workable `τ ≥ floor` of the sequence in the module docs.
+    fn identity_shift(
+        &mut self,
+        h: &DMatrix<f64>,
+        factor: &mut DMatrix<f64>,
+        s: f64,
+        floor: f64,
+    ) -> Option<Shift> {
+        let n = h.nrows();
+        let min_pivot = PIVOT_REL * s;
+        let mut tau = (TAU_MIN * s).max(self.last_tau / 4.0).max(floor);
         loop {
             factor.copy_from(h);
             for i in 0..n {

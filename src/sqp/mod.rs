@@ -879,6 +879,24 @@ impl SqpSolver {
                 match ls {
                     LineSearch::Accepted => {
                         bfgs_reset_pending = false;
+                        // Levenberg–Marquardt-style damping of the exact Hessian: a short step
+                        // (α < 0.1) raises the next shift to ≥ 10× this one, full steps let it
+                        // decay by 4 per iteration
+                        if exact {
+                            let s_h = (0..n).map(|i| hmat[(i, i)].abs()).fold(1.0, f64::max);
+                            let used = match shift {
+                                hessian::Shift::Identity(t) => t,
+                                _ => 0.0,
+                            };
+                            if last_alpha > 0.0 && last_alpha < 0.1 {
+                                reg.damping = (10.0 * used).max(1e-4 * s_h);
+                            } else if last_alpha == 1.0 || last_alpha < 0.0 {
+                                reg.damping /= 4.0;
+                                if reg.damping < 1e-8 * s_h {
+                                    reg.damping = 0.0;
+                                }
+                            }
+                        }
                         for j in 0..n {
                             s_vec[j] = x_t[j] - x[j];
                         }
