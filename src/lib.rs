@@ -3,6 +3,7 @@
 //! See `ARCHITECTURE.md` for the module map and the data flow.
 
 pub mod ad;
+pub mod compare;
 pub mod dmoc;
 pub mod error;
 pub mod hs;
@@ -13,6 +14,7 @@ pub mod nlp;
 pub mod problem_file;
 pub mod report;
 pub mod solver;
+pub mod sqp;
 pub mod uncertainty;
 pub mod vi;
 

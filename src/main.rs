@@ -26,6 +26,8 @@ enum Command {
     Ocp(cli::ocp::Args),
     /// Compute the Pareto front under uncertainty (reference-point method) and its figures.
     Pareto(cli::pareto::Args),
+    /// Solve problems with each solver (Ipopt, SQP) and print a comparison table.
+    Compare(cli::compare::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -35,6 +37,7 @@ fn main() -> std::process::ExitCode {
         Command::Check(a) => cli::check::run(a),
         Command::Ocp(a) => cli::ocp::run(a),
         Command::Pareto(a) => cli::pareto::run(a),
+        Command::Compare(a) => cli::compare::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,6 +1,7 @@
 //! Subcommands of the `dmoc` binary (thin layers over the library).
 
 pub mod check;
+pub mod compare;
 pub mod hs;
 pub mod ocp;
 pub mod pareto;
