@@ -6,6 +6,7 @@ pub mod ad;
 pub mod error;
 pub mod hs;
 pub mod ipopt;
+pub mod nl;
 pub mod nlp;
 pub mod solver;
 
