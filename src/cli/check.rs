@@ -7,7 +7,7 @@ use dmoc::nlp::{check_derivatives, CheckOptions};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// A built-in problem name (see `dmoc hs`).
+    /// A built-in problem name (see `dmoc hs`) or an AMPL `.nl` file.
     problem: String,
     /// Relative finite-difference step.
     #[arg(long, default_value_t = 1e-6)]
@@ -23,6 +23,19 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         tolerance: a.tolerance,
         ..Default::default()
     };
+    if a.problem.ends_with(".nl") {
+        let mut nlp = dmoc::nl::load(std::path::Path::new(&a.problem), &Default::default())?;
+        for w in &nlp.warnings {
+            eprintln!("warning: {w}");
+        }
+        let report = check_derivatives(&mut nlp, None, &opts)?;
+        print!("{}: {report}", a.problem);
+        return Ok(if report.passed() {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::FAILURE
+        });
+    }
     let Some(mut nlp) = hs::by_name(&a.problem) else {
         anyhow::bail!(
             "unknown problem `{}` (try `dmoc hs` for the list)",
