@@ -54,20 +54,217 @@ fn every_shared_file_parses_or_is_refused_by_name() {
     assert!(refused.len() <= 2, "unexpected refusals: {refused:?}");
 }
 
+/// Outcome of [`fd_check`].
+#[derive(Debug, Default)]
+struct FdReport {
+    checked: usize,
+    wrong: Vec<String>,
+    /// Entries that agree with no difference step while the difference quotients of the
+    /// steps disagree among themselves by more than the tolerance (rounding noise, a kink):
+    /// central differences can neither confirm nor refute them.
+    unverifiable: usize,
+    /// Entries that agree only with a larger step than the first.
+    larger_step: usize,
+    worst: f64,
+}
+
+fn splitmix(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+/// Central-difference quotients of `f`, `g` and the analytic `∇L` along column `j`.
+struct Quot {
+    f: f64,
+    g: Vec<f64>,
+    l: Vec<f64>,
+}
+
+/// Relative steps tried, smallest first (each times `max(1, |x_j|)`).
+const STEPS: [f64; 4] = [1e-6, 1e-5, 1e-4, 1e-3];
+
+/// Check tape derivatives against central differences at `x` on the columns `cols`:
+/// gradient, Jacobian, and the Hessian of the Lagrangian (differences of the analytic `∇L`
+/// with random `σ`, `λ`). An entry passes when `|analytic − fd| ≤ tol · max(1, |analytic|,
+/// |fd|)` for the step `1e-6·max(1,|x_j|)`, or — when rounding noise of large function values
+/// spoils that step — for one of the larger steps `1e-5, 1e-4, 1e-3` (counted separately).
+fn fd_check(p: &mut dmoc::nl::NlProblem, x: &[f64], cols: &[usize], tol: f64) -> FdReport {
+    let (n, m) = (p.num_variables(), p.num_constraints());
+    let jac = p.jacobian_structure();
+    let hess = p.hessian_structure().expect("exact Hessian");
+    let mut st = 11u64;
+    let sigma = 1.0 + 0.5 * splitmix(&mut st);
+    let lambda: Vec<f64> = (0..m).map(|_| splitmix(&mut st)).collect();
+    let mut jv = vec![0.0; jac.nnz()];
+    let mut hv = vec![0.0; hess.nnz()];
+    let mut grad = vec![0.0; n];
+    p.gradient(x, &mut grad).unwrap();
+    p.jacobian_values(x, &mut jv).unwrap();
+    p.hessian_values(x, sigma, &lambda, &mut hv).unwrap();
+    let jv0 = jv.clone();
+    let mut jcol = vec![Vec::new(); n];
+    for k in 0..jac.nnz() {
+        jcol[jac.cols[k]].push((jac.rows[k], k));
+    }
+    let mut hcol = vec![Vec::new(); n];
+    for k in 0..hess.nnz() {
+        hcol[hess.cols[k]].push((hess.rows[k], k));
+        if hess.rows[k] != hess.cols[k] {
+            hcol[hess.rows[k]].push((hess.cols[k], k));
+        }
+    }
+    let mut xp = x.to_vec();
+    let mut eval = |p: &mut dmoc::nl::NlProblem, xp: &mut [f64], j: usize, d: f64, g: &mut [f64], l: &mut [f64]| {
+        xp[j] = x[j] + d;
+        let f = p.objective(xp).unwrap();
+        p.constraints(xp, g).unwrap();
+        p.gradient(xp, l).unwrap();
+        for v in l.iter_mut() {
+            *v *= sigma;
+        }
+        p.jacobian_values(xp, &mut jv).unwrap();
+        for k in 0..jac.nnz() {
+            l[jac.cols[k]] += lambda[jac.rows[k]] * jv[k];
+        }
+        xp[j] = x[j];
+        f
+    };
+    let mut quot = |p: &mut dmoc::nl::NlProblem, xp: &mut [f64], j: usize, rel: f64| -> Quot {
+        let h = rel * x[j].abs().max(1.0);
+        let (mut gp, mut gm, mut lp, mut lm) = (vec![0.0; m], vec![0.0; m], vec![0.0; n], vec![0.0; n]);
+        let fp = eval(p, xp, j, h, &mut gp, &mut lp);
+        let fm = eval(p, xp, j, -h, &mut gm, &mut lm);
+        let d = 2.0 * h;
+        Quot {
+            f: (fp - fm) / d,
+            g: gp.iter().zip(&gm).map(|(a, b)| (a - b) / d).collect(),
+            l: lp.iter().zip(&lm).map(|(a, b)| (a - b) / d).collect(),
+        }
+    };
+    let mut r = FdReport::default();
+    let (mut ja, mut ha) = (vec![0.0; m], vec![0.0; n]);
+    for &j in cols {
+        // Analytic column j (entries absent from the patterns are 0).
+        ja.fill(0.0);
+        for &(i, k) in &jcol[j] {
+            ja[i] += jv0[k];
+        }
+        ha.fill(0.0);
+        for &(i, k) in &hcol[j] {
+            ha[i] += hv[k];
+        }
+        // (part, row, analytic) for every entry that is nonzero analytically or by differences.
+        let q0 = quot(p, &mut xp, j, STEPS[0]);
+        let pick = |q: &Quot, part: u8, i: usize| match part {
+            0 => q.f,
+            1 => q.g[i],
+            _ => q.l[i],
+        };
+        let mut entries: Vec<(u8, usize, f64)> = vec![(0, 0, grad[j])];
+        entries.extend((0..m).filter(|&i| ja[i] != 0.0 || q0.g[i] != 0.0).map(|i| (1, i, ja[i])));
+        entries.extend((0..n).filter(|&i| ha[i] != 0.0 || q0.l[i] != 0.0).map(|i| (2, i, ha[i])));
+        let err = |a: f64, fd: f64| (a - fd).abs() / 1f64.max(a.abs()).max(fd.abs());
+        let mut failing = Vec::new();
+        for &(part, i, a) in &entries {
+            r.checked += 1;
+            let e = err(a, pick(&q0, part, i));
+            if e <= tol {
+                r.worst = r.worst.max(e);
+            } else {
+                failing.push((part, i, a));
+            }
+        }
+        if failing.is_empty() {
+            continue;
+        }
+        let more: Vec<Quot> = STEPS[1..].iter().map(|&s| quot(p, &mut xp, j, s)).collect();
+        for (part, i, a) in failing {
+            let fds: Vec<f64> = std::iter::once(&q0).chain(&more).map(|q| pick(q, part, i)).collect();
+            if fds.iter().any(|&fd| err(a, fd) <= tol) {
+                r.larger_step += 1;
+                continue;
+            }
+            let (lo, hi) = fds.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+            let name = ["grad", "jac", "hess"][part as usize];
+            if err(hi, lo) > tol {
+                r.unverifiable += 1;
+            } else {
+                r.wrong.push(format!("{name}({i},{j}): analytic {a:e}, differences {fds:?}"));
+            }
+        }
+    }
+    r
+}
+
+/// Columns checked: all for n ≤ 1000, else 200 spread evenly (always the first and last).
+fn columns(n: usize) -> Vec<usize> {
+    if n <= 1000 {
+        (0..n).collect()
+    } else {
+        let mut c: Vec<usize> = (0..200).map(|k| k * (n - 1) / 199).collect();
+        c.dedup();
+        c
+    }
+}
+
 #[test]
 fn cute_derivatives_match_central_differences() {
     let mut files = Vec::new();
     nl_files(&data_dir().join("cute"), &mut files);
     assert_eq!(files.len(), 146);
     let mut failures = Vec::new();
+    let (mut total, mut unverifiable) = (0, 0);
     for f in &files {
         let mut p = nl::load(f, &NlOptions::default()).unwrap();
-        let opts = CheckOptions::default();
-        let r = check_derivatives(&mut p, None, &opts).unwrap();
-        println!("{:<12} n={:<6} m={:<6} worst {:.1e}", p.name, p.num_variables(), p.num_constraints(), r.worst_error());
-        if !r.passed() {
-            failures.push(format!("{}: {r}", p.name));
+        let mut x = vec![0.0; p.num_variables()];
+        p.initial_point(&mut x);
+        let cols = columns(x.len());
+        let r = fd_check(&mut p, &x, &cols, 1e-6);
+        println!(
+            "{:<10} n={:<6} m={:<6} columns {:<5} entries {:<7} worst {:.1e} larger-step {} unverifiable {} wrong {}",
+            p.name,
+            p.num_variables(),
+            p.num_constraints(),
+            cols.len(),
+            r.checked,
+            r.worst,
+            r.larger_step,
+            r.unverifiable,
+            r.wrong.len()
+        );
+        assert!(r.checked > 0, "{}: nothing checked", p.name);
+        total += r.checked;
+        unverifiable += r.unverifiable;
+        if r.unverifiable > 0 {
+            // Second look at a nearby point where the differences may be better conditioned.
+            let mut st = 3u64;
+            let y: Vec<f64> = x
+                .iter()
+                .map(|&v| v + 1e-2 * v.abs().max(1.0) * splitmix(&mut st))
+                .collect();
+            let r2 = fd_check(&mut p, &y, &cols, 1e-6);
+            println!(
+                "{:<10} perturbed point: entries {} larger-step {} unverifiable {} wrong {}",
+                p.name,
+                r2.checked,
+                r2.larger_step,
+                r2.unverifiable,
+                r2.wrong.len()
+            );
+            if !r2.wrong.is_empty() {
+                failures.push(format!("{} (perturbed): {}", p.name, r2.wrong[..r2.wrong.len().min(5)].join("; ")));
+            }
+        }
+        if !r.wrong.is_empty() {
+            failures.push(format!("{}: {}", p.name, r.wrong[..r.wrong.len().min(5)].join("; ")));
         }
     }
+    println!("checked {total} entries, {unverifiable} unverifiable by differences");
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // Difference noise must stay the exception, or the check would assert little.
+    assert!(unverifiable * 100 < total, "{unverifiable} of {total} unverifiable");
 }
