@@ -22,13 +22,24 @@ enum Command {
     Hs(cli::hs::Args),
     /// Check a problem's derivatives against central differences.
     Check(cli::check::Args),
+    /// Solve an AMPL .nl file.
+    Solve(cli::solve::Args),
+    /// Benchmarks and result tables (.nl tapes, solving a folder of .nl files).
+    Bench(cli::bench::Args),
 }
 
 fn main() -> std::process::ExitCode {
+    // The AMPL solver protocol (`dmoc STUB -AMPL`) is not a clap subcommand.
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if cli::ampl::wants_ampl(&args) {
+        return cli::ampl::run(&args);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Hs(a) => cli::hs::run(a),
         Command::Check(a) => cli::check::run(a),
+        Command::Solve(a) => cli::solve::run(a),
+        Command::Bench(a) => cli::bench::run(a),
     };
     match result {
         Ok(code) => code,

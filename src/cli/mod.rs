@@ -1,4 +1,7 @@
 //! Subcommands of the `dmoc` binary (thin layers over the library).
 
+pub mod ampl;
+pub mod bench;
 pub mod check;
 pub mod hs;
+pub mod solve;

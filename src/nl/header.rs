@@ -65,6 +65,15 @@ impl Header {
     /// Parse the header from the start of `data`; returns it and the byte offset where the
     /// body begins. Errors name the line.
     pub fn parse(data: &[u8]) -> Result<(Header, usize), String> {
+        match data.first() {
+            Some(b'g') | Some(b'b') | Some(b'x') => {}
+            Some(_) => {
+                return Err(
+                    "line 1: not an .nl file (the first line must start with `g` or `b`)".into(),
+                )
+            }
+            None => return Err("line 1: empty file".into()),
+        }
         let mut pos = 0usize;
         let mut lines: Vec<&[u8]> = Vec::with_capacity(10);
         while lines.len() < 10 {

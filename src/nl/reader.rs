@@ -132,6 +132,9 @@ impl Source for TextSource<'_> {
             None => Ok(None),
             Some(l) => {
                 let c = l.as_bytes()[0];
+                if !c.is_ascii() {
+                    return Err(self.err("expected a segment letter, found non-ASCII text"));
+                }
                 self.rest = &l[1..];
                 Ok(Some(c))
             }
@@ -169,6 +172,9 @@ impl Source for TextSource<'_> {
             }
         };
         let c = raw.as_bytes()[0];
+        if !c.is_ascii() {
+            return Err(self.err("expected an expression token, found non-ASCII text"));
+        }
         if c == b'h' {
             let (len, s) = raw[1..]
                 .split_once(':')

@@ -1,0 +1,258 @@
+//! `dmoc bench ...`: benchmark and result-table commands for `.nl` files.
+//!
+//! - `dmoc bench nl FILE...`: read + derivative set-up time and per-evaluation time of the
+//!   objective, gradient, constraints, Jacobian and Hessian of the Lagrangian.
+//! - `dmoc bench table DIR`: solve every `.nl` file of a folder with one or more solvers and
+//!   write a Markdown table (status, objective, iterations, time; comparison with a
+//!   `fstar.csv` of published optima when present).
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use dmoc::nl::{self, NlOptions};
+use dmoc::nlp::{Bounds, Nlp};
+use dmoc::solver::{self, SolverKind, SolverSettings};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(clap::Subcommand)]
+enum What {
+    /// Set-up and per-evaluation times of the .nl tapes.
+    Nl(NlArgs),
+    /// Solve all .nl files of a folder and write a Markdown table.
+    Table(TableArgs),
+}
+
+#[derive(clap::Args)]
+struct NlArgs {
+    /// `.nl` files to time.
+    files: Vec<PathBuf>,
+    /// Minimum measuring time per quantity, seconds.
+    #[arg(long, default_value_t = 0.5)]
+    min_time: f64,
+}
+
+#[derive(clap::Args)]
+struct TableArgs {
+    /// Folder with `.nl` files (and optionally `fstar.csv`).
+    dir: PathBuf,
+    /// Solvers to run (repeatable).
+    #[arg(long = "solver", default_value = "ipopt")]
+    solvers: Vec<SolverKind>,
+    /// Option `key=value` for every solver that accepts it (repeatable).
+    #[arg(long = "option", short = 'o')]
+    options: Vec<String>,
+    /// Skip solvers other than Ipopt above this many variables.
+    #[arg(long, default_value_t = 2000)]
+    max_n_other: usize,
+    /// Write the table here (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    match a.what {
+        What::Nl(a) => bench_nl(a),
+        What::Table(a) => table(a),
+    }
+}
+
+/// Run `f` repeatedly for at least `min_time` seconds; mean seconds per call.
+fn time_it(min_time: f64, mut f: impl FnMut()) -> f64 {
+    f();
+    let t = Instant::now();
+    let mut k = 0usize;
+    while k == 0 || t.elapsed().as_secs_f64() < min_time {
+        f();
+        k += 1;
+    }
+    t.elapsed().as_secs_f64() / k as f64
+}
+
+fn bench_nl(a: NlArgs) -> anyhow::Result<ExitCode> {
+    println!(
+        "| file | n | m | jac nnz | hess nnz | tape instr | elements | read | set-up | f | ∇f | g | J | ∇²L |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for f in &a.files {
+        let t = Instant::now();
+        let data = std::fs::read(f)?;
+        let model = nl::parse(&data, &f.display().to_string())?;
+        let read_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let name = f.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        let mut p = nl::NlProblem::new(model, &name, &NlOptions::default())?;
+        let jac = p.jacobian_structure();
+        let hess = p.hessian_structure();
+        let setup_s = t.elapsed().as_secs_f64();
+        let (n, m) = (p.num_variables(), p.num_constraints());
+        let mut x = vec![0.0; n];
+        p.initial_point(&mut x);
+        let mut g = vec![0.0; m];
+        let mut grad = vec![0.0; n];
+        let mut jv = vec![0.0; jac.nnz()];
+        let lambda = vec![1.0; m];
+        let hnnz = hess.as_ref().map_or(0, |h| h.nnz());
+        let mut hv = vec![0.0; hnnz];
+        let tf = time_it(a.min_time, || {
+            let _ = p.objective(&x);
+        });
+        let tg = time_it(a.min_time, || {
+            let _ = p.gradient(&x, &mut grad);
+        });
+        let tc = time_it(a.min_time, || {
+            let _ = p.constraints(&x, &mut g);
+        });
+        let tj = time_it(a.min_time, || {
+            let _ = p.jacobian_values(&x, &mut jv);
+        });
+        let th = if hess.is_some() {
+            time_it(a.min_time, || {
+                let _ = p.hessian_values(&x, 1.0, &lambda, &mut hv);
+            })
+        } else {
+            f64::NAN
+        };
+        let (instr, elems) = p.tape_size();
+        let ms = |s: f64| format!("{:.3} ms", s * 1e3);
+        println!(
+            "| {name} | {n} | {m} | {} | {hnnz} | {instr} | {elems} | {} | {} | {} | {} | {} | {} | {} |",
+            jac.nnz(),
+            ms(read_s),
+            ms(setup_s),
+            ms(tf),
+            ms(tg),
+            ms(tc),
+            ms(tj),
+            ms(th)
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn read_fstar(path: &Path) -> HashMap<String, (f64, bool)> {
+    let mut out = HashMap::new();
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return out;
+    };
+    for line in text.lines().skip(1) {
+        let cols: Vec<&str> = line.split(',').collect();
+        if cols.len() >= 4 {
+            if let Ok(v) = cols[1].parse::<f64>() {
+                out.insert(cols[0].to_string(), (v, cols[cols.len() - 1].trim() == "yes"));
+            }
+        }
+    }
+    out
+}
+
+fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&a.dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "nl"))
+        .collect();
+    files.sort();
+    let fstar = read_fstar(&a.dir.join("fstar.csv"));
+    let mut out = String::new();
+    let args: Vec<String> = std::env::args().collect();
+    writeln!(out, "Made by `{}`.\n", args.join(" "))?;
+    let mut head = "| file | n | m |".to_string();
+    let mut rule = "|---|---:|---:|".to_string();
+    for s in &a.solvers {
+        write!(head, " {s} status | {s} objective | {s} iter | {s} time |")?;
+        rule.push_str("---|---:|---:|---:|");
+    }
+    if !fstar.is_empty() {
+        head.push_str(" f* (published) | rel. error (first solver) |");
+        rule.push_str("---:|---|");
+    }
+    writeln!(out, "{head}\n{rule}")?;
+    let mut summary: HashMap<String, usize> = HashMap::new();
+    for f in &files {
+        let name = f.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        let mut row = String::new();
+        let mut first_obj = None;
+        let mut first_ok = false;
+        match nl::load(f, &NlOptions::default()) {
+            Err(e) => {
+                write!(row, "| {name} | | |")?;
+                for _ in &a.solvers {
+                    write!(row, " refused: {} | | | |", e.to_string().replace('|', "/"))?;
+                }
+            }
+            Ok(mut p) => {
+                let (n, m) = (p.num_variables(), p.num_constraints());
+                write!(row, "| {name} | {n} | {m} |")?;
+                for (k, &s) in a.solvers.iter().enumerate() {
+                    if s != SolverKind::Ipopt && n > a.max_n_other {
+                        row.push_str(" (skipped: n too large) | | | |");
+                        continue;
+                    }
+                    let mut settings = SolverSettings::default();
+                    for o in &a.options {
+                        settings.set(s, o)?;
+                    }
+                    match solver::solve(s, &settings, &mut p, None, None) {
+                        Ok(sol) => {
+                            let obj = p.file_objective(sol.objective);
+                            let viol = Bounds::of(&p).max_violation(&sol.x, &sol.constraints);
+                            *summary.entry(format!("{s} {}", sol.status)).or_default() += 1;
+                            if k == 0 {
+                                first_obj = Some(obj);
+                                first_ok = sol.status.is_success();
+                            }
+                            write!(
+                                row,
+                                " {}{} | {obj:.9e} | {} | {:.3} s |",
+                                sol.status,
+                                if viol > 1e-6 { format!(" (viol {viol:.1e})") } else { String::new() },
+                                sol.iterations,
+                                sol.time_s
+                            )?;
+                        }
+                        Err(e) => {
+                            *summary.entry(format!("{s} error")).or_default() += 1;
+                            write!(row, " error: {} | | | |", e.to_string().replace('|', "/"))?;
+                        }
+                    }
+                }
+            }
+        }
+        if !fstar.is_empty() {
+            match (fstar.get(&name), first_obj) {
+                (Some(&(fs, disputed)), Some(obj)) => {
+                    let rel = (obj - fs).abs() / fs.abs().max(1.0);
+                    let verdict = if rel <= 2e-5 {
+                        "match"
+                    } else if disputed {
+                        "differs (disputed f*)"
+                    } else if first_ok {
+                        "differs (other local optimum?)"
+                    } else {
+                        "differs (not solved)"
+                    };
+                    write!(row, " {fs:.10e}{} | {rel:.1e} {verdict} |", if disputed { " (disputed)" } else { "" })?;
+                }
+                (Some(&(fs, _)), None) => write!(row, " {fs:.10e} | |")?,
+                _ => row.push_str(" | |"),
+            }
+        }
+        writeln!(out, "{row}")?;
+        eprintln!("{row}");
+    }
+    let mut keys: Vec<_> = summary.into_iter().collect();
+    keys.sort();
+    writeln!(out, "\nSummary: {}", keys.iter().map(|(k, v)| format!("{k}: {v}")).collect::<Vec<_>>().join(", "))?;
+    match &a.out {
+        Some(p) => std::fs::write(p, out)?,
+        None => print!("{out}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
