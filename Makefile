@@ -3,7 +3,7 @@
 
 OUT ?= out/robot-arm
 
-.PHONY: deps run test build
+.PHONY: deps run test build test-pyomo
 deps:
 	@bash scripts/deps.sh
 
@@ -15,3 +15,8 @@ run: build
 
 test: deps
 	cargo test --release
+	bash scripts/pyomo_e2e.sh
+
+# AMPL solver protocol end to end with Pyomo from PyPI (creates .venv when missing).
+test-pyomo: deps
+	bash scripts/pyomo_e2e.sh

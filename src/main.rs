@@ -34,6 +34,9 @@ fn main() -> std::process::ExitCode {
     if cli::ampl::wants_ampl(&args) {
         return cli::ampl::run(&args);
     }
+    if cli::ampl::wants_version(&args) {
+        return cli::ampl::print_version();
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Hs(a) => cli::hs::run(a),
