@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use dmoc::nl::{self, NlOptions};
-use dmoc::nlp::{check_derivatives, CheckOptions, Nlp};
+use dmoc::nlp::Nlp;
 
 fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/nl")
@@ -12,7 +12,12 @@ fn data_dir() -> PathBuf {
 
 fn nl_files(dir: &Path, out: &mut Vec<PathBuf>) {
     let mut entries: Vec<_> = std::fs::read_dir(dir)
-        .unwrap_or_else(|e| panic!("{}: {e} (the shared .nl data must be beside the project)", dir.display()))
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e} (the shared .nl data must be beside the project)",
+                dir.display()
+            )
+        })
         .map(|e| e.unwrap().path())
         .collect();
     entries.sort();
@@ -29,7 +34,11 @@ fn nl_files(dir: &Path, out: &mut Vec<PathBuf>) {
 fn every_shared_file_parses_or_is_refused_by_name() {
     let mut files = Vec::new();
     nl_files(&data_dir(), &mut files);
-    assert!(files.len() >= 146 + 14, "only {} .nl files found", files.len());
+    assert!(
+        files.len() >= 146 + 14,
+        "only {} .nl files found",
+        files.len()
+    );
     let mut refused = Vec::new();
     for f in &files {
         match nl::load(f, &NlOptions::default()) {
@@ -118,7 +127,12 @@ fn fd_check(p: &mut dmoc::nl::NlProblem, x: &[f64], cols: &[usize], tol: f64) ->
         }
     }
     let mut xp = x.to_vec();
-    let mut eval = |p: &mut dmoc::nl::NlProblem, xp: &mut [f64], j: usize, d: f64, g: &mut [f64], l: &mut [f64]| {
+    let mut eval = |p: &mut dmoc::nl::NlProblem,
+                    xp: &mut [f64],
+                    j: usize,
+                    d: f64,
+                    g: &mut [f64],
+                    l: &mut [f64]| {
         xp[j] = x[j] + d;
         let f = p.objective(xp).unwrap();
         p.constraints(xp, g).unwrap();
@@ -135,7 +149,8 @@ fn fd_check(p: &mut dmoc::nl::NlProblem, x: &[f64], cols: &[usize], tol: f64) ->
     };
     let mut quot = |p: &mut dmoc::nl::NlProblem, xp: &mut [f64], j: usize, rel: f64| -> Quot {
         let h = rel * x[j].abs().max(1.0);
-        let (mut gp, mut gm, mut lp, mut lm) = (vec![0.0; m], vec![0.0; m], vec![0.0; n], vec![0.0; n]);
+        let (mut gp, mut gm, mut lp, mut lm) =
+            (vec![0.0; m], vec![0.0; m], vec![0.0; n], vec![0.0; n]);
         let fp = eval(p, xp, j, h, &mut gp, &mut lp);
         let fm = eval(p, xp, j, -h, &mut gm, &mut lm);
         let d = 2.0 * h;
@@ -165,8 +180,16 @@ fn fd_check(p: &mut dmoc::nl::NlProblem, x: &[f64], cols: &[usize], tol: f64) ->
             _ => q.l[i],
         };
         let mut entries: Vec<(u8, usize, f64)> = vec![(0, 0, grad[j])];
-        entries.extend((0..m).filter(|&i| ja[i] != 0.0 || q0.g[i] != 0.0).map(|i| (1, i, ja[i])));
-        entries.extend((0..n).filter(|&i| ha[i] != 0.0 || q0.l[i] != 0.0).map(|i| (2, i, ha[i])));
+        entries.extend(
+            (0..m)
+                .filter(|&i| ja[i] != 0.0 || q0.g[i] != 0.0)
+                .map(|i| (1, i, ja[i])),
+        );
+        entries.extend(
+            (0..n)
+                .filter(|&i| ha[i] != 0.0 || q0.l[i] != 0.0)
+                .map(|i| (2, i, ha[i])),
+        );
         let err = |a: f64, fd: f64| (a - fd).abs() / 1f64.max(a.abs()).max(fd.abs());
         let mut failing = Vec::new();
         for &(part, i, a) in &entries {
@@ -183,17 +206,26 @@ fn fd_check(p: &mut dmoc::nl::NlProblem, x: &[f64], cols: &[usize], tol: f64) ->
         }
         let more: Vec<Quot> = STEPS[1..].iter().map(|&s| quot(p, &mut xp, j, s)).collect();
         for (part, i, a) in failing {
-            let fds: Vec<f64> = std::iter::once(&q0).chain(&more).map(|q| pick(q, part, i)).collect();
+            let fds: Vec<f64> = std::iter::once(&q0)
+                .chain(&more)
+                .map(|q| pick(q, part, i))
+                .collect();
             if fds.iter().any(|&fd| err(a, fd) <= tol) {
                 r.larger_step += 1;
                 continue;
             }
-            let (lo, hi) = fds.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+            let (lo, hi) = fds
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                    (l.min(v), h.max(v))
+                });
             let name = ["grad", "jac", "hess"][part as usize];
             if err(hi, lo) > tol {
                 r.unverifiable += 1;
             } else {
-                r.wrong.push(format!("{name}({i},{j}): analytic {a:e}, differences {fds:?}"));
+                r.wrong.push(format!(
+                    "{name}({i},{j}): analytic {a:e}, differences {fds:?}"
+                ));
             }
         }
     }
@@ -256,15 +288,26 @@ fn cute_derivatives_match_central_differences() {
                 r2.wrong.len()
             );
             if !r2.wrong.is_empty() {
-                failures.push(format!("{} (perturbed): {}", p.name, r2.wrong[..r2.wrong.len().min(5)].join("; ")));
+                failures.push(format!(
+                    "{} (perturbed): {}",
+                    p.name,
+                    r2.wrong[..r2.wrong.len().min(5)].join("; ")
+                ));
             }
         }
         if !r.wrong.is_empty() {
-            failures.push(format!("{}: {}", p.name, r.wrong[..r.wrong.len().min(5)].join("; ")));
+            failures.push(format!(
+                "{}: {}",
+                p.name,
+                r.wrong[..r.wrong.len().min(5)].join("; ")
+            ));
         }
     }
     println!("checked {total} entries, {unverifiable} unverifiable by differences");
     assert!(failures.is_empty(), "{}", failures.join("\n"));
     // Difference noise must stay the exception, or the check would assert little.
-    assert!(unverifiable * 100 < total, "{unverifiable} of {total} unverifiable");
+    assert!(
+        unverifiable * 100 < total,
+        "{unverifiable} of {total} unverifiable"
+    );
 }

@@ -8,7 +8,9 @@ use dmoc::Error;
 use proptest::prelude::*;
 
 fn data(rel: &str) -> Vec<u8> {
-    let p: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/nl").join(rel);
+    let p: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/nl")
+        .join(rel);
     std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
@@ -125,8 +127,17 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         (
             any::<usize>(),
             prop::sample::select(vec![
-                "1.2.3", "-", "1e999999", "nan", "99999999999999999999", "-7", "o7", "x", "",
-                "2147483647", "é",
+                "1.2.3",
+                "-",
+                "1e999999",
+                "nan",
+                "99999999999999999999",
+                "-7",
+                "o7",
+                "x",
+                "",
+                "2147483647",
+                "é",
             ])
         )
             .prop_map(|(k, t)| Mutation::ReplaceToken(k, t)),
@@ -178,17 +189,37 @@ fn specific_malformations_are_located() {
     let hs071 = data("samples/hs071.pyomo610.nl");
     let text = String::from_utf8(hs071.clone()).unwrap();
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
-        ("truncated header", hs071[..200].to_vec(), "file ends inside the header"),
-        ("truncated body", hs071[..hs071.len() * 3 / 4].to_vec(), "file ends"),
-        ("unknown opcode", text.replacen("\no2\n", "\no7\n", 1).into_bytes(), "unknown opcode o7"),
-        ("bad number", text.replacen("\nn", "\nn1.2.3x", 1).into_bytes(), "expected a number"),
+        (
+            "truncated header",
+            hs071[..200].to_vec(),
+            "file ends inside the header",
+        ),
+        (
+            "truncated body",
+            hs071[..hs071.len() * 3 / 4].to_vec(),
+            "file ends",
+        ),
+        (
+            "unknown opcode",
+            text.replacen("\no2\n", "\no7\n", 1).into_bytes(),
+            "unknown opcode o7",
+        ),
+        (
+            "bad number",
+            text.replacen("\nn", "\nn1.2.3x", 1).into_bytes(),
+            "expected a number",
+        ),
         (
             "wrong counts",
             text.replacen(" 4 2 1 0 1", " 5 2 1 0 1", 1).into_bytes(),
             "line 57",
         ),
         ("empty", Vec::new(), "line 1: empty file"),
-        ("binary garbage", vec![0xde, 0xad, 0xbe, 0xef, 0, 1, 2, 3], "line 1: not an .nl file"),
+        (
+            "binary garbage",
+            vec![0xde, 0xad, 0xbe, 0xef, 0, 1, 2, 3],
+            "line 1: not an .nl file",
+        ),
     ];
     for (what, bytes, expect) in cases {
         let msg = exercise(&bytes).unwrap_or_else(|| panic!("{what}: parsed"));

@@ -87,7 +87,11 @@ fn bench_nl(a: NlArgs) -> anyhow::Result<ExitCode> {
         let model = nl::parse(&data, &f.display().to_string())?;
         let read_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let name = f.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        let name = f
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
         let mut p = nl::NlProblem::new(model, &name, &NlOptions::default())?;
         let jac = p.jacobian_structure();
         let hess = p.hessian_structure();
@@ -146,7 +150,10 @@ fn read_fstar(path: &Path) -> HashMap<String, (f64, bool)> {
         let cols: Vec<&str> = line.split(',').collect();
         if cols.len() >= 4 {
             if let Ok(v) = cols[1].parse::<f64>() {
-                out.insert(cols[0].to_string(), (v, cols[cols.len() - 1].trim() == "yes"));
+                out.insert(
+                    cols[0].to_string(),
+                    (v, cols[cols.len() - 1].trim() == "yes"),
+                );
             }
         }
     }
@@ -176,7 +183,11 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
     writeln!(out, "{head}\n{rule}")?;
     let mut summary: HashMap<String, usize> = HashMap::new();
     for f in &files {
-        let name = f.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        let name = f
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
         let mut row = String::new();
         let mut first_obj = None;
         let mut first_ok = false;
@@ -212,7 +223,11 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
                                 row,
                                 " {}{} | {obj:.9e} | {} | {:.3} s |",
                                 sol.status,
-                                if viol > 1e-6 { format!(" (viol {viol:.1e})") } else { String::new() },
+                                if viol > 1e-6 {
+                                    format!(" (viol {viol:.1e})")
+                                } else {
+                                    String::new()
+                                },
                                 sol.iterations,
                                 sol.time_s
                             )?;
@@ -238,7 +253,11 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
                     } else {
                         "differs (not solved)"
                     };
-                    write!(row, " {fs:.10e}{} | {rel:.1e} {verdict} |", if disputed { " (disputed)" } else { "" })?;
+                    write!(
+                        row,
+                        " {fs:.10e}{} | {rel:.1e} {verdict} |",
+                        if disputed { " (disputed)" } else { "" }
+                    )?;
                 }
                 (Some(&(fs, _)), None) => write!(row, " {fs:.10e} | |")?,
                 _ => row.push_str(" | |"),
@@ -249,7 +268,14 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
     }
     let mut keys: Vec<_> = summary.into_iter().collect();
     keys.sort();
-    writeln!(out, "\nSummary: {}", keys.iter().map(|(k, v)| format!("{k}: {v}")).collect::<Vec<_>>().join(", "))?;
+    writeln!(
+        out,
+        "\nSummary: {}",
+        keys.iter()
+            .map(|(k, v)| format!("{k}: {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )?;
     match &a.out {
         Some(p) => std::fs::write(p, out)?,
         None => print!("{out}"),

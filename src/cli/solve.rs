@@ -104,13 +104,19 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
-        println!("problem               {} (n = {}, m = {})", r.problem, r.n, r.m);
+        println!(
+            "problem               {} (n = {}, m = {})",
+            r.problem, r.n, r.m
+        );
         println!("solver                {}", r.solver);
         println!("status                {} ({})", r.status, r.message);
         println!("objective             {:.12e}", r.objective);
         println!("constraint violation  {:.3e}", r.constraint_violation);
         println!("iterations            {}", r.iterations);
-        println!("time                  {:.3} s (read + set-up {:.3} s)", r.time_s, r.setup_s);
+        println!(
+            "time                  {:.3} s (read + set-up {:.3} s)",
+            r.time_s, r.setup_s
+        );
     }
     Ok(if s.status.is_success() {
         ExitCode::SUCCESS

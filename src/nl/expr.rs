@@ -16,68 +16,68 @@ pub type ExprId = u32;
 /// The operators of the `.nl` format that dmoc evaluates, with their file opcode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Op {
-    Plus,      // o0
-    Minus,     // o1
-    Mult,      // o2
-    Div,       // o3
-    Rem,       // o4  x - y*trunc(x/y)
-    Pow,       // o5
-    Less,      // o6  max(x - y, 0)
-    Min,       // o11 n-ary
-    Max,       // o12 n-ary
-    Floor,     // o13
-    Ceil,      // o14
-    Abs,       // o15
-    Neg,       // o16
-    Or,        // o20
-    And,       // o21
-    Lt,        // o22
-    Le,        // o23
-    Eq,        // o24
-    Ge,        // o28
-    Gt,        // o29
-    Ne,        // o30
-    Not,       // o34
-    If,        // o35 if c then a else b
-    Tanh,      // o37
-    Tan,       // o38
-    Sqrt,      // o39
-    Sinh,      // o40
-    Sin,       // o41
-    Log10,     // o42
-    Log,       // o43
-    Exp,       // o44
-    Cosh,      // o45
-    Cos,       // o46
-    Atanh,     // o47
-    Atan2,     // o48
-    Atan,      // o49
-    Asinh,     // o50
-    Asin,      // o51
-    Acosh,     // o52
-    Acos,      // o53
-    Sum,       // o54 n-ary
-    IntDiv,    // o55 trunc(x/y)
-    Precision, // o56 x rounded to y significant digits
-    Round,     // o57 x rounded to y decimal places
-    Trunc,     // o58 x truncated to y decimal places
-    Count,     // o59 n-ary: number of true arguments
-    NumberOf,  // o60 n-ary: how many of args[1..] equal args[0]
-    AtLeast,   // o62 x <= y
-    AtMost,    // o63 x >= y
-    Exactly,   // o66 x == y
+    Plus,       // o0
+    Minus,      // o1
+    Mult,       // o2
+    Div,        // o3
+    Rem,        // o4  x - y*trunc(x/y)
+    Pow,        // o5
+    Less,       // o6  max(x - y, 0)
+    Min,        // o11 n-ary
+    Max,        // o12 n-ary
+    Floor,      // o13
+    Ceil,       // o14
+    Abs,        // o15
+    Neg,        // o16
+    Or,         // o20
+    And,        // o21
+    Lt,         // o22
+    Le,         // o23
+    Eq,         // o24
+    Ge,         // o28
+    Gt,         // o29
+    Ne,         // o30
+    Not,        // o34
+    If,         // o35 if c then a else b
+    Tanh,       // o37
+    Tan,        // o38
+    Sqrt,       // o39
+    Sinh,       // o40
+    Sin,        // o41
+    Log10,      // o42
+    Log,        // o43
+    Exp,        // o44
+    Cosh,       // o45
+    Cos,        // o46
+    Atanh,      // o47
+    Atan2,      // o48
+    Atan,       // o49
+    Asinh,      // o50
+    Asin,       // o51
+    Acosh,      // o52
+    Acos,       // o53
+    Sum,        // o54 n-ary
+    IntDiv,     // o55 trunc(x/y)
+    Precision,  // o56 x rounded to y significant digits
+    Round,      // o57 x rounded to y decimal places
+    Trunc,      // o58 x truncated to y decimal places
+    Count,      // o59 n-ary: number of true arguments
+    NumberOf,   // o60 n-ary: how many of args[1..] equal args[0]
+    AtLeast,    // o62 x <= y
+    AtMost,     // o63 x >= y
+    Exactly,    // o66 x == y
     NotAtLeast, // o67
-    NotAtMost, // o68
+    NotAtMost,  // o68
     NotExactly, // o69
-    AndList,   // o70 n-ary
-    OrList,    // o71 n-ary
-    ImpElse,   // o72 c ? a : b (logical)
-    Iff,       // o73
-    AllDiff,   // o74 n-ary
-    SomeSame,  // o75 n-ary
-    Pow1,      // o76 x^c (c constant)
-    Pow2,      // o77 x^2
-    CPow,      // o78 c^x (c constant)
+    AndList,    // o70 n-ary
+    OrList,     // o71 n-ary
+    ImpElse,    // o72 c ? a : b (logical)
+    Iff,        // o73
+    AllDiff,    // o74 n-ary
+    SomeSame,   // o75 n-ary
+    Pow1,       // o76 x^c (c constant)
+    Pow2,       // o77 x^2
+    CPow,       // o78 c^x (c constant)
 }
 
 /// How many operands an operator takes.
@@ -180,8 +180,8 @@ impl Op {
     pub fn arity(self) -> Arity {
         use Op::*;
         match self {
-            Floor | Ceil | Abs | Neg | Not | Tanh | Tan | Sqrt | Sinh | Sin | Log10 | Log
-            | Exp | Cosh | Cos | Atanh | Atan | Asinh | Asin | Acosh | Acos | Pow2 => Arity::Unary,
+            Floor | Ceil | Abs | Neg | Not | Tanh | Tan | Sqrt | Sinh | Sin | Log10 | Log | Exp
+            | Cosh | Cos | Atanh | Atan | Asinh | Asin | Acosh | Acos | Pow2 => Arity::Unary,
             If | ImpElse => Arity::Ternary,
             Min | Max | Sum | Count | NumberOf | AndList | OrList | AllDiff | SomeSame => {
                 Arity::Nary

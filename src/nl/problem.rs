@@ -107,7 +107,10 @@ impl NlProblem {
         } else if opts.objno > h.nobj {
             return Err(Error::InvalidOption {
                 name: "objno".into(),
-                reason: format!("objective {} requested, the file has {}", opts.objno, h.nobj),
+                reason: format!(
+                    "objective {} requested, the file has {}",
+                    opts.objno, h.nobj
+                ),
             });
         } else {
             Some(opts.objno - 1)

@@ -123,10 +123,7 @@ fn parse_real(tok: &str) -> Option<f64> {
 impl Source for TextSource<'_> {
     fn segment(&mut self) -> Result<Option<u8>, String> {
         if !self.rest.trim().is_empty() {
-            return Err(self.err(format!(
-                "unexpected extra text `{}`",
-                self.rest.trim()
-            )));
+            return Err(self.err(format!("unexpected extra text `{}`", self.rest.trim())));
         }
         match self.line()? {
             None => Ok(None),
@@ -275,7 +272,9 @@ impl Source for BinarySource<'_> {
     fn bound_kind(&mut self) -> Result<u8, String> {
         match self.byte("a bound kind")? {
             c @ b'0'..=b'5' => Ok(c - b'0'),
-            c => Err(self.err(format!("expected a bound kind '0'..'5', found byte {c:#04x}"))),
+            c => Err(self.err(format!(
+                "expected a bound kind '0'..'5', found byte {c:#04x}"
+            ))),
         }
     }
     fn name(&mut self) -> Result<String, String> {
@@ -500,7 +499,11 @@ fn bounds<S: Source>(
         if l > u {
             return Err(s.err(format!(
                 "{} {i}: lower bound {l} exceeds upper bound {u}",
-                if constraints { "constraint" } else { "variable" }
+                if constraints {
+                    "constraint"
+                } else {
+                    "variable"
+                }
             )));
         }
         lo[i] = l;
@@ -710,7 +713,15 @@ fn parse_segments<S: Source>(s: &mut S, h: Header) -> Result<NlModel, String> {
             }
             b'J' | b'G' => {
                 let len = if letter == b'J' { m } else { nobj };
-                let i = index(s, len, if letter == b'J' { "constraint" } else { "objective" })?;
+                let i = index(
+                    s,
+                    len,
+                    if letter == b'J' {
+                        "constraint"
+                    } else {
+                        "objective"
+                    },
+                )?;
                 let k = count(s, n, "linear term")?;
                 s.end_record();
                 let lin = linear(s, n, k)?;
@@ -720,10 +731,7 @@ fn parse_segments<S: Source>(s: &mut S, h: Header) -> Result<NlModel, String> {
                     &mut obj_linear[i]
                 };
                 if slot.is_some() {
-                    return Err(s.err(format!(
-                        "second {} segment for row {i}",
-                        letter as char
-                    )));
+                    return Err(s.err(format!("second {} segment for row {i}", letter as char)));
                 }
                 *slot = Some(lin);
             }
@@ -741,20 +749,28 @@ fn parse_segments<S: Source>(s: &mut S, h: Header) -> Result<NlModel, String> {
     }
     let end = s.location();
     if n > 0 && !seen_b {
-        return Err(format!("{end}: end of file: the b segment (variable bounds) is missing"));
+        return Err(format!(
+            "{end}: end of file: the b segment (variable bounds) is missing"
+        ));
     }
     if m > 0 && !seen_r {
-        return Err(format!("{end}: end of file: the r segment (constraint bounds) is missing"));
+        return Err(format!(
+            "{end}: end of file: the r segment (constraint bounds) is missing"
+        ));
     }
     let con_expr = con
         .into_iter()
         .enumerate()
-        .map(|(i, e)| e.ok_or_else(|| format!("{end}: end of file: constraint {i} has no C segment")))
+        .map(|(i, e)| {
+            e.ok_or_else(|| format!("{end}: end of file: constraint {i} has no C segment"))
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let obj_expr = obj
         .into_iter()
         .enumerate()
-        .map(|(i, e)| e.ok_or_else(|| format!("{end}: end of file: objective {i} has no O segment")))
+        .map(|(i, e)| {
+            e.ok_or_else(|| format!("{end}: end of file: objective {i} has no O segment"))
+        })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(NlModel {
         header: h,
@@ -762,8 +778,14 @@ fn parse_segments<S: Source>(s: &mut S, h: Header) -> Result<NlModel, String> {
         con_expr,
         obj_expr,
         obj_maximize: obj_max,
-        con_linear: con_linear.into_iter().map(Option::unwrap_or_default).collect(),
-        obj_linear: obj_linear.into_iter().map(Option::unwrap_or_default).collect(),
+        con_linear: con_linear
+            .into_iter()
+            .map(Option::unwrap_or_default)
+            .collect(),
+        obj_linear: obj_linear
+            .into_iter()
+            .map(Option::unwrap_or_default)
+            .collect(),
         x_lower: xl,
         x_upper: xu,
         g_lower: gl,

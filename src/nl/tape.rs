@@ -87,8 +87,12 @@ pub struct Tape {
     pub hcol: Vec<f64>,
 }
 
+/// Result of [`split`]: constant, linear terms `(variable, coefficient)`, and weighted
+/// elements `(root, weight)`.
+pub type Split = (f64, Vec<(usize, f64)>, Vec<(ExprId, f64)>);
+
 /// Split a function body into constant, linear terms and weighted nonlinear elements.
-pub fn split(arena: &Arena, root: ExprId) -> (f64, Vec<(usize, f64)>, Vec<(ExprId, f64)>) {
+pub fn split(arena: &Arena, root: ExprId) -> Split {
     let mut constant = 0.0;
     let mut linear = Vec::new();
     let mut elems = Vec::new();
@@ -218,13 +222,7 @@ fn binary_d(op: Op, u: f64, w: f64, y: f64) -> [f64; 5] {
                 y * lu * lu,
             ]
         }
-        Less => {
-            if u - w > 0.0 {
-                [1.0, -1.0, 0.0, 0.0, 0.0]
-            } else {
-                [0.0; 5]
-            }
-        }
+        Less if u - w > 0.0 => [1.0, -1.0, 0.0, 0.0, 0.0],
         Atan2 => {
             let r = u * u + w * w;
             let r2 = r * r;
@@ -664,7 +662,11 @@ mod tests {
             t.reverse(e);
             let gm = t.g[..vars.len()].to_vec();
             let fd = (fp - fm) / (2.0 * s);
-            assert!((fd - g[p]).abs() <= 1e-6 * (1.0 + fd.abs()), "grad {p}: {} vs {fd}", g[p]);
+            assert!(
+                (fd - g[p]).abs() <= 1e-6 * (1.0 + fd.abs()),
+                "grad {p}: {} vs {fd}",
+                g[p]
+            );
             for q in 0..vars.len() {
                 let fd = (gp[q] - gm[q]) / (2.0 * s);
                 assert!(
@@ -680,8 +682,8 @@ mod tests {
     fn every_differentiable_operator_matches_finite_differences() {
         use Op::*;
         let unary = [
-            Abs, Neg, Tanh, Tan, Sqrt, Sinh, Sin, Log10, Log, Exp, Cosh, Cos, Atanh, Atan,
-            Asinh, Asin, Acosh, Acos, Pow2,
+            Abs, Neg, Tanh, Tan, Sqrt, Sinh, Sin, Log10, Log, Exp, Cosh, Cos, Atanh, Atan, Asinh,
+            Asin, Acosh, Acos, Pow2,
         ];
         for op in unary {
             let mut ar = Arena::default();
