@@ -43,7 +43,10 @@ fn ipopt_matches_published_optima() {
         let (name, fstar, disputed) = (c[0], c[1].parse::<f64>().unwrap(), c[c.len() - 1] == "yes");
         let (status, obj) = solve(name, &[]);
         let e = rel(obj, fstar);
-        println!("{name:<9} {status:<10} f = {obj:<22.14e} f* = {fstar:<18e} rel {e:.1e}{}", if disputed { " (disputed)" } else { "" });
+        println!(
+            "{name:<9} {status:<10} f = {obj:<22.14e} f* = {fstar:<18e} rel {e:.1e}{}",
+            if disputed { " (disputed)" } else { "" }
+        );
         rows += 1;
         if !disputed && !(status.is_success() && e <= 2e-5) {
             mismatches.push(name.to_string());
@@ -53,5 +56,8 @@ fn ipopt_matches_published_optima() {
     assert_eq!(mismatches, OTHER_LOCAL, "unexpected mismatches");
     // hs057 from the same start with a small initial barrier parameter reaches f*.
     let (status, obj) = solve("hs057", &["mu_init=1e-5"]);
-    assert!(status.is_success() && rel(obj, 0.02845966972) <= 2e-5, "hs057 with mu_init=1e-5: {obj}");
+    assert!(
+        status.is_success() && rel(obj, 0.02845966972) <= 2e-5,
+        "hs057 with mu_init=1e-5: {obj}"
+    );
 }

@@ -81,6 +81,8 @@ pub struct NlProblem {
     /// (`u32::MAX` for upper-triangle positions).
     elem_hess_start: Vec<usize>,
     elem_hess: Vec<u32>,
+    /// Per element: the local variables whose Hessian column is structurally nonzero.
+    elem_seeds: Vec<Vec<u32>>,
 }
 
 impl NlProblem {
@@ -182,17 +184,30 @@ impl NlProblem {
         let work: usize = (0..tape.elems.len())
             .map(|e| tape.elem_vars(e).len().pow(2))
             .sum();
-        let (hess, elem_hess_start, elem_hess) = if work <= opts.max_hessian_work {
+        let (hess, elem_hess_start, elem_hess, elem_seeds) = if work <= opts.max_hessian_work {
             let mut map: HashMap<(u32, u32), u32> = HashMap::new();
             let mut hp = Pattern::empty(n, n);
-            let mut starts = vec![0usize; tape.elems.len()];
+            let mut starts = vec![0usize; tape.elems.len() + 1];
+            let mut seeds: Vec<Vec<u32>> = vec![Vec::new(); tape.elems.len()];
             let mut idx = Vec::with_capacity(work);
-            for (e, st) in starts.iter_mut().enumerate() {
-                *st = idx.len();
+            let mut pat = Vec::new();
+            for e in 0..tape.elems.len() {
+                starts[e] = idx.len();
                 let vars = tape.elem_vars(e);
-                for &gl in vars {
-                    for &gp in vars {
-                        if gp >= gl {
+                let nv = vars.len();
+                if nv <= 128 {
+                    tape.hessian_pattern(e, &mut pat);
+                } else {
+                    // Large elements: the dense pattern (the analysis would cost nv² per
+                    // instruction).
+                    pat.clear();
+                    pat.resize(nv * nv, true);
+                }
+                for (l, &gl) in vars.iter().enumerate() {
+                    let mut any = false;
+                    for (p, &gp) in vars.iter().enumerate() {
+                        if gp >= gl && pat[p * nv + l] {
+                            any = true;
                             let next = map.len() as u32;
                             let k = *map.entry((gp, gl)).or_insert_with(|| {
                                 hp.push(gp as usize, gl as usize);
@@ -203,15 +218,20 @@ impl NlProblem {
                             idx.push(u32::MAX);
                         }
                     }
+                    // Seed l is needed if column l has entries in the lower or upper part.
+                    if any || (0..nv).any(|p| pat[p * nv + l]) {
+                        seeds[e].push(l as u32);
+                    }
                 }
             }
-            (Some(hp), starts, idx)
+            starts[tape.elems.len()] = idx.len();
+            (Some(hp), starts, idx, seeds)
         } else {
             warnings.push(format!(
                 "element Hessians too large ({work} entries > {}); no exact Hessian, the solver uses quasi-Newton",
                 opts.max_hessian_work
             ));
-            (None, Vec::new(), Vec::new())
+            (None, Vec::new(), Vec::new(), Vec::new())
         };
 
         Ok(NlProblem {
@@ -229,6 +249,7 @@ impl NlProblem {
             hess,
             elem_hess_start,
             elem_hess,
+            elem_seeds,
             model,
         })
     }
@@ -365,13 +386,14 @@ impl Nlp for NlProblem {
             for e in elems {
                 let w = scale * self.tape.elems[e].coef;
                 let nv = self.tape.elem_vars(e).len();
-                if nv == 0 {
+                let seeds = &self.elem_seeds[e];
+                if seeds.is_empty() {
                     continue;
                 }
                 self.tape.forward(e, x);
                 let base = self.elem_hess_start[e];
                 let map = &self.elem_hess;
-                self.tape.hessian_columns(e, |l, col| {
+                self.tape.hessian_columns(e, seeds, |l, col| {
                     let row = &map[base + l * nv..base + (l + 1) * nv];
                     for (p, &k) in row.iter().enumerate() {
                         if k != u32::MAX {

@@ -544,9 +544,94 @@ impl Tape {
         }
     }
 
+    /// Sparsity of the element Hessian `∇²φₑ` (local variables, symmetric, row-major
+    /// `nv × nv` into `out`). With `dep(v)` the variables a tape value depends on (empty
+    /// through piecewise-constant operators), `∇²φ = Σᵢ v̄ᵢ Σ_{a,b} ∂²opᵢ/∂vₐ∂v_b ∇vₐ∇v_bᵀ`, so
+    /// the pattern is the union over instructions of `dep(a) × dep(b)` for the operand pairs
+    /// with a nonzero second partial: `a×b` for products, `a×b ∪ b×b` for quotients, all
+    /// pairs for other nonlinear operators, nothing for sums and selections.
+    pub fn hessian_pattern(&self, e: usize, out: &mut Vec<bool>) {
+        let el = self.elems[e];
+        let code = &self.code[el.start as usize..(el.start + el.len) as usize];
+        let nv = el.nv as usize;
+        out.clear();
+        out.resize(nv * nv, false);
+        let words = nv.div_ceil(64).max(1);
+        let mut dep = vec![0u64; code.len() * words];
+        let mark = |out: &mut Vec<bool>, dep: &[u64], a: usize, b: usize| {
+            let (da, db) = (
+                &dep[a * words..(a + 1) * words],
+                &dep[b * words..(b + 1) * words],
+            );
+            for p in 0..nv {
+                if da[p / 64] >> (p % 64) & 1 == 1 {
+                    for q in 0..nv {
+                        if db[q / 64] >> (q % 64) & 1 == 1 {
+                            out[p * nv + q] = true;
+                            out[q * nv + p] = true;
+                        }
+                    }
+                }
+            }
+        };
+        for (i, ins) in code.iter().enumerate() {
+            let (a, b) = (ins.a as usize, ins.b as usize);
+            let union = |dep: &mut [u64], src: usize| {
+                for w in 0..words {
+                    dep[i * words + w] |= dep[src * words + w];
+                }
+            };
+            match (kind(ins.op), ins.op) {
+                (Kind::Leaf, TOp::Var) => dep[i * words + b / 64] |= 1 << (b % 64),
+                (Kind::Leaf, _) | (Kind::Constant, _) => {}
+                (Kind::Unary, op) => {
+                    union(&mut dep, a);
+                    if op != TOp::Op(Op::Neg) {
+                        mark(out, &dep, a, a);
+                    }
+                }
+                (Kind::Binary, TOp::Op(op)) => {
+                    union(&mut dep, a);
+                    union(&mut dep, b);
+                    match op {
+                        Op::Plus | Op::Minus | Op::Less | Op::Rem => {}
+                        Op::Mult => mark(out, &dep, a, b),
+                        Op::Div => {
+                            mark(out, &dep, a, b);
+                            mark(out, &dep, b, b);
+                        }
+                        _ => mark(out, &dep, i, i),
+                    }
+                }
+                (Kind::Sum, _) => {
+                    for &s in &self.args[a..a + b] {
+                        union(&mut dep, s as usize);
+                    }
+                }
+                (Kind::Select, _) => match ins.op {
+                    TOp::Op(Op::Min) | TOp::Op(Op::Max) => {
+                        for &s in &self.args[a..a + b] {
+                            union(&mut dep, s as usize);
+                        }
+                    }
+                    _ => {
+                        union(&mut dep, b);
+                        union(&mut dep, ins.c as usize);
+                    }
+                },
+                _ => {}
+            }
+        }
+    }
+
     /// After [`Tape::forward`]: element Hessian column by column. For every local variable
-    /// `l`, `sink(l, column)` receives `∇²φ · e_l` indexed by local variable.
-    pub fn hessian_columns(&mut self, e: usize, mut sink: impl FnMut(usize, &[f64])) {
+    /// `l` in `seeds`, `sink(l, column)` receives `∇²φ · e_l` indexed by local variable.
+    pub fn hessian_columns(
+        &mut self,
+        e: usize,
+        seeds: &[u32],
+        mut sink: impl FnMut(usize, &[f64]),
+    ) {
         let el = self.elems[e];
         let code = &self.code[el.start as usize..(el.start + el.len) as usize];
         let len = code.len();
@@ -578,7 +663,8 @@ impl Tape {
         self.reverse(e);
         let code = &self.code[el.start as usize..(el.start + el.len) as usize];
         let (d, adj, tan, adt, sel) = (&self.d, &self.adj, &mut self.tan, &mut self.adt, &self.sel);
-        for l in 0..nv {
+        for &l in seeds {
+            let l = l as usize;
             // Tangent forward with seed e_l.
             for (i, ins) in code.iter().enumerate() {
                 let (a, b) = (ins.a as usize, ins.b as usize);
@@ -649,7 +735,19 @@ mod tests {
         let g = t.g[..vars.len()].to_vec();
         let mut h = vec![vec![0.0; vars.len()]; vars.len()];
         t.forward(e, x);
-        t.hessian_columns(e, |l, col| h[l] = col.to_vec());
+        let seeds: Vec<u32> = (0..vars.len() as u32).collect();
+        t.hessian_columns(e, &seeds, |l, col| h[l] = col.to_vec());
+        let mut pat = Vec::new();
+        t.hessian_pattern(e, &mut pat);
+        let nv = vars.len();
+        for p in 0..nv {
+            for q in 0..nv {
+                assert!(
+                    pat[p * nv + q] || h[p][q] == 0.0,
+                    "pattern misses ({p},{q})"
+                );
+            }
+        }
         for (p, &j) in vars.iter().enumerate() {
             let s = 1e-6 * x[j].abs().max(1.0);
             let mut xp = x.to_vec();
