@@ -13,8 +13,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use dmoc::nl::{self, NlOptions};
-use dmoc::nlp::{Bounds, Nlp};
-use dmoc::solver::{self, SolverKind, SolverSettings};
+use dmoc::nlp::Nlp;
+use dmoc::solver::SolverKind;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -55,6 +55,71 @@ struct TableArgs {
     /// Write the table here (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Wall-clock limit per solve in seconds (each solve runs as a `dmoc solve --json` child
+    /// process, killed at the limit).
+    #[arg(long, default_value_t = 300.0)]
+    timeout: f64,
+}
+
+/// What a child `dmoc solve --json` reported.
+#[derive(serde::Deserialize)]
+struct ChildReport {
+    status: String,
+    objective: f64,
+    constraint_violation: f64,
+    iterations: usize,
+    time_s: f64,
+}
+
+enum Outcome {
+    Solved(ChildReport),
+    Timeout,
+    Failed(String),
+}
+
+/// Solve `file` with `solver` in a child process with a wall-clock limit.
+fn solve_child(file: &Path, solver: SolverKind, options: &[String], timeout: f64) -> anyhow::Result<Outcome> {
+    use std::process::{Command, Stdio};
+    let exe = std::env::current_exe()?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("solve").arg(file).arg("--json").arg("--solver").arg(solver.as_str());
+    for o in options {
+        cmd.arg("--option").arg(o);
+    }
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn()?;
+    // Drain the pipes while waiting (a large `x` would otherwise block the child).
+    let drain = |r: Option<Box<dyn std::io::Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            if let Some(mut r) = r {
+                let _ = r.read_to_string(&mut s);
+            }
+            s
+        })
+    };
+    let out_t = drain(child.stdout.take().map(|r| Box::new(r) as Box<dyn std::io::Read + Send>));
+    let err_t = drain(child.stderr.take().map(|r| Box::new(r) as Box<dyn std::io::Read + Send>));
+    let start = Instant::now();
+    loop {
+        if child.try_wait()?.is_some() {
+            break;
+        }
+        if start.elapsed().as_secs_f64() > timeout {
+            child.kill()?;
+            child.wait()?;
+            let _ = (out_t.join(), err_t.join());
+            return Ok(Outcome::Timeout);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let stdout = out_t.join().unwrap_or_default();
+    let stderr = err_t.join().unwrap_or_default();
+    match stdout.lines().last().map(serde_json::from_str::<ChildReport>) {
+        Some(Ok(r)) => Ok(Outcome::Solved(r)),
+        _ => Ok(Outcome::Failed(
+            stderr.trim().replace('\n', " ").replace('|', "/"),
+        )),
+    }
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
@@ -198,7 +263,7 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
                     write!(row, " refused: {} | | | |", e.to_string().replace('|', "/"))?;
                 }
             }
-            Ok(mut p) => {
+            Ok(p) => {
                 let (n, m) = (p.num_variables(), p.num_constraints());
                 write!(row, "| {name} | {n} | {m} |")?;
                 for (k, &s) in a.solvers.iter().enumerate() {
@@ -206,35 +271,31 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
                         row.push_str(" (skipped: n too large) | | | |");
                         continue;
                     }
-                    let mut settings = SolverSettings::default();
-                    for o in &a.options {
-                        settings.set(s, o)?;
-                    }
-                    match solver::solve(s, &settings, &mut p, None, None) {
-                        Ok(sol) => {
-                            let obj = p.file_objective(sol.objective);
-                            let viol = Bounds::of(&p).max_violation(&sol.x, &sol.constraints);
-                            *summary.entry(format!("{s} {}", sol.status)).or_default() += 1;
+                    match solve_child(f, s, &a.options, a.timeout)? {
+                        Outcome::Solved(r) => {
+                            *summary.entry(format!("{s} {}", r.status)).or_default() += 1;
                             if k == 0 {
-                                first_obj = Some(obj);
-                                first_ok = sol.status.is_success();
+                                first_obj = Some(r.objective);
+                                first_ok = r.status == "optimal" || r.status == "acceptable";
                             }
+                            let viol = if r.constraint_violation > 1e-6 {
+                                format!(" (viol {:.1e})", r.constraint_violation)
+                            } else {
+                                String::new()
+                            };
                             write!(
                                 row,
-                                " {}{} | {obj:.9e} | {} | {:.3} s |",
-                                sol.status,
-                                if viol > 1e-6 {
-                                    format!(" (viol {viol:.1e})")
-                                } else {
-                                    String::new()
-                                },
-                                sol.iterations,
-                                sol.time_s
+                                " {}{viol} | {:.9e} | {} | {:.3} s |",
+                                r.status, r.objective, r.iterations, r.time_s
                             )?;
                         }
-                        Err(e) => {
+                        Outcome::Timeout => {
+                            *summary.entry(format!("{s} timeout")).or_default() += 1;
+                            write!(row, " timeout ({} s wall) | | | |", a.timeout)?;
+                        }
+                        Outcome::Failed(e) => {
                             *summary.entry(format!("{s} error")).or_default() += 1;
-                            write!(row, " error: {} | | | |", e.to_string().replace('|', "/"))?;
+                            write!(row, " error: {e} | | | |")?;
                         }
                     }
                 }
