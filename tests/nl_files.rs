@@ -311,3 +311,134 @@ fn cute_derivatives_match_central_differences() {
         "{unverifiable} of {total} unverifiable"
     );
 }
+
+#[test]
+fn sample_derivatives_match_central_differences() {
+    // Defined variables (ch3, nlwriter2), binary files, nonconvex couenne models, Pyomo output.
+    let mut files = Vec::new();
+    nl_files(&data_dir().join("samples"), &mut files);
+    let mut checked = 0;
+    for f in &files {
+        let Ok(mut p) = nl::load(f, &NlOptions::default()) else {
+            continue;
+        };
+        let mut x = vec![0.0; p.num_variables()];
+        p.initial_point(&mut x);
+        // Keep away from domain edges at an all-zero start (log, sqrt): a generic point.
+        let mut st = 5u64;
+        let x: Vec<f64> = x
+            .iter()
+            .map(|&v| v + 0.1 + 0.05 * splitmix(&mut st))
+            .collect();
+        let cols = columns(x.len());
+        let r = fd_check(&mut p, &x, &cols, 1e-6);
+        println!(
+            "{:<14} entries {:<5} worst {:.1e} larger-step {} unverifiable {} wrong {}",
+            p.name,
+            r.checked,
+            r.worst,
+            r.larger_step,
+            r.unverifiable,
+            r.wrong.len()
+        );
+        assert!(r.wrong.is_empty(), "{}: {:?}", p.name, r.wrong);
+        assert_eq!(r.unverifiable, 0, "{}", p.name);
+        checked += 1;
+    }
+    assert!(checked >= 27, "only {checked} sample files checked");
+}
+
+#[test]
+fn text_and_binary_files_of_the_same_model_agree() {
+    let dir = data_dir().join("samples/nlwriter2");
+    let mut t = nl::load(&dir.join("ex_text.nl"), &NlOptions::default()).unwrap();
+    let mut b = nl::load(&dir.join("ex_binary.nl"), &NlOptions::default()).unwrap();
+    assert_eq!(t.model.suffixes, b.model.suffixes);
+    assert_eq!(t.model.suffixes[0].name, "zork");
+    assert_eq!(
+        (t.model.x_lower.clone(), t.model.x_upper.clone()),
+        (b.model.x_lower.clone(), b.model.x_upper.clone())
+    );
+    assert_eq!(
+        (t.model.g_lower.clone(), t.model.g_upper.clone()),
+        (b.model.g_lower.clone(), b.model.g_upper.clone())
+    );
+    assert_eq!(t.model.x0, b.model.x0);
+    for x in [[0.3, 1.2], [1.1, -0.7]] {
+        assert_eq!(t.objective(&x).unwrap(), b.objective(&x).unwrap());
+        let (mut gt, mut gb) = (vec![0.0; 3], vec![0.0; 3]);
+        t.constraints(&x, &mut gt).unwrap();
+        b.constraints(&x, &mut gb).unwrap();
+        assert_eq!(gt, gb);
+    }
+    // The range constraint (bound kind 0) of the model.
+    assert_eq!((t.model.g_lower[2], t.model.g_upper[2]), (-4.0, 300.0));
+}
+
+#[test]
+fn integer_variables_are_relaxed_or_refused() {
+    let f = data_dir().join("samples/couenne/circle.nl");
+    let p = nl::load(&f, &NlOptions::default()).unwrap();
+    assert_eq!(p.model.header.num_integer(), 1);
+    assert!(
+        p.warnings.iter().any(|w| w.contains("integer")),
+        "{:?}",
+        p.warnings
+    );
+    let opts = NlOptions {
+        integer: nl::IntegerPolicy::Refuse,
+        ..Default::default()
+    };
+    let e = nl::load(&f, &opts).unwrap_err().to_string();
+    assert!(e.contains("integer"), "{e}");
+}
+
+#[test]
+fn maximized_objective_is_negated_for_the_solver() {
+    let dir = data_dir().join("samples/amplnlreader");
+    let mut max = nl::load(&dir.join("hs6max.nl"), &NlOptions::default()).unwrap();
+    assert!(max.model.obj_maximize[0]);
+    assert_eq!(max.sign, -1.0);
+    let x = [0.3, 0.4];
+    let f = max.objective(&x).unwrap();
+    assert_eq!(max.file_objective(f), -f);
+}
+
+#[test]
+fn sol_file_layout() {
+    let f = data_dir().join("samples/hs071.pyomo610.nl");
+    let mut p = nl::load(&f, &NlOptions::default()).unwrap();
+    let s = dmoc::solver::solve(
+        dmoc::solver::SolverKind::Ipopt,
+        &Default::default(),
+        &mut p,
+        None,
+        None,
+    )
+    .unwrap();
+    let text = nl::sol::write_sol(&p, &s, "dmoc: test");
+    let lines: Vec<&str> = text.lines().collect();
+    // message, blank, Options, 3 options, m, m duals, n, n primals, duals, primals, objno.
+    assert_eq!(
+        &lines[..10],
+        &[
+            "dmoc: test",
+            "",
+            "Options",
+            "3",
+            "1",
+            "1",
+            "0",
+            "2",
+            "2",
+            "4"
+        ]
+    );
+    assert_eq!(lines[10], "4");
+    assert_eq!(lines.len(), 11 + 2 + 4 + 1);
+    assert_eq!(lines[17], "objno 0 0");
+    let x: Vec<f64> = lines[13..17].iter().map(|l| l.parse().unwrap()).collect();
+    assert_eq!(x, s.x);
+    let d0: f64 = lines[11].parse().unwrap();
+    assert!((d0 - 0.55229366).abs() < 1e-6, "AMPL-signed dual {d0}");
+}

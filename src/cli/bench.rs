@@ -78,11 +78,20 @@ enum Outcome {
 }
 
 /// Solve `file` with `solver` in a child process with a wall-clock limit.
-fn solve_child(file: &Path, solver: SolverKind, options: &[String], timeout: f64) -> anyhow::Result<Outcome> {
+fn solve_child(
+    file: &Path,
+    solver: SolverKind,
+    options: &[String],
+    timeout: f64,
+) -> anyhow::Result<Outcome> {
     use std::process::{Command, Stdio};
     let exe = std::env::current_exe()?;
     let mut cmd = Command::new(exe);
-    cmd.arg("solve").arg(file).arg("--json").arg("--solver").arg(solver.as_str());
+    cmd.arg("solve")
+        .arg(file)
+        .arg("--json")
+        .arg("--solver")
+        .arg(solver.as_str());
     for o in options {
         cmd.arg("--option").arg(o);
     }
@@ -97,8 +106,18 @@ fn solve_child(file: &Path, solver: SolverKind, options: &[String], timeout: f64
             s
         })
     };
-    let out_t = drain(child.stdout.take().map(|r| Box::new(r) as Box<dyn std::io::Read + Send>));
-    let err_t = drain(child.stderr.take().map(|r| Box::new(r) as Box<dyn std::io::Read + Send>));
+    let out_t = drain(
+        child
+            .stdout
+            .take()
+            .map(|r| Box::new(r) as Box<dyn std::io::Read + Send>),
+    );
+    let err_t = drain(
+        child
+            .stderr
+            .take()
+            .map(|r| Box::new(r) as Box<dyn std::io::Read + Send>),
+    );
     let start = Instant::now();
     loop {
         if child.try_wait()?.is_some() {
@@ -114,7 +133,11 @@ fn solve_child(file: &Path, solver: SolverKind, options: &[String], timeout: f64
     }
     let stdout = out_t.join().unwrap_or_default();
     let stderr = err_t.join().unwrap_or_default();
-    match stdout.lines().last().map(serde_json::from_str::<ChildReport>) {
+    match stdout
+        .lines()
+        .last()
+        .map(serde_json::from_str::<ChildReport>)
+    {
         Some(Ok(r)) => Ok(Outcome::Solved(r)),
         _ => Ok(Outcome::Failed(
             stderr.trim().replace('\n', " ").replace('|', "/"),
