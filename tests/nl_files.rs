@@ -442,3 +442,24 @@ fn sol_file_layout() {
     let d0: f64 = lines[11].parse().unwrap();
     assert!((d0 - 0.55229366).abs() < 1e-6, "AMPL-signed dual {d0}");
 }
+
+#[test]
+fn ampl_protocol_writes_sol_next_to_the_stub() {
+    let dir = std::env::temp_dir().join(format!("dmoc-ampl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let stub = dir.join("hs071");
+    std::fs::copy(
+        data_dir().join("samples/hs071.pyomo610.nl"),
+        stub.with_extension("nl"),
+    )
+    .unwrap();
+    let o = nl::ampl::run(&stub, "max_iter=100 tol=1e-9").unwrap();
+    assert_eq!(o.solve_result_num, 0);
+    let sol = std::fs::read_to_string(stub.with_extension("sol")).unwrap();
+    assert!(sol.contains("options: max_iter=100 tol=1e-9"), "{sol}");
+    assert!(sol.trim_end().ends_with("objno 0 0"), "{sol}");
+    let o = nl::ampl::run(&stub, "max_iter=1").unwrap();
+    assert_eq!(o.solve_result_num, 400);
+    assert!(nl::ampl::run(&stub, "nonsense").is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

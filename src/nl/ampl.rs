@@ -97,6 +97,26 @@ pub struct AmplOutcome {
     pub solve_result_num: i32,
 }
 
+fn failed_solution(p: &super::NlProblem, message: &str) -> Solution {
+    use crate::nlp::{EvalCounts, Nlp, Status};
+    let mut x = vec![0.0; p.num_variables()];
+    p.initial_point(&mut x);
+    Solution {
+        status: Status::Failure,
+        x,
+        objective: f64::NAN,
+        constraints: Vec::new(),
+        constraint_multipliers: Vec::new(),
+        lower_bound_multipliers: Vec::new(),
+        upper_bound_multipliers: Vec::new(),
+        constraint_violation: f64::NAN,
+        iterations: 0,
+        evaluations: EvalCounts::default(),
+        time_s: 0.0,
+        message: format!("solver error: {message}"),
+    }
+}
+
 /// `STUB` → `STUB.nl` (a given `.nl` extension is kept).
 pub fn nl_path(stub: &Path) -> PathBuf {
     if stub.extension().is_some_and(|e| e == "nl") {
@@ -112,7 +132,12 @@ pub fn run(stub: &Path, options: &str) -> Result<AmplOutcome, Error> {
     let nl = nl_path(stub);
     let sol_path = nl.with_extension("sol");
     let mut p = super::load(&nl, &opts.nl)?;
-    let s = solver::solve(opts.solver, &opts.settings, &mut p, None, None)?;
+    // A solver error (not a status) still produces a .sol (solve_result_num 501, the
+    // starting point) so that the caller learns about the failure.
+    let s = match solver::solve(opts.solver, &opts.settings, &mut p, None, None) {
+        Ok(s) => s,
+        Err(e) => failed_solution(&p, &e.to_string()),
+    };
     let mut message = format!(
         "dmoc {} ({}): {}; objective {}",
         env!("CARGO_PKG_VERSION"),
