@@ -255,6 +255,8 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
         .collect();
     files.sort();
     let fstar = read_fstar(&a.dir.join("fstar.csv"));
+    // Resolved once: a rebuild during a long run would leave /proc/self/exe "(deleted)".
+    let exe = std::env::current_exe()?;
     let mut out = String::new();
     let args: Vec<String> = std::env::args().collect();
     writeln!(out, "Made by `{}`.\n", args.join(" "))?;
@@ -294,7 +296,7 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
                         row.push_str(" (skipped: n too large) | | | |");
                         continue;
                     }
-                    match solve_child(f, s, &a.options, a.timeout)? {
+                    match solve_child(&exe, f, s, &a.options, a.timeout)? {
                         Outcome::Solved(r) => {
                             *summary.entry(format!("{s} {}", r.status)).or_default() += 1;
                             if k == 0 {
