@@ -79,13 +79,13 @@ enum Outcome {
 
 /// Solve `file` with `solver` in a child process with a wall-clock limit.
 fn solve_child(
+    exe: &Path,
     file: &Path,
     solver: SolverKind,
     options: &[String],
     timeout: f64,
 ) -> anyhow::Result<Outcome> {
     use std::process::{Command, Stdio};
-    let exe = std::env::current_exe()?;
     let mut cmd = Command::new(exe);
     cmd.arg("solve")
         .arg(file)
