@@ -820,6 +820,46 @@ mod tests {
     }
 
     #[test]
+    fn logical_and_counting_operators_follow_ampl_semantics() {
+        use Op::*;
+        let mut ar = Arena::default();
+        let x = ar.push(Node::Var(0));
+        let y = ar.push(Node::Var(1));
+        let one = ar.push(Node::Num(1.0));
+        let lt = ar.push(Node::Binary(Lt, x, y));
+        let ge = ar.push(Node::Binary(Ge, x, one));
+        let and = ar.push(Node::Binary(And, lt, ge));
+        let or = ar.push(Node::Binary(Or, lt, ge));
+        let not = ar.push(Node::Unary(Not, lt));
+        let count = ar.push_nary(Count, &[lt, ge, and, or, not]);
+        let nof = ar.push_nary(NumberOf, &[one, lt, ge, one]);
+        let ad = ar.push_nary(AllDiff, &[x, y, one]);
+        let ss = ar.push_nary(SomeSame, &[x, y, one]);
+        let al = ar.push_nary(AndList, &[lt, ge]);
+        let ol = ar.push_nary(OrList, &[lt, not]);
+        let ite = ar.push(Node::Ternary(If, and, x, y));
+        let cases = [
+            (count, [2.0, 3.0], 4.0), // lt, ge, and, or true; not false
+            (count, [0.5, 3.0], 2.0), // lt, or
+            (nof, [2.0, 3.0], 3.0),
+            (ad, [2.0, 3.0], 1.0),
+            (ad, [1.0, 3.0], 0.0),
+            (ss, [1.0, 3.0], 1.0),
+            (al, [2.0, 3.0], 1.0),
+            (al, [0.5, 3.0], 0.0),
+            (ol, [4.0, 3.0], 1.0),
+            (ite, [2.0, 3.0], 2.0),
+            (ite, [0.5, 3.0], 3.0),
+        ];
+        for (root, pt, want) in cases {
+            let mut t = Tape::default();
+            let (mut m, mut l) = (HashMap::new(), HashMap::new());
+            let e = t.compile(&ar, root, 1.0, &mut m, &mut l);
+            assert_eq!(t.forward(e, &pt), want, "node {root} at {pt:?}");
+        }
+    }
+
+    #[test]
     fn split_finds_linear_terms_and_elements() {
         let mut ar = Arena::default();
         let x = ar.push(Node::Var(0));
