@@ -578,7 +578,7 @@ fn parse_segments<S: Source>(s: &mut S, h: Header) -> Result<NlModel, String> {
                 let target = (kind & 3) as u8;
                 let real = kind & 4 != 0;
                 let len = [n, m, nobj, 1][target as usize];
-                if k < 0 || k as usize > len || !(0..8).contains(&kind) {
+                if k < 0 || k as usize > len || !(0..256).contains(&kind) {
                     return Err(s.err(format!("suffix `{name}`: bad kind {kind} or count {k}")));
                 }
                 let mut values = Vec::with_capacity(k as usize);
