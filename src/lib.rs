@@ -10,6 +10,7 @@ pub mod hs;
 pub mod ipopt;
 pub mod mechanics;
 pub mod moo;
+pub mod nl;
 pub mod nlp;
 pub mod problem_file;
 pub mod report;

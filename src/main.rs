@@ -28,9 +28,21 @@ enum Command {
     Pareto(cli::pareto::Args),
     /// Solve problems with each solver (Ipopt, SQP) and print a comparison table.
     Compare(cli::compare::Args),
+    /// Solve an AMPL .nl file.
+    Solve(cli::solve::Args),
+    /// Benchmarks and result tables (.nl tapes, solving a folder of .nl files).
+    Bench(cli::bench::Args),
 }
 
 fn main() -> std::process::ExitCode {
+    // The AMPL solver protocol (`dmoc STUB -AMPL`) is not a clap subcommand.
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if cli::ampl::wants_ampl(&args) {
+        return cli::ampl::run(&args);
+    }
+    if cli::ampl::wants_version(&args) {
+        return cli::ampl::print_version();
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Hs(a) => cli::hs::run(a),
@@ -38,6 +50,8 @@ fn main() -> std::process::ExitCode {
         Command::Ocp(a) => cli::ocp::run(a),
         Command::Pareto(a) => cli::pareto::run(a),
         Command::Compare(a) => cli::compare::run(a),
+        Command::Solve(a) => cli::solve::run(a),
+        Command::Bench(a) => cli::bench::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,7 +1,10 @@
 //! Subcommands of the `dmoc` binary (thin layers over the library).
 
+pub mod ampl;
+pub mod bench;
 pub mod check;
 pub mod compare;
 pub mod hs;
 pub mod ocp;
 pub mod pareto;
+pub mod solve;
