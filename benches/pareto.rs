@@ -89,50 +89,88 @@ fn main() {
         by_threads[0][2] / by_threads[1][2]
     );
 
-    println!("\n== Pareto front (Ipopt) ==");
+    println!("\n== Pareto front: solvers and Hessians side by side ==");
     println!(
-        "{:<14} {:>7} {:>7} {:>10} {:>12} {:>10}",
-        "hessian", "threads", "points", "total [s]", "per point [s]", "iter/point"
+        "{:<7} {:<14} {:>7} {:>7} {:>10} {:>13} {:>10} {:>16}",
+        "solver",
+        "hessian",
+        "threads",
+        "points",
+        "total [s]",
+        "per point [s]",
+        "iter/point",
+        "passes/point"
     );
-    let runs: &[(HessianChoice, usize, usize)] = if quick {
-        &[
-            (HessianChoice::GaussNewton, 2, 5),
-            (HessianChoice::QuasiNewton, 2, 5),
+    let mut sqp = SolverSettings::default();
+    // SQP's exact-Hessian mode does not converge on the DMOC problem from the default guess;
+    // its damped BFGS does (the reference-point solves then also use BFGS).
+    sqp.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
+    let n = if quick { 5 } else { 36 };
+    let runs: Vec<(SolverKind, &SolverSettings, HessianChoice, usize)> = if quick {
+        vec![
+            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 2),
+            (SolverKind::Ipopt, &settings, HessianChoice::QuasiNewton, 2),
+            (SolverKind::Sqp, &sqp, HessianChoice::QuasiNewton, 2),
         ]
     } else {
-        &[
-            (HessianChoice::GaussNewton, 2, 36),
-            (HessianChoice::GaussNewton, 1, 36),
-            (HessianChoice::QuasiNewton, 2, 36),
+        vec![
+            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 2),
+            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 1),
+            (SolverKind::Ipopt, &settings, HessianChoice::QuasiNewton, 2),
+            (SolverKind::Sqp, &sqp, HessianChoice::QuasiNewton, 2),
         ]
     };
-    for &(hessian, threads, points) in runs {
+    let mut fronts = Vec::new();
+    for (kind, s, hessian, threads) in runs {
         let mut p = pf.clone();
         let mut ps = p.pareto.clone().unwrap_or_default();
-        ps.points = points;
+        ps.points = n;
         ps.hessian = hessian;
         p.pareto = Some(ps);
         let t = Instant::now();
         let state = pool(threads)
-            .install(|| pareto_front(&p, SolverKind::Ipopt, &settings, None, |_, _| Ok(())))
+            .install(|| pareto_front(&p, kind, s, None, |_, _| Ok(())))
             .unwrap();
         let total = t.elapsed().as_secs_f64();
+        let np = state.points.len() as f64;
         let iters: usize = state.points.iter().map(|q| q.iterations).sum();
+        let passes: usize = state
+            .points
+            .iter()
+            .map(|q| q.sample_passes.iter().sum::<usize>())
+            .sum();
         println!(
-            "{:<14} {:>7} {:>7} {:>10.2} {:>12.3} {:>10.1}",
+            "{:<7} {:<14} {:>7} {:>7} {:>10.2} {:>13.3} {:>10.1} {:>16.1}",
+            kind.as_str(),
             format!("{hessian:?}"),
             threads,
             state.points.len(),
             total,
             state.timing.per_point_s,
-            iters as f64 / state.points.len() as f64
+            iters as f64 / np,
+            passes as f64 / np
         );
+        fronts.push((kind, hessian, state));
+    }
+    let reference = &fronts[0].2;
+    for (kind, hessian, f) in &fronts[1..] {
+        let dev = reference
+            .points
+            .iter()
+            .zip(&f.points)
+            .map(|(a, b)| {
+                ((a.j1 - b.j1) / a.j1)
+                    .abs()
+                    .max(((a.j2 - b.j2) / a.j2).abs())
+            })
+            .fold(0.0f64, f64::max);
+        println!("largest relative deviation of the {kind}/{hessian:?} front from ipopt/GaussNewton: {dev:.1e}");
     }
 
-    println!("\n== deterministic DMOC solve (Ipopt, exact Hessian) ==");
+    println!("\n== deterministic DMOC solve and its growth with N ==");
     println!(
-        "{:>6} {:>8} {:>10} {:>6} {:>12}",
-        "N", "vars", "time [ms]", "iter", "J1"
+        "{:>6} {:>8} {:<7} {:>10} {:>6} {:>14} {}",
+        "N", "vars", "solver", "time [ms]", "iter", "J1", "status"
     );
     let ns: &[usize] = if quick {
         &[19, 100]
@@ -142,22 +180,34 @@ fn main() {
     for &n in ns {
         let mut p = pf.clone();
         p.ocp.intervals = n;
-        let times: Vec<f64> = (0..if n <= 100 { 5 } else { 1 })
-            .map(|_| {
-                solve_ocp(&p, SolverKind::Ipopt, &settings, None)
-                    .unwrap()
-                    .time_s
-            })
-            .collect();
-        let r = solve_ocp(&p, SolverKind::Ipopt, &settings, None).unwrap();
-        println!(
-            "{:>6} {:>8} {:>10.2} {:>6} {:>12.6} {}",
-            n,
-            r.n_variables,
-            median(times) * 1e3,
-            r.iterations,
-            r.j1,
-            r.status
-        );
+        for (kind, s) in [(SolverKind::Ipopt, &settings), (SolverKind::Sqp, &sqp)] {
+            let reps = if n <= 100 { 5 } else { 1 };
+            let mut times = Vec::new();
+            let mut last = None;
+            for _ in 0..reps {
+                match solve_ocp(&p, kind, s, None) {
+                    Ok(r) => {
+                        times.push(r.time_s);
+                        last = Some(r);
+                    }
+                    Err(e) => {
+                        println!("{:>6} {:>8} {:<7} {e}", n, 4 * n + 2, kind.as_str());
+                        break;
+                    }
+                }
+            }
+            if let Some(r) = last {
+                println!(
+                    "{:>6} {:>8} {:<7} {:>10.2} {:>6} {:>14.8} {}",
+                    n,
+                    r.n_variables,
+                    kind.as_str(),
+                    median(times) * 1e3,
+                    r.iterations,
+                    r.j1,
+                    r.status
+                );
+            }
+        }
     }
 }

@@ -67,9 +67,10 @@ impl SolverSettings {
         }
     }
 
-    /// Set the convergence tolerance of every solver (Ipopt's `tol`).
+    /// Set the convergence tolerance of every solver (Ipopt's `tol`, SQP's scaled KKT `tol`).
     pub fn set_tolerance(&mut self, tol: f64) {
         self.ipopt.tol = tol;
+        self.sqp.tol = tol;
     }
 
     /// Console output of the chosen solver on (`true`) or off.

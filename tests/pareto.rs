@@ -269,3 +269,31 @@ fn interrupted_run_keeps_its_points_and_resumes() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&coarse_file);
 }
+
+#[test]
+fn ipopt_and_sqp_produce_the_same_front() {
+    let mut pf = coarse(6);
+    let mut ps = pf.pareto.clone().unwrap();
+    ps.points = 5;
+    pf.pareto = Some(ps);
+    let ipopt = pareto_front(
+        &pf,
+        SolverKind::Ipopt,
+        &SolverSettings::default(),
+        None,
+        |_, _| Ok(()),
+    )
+    .unwrap();
+    let mut sqp_settings = SolverSettings::default();
+    // The built-in SQP with its damped BFGS Hessian (its exact-Hessian mode does not converge
+    // on the DMOC problem from the default initial guess).
+    sqp_settings.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
+    let sqp = pareto_front(&pf, SolverKind::Sqp, &sqp_settings, None, |_, _| Ok(())).unwrap();
+    assert!((ipopt.deterministic.j1 - sqp.deterministic.j1).abs() < 1e-6 * ipopt.deterministic.j1);
+    assert_eq!(ipopt.points.len(), sqp.points.len());
+    for (a, b) in ipopt.points.iter().zip(&sqp.points) {
+        assert_eq!(a.along, b.along);
+        assert!((a.j1 - b.j1).abs() < 1e-5 * a.j1, "J1 {} vs {}", a.j1, b.j1);
+        assert!((a.j2 - b.j2).abs() < 1e-5 * a.j2, "J2 {} vs {}", a.j2, b.j2);
+    }
+}
