@@ -5,13 +5,17 @@
 //! - [`refpoint`]: the reference-point NLP `min_u |s(F(u)) − T|²` (normalized objectives).
 //! - [`front`]: the Pareto-front driver that walks targets along the front.
 
+pub mod chance;
 pub mod front;
+pub mod measures;
 pub mod objectives;
 pub mod refpoint;
 pub mod run;
 pub mod settings;
 
+pub use chance::{chance_constrained, ChanceProblem, ChanceResult};
 pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
+pub use measures::Measure;
 pub use objectives::{Evaluation, Level, Objective, SampledObjectives, PAPER_OBJECTIVES};
 pub use refpoint::{Normalization, ReferencePointProblem};
 pub use run::{pareto_front, samples_of};

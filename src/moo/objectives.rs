@@ -14,6 +14,11 @@
 //! Gauss–Newton Hessian `∇²Ŷ ≈ 2 Σⱼ wⱼ Rⱼᵀ Rⱼ` (`Rⱼ = ∂r/∂u`) from one sweep per residual
 //! component. `∇²E = h I` exactly.
 //!
+//! Other measures of the miss than its mean ([`Measure`]: variance, CVaR, smoothed failure
+//! probability) replace `Ŷ` by `M(Y₁, …, Y_n)`; then every sample's `∇Yⱼ` is kept (one adjoint
+//! sweep each, stored per chunk) and `∇M = Σⱼ (∂M/∂Yⱼ) ∇Yⱼ` is formed after the pass. They have
+//! no Gauss–Newton Hessian (a [`Level::GaussNewton`] request computes the gradient only).
+//!
 //! Samples are split into fixed contiguous chunks, one workspace each, processed in parallel by
 //! rayon and reduced in a fixed order (results do not depend on thread scheduling). All
 //! workspaces are allocated at construction: an evaluation allocates nothing.
@@ -22,6 +27,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::measures::Measure;
 use crate::mechanics::{LagrangianSystem, Task};
 use crate::uncertainty::Samples;
 use crate::vi::{terminal_jacobian, Adjoint, Guess, SimError, Trajectory, VariationalIntegrator};
@@ -59,6 +65,7 @@ pub enum Level {
 pub struct Evaluation {
     pub level: Level,
     pub effort: f64,
+    /// The measure of the miss (`Ŷ = E[Y]` by default, see [`SampledObjectives::measure`]).
     pub miss: f64,
     pub grad_effort: Vec<f64>,
     pub grad_miss: Vec<f64>,
@@ -96,6 +103,10 @@ struct Workspace<const N: usize> {
     /// `√(2wⱼ) ∂rᵢ/∂u` as rows (chunk samples × task dim).
     rows: DMatrix<f64>,
     gn: DMatrix<f64>,
+    /// Per-sample misses `Yⱼ` and gradients `∇Yⱼ` (rows of `nu`), for measures other than
+    /// the mean (empty otherwise).
+    ys: Vec<f64>,
+    grads: Vec<f64>,
     error: Option<(usize, SimError)>,
 }
 
@@ -107,7 +118,12 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     pub qdot0: [f64; N],
     pub samples: &'a Samples,
     pub intervals: usize,
+    /// Measure of the miss (default: the mean).
+    measure: Measure,
     workspaces: Vec<Workspace<N>>,
+    /// All `Yⱼ` and `∂M/∂Yⱼ` (non-mean measures).
+    all_y: Vec<f64>,
+    coef: Vec<f64>,
 }
 
 /// Final configuration and velocity `(q_K, q̇_K)` of one sample.
@@ -148,6 +164,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     row: vec![0.0; nu],
                     rows: DMatrix::zeros(range.len() * dim, nu),
                     gn: DMatrix::zeros(nu, nu),
+                    ys: Vec::new(),
+                    grads: Vec::new(),
                     error: None,
                     range,
                 }
@@ -160,8 +178,37 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             qdot0,
             samples,
             intervals,
+            measure: Measure::Mean,
             workspaces,
+            all_y: Vec::new(),
+            coef: Vec::new(),
         }
+    }
+
+    /// Use `measure` of the miss in place of its mean (allocates the per-sample storage).
+    pub fn with_measure(mut self, measure: Measure) -> Self {
+        self.set_measure(measure);
+        self
+    }
+
+    /// Switch the measure of the miss (allocates the per-sample storage once).
+    pub fn set_measure(&mut self, measure: Measure) {
+        self.measure = measure;
+        if measure != Measure::Mean {
+            let nu = self.num_controls();
+            let ns = self.samples.len();
+            for ws in &mut self.workspaces {
+                ws.ys.resize(ws.range.len(), 0.0);
+                ws.grads.resize(ws.range.len() * nu, 0.0);
+            }
+            self.all_y.resize(ns, 0.0);
+            self.coef.resize(ns, 0.0);
+        }
+    }
+
+    /// The measure of the miss in use.
+    pub fn measure(&self) -> Measure {
+        self.measure
     }
 
     /// Number of control variables `K·m`.
@@ -179,6 +226,12 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         let nu = self.num_controls();
         assert_eq!(u.len(), nu, "control vector length");
         let h = self.integ.h;
+        let per_sample = self.measure != Measure::Mean;
+        let level = if per_sample {
+            level.min(Level::Gradient)
+        } else {
+            level
+        };
         out.level = level;
         out.effort = 0.5 * h * u.iter().map(|v| v * v).sum::<f64>();
         for (g, v) in out.grad_effort.iter_mut().zip(u) {
@@ -219,6 +272,26 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 );
                 let y: f64 = tj.r[..dim].iter().map(|r| r * r).sum();
                 ws.miss += w * y;
+                if per_sample {
+                    ws.ys[local] = y;
+                    if level >= Level::Gradient {
+                        let mut dq = [0.0; N];
+                        let mut dp = [0.0; N];
+                        for i in 0..dim {
+                            for l in 0..N {
+                                dq[l] += 2.0 * tj.r[i] * tj.dq[i][l];
+                                dp[l] += 2.0 * tj.r[i] * tj.dp[i][l];
+                            }
+                        }
+                        let row = &mut ws.grads[local * nu..(local + 1) * nu];
+                        row.fill(0.0);
+                        if let Err(e) = Adjoint::backward(integ, &ws.traj, &dq, &dp, 1.0, row) {
+                            ws.error = Some((j, e));
+                            return;
+                        }
+                    }
+                    continue;
+                }
                 match level {
                     Level::Value => {}
                     Level::Gradient => {
@@ -275,6 +348,25 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             .min_by_key(|(j, _)| *j)
         {
             return Err(SampleError { sample, error });
+        }
+        if per_sample {
+            for ws in &self.workspaces {
+                self.all_y[ws.range.clone()].copy_from_slice(&ws.ys);
+            }
+            let coef = (level >= Level::Gradient).then_some(self.coef.as_mut_slice());
+            out.miss = self.measure.evaluate(&self.all_y, &samples.weights, coef);
+            if level >= Level::Gradient {
+                out.grad_miss.fill(0.0);
+                for ws in &self.workspaces {
+                    for (local, j) in ws.range.clone().enumerate() {
+                        let c = self.coef[j];
+                        for (g, v) in out.grad_miss.iter_mut().zip(&ws.grads[local * nu..(local + 1) * nu]) {
+                            *g += c * v;
+                        }
+                    }
+                }
+            }
+            return Ok(());
         }
         out.miss = self.workspaces.iter().map(|ws| ws.miss).sum();
         if level >= Level::Gradient {

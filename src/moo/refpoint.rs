@@ -10,7 +10,10 @@
 //! over the controls only (single shooting: the states are simulated for every sample). The
 //! offsets `o` and scales `c` normalize the objectives (see [`Normalization`]). Evaluations are
 //! cached by `u`, and each pass computes value, gradient and (if used) Hessian together, so
-//! the solver's calls at one point share one pass over the samples. A sample whose simulation fails makes the evaluation fail
+//! the solver's calls at one point share one pass over the samples. The Gauss–Newton Hessian
+//! exists only when the second objective's measure is the mean ([`crate::moo::Measure`]);
+//! with any other measure `HessianChoice::GaussNewton` falls back to the solver's
+//! quasi-Newton approximation ([`ReferencePointProblem::uses_gauss_newton`]). A sample whose simulation fails makes the evaluation fail
 //! ([`EvalError`]), and the solver backs off.
 
 use serde::{Deserialize, Serialize};
@@ -91,10 +94,16 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
     /// Hessian at the same point, so every pass computes all that the solver will need:
     /// the gradient always, the Gauss–Newton Hessian when that is the Hessian in use.
     pub fn eval(&mut self, u: &[f64], level: Level) -> EvalResult<&Evaluation> {
-        let level = level.max(match self.hessian {
-            HessianChoice::GaussNewton => Level::GaussNewton,
-            HessianChoice::QuasiNewton => Level::Gradient,
+        let level = level.max(if self.uses_gauss_newton() {
+            Level::GaussNewton
+        } else {
+            Level::Gradient
         });
+        let level = if self.uses_gauss_newton() {
+            level
+        } else {
+            level.min(Level::Gradient)
+        };
         let same = self.cache_valid && self.cache_u.as_slice() == u;
         if !(same && self.cache.level >= level) {
             self.cache_valid = false;
@@ -106,6 +115,13 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
             self.cache_valid = true;
         }
         Ok(&self.cache)
+    }
+
+    /// Whether the Gauss–Newton Hessian is given to the solver: requested, and available for
+    /// the measure in use (only the mean of the miss has one).
+    pub fn uses_gauss_newton(&self) -> bool {
+        self.hessian == HessianChoice::GaussNewton
+            && self.objectives.measure().has_gauss_newton()
     }
 
     /// Normalized objective values at the last evaluation.
@@ -169,10 +185,8 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp
         Ok(())
     }
     fn hessian_structure(&self) -> Option<Pattern> {
-        match self.hessian {
-            HessianChoice::GaussNewton => Some(Pattern::dense_lower(self.start.len())),
-            HessianChoice::QuasiNewton => None,
-        }
+        self.uses_gauss_newton()
+            .then(|| Pattern::dense_lower(self.start.len()))
     }
     fn hessian_values(
         &mut self,

@@ -33,8 +33,10 @@ pub fn pareto_front(
     let pareto = pf.pareto.clone().unwrap_or_default();
     let integ =
         VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
+    pareto.measure.validate().map_err(Error::InvalidProblem)?;
     let mut objectives =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals)
+            .with_measure(pareto.measure);
     let mut point_settings = settings.clone();
     point_settings.set_tolerance(pareto.tol);
     let mut driver = FrontDriver::new(&mut objectives, kind, point_settings);

@@ -33,6 +33,10 @@ pub struct ParetoSettings {
     /// carry the integrator's Newton tolerance as noise (about 1e-12 relative), which puts the
     /// attainable gradient accuracy near 1e-8; 1e-7 stays clear of that floor.
     pub tol: f64,
+    /// Measure of the miss used as the second objective (default: the mean, the paper's
+    /// `Ĵ₂`). Measures other than the mean have no Gauss–Newton Hessian: the solver then uses
+    /// quasi-Newton whatever `hessian` says.
+    pub measure: super::Measure,
 }
 
 impl Default for ParetoSettings {
@@ -44,6 +48,7 @@ impl Default for ParetoSettings {
             reachable_tol: 1e-4,
             hessian: HessianChoice::GaussNewton,
             tol: 1e-7,
+            measure: super::Measure::Mean,
         }
     }
 }

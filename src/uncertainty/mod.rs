@@ -11,6 +11,24 @@
 //!
 //! Components are independent; each is a normal density truncated to its bounds or a uniform
 //! density on them. (The truncation constant cancels in the normalization.)
+//!
+//! Other rules (`rule = …` in the `[uncertainty]` section), all giving `(nodes, weights)` with
+//! weights summing to one to the same evaluation code:
+//!
+//! | rule            | nodes                                                  | exact for            |
+//! |-----------------|--------------------------------------------------------|----------------------|
+//! | `grid`          | the paper's equidistant tensor grid, `nodes` per axis  | (first order)        |
+//! | `gauss`         | tensor product of each component's own Gauss rule, `nodes` points per axis ([`quadrature`]) | degree `2nᵢ−1` in each `ξᵢ` |
+//! | `smolyak`       | Smolyak combination of those Gauss rules, `level` ℓ ([`sparse`]) | total degree `2ℓ+1` |
+//! | `halton`/`sobol`| `count` quasi-random points mapped by each component's quantile `Fᵢ⁻¹`, weights `1/count` ([`sequences`]) | error `O(N⁻¹ logᵈN)` |
+//! | `monte_carlo`   | `count` pseudo-random points (xoshiro256**, `seed`), same mapping | error `O(N^{−1/2})` |
+//!
+//! Smolyak weights can be negative (the expectation is still exact on its polynomial space,
+//! but measures that assume nonnegative weights, like CVaR, lose their convexity there).
+
+pub mod quadrature;
+pub mod sequences;
+pub mod sparse;
 
 use serde::{Deserialize, Serialize};
 
@@ -76,7 +94,9 @@ pub struct UncertainParameter {
     pub name: String,
     #[serde(flatten)]
     pub distribution: Distribution,
-    /// Number of grid nodes `Mᵢ + 1` for the grid rule.
+    /// Number of nodes of this component: `Mᵢ + 1` for the grid rule, the number of Gauss
+    /// points for the Gauss rule (unused by the other rules).
+    #[serde(default)]
     pub nodes: usize,
 }
 
@@ -87,6 +107,16 @@ pub enum SampleRule {
     /// The paper's equidistant tensor grid with density weights.
     #[default]
     Grid,
+    /// Tensor product of each component's Gauss rule (`nodes` points per component).
+    Gauss,
+    /// Smolyak sparse grid of the components' Gauss rules (`level`).
+    Smolyak,
+    /// Halton points (`count`) mapped through the quantile functions.
+    Halton,
+    /// Sobol points (`count`) mapped through the quantile functions.
+    Sobol,
+    /// Pseudo-random points (`count`, `seed`) mapped through the quantile functions.
+    MonteCarlo,
 }
 
 /// The `[uncertainty]` section of a problem file.
@@ -95,6 +125,15 @@ pub enum SampleRule {
 pub struct UncertaintySpec {
     #[serde(default)]
     pub rule: SampleRule,
+    /// Level of the Smolyak rule (exact for total degree `2 level + 1`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<usize>,
+    /// Number of points of the Halton, Sobol and Monte Carlo rules.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub count: Option<usize>,
+    /// Seed of the Monte Carlo rule (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
     pub parameters: Vec<UncertainParameter>,
 }
 
@@ -114,18 +153,84 @@ impl UncertaintySpec {
             p.distribution
                 .validate()
                 .map_err(|e| format!("uncertain parameter `{}`: {e}", p.name))?;
-            if p.nodes < 1 || p.nodes > 10_000 {
+            let per_axis = matches!(self.rule, SampleRule::Grid | SampleRule::Gauss);
+            let max = if self.rule == SampleRule::Gauss { 200 } else { 10_000 };
+            if per_axis && (p.nodes < 1 || p.nodes > max) {
                 return Err(format!(
-                    "uncertain parameter `{}`: nodes must be 1..=10000",
-                    p.name
+                    "uncertain parameter `{}`: nodes must be 1..={max} for rule {:?}",
+                    p.name, self.rule
                 ));
             }
         }
-        let total: f64 = self.parameters.iter().map(|p| p.nodes as f64).product();
-        if total > 1e7 {
-            return Err(format!("{total} samples is too many"));
+        let d = self.parameters.len();
+        match self.rule {
+            SampleRule::Grid | SampleRule::Gauss => {
+                let total: f64 = self.parameters.iter().map(|p| p.nodes as f64).product();
+                if total > 1e7 {
+                    return Err(format!("{total} samples is too many"));
+                }
+            }
+            SampleRule::Smolyak => match self.level {
+                Some(l) if l <= 30 && (l as f64 + 1.0).powi(d as i32) <= 1e7 => {}
+                _ => return Err("rule smolyak needs level = 0..=30 (and not too many nodes)".into()),
+            },
+            SampleRule::Halton | SampleRule::Sobol | SampleRule::MonteCarlo => {
+                match self.count {
+                    Some(n) if (1..=10_000_000).contains(&n) => {}
+                    _ => return Err(format!("rule {:?} needs count = 1..=10000000", self.rule)),
+                }
+                let max = match self.rule {
+                    SampleRule::Halton => sequences::HALTON_MAX_DIM,
+                    SampleRule::Sobol => sequences::SOBOL_MAX_DIM,
+                    _ => usize::MAX,
+                };
+                if d > max {
+                    return Err(format!("rule {:?} supports at most {max} parameters", self.rule));
+                }
+            }
+        }
+        if self.level.is_some() && self.rule != SampleRule::Smolyak {
+            return Err("level is only used by rule smolyak".into());
+        }
+        if self.seed.is_some() && self.rule != SampleRule::MonteCarlo {
+            return Err("seed is only used by rule monte_carlo".into());
         }
         Ok(())
+    }
+
+    /// Nodes (uncertain components only) and weights of the rule.
+    pub fn rule_nodes(&self) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let dists: Vec<Distribution> = self.parameters.iter().map(|p| p.distribution).collect();
+        let d = dists.len();
+        let mapped = |unit: Vec<Vec<f64>>| {
+            let q: Vec<quadrature::Quantile> =
+                dists.iter().map(|d| quadrature::Quantile::new(*d)).collect();
+            let n = unit.len();
+            let coords: Vec<Vec<f64>> = unit
+                .into_iter()
+                .map(|u| u.iter().zip(&q).map(|(u, q)| q.quantile(*u)).collect())
+                .collect();
+            (coords, vec![1.0 / n as f64; n])
+        };
+        match self.rule {
+            SampleRule::Grid => grid_rule(&self.parameters),
+            SampleRule::Gauss => {
+                let rules: Vec<_> = self
+                    .parameters
+                    .iter()
+                    .map(|p| quadrature::gauss_rule(&p.distribution, p.nodes))
+                    .collect();
+                sparse::tensor(&rules)
+            }
+            SampleRule::Smolyak => sparse::smolyak(&dists, self.level.unwrap_or(0)),
+            SampleRule::Halton => mapped(sequences::halton(self.count.unwrap_or(1), d)),
+            SampleRule::Sobol => mapped(sequences::sobol(self.count.unwrap_or(1), d)),
+            SampleRule::MonteCarlo => mapped(sequences::monte_carlo(
+                self.count.unwrap_or(1),
+                d,
+                self.seed.unwrap_or(0),
+            )),
+        }
     }
 
     /// The samples: full parameter vectors (nominal values for the certain parameters) and
@@ -141,9 +246,7 @@ impl UncertaintySpec {
                     .expect("validated")
             })
             .collect();
-        let (coords, weights) = match self.rule {
-            SampleRule::Grid => grid_rule(&self.parameters),
-        };
+        let (coords, weights) = self.rule_nodes();
         let params = coords
             .iter()
             .map(|c| {
@@ -249,6 +352,9 @@ mod tests {
         };
         UncertaintySpec {
             rule: SampleRule::Grid,
+            level: None,
+            count: None,
+            seed: None,
             parameters: vec![
                 UncertainParameter {
                     name: "L1".into(),
