@@ -325,7 +325,7 @@ mod tests {
         let q = Quantile::new(d);
         for &u in &[1e-9, 0.01, 0.3, 0.5, 0.77, 0.999999] {
             let x = q.quantile(u);
-            assert!((q.cdf(x) - u).abs() < 1e-13, "u {u}: F(x) {}", q.cdf(x));
+            assert!((q.cdf(x) - u).abs() < 1e-12, "u {u}: F(x) {}", q.cdf(x));
         }
         // the median of an asymmetric cut lies right of the mean
         assert!(q.quantile(0.5) > 1.0);

@@ -2,14 +2,14 @@
 //!
 //! - **Halton**: point `i ≥ 1` has coordinates `φ_{p_d}(i)`, the radical inverse of `i` in the
 //!   `d`-th prime base (`i = Σ a_k p^k ↦ Σ a_k p^{−k−1}`). Index 0 (the origin) is skipped.
-//! - **Sobol**: point `i ≥ 0` has coordinate `x_d(i) = ⊕_{k: bit k of i} v_{d,k} / 2³²`
+//! - **Sobol**: point `i ≥ 1` (the origin skipped) has coordinate `x_d(i) = ⊕_{k: bit k of i} v_{d,k} / 2³²`
 //!   (bitwise XOR of direction numbers; this is the original order — the Gray-code order of
 //!   Antonov–Saleev gives the same first `2^m` points). Direction numbers
 //!   `v_{d,k} = m_{d,k} 2^{32−k}` from the primitive polynomial of degree `s` with coefficients
 //!   `a` and initial `m_{d,1..s}` of Joe & Kuo (new-joe-kuo-6.21201, dimensions 2–8;
 //!   dimension 1 is the van der Corput sequence), extended by
 //!   `m_k = 2a₁m_{k−1} ⊕ 4a₂m_{k−2} ⊕ … ⊕ 2^{s−1}a_{s−1}m_{k−s+1} ⊕ 2^s m_{k−s} ⊕ m_{k−s}`.
-//!   Every run of `2^m` points from index 0 is a `(t, m, d)`-net: each one-dimensional
+//!   The points `0 … 2^m − 1` form a `(t, m, d)`-net: each one-dimensional
 //!   projection hits each interval `[k 2^{−m}, (k+1) 2^{−m})` exactly once.
 //! - **Monte Carlo**: xoshiro256** seeded through splitmix64; `u = ⌊x / 2¹¹⌋ 2^{−53}`.
 //!
@@ -84,12 +84,15 @@ fn sobol_directions(d: usize) -> [u32; 32] {
     v
 }
 
-/// The first `n` Sobol points (from index 0) in `[0, 1)^dim`.
+/// The first `n` Sobol points after the origin (indices `1..=n`) in `(0, 1)^dim`. The origin
+/// is skipped: mapped through the quantile functions it is the corner of all lower bounds,
+/// which carries weight `1/n` but (almost) no probability, an `O(1/n)` bias with a large
+/// constant.
 pub fn sobol(n: usize, dim: usize) -> Vec<Vec<f64>> {
     assert!(dim <= SOBOL_MAX_DIM, "Sobol supports {SOBOL_MAX_DIM} dimensions");
-    assert!(n as u64 <= 1u64 << 32);
+    assert!((n as u64) < 1u64 << 32);
     let dirs: Vec<[u32; 32]> = (0..dim).map(sobol_directions).collect();
-    (0..n as u64)
+    (1..=n as u64)
         .map(|i| {
             dirs.iter()
                 .map(|v| {
@@ -165,7 +168,9 @@ mod tests {
     #[test]
     fn sobol_projections_are_nets() {
         let m = 10;
-        let pts = sobol(1 << m, SOBOL_MAX_DIM);
+        // points 0 .. 2^m − 1: the origin and the first 2^m − 1 after it
+        let mut pts = vec![vec![0.0; SOBOL_MAX_DIM]];
+        pts.extend(sobol((1 << m) - 1, SOBOL_MAX_DIM));
         for d in 0..SOBOL_MAX_DIM {
             let mut hit = vec![0u32; 1 << m];
             for p in &pts {
@@ -173,7 +178,7 @@ mod tests {
             }
             assert!(hit.iter().all(|&h| h == 1), "dimension {d}");
         }
-        // and the second point of every dimension is 1/2
+        // and the first point after the origin is 1/2 in every dimension
         assert!(pts[1].iter().all(|&x| x == 0.5));
     }
 
