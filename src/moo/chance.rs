@@ -7,9 +7,10 @@
 //!
 //! over the controls (single shooting, the paper's 38 variables), solved by Ipopt or SQP. The
 //! constraint is [`Measure::FailureProbability`] with its exact adjoint gradient; the
-//! Hessian of the Lagrangian is left to the solver's quasi-Newton update (the smoothed step
-//! has no useful Gauss–Newton form, see [`super::measures`]). The start is the deterministic
-//! DMOC solution.
+//! Hessian of the Lagrangian is `σ h I` (exact for the effort) plus `λ` times the
+//! Gauss–Newton-like `2 Σⱼ cⱼ RⱼᵀRⱼ` of the constraint (`cⱼ = ∂M/∂Yⱼ ≥ 0`, the curvature of
+//! the logistic step dropped). The start comes from a conservative CVaR stage, see
+//! [`chance_constrained`].
 //!
 //! Without the constraint the optimum is `u = 0` (the arm stays down, `P = 1`), so the
 //! constraint is active at the solution: `P̃ = α`.
@@ -29,39 +30,42 @@ use crate::problem_file::ProblemFile;
 use crate::solver::{self, SolverKind, SolverSettings};
 use crate::vi::VariationalIntegrator;
 
-/// `min E(u)` s.t. `P̃(u) ≤ α` as an [`Nlp`].
+/// `min E(u)` s.t. `M(u) ≤ limit` as an [`Nlp`], the constraint passed as `M/limit ≤ 1`.
 pub struct ChanceProblem<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     pub objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
-    pub alpha: f64,
+    pub limit: f64,
     pub start: Vec<f64>,
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
     cache_u: Vec<f64>,
     cache: Evaluation,
     cache_valid: bool,
+    /// `∂M/∂Yⱼ` at the cached point and the weighted Gauss–Newton evaluation.
+    coef: Vec<f64>,
+    gn: Evaluation,
     /// Passes over the samples.
     pub passes: usize,
 }
 
 impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ChanceProblem<'o, 'a, S, Tk, N> {
-    /// `objectives` must use a [`Measure::FailureProbability`].
+    /// The constrained measure is the one `objectives` uses.
     pub fn new(
         objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
-        alpha: f64,
+        limit: f64,
         start: Vec<f64>,
     ) -> Self {
-        assert!(matches!(
-            objectives.measure(),
-            Measure::FailureProbability { .. }
-        ));
+        assert!(limit > 0.0);
         let nu = objectives.num_controls();
+        let ns = objectives.samples.len();
         ChanceProblem {
             objectives,
-            alpha,
+            limit,
             start,
             bounds: None,
             cache_u: vec![f64::NAN; nu],
             cache: Evaluation::new(nu),
             cache_valid: false,
+            coef: vec![0.0; ns],
+            gn: Evaluation::new(nu),
             passes: 0,
         }
     }
@@ -74,6 +78,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ChanceProblem<
                 .evaluate(u, Level::Gradient, &mut self.cache)
                 .map_err(|e| EvalError(e.to_string()))?;
             self.passes += 1;
+            self.coef.copy_from_slice(self.objectives.coefficients());
             self.cache_u.copy_from_slice(u);
             self.cache_valid = true;
         }
@@ -102,7 +107,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for ChanceProblem<
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower[0] = f64::NEG_INFINITY;
-        upper[0] = self.alpha;
+        upper[0] = 1.0;
     }
     fn initial_point(&self, x: &mut [f64]) {
         x.copy_from_slice(&self.start);
@@ -120,42 +125,109 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for ChanceProblem<
         Ok(())
     }
     fn constraints(&mut self, u: &[f64], g: &mut [f64]) -> EvalResult {
-        g[0] = self.eval(u)?.miss;
+        g[0] = self.eval(u)?.miss / self.limit;
         Ok(())
     }
     fn jacobian_structure(&self) -> Pattern {
         Pattern::dense(1, self.start.len())
     }
     fn jacobian_values(&mut self, u: &[f64], values: &mut [f64]) -> EvalResult {
-        values.copy_from_slice(&self.eval(u)?.grad_miss);
+        let limit = self.limit;
+        let e = self.eval(u)?;
+        for (v, g) in values.iter_mut().zip(&e.grad_miss) {
+            *v = g / limit;
+        }
         Ok(())
     }
+    fn hessian_structure(&self) -> Option<Pattern> {
+        Some(Pattern::dense_lower(self.start.len()))
+    }
+    /// `σ h I + (λ/limit) 2 Σⱼ cⱼ RⱼᵀRⱼ`: the effort's exact Hessian and the Gauss–Newton-like
+    /// Hessian of the constraint (`cⱼ = ∂M/∂Yⱼ ≥ 0`; the curvature of `M` in the `Yⱼ` is
+    /// dropped), one extra pass over the samples.
+    fn hessian_values(
+        &mut self,
+        u: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        values: &mut [f64],
+    ) -> EvalResult {
+        self.eval(u)?;
+        let lam = lambda[0] / self.limit;
+        if lam != 0.0 {
+            self.objectives
+                .evaluate_weighted(u, Level::GaussNewton, &self.coef, &mut self.gn)
+                .map_err(|e| EvalError(e.to_string()))?;
+            self.passes += 1;
+        }
+        let h = self.objectives.integ.h;
+        let n = self.start.len();
+        let mut k = 0;
+        for r in 0..n {
+            for c in 0..=r {
+                let mut v = if r == c { sigma * h } else { 0.0 };
+                if lam != 0.0 {
+                    v += lam * self.gn.gn_miss[(r, c)];
+                }
+                values[k] = v;
+                k += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One constrained solve.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ChanceStage {
+    /// The constrained measure and its limit.
+    pub measure: Measure,
+    pub limit: f64,
+    pub status: Status,
+    pub iterations: usize,
+    pub sample_passes: usize,
+    pub time_s: f64,
+    /// Effort, smoothed and sharp failure probability, mean squared miss at the solution.
+    #[serde(rename = "J1")]
+    pub j1: f64,
+    pub probability: f64,
+    pub probability_sharp: f64,
+    pub mean_miss: f64,
+    pub controls: Vec<f64>,
 }
 
 /// Result of a chance-constrained solve.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ChanceResult {
     pub alpha: f64,
-    pub measure: Measure,
+    pub tolerance: f64,
+    pub width: f64,
     pub samples: usize,
-    /// Deterministic DMOC solution: effort, smoothed and sharp failure probabilities.
-    pub deterministic: [f64; 3],
-    /// Chance-constrained solution: effort, smoothed and sharp failure probabilities.
-    #[serde(rename = "J1")]
-    pub j1: f64,
-    pub probability: f64,
-    pub probability_sharp: f64,
-    /// Mean squared miss `E[Y]` at the solution and at the deterministic controls.
-    pub mean_miss: [f64; 2],
-    pub status: Status,
-    pub iterations: usize,
-    pub sample_passes: usize,
-    pub time_s: f64,
-    pub controls: Vec<f64>,
+    /// Deterministic DMOC solution: effort, smoothed and sharp failure probability, mean miss.
+    pub deterministic: [f64; 4],
+    /// Stage 1: the conservative CVaR bound `CVaR_{1−α}(Y) ≤ τ²`.
+    pub cvar_stage: ChanceStage,
+    /// Stage 2: `P̃ ≤ α` from the stage-1 solution (the answer).
+    pub probability_stage: ChanceStage,
 }
 
-/// Solve the chance-constrained problem of `pf` with failure tolerance `tolerance` (m, in
-/// `|r|`), smoothing `width` and level `alpha`.
+/// Solve the chance-constrained problem of `pf`: minimize the effort subject to the smoothed
+/// `P(|r| > tolerance) ≤ alpha` (logistic width `width`, m).
+///
+/// The smoothed probability is flat wherever every sample fails or none does, and a solver
+/// started far from its feasible set easily steps there (towards the effort minimum `u = 0`)
+/// and stalls, locally infeasible. So the solve runs in two stages:
+///
+/// 1. `min E` s.t. the smoothed `CVaR_{1−α}(Y) ≤ τ²` — the convex conservative
+///    approximation of the chance constraint (`CVaR_{1−α}(Y) ≤ τ²` implies
+///    `P(Y > τ²) ≤ α`), whose gradient never vanishes — from the deterministic solution;
+///    CVaR smoothing `ε = 0.01 τ²`.
+///    (At most 300 iterations: it only provides the start of stage 2.)
+/// 2. `min E` s.t. `P̃ ≤ α` from the stage-1 solution, which is (nearly) feasible for it.
+///
+/// Both stages give the solver the Hessian `σ h I + λ/limit · 2 Σⱼ cⱼ RⱼᵀRⱼ` (see
+/// [`ChanceProblem`]); with quasi-Newton the first steps leave the region where the
+/// constraint has a gradient and the solves end infeasible.
 pub fn chance_constrained(
     pf: &ProblemFile,
     kind: SolverKind,
@@ -167,13 +239,17 @@ pub fn chance_constrained(
     if !(alpha > 0.0 && alpha < 1.0) {
         return Err(Error::InvalidProblem("alpha must be in (0, 1)".into()));
     }
-    let measure = Measure::FailureProbability { tolerance, width };
-    measure.validate().map_err(Error::InvalidProblem)?;
+    let prob_measure = Measure::FailureProbability { tolerance, width };
+    prob_measure.validate().map_err(Error::InvalidProblem)?;
     let sharp = Measure::FailureProbability {
         tolerance,
         width: 1e-9 * tolerance,
     };
-    let t0 = Instant::now();
+    let t2 = tolerance * tolerance;
+    let cvar = Measure::Cvar {
+        beta: 1.0 - alpha,
+        smoothing: 0.01 * t2,
+    };
     let arm = pf.system.two_link();
     let task = pf.ocp.task();
     let spec = pf.ocp_spec()?;
@@ -181,8 +257,7 @@ pub fn chance_constrained(
     let integ =
         VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
     let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals)
-            .with_measure(measure);
+        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
     let det = solve_ocp(pf, kind, settings, None)?;
     if !det.status.is_success() {
         return Err(Error::InvalidProblem(format!(
@@ -193,42 +268,64 @@ pub fn chance_constrained(
     let u_det = det.controls_flat();
     let nu = obj.num_controls();
     let mut ev = Evaluation::new(nu);
-    // measures at a point: (effort, smoothed P, sharp P, mean miss)
-    let mut measure_at = |obj: &mut SampledObjectives<_, _, 2>, u: &[f64]| -> Result<[f64; 4], Error> {
-        let mut out = [0.0; 4];
-        for (k, m) in [measure, sharp, Measure::Mean].into_iter().enumerate() {
-            obj.set_measure(m);
-            obj.evaluate(u, Level::Value, &mut ev)
-                .map_err(|e| Error::Simulation(e.to_string()))?;
-            out[0] = ev.effort;
-            out[k + 1] = ev.miss;
-        }
-        obj.set_measure(measure);
-        Ok(out)
-    };
+    // (effort, smoothed P, sharp P, mean miss) at a point
+    let mut measure_at =
+        |obj: &mut SampledObjectives<_, _, 2>, u: &[f64]| -> Result<[f64; 4], Error> {
+            let mut out = [0.0; 4];
+            for (k, m) in [prob_measure, sharp, Measure::Mean].into_iter().enumerate() {
+                obj.set_measure(m);
+                obj.evaluate(u, Level::Value, &mut ev)
+                    .map_err(|e| Error::Simulation(e.to_string()))?;
+                out[0] = ev.effort;
+                out[k + 1] = ev.miss;
+            }
+            Ok(out)
+        };
     let at_det = measure_at(&mut obj, &u_det)?;
-    let mut prob = ChanceProblem::new(&mut obj, alpha, u_det.clone());
-    prob.bounds = spec
+    let bounds = spec
         .control_bounds
         .as_ref()
         .map(|(lo, up)| (lo.repeat(spec.intervals), up.repeat(spec.intervals)));
-    let warm = WarmStart::primal(u_det);
-    let sol = solver::solve(kind, settings, &mut prob, Some(&warm), None)?;
-    let passes = prob.passes;
-    let at_sol = measure_at(&mut obj, &sol.x)?;
+    let mut stage = |obj: &mut SampledObjectives<_, _, 2>,
+                     measure: Measure,
+                     limit: f64,
+                     start: Vec<f64>,
+                     settings: &SolverSettings|
+     -> Result<ChanceStage, Error> {
+        let t0 = Instant::now();
+        obj.set_measure(measure);
+        let mut prob = ChanceProblem::new(obj, limit, start.clone());
+        prob.bounds = bounds.clone();
+        let warm = WarmStart::primal(start);
+        let sol = solver::solve(kind, settings, &mut prob, Some(&warm), None)?;
+        let passes = prob.passes;
+        let at = measure_at(obj, &sol.x)?;
+        Ok(ChanceStage {
+            measure,
+            limit,
+            status: sol.status,
+            iterations: sol.iterations,
+            sample_passes: passes,
+            time_s: t0.elapsed().as_secs_f64(),
+            j1: at[0],
+            probability: at[1],
+            probability_sharp: at[2],
+            mean_miss: at[3],
+            controls: sol.x,
+        })
+    };
+    // stage 1 only provides a start: a few hundred iterations at most
+    let mut first_settings = settings.clone();
+    first_settings.set(kind, "max_iter=300")?;
+    let first = stage(&mut obj, cvar, t2, u_det, &first_settings)?;
+    let second = stage(&mut obj, prob_measure, alpha, first.controls.clone(), settings)?;
     Ok(ChanceResult {
         alpha,
-        measure,
+        tolerance,
+        width,
         samples: samples.len(),
-        deterministic: [at_det[0], at_det[1], at_det[2]],
-        j1: at_sol[0],
-        probability: at_sol[1],
-        probability_sharp: at_sol[2],
-        mean_miss: [at_sol[3], at_det[3]],
-        status: sol.status,
-        iterations: sol.iterations,
-        sample_passes: passes,
-        time_s: t0.elapsed().as_secs_f64(),
-        controls: sol.x,
+        deterministic: at_det,
+        cvar_stage: first,
+        probability_stage: second,
     })
 }

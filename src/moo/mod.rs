@@ -13,7 +13,7 @@ pub mod refpoint;
 pub mod run;
 pub mod settings;
 
-pub use chance::{chance_constrained, ChanceProblem, ChanceResult};
+pub use chance::{chance_constrained, ChanceProblem, ChanceResult, ChanceStage};
 pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
 pub use measures::Measure;
 pub use objectives::{Evaluation, Level, Objective, SampledObjectives, PAPER_OBJECTIVES};

@@ -223,10 +223,41 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         level: Level,
         out: &mut Evaluation,
     ) -> Result<(), SampleError> {
+        self.evaluate_impl(u, level, None, out)
+    }
+
+    /// `∂M/∂Yⱼ` of the last evaluation at [`Level::Gradient`] with a measure other than the
+    /// mean (empty otherwise).
+    pub fn coefficients(&self) -> &[f64] {
+        &self.coef
+    }
+
+    /// The mean-measure evaluation with the sample weights replaced by `weights`: the value
+    /// `Σ cⱼYⱼ`, its gradient and its Gauss–Newton Hessian `2 Σ cⱼ RⱼᵀRⱼ` (for `cⱼ ≥ 0`
+    /// positive semidefinite). With `cⱼ = ∂M/∂Yⱼ` from [`Self::coefficients`] this is the
+    /// Gauss–Newton-like Hessian of a measure `M` that drops the curvature of `M` in the `Yⱼ`.
+    pub fn evaluate_weighted(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: &[f64],
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        assert_eq!(weights.len(), self.samples.len());
+        self.evaluate_impl(u, level, Some(weights), out)
+    }
+
+    fn evaluate_impl(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: Option<&[f64]>,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
         let nu = self.num_controls();
         assert_eq!(u.len(), nu, "control vector length");
         let h = self.integ.h;
-        let per_sample = self.measure != Measure::Mean;
+        let per_sample = self.measure != Measure::Mean && weights.is_none();
         let level = if per_sample {
             level.min(Level::Gradient)
         } else {
@@ -248,7 +279,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             let dim = task.dim();
             for (local, j) in ws.range.clone().enumerate() {
                 let params = &samples.params[j];
-                let w = samples.weights[j];
+                let w = weights.map_or(samples.weights[j], |ws| ws[j]);
                 // Neighbouring samples have nearby trajectories: start Newton from a secant
                 // through the last two (`older` holds the nodes of the one before the last).
                 ws.held.copy_from_slice(&ws.traj.q);
@@ -311,7 +342,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                         }
                     }
                     Level::GaussNewton => {
-                        let scale = (2.0 * w).sqrt();
+                        // (negative weights of Smolyak rules are left out of the PSD approximation)
+                        let scale = (2.0 * w.max(0.0)).sqrt();
                         for i in 0..dim {
                             ws.row.fill(0.0);
                             if let Err(e) = Adjoint::backward(
