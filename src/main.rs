@@ -26,6 +26,10 @@ enum Command {
     Ocp(cli::ocp::Args),
     /// Compute the Pareto front under uncertainty (reference-point method) and its figures.
     Pareto(cli::pareto::Args),
+    /// Minimize the control effort subject to a (smoothed) probability of failure.
+    Chance(cli::chance::Args),
+    /// Accuracy and cost of the sample rules against the file's own (writes a Markdown table).
+    Study(cli::study::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -35,6 +39,8 @@ fn main() -> std::process::ExitCode {
         Command::Check(a) => cli::check::run(a),
         Command::Ocp(a) => cli::ocp::run(a),
         Command::Pareto(a) => cli::pareto::run(a),
+        Command::Chance(a) => cli::chance::run(a),
+        Command::Study(a) => cli::study::run(a),
     };
     match result {
         Ok(code) => code,
