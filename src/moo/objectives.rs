@@ -100,8 +100,11 @@ struct Workspace<const N: usize> {
     miss: f64,
     grad: Vec<f64>,
     row: Vec<f64>,
-    /// `√(2wⱼ) ∂rᵢ/∂u` as rows (chunk samples × task dim).
+    /// `√(2|wⱼ|) ∂rᵢ/∂u` as rows (chunk samples × task dim), and the same with the sign of
+    /// `wⱼ` (Smolyak rules have negative weights): `G = signed_rowsᵀ rows = 2 Σ wⱼ RⱼᵀRⱼ`.
     rows: DMatrix<f64>,
+    signed_rows: DMatrix<f64>,
+    any_negative: bool,
     gn: DMatrix<f64>,
     /// Per-sample misses `Yⱼ` and gradients `∇Yⱼ` (rows of `nu`), for measures other than
     /// the mean (empty otherwise).
@@ -163,6 +166,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     grad: vec![0.0; nu],
                     row: vec![0.0; nu],
                     rows: DMatrix::zeros(range.len() * dim, nu),
+                    signed_rows: DMatrix::zeros(0, 0),
+                    any_negative: false,
                     gn: DMatrix::zeros(nu, nu),
                     ys: Vec::new(),
                     grads: Vec::new(),
@@ -170,7 +175,14 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     range,
                 }
             })
-            .collect();
+            .collect::<Vec<Workspace<N>>>();
+        let mut workspaces = workspaces;
+        for ws in &mut workspaces {
+            if ws.range.clone().any(|j| samples.weights[j] < 0.0) {
+                ws.any_negative = true;
+                ws.signed_rows = DMatrix::zeros(ws.rows.nrows(), nu);
+            }
+        }
         SampledObjectives {
             integ,
             task,
@@ -232,7 +244,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         &self.coef
     }
 
-    /// The mean-measure evaluation with the sample weights replaced by `weights`: the value
+    /// The mean-measure evaluation with the sample weights replaced by `weights ≥ 0`: the value
     /// `Σ cⱼYⱼ`, its gradient and its Gauss–Newton Hessian `2 Σ cⱼ RⱼᵀRⱼ` (for `cⱼ ≥ 0`
     /// positive semidefinite). With `cⱼ = ∂M/∂Yⱼ` from [`Self::coefficients`] this is the
     /// Gauss–Newton-like Hessian of a measure `M` that drops the curvature of `M` in the `Yⱼ`.
@@ -244,6 +256,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         out: &mut Evaluation,
     ) -> Result<(), SampleError> {
         assert_eq!(weights.len(), self.samples.len());
+        assert!(weights.iter().all(|w| *w >= 0.0), "weighted evaluation needs cⱼ ≥ 0");
         self.evaluate_impl(u, level, Some(weights), out)
     }
 
@@ -342,8 +355,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                         }
                     }
                     Level::GaussNewton => {
-                        // (negative weights of Smolyak rules are left out of the PSD approximation)
-                        let scale = (2.0 * w.max(0.0)).sqrt();
+                        let scale = (2.0 * w.abs()).sqrt();
                         for i in 0..dim {
                             ws.row.fill(0.0);
                             if let Err(e) = Adjoint::backward(
@@ -364,13 +376,20 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                             let ri = local * dim + i;
                             for (c, rv) in ws.row.iter().enumerate() {
                                 ws.rows[(ri, c)] = scale * rv;
+                                if ws.any_negative {
+                                    ws.signed_rows[(ri, c)] = w.signum() * scale * rv;
+                                }
                             }
                         }
                     }
                 }
             }
             if level == Level::GaussNewton {
-                ws.gn.gemm_tr(1.0, &ws.rows, &ws.rows, 0.0);
+                if ws.any_negative {
+                    ws.gn.gemm_tr(1.0, &ws.signed_rows, &ws.rows, 0.0);
+                } else {
+                    ws.gn.gemm_tr(1.0, &ws.rows, &ws.rows, 0.0);
+                }
             }
         });
         if let Some((sample, error)) = self
