@@ -88,7 +88,10 @@ fn adjoint_gradients_of_the_new_measures_match_central_differences() {
                 let fd = (8.0 * d1 - d2) / (12.0 * step);
                 worst = worst.max((fd - grad[j]).abs() / scale);
             }
-            assert!(worst < 1e-6, "trial {trial} {m:?}: worst relative error {worst:e}");
+            assert!(
+                worst < 1e-6,
+                "trial {trial} {m:?}: worst relative error {worst:e}"
+            );
         }
     }
 }
@@ -150,7 +153,11 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
     let st = &r.probability_stage;
     assert!(st.status.is_success(), "{:?}", st.status);
     // active constraint (the unconstrained optimum is u = 0 with P = 1)
-    assert!((st.probability - alpha).abs() < 1e-6, "P = {}", st.probability);
+    assert!(
+        (st.probability - alpha).abs() < 1e-6,
+        "P = {}",
+        st.probability
+    );
     // the deterministic control violates it (smoothed), the result satisfies the sharp one too
     assert!(r.deterministic[1] > alpha && st.probability_sharp <= alpha);
 }

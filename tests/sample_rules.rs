@@ -6,7 +6,18 @@ use dmoc::uncertainty::{Distribution, SampleRule, UncertainParameter, Uncertaint
 
 /// Adaptive Simpson quadrature of `f` on `[a, b]` to absolute tolerance `tol`.
 fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
-    fn rec(f: &dyn Fn(f64) -> f64, a: f64, b: f64, fa: f64, fm: f64, fb: f64, whole: f64, tol: f64, depth: u32) -> f64 {
+    #[allow(clippy::too_many_arguments)]
+    fn rec(
+        f: &dyn Fn(f64) -> f64,
+        a: f64,
+        b: f64,
+        fa: f64,
+        fm: f64,
+        fb: f64,
+        whole: f64,
+        tol: f64,
+        depth: u32,
+    ) -> f64 {
         let m = 0.5 * (a + b);
         let (lm, rm) = (0.5 * (a + m), 0.5 * (m + b));
         let (flm, frm) = (f(lm), f(rm));
@@ -27,7 +38,17 @@ fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
         .map(|k| {
             let (x0, x1) = (a + h * k as f64, a + h * (k + 1) as f64);
             let (f0, fm, f1) = (f(x0), f(0.5 * (x0 + x1)), f(x1));
-            rec(f, x0, x1, f0, fm, f1, (x1 - x0) / 6.0 * (f0 + 4.0 * fm + f1), tol / n as f64, 40)
+            rec(
+                f,
+                x0,
+                x1,
+                f0,
+                fm,
+                f1,
+                (x1 - x0) / 6.0 * (f0 + 4.0 * fm + f1),
+                tol / n as f64,
+                40,
+            )
         })
         .sum()
 }
@@ -36,7 +57,12 @@ fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
 fn expect(d: &Distribution, g: &dyn Fn(f64) -> f64) -> f64 {
     let (lo, up) = d.bounds();
     let (c, h) = (0.5 * (lo + up), 0.5 * (up - lo));
-    let z = simpson(&|x| d.density(x), lo, up, 1e-15 * d.density(c).max(1.0) * (up - lo));
+    let z = simpson(
+        &|x| d.density(x),
+        lo,
+        up,
+        1e-15 * d.density(c).max(1.0) * (up - lo),
+    );
     let scale = d.density(c).max(1.0) * (up - lo);
     simpson(&|x| g((x - c) / h) * d.density(x), lo, up, 1e-15 * scale) / z
 }
@@ -105,10 +131,16 @@ fn gauss_rules_are_exact_to_degree_2n_minus_1_for_their_density() {
                 let size = expect(&d, &|t| t.abs().powi(k as i32));
                 let err = (rule - exact).abs() / size;
                 if k < 2 * n {
-                    assert!(err < 1e-10, "{d:?} n {n} degree {k}: relative error {err:e}");
+                    assert!(
+                        err < 1e-10,
+                        "{d:?} n {n} degree {k}: relative error {err:e}"
+                    );
                 } else {
                     // degree 2n is not integrated exactly (the error is ‖πₙ‖² > 0)
-                    assert!(err > 1e-6, "{d:?} n {n} degree {k}: error {err:e} suspiciously small");
+                    assert!(
+                        err > 1e-6,
+                        "{d:?} n {n} degree {k}: error {err:e} suspiciously small"
+                    );
                 }
             }
         }
@@ -161,17 +193,12 @@ fn smolyak_rule_is_exact_to_total_degree_2l_plus_1() {
     let ds = dists();
     let d3 = [ds[0], ds[1], ds[2]];
     // independent 1-D moments, up to the degree needed
-    let max_deg = 2 * 3 + 2;
+    let max_deg: i32 = 2 * 3 + 2;
     let moments: Vec<Vec<(f64, f64)>> = d3
         .iter()
         .map(|d| {
             (0..=max_deg)
-                .map(|k| {
-                    (
-                        expect(d, &|t| t.powi(k as i32)),
-                        expect(d, &|t| t.abs().powi(k as i32)),
-                    )
-                })
+                .map(|k| (expect(d, &|t| t.powi(k)), expect(d, &|t| t.abs().powi(k))))
                 .collect()
         })
         .collect();
@@ -197,11 +224,17 @@ fn smolyak_rule_is_exact_to_total_degree_2l_plus_1() {
         };
         for alpha in monomials(3, 2 * level + 1) {
             let (r, exact, size) = rule_of(&alpha);
-            assert!((r - exact).abs() < 1e-10 * size, "level {level} x^{alpha:?}: {r} vs {exact}");
+            assert!(
+                (r - exact).abs() < 1e-10 * size,
+                "level {level} x^{alpha:?}: {r} vs {exact}"
+            );
         }
         // one degree more in a single component is not exact
         let (r, exact, size) = rule_of(&[0, 2 * level + 2, 0]);
-        assert!((r - exact).abs() > 1e-6 * size, "level {level}: degree 2l+2 exact?");
+        assert!(
+            (r - exact).abs() > 1e-6 * size,
+            "level {level}: degree 2l+2 exact?"
+        );
     }
 }
 
@@ -248,7 +281,10 @@ fn quasi_monte_carlo_converges_at_about_first_order() {
             .collect();
         let s = slope(&ns, &errs);
         // N⁻¹ (log N)² in 2-D: observed slopes near −1; Monte Carlo would give −0.5
-        assert!((-1.4..=-0.8).contains(&s), "{rule:?}: slope {s}, errors {errs:?}");
+        assert!(
+            (-1.4..=-0.8).contains(&s),
+            "{rule:?}: slope {s}, errors {errs:?}"
+        );
         assert!(errs.last().unwrap() < &1e-3, "{rule:?}: errors {errs:?}");
     }
 }
@@ -277,7 +313,10 @@ fn monte_carlo_converges_at_half_order() {
         })
         .collect();
     let s = slope(&ns, &rms);
-    assert!((-0.65..=-0.35).contains(&s), "slope {s}, rms errors {rms:?}");
+    assert!(
+        (-0.65..=-0.35).contains(&s),
+        "slope {s}, rms errors {rms:?}"
+    );
 }
 
 #[test]

@@ -38,7 +38,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     for o in &a.options {
         settings.set(kind, o)?;
     }
-    let r = chance_constrained(&pf, kind, &settings, a.tolerance, a.width * a.tolerance, a.alpha)?;
+    let r = chance_constrained(
+        &pf,
+        kind,
+        &settings,
+        a.tolerance,
+        a.width * a.tolerance,
+        a.alpha,
+    )?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
@@ -51,7 +58,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             "  deterministic       J1 {:>9.4}  P~ {:.4}  P {:.4}  E[Y] {:.4e}",
             d[0], d[1], d[2], d[3]
         );
-        for (name, s) in [("CVaR stage", &r.cvar_stage), ("chance-constrained", &r.probability_stage)] {
+        for (name, s) in [
+            ("CVaR stage", &r.cvar_stage),
+            ("chance-constrained", &r.probability_stage),
+        ] {
             println!(
                 "  {name:<19} J1 {:>9.4}  P~ {:.4}  P {:.4}  E[Y] {:.4e}  {} ({} iterations, {} sample passes, {:.2} s)",
                 s.j1, s.probability, s.probability_sharp, s.mean_miss, s.status, s.iterations, s.sample_passes, s.time_s

@@ -29,13 +29,21 @@ pub struct Args {
     /// Pareto points per front (default: the file's).
     #[arg(long)]
     points: Option<usize>,
-    /// Fewer rules (for a quick look).
+    /// Fewer rules (for a quick look, and for four parameters).
     #[arg(long)]
     quick: bool,
+    /// Use the tensor Gauss rule with N points per component as the reference instead of the
+    /// file's rule (for problems whose own rule is already a cheap one).
+    #[arg(long, value_name = "N")]
+    reference_gauss: Option<usize>,
 }
 
 /// `(J₂, ∇J₂)` of controls `u` over `samples`, and the time of one evaluation.
-fn j2_and_gradient(pf: &ProblemFile, samples: &Samples, u: &[f64]) -> anyhow::Result<(f64, Vec<f64>, f64)> {
+fn j2_and_gradient(
+    pf: &ProblemFile,
+    samples: &Samples,
+    u: &[f64],
+) -> anyhow::Result<(f64, Vec<f64>, f64)> {
     let arm = pf.system.two_link();
     let task = pf.ocp.task();
     let spec = pf.ocp_spec()?;
@@ -90,7 +98,11 @@ struct Row {
 }
 
 fn rules(reference: &UncertaintySpec, quick: bool) -> Vec<(String, UncertaintySpec)> {
-    let mk = |rule: SampleRule, nodes: usize, level: Option<usize>, count: Option<usize>, seed: Option<u64>| {
+    let mk = |rule: SampleRule,
+              nodes: usize,
+              level: Option<usize>,
+              count: Option<usize>,
+              seed: Option<u64>| {
         let mut u = reference.clone();
         u.rule = rule;
         u.level = level;
@@ -103,42 +115,83 @@ fn rules(reference: &UncertaintySpec, quick: bool) -> Vec<(String, UncertaintySp
     };
     let d = reference.parameters.len();
     let mut out = Vec::new();
-    let sizes: &[usize] = if quick { &[5, 9] } else { &[3, 5, 9, 17] };
+    let sizes: &[usize] = match (quick, d > 2) {
+        (_, true) => &[3, 5],
+        (true, false) => &[5, 9],
+        (false, false) => &[3, 5, 9, 17],
+    };
     for &n in sizes {
-        out.push((format!("grid {n}^{d}"), mk(SampleRule::Grid, n, None, None, None)));
+        out.push((
+            format!("grid {n}^{d}"),
+            mk(SampleRule::Grid, n, None, None, None),
+        ));
     }
-    let gauss: &[usize] = if quick { &[2, 3, 4] } else { &[2, 3, 4, 5, 6, 8] };
+    let gauss: &[usize] = if quick {
+        &[2, 3, 4]
+    } else {
+        &[2, 3, 4, 5, 6, 8]
+    };
     for &n in gauss {
-        out.push((format!("gauss {n}^{d}"), mk(SampleRule::Gauss, n, None, None, None)));
+        out.push((
+            format!("gauss {n}^{d}"),
+            mk(SampleRule::Gauss, n, None, None, None),
+        ));
     }
     let levels: &[usize] = if quick { &[1, 2, 3] } else { &[1, 2, 3, 4, 5] };
     for &l in levels {
-        out.push((format!("smolyak l={l}"), mk(SampleRule::Smolyak, 0, Some(l), None, None)));
+        out.push((
+            format!("smolyak l={l}"),
+            mk(SampleRule::Smolyak, 0, Some(l), None, None),
+        ));
     }
     let counts: &[usize] = if quick { &[64] } else { &[16, 64, 256, 1024] };
     for &c in counts {
-        out.push((format!("sobol {c}"), mk(SampleRule::Sobol, 0, None, Some(c), None)));
-        out.push((format!("halton {c}"), mk(SampleRule::Halton, 0, None, Some(c), None)));
-        out.push((format!("monte_carlo {c}"), mk(SampleRule::MonteCarlo, 0, None, Some(c), Some(1))));
+        out.push((
+            format!("sobol {c}"),
+            mk(SampleRule::Sobol, 0, None, Some(c), None),
+        ));
+        out.push((
+            format!("halton {c}"),
+            mk(SampleRule::Halton, 0, None, Some(c), None),
+        ));
+        out.push((
+            format!("monte_carlo {c}"),
+            mk(SampleRule::MonteCarlo, 0, None, Some(c), Some(1)),
+        ));
     }
     out
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let pf = super::ocp::load(&a.file)?;
+    let mut pf = super::ocp::load(&a.file)?;
+    if let (Some(n), Some(u)) = (a.reference_gauss, pf.uncertainty.as_mut()) {
+        u.rule = SampleRule::Gauss;
+        u.level = None;
+        u.count = None;
+        u.seed = None;
+        for p in &mut u.parameters {
+            p.nodes = n;
+        }
+        u.validate(pf.system.param_names())
+            .map_err(anyhow::Error::msg)?;
+    }
     let Some(reference) = pf.uncertainty.clone() else {
         anyhow::bail!("the problem has no [uncertainty] section to compare against");
     };
     let kind = pf.solver.name;
     let settings = pf.solver.settings(kind)?;
-    let mut pf = pf;
     if let Some(n) = a.points {
         let mut p = pf.pareto.clone().unwrap_or_default();
         p.points = n;
         pf.pareto = Some(p);
     }
     let ref_samples = samples_of(&pf);
-    println!("dmoc study: {} with {} reference samples ({:?})", pf.name, ref_samples.len(), reference.rule);
+    println!(
+        "dmoc study: {} with {} reference samples ({:?})",
+        pf.name,
+        ref_samples.len(),
+        reference.rule
+    );
 
     // reference front and the controls to compare at
     let t0 = Instant::now();
@@ -150,7 +203,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut pts = ref_front.points.clone();
     pts.sort_by_key(|p| p.along);
     if !pts.is_empty() {
-        for (name, i) in [("low effort", 0), ("middle", pts.len() / 2), ("high effort", pts.len() - 1)] {
+        for (name, i) in [
+            ("low effort", 0),
+            ("middle", pts.len() / 2),
+            ("high effort", pts.len() - 1),
+        ] {
             controls.push((format!("front {name}"), pts[i].controls.clone()));
         }
     }
@@ -180,12 +237,23 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let mut j2_err: f64 = 0.0;
         let mut grad_err: f64 = 0.0;
         let mut eval_s = 0.0;
+        let mut failed = None;
         for ((_, u), (jr, gr)) in controls.iter().zip(&ref_vals) {
-            let (j, g, t) = j2_and_gradient(&rpf, &samples, u)?;
+            let (j, g, t) = match j2_and_gradient(&rpf, &samples, u) {
+                Ok(v) => v,
+                Err(e) => {
+                    failed = Some(e);
+                    break;
+                }
+            };
             eval_s = t;
             j2_err = j2_err.max((j - jr).abs() / jr.abs());
             let diff: Vec<f64> = g.iter().zip(gr).map(|(a, b)| a - b).collect();
             grad_err = grad_err.max(norm(&diff) / norm(gr));
+        }
+        if let Some(e) = failed {
+            println!("{label}: evaluation failed ({e})");
+            continue;
         }
         let t1 = Instant::now();
         let front = pareto_front(&rpf, kind, &settings, None, |_, _| Ok(()));
@@ -211,13 +279,17 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                         worst = Some(worst.map_or(e, |w: f64| w.max(e)));
                     }
                 }
-                let mut self_err: f64 = 0.0;
+                let mut self_err: Option<f64> = Some(0.0);
                 for p in &f.points {
-                    let (jr, _, _) = j2_and_gradient(&pf, &ref_samples, &p.controls)?;
-                    self_err = self_err.max((p.j2 - jr).abs() / jr);
+                    match j2_and_gradient(&pf, &ref_samples, &p.controls) {
+                        Ok((jr, _, _)) => {
+                            self_err = self_err.map(|e| e.max((p.j2 - jr).abs() / jr))
+                        }
+                        Err(_) => self_err = None,
+                    }
                 }
                 row.front_err = worst;
-                row.self_err = Some(self_err);
+                row.self_err = self_err;
                 row.front_s = Some(front_s);
                 row.points = f.points.len();
                 if worst.is_none() {
@@ -241,15 +313,22 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     // the smallest rule that reproduces the front within 1e-3
     let best = rows
         .iter()
-        .filter(|r| r.front_err.is_some_and(|e| e <= 1e-3) && r.points + 1 >= ref_front.points.len())
+        .filter(|r| {
+            r.front_err.is_some_and(|e| e <= 1e-3) && r.points + 1 >= ref_front.points.len()
+        })
         .min_by_key(|r| r.samples);
     let mut md = String::new();
     writeln!(md, "# Sample rules: accuracy and cost\n")?;
     writeln!(
         md,
-        "Made by `cargo run --release -- study{}{}` on {} ({} cores available to rayon).\n",
+        "Made by `cargo run --release -- study{}{}{}{}` on {} ({} cores available to rayon).\n",
+        a.file
+            .as_ref()
+            .map_or(String::new(), |f| format!(" {}", f.display())),
         a.points.map_or(String::new(), |n| format!(" --points {n}")),
         if a.quick { " --quick" } else { "" },
+        a.reference_gauss
+            .map_or(String::new(), |n| format!(" --reference-gauss {n}")),
         pf.name,
         rayon::current_num_threads()
     )?;
@@ -285,7 +364,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             r.self_err.map_or("–".into(), |e| format!("{e:.1e}")),
             r.points,
             r.front_s.map_or(r.note.clone(), |t| format!("{t:.2}")),
-            r.front_s.map_or("–".into(), |t| format!("{:.1}×", ref_front_s / t)),
+            r.front_s
+                .map_or("–".into(), |t| format!("{:.1}×", ref_front_s / t)),
         )?;
     }
     writeln!(md)?;

@@ -318,7 +318,13 @@ pub fn chance_constrained(
     let mut first_settings = settings.clone();
     first_settings.set(kind, "max_iter=300")?;
     let first = stage(&mut obj, cvar, t2, u_det, &first_settings)?;
-    let second = stage(&mut obj, prob_measure, alpha, first.controls.clone(), settings)?;
+    let second = stage(
+        &mut obj,
+        prob_measure,
+        alpha,
+        first.controls.clone(),
+        settings,
+    )?;
     Ok(ChanceResult {
         alpha,
         tolerance,

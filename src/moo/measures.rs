@@ -76,15 +76,14 @@ impl Measure {
         match *self {
             Measure::Mean | Measure::Variance => Ok(()),
             Measure::Cvar { beta, smoothing } => {
-                if !(beta > 0.0 && beta < 1.0) || !(smoothing > 0.0 && smoothing.is_finite()) {
+                if !(beta > 0.0 && beta < 1.0 && smoothing > 0.0 && smoothing.is_finite()) {
                     Err("cvar needs 0 < beta < 1 and smoothing > 0".into())
                 } else {
                     Ok(())
                 }
             }
             Measure::FailureProbability { tolerance, width } => {
-                if !(tolerance > 0.0 && tolerance.is_finite()) || !(width > 0.0 && width.is_finite())
-                {
+                if !(tolerance > 0.0 && tolerance.is_finite() && width > 0.0 && width.is_finite()) {
                     Err("failure_probability needs tolerance > 0 and width > 0".into())
                 } else {
                     Ok(())
@@ -133,7 +132,10 @@ impl Measure {
                 }
                 var
             }
-            Measure::Cvar { beta, smoothing: eps } => {
+            Measure::Cvar {
+                beta,
+                smoothing: eps,
+            } => {
                 let t = cvar_threshold(y, w, beta, eps);
                 let k = 1.0 / (1.0 - beta);
                 let value = t + k * y
@@ -195,7 +197,9 @@ fn cvar_threshold(y: &[f64], w: &[f64], beta: f64, eps: f64) -> f64 {
         if !(next > a && next < b) {
             next = 0.5 * (a + b);
         }
-        if (next - t).abs() <= 2.0 * f64::EPSILON * t.abs().max(eps) || b - a <= f64::EPSILON * t.abs() {
+        if (next - t).abs() <= 2.0 * f64::EPSILON * t.abs().max(eps)
+            || b - a <= f64::EPSILON * t.abs()
+        {
             return next;
         }
         t = next;
@@ -208,7 +212,9 @@ mod tests {
     use super::*;
 
     fn data() -> (Vec<f64>, Vec<f64>) {
-        let y: Vec<f64> = (0..40).map(|j| 1e-4 * (1.0 + ((j * 7) % 13) as f64 + 0.1 * j as f64)).collect();
+        let y: Vec<f64> = (0..40)
+            .map(|j| 1e-4 * (1.0 + ((j * 7) % 13) as f64 + 0.1 * j as f64))
+            .collect();
         let mut w: Vec<f64> = (0..40).map(|j| 1.0 + (j % 5) as f64).collect();
         let s: f64 = w.iter().sum();
         w.iter_mut().for_each(|v| *v /= s);
@@ -245,7 +251,11 @@ mod tests {
                 ym[j] -= h;
                 let fd = (m.evaluate(&yp, &w, None) - m.evaluate(&ym, &w, None)) / (2.0 * h);
                 let scale = c.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                assert!((fd - c[j]).abs() <= 1e-6 * scale, "{m:?} sample {j}: {fd} vs {}", c[j]);
+                assert!(
+                    (fd - c[j]).abs() <= 1e-6 * scale,
+                    "{m:?} sample {j}: {fd} vs {}",
+                    c[j]
+                );
             }
         }
     }

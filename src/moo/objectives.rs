@@ -256,7 +256,10 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         out: &mut Evaluation,
     ) -> Result<(), SampleError> {
         assert_eq!(weights.len(), self.samples.len());
-        assert!(weights.iter().all(|w| *w >= 0.0), "weighted evaluation needs cⱼ ≥ 0");
+        assert!(
+            weights.iter().all(|w| *w >= 0.0),
+            "weighted evaluation needs cⱼ ≥ 0"
+        );
         self.evaluate_impl(u, level, Some(weights), out)
     }
 
@@ -411,7 +414,11 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 for ws in &self.workspaces {
                     for (local, j) in ws.range.clone().enumerate() {
                         let c = self.coef[j];
-                        for (g, v) in out.grad_miss.iter_mut().zip(&ws.grads[local * nu..(local + 1) * nu]) {
+                        for (g, v) in out
+                            .grad_miss
+                            .iter_mut()
+                            .zip(&ws.grads[local * nu..(local + 1) * nu])
+                        {
                             *g += c * v;
                         }
                     }

@@ -120,8 +120,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
     /// Whether the Gauss–Newton Hessian is given to the solver: requested, and available for
     /// the measure in use (only the mean of the miss has one).
     pub fn uses_gauss_newton(&self) -> bool {
-        self.hessian == HessianChoice::GaussNewton
-            && self.objectives.measure().has_gauss_newton()
+        self.hessian == HessianChoice::GaussNewton && self.objectives.measure().has_gauss_newton()
     }
 
     /// Normalized objective values at the last evaluation.

@@ -154,7 +154,11 @@ impl UncertaintySpec {
                 .validate()
                 .map_err(|e| format!("uncertain parameter `{}`: {e}", p.name))?;
             let per_axis = matches!(self.rule, SampleRule::Grid | SampleRule::Gauss);
-            let max = if self.rule == SampleRule::Gauss { 200 } else { 10_000 };
+            let max = if self.rule == SampleRule::Gauss {
+                200
+            } else {
+                10_000
+            };
             if per_axis && (p.nodes < 1 || p.nodes > max) {
                 return Err(format!(
                     "uncertain parameter `{}`: nodes must be 1..={max} for rule {:?}",
@@ -172,7 +176,9 @@ impl UncertaintySpec {
             }
             SampleRule::Smolyak => match self.level {
                 Some(l) if l <= 30 && (l as f64 + 1.0).powi(d as i32) <= 1e7 => {}
-                _ => return Err("rule smolyak needs level = 0..=30 (and not too many nodes)".into()),
+                _ => {
+                    return Err("rule smolyak needs level = 0..=30 (and not too many nodes)".into())
+                }
             },
             SampleRule::Halton | SampleRule::Sobol | SampleRule::MonteCarlo => {
                 match self.count {
@@ -185,7 +191,10 @@ impl UncertaintySpec {
                     _ => usize::MAX,
                 };
                 if d > max {
-                    return Err(format!("rule {:?} supports at most {max} parameters", self.rule));
+                    return Err(format!(
+                        "rule {:?} supports at most {max} parameters",
+                        self.rule
+                    ));
                 }
             }
         }
@@ -203,8 +212,10 @@ impl UncertaintySpec {
         let dists: Vec<Distribution> = self.parameters.iter().map(|p| p.distribution).collect();
         let d = dists.len();
         let mapped = |unit: Vec<Vec<f64>>| {
-            let q: Vec<quadrature::Quantile> =
-                dists.iter().map(|d| quadrature::Quantile::new(*d)).collect();
+            let q: Vec<quadrature::Quantile> = dists
+                .iter()
+                .map(|d| quadrature::Quantile::new(*d))
+                .collect();
             let n = unit.len();
             let coords: Vec<Vec<f64>> = unit
                 .into_iter()

@@ -241,12 +241,7 @@ impl Quantile {
             e.1 /= z;
         }
         table[n].1 = 1.0;
-        Quantile {
-            dist,
-            gl,
-            z,
-            table,
-        }
+        Quantile { dist, gl, z, table }
     }
 
     /// `F(x)`.
@@ -274,7 +269,10 @@ impl Quantile {
             return up;
         }
         // bracket from the table
-        let k = self.table.partition_point(|e| e.1 <= u).clamp(1, self.table.len() - 1);
+        let k = self
+            .table
+            .partition_point(|e| e.1 <= u)
+            .clamp(1, self.table.len() - 1);
         let (mut a, fa) = self.table[k - 1];
         let (mut b, fb) = self.table[k];
         // start by linear interpolation, then safeguarded Newton

@@ -36,9 +36,17 @@ pub fn radical_inverse(mut i: u64, b: u64) -> f64 {
 
 /// The first `n` Halton points (from index 1) in `[0, 1)^dim`.
 pub fn halton(n: usize, dim: usize) -> Vec<Vec<f64>> {
-    assert!(dim <= HALTON_MAX_DIM, "Halton supports {HALTON_MAX_DIM} dimensions");
+    assert!(
+        dim <= HALTON_MAX_DIM,
+        "Halton supports {HALTON_MAX_DIM} dimensions"
+    );
     (1..=n as u64)
-        .map(|i| PRIMES[..dim].iter().map(|&p| radical_inverse(i, p)).collect())
+        .map(|i| {
+            PRIMES[..dim]
+                .iter()
+                .map(|&p| radical_inverse(i, p))
+                .collect()
+        })
         .collect()
 }
 
@@ -89,7 +97,10 @@ fn sobol_directions(d: usize) -> [u32; 32] {
 /// which carries weight `1/n` but (almost) no probability, an `O(1/n)` bias with a large
 /// constant.
 pub fn sobol(n: usize, dim: usize) -> Vec<Vec<f64>> {
-    assert!(dim <= SOBOL_MAX_DIM, "Sobol supports {SOBOL_MAX_DIM} dimensions");
+    assert!(
+        dim <= SOBOL_MAX_DIM,
+        "Sobol supports {SOBOL_MAX_DIM} dimensions"
+    );
     assert!((n as u64) < 1u64 << 32);
     let dirs: Vec<[u32; 32]> = (0..dim).map(sobol_directions).collect();
     (1..=n as u64)

@@ -94,9 +94,8 @@ pub fn smolyak(dists: &[Distribution], level: usize) -> Rule {
     let mut weights: Vec<f64> = Vec::new();
     for i in multi_indices(d, (level + 1).max(d), level + d) {
         let q = level + d - i.iter().sum::<usize>();
-        let coef = if q % 2 == 0 { 1.0 } else { -1.0 } * binomial(d - 1, q);
-        let rules: Vec<(Vec<f64>, Vec<f64>)> =
-            (0..d).map(|k| one_d[k][i[k] - 1].clone()).collect();
+        let coef = if q.is_multiple_of(2) { 1.0 } else { -1.0 } * binomial(d - 1, q);
+        let rules: Vec<(Vec<f64>, Vec<f64>)> = (0..d).map(|k| one_d[k][i[k] - 1].clone()).collect();
         let (c, w) = tensor(&rules);
         for (x, wx) in c.into_iter().zip(w) {
             let key: Vec<u64> = x.iter().map(|v| v.to_bits()).collect();
