@@ -32,6 +32,10 @@ enum Command {
     Solve(cli::solve::Args),
     /// Benchmarks and result tables (.nl tapes, solving a folder of .nl files).
     Bench(cli::bench::Args),
+    /// Minimize the control effort subject to a (smoothed) probability of failure.
+    Chance(cli::chance::Args),
+    /// Accuracy and cost of the sample rules against the file's own (writes a Markdown table).
+    Study(cli::study::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -52,6 +56,8 @@ fn main() -> std::process::ExitCode {
         Command::Compare(a) => cli::compare::run(a),
         Command::Solve(a) => cli::solve::run(a),
         Command::Bench(a) => cli::bench::run(a),
+        Command::Chance(a) => cli::chance::run(a),
+        Command::Study(a) => cli::study::run(a),
     };
     match result {
         Ok(code) => code,

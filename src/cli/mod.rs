@@ -2,9 +2,11 @@
 
 pub mod ampl;
 pub mod bench;
+pub mod chance;
 pub mod check;
 pub mod compare;
 pub mod hs;
 pub mod ocp;
 pub mod pareto;
 pub mod solve;
+pub mod study;
