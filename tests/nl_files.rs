@@ -72,8 +72,10 @@ struct FdReport {
     /// steps disagree among themselves by more than the tolerance (rounding noise, a kink):
     /// central differences can neither confirm nor refute them.
     unverifiable: usize,
-    /// Entries that agree only with a larger step than the first.
+    /// Entries that agree only with another step than the default one.
     larger_step: usize,
+    /// Over unverifiable entries, the largest error to the closest difference quotient.
+    worst_unverifiable: f64,
     worst: f64,
 }
 
@@ -93,14 +95,15 @@ struct Quot {
     l: Vec<f64>,
 }
 
-/// Relative steps tried, smallest first (each times `max(1, |x_j|)`).
-const STEPS: [f64; 4] = [1e-6, 1e-5, 1e-4, 1e-3];
+/// Relative steps tried, the default first (each times `max(1, |x_j|)`): larger ones help
+/// against rounding noise of large function values, smaller ones near kinks.
+const STEPS: [f64; 6] = [1e-6, 1e-5, 1e-4, 1e-3, 1e-7, 1e-8];
 
 /// Check tape derivatives against central differences at `x` on the columns `cols`:
 /// gradient, Jacobian, and the Hessian of the Lagrangian (differences of the analytic `∇L`
 /// with random `σ`, `λ`). An entry passes when `|analytic − fd| ≤ tol · max(1, |analytic|,
 /// |fd|)` for the step `1e-6·max(1,|x_j|)`, or — when rounding noise of large function values
-/// spoils that step — for one of the larger steps `1e-5, 1e-4, 1e-3` (counted separately).
+/// spoils that step — for one of the steps `1e-5, 1e-4, 1e-3, 1e-7, 1e-8` (counted separately).
 fn fd_check(p: &mut dmoc::nl::NlProblem, x: &[f64], cols: &[usize], tol: f64) -> FdReport {
     let (n, m) = (p.num_variables(), p.num_constraints());
     let jac = p.jacobian_structure();
@@ -222,6 +225,11 @@ fn fd_check(p: &mut dmoc::nl::NlProblem, x: &[f64], cols: &[usize], tol: f64) ->
             let name = ["grad", "jac", "hess"][part as usize];
             if err(hi, lo) > tol {
                 r.unverifiable += 1;
+                let best = fds
+                    .iter()
+                    .map(|&fd| err(a, fd))
+                    .fold(f64::INFINITY, f64::min);
+                r.worst_unverifiable = r.worst_unverifiable.max(best);
             } else {
                 r.wrong.push(format!(
                     "{name}({i},{j}): analytic {a:e}, differences {fds:?}"
@@ -257,7 +265,7 @@ fn cute_derivatives_match_central_differences() {
         let cols = columns(x.len());
         let r = fd_check(&mut p, &x, &cols, 1e-6);
         println!(
-            "{:<10} n={:<6} m={:<6} columns {:<5} entries {:<7} worst {:.1e} larger-step {} unverifiable {} wrong {}",
+            "{:<10} n={:<6} m={:<6} columns {:<5} entries {:<7} worst {:.1e} other-step {} unverifiable {} (closest {:.1e}) wrong {}",
             p.name,
             p.num_variables(),
             p.num_constraints(),
@@ -266,6 +274,7 @@ fn cute_derivatives_match_central_differences() {
             r.worst,
             r.larger_step,
             r.unverifiable,
+            r.worst_unverifiable,
             r.wrong.len()
         );
         assert!(r.checked > 0, "{}: nothing checked", p.name);
@@ -280,7 +289,7 @@ fn cute_derivatives_match_central_differences() {
                 .collect();
             let r2 = fd_check(&mut p, &y, &cols, 1e-6);
             println!(
-                "{:<10} perturbed point: entries {} larger-step {} unverifiable {} wrong {}",
+                "{:<10} perturbed point: entries {} other-step {} unverifiable {} wrong {}",
                 p.name,
                 r2.checked,
                 r2.larger_step,
@@ -333,7 +342,7 @@ fn sample_derivatives_match_central_differences() {
         let cols = columns(x.len());
         let r = fd_check(&mut p, &x, &cols, 1e-6);
         println!(
-            "{:<14} entries {:<5} worst {:.1e} larger-step {} unverifiable {} wrong {}",
+            "{:<14} entries {:<5} worst {:.1e} other-step {} unverifiable {} wrong {}",
             p.name,
             r.checked,
             r.worst,
@@ -462,4 +471,30 @@ fn ampl_protocol_writes_sol_next_to_the_stub() {
     assert_eq!(o.solve_result_num, 400);
     assert!(nl::ampl::run(&stub, "nonsense").is_err());
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn hessian_size_limit_falls_back_to_quasi_newton() {
+    let f = data_dir().join("samples/hs071.pyomo610.nl");
+    let opts = NlOptions {
+        max_hessian_work: 1,
+        ..Default::default()
+    };
+    let mut p = nl::load(&f, &opts).unwrap();
+    assert!(p.hessian_structure().is_none());
+    assert!(
+        p.warnings.iter().any(|w| w.contains("quasi-Newton")),
+        "{:?}",
+        p.warnings
+    );
+    let s = dmoc::solver::solve(
+        dmoc::solver::SolverKind::Ipopt,
+        &Default::default(),
+        &mut p,
+        None,
+        None,
+    )
+    .unwrap();
+    assert!(s.status.is_success(), "{:?}", s.status);
+    assert!((p.file_objective(s.objective) - 17.0140173).abs() < 1e-5);
 }
