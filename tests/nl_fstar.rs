@@ -48,7 +48,9 @@ fn ipopt_matches_published_optima() {
             if disputed { " (disputed)" } else { "" }
         );
         rows += 1;
-        if !disputed && !(status.is_success() && e <= 2e-5) {
+        // NaN-safe: a NaN error counts as a mismatch.
+        let matches = status.is_success() && e <= 2e-5;
+        if !disputed && !matches {
             mismatches.push(name.to_string());
         }
     }
