@@ -22,6 +22,12 @@ enum Command {
     Hs(cli::hs::Args),
     /// Check a problem's derivatives against central differences.
     Check(cli::check::Args),
+    /// Solve the deterministic optimal control problem (DMOC) of a problem file.
+    Ocp(cli::ocp::Args),
+    /// Compute the Pareto front under uncertainty (reference-point method) and its figures.
+    Pareto(cli::pareto::Args),
+    /// Solve problems with each solver (Ipopt, SQP) and print a comparison table.
+    Compare(cli::compare::Args),
     /// Solve an AMPL .nl file.
     Solve(cli::solve::Args),
     /// Benchmarks and result tables (.nl tapes, solving a folder of .nl files).
@@ -41,6 +47,9 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Hs(a) => cli::hs::run(a),
         Command::Check(a) => cli::check::run(a),
+        Command::Ocp(a) => cli::ocp::run(a),
+        Command::Pareto(a) => cli::pareto::run(a),
+        Command::Compare(a) => cli::compare::run(a),
         Command::Solve(a) => cli::solve::run(a),
         Command::Bench(a) => cli::bench::run(a),
     };

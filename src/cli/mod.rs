@@ -3,5 +3,8 @@
 pub mod ampl;
 pub mod bench;
 pub mod check;
+pub mod compare;
 pub mod hs;
+pub mod ocp;
+pub mod pareto;
 pub mod solve;

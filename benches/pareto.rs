@@ -1,0 +1,213 @@
+//! Benchmark of the main job (not a test): `cargo bench --bench pareto [-- quick]`.
+//!
+//! Prints, measured side by side in one run:
+//! - one evaluation over the 1156 samples of the robot arm: F only, F + ∇F (adjoint), and
+//!   F + ∇F + Gauss–Newton Hessian, with 1 and 2 threads (median of repeated runs);
+//! - one reference point and the whole 36-point front, Gauss–Newton vs quasi-Newton Hessian,
+//!   1 vs 2 threads;
+//! - the deterministic DMOC solve and how it grows with the number of intervals.
+
+use std::time::Instant;
+
+use dmoc::dmoc::solve_ocp;
+use dmoc::moo::{pareto_front, samples_of, Evaluation, HessianChoice, Level, SampledObjectives};
+use dmoc::problem_file::ProblemFile;
+use dmoc::solver::{SolverKind, SolverSettings};
+use dmoc::vi::VariationalIntegrator;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+fn eval_times(pf: &ProblemFile, u: &[f64], reps: usize) -> [f64; 3] {
+    let arm = pf.system.two_link();
+    let task = pf.ocp.task();
+    let spec = pf.ocp_spec().unwrap();
+    let samples = samples_of(pf);
+    let integ =
+        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
+    let mut obj =
+        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+    let mut out = Evaluation::new(obj.num_controls());
+    [Level::Value, Level::Gradient, Level::GaussNewton].map(|level| {
+        obj.evaluate(u, level, &mut out).unwrap();
+        median(
+            (0..reps)
+                .map(|_| {
+                    let t = Instant::now();
+                    obj.evaluate(u, level, &mut out).unwrap();
+                    t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        )
+    })
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "quick");
+    let pf = ProblemFile::builtin();
+    let settings = SolverSettings::default();
+    let det = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let u = det.controls_flat();
+    let samples = samples_of(&pf).len();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "machine: {cores} cores; robot arm, {samples} samples, {} controls",
+        u.len()
+    );
+
+    println!(
+        "\n== one evaluation over all samples (median of {} runs) ==",
+        if quick { 10 } else { 50 }
+    );
+    println!(
+        "{:<8} {:>12} {:>14} {:>20}",
+        "threads", "F [ms]", "F+gradF [ms]", "F+gradF+GN [ms]"
+    );
+    let mut by_threads = Vec::new();
+    for threads in [1, 2] {
+        let t = pool(threads).install(|| eval_times(&pf, &u, if quick { 10 } else { 50 }));
+        println!(
+            "{threads:<8} {:>12.3} {:>14.3} {:>20.3}",
+            t[0] * 1e3,
+            t[1] * 1e3,
+            t[2] * 1e3
+        );
+        by_threads.push(t);
+    }
+    println!(
+        "speed-up 2 vs 1 thread: F+gradF {:.2}x, with GN {:.2}x",
+        by_threads[0][1] / by_threads[1][1],
+        by_threads[0][2] / by_threads[1][2]
+    );
+
+    println!("\n== Pareto front: solvers and Hessians side by side ==");
+    println!(
+        "{:<7} {:<14} {:>7} {:>7} {:>10} {:>13} {:>10} {:>16}",
+        "solver",
+        "hessian",
+        "threads",
+        "points",
+        "total [s]",
+        "per point [s]",
+        "iter/point",
+        "passes/point"
+    );
+    let mut sqp = SolverSettings::default();
+    // SQP's exact-Hessian mode does not converge on the DMOC problem from the default guess;
+    // its damped BFGS does (the reference-point solves then also use BFGS).
+    sqp.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
+    let n = if quick { 5 } else { 36 };
+    let runs: Vec<(SolverKind, &SolverSettings, HessianChoice, usize)> = if quick {
+        vec![
+            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 2),
+            (SolverKind::Ipopt, &settings, HessianChoice::QuasiNewton, 2),
+            (SolverKind::Sqp, &sqp, HessianChoice::QuasiNewton, 2),
+        ]
+    } else {
+        vec![
+            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 2),
+            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 1),
+            (SolverKind::Ipopt, &settings, HessianChoice::QuasiNewton, 2),
+            (SolverKind::Sqp, &sqp, HessianChoice::QuasiNewton, 2),
+        ]
+    };
+    let mut fronts = Vec::new();
+    for (kind, s, hessian, threads) in runs {
+        let mut p = pf.clone();
+        let mut ps = p.pareto.clone().unwrap_or_default();
+        ps.points = n;
+        ps.hessian = hessian;
+        p.pareto = Some(ps);
+        let t = Instant::now();
+        let state = pool(threads)
+            .install(|| pareto_front(&p, kind, s, None, |_, _| Ok(())))
+            .unwrap();
+        let total = t.elapsed().as_secs_f64();
+        let np = state.points.len() as f64;
+        let iters: usize = state.points.iter().map(|q| q.iterations).sum();
+        let passes: usize = state
+            .points
+            .iter()
+            .map(|q| q.sample_passes.iter().sum::<usize>())
+            .sum();
+        println!(
+            "{:<7} {:<14} {:>7} {:>7} {:>10.2} {:>13.3} {:>10.1} {:>16.1}",
+            kind.as_str(),
+            format!("{hessian:?}"),
+            threads,
+            state.points.len(),
+            total,
+            state.timing.per_point_s,
+            iters as f64 / np,
+            passes as f64 / np
+        );
+        fronts.push((kind, hessian, state));
+    }
+    let reference = &fronts[0].2;
+    for (kind, hessian, f) in &fronts[1..] {
+        let dev = reference
+            .points
+            .iter()
+            .zip(&f.points)
+            .map(|(a, b)| {
+                ((a.j1 - b.j1) / a.j1)
+                    .abs()
+                    .max(((a.j2 - b.j2) / a.j2).abs())
+            })
+            .fold(0.0f64, f64::max);
+        println!("largest relative deviation of the {kind}/{hessian:?} front from ipopt/GaussNewton: {dev:.1e}");
+    }
+
+    println!("\n== deterministic DMOC solve and its growth with N ==");
+    println!(
+        "{:>6} {:>8} {:<7} {:>10} {:>6} {:>14} {}",
+        "N", "vars", "solver", "time [ms]", "iter", "J1", "status"
+    );
+    let ns: &[usize] = if quick {
+        &[19, 100]
+    } else {
+        &[19, 50, 100, 200, 500, 1000]
+    };
+    for &n in ns {
+        let mut p = pf.clone();
+        p.ocp.intervals = n;
+        for (kind, s) in [(SolverKind::Ipopt, &settings), (SolverKind::Sqp, &sqp)] {
+            let reps = if n <= 100 { 5 } else { 1 };
+            let mut times = Vec::new();
+            let mut last = None;
+            for _ in 0..reps {
+                match solve_ocp(&p, kind, s, None) {
+                    Ok(r) => {
+                        times.push(r.time_s);
+                        last = Some(r);
+                    }
+                    Err(e) => {
+                        println!("{:>6} {:>8} {:<7} {e}", n, 4 * n + 2, kind.as_str());
+                        break;
+                    }
+                }
+            }
+            if let Some(r) = last {
+                println!(
+                    "{:>6} {:>8} {:<7} {:>10.2} {:>6} {:>14.8} {}",
+                    n,
+                    r.n_variables,
+                    kind.as_str(),
+                    median(times) * 1e3,
+                    r.iterations,
+                    r.j1,
+                    r.status
+                );
+            }
+        }
+    }
+}
