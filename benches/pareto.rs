@@ -169,8 +169,8 @@ fn main() {
 
     println!("\n== deterministic DMOC solve and its growth with N ==");
     println!(
-        "{:>6} {:>8} {:<7} {:>10} {:>6} {:>14} {}",
-        "N", "vars", "solver", "time [ms]", "iter", "J1", "status"
+        "{:>6} {:>8} {:<7} {:>10} {:>6} {:>14} status",
+        "N", "vars", "solver", "time [ms]", "iter", "J1"
     );
     let ns: &[usize] = if quick {
         &[19, 100]
