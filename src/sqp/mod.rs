@@ -29,10 +29,11 @@
 //! (Fletcher's Sl1QP without trust region; the tiny `ε = 1e-6·max(1, maxᵢ Hᵢᵢ)` keeps the QP
 //! strictly convex). Steering: while the step removes less than 10 % of the violation of the
 //! linearization (`v(x) − v_lin(d) < 0.1·v(x)`), `ν` is multiplied by 10, up to
-//! `ν_max = penalty_max·max(1, ‖∇f(x₀)‖_∞)` ([`SqpOptions::penalty_max`]). At `ν = ν_max`, a violated point where the linearization
-//! admits no reduction of `v` (`v − v_lin ≤ 1e-9·max(1, v)`), or where the line search makes
-//! no progress, is a stationary point of the infeasibility: the solve ends with
-//! [`Status::Infeasible`].
+//! `ν_max = penalty_max·max(1, ‖∇f(x₀)‖_∞)` ([`SqpOptions::penalty_max`]). At `ν = ν_max`,
+//! a violated point where the linearization admits no reduction of `v`
+//! (`v − v_lin ≤ 1e-9·max(1, v)`) and the step is negligible (`‖d‖_∞ ≤ 1e-8(1 + ‖x‖_∞)`, or
+//! this persists for 5 iterations), or where the line search makes no progress, is a
+//! stationary point of the infeasibility: the solve ends with [`Status::Infeasible`].
 //!
 //! **Termination** (scaled as in Ipopt, `s_max = 100`): with the QP multipliers `(λ, z_L,
 //! z_U)` at the current `x`,
@@ -589,6 +590,7 @@ impl SqpSolver {
         let mut iter = 0usize;
         let mut last_step = 0.0;
         let mut last_alpha = 0.0;
+        let mut stuck_count = 0usize;
         let mut bfgs_reset_pending = false;
         let mut have_qp_multipliers = false;
         let (status, message): (Status, String);
@@ -779,11 +781,21 @@ impl SqpSolver {
                 if x.iter().any(|v| v.abs() >= 1e20) {
                     break (Status::Unbounded, "iterates diverge (|x| ≥ 1e20)".into());
                 }
-                let infeasible_stationary = in_elastic
+                // First-order stationarity of the violation (the linearization cannot reduce
+                // it) is only conclusive together with a negligible step, or when it persists:
+                // at a point where the violated constraints have zero gradient the elastic
+                // step still moves (through H) and the next linearization may be informative.
+                let first_order_stuck = in_elastic
                     && nu >= nu_max
                     && kkt.primal > o.constr_viol_tol
                     && viol - viol_lin <= 1e-9 * viol.max(1.0);
-                if infeasible_stationary {
+                stuck_count = if first_order_stuck {
+                    stuck_count + 1
+                } else {
+                    0
+                };
+                let xnorm_now = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                if first_order_stuck && (dnorm <= 1e-8 * (1.0 + xnorm_now) || stuck_count >= 5) {
                     break (
                         Status::Infeasible,
                         "converged to a point of local infeasibility (elastic mode)".into(),
