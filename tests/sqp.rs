@@ -316,4 +316,11 @@ fn bt1_inflated_penalty_recovers() {
     assert!((s.objective + 1.0).abs() < 1e-8);
     // λ* = −99.5 in Ipopt's convention (∇f + λ∇c = 0 at x* = (1, 0))
     assert!((s.constraint_multipliers[0] + 99.5).abs() < 1e-6);
+    // from x = 0 the constraint gradient vanishes (a first-order stationary point of the
+    // violation): not a proof of infeasibility, the elastic step moves away
+    let s = SqpSolver::default()
+        .solve_with(&mut p, Some(&WarmStart::primal(vec![0.0, 0.0])), None)
+        .unwrap();
+    assert_eq!(s.status, Status::Optimal, "{s:?}");
+    assert!((s.objective + 1.0).abs() < 1e-8);
 }
