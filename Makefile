@@ -3,7 +3,7 @@
 
 OUT ?= out/robot-arm
 
-.PHONY: deps run test build
+.PHONY: deps run test build test-pyomo
 deps:
 	@bash scripts/deps.sh
 
@@ -11,7 +11,13 @@ build: deps
 	cargo build --release
 
 run: build
-	./target/release/dmoc hs
+	./target/release/dmoc ocp
+	./target/release/dmoc pareto --out $(OUT)
 
 test: deps
 	cargo test --release
+	bash scripts/pyomo_e2e.sh
+
+# AMPL solver protocol end to end with Pyomo from PyPI (creates .venv when missing).
+test-pyomo: deps
+	bash scripts/pyomo_e2e.sh

@@ -4,12 +4,20 @@
 
 pub mod ad;
 pub mod compare;
+pub mod dmoc;
 pub mod error;
 pub mod hs;
 pub mod ipopt;
+pub mod mechanics;
+pub mod moo;
+pub mod nl;
 pub mod nlp;
+pub mod problem_file;
+pub mod report;
 pub mod solver;
 pub mod sqp;
+pub mod uncertainty;
+pub mod vi;
 
 pub use error::{Error, Result};
 
