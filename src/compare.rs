@@ -1,8 +1,9 @@
 //! Comparison runs: solve a set of problems with each solver and tabulate the outcomes.
 //!
 //! A [`Case`] is a named problem constructor plus an optional reference optimum `f*`; the
-//! built-in Hock–Schittkowski set comes from [`builtin_cases`], and any other source (e.g.
-//! `.nl` files) plugs in through [`Case::new`] with a closure that builds a boxed [`Nlp`].
+//! built-in Hock–Schittkowski set comes from [`builtin_cases`], AMPL `.nl` files (single files
+//! or folders, with reference values from a `fstar.csv` next to them) from [`nl_cases`], and
+//! any other source plugs in through [`Case::new`] with a closure that builds a boxed [`Nlp`].
 //! [`run`] solves every case with every solver (a fresh instance per solve) and returns one
 //! [`Row`] per pair; a solver error (invalid problem, too large for dense SQP, callback
 //! failure) is recorded in its row, never aborts the run. With `repeats > 1` each solve is
@@ -10,15 +11,20 @@
 //! solve; the solvers are deterministic). The relative error to `f*` is
 //! `|f − f*| / max(1, |f*|)` ([`crate::hs::relative_error`]).
 
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::hs;
+use crate::nl::{self, NlOptions};
 use crate::nlp::{Nlp, Status};
 use crate::solver::{self, SolverKind, SolverSettings};
 
-/// Builds a fresh instance of a problem.
-pub type Constructor = Box<dyn Fn() -> Result<Box<dyn Nlp>, Error> + Send + Sync>;
+/// Builds a fresh instance of a problem, with the factor (±1) that turns the solver's
+/// objective into the one to report (−1 for a maximization written as a minimization).
+pub type Constructor = Box<dyn Fn() -> Result<(Box<dyn Nlp>, f64), Error> + Send + Sync>;
 
 /// One problem of a comparison run.
 pub struct Case {
@@ -38,13 +44,27 @@ impl Case {
         Case {
             name: name.into(),
             reference,
+            make: Box::new(move || make().map(|p| (p, 1.0))),
+        }
+    }
+
+    /// A case whose constructor also returns the objective's reporting sign (see
+    /// [`Constructor`]).
+    pub fn with_sign(
+        name: impl Into<String>,
+        reference: Option<f64>,
+        make: impl Fn() -> Result<(Box<dyn Nlp>, f64), Error> + Send + Sync + 'static,
+    ) -> Self {
+        Case {
+            name: name.into(),
+            reference,
             make: Box::new(make),
         }
     }
 
     /// A fresh instance.
     pub fn build(&self) -> Result<Box<dyn Nlp>, Error> {
-        (self.make)()
+        (self.make)().map(|(p, _)| p)
     }
 }
 
@@ -66,7 +86,85 @@ pub fn builtin_cases() -> Vec<Case> {
         .collect()
 }
 
-/// Outcome of one (problem, solver) solve.
+/// Reference optima from a `fstar.csv` (`problem,fstar,source_line,disputed`): name →
+/// `(f*, disputed)`. A missing file gives an empty map.
+pub fn read_fstar_csv(path: &Path) -> Result<HashMap<String, (f64, bool)>, Error> {
+    let mut out = HashMap::new();
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
+        Err(source) => {
+            return Err(Error::Io {
+                path: path.display().to_string(),
+                source,
+            })
+        }
+    };
+    for line in text.lines().skip(1) {
+        let cols: Vec<&str> = line.split(',').collect();
+        if cols.len() >= 4 {
+            if let Ok(v) = cols[1].trim().parse::<f64>() {
+                let disputed = cols[cols.len() - 1].trim() == "yes";
+                out.insert(cols[0].trim().to_string(), (v, disputed));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Cases from `.nl` files: each path is a file or a folder (all `*.nl` in it, sorted). The
+/// reference optimum of `NAME.nl` is the non-disputed `f*` of `NAME` in the `fstar.csv` of
+/// its folder, if any. Files are read when a solve needs them (errors land in the row).
+pub fn nl_cases(paths: &[PathBuf]) -> Result<Vec<Case>, Error> {
+    let io = |path: &Path, source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut in_dir: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| io(p, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|e| e == "nl"))
+                .collect();
+            in_dir.sort();
+            files.extend(in_dir);
+        } else if p.is_file() {
+            files.push(p.clone());
+        } else {
+            return Err(io(
+                p,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or folder"),
+            ));
+        }
+    }
+    let mut fstar_by_dir: HashMap<PathBuf, HashMap<String, (f64, bool)>> = HashMap::new();
+    let mut cases = Vec::with_capacity(files.len());
+    for f in files {
+        let dir = f.parent().map(Path::to_path_buf).unwrap_or_default();
+        if !fstar_by_dir.contains_key(&dir) {
+            let table = read_fstar_csv(&dir.join("fstar.csv"))?;
+            fstar_by_dir.insert(dir.clone(), table);
+        }
+        let name = f
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| f.display().to_string());
+        let reference = fstar_by_dir[&dir]
+            .get(&name)
+            .and_then(|&(v, disputed)| (!disputed).then_some(v));
+        cases.push(Case::with_sign(name, reference, move || {
+            let p = nl::load(&f, &NlOptions::default())?;
+            let sign = p.file_objective(1.0);
+            Ok((Box::new(p) as Box<dyn Nlp>, sign))
+        }));
+    }
+    Ok(cases)
+}
+
+/// Outcome of one (problem, solver) solve. `objective` is the problem's own objective (for
+/// `.nl` files the file's, i.e. a maximization is reported as such).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     pub problem: String,
@@ -147,7 +245,7 @@ pub fn run(
                 error: None,
             };
             for rep in 0..repeats {
-                let mut nlp = match case.build() {
+                let (mut nlp, sign) = match (case.make)() {
                     Ok(p) => p,
                     Err(e) => {
                         row.error = Some(e.to_string());
@@ -163,10 +261,11 @@ pub fn run(
                     Ok(s) => {
                         times.push(s.time_s.min(elapsed));
                         if rep == 0 {
+                            let objective = sign * s.objective;
                             row.status = Some(s.status);
-                            row.objective = Some(s.objective);
+                            row.objective = Some(objective);
                             row.relative_error =
-                                case.reference.map(|f| hs::relative_error(s.objective, f));
+                                case.reference.map(|f| hs::relative_error(objective, f));
                             row.constraint_violation = Some(s.constraint_violation);
                             row.iterations = s.iterations;
                             row.function_evaluations = s.evaluations.objective;
@@ -327,6 +426,49 @@ mod tests {
         let json = serde_json::to_string(&rows).unwrap();
         let back: Vec<Row> = serde_json::from_str(&json).unwrap();
         assert_eq!(back.len(), rows.len());
+    }
+
+    #[test]
+    fn nl_cases_read_files_and_reference_values() {
+        let dir = std::env::temp_dir().join(format!("dmoc-compare-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // HS071 as written by Pyomo (the shared test material of the `.nl` reader)
+        let sample =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/nl/samples/hs071.pyomo610.nl");
+        std::fs::copy(&sample, dir.join("sq.nl")).unwrap();
+        std::fs::write(dir.join("bad.nl"), "not an nl file").unwrap();
+        std::fs::write(
+            dir.join("fstar.csv"),
+            "problem,fstar,source_line,disputed\nsq,17.0140173,x,no\nbad,1.0,x,yes\n",
+        )
+        .unwrap();
+        let cases = nl_cases(std::slice::from_ref(&dir)).unwrap();
+        let names: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["bad", "sq"]);
+        assert_eq!(
+            cases[0].reference, None,
+            "disputed values are not references"
+        );
+        assert_eq!(cases[1].reference, Some(17.0140173));
+        let rows = run(&cases, &[SolverKind::Sqp], &SolverSettings::default(), 1);
+        assert!(rows[0].error.is_some(), "{:?}", rows[0]);
+        assert!(
+            rows[1].reached(1e-7) && rows[1].n == 4 && rows[1].m == 2,
+            "{:?}",
+            rows[1]
+        );
+        assert!(nl_cases(&[dir.join("missing.nl")]).is_err());
+        // a maximization (of a square, unbounded) is reported with the file's sign
+        let max = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/nl/samples/amplnlreader/hs6max.nl");
+        let rows = run(
+            &nl_cases(&[max]).unwrap(),
+            &[SolverKind::Sqp],
+            &Default::default(),
+            1,
+        );
+        assert!(rows[0].objective.unwrap() > 0.0, "{:?}", rows[0]);
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

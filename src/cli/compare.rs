@@ -1,7 +1,7 @@
-//! `dmoc compare [NAME…] [--solvers ipopt,sqp] [--json FILE] [--repeat N]`: solve problems
-//! with each solver and print the comparison table (see [`dmoc::compare`]).
+//! `dmoc compare [NAME|FILE.nl|DIR…] [--solvers ipopt,sqp] [--json FILE] [--repeat N]`: solve
+//! problems with each solver and print the comparison table (see [`dmoc::compare`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -10,8 +10,12 @@ use dmoc::solver::{SolverKind, SolverSettings};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Only these built-in problems (default: all with a known optimum).
+    /// Built-in problem names, `.nl` files or folders of `.nl` files (reference optima from
+    /// their `fstar.csv`); default: all built-in problems with a known optimum.
     names: Vec<String>,
+    /// Skip `.nl` problems with more variables than this (e.g. to keep dense SQP fast).
+    #[arg(long)]
+    max_n: Option<usize>,
     /// Solvers to compare, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "ipopt,sqp")]
     solvers: Vec<SolverKind>,
@@ -40,17 +44,26 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     for o in &a.sqp_options {
         settings.set(SolverKind::Sqp, o)?;
     }
+    let (paths, names): (Vec<&String>, Vec<&String>) = a
+        .names
+        .iter()
+        .partition(|n| n.ends_with(".nl") || Path::new(n.as_str()).is_dir());
     let mut cases = compare::builtin_cases();
-    if !a.names.is_empty() {
-        if let Some(bad) = a
-            .names
-            .iter()
-            .find(|n| !cases.iter().any(|c| &c.name == *n))
-        {
+    if !names.is_empty() {
+        if let Some(bad) = names.iter().find(|n| !cases.iter().any(|c| &c.name == **n)) {
             anyhow::bail!("no built-in problem named {bad:?} (see `dmoc hs`)");
         }
-        cases.retain(|c| a.names.contains(&c.name));
+        cases.retain(|c| names.contains(&&c.name));
+    } else if !a.names.is_empty() {
+        // only .nl inputs
+        cases.clear();
     }
+    let paths: Vec<PathBuf> = paths.into_iter().map(PathBuf::from).collect();
+    let mut nl = compare::nl_cases(&paths)?;
+    if let Some(max_n) = a.max_n {
+        nl.retain(|c| c.build().map_or(true, |p| p.num_variables() <= max_n));
+    }
+    cases.extend(nl);
     let rows = compare::run(&cases, &a.solvers, &settings, a.repeat);
     print!("{}", compare::format_table(&rows));
     let summary = compare::summarize(&rows, a.tol);
