@@ -38,7 +38,26 @@ enum Command {
     Study(cli::study::Args),
 }
 
+/// `dmoc … | head` closes stdout early; `println!` then panics with a broken pipe. Exit
+/// quietly with the shell's SIGPIPE status instead of printing a backtrace.
+fn quiet_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let msg = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> std::process::ExitCode {
+    quiet_broken_pipe();
     // The AMPL solver protocol (`dmoc STUB -AMPL`) is not a clap subcommand.
     let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     if cli::ampl::wants_ampl(&args) {

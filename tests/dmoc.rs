@@ -79,3 +79,20 @@ fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
         .fold(0.0, f64::max);
     assert!(worst < 1e-10, "replay differs by {worst:e}");
 }
+
+#[test]
+fn sqp_with_bfgs_reaches_the_ipopt_optimum() {
+    let pf = ProblemFile::builtin();
+    let ipopt = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let mut settings = SolverSettings::default();
+    settings.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
+    let sqp = solve_ocp(&pf, SolverKind::Sqp, &settings, None).unwrap();
+    assert!(sqp.status.is_success(), "{}", sqp.status);
+    assert!(sqp.max_violation < 1e-8, "violation {}", sqp.max_violation);
+    assert!(
+        (sqp.j1 - ipopt.j1).abs() < 1e-6 * ipopt.j1,
+        "{} vs {}",
+        sqp.j1,
+        ipopt.j1
+    );
+}
