@@ -5,7 +5,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use dmoc::moo::{pareto_front, FrontState, HessianChoice, ParetoPoint};
+use dmoc::moo::{pareto_front_with, FrontMethod, FrontState, HessianChoice, ParetoPoint};
 use dmoc::report;
 use dmoc::solver::SolverKind;
 
@@ -13,6 +13,17 @@ use dmoc::solver::SolverKind;
 pub struct Args {
     /// Problem file (default: the built-in robot arm).
     file: Option<PathBuf>,
+    /// Front method: reference-point (the paper's), weighted-sum, epsilon-constraint, nbi or
+    /// nsga2.
+    #[arg(long, default_value = "reference-point")]
+    method: FrontMethod,
+    /// Region `lo,hi` of the scalarizations, in units of the deterministic J1 (default: the
+    /// file's `[methods] region`, 0.7,2.2).
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    region: Option<Vec<f64>>,
+    /// NSGA-II population and generations `P,G`.
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    nsga2: Option<Vec<usize>>,
     /// Solver for the reference-point problems (default: the file's).
     #[arg(long)]
     solver: Option<SolverKind>,
@@ -67,13 +78,23 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         pareto.hessian = h;
     }
     pf.pareto = Some(pareto.clone());
+    let mut ms = pf.methods.clone().unwrap_or_default();
+    if let Some(r) = &a.region {
+        ms.region = [r[0], r[1]];
+    }
+    if let Some(g) = &a.nsga2 {
+        ms.nsga2.population = g[0];
+        ms.nsga2.generations = g[1];
+    }
+    pf.methods = Some(ms);
     std::fs::create_dir_all(&out)?;
     let tty = std::io::stdout().is_terminal();
     let json = out.join("front.json");
     let csv = out.join("front.csv");
     println!(
-        "dmoc pareto: {} with {}, {} points requested, output in {}",
+        "dmoc pareto: {} by {} with {}, {} points requested, output in {}",
         pf.name,
+        a.method,
         kind,
         pareto.points,
         out.display()
@@ -102,7 +123,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         );
         Ok(())
     };
-    let state = pareto_front(&pf, kind, &settings, resume, on_point)?;
+    let state = pareto_front_with(&pf, a.method, kind, &settings, resume, on_point)?;
     report::write_front_json(&json, &state)?;
     report::write_atomic(&csv, report::front_csv(&state).as_bytes())?;
     println!(
@@ -114,6 +135,22 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         state.timing.total_s,
         state.timing.per_point_s
     );
+    if let Some(q) = &state.quality {
+        let i = &q.indicators;
+        println!(
+            "{}: hypervolume {:.6} (reference point ({:.4}, {:.4}), normalized), spacing {:.4}, \
+             spread {:.4}; {} evaluations (passes V/G/GN {:?}), {} points discarded",
+            q.method,
+            i.hypervolume,
+            i.reference_point[0],
+            i.reference_point[1],
+            i.spacing,
+            i.spread,
+            q.evaluations,
+            q.sample_passes,
+            q.discarded
+        );
+    }
     Ok(if state.complete {
         ExitCode::SUCCESS
     } else {

@@ -4,7 +4,7 @@ use serde::Serialize;
 
 use super::DmocProblem;
 use crate::error::Error;
-use crate::mechanics::robot_arm::{tip, tip_velocity};
+use crate::mechanics::{LagrangianSystem, Task};
 use crate::nlp::{Nlp, Solution, Status, WarmStart};
 use crate::problem_file::ProblemFile;
 use crate::solver::{self, SolverKind, SolverSettings};
@@ -22,7 +22,10 @@ pub struct OcpResult {
     /// Largest constraint violation (integrator equations, initial and terminal conditions).
     pub max_violation: f64,
     pub q_final: [f64; 2],
-    /// Final tip position and velocity `(x, y, vx, vy)`.
+    /// Final velocity `q̇_K` (from the final momentum).
+    pub qdot_final: [f64; 2],
+    /// Final end-effector position and velocity `(x, y, vx, vy)`: the arm's tip, or the
+    /// cart-pole's pole tip.
     pub tip_final: [f64; 4],
     pub iterations: usize,
     pub time_s: f64,
@@ -30,8 +33,8 @@ pub struct OcpResult {
     pub n_constraints: usize,
     /// Nodes `q_0 … q_K`.
     pub q: Vec<[f64; 2]>,
-    /// Controls, one row `(τ₁, τ₂)` per interval.
-    pub controls: Vec<[f64; 2]>,
+    /// Controls, one row (`m` entries, e.g. `(τ₁, τ₂)`) per interval.
+    pub controls: Vec<Vec<f64>>,
     #[serde(skip)]
     pub solution: Solution,
 }
@@ -50,19 +53,34 @@ pub fn solve_ocp(
     settings: &SolverSettings,
     warm: Option<&WarmStart>,
 ) -> Result<OcpResult, Error> {
-    let arm = pf.system.two_link();
-    let task = pf.ocp.task();
+    let mut r = crate::with_system!(pf, |sys, task| solve_ocp_for(
+        pf, sys, task, kind, settings, warm
+    ))?;
+    r.tip_final = pf
+        .system_and_task()
+        .tip_state(&r.q_final, &r.qdot_final, &pf.system.nominal_params());
+    Ok(r)
+}
+
+/// [`solve_ocp`] for a given system and task (`tip_final` left zero).
+pub fn solve_ocp_for<S: LagrangianSystem<2>, Tk: Task<2>>(
+    pf: &ProblemFile,
+    sys: &S,
+    task: &Tk,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    warm: Option<&WarmStart>,
+) -> Result<OcpResult, Error> {
     let spec = pf.ocp_spec()?;
     let params = spec.params.clone();
-    let mut nlp = DmocProblem::new(&arm, &task, spec)?;
+    let m = sys.num_controls();
+    let mut nlp = DmocProblem::new(sys, task, spec)?;
     let sol = solver::solve(kind, settings, &mut nlp, warm, None)?;
     let (q, u) = nlp.unpack(&sol.x);
     let (_, pk) = nlp.terminal(&sol.x);
     let qf = *q.last().unwrap();
-    let integ = VariationalIntegrator::new(&arm, nlp.step(), pf.ocp.newton);
+    let integ = VariationalIntegrator::new(sys, nlp.step(), pf.ocp.newton);
     let qdot = integ.velocity(&qf, &pk, &params);
-    let t = tip(&qf, &params);
-    let v = tip_velocity(&qf, &qdot, &params);
     Ok(OcpResult {
         problem: pf.name.clone(),
         solver: kind,
@@ -70,13 +88,14 @@ pub fn solve_ocp(
         j1: sol.objective,
         max_violation: sol.constraint_violation,
         q_final: qf,
-        tip_final: [t[0], t[1], v[0], v[1]],
+        qdot_final: qdot,
+        tip_final: [0.0; 4],
         iterations: sol.iterations,
         time_s: sol.time_s,
         n_variables: nlp.num_variables(),
         n_constraints: nlp.num_constraints(),
         q,
-        controls: u.chunks(2).map(|c| [c[0], c[1]]).collect(),
+        controls: u.chunks(m).map(|c| c.to_vec()).collect(),
         solution: sol,
     })
 }

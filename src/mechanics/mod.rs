@@ -17,6 +17,7 @@
 //! A [`Task`] is the terminal requirement `r(q(t_f), q̇(t_f); p) = 0` (for the robot arm: tip at
 //! the goal, at rest); it is also the residual of the performance measure `Y = |r|²`.
 
+pub mod cart_pole;
 pub mod robot_arm;
 
 use crate::ad::{Dual, Dual2, Real};
@@ -212,3 +213,29 @@ pub trait Task<const N: usize>: Sync {
 
 /// Maximum task dimension supported without allocation.
 pub const MAX_TASK: usize = 8;
+
+/// Task: reach the configuration `q` with velocity `qdot`; `r = (q − q_f, q̇ − q̇_f)`,
+/// `2N` components (for the cart-pole: cart position and pole angle, then their rates).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConfigurationTask<const N: usize> {
+    pub q: [f64; N],
+    pub qdot: [f64; N],
+}
+
+impl<const N: usize> Task<N> for ConfigurationTask<N> {
+    fn dim(&self) -> usize {
+        2 * N
+    }
+    fn component_names(&self) -> Vec<String> {
+        (0..N)
+            .map(|i| format!("q{i}"))
+            .chain((0..N).map(|i| format!("qdot{i}")))
+            .collect()
+    }
+    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], _p: &[T], out: &mut [T]) {
+        for i in 0..N {
+            out[i] = q[i] - self.q[i];
+            out[N + i] = qdot[i] - self.qdot[i];
+        }
+    }
+}

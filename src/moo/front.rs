@@ -93,6 +93,9 @@ pub struct FrontState {
     pub directions_done: [bool; 2],
     pub timing: Timing,
     pub complete: bool,
+    /// Method, indicators and cost of the finished front (see [`super::methods`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quality: Option<super::methods::FrontQuality>,
 }
 
 impl FrontState {
@@ -129,6 +132,7 @@ impl FrontState {
                 ..Default::default()
             },
             complete: false,
+            quality: None,
         })
     }
 

@@ -4,15 +4,22 @@
 //!   adjoint gradient and a Gauss–Newton Hessian, parallel over samples.
 //! - [`refpoint`]: the reference-point NLP `min_u |s(F(u)) − T|²` (normalized objectives).
 //! - [`front`]: the Pareto-front driver that walks targets along the front.
+//! - [`scalarize`], [`methods`], [`nsga2`]: weighted sum, epsilon-constraint, NBI and NSGA-II
+//!   on the same objectives; [`indicators`]: hypervolume, spacing, spread, coverage.
 
 pub mod front;
+pub mod indicators;
+pub mod methods;
+pub mod nsga2;
 pub mod objectives;
 pub mod refpoint;
 pub mod run;
+pub mod scalarize;
 pub mod settings;
 
 pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
 pub use objectives::{Evaluation, Level, Objective, SampledObjectives, PAPER_OBJECTIVES};
 pub use refpoint::{Normalization, ReferencePointProblem};
-pub use run::{pareto_front, samples_of};
+pub use run::{pareto_front, pareto_front_with, samples_of};
 pub use settings::{HessianChoice, ParetoSettings};
+pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodSettings};

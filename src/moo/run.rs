@@ -1,8 +1,12 @@
 //! Glue from a problem file to a computed front (used by `dmoc pareto` and the tests).
 
-use super::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint, SampledObjectives};
+use super::{
+    FrontDriver, FrontMethod, FrontState, MethodDriver, ObjectivePoint, ParetoPoint,
+    SampledObjectives,
+};
 use crate::dmoc::solve_ocp;
 use crate::error::Error;
+use crate::mechanics::{LagrangianSystem, Task};
 use crate::problem_file::ProblemFile;
 use crate::solver::{SolverKind, SolverSettings};
 use crate::uncertainty::Samples;
@@ -17,8 +21,8 @@ pub fn samples_of(pf: &ProblemFile) -> Samples {
     }
 }
 
-/// Compute (or continue, from `resume`) the Pareto front of a problem file. `on_point` runs
-/// after every accepted point.
+/// Compute (or continue, from `resume`) the reference-point Pareto front of a problem file.
+/// `on_point` runs after every accepted point.
 pub fn pareto_front(
     pf: &ProblemFile,
     kind: SolverKind,
@@ -26,15 +30,54 @@ pub fn pareto_front(
     resume: Option<FrontState>,
     on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
 ) -> Result<FrontState, Error> {
-    let arm = pf.system.two_link();
-    let task = pf.ocp.task();
+    pareto_front_with(
+        pf,
+        FrontMethod::ReferencePoint,
+        kind,
+        settings,
+        resume,
+        on_point,
+    )
+}
+
+/// Compute the front of a problem file by any [`FrontMethod`] (only the reference-point
+/// method can resume a saved run).
+pub fn pareto_front_with(
+    pf: &ProblemFile,
+    method: FrontMethod,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    resume: Option<FrontState>,
+    on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
+) -> Result<FrontState, Error> {
+    if resume.is_some() && method != FrontMethod::ReferencePoint {
+        return Err(Error::InvalidProblem(format!(
+            "only the reference-point method can resume a run, not {method}"
+        )));
+    }
+    crate::with_system!(pf, |sys, task| front_for(
+        pf, sys, task, method, kind, settings, resume, on_point
+    ))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn front_for<S: LagrangianSystem<2>, Tk: Task<2>>(
+    pf: &ProblemFile,
+    sys: &S,
+    task: &Tk,
+    method: FrontMethod,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    resume: Option<FrontState>,
+    on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
+) -> Result<FrontState, Error> {
     let spec = pf.ocp_spec()?;
     let samples = samples_of(pf);
     let pareto = pf.pareto.clone().unwrap_or_default();
     let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
+        VariationalIntegrator::new(sys, spec.t_final / spec.intervals as f64, pf.ocp.newton);
     let mut objectives =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+        SampledObjectives::new(integ, task, spec.q0, spec.qdot0, &samples, spec.intervals);
     let mut point_settings = settings.clone();
     point_settings.set_tolerance(pareto.tol);
     let mut driver = FrontDriver::new(&mut objectives, kind, point_settings);
@@ -86,6 +129,7 @@ pub fn pareto_front(
             )?
         }
     };
-    driver.run(&mut state, on_point)?;
+    let mut methods = MethodDriver::new(driver, pf.methods.clone().unwrap_or_default());
+    methods.run(method, &mut state, on_point)?;
     Ok(state)
 }
