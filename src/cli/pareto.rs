@@ -18,7 +18,7 @@ pub struct Args {
     #[arg(long, default_value = "reference-point")]
     method: FrontMethod,
     /// Region `lo,hi` of the scalarizations, in units of the deterministic J1 (default: the
-    /// file's `[methods] region`, 0.7,2.2).
+    /// file's `[methods] region`, 0.88,1.22).
     #[arg(long, value_delimiter = ',', num_args = 2)]
     region: Option<Vec<f64>>,
     /// NSGA-II population and generations `P,G`.

@@ -115,7 +115,7 @@ pub struct MethodSettings {
 impl Default for MethodSettings {
     fn default() -> Self {
         MethodSettings {
-            region: [0.7, 2.2],
+            region: [0.88, 1.22],
             nsga2: Nsga2Settings::default(),
             box_halfwidth: 0.5,
         }
@@ -188,7 +188,20 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
         let functions = self.front.functions;
         let bounds = self.front.control_bounds.clone();
         let (solver, settings) = (self.front.solver, self.front.solver_settings.clone());
-        let mut prob = ScalarizedProblem::new(
+        let failed = |status: Status| ParetoPoint {
+            j1: f64::NAN,
+            j2: f64::NAN,
+            target: [0.0; 2],
+            target_normalized: [0.0; 2],
+            along: 0,
+            controls: start.to_vec(),
+            status,
+            iterations: 0,
+            sample_passes: [0; 3],
+            pushes: 0,
+            time_s: t0.elapsed().as_secs_f64(),
+        };
+        let Ok(mut prob) = ScalarizedProblem::new(
             self.front.objectives,
             functions,
             state.normalization,
@@ -196,16 +209,22 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
             start.to_vec(),
             bounds,
             state.settings.hessian,
-        )
-        .map_err(|e| Error::Simulation(e.0))?;
+        ) else {
+            // the start cannot be simulated
+            self.passes[0] += 1;
+            return Ok(failed(Status::EvaluationError));
+        };
         let warm = WarmStart::primal(prob.start.clone());
         let sol = solver::solve(solver, &settings, &mut prob, Some(&warm), None)?;
         let nu = start.len();
         let u = sol.x[..nu].to_vec();
-        let f = prob.eval.values(&u).map_err(|e| Error::Simulation(e.0))?;
+        let f = prob.eval.values(&u);
         for (a, b) in self.passes.iter_mut().zip(prob.eval.passes) {
             *a += b;
         }
+        let Ok(f) = f else {
+            return Ok(failed(Status::EvaluationError));
+        };
         let norm = state.normalization;
         let target = match kind {
             Scalarization::WeightedSum { w } => w,
@@ -351,16 +370,17 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
             let a = (c / s_det[0]).sqrt();
             state.deterministic.controls.iter().map(|v| a * v).collect()
         };
-        let pa = self.solve(
-            state,
-            Scalarization::EpsilonConstraint { eps: e_lo },
-            &scaled(e_lo),
-        )?;
-        let pb = self.solve(
-            state,
-            Scalarization::EpsilonConstraint { eps: e_hi },
-            &scaled(e_hi),
-        )?;
+        // Each anchor from two starts (scaled and unscaled deterministic controls): the
+        // problem is not convex, keep the better local solution.
+        let u_det = state.deterministic.controls.clone();
+        let anchor = |this: &mut Self, e: f64| -> Result<ParetoPoint, Error> {
+            let kind = Scalarization::EpsilonConstraint { eps: e };
+            let a = this.solve(state, kind, &scaled(e))?;
+            let b = this.solve(state, kind, &u_det)?;
+            Ok(better_of(kind, norm, a, b))
+        };
+        let pa = anchor(self, e_lo)?;
+        let pb = anchor(self, e_hi)?;
         for p in [&pa, &pb] {
             if !p.status.is_success() {
                 return Err(Error::InvalidProblem(format!(
@@ -391,7 +411,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
         } else {
             (0.0, 0.0)
         };
-        let mut out = Vec::with_capacity(n);
+        let mut out: Vec<ParetoPoint> = Vec::with_capacity(n);
         let mut prev: Option<Vec<f64>> = None;
         let mut last = pa.controls.clone();
         for i in 0..n {
@@ -425,10 +445,20 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
                 None => last.clone(),
             };
             let mut p = self.solve(state, kind, &start)?;
-            if !p.status.is_success() {
-                // retry from the last good point without the predictor
+            // A local solver can jump to another basin of this non-convex problem: if the
+            // point is far from its predecessor (more than 3 expected steps in z) or failed,
+            // solve again from the predecessor and keep the better local solution.
+            let far = match out.last() {
+                Some(q) if q.status.is_success() && p.status.is_success() => {
+                    let (a, b) = (norm.apply([p.j1, p.j2]), norm.apply([q.j1, q.j2]));
+                    let dz = ((a[0] - b[0]) / range[0]).hypot((a[1] - b[1]) / range[1]);
+                    dz > 3.0 * std::f64::consts::SQRT_2 / (n - 1) as f64
+                }
+                _ => false,
+            };
+            if far || !p.status.is_success() {
                 let retry = self.solve(state, kind, &last)?;
-                p = retry;
+                p = better_of(kind, norm, p, retry);
             }
             if p.status.is_success() {
                 prev = Some(std::mem::replace(&mut last, p.controls.clone()));
@@ -490,5 +520,41 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
             })
             .collect();
         Ok(pts)
+    }
+}
+
+/// The better of two local solutions of one scalarization: successful first, then by the
+/// scalarized value (weighted sum `w·s`, epsilon-constraint `s₂` if `s₁ ≤ ε`, NBI the
+/// largest `t = (s − b)·n/|n|²`).
+fn better_of(
+    kind: Scalarization,
+    norm: super::Normalization,
+    a: ParetoPoint,
+    b: ParetoPoint,
+) -> ParetoPoint {
+    let value = |p: &ParetoPoint| -> f64 {
+        if !p.status.is_success() {
+            return f64::INFINITY;
+        }
+        let s = norm.apply([p.j1, p.j2]);
+        match kind {
+            Scalarization::WeightedSum { w } => w[0] * s[0] + w[1] * s[1],
+            Scalarization::EpsilonConstraint { eps } => {
+                if s[0] <= eps + 1e-6 * eps.abs().max(1.0) {
+                    s[1]
+                } else {
+                    f64::INFINITY
+                }
+            }
+            Scalarization::Nbi { base, normal } => {
+                let nn = normal[0] * normal[0] + normal[1] * normal[1];
+                -((s[0] - base[0]) * normal[0] + (s[1] - base[1]) * normal[1]) / nn
+            }
+        }
+    };
+    if value(&b) < value(&a) {
+        b
+    } else {
+        a
     }
 }

@@ -1,0 +1,242 @@
+//! Front methods, quality indicators and the second mechanical system (the cart-pole).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use dmoc::dmoc::{solve_ocp, DmocProblem};
+use dmoc::mechanics::cart_pole::CartPole;
+use dmoc::mechanics::ConfigurationTask;
+use dmoc::moo::indicators::{dominates, non_dominated};
+use dmoc::moo::scalarize::{Scalarization, ScalarizedProblem};
+use dmoc::moo::{
+    pareto_front_with, samples_of, FrontMethod, FrontState, HessianChoice, Normalization,
+    SampledObjectives, PAPER_OBJECTIVES,
+};
+use dmoc::nlp::{check_derivatives, CheckOptions, Nlp, Status};
+use dmoc::problem_file::ProblemFile;
+use dmoc::solver::{SolverKind, SolverSettings};
+use dmoc::vi::VariationalIntegrator;
+
+const CART_POLE: &str = include_str!("../problems/cart_pole.toml");
+
+fn cart_pole() -> ProblemFile {
+    ProblemFile::parse(CART_POLE, "problems/cart_pole.toml").unwrap()
+}
+
+fn coarse_arm(nodes: usize, points: usize) -> ProblemFile {
+    let mut pf = ProblemFile::builtin();
+    for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
+        p.nodes = nodes;
+    }
+    pf.pareto.as_mut().unwrap().points = points;
+    pf
+}
+
+fn lcg(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
+fn dmoc_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_dmoc"))
+}
+
+fn tmp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dmoc-fronts-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn cart_pole_transcription_passes_the_derivative_checker() {
+    let pf = cart_pole();
+    let sys = CartPole { g: 9.81 };
+    let task = pf.ocp.configuration_task();
+    let mut nlp = DmocProblem::new(&sys, &task, pf.ocp_spec().unwrap()).unwrap();
+    assert_eq!(nlp.num_variables(), 2 * 41 + 40);
+    let n = nlp.num_variables();
+    let mut x0 = vec![0.0; n];
+    nlp.initial_point(&mut x0);
+    let mut state = 5u64;
+    for seed in 0..3 {
+        let x: Vec<f64> = x0
+            .iter()
+            .map(|v| v + (0.3 + seed as f64) * lcg(&mut state))
+            .collect();
+        let opts = CheckOptions {
+            seed,
+            ..Default::default()
+        };
+        let r = check_derivatives(&mut nlp, Some(&x), &opts).unwrap();
+        assert!(r.passed(), "point {seed}: {r}");
+        assert!(r.hessian.is_some() && r.jacobian.is_some());
+    }
+}
+
+#[test]
+fn scalarized_problems_pass_the_derivative_checker_on_the_cart_pole() {
+    let pf = cart_pole();
+    let sys = CartPole { g: 9.81 };
+    let task: ConfigurationTask<2> = pf.ocp.configuration_task();
+    let spec = pf.ocp_spec().unwrap();
+    let samples = samples_of(&pf);
+    assert_eq!(samples.len(), 11);
+    let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let integ =
+        VariationalIntegrator::new(&sys, spec.t_final / spec.intervals as f64, pf.ocp.newton);
+    let mut obj =
+        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+    let norm = Normalization {
+        offset: [0.0; 2],
+        scale: [50.0, 0.5],
+    };
+    let mut state = 11u64;
+    let u: Vec<f64> = det
+        .controls_flat()
+        .iter()
+        .map(|v| v + 0.5 * lcg(&mut state))
+        .collect();
+    for kind in [
+        Scalarization::WeightedSum { w: [0.3, 0.7] },
+        Scalarization::EpsilonConstraint { eps: 1.0 },
+        Scalarization::Nbi {
+            base: [0.8, 1.2],
+            normal: [-0.5, -0.7],
+        },
+    ] {
+        let mut p = ScalarizedProblem::new(
+            &mut obj,
+            PAPER_OBJECTIVES,
+            norm,
+            kind,
+            u.clone(),
+            None,
+            HessianChoice::GaussNewton,
+        )
+        .unwrap();
+        let mut x = p.start.clone();
+        if let Scalarization::Nbi { .. } = kind {
+            *x.last_mut().unwrap() += 0.3;
+        }
+        // Gradient and Jacobian are exact; the Hessian is Gauss-Newton (not checked).
+        let opts = CheckOptions {
+            hessian: false,
+            ..Default::default()
+        };
+        let r = check_derivatives(&mut p, Some(&x), &opts).unwrap();
+        assert!(r.passed(), "{kind:?}: {r}");
+    }
+}
+
+#[test]
+fn cart_pole_ocp_and_fronts_run_from_the_command_line() {
+    let out = Command::new(dmoc_bin())
+        .args(["ocp", "problems/cart_pole.toml", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "optimal");
+    assert!(v["max_violation"].as_f64().unwrap() < 1e-9);
+    let tip: Vec<f64> = serde_json::from_value(v["tip_final"].clone()).unwrap();
+    // pole tip upright over the cart at x = 0, at rest
+    assert!(tip[0].abs() < 1e-8 && (tip[1] - 1.0).abs() < 1e-8, "{tip:?}");
+    assert!(tip[2].abs() < 1e-8 && tip[3].abs() < 1e-8, "{tip:?}");
+    assert_eq!(v["controls"][0].as_array().unwrap().len(), 1);
+    for method in ["reference-point", "nbi"] {
+        let dir = tmp_dir(method);
+        let out = Command::new(dmoc_bin())
+            .args(["pareto", "problems/cart_pole.toml", "--points", "5"])
+            .args(["--method", method, "--out"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{method}: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let state: FrontState = dmoc::report::read_front_json(&dir.join("front.json")).unwrap();
+        assert_eq!(state.samples, 11);
+        assert!(state.points.len() >= 4, "{method}: {}", state.points.len());
+        let q = state.quality.as_ref().expect("quality in front.json");
+        assert_eq!(q.method.as_str(), method);
+        assert!(q.indicators.hypervolume > 0.0);
+        // the deterministic solution is not Pareto optimal here either
+        let det = [state.deterministic.j1, state.deterministic.j2];
+        assert!(state.points.iter().any(|p| dominates([p.j1, p.j2], det)));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// Piecewise-linear interpolation of a front (sorted by J1) at `x`, `None` outside.
+fn interpolate(front: &[[f64; 2]], x: f64) -> Option<f64> {
+    front.windows(2).find_map(|w| {
+        (w[0][0] <= x && x <= w[1][0])
+            .then(|| w[0][1] + (x - w[0][0]) / (w[1][0] - w[0][0]) * (w[1][1] - w[0][1]))
+    })
+}
+
+#[test]
+fn every_method_returns_non_dominated_points_and_nbi_agrees_with_the_reference_points() {
+    let mut pf = coarse_arm(4, 9);
+    let mut ms = pf.methods.clone().unwrap_or_default();
+    ms.nsga2.population = 24;
+    ms.nsga2.generations = 15;
+    pf.methods = Some(ms);
+    let settings = SolverSettings::default();
+    let mut fronts = Vec::new();
+    for &m in FrontMethod::ALL {
+        let s = pareto_front_with(&pf, m, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+        let pts: Vec<[f64; 2]> = s
+            .points
+            .iter()
+            .map(|p| s.normalization.apply([p.j1, p.j2]))
+            .collect();
+        assert!(pts.len() >= 3, "{m}: {} points", pts.len());
+        assert_eq!(non_dominated(&pts).len(), pts.len(), "{m}: dominated points");
+        assert!(s.points.iter().all(|p| p.status.is_success() || p.status == Status::Optimal));
+        let q = s.quality.as_ref().unwrap();
+        assert_eq!(q.method, m);
+        assert!(q.evaluations > 0 && q.indicators.hypervolume > 0.0);
+        fronts.push((m, pts));
+    }
+    // Gradient-based methods find (locally) Pareto-optimal points: none of them is dominated
+    // by a point of another gradient-based method beyond the solver tolerance.
+    let gradient_based: Vec<_> = fronts
+        .iter()
+        .filter(|(m, _)| *m != FrontMethod::Nsga2)
+        .collect();
+    for (ma, a) in &gradient_based {
+        for (mb, b) in &gradient_based {
+            for p in b.iter() {
+                let shifted = [p[0] - 1e-5, p[1] - 1e-5];
+                assert!(
+                    !a.iter().any(|q| dominates(*q, shifted)),
+                    "a {mb} point {p:?} is dominated by a {ma} point"
+                );
+            }
+        }
+    }
+    // NBI and reference points lie on the same curve where both apply.
+    let mut refp = fronts[0].1.clone();
+    refp.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let nbi = &fronts[3].1;
+    assert_eq!(fronts[3].0, FrontMethod::Nbi);
+    let mut compared = 0;
+    for p in nbi {
+        if let Some(y) = interpolate(&refp, p[0]) {
+            compared += 1;
+            // tolerance: solver tolerance plus the chord error of the interpolation
+            assert!(
+                (p[1] - y).abs() < 1e-3 + 2e-3 * y,
+                "NBI point {p:?} vs reference-point front {y}"
+            );
+            eprintln!("NBI {p:?} reference front {y} difference {:e}", p[1] - y);
+        }
+    }
+    assert!(compared >= 3, "only {compared} NBI points inside the reference front");
+}
