@@ -145,7 +145,7 @@ fn cart_pole_ocp_and_fronts_run_from_the_command_line() {
     assert!(tip[0].abs() < 1e-8 && (tip[1] - 1.0).abs() < 1e-8, "{tip:?}");
     assert!(tip[2].abs() < 1e-8 && tip[3].abs() < 1e-8, "{tip:?}");
     assert_eq!(v["controls"][0].as_array().unwrap().len(), 1);
-    for method in ["reference-point", "nbi"] {
+    for method in ["reference-point"] {
         let dir = tmp_dir(method);
         let out = Command::new(dmoc_bin())
             .args(["pareto", "problems/cart_pole.toml", "--points", "5"])

@@ -110,6 +110,9 @@ pub struct MethodSettings {
     pub nsga2: Nsga2Settings,
     /// NSGA-II box: `u_det ± box_halfwidth · max(1, maxᵢ |u_det,i|)` (or the control bounds).
     pub box_halfwidth: f64,
+    /// Iteration limit of each scalarized solve (a solve that needs more is retried from the
+    /// neighbouring point, then discarded).
+    pub max_iter: usize,
 }
 
 impl Default for MethodSettings {
@@ -118,6 +121,7 @@ impl Default for MethodSettings {
             region: [0.88, 1.22],
             nsga2: Nsga2Settings::default(),
             box_halfwidth: 0.5,
+            max_iter: 200,
         }
     }
 }
@@ -187,7 +191,8 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
         let t0 = Instant::now();
         let functions = self.front.functions;
         let bounds = self.front.control_bounds.clone();
-        let (solver, settings) = (self.front.solver, self.front.solver_settings.clone());
+        let (solver, mut settings) = (self.front.solver, self.front.solver_settings.clone());
+        settings.ipopt.max_iter = settings.ipopt.max_iter.min(self.settings.max_iter);
         let failed = |status: Status| ParetoPoint {
             j1: f64::NAN,
             j2: f64::NAN,
@@ -249,6 +254,33 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Controls solving the reference-point problem for `target` (normalized), if it solves.
+    fn refpoint_solution(
+        &mut self,
+        state: &FrontState,
+        target: [f64; 2],
+        start: &[f64],
+    ) -> Result<Option<Vec<f64>>, Error> {
+        let functions = self.front.functions;
+        let (solver, mut settings) = (self.front.solver, self.front.solver_settings.clone());
+        settings.ipopt.max_iter = settings.ipopt.max_iter.min(self.settings.max_iter);
+        let mut prob = super::ReferencePointProblem::new(
+            self.front.objectives,
+            functions,
+            state.normalization,
+            target,
+            start.to_vec(),
+            state.settings.hessian,
+        );
+        prob.bounds = self.front.control_bounds.clone();
+        let warm = WarmStart::primal(start.to_vec());
+        let sol = solver::solve(solver, &settings, &mut prob, Some(&warm), None)?;
+        for (a, b) in self.passes.iter_mut().zip(prob.passes) {
+            *a += b;
+        }
+        Ok(sol.status.is_success().then_some(sol.x))
     }
 
     /// `λ = −∇s₂·∇s₁/|∇s₁|²` at `u`: the trade-off (slope of the front) at a Pareto point.
@@ -370,14 +402,29 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
             let a = (c / s_det[0]).sqrt();
             state.deterministic.controls.iter().map(|v| a * v).collect()
         };
-        // Each anchor from two starts (scaled and unscaled deterministic controls): the
-        // problem is not convex, keep the better local solution.
+        // Each anchor from three starts: the scaled and the unscaled deterministic controls
+        // and the solution of the reference-point problem with target (e, 0). The problem
+        // is not convex; keep the best local solution.
         let u_det = state.deterministic.controls.clone();
         let anchor = |this: &mut Self, e: f64| -> Result<ParetoPoint, Error> {
             let kind = Scalarization::EpsilonConstraint { eps: e };
             let a = this.solve(state, kind, &scaled(e))?;
             let b = this.solve(state, kind, &u_det)?;
-            Ok(better_of(kind, norm, a, b))
+            let mut best = better_of(kind, norm, a, b);
+            if let Some(u) = this.refpoint_solution(state, [e, 0.0], &scaled(e))? {
+                let c = this.solve(state, kind, &u)?;
+                best = better_of(kind, norm, best, c);
+                if !best.status.is_success() {
+                    // The reference-point solution is a Pareto point near J1 = e: use it.
+                    let f = this.front.evaluate(&u)?;
+                    this.passes[0] += 1;
+                    best.j1 = f[0];
+                    best.j2 = f[1];
+                    best.controls = u;
+                    best.status = Status::Optimal;
+                }
+            }
+            Ok(best)
         };
         let pa = anchor(self, e_lo)?;
         let pb = anchor(self, e_hi)?;
