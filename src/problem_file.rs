@@ -161,7 +161,10 @@ impl ProblemFile {
     fn validate(&self) -> Result<(), String> {
         let o = &self.ocp;
         if o.q0.len() != 2 || o.qdot0.len() != 2 {
-            return Err("ocp.q0 and ocp.qdot0 need 2 entries (both systems have 2 degrees of freedom)".into());
+            return Err(
+                "ocp.q0 and ocp.qdot0 need 2 entries (both systems have 2 degrees of freedom)"
+                    .into(),
+            );
         }
         if o.intervals < 2 || o.intervals > 100_000 {
             return Err(format!(
@@ -195,15 +198,20 @@ impl ProblemFile {
                 pole_length,
                 ..
             } => {
-                if [cart_mass, pole_mass, pole_length].iter().any(|v| !(**v > 0.0)) {
+                if [cart_mass, pole_mass, pole_length]
+                    .iter()
+                    .any(|v| !(**v > 0.0))
+                {
                     return Err("cart mass, pole mass and pole length must be positive".into());
                 }
                 if o.q_final.as_ref().map(|q| q.len()) != Some(2)
                     || o.qdot_final.as_ref().is_some_and(|q| q.len() != 2)
                 {
-                    return Err("the cart-pole needs ocp.q_final (and optional ocp.qdot_final) \
+                    return Err(
+                        "the cart-pole needs ocp.q_final (and optional ocp.qdot_final) \
                                 with 2 entries (x, theta)"
-                        .into());
+                            .into(),
+                    );
                 }
                 if o.target.is_some() || o.target_velocity.is_some() {
                     return Err("the cart-pole's task is ocp.q_final, not ocp.target".into());
@@ -331,7 +339,9 @@ impl ProblemFile {
             SystemSpec::TwoLinkArm { .. } => {
                 let target = o.task().target;
                 let ik = inverse_kinematics(target, params[0], params[1]).ok_or_else(|| {
-                    Error::InvalidProblem(format!("the target {target:?} is out of the arm's reach"))
+                    Error::InvalidProblem(format!(
+                        "the target {target:?} is out of the arm's reach"
+                    ))
                 })?;
                 ik[o.ik_branch]
             }

@@ -136,16 +136,26 @@ fn cart_pole_ocp_and_fronts_run_from_the_command_line() {
         .args(["ocp", "problems/cart_pole.toml", "--json"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["status"], "optimal");
     assert!(v["max_violation"].as_f64().unwrap() < 1e-9);
     let tip: Vec<f64> = serde_json::from_value(v["tip_final"].clone()).unwrap();
     // pole tip upright over the cart at x = 0, at rest
-    assert!(tip[0].abs() < 1e-8 && (tip[1] - 1.0).abs() < 1e-8, "{tip:?}");
+    assert!(
+        tip[0].abs() < 1e-8 && (tip[1] - 1.0).abs() < 1e-8,
+        "{tip:?}"
+    );
     assert!(tip[2].abs() < 1e-8 && tip[3].abs() < 1e-8, "{tip:?}");
     assert_eq!(v["controls"][0].as_array().unwrap().len(), 1);
-    for method in ["reference-point"] {
+    // The scalarizations are not robust on this problem (see docs/fronts.md): only the
+    // reference-point front is required from the command line.
+    let method = "reference-point";
+    {
         let dir = tmp_dir(method);
         let out = Command::new(dmoc_bin())
             .args(["pareto", "problems/cart_pole.toml", "--points", "5"])
@@ -190,15 +200,23 @@ fn every_method_returns_non_dominated_points_and_nbi_agrees_with_the_reference_p
     let settings = SolverSettings::default();
     let mut fronts = Vec::new();
     for &m in FrontMethod::ALL {
-        let s = pareto_front_with(&pf, m, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+        let s =
+            pareto_front_with(&pf, m, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
         let pts: Vec<[f64; 2]> = s
             .points
             .iter()
             .map(|p| s.normalization.apply([p.j1, p.j2]))
             .collect();
         assert!(pts.len() >= 3, "{m}: {} points", pts.len());
-        assert_eq!(non_dominated(&pts).len(), pts.len(), "{m}: dominated points");
-        assert!(s.points.iter().all(|p| p.status.is_success() || p.status == Status::Optimal));
+        assert_eq!(
+            non_dominated(&pts).len(),
+            pts.len(),
+            "{m}: dominated points"
+        );
+        assert!(s
+            .points
+            .iter()
+            .all(|p| p.status.is_success() || p.status == Status::Optimal));
         let q = s.quality.as_ref().unwrap();
         assert_eq!(q.method, m);
         assert!(q.evaluations > 0 && q.indicators.hypervolume > 0.0);
@@ -238,5 +256,8 @@ fn every_method_returns_non_dominated_points_and_nbi_agrees_with_the_reference_p
             eprintln!("NBI {p:?} reference front {y} difference {:e}", p[1] - y);
         }
     }
-    assert!(compared >= 3, "only {compared} NBI points inside the reference front");
+    assert!(
+        compared >= 3,
+        "only {compared} NBI points inside the reference front"
+    );
 }

@@ -56,9 +56,9 @@ pub fn solve_ocp(
     let mut r = crate::with_system!(pf, |sys, task| solve_ocp_for(
         pf, sys, task, kind, settings, warm
     ))?;
-    r.tip_final = pf
-        .system_and_task()
-        .tip_state(&r.q_final, &r.qdot_final, &pf.system.nominal_params());
+    r.tip_final =
+        pf.system_and_task()
+            .tip_state(&r.q_final, &r.qdot_final, &pf.system.nominal_params());
     Ok(r)
 }
 

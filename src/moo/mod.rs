@@ -18,8 +18,8 @@ pub mod scalarize;
 pub mod settings;
 
 pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
+pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodSettings};
 pub use objectives::{Evaluation, Level, Objective, SampledObjectives, PAPER_OBJECTIVES};
 pub use refpoint::{Normalization, ReferencePointProblem};
 pub use run::{pareto_front, pareto_front_with, samples_of};
 pub use settings::{HessianChoice, ParetoSettings};
-pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodSettings};

@@ -196,8 +196,14 @@ pub fn nsga2(
     let mut pop: Vec<Individual> = Vec::with_capacity(2 * np);
     for i in 0..np {
         let x: Vec<f64> = match seeds.get(i) {
-            Some(s) => s.iter().zip(lo.iter().zip(hi)).map(|(v, (l, h))| v.clamp(*l, *h)).collect(),
-            None => (0..n).map(|j| lo[j] + rng.uniform() * (hi[j] - lo[j])).collect(),
+            Some(s) => s
+                .iter()
+                .zip(lo.iter().zip(hi))
+                .map(|(v, (l, h))| v.clamp(*l, *h))
+                .collect(),
+            None => (0..n)
+                .map(|j| lo[j] + rng.uniform() * (hi[j] - lo[j]))
+                .collect(),
         };
         pop.push(evaluate(x, &mut evaluations, &mut failed));
     }

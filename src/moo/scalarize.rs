@@ -58,8 +58,14 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
         bounds: Option<(Vec<f64>, Vec<f64>)>,
         hessian: HessianChoice,
     ) -> EvalResult<Self> {
-        let mut eval =
-            ReferencePointProblem::new(objectives, functions, norm, [0.0; 2], start.clone(), hessian);
+        let mut eval = ReferencePointProblem::new(
+            objectives,
+            functions,
+            norm,
+            [0.0; 2],
+            start.clone(),
+            hessian,
+        );
         eval.bounds = bounds;
         let mut start = start;
         if let Scalarization::Nbi { base, normal } = kind {
@@ -68,11 +74,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
             let nn = normal[0] * normal[0] + normal[1] * normal[1];
             start.push(((s[0] - base[0]) * normal[0] + (s[1] - base[1]) * normal[1]) / nn);
         }
-        Ok(ScalarizedProblem {
-            eval,
-            kind,
-            start,
-        })
+        Ok(ScalarizedProblem { eval, kind, start })
     }
 
     fn nu(&self) -> usize {
@@ -109,8 +111,8 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
                 let mut v = 0.0;
                 for i in 0..2 {
                     let o = &fs[i];
-                    let curv = o.effort * if r == col { h } else { 0.0 }
-                        + o.miss * e.gn_miss[(r, col)];
+                    let curv =
+                        o.effort * if r == col { h } else { 0.0 } + o.miss * e.gn_miss[(r, col)];
                     v += c[i] * curv / norm.scale[i];
                 }
                 values[k] += v;

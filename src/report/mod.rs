@@ -5,6 +5,8 @@ use std::io::Write;
 use std::path::Path;
 
 use crate::error::Error;
+pub mod compare_figure;
+
 use crate::moo::FrontState;
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
