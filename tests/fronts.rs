@@ -158,7 +158,7 @@ fn cart_pole_ocp_and_fronts_run_from_the_command_line() {
     {
         let dir = tmp_dir(method);
         let out = Command::new(dmoc_bin())
-            .args(["pareto", "problems/cart_pole.toml", "--points", "5"])
+            .args(["pareto", "problems/cart_pole.toml", "--points", "6"])
             .args(["--method", method, "--out"])
             .arg(&dir)
             .output()

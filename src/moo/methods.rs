@@ -110,8 +110,8 @@ pub struct MethodSettings {
     pub nsga2: Nsga2Settings,
     /// NSGA-II box: `u_det ± box_halfwidth · max(1, maxᵢ |u_det,i|)` (or the control bounds).
     pub box_halfwidth: f64,
-    /// Iteration limit of each scalarized solve (a solve that needs more is retried from the
-    /// neighbouring point, then discarded).
+    /// Iteration limit of each scalarized solve along the front (a solve that needs more is
+    /// retried from the neighbouring point, then discarded); the anchors are not limited.
     pub max_iter: usize,
 }
 
@@ -187,12 +187,15 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
         state: &FrontState,
         kind: Scalarization,
         start: &[f64],
+        capped: bool,
     ) -> Result<ParetoPoint, Error> {
         let t0 = Instant::now();
         let functions = self.front.functions;
         let bounds = self.front.control_bounds.clone();
         let (solver, mut settings) = (self.front.solver, self.front.solver_settings.clone());
-        settings.ipopt.max_iter = settings.ipopt.max_iter.min(self.settings.max_iter);
+        if capped {
+            settings.ipopt.max_iter = settings.ipopt.max_iter.min(self.settings.max_iter);
+        }
         let failed = |status: Status| ParetoPoint {
             j1: f64::NAN,
             j2: f64::NAN,
@@ -408,11 +411,11 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
         let u_det = state.deterministic.controls.clone();
         let anchor = |this: &mut Self, e: f64| -> Result<ParetoPoint, Error> {
             let kind = Scalarization::EpsilonConstraint { eps: e };
-            let a = this.solve(state, kind, &scaled(e))?;
-            let b = this.solve(state, kind, &u_det)?;
+            let a = this.solve(state, kind, &scaled(e), false)?;
+            let b = this.solve(state, kind, &u_det, false)?;
             let mut best = better_of(kind, norm, a, b);
             if let Some(u) = this.refpoint_solution(state, [e, 0.0], &scaled(e))? {
-                let c = this.solve(state, kind, &u)?;
+                let c = this.solve(state, kind, &u, false)?;
                 best = better_of(kind, norm, best, c);
                 if !best.status.is_success() {
                     // The reference-point solution is a Pareto point near J1 = e: use it.
@@ -491,7 +494,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
                 Some(p) => last.iter().zip(p).map(|(a, b)| 2.0 * a - b).collect(),
                 None => last.clone(),
             };
-            let mut p = self.solve(state, kind, &start)?;
+            let mut p = self.solve(state, kind, &start, true)?;
             // A local solver can jump to another basin of this non-convex problem: if the
             // point is far from its predecessor (more than 3 expected steps in z) or failed,
             // solve again from the predecessor and keep the better local solution.
@@ -504,7 +507,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
                 _ => false,
             };
             if far || !p.status.is_success() {
-                let retry = self.solve(state, kind, &last)?;
+                let retry = self.solve(state, kind, &last, true)?;
                 p = better_of(kind, norm, p, retry);
             }
             if p.status.is_success() {
