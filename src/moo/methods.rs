@@ -4,7 +4,7 @@
 //!
 //! The three classical scalarizations compute the part of the front inside a **region**
 //! `Ĵ₁ ∈ [e_lo, e_hi] · Ĵ₁(u_det)` (the problem's own individual minima are useless here:
-//! `min Ĵ₁` is `u = 0`, whose miss is about 10⁵ times the deterministic one). The region's
+//! `min Ĵ₁` is `u = 0`, whose miss is about 400 times the deterministic one on the arm). The region's
 //! **anchors** are its individual minima, by two epsilon-constraint solves
 //! (`A = argmin s₂ s.t. s₁ ≤ e_lo`, `B = argmin s₂ s.t. s₁ ≤ e_hi`); with them the objectives
 //! are scaled once more, `z = (s − U)/R`, `U = (s₁(A), s₂(B))` (utopia), `R = (s₁(B) − s₁(A),
