@@ -28,7 +28,7 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 fn eval_times(pf: &ProblemFile, u: &[f64], reps: usize) -> [f64; 3] {
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link().unwrap();
     let task = pf.ocp.task();
     let spec = pf.ocp_spec().unwrap();
     let samples = samples_of(pf);

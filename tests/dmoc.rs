@@ -9,7 +9,7 @@ use dmoc::vi::{Trajectory, VariationalIntegrator};
 #[test]
 fn paper_dimensions() {
     let pf = ProblemFile::builtin();
-    let (arm, task) = (pf.system.two_link(), pf.ocp.task());
+    let (arm, task) = (pf.system.two_link().unwrap(), pf.ocp.task());
     let nlp = DmocProblem::new(&arm, &task, pf.ocp_spec().unwrap()).unwrap();
     assert_eq!(nlp.num_variables(), 78);
     assert_eq!(nlp.num_constraints(), 44);
@@ -18,7 +18,7 @@ fn paper_dimensions() {
 #[test]
 fn derivatives_pass_the_checker_at_random_points() {
     let pf = ProblemFile::builtin();
-    let (arm, task) = (pf.system.two_link(), pf.ocp.task());
+    let (arm, task) = (pf.system.two_link().unwrap(), pf.ocp.task());
     let mut nlp = DmocProblem::new(&arm, &task, pf.ocp_spec().unwrap()).unwrap();
     let n = nlp.num_variables();
     let mut x0 = vec![0.0; n];
@@ -57,7 +57,7 @@ fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
     assert!(r.tip_final[2].abs() < 1e-8 && r.tip_final[3].abs() < 1e-8);
     assert!(r.j1 > 1.0 && r.j1 < 1e3, "J1 = {}", r.j1);
     // Replay the controls through the integrator.
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link().unwrap();
     let spec = pf.ocp_spec().unwrap();
     let integ =
         VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);

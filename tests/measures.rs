@@ -28,7 +28,7 @@ fn lcg(state: &mut u64) -> f64 {
 #[test]
 fn adjoint_gradients_of_the_new_measures_match_central_differences() {
     let pf = gauss3();
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link().unwrap();
     let task = pf.ocp.task();
     let spec = pf.ocp_spec().unwrap();
     let samples = samples_of(&pf);
@@ -111,7 +111,7 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
         ..pareto.clone()
     });
     let ey = {
-        let arm = pf.system.two_link();
+        let arm = pf.system.two_link().unwrap();
         let task = pf.ocp.task();
         let spec = pf.ocp_spec().unwrap();
         let samples = samples_of(&pf);

@@ -29,7 +29,7 @@ fn lcg(state: &mut u64) -> f64 {
 #[test]
 fn adjoint_gradient_of_the_expected_miss_matches_central_differences() {
     let pf = coarse(6);
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link().unwrap();
     let task = pf.ocp.task();
     let spec = pf.ocp_spec().unwrap();
     let samples = samples_of(&pf);
@@ -85,7 +85,7 @@ fn adjoint_gradient_of_the_expected_miss_matches_central_differences() {
 #[test]
 fn failing_samples_fail_the_evaluation_cleanly() {
     let pf = coarse(3);
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link().unwrap();
     let task = pf.ocp.task();
     let spec = pf.ocp_spec().unwrap();
     let samples = samples_of(&pf);
@@ -153,7 +153,7 @@ fn front_reproduces_the_papers_qualitative_results() {
         .fold((f64::MAX, 0.0f64), |(l, h), g| (l.min(*g), h.max(*g)));
     assert!(hi < 2.0 * lo, "uneven spacing {gaps:?}");
     // The cloud of final states contracts along the front (towards more effort).
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link().unwrap();
     let task = pf.ocp.task();
     let spec = pf.ocp_spec().unwrap();
     let samples = samples_of(&pf);

@@ -44,7 +44,7 @@ fn j2_and_gradient(
     samples: &Samples,
     u: &[f64],
 ) -> anyhow::Result<(f64, Vec<f64>, f64)> {
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link()?;
     let task = pf.ocp.task();
     let spec = pf.ocp_spec()?;
     let integ =

@@ -250,7 +250,7 @@ pub fn chance_constrained(
         beta: 1.0 - alpha,
         smoothing: 0.01 * t2,
     };
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link()?;
     let task = pf.ocp.task();
     let spec = pf.ocp_spec()?;
     let samples = samples_of(pf);

@@ -189,7 +189,7 @@ pub fn write_all(pf: &ProblemFile, state: &FrontState, out: &Path) -> Result<Vec
     }
     let marked = marked_points(state)
         .ok_or_else(|| Error::InvalidProblem("the front has no points to plot".into()))?;
-    let arm = pf.system.two_link();
+    let arm = pf.system.two_link()?;
     let task = pf.ocp.task();
     let spec = pf.ocp_spec()?;
     let h = spec.t_final / spec.intervals as f64;
