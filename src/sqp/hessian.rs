@@ -36,6 +36,12 @@ const PIVOT_REL: f64 = 1e-10;
 const TAU_MIN: f64 = 1e-8;
 /// Growth factor of the identity shift between attempts.
 const TAU_GROWTH: f64 = 4.0;
+/// Number of augmentation factors `ρ` tried.
+const RHO_STEPS: usize = 6;
+/// Largest `ρ·max(A_𝒜A_𝒜ᵀ)ᵢᵢ/τ` of the combined shift.
+const COND_MAX: f64 = 1e10;
+/// Growth factor of `ρ` between attempts.
+const RHO_GROWTH: f64 = 1e2;
 
 /// In-place Cholesky of the symmetric `a` (lower triangle read and overwritten by `L`, upper
 /// triangle zeroed). `false` when a pivot falls below `min_pivot`. Left-looking and column
@@ -81,6 +87,26 @@ pub enum Shift {
     Augmented(f64),
     /// `W + τI`.
     Identity(f64),
+    /// `W + ρ·A_𝒜A_𝒜ᵀ + τI` (`ρ`, `τ`).
+    AugmentedIdentity(f64, f64),
+}
+
+impl Shift {
+    /// The augmentation `ρ` of `A_𝒜A_𝒜ᵀ` (0 for none).
+    pub fn rho(&self) -> f64 {
+        match *self {
+            Shift::Augmented(r) | Shift::AugmentedIdentity(r, _) => r,
+            _ => 0.0,
+        }
+    }
+
+    /// The identity shift `τ` (0 for none).
+    pub fn tau(&self) -> f64 {
+        match *self {
+            Shift::Identity(t) | Shift::AugmentedIdentity(_, t) => t,
+            _ => 0.0,
+        }
+    }
 }
 
 /// Remembers the last shift between iterations.
@@ -109,12 +135,13 @@ impl Regularization {
         let s = (0..n).map(|i| h[(i, i)].abs()).fold(1.0, f64::max);
         let min_pivot = PIVOT_REL * s;
         if self.damping > 0.0 {
-            return self.identity_shift(h, factor, s, self.damping);
+            return self.identity_shift(h, None, factor, s, self.damping);
         }
         factor.copy_from(h);
         if cholesky_in_place(factor, min_pivot) {
             return Some(Shift::None);
         }
+        let mut rho_max = 0.0;
         if let Some(build) = build_aat {
             let amax = if build(aat) {
                 (0..n).map(|i| aat[(i, i)]).fold(0.0, f64::max)
@@ -123,23 +150,30 @@ impl Regularization {
             };
             if amax > 0.0 {
                 let mut rho = s / amax;
-                for _ in 0..6 {
+                for _ in 0..RHO_STEPS {
                     factor.copy_from(h);
                     factor.zip_apply(aat, |f, a| *f += rho * a);
                     if cholesky_in_place(factor, min_pivot) {
                         return Some(Shift::Augmented(rho));
                     }
-                    rho *= 1e2;
+                    rho_max = rho;
+                    rho *= RHO_GROWTH;
                 }
             }
         }
-        self.identity_shift(h, factor, s, 0.0)
+        if rho_max > 0.0 {
+            // W is indefinite on the null space of A_𝒜: shift only as much as that needs,
+            // keeping the augmentation off it (monotone in ρ, so the largest ρ suffices)
+            return self.identity_shift(h, Some((aat, rho_max)), factor, s, 0.0);
+        }
+        self.identity_shift(h, None, factor, s, 0.0)
     }
 
     /// `h + τI` with the smallest workable `τ ≥ floor` of the sequence in the module docs.
     fn identity_shift(
         &mut self,
         h: &DMatrix<f64>,
+        aug: Option<(&DMatrix<f64>, f64)>,
         factor: &mut DMatrix<f64>,
         s: f64,
         floor: f64,
@@ -149,12 +183,22 @@ impl Regularization {
         let mut tau = (TAU_MIN * s).max(self.last_tau / 4.0).max(floor);
         loop {
             factor.copy_from(h);
+            let rho = aug.map_or(0.0, |(aat, rho_max)| {
+                // ρ·max(A_𝒜A_𝒜ᵀ)ᵢᵢ / τ ≤ 1e10 bounds the condition of the shifted matrix
+                let amax = (0..n).map(|i| aat[(i, i)]).fold(0.0, f64::max);
+                let r = rho_max.min(COND_MAX * tau / amax);
+                factor.zip_apply(aat, |f, a| *f += r * a);
+                r
+            });
             for i in 0..n {
                 factor[(i, i)] += tau;
             }
             if cholesky_in_place(factor, min_pivot) {
                 self.last_tau = tau;
-                return Some(Shift::Identity(tau));
+                return Some(match aug {
+                    Some(_) => Shift::AugmentedIdentity(rho, tau),
+                    None => Shift::Identity(tau),
+                });
             }
             if tau > 1e20 * s {
                 return None;
@@ -224,11 +268,18 @@ mod tests {
         };
         let back = &f * f.transpose();
         assert!((back - (&h + &aat * rho)).norm() < 1e-12);
-        // … but not when W is indefinite on that null space
-        let h = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, 1.0]);
+        // … but not when W is indefinite on that null space: then the identity shift only
+        // has to fix the null space (τ ≈ 1 here, not the full-space eigenvalue)
+        let h = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -100.0]);
         let shift = Regularization::default()
             .factor(&h, Some(&mut build), &mut buf, &mut f)
             .unwrap();
-        assert!(matches!(shift, Shift::Identity(_)), "{shift:?}");
+        let Shift::AugmentedIdentity(rho, tau) = shift else {
+            panic!("{shift:?}")
+        };
+        assert!(tau > 1.0 && tau < 4.0 + 1e-6, "{tau}");
+        let back = &f * f.transpose();
+        let shifted = &h + &aat * rho + DMatrix::identity(2, 2) * tau;
+        assert!((back - &shifted).norm() < 1e-9 * shifted.norm());
     }
 }

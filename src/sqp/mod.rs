@@ -569,6 +569,7 @@ impl SqpSolver {
         let mut reg = Regularization::default();
         let mut qp = QpSolver::new(n, m);
         let mut warm_active: Vec<usize> = Vec::with_capacity(n);
+        let mut aug_active: Vec<usize> = Vec::with_capacity(n);
         let mut elastic: Option<Elastic> = None;
 
         // ---- starting point ----
@@ -656,7 +657,7 @@ impl SqpSolver {
                 };
                 let build: Option<hessian::BuildAat<'_>> =
                     if exact { Some(&mut build_aat) } else { None };
-                let Some(shift) = reg.factor(&hmat, build, &mut aat, &mut factor) else {
+                let Some(mut shift) = reg.factor(&hmat, build, &mut aat, &mut factor) else {
                     break (
                         Status::Failure,
                         "the QP Hessian could not be made positive definite".into(),
@@ -672,6 +673,9 @@ impl SqpSolver {
                     cu[i] = bounds.g_upper[i] - g[i];
                 }
                 let viol = l1_violation(&g, &bounds.g_lower, &bounds.g_upper);
+                // the expected active set of the augmentation, for the multiplier correction
+                aug_active.clear();
+                aug_active.extend_from_slice(&warm_active);
                 let qp_status = qp.solve(
                     &QpProblem {
                         hessian_factor: &factor,
@@ -701,6 +705,19 @@ impl SqpSolver {
                     viol_lin = l1_violation(&glin, &bounds.g_lower, &bounds.g_upper);
                     nu = update_penalty(nu, lmax);
                 } else {
+                    // the augmentation is neutral only while the linearized constraints hold:
+                    // the elastic QP relaxes them, so it gets W + τI alone
+                    if shift.rho() > 0.0 {
+                        match reg.factor(&hmat, None, &mut aat, &mut factor) {
+                            Some(s) => shift = s,
+                            None => {
+                                break (
+                                    Status::Failure,
+                                    "the QP Hessian could not be made positive definite".into(),
+                                )
+                            }
+                        }
+                    }
                     let el = elastic.get_or_insert_with(|| Elastic::new(n, m));
                     nu = nu.max(1.0).min(nu_max);
                     loop {
@@ -733,6 +750,32 @@ impl SqpSolver {
                     lam_qp.copy_from_slice(el.qp.lambda());
                     zl.copy_from_slice(&el.qp.z_lower()[..n]);
                     zu.copy_from_slice(&el.qp.z_upper()[..n]);
+                }
+                // With H = W + ρ·A_𝒜A_𝒜ᵀ (+ τI) the QP's stationarity reads
+                // Wd + ∇f + Σᵢ aᵢ(λᵢ + ρ·aᵢᵀd) + … = 0: the multipliers of the model with W
+                // are λᵢ + ρ·aᵢᵀd (without this, ρ·aᵢᵀd = −ρ·gᵢ pollutes λ and so the next W).
+                let rho = shift.rho();
+                if rho > 0.0 {
+                    for i in 0..m {
+                        if bounds.g_lower[i] == bounds.g_upper[i] {
+                            lam_qp[i] += rho * jd[i];
+                        }
+                    }
+                    for &id in &aug_active {
+                        if id < 2 * m {
+                            let i = id % m;
+                            if bounds.g_lower[i] != bounds.g_upper[i] {
+                                lam_qp[i] += rho * jd[i];
+                            }
+                        } else {
+                            let j = (id - 2 * m) % n;
+                            if zl[j] > 0.0 {
+                                zl[j] -= rho * d[j];
+                            } else {
+                                zu[j] += rho * d[j];
+                            }
+                        }
+                    }
                 }
                 have_qp_multipliers = true;
 
@@ -896,10 +939,7 @@ impl SqpSolver {
                         // decay by 4 per iteration
                         if exact {
                             let s_h = (0..n).map(|i| hmat[(i, i)].abs()).fold(1.0, f64::max);
-                            let used = match shift {
-                                hessian::Shift::Identity(t) => t,
-                                _ => 0.0,
-                            };
+                            let used = shift.tau();
                             if last_alpha > 0.0 && last_alpha < 0.1 {
                                 reg.damping = (10.0 * used).max(1e-4 * s_h);
                             } else if last_alpha == 1.0 || last_alpha < 0.0 {
