@@ -105,26 +105,43 @@ fn main() {
     // SQP's exact-Hessian mode does not converge on the DMOC problem from the default guess;
     // its damped BFGS does (the reference-point solves then also use BFGS).
     sqp.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
+    // (solver, settings, Hessian, threads, points): the slow quasi-Newton runs get fewer points.
     let n = if quick { 5 } else { 36 };
-    let runs: Vec<(SolverKind, &SolverSettings, HessianChoice, usize)> = if quick {
-        vec![
-            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 2),
-            (SolverKind::Ipopt, &settings, HessianChoice::QuasiNewton, 2),
-            (SolverKind::Sqp, &sqp, HessianChoice::QuasiNewton, 2),
-        ]
-    } else {
-        vec![
-            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 2),
-            (SolverKind::Ipopt, &settings, HessianChoice::GaussNewton, 1),
-            (SolverKind::Ipopt, &settings, HessianChoice::QuasiNewton, 2),
-            (SolverKind::Sqp, &sqp, HessianChoice::QuasiNewton, 2),
-        ]
-    };
+    let runs: Vec<(SolverKind, &SolverSettings, HessianChoice, usize, usize)> = vec![
+        (
+            SolverKind::Ipopt,
+            &settings,
+            HessianChoice::GaussNewton,
+            2,
+            n,
+        ),
+        (
+            SolverKind::Ipopt,
+            &settings,
+            HessianChoice::GaussNewton,
+            1,
+            n,
+        ),
+        (
+            SolverKind::Ipopt,
+            &settings,
+            HessianChoice::QuasiNewton,
+            2,
+            5,
+        ),
+        (
+            SolverKind::Sqp,
+            &sqp,
+            HessianChoice::QuasiNewton,
+            2,
+            if quick { 5 } else { 9 },
+        ),
+    ];
     let mut fronts = Vec::new();
-    for (kind, s, hessian, threads) in runs {
+    for (kind, s, hessian, threads, points) in runs {
         let mut p = pf.clone();
         let mut ps = p.pareto.clone().unwrap_or_default();
-        ps.points = n;
+        ps.points = points;
         ps.hessian = hessian;
         p.pareto = Some(ps);
         let t = Instant::now();
@@ -154,10 +171,14 @@ fn main() {
     }
     let reference = &fronts[0].2;
     for (kind, hessian, f) in &fronts[1..] {
-        let dev = reference
+        // compare the points found at the same position `along` the walk
+        let dev = f
             .points
             .iter()
-            .zip(&f.points)
+            .filter_map(|b| {
+                let a = reference.points.iter().find(|a| a.along == b.along)?;
+                Some((a, b))
+            })
             .map(|(a, b)| {
                 ((a.j1 - b.j1) / a.j1)
                     .abs()

@@ -13,7 +13,11 @@
 //!    off the null space of the active constraints, which keeps the fast local convergence of
 //!    the exact Hessian when `W` is positive definite on that null space (second-order
 //!    sufficient conditions) but indefinite in the full space;
-//! 3. `H = W + τI` with the smallest `τ` of `τ₀, 4τ₀, 16τ₀, …` that works, where `τ₀ =
+//! 3. `H = W + ρ·A_𝒜A_𝒜ᵀ + τI` (ρ capped at `1e10·τ / maxᵢ(A_𝒜A_𝒜ᵀ)ᵢᵢ` for conditioning):
+//!    when `W` is indefinite on the null space itself, the identity shift then only has to
+//!    fix that null space, not the full space (DMOC: τ ≈ 0.45 instead of 1840). The QP
+//!    multipliers of the expected-active constraints are corrected by `λᵢ += ρ·aᵢᵀd`;
+//! 4. `H = W + τI` (and always in the elastic QP, whose constraints are relaxed) with the smallest `τ` of `τ₀, 4τ₀, 16τ₀, …` that works, where `τ₀ =
 //!    max(τ_min·s, τ_prev/4)` reuses the shift of the previous iteration (`τ_min = 1e-8`),
 //!    so `τ` ends within a factor 4 of the smallest workable shift:
 //!    the classical modified-Newton regularization (Nocedal & Wright, Alg. 3.3), which
