@@ -21,7 +21,8 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::nlp::{Bounds, EvalCounts, IterCallback, Nlp, Solution, Status, WarmStart};
+use crate::nlp::validate::{check_problem, CheckedProblem};
+use crate::nlp::{EvalCounts, IterCallback, Nlp, Solution, Status, WarmStart};
 pub use ffi::OptionValue;
 
 /// Serializes Ipopt solves (MUMPS 3.11.9 keeps global state).
@@ -139,69 +140,16 @@ impl IpoptSolver {
     ) -> Result<Solution, Error> {
         let start = Instant::now();
         let (n, m) = (nlp.num_variables(), nlp.num_constraints());
-        if n == 0 {
-            return Err(Error::InvalidProblem("the problem has no variables".into()));
-        }
         if n > i32::MAX as usize || m > i32::MAX as usize {
             return Err(Error::InvalidProblem("too many variables for Ipopt".into()));
         }
-        let bounds = Bounds::of(nlp);
-        for (i, (&lo, &up)) in bounds.x_lower.iter().zip(&bounds.x_upper).enumerate() {
-            if lo.is_nan() || up.is_nan() || lo > up {
-                return Err(Error::InvalidProblem(format!(
-                    "variable {i} has bounds [{lo}, {up}]"
-                )));
-            }
-        }
-        for (i, (&lo, &up)) in bounds.g_lower.iter().zip(&bounds.g_upper).enumerate() {
-            if lo.is_nan() || up.is_nan() || lo > up {
-                return Err(Error::InvalidProblem(format!(
-                    "constraint {i} has bounds [{lo}, {up}]"
-                )));
-            }
-        }
-        let jac = nlp.jacobian_structure();
-        if jac.nrows != m || jac.ncols != n {
-            return Err(Error::Dimension {
-                what: "Jacobian pattern shape (rows × cols)".into(),
-                expected: m * n,
-                got: jac.nrows * jac.ncols,
-            });
-        }
-        jac.validate("jacobian", false)?;
-        let hess = match self.options.hessian {
-            HessianMode::Exact => nlp.hessian_structure(),
-            HessianMode::LimitedMemory => None,
-        };
-        if let Some(h) = &hess {
-            if h.nrows != n || h.ncols != n {
-                return Err(Error::Dimension {
-                    what: "Hessian pattern shape".into(),
-                    expected: n * n,
-                    got: h.nrows * h.ncols,
-                });
-            }
-            h.validate("hessian", true)?;
-        }
-        let mut x0 = vec![0.0; n];
-        match warm {
-            Some(w) if w.x.len() != n => {
-                return Err(Error::Dimension {
-                    what: "warm-start point".into(),
-                    expected: n,
-                    got: w.x.len(),
-                })
-            }
-            Some(w) => x0.copy_from_slice(&w.x),
-            None => nlp.initial_point(&mut x0),
-        }
-        if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                callback: "initial_point",
-                index: i,
-                value: x0[i],
-            });
-        }
+        let use_hessian = self.options.hessian == HessianMode::Exact;
+        let CheckedProblem {
+            bounds,
+            jacobian: jac,
+            hessian: hess,
+            x0,
+        } = check_problem(nlp, use_hessian, warm)?;
         let has_multipliers = warm.is_some_and(|w| w.constraint_multipliers.is_some());
         let exact_hessian = hess.is_some();
 

@@ -25,6 +25,7 @@ pub mod builder;
 pub mod check;
 pub mod solution;
 pub mod sparsity;
+pub mod validate;
 
 pub use builder::{DenseProblem, DenseProblemBuilder};
 pub use check::{check_derivatives, CheckOptions, DerivativeReport, WorstEntry};

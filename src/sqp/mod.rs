@@ -69,6 +69,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{panic_message, Error};
+use crate::nlp::validate::{check_problem, CheckedProblem};
 use crate::nlp::{Bounds, IterCallback, IterInfo, Nlp, Solution, Status, WarmStart};
 use bfgs::DampedBfgs;
 use eval::Evaluator;
@@ -448,85 +449,23 @@ impl SqpSolver {
                 o.max_dense_variables, o.max_dense_constraints
             )));
         }
-        let bounds = Bounds::of(nlp);
-        for (i, (&lo, &up)) in bounds.x_lower.iter().zip(&bounds.x_upper).enumerate() {
-            if lo.is_nan()
-                || up.is_nan()
-                || lo > up
-                || lo == f64::INFINITY
-                || up == f64::NEG_INFINITY
-            {
-                return Err(Error::InvalidProblem(format!(
-                    "variable {i} has bounds [{lo}, {up}]"
-                )));
-            }
-        }
-        for (i, (&lo, &up)) in bounds.g_lower.iter().zip(&bounds.g_upper).enumerate() {
-            if lo.is_nan()
-                || up.is_nan()
-                || lo > up
-                || lo == f64::INFINITY
-                || up == f64::NEG_INFINITY
-            {
-                return Err(Error::InvalidProblem(format!(
-                    "constraint {i} has bounds [{lo}, {up}]"
-                )));
-            }
-        }
-        let jac = nlp.jacobian_structure();
-        if jac.nrows != m || jac.ncols != n {
-            return Err(Error::Dimension {
-                what: "Jacobian pattern shape (rows × cols)".into(),
-                expected: m * n,
-                got: jac.nrows * jac.ncols,
-            });
-        }
-        jac.validate("jacobian", false)?;
-        let hess = match o.hessian {
-            SqpHessian::Exact => nlp.hessian_structure(),
-            SqpHessian::Bfgs => None,
-        };
-        if let Some(h) = &hess {
-            if h.nrows != n || h.ncols != n {
+        let use_hessian = o.hessian == SqpHessian::Exact;
+        let CheckedProblem {
+            bounds,
+            jacobian: jac,
+            hessian: hess,
+            x0: mut x,
+        } = check_problem(nlp, use_hessian, warm)?;
+        let mut lam = vec![0.0; m];
+        if let Some(l) = warm.and_then(|w| w.constraint_multipliers.as_ref()) {
+            if l.len() != m {
                 return Err(Error::Dimension {
-                    what: "Hessian pattern shape".into(),
-                    expected: n * n,
-                    got: h.nrows * h.ncols,
+                    what: "warm-start constraint multipliers".into(),
+                    expected: m,
+                    got: l.len(),
                 });
             }
-            h.validate("hessian", true)?;
-        }
-        let mut x = vec![0.0; n];
-        let mut lam = vec![0.0; m];
-        match warm {
-            Some(w) if w.x.len() != n => {
-                return Err(Error::Dimension {
-                    what: "warm-start point".into(),
-                    expected: n,
-                    got: w.x.len(),
-                })
-            }
-            Some(w) => {
-                x.copy_from_slice(&w.x);
-                if let Some(l) = &w.constraint_multipliers {
-                    if l.len() != m {
-                        return Err(Error::Dimension {
-                            what: "warm-start constraint multipliers".into(),
-                            expected: m,
-                            got: l.len(),
-                        });
-                    }
-                    lam.copy_from_slice(l);
-                }
-            }
-            None => nlp.initial_point(&mut x),
-        }
-        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                callback: "initial_point",
-                index: i,
-                value: x[i],
-            });
+            lam.copy_from_slice(l);
         }
         if let Some(i) = lam.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite {
