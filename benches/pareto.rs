@@ -10,7 +10,10 @@
 use std::time::Instant;
 
 use dmoc::dmoc::solve_ocp;
-use dmoc::moo::{pareto_front, samples_of, Evaluation, HessianChoice, Level, SampledObjectives};
+use dmoc::moo::{
+    pareto_front, samples_of, Evaluation, HessianChoice, Level, SampledObjectives,
+    UncertainObjectives,
+};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 use dmoc::vi::VariationalIntegrator;

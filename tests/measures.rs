@@ -5,6 +5,7 @@
 use dmoc::dmoc::solve_ocp;
 use dmoc::moo::{
     chance_constrained, pareto_front, samples_of, Evaluation, Level, Measure, SampledObjectives,
+    UncertainObjectives,
 };
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};

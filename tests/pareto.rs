@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use dmoc::dmoc::solve_ocp;
-use dmoc::moo::{pareto_front, samples_of, Evaluation, Level, SampledObjectives};
+use dmoc::moo::{
+    pareto_front, samples_of, Evaluation, Level, SampledObjectives, UncertainObjectives,
+};
 use dmoc::problem_file::ProblemFile;
 use dmoc::report;
 use dmoc::solver::{SolverKind, SolverSettings};

@@ -14,7 +14,9 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use dmoc::dmoc::solve_ocp;
-use dmoc::moo::{pareto_front, samples_of, Evaluation, FrontState, Level, SampledObjectives};
+use dmoc::moo::{
+    pareto_front, samples_of, Evaluation, FrontState, Level, SampledObjectives, UncertainObjectives,
+};
 use dmoc::problem_file::ProblemFile;
 use dmoc::uncertainty::{SampleRule, Samples, UncertaintySpec};
 use dmoc::vi::VariationalIntegrator;

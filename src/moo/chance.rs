@@ -20,19 +20,18 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::measures::Measure;
-use super::objectives::{Evaluation, Level, SampledObjectives};
+use super::objectives::{Evaluation, Level, SampledObjectives, UncertainObjectives};
 use super::run::samples_of;
 use crate::dmoc::solve_ocp;
 use crate::error::Error;
-use crate::mechanics::{LagrangianSystem, Task};
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern, Status, WarmStart};
 use crate::problem_file::ProblemFile;
 use crate::solver::{self, SolverKind, SolverSettings};
 use crate::vi::VariationalIntegrator;
 
 /// `min E(u)` s.t. `M(u) ≤ limit` as an [`Nlp`], the constraint passed as `M/limit ≤ 1`.
-pub struct ChanceProblem<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
-    pub objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+pub struct ChanceProblem<'o> {
+    pub objectives: &'o mut dyn UncertainObjectives,
     pub limit: f64,
     pub start: Vec<f64>,
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
@@ -46,16 +45,12 @@ pub struct ChanceProblem<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     pub passes: usize,
 }
 
-impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ChanceProblem<'o, 'a, S, Tk, N> {
+impl<'o> ChanceProblem<'o> {
     /// The constrained measure is the one `objectives` uses.
-    pub fn new(
-        objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
-        limit: f64,
-        start: Vec<f64>,
-    ) -> Self {
+    pub fn new(objectives: &'o mut dyn UncertainObjectives, limit: f64, start: Vec<f64>) -> Self {
         assert!(limit > 0.0);
         let nu = objectives.num_controls();
-        let ns = objectives.samples.len();
+        let ns = objectives.num_samples();
         ChanceProblem {
             objectives,
             limit,
@@ -86,7 +81,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ChanceProblem<
     }
 }
 
-impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for ChanceProblem<'_, '_, S, Tk, N> {
+impl Nlp for ChanceProblem<'_> {
     fn num_variables(&self) -> usize {
         self.start.len()
     }
@@ -114,11 +109,11 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for ChanceProblem<
     }
     fn objective(&mut self, u: &[f64]) -> EvalResult<f64> {
         // the effort needs no simulation
-        let h = self.objectives.integ.h;
+        let h = self.objectives.step();
         Ok(0.5 * h * u.iter().map(|v| v * v).sum::<f64>())
     }
     fn gradient(&mut self, u: &[f64], grad: &mut [f64]) -> EvalResult {
-        let h = self.objectives.integ.h;
+        let h = self.objectives.step();
         for (g, v) in grad.iter_mut().zip(u) {
             *g = h * v;
         }
@@ -160,7 +155,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for ChanceProblem<
                 .map_err(|e| EvalError(e.to_string()))?;
             self.passes += 1;
         }
-        let h = self.objectives.integ.h;
+        let h = self.objectives.step();
         let n = self.start.len();
         let mut k = 0;
         for r in 0..n {
@@ -270,7 +265,7 @@ pub fn chance_constrained(
     let mut ev = Evaluation::new(nu);
     // (effort, smoothed P, sharp P, mean miss) at a point
     let mut measure_at =
-        |obj: &mut SampledObjectives<_, _, 2>, u: &[f64]| -> Result<[f64; 4], Error> {
+        |obj: &mut dyn UncertainObjectives, u: &[f64]| -> Result<[f64; 4], Error> {
             let mut out = [0.0; 4];
             for (k, m) in [prob_measure, sharp, Measure::Mean].into_iter().enumerate() {
                 obj.set_measure(m);
@@ -286,7 +281,7 @@ pub fn chance_constrained(
         .control_bounds
         .as_ref()
         .map(|(lo, up)| (lo.repeat(spec.intervals), up.repeat(spec.intervals)));
-    let mut stage = |obj: &mut SampledObjectives<_, _, 2>,
+    let mut stage = |obj: &mut dyn UncertainObjectives,
                      measure: Measure,
                      limit: f64,
                      start: Vec<f64>,

@@ -25,9 +25,8 @@ use serde::{Deserialize, Serialize};
 
 use super::objectives::{Objective, PAPER_OBJECTIVES};
 use super::refpoint::{Normalization, ReferencePointProblem};
-use super::{ParetoSettings, SampledObjectives};
+use super::{ParetoSettings, UncertainObjectives};
 use crate::error::Error;
-use crate::mechanics::{LagrangianSystem, Task};
 use crate::nlp::{Status, WarmStart};
 use crate::solver::{self, SolverKind, SolverSettings};
 
@@ -147,17 +146,17 @@ impl FrontState {
 }
 
 /// Runs the reference-point method over a sampled objective.
-pub struct FrontDriver<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
-    pub objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+pub struct FrontDriver<'o> {
+    pub objectives: &'o mut dyn UncertainObjectives,
     pub functions: [Objective; 2],
     pub solver: SolverKind,
     pub solver_settings: SolverSettings,
     pub control_bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 
-impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> FrontDriver<'o, 'a, S, Tk, N> {
+impl<'o> FrontDriver<'o> {
     pub fn new(
-        objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+        objectives: &'o mut dyn UncertainObjectives,
         solver: SolverKind,
         solver_settings: SolverSettings,
     ) -> Self {

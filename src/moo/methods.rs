@@ -37,9 +37,8 @@ use super::indicators::{default_reference_point, non_dominated, FrontIndicators}
 use super::nsga2::{nsga2, Nsga2Settings};
 use super::objectives::Level;
 use super::scalarize::{Scalarization, ScalarizedProblem};
-use super::{FrontDriver, ParetoPoint, SampledObjectives};
+use super::{FrontDriver, ParetoPoint, UncertainObjectives};
 use crate::error::Error;
-use crate::mechanics::{LagrangianSystem, Task};
 use crate::nlp::{Status, WarmStart};
 use crate::solver;
 
@@ -162,14 +161,14 @@ pub fn normalized_points(state: &FrontState) -> Vec<[f64; 2]> {
 }
 
 /// Runs any [`FrontMethod`] over a sampled objective.
-pub struct MethodDriver<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
-    pub front: FrontDriver<'o, 'a, S, Tk, N>,
+pub struct MethodDriver<'o> {
+    pub front: FrontDriver<'o>,
     pub settings: MethodSettings,
     passes: [usize; 3],
 }
 
-impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'o, 'a, S, Tk, N> {
-    pub fn new(front: FrontDriver<'o, 'a, S, Tk, N>, settings: MethodSettings) -> Self {
+impl<'o> MethodDriver<'o> {
+    pub fn new(front: FrontDriver<'o>, settings: MethodSettings) -> Self {
         MethodDriver {
             front,
             settings,
@@ -177,7 +176,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> MethodDriver<'
         }
     }
 
-    fn objectives(&mut self) -> &mut SampledObjectives<'a, S, Tk, N> {
+    fn objectives(&mut self) -> &mut dyn UncertainObjectives {
         self.front.objectives
     }
 

@@ -23,7 +23,9 @@ pub use chance::{chance_constrained, ChanceProblem, ChanceResult, ChanceStage};
 pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
 pub use measures::Measure;
 pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodSettings};
-pub use objectives::{Evaluation, Level, Objective, SampledObjectives, PAPER_OBJECTIVES};
+pub use objectives::{
+    Evaluation, Level, Objective, SampledObjectives, UncertainObjectives, PAPER_OBJECTIVES,
+};
 pub use refpoint::{Normalization, ReferencePointProblem};
 pub use run::{pareto_front, pareto_front_with, samples_of};
 pub use settings::{HessianChoice, ParetoSettings};

@@ -91,6 +91,44 @@ impl Evaluation {
     }
 }
 
+/// The uncertain objectives as the optimizers above see them: controls in, control effort and
+/// the measure of the miss (with derivatives) out. Object safe, so the front methods, the
+/// reference-point and chance problems are written once for every system
+/// ([`SampledObjectives`] implements it for any system, task and dimension).
+pub trait UncertainObjectives: Send {
+    /// Number of control variables `K·m`.
+    fn num_controls(&self) -> usize;
+    /// Number of samples.
+    fn num_samples(&self) -> usize;
+    /// Time step `h` (s): `∇²E = h I`.
+    fn step(&self) -> f64;
+    /// The measure of the miss in use.
+    fn measure(&self) -> Measure;
+    /// Switch the measure of the miss (allocates the per-sample storage once).
+    fn set_measure(&mut self, measure: Measure);
+    /// Evaluate at `u` up to `level` into `out`.
+    fn evaluate(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError>;
+    /// The mean-measure evaluation with the sample weights replaced by `weights ≥ 0`: the value
+    /// `Σ cⱼYⱼ`, its gradient and its Gauss–Newton Hessian `2 Σ cⱼ RⱼᵀRⱼ` (for `cⱼ ≥ 0`
+    /// positive semidefinite). With `cⱼ = ∂M/∂Yⱼ` from [`Self::coefficients`] this is the
+    /// Gauss–Newton-like Hessian of a measure `M` that drops the curvature of `M` in the `Yⱼ`.
+    fn evaluate_weighted(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: &[f64],
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError>;
+    /// `∂M/∂Yⱼ` of the last evaluation at [`Level::Gradient`] with a measure other than the
+    /// mean (empty otherwise).
+    fn coefficients(&self) -> &[f64];
+}
+
 struct Workspace<const N: usize> {
     range: std::ops::Range<usize>,
     traj: Trajectory<N>,
@@ -201,66 +239,6 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
     pub fn with_measure(mut self, measure: Measure) -> Self {
         self.set_measure(measure);
         self
-    }
-
-    /// Switch the measure of the miss (allocates the per-sample storage once).
-    pub fn set_measure(&mut self, measure: Measure) {
-        self.measure = measure;
-        if measure != Measure::Mean {
-            let nu = self.num_controls();
-            let ns = self.samples.len();
-            for ws in &mut self.workspaces {
-                ws.ys.resize(ws.range.len(), 0.0);
-                ws.grads.resize(ws.range.len() * nu, 0.0);
-            }
-            self.all_y.resize(ns, 0.0);
-            self.coef.resize(ns, 0.0);
-        }
-    }
-
-    /// The measure of the miss in use.
-    pub fn measure(&self) -> Measure {
-        self.measure
-    }
-
-    /// Number of control variables `K·m`.
-    pub fn num_controls(&self) -> usize {
-        self.intervals * self.integ.m
-    }
-
-    /// Evaluate at `u` up to `level` into `out`.
-    pub fn evaluate(
-        &mut self,
-        u: &[f64],
-        level: Level,
-        out: &mut Evaluation,
-    ) -> Result<(), SampleError> {
-        self.evaluate_impl(u, level, None, out)
-    }
-
-    /// `∂M/∂Yⱼ` of the last evaluation at [`Level::Gradient`] with a measure other than the
-    /// mean (empty otherwise).
-    pub fn coefficients(&self) -> &[f64] {
-        &self.coef
-    }
-
-    /// The mean-measure evaluation with the sample weights replaced by `weights ≥ 0`: the value
-    /// `Σ cⱼYⱼ`, its gradient and its Gauss–Newton Hessian `2 Σ cⱼ RⱼᵀRⱼ` (for `cⱼ ≥ 0`
-    /// positive semidefinite). With `cⱼ = ∂M/∂Yⱼ` from [`Self::coefficients`] this is the
-    /// Gauss–Newton-like Hessian of a measure `M` that drops the curvature of `M` in the `Yⱼ`.
-    pub fn evaluate_weighted(
-        &mut self,
-        u: &[f64],
-        level: Level,
-        weights: &[f64],
-        out: &mut Evaluation,
-    ) -> Result<(), SampleError> {
-        assert_eq!(weights.len(), self.samples.len());
-        assert!(
-            weights.iter().all(|w| *w >= 0.0),
-            "weighted evaluation needs cⱼ ≥ 0"
-        );
-        self.evaluate_impl(u, level, Some(weights), out)
     }
 
     fn evaluate_impl(
@@ -456,5 +434,67 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             out.push((q, self.integ.velocity(&q, &p, params)));
         }
         Ok(out)
+    }
+}
+
+impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
+    for SampledObjectives<'_, S, Tk, N>
+{
+    fn num_controls(&self) -> usize {
+        self.intervals * self.integ.m
+    }
+
+    fn num_samples(&self) -> usize {
+        self.samples.len()
+    }
+
+    fn step(&self) -> f64 {
+        self.integ.h
+    }
+
+    fn measure(&self) -> Measure {
+        self.measure
+    }
+
+    fn set_measure(&mut self, measure: Measure) {
+        self.measure = measure;
+        if measure != Measure::Mean {
+            let nu = self.num_controls();
+            let ns = self.samples.len();
+            for ws in &mut self.workspaces {
+                ws.ys.resize(ws.range.len(), 0.0);
+                ws.grads.resize(ws.range.len() * nu, 0.0);
+            }
+            self.all_y.resize(ns, 0.0);
+            self.coef.resize(ns, 0.0);
+        }
+    }
+
+    fn evaluate(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        self.evaluate_impl(u, level, None, out)
+    }
+
+    fn evaluate_weighted(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: &[f64],
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        assert_eq!(weights.len(), self.samples.len());
+        assert!(
+            weights.iter().all(|w| *w >= 0.0),
+            "weighted evaluation needs cⱼ ≥ 0"
+        );
+        self.evaluate_impl(u, level, Some(weights), out)
+    }
+
+    fn coefficients(&self) -> &[f64] {
+        &self.coef
     }
 }

@@ -18,9 +18,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::objectives::{Evaluation, Level, Objective, SampledObjectives};
+use super::objectives::{Evaluation, Level, Objective, UncertainObjectives};
 use super::HessianChoice;
-use crate::mechanics::{LagrangianSystem, Task};
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
 
 /// Affine normalization `s = (F − offset) / scale` of the two objectives.
@@ -46,8 +45,8 @@ impl Normalization {
 }
 
 /// `min |s(F(u)) − T|²` as an [`Nlp`] over the controls.
-pub struct ReferencePointProblem<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
-    pub objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+pub struct ReferencePointProblem<'o> {
+    pub objectives: &'o mut dyn UncertainObjectives,
     pub functions: [Objective; 2],
     pub norm: Normalization,
     /// Target in normalized coordinates.
@@ -62,11 +61,9 @@ pub struct ReferencePointProblem<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, co
     pub passes: [usize; 3],
 }
 
-impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
-    ReferencePointProblem<'o, 'a, S, Tk, N>
-{
+impl<'o> ReferencePointProblem<'o> {
     pub fn new(
-        objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+        objectives: &'o mut dyn UncertainObjectives,
         functions: [Objective; 2],
         norm: Normalization,
         target: [f64; 2],
@@ -145,9 +142,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
     }
 }
 
-impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp
-    for ReferencePointProblem<'_, '_, S, Tk, N>
-{
+impl Nlp for ReferencePointProblem<'_> {
     fn num_variables(&self) -> usize {
         self.start.len()
     }
@@ -197,7 +192,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp
         self.eval(u, Level::GaussNewton)?;
         let s = self.s();
         let nu = self.start.len();
-        let h = self.objectives.integ.h;
+        let h = self.objectives.step();
         let mut k = 0;
         for r in 0..nu {
             for c in 0..=r {

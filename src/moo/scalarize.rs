@@ -19,10 +19,9 @@
 //! reach every Pareto point of their region (NBI may also return weakly or non-Pareto points
 //! on folds, which the front driver filters).
 
-use super::objectives::{Level, Objective, SampledObjectives};
+use super::objectives::{Level, Objective, UncertainObjectives};
 use super::refpoint::{Normalization, ReferencePointProblem};
 use super::HessianChoice;
-use crate::mechanics::{LagrangianSystem, Task};
 use crate::nlp::{EvalResult, Nlp, Pattern};
 
 /// One scalarization, in normalized objective coordinates.
@@ -38,19 +37,17 @@ pub enum Scalarization {
 
 /// A [`Scalarization`] as an [`Nlp`]. Evaluations are cached (one pass over the samples
 /// computes value, gradient and Gauss–Newton Hessian) through a [`ReferencePointProblem`].
-pub struct ScalarizedProblem<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
-    pub eval: ReferencePointProblem<'o, 'a, S, Tk, N>,
+pub struct ScalarizedProblem<'o> {
+    pub eval: ReferencePointProblem<'o>,
     pub kind: Scalarization,
     /// Starting point (controls, then `t` for NBI).
     pub start: Vec<f64>,
 }
 
-impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
-    ScalarizedProblem<'o, 'a, S, Tk, N>
-{
+impl<'o> ScalarizedProblem<'o> {
     /// `start` holds the controls only; for NBI, `t` starts at `(s(u₀) − b)·n/|n|²`.
     pub fn new(
-        objectives: &'o mut SampledObjectives<'a, S, Tk, N>,
+        objectives: &'o mut dyn UncertainObjectives,
         functions: [Objective; 2],
         norm: Normalization,
         kind: Scalarization,
@@ -102,7 +99,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
     fn add_hessians(&mut self, u: &[f64], c: [f64; 2], values: &mut [f64]) -> EvalResult {
         let fs = self.eval.functions;
         let norm = self.eval.norm;
-        let h = self.eval.objectives.integ.h;
+        let h = self.eval.objectives.step();
         let nu = self.nu();
         let e = self.eval.eval(u, Level::GaussNewton)?;
         let mut k = 0;
@@ -129,9 +126,7 @@ impl<'o, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize>
     }
 }
 
-impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp
-    for ScalarizedProblem<'_, '_, S, Tk, N>
-{
+impl Nlp for ScalarizedProblem<'_> {
     fn num_variables(&self) -> usize {
         self.start.len()
     }

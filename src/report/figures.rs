@@ -38,7 +38,7 @@ use plotters::prelude::*;
 
 use crate::error::Error;
 use crate::mechanics::robot_arm::{tip, tip_velocity, TipTask, TwoLinkArm};
-use crate::moo::{samples_of, FrontState, SampledObjectives};
+use crate::moo::{samples_of, FrontState, SampledObjectives, UncertainObjectives};
 use crate::problem_file::ProblemFile;
 use crate::uncertainty::Samples;
 use crate::vi::{Trajectory, VariationalIntegrator};
