@@ -54,6 +54,10 @@ pub trait Real:
     fn sinh(self) -> Self;
     fn cosh(self) -> Self;
     fn tanh(self) -> Self;
+    /// `(sin x, cos x)` together (one call for `f64`).
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
     /// `|x|` (derivative `sign(x)`, 0 at 0).
     fn abs(self) -> Self {
         if self.value() < 0.0 {
@@ -125,6 +129,9 @@ impl Real for f64 {
     }
     fn abs(self) -> Self {
         f64::abs(self)
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
     }
 }
 
@@ -289,6 +296,10 @@ impl<T: Real> Real for Dual<T> {
     }
     fn sin(self) -> Self {
         self.chain(self.re.sin(), self.re.cos())
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.re.sin_cos();
+        (self.chain(s, c), self.chain(c, -s))
     }
     fn cos(self) -> Self {
         self.chain(self.re.cos(), -self.re.sin())

@@ -16,6 +16,7 @@ pub mod problem_file;
 pub mod report;
 pub mod solver;
 pub mod sqp;
+pub mod symbolic;
 pub mod uncertainty;
 pub mod vi;
 
