@@ -61,7 +61,7 @@ fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
     let spec = pf.ocp_spec().unwrap();
     let integ =
         VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut traj = Trajectory::new(spec.intervals);
+    let mut traj = Trajectory::new(spec.intervals, 2);
     integ
         .simulate(
             &spec.q0,

@@ -94,6 +94,7 @@ fn failing_samples_fail_the_evaluation_cleanly() {
     let newton = NewtonSettings {
         tol: 1e-12,
         max_iter: 1,
+        ..Default::default()
     };
     let integ = VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, newton);
     let mut obj =

@@ -14,7 +14,7 @@ fn free_run(
     v0: [f64; 2],
 ) -> Trajectory<2> {
     let integ = VariationalIntegrator::new(arm, t_end / steps as f64, NewtonSettings::default());
-    let mut traj = Trajectory::new(steps);
+    let mut traj = Trajectory::new(steps, 2);
     integ
         .simulate(&q0, &v0, &vec![0.0; 2 * steps], &NOMINAL, &mut traj)
         .unwrap();
@@ -89,9 +89,10 @@ fn newton_failure_is_reported() {
         NewtonSettings {
             tol: 1e-12,
             max_iter: 1,
+            ..Default::default()
         },
     );
-    let mut traj = Trajectory::new(10);
+    let mut traj = Trajectory::new(10, 2);
     let u = vec![50.0; 20];
     let err = integ
         .simulate(&[-1.57, -1.57], &[0.0, 0.0], &u, &NOMINAL, &mut traj)
@@ -124,7 +125,7 @@ fn adjoint_gradient_matches_central_differences() {
     };
     for _trial in 0..3 {
         let u: Vec<f64> = (0..2 * k).map(|_| 10.0 * rnd()).collect();
-        let mut traj = Trajectory::new(k);
+        let mut traj = Trajectory::new(k, 2);
         let phi = |u: &[f64], traj: &mut Trajectory<2>| {
             integ.simulate(&q0, &[0.0; 2], u, &params, traj).unwrap();
             let tj = terminal_jacobian(&arm, &task, &traj.q_final(), &traj.p_final(), &params);

@@ -32,7 +32,7 @@ pub use run::{solve_ocp, OcpResult};
 use std::collections::BTreeMap;
 
 use crate::ad::{Dual, Dual2, Real};
-use crate::mechanics::{lift_params, mass_times, solve_small, LagrangianSystem, Task, MAX_TASK};
+use crate::mechanics::{mass_times, solve_small, LagrangianSystem, Task};
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
 use crate::vi::{half_force, ld_blocks, ld_slots_generic, terminal_jacobian, LdBlocks};
 
@@ -96,10 +96,10 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
                 got: spec.params.len(),
             });
         }
-        if task.dim() > MAX_TASK {
-            return Err(crate::Error::InvalidProblem(format!(
-                "task dimension above {MAX_TASK}"
-            )));
+        if task.dim() == 0 {
+            return Err(crate::Error::InvalidProblem(
+                "the terminal task has no residual components".into(),
+            ));
         }
         let m = sys.num_controls();
         if let Some((lo, up)) = &spec.control_bounds {
@@ -113,11 +113,13 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         }
         let h = spec.t_final / k as f64;
         let p0 = mass_times(sys, &spec.q0, &spec.qdot0, &spec.params);
+        let mut b = vec![0.0; N * m];
+        sys.input_matrix(&spec.params, &mut b);
         let mut me = DmocProblem {
             sys,
             task,
             h,
-            b: sys.input_matrix(),
+            b,
             m,
             p0,
             jac: Pattern::default(),
@@ -260,7 +262,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         let f = half_force::<N>(&self.b, &x[self.ui(k - 1)..self.ui(k - 1) + self.m], self.h);
         let pk: [f64; N] = (blk.d2 + f).into();
         let tj = terminal_jacobian(self.sys, self.task, &b, &pk, &self.spec.params);
-        (tj.r[..tj.dim].to_vec(), pk)
+        (tj.r, pk)
     }
 
     /// Add `Σ_{i≥j} w · ∂²ψ/∂zᵢ∂zⱼ` of a scalar function of the local variables `z` to the
@@ -269,7 +271,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         z: &[f64],
         index: &[usize],
         values: &mut [f64],
-        psi: impl Fn(&[Dual2]) -> Dual2,
+        mut psi: impl FnMut(&[Dual2]) -> Dual2,
     ) {
         let mut zd: Vec<Dual2> = z.iter().map(|&v| Dual2::seed(v, 0.0, 0.0)).collect();
         let mut t = 0;
@@ -358,7 +360,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         let b = self.node(x, k_int);
         let pk: [f64; N] = (self.blocks[k_int - 1].d2 + f(k_int - 1)).into();
         let tj = terminal_jacobian(self.sys, self.task, &b, &pk, &self.spec.params);
-        g[self.nq()..].copy_from_slice(&tj.r[..tj.dim]);
+        g[self.nq()..].copy_from_slice(&tj.r);
         if g.iter().any(|v| !v.is_finite()) {
             return Err(EvalError("non-finite constraint value".into()));
         }
@@ -464,8 +466,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         for &i in &self.control_diag {
             v[i] += sigma * h;
         }
-        let np = self.spec.params.len();
-        let pp = lift_params::<Dual2>(&self.spec.params);
+        let pp = &self.spec.params;
         let sys = self.sys;
         // rows holding D₁L_d(q_k, ·): IC for k = 0, DEL_k otherwise; D₂L_d(q_k, q_{k+1}) sits in
         // DEL_{k+1} (rows (k+2)N..).
@@ -476,7 +477,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
             Self::add_local_hessian(&z, &self.interval_index[k], v, |zd| {
                 let a: [Dual2; N] = std::array::from_fn(|i| zd[i]);
                 let b: [Dual2; N] = std::array::from_fn(|i| zd[N + i]);
-                let (d1, d2) = ld_slots_generic(sys, &a, &b, h, &pp[..np]);
+                let (d1, d2) = ld_slots_generic(sys, &a, &b, h, pp);
                 dot(w1, &d1) + dot(w2, &d2)
             });
         }
@@ -488,10 +489,11 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         let dim = self.task.dim();
         let bmat = &self.b;
         let task = self.task;
+        let mut r = vec![Dual2::cst(0.0); dim];
         Self::add_local_hessian(&z, &self.last_index, v, |zd| {
             let a: [Dual2; N] = std::array::from_fn(|i| zd[i]);
             let b: [Dual2; N] = std::array::from_fn(|i| zd[N + i]);
-            let (d1, d2) = ld_slots_generic(sys, &a, &b, h, &pp[..np]);
+            let (d1, d2) = ld_slots_generic(sys, &a, &b, h, pp);
             let mut pk = d2;
             for i in 0..N {
                 for j in 0..m {
@@ -499,9 +501,8 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
                 }
             }
             let qdot =
-                solve_small(sys.mass_matrix(&b, &pp[..np]), pk).unwrap_or([Dual::cst(f64::NAN); N]);
-            let mut r = [Dual2::cst(0.0); MAX_TASK];
-            task.residual(&b, &qdot, &pp[..np], &mut r[..dim]);
+                solve_small(sys.mass_matrix(&b, pp), pk).unwrap_or([Dual::cst(f64::NAN); N]);
+            task.residual(&b, &qdot, pp, &mut r);
             let mut s = dot(w1, &d1);
             for i in 0..dim {
                 s += r[i] * lr[i];

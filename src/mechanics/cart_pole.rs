@@ -30,23 +30,23 @@ impl LagrangianSystem<2> for CartPole {
         1
     }
 
-    fn param_names(&self) -> &[&'static str] {
-        &["m_cart", "m_pole", "l_pole"]
+    fn param_names(&self) -> Vec<String> {
+        ["m_cart", "m_pole", "l_pole"].map(String::from).to_vec()
     }
 
-    fn mass_matrix<T: Real>(&self, q: &[T; 2], p: &[T]) -> [[T; 2]; 2] {
+    fn mass_matrix<T: Real>(&self, q: &[T; 2], p: &[f64]) -> [[T; 2]; 2] {
         let (mc, mp, l) = (p[0], p[1], p[2]);
-        let m12 = mp * l * q[1].cos() * 0.5;
-        [[mc + mp, m12], [m12, mp * l * l / 3.0]]
+        let m12 = q[1].cos() * (mp * l * 0.5);
+        [[T::cst(mc + mp), m12], [m12, T::cst(mp * l * l / 3.0)]]
     }
 
-    fn potential<T: Real>(&self, q: &[T; 2], p: &[T]) -> T {
+    fn potential<T: Real>(&self, q: &[T; 2], p: &[f64]) -> T {
         let (mp, l) = (p[1], p[2]);
-        -(mp * l * q[1].cos() * (0.5 * self.g))
+        -(q[1].cos() * (mp * l * 0.5 * self.g))
     }
 
-    fn input_matrix(&self) -> Vec<f64> {
-        vec![1.0, 0.0]
+    fn input_matrix(&self, _p: &[f64], b: &mut [f64]) {
+        b.copy_from_slice(&[1.0, 0.0]);
     }
 }
 

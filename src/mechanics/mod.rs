@@ -6,45 +6,56 @@
 //!     L(q, q̇; p) = ½ q̇ᵀ M(q; p) q̇ − V(q; p),       generalized forces  f = B u
 //! ```
 //!
-//! with a symmetric positive definite mass matrix `M` and a constant input map `B` (`N × m`).
-//! A user writes `M` and `V` once, generically over [`Real`]; everything the integrator, the
-//! transcription and the adjoint need (first and second derivatives of `M` and `V` in `q`) is
-//! derived by forward-mode automatic differentiation in [`LagrangianSystem::derivatives`].
-//! A system may override that method with hand-coded derivatives for speed (the robot arm
-//! does). Higher derivatives (for exact Hessians of the transcription) come from evaluating the
-//! generic `M` and `V` with nested dual numbers.
+//! with a symmetric positive definite mass matrix `M` and an input map `B(p)` (`N × m`,
+//! constant in `q`). A user writes `M` and `V` once, generically over [`Real`]; everything the
+//! integrator, the transcription and the adjoint need (first and second derivatives of `M` and
+//! `V` in `q`) is derived by forward-mode automatic differentiation in
+//! [`LagrangianSystem::derivatives`]. A system may override that method with hand-coded
+//! derivatives for speed (the robot arm does), or override
+//! [`LagrangianSystem::lagrangian_derivatives`] directly (the symbolic systems of problem
+//! files do, with compiled symbolic derivatives: [`symbolic`]). Higher derivatives (for exact
+//! Hessians of the transcription) come from evaluating the generic `M` and `V` with nested
+//! dual numbers.
 //!
 //! A [`Task`] is the terminal requirement `r(q(t_f), q̇(t_f); p) = 0` (for the robot arm: tip at
 //! the goal, at rest); it is also the residual of the performance measure `Y = |r|²`.
 
 pub mod cart_pole;
 pub mod robot_arm;
+pub mod symbolic;
 
 use crate::ad::{Dual, Dual2, Real};
 
-/// Parameters are passed to generic code as a slice; at most this many.
-pub const MAX_PARAMS: usize = 8;
-
 /// A Lagrangian system `L = ½ q̇ᵀM(q;p)q̇ − V(q;p)` with `N` degrees of freedom.
+///
+/// Parameters `p` are plain numbers: everything is differentiated in `q` (and `q̇`), never
+/// in `p`, so generic code multiplies `T` by `f64` parameters.
 pub trait LagrangianSystem<const N: usize>: Sync {
     /// Number of controls `m`.
     fn num_controls(&self) -> usize;
 
-    /// Names of the parameters, in order (at most [`MAX_PARAMS`]).
-    fn param_names(&self) -> &[&'static str];
+    /// Names of the parameters, in order.
+    fn param_names(&self) -> Vec<String>;
 
     /// The mass matrix `M(q; p)` (symmetric).
-    fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[T]) -> [[T; N]; N];
+    fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[f64]) -> [[T; N]; N];
 
     /// The potential `V(q; p)`.
-    fn potential<T: Real>(&self, q: &[T; N], p: &[T]) -> T;
+    fn potential<T: Real>(&self, q: &[T; N], p: &[f64]) -> T;
 
-    /// The input map `B` as `N` rows of `m` entries (row-major, length `N·m`).
-    fn input_matrix(&self) -> Vec<f64>;
+    /// The input map `B(p)` into `b` as `N` rows of `m` entries (row-major, length `N·m`).
+    fn input_matrix(&self, p: &[f64], b: &mut [f64]);
 
     /// `M`, `∂M`, `∂²M`, `∇V`, `∇²V` at `q` (default: automatic differentiation).
     fn derivatives(&self, q: &[f64; N], p: &[f64]) -> MechDerivs<N> {
         derivatives_by_ad(self, q, p)
+    }
+
+    /// `L_q`, `L_v`, `L_qq`, `L_qv` and `M` at `(c, v)`: what one integrator step needs
+    /// (default: contracted from [`Self::derivatives`]; a system with a cheaper route, such as
+    /// compiled symbolic derivatives, overrides it).
+    fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
+        LagDerivs::from_mech(&self.derivatives(c, p), v)
     }
 }
 
@@ -72,15 +83,60 @@ impl<const N: usize> MechDerivs<N> {
     }
 }
 
-/// Copy `p` into a fixed array of `T` constants (no allocation).
-#[inline]
-pub fn lift_params<T: Real>(p: &[f64]) -> [T; MAX_PARAMS] {
-    assert!(p.len() <= MAX_PARAMS, "at most {MAX_PARAMS} parameters");
-    let mut out = [T::zero(); MAX_PARAMS];
-    for (o, &v) in out.iter_mut().zip(p) {
-        *o = T::cst(v);
+/// First and second derivatives of `L(q, v) = ½vᵀM(q)v − V(q)` at one point `(c, v)`:
+///
+/// ```text
+///   (L_q)_i = ½ vᵀ ∂ᵢM v − ∂ᵢV        L_v = M v
+///   (L_qq)_il = ½ vᵀ ∂ᵢ∂ₗM v − ∂ᵢ∂ₗV   (L_qv)_ij = Σₖ ∂ᵢM_jk v_k     L_vv = M
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagDerivs<const N: usize> {
+    pub lq: [f64; N],
+    pub lv: [f64; N],
+    pub lqq: [[f64; N]; N],
+    pub lqv: [[f64; N]; N],
+    pub m: [[f64; N]; N],
+}
+
+impl<const N: usize> LagDerivs<N> {
+    pub fn zero() -> Self {
+        LagDerivs {
+            lq: [0.0; N],
+            lv: [0.0; N],
+            lqq: [[0.0; N]; N],
+            lqv: [[0.0; N]; N],
+            m: [[0.0; N]; N],
+        }
     }
-    out
+
+    /// Contract the derivatives of `M` and `V` with the velocity `v`.
+    pub fn from_mech(d: &MechDerivs<N>, v: &[f64; N]) -> Self {
+        let mut out = LagDerivs::zero();
+        out.m = d.m;
+        for i in 0..N {
+            let mut s = 0.0;
+            for j in 0..N {
+                out.lv[i] += d.m[i][j] * v[j];
+                let mut t = 0.0;
+                for k in 0..N {
+                    s += v[j] * d.dm[i][j][k] * v[k];
+                    t += d.dm[i][j][k] * v[k];
+                }
+                out.lqv[i][j] = t;
+            }
+            out.lq[i] = 0.5 * s - d.dv[i];
+            for l in 0..N {
+                let mut s2 = 0.0;
+                for j in 0..N {
+                    for k in 0..N {
+                        s2 += v[j] * d.d2m[i][l][j][k] * v[k];
+                    }
+                }
+                out.lqq[i][l] = 0.5 * s2 - d.d2v[i][l];
+            }
+        }
+        out
+    }
 }
 
 /// [`MechDerivs`] by hyper-dual numbers: one evaluation of `M` and `V` per pair `k ≥ l`.
@@ -88,8 +144,6 @@ pub fn derivatives_by_ad<S, const N: usize>(sys: &S, q: &[f64; N], p: &[f64]) ->
 where
     S: LagrangianSystem<N> + ?Sized,
 {
-    let np = p.len();
-    let pp = lift_params::<Dual2>(p);
     let mut d = MechDerivs::zero();
     for k in 0..N {
         for l in 0..=k {
@@ -97,8 +151,8 @@ where
             for i in 0..N {
                 qd[i] = Dual2::seed(q[i], (i == k) as u8 as f64, (i == l) as u8 as f64);
             }
-            let m = sys.mass_matrix(&qd, &pp[..np]);
-            let v = sys.potential(&qd, &pp[..np]);
+            let m = sys.mass_matrix(&qd, p);
+            let v = sys.potential(&qd, p);
             for i in 0..N {
                 for j in 0..N {
                     let (val, dk, dl, dkl) = m[i][j].parts();
@@ -121,35 +175,31 @@ where
 
 /// `∂L/∂q` at `(c, v)` for any scalar type, by one more dual layer per coordinate:
 /// `(∂L/∂q)_i = ½ vᵀ ∂ᵢM(c) v − ∂ᵢV(c)`.
-pub fn lagrangian_dq<S, T, const N: usize>(sys: &S, c: &[T; N], v: &[T; N], p: &[T]) -> [T; N]
+pub fn lagrangian_dq<S, T, const N: usize>(sys: &S, c: &[T; N], v: &[T; N], p: &[f64]) -> [T; N]
 where
     S: LagrangianSystem<N> + ?Sized,
     T: Real,
 {
-    let mut pd = [Dual::<T>::cst(0.0); MAX_PARAMS];
-    for (o, &x) in pd.iter_mut().zip(p) {
-        *o = Dual::new(x, T::zero());
-    }
     let mut out = [T::zero(); N];
     for (i, o) in out.iter_mut().enumerate() {
         let mut cd = [Dual::<T>::cst(0.0); N];
         for j in 0..N {
             cd[j] = Dual::new(c[j], if i == j { T::one() } else { T::zero() });
         }
-        let m = sys.mass_matrix(&cd, &pd[..p.len()]);
+        let m = sys.mass_matrix(&cd, p);
         let mut kin = T::zero();
         for a in 0..N {
             for b in 0..N {
                 kin += v[a] * m[a][b].eps * v[b];
             }
         }
-        *o = kin * 0.5 - sys.potential(&cd, &pd[..p.len()]).eps;
+        *o = kin * 0.5 - sys.potential(&cd, p).eps;
     }
     out
 }
 
 /// `M(q) y` for any scalar type.
-pub fn mass_times<S, T, const N: usize>(sys: &S, q: &[T; N], y: &[T; N], p: &[T]) -> [T; N]
+pub fn mass_times<S, T, const N: usize>(sys: &S, q: &[T; N], y: &[T; N], p: &[f64]) -> [T; N]
 where
     S: LagrangianSystem<N> + ?Sized,
     T: Real,
@@ -162,6 +212,30 @@ where
         }
     }
     out
+}
+
+/// Whether a symmetric matrix is positive definite (Cholesky); `Err(k)` names the first
+/// leading minor (1-based) that is not positive.
+pub fn cholesky_check<const N: usize>(a: &[[f64; N]; N]) -> Result<(), usize> {
+    let mut l = [[0.0; N]; N];
+    for j in 0..N {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0) {
+            return Err(j + 1);
+        }
+        l[j][j] = d.sqrt();
+        for i in j + 1..N {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / l[j][j];
+        }
+    }
+    Ok(())
 }
 
 /// Solve `A x = b` for a small dense matrix over any scalar type (Gaussian elimination with
@@ -208,11 +282,8 @@ pub trait Task<const N: usize>: Sync {
     /// Names of the components (for reports).
     fn component_names(&self) -> Vec<String>;
     /// Write `r(q, q̇; p)` into `out` (length `dim`).
-    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[T], out: &mut [T]);
+    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]);
 }
-
-/// Maximum task dimension supported without allocation.
-pub const MAX_TASK: usize = 8;
 
 /// Task: reach the configuration `q` with velocity `qdot`; `r = (q − q_f, q̇ − q̇_f)`,
 /// `2N` components (for the cart-pole: cart position and pole angle, then their rates).
@@ -232,7 +303,7 @@ impl<const N: usize> Task<N> for ConfigurationTask<N> {
             .chain((0..N).map(|i| format!("qdot{i}")))
             .collect()
     }
-    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], _p: &[T], out: &mut [T]) {
+    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], _p: &[f64], out: &mut [T]) {
         for i in 0..N {
             out[i] = q[i] - self.q[i];
             out[N + i] = qdot[i] - self.qdot[i];

@@ -41,25 +41,25 @@ impl LagrangianSystem<2> for TwoLinkArm {
         2
     }
 
-    fn param_names(&self) -> &[&'static str] {
-        &["L1", "L2", "m1", "m2"]
+    fn param_names(&self) -> Vec<String> {
+        ["L1", "L2", "m1", "m2"].map(String::from).to_vec()
     }
 
-    fn mass_matrix<T: Real>(&self, q: &[T; 2], p: &[T]) -> [[T; 2]; 2] {
+    fn mass_matrix<T: Real>(&self, q: &[T; 2], p: &[f64]) -> [[T; 2]; 2] {
         let (l1, l2, m1, m2) = (p[0], p[1], p[2], p[3]);
-        let m11 = (m1 / 3.0 + m2) * l1 * l1;
-        let m22 = m2 * l2 * l2 / 3.0;
-        let m12 = m2 * l1 * l2 * (q[0] - q[1]).cos() * 0.5;
+        let m11 = T::cst((m1 / 3.0 + m2) * l1 * l1);
+        let m22 = T::cst(m2 * l2 * l2 / 3.0);
+        let m12 = (q[0] - q[1]).cos() * (m2 * l1 * l2 * 0.5);
         [[m11, m12], [m12, m22]]
     }
 
-    fn potential<T: Real>(&self, q: &[T; 2], p: &[T]) -> T {
+    fn potential<T: Real>(&self, q: &[T; 2], p: &[f64]) -> T {
         let (l1, l2, m1, m2) = (p[0], p[1], p[2], p[3]);
-        (m1 * 0.5 + m2) * l1 * q[0].sin() * self.g + m2 * l2 * q[1].sin() * (0.5 * self.g)
+        q[0].sin() * ((m1 * 0.5 + m2) * l1 * self.g) + q[1].sin() * (m2 * l2 * (0.5 * self.g))
     }
 
-    fn input_matrix(&self) -> Vec<f64> {
-        vec![1.0, -1.0, 0.0, 1.0]
+    fn input_matrix(&self, _p: &[f64], b: &mut [f64]) {
+        b.copy_from_slice(&[1.0, -1.0, 0.0, 1.0]);
     }
 
     /// Hand-coded: only `M₁₂` depends on `q`, through `θ₁ − θ₂`.
@@ -95,18 +95,18 @@ impl LagrangianSystem<2> for TwoLinkArm {
 }
 
 /// Tip position for any scalar type.
-pub fn tip<T: Real>(q: &[T; 2], p: &[T]) -> [T; 2] {
+pub fn tip<T: Real>(q: &[T; 2], p: &[f64]) -> [T; 2] {
     [
-        p[0] * q[0].cos() + p[1] * q[1].cos(),
-        p[0] * q[0].sin() + p[1] * q[1].sin(),
+        q[0].cos() * p[0] + q[1].cos() * p[1],
+        q[0].sin() * p[0] + q[1].sin() * p[1],
     ]
 }
 
 /// Tip velocity for any scalar type.
-pub fn tip_velocity<T: Real>(q: &[T; 2], qdot: &[T; 2], p: &[T]) -> [T; 2] {
+pub fn tip_velocity<T: Real>(q: &[T; 2], qdot: &[T; 2], p: &[f64]) -> [T; 2] {
     [
-        -(p[0] * qdot[0] * q[0].sin()) - p[1] * qdot[1] * q[1].sin(),
-        p[0] * qdot[0] * q[0].cos() + p[1] * qdot[1] * q[1].cos(),
+        -(qdot[0] * q[0].sin() * p[0]) - qdot[1] * q[1].sin() * p[1],
+        qdot[0] * q[0].cos() * p[0] + qdot[1] * q[1].cos() * p[1],
     ]
 }
 
@@ -127,7 +127,7 @@ impl Task<2> for TipTask {
             .map(String::from)
             .to_vec()
     }
-    fn residual<T: Real>(&self, q: &[T; 2], qdot: &[T; 2], p: &[T], out: &mut [T]) {
+    fn residual<T: Real>(&self, q: &[T; 2], qdot: &[T; 2], p: &[f64], out: &mut [T]) {
         let x = tip(q, p);
         let v = tip_velocity(q, qdot, p);
         out[0] = x[0] - self.target[0];

@@ -15,22 +15,46 @@
 //! component. `∇²E = h I` exactly.
 //!
 //! Other measures of the miss than its mean ([`Measure`]: variance, CVaR, smoothed failure
-//! probability) replace `Ŷ` by `M(Y₁, …, Y_n)`; then every sample's `∇Yⱼ` is kept (one adjoint
-//! sweep each, stored per chunk) and `∇M = Σⱼ (∂M/∂Yⱼ) ∇Yⱼ` is formed after the pass. They have
-//! no Gauss–Newton Hessian (a [`Level::GaussNewton`] request computes the gradient only).
+//! probability) replace `Ŷ` by `M(Y₁, …, Y_n)`; then every sample's `∇Yⱼ` is kept and
+//! `∇M = Σⱼ (∂M/∂Yⱼ) ∇Yⱼ` is formed after the pass. They have no Gauss–Newton Hessian (a
+//! [`Level::GaussNewton`] request computes the gradient only).
 //!
-//! Samples are split into fixed contiguous chunks, one workspace each, processed in parallel by
-//! rayon and reduced in a fixed order (results do not depend on thread scheduling). All
-//! workspaces are allocated at construction: an evaluation allocates nothing.
+//! # Predictors and determinism
+//!
+//! Every evaluation first simulates the centre of the samples `ξ̄ = Σ wⱼξⱼ / Σ wⱼ`
+//! (trajectory `Q̄`) and, for each uncertain parameter `i`, the point `ξ̄ + δᵢeᵢ` with `δᵢ`
+//! half the largest deviation of a sample in that parameter (trajectory `Qᵢ`). Sample `j`
+//! then starts every Newton iteration from the first-order model
+//!
+//! ```text
+//!   Pⱼ = Q̄ + Σᵢ (Qᵢ − Q̄)/δᵢ · (ξⱼ − ξ̄)ᵢ         (see vi::Guess::Follow)
+//! ```
+//!
+//! which depends on the sample alone: no sample's result depends on which samples were
+//! simulated before it on the same thread. A sample whose simulation fails from that
+//! predictor is retried by continuation in the parameters, `ξ(t) = ξ̄ + t(ξⱼ − ξ̄)` for
+//! `t = ¼, ½, ¾, 1`, each stage following the trajectory of the previous one.
+//!
+//! Samples are processed in fixed groups of [`GROUP`] consecutive samples (in parallel by
+//! rayon); each group sums its values and gradients in sample order and the groups are summed
+//! in group order. The Gauss–Newton matrix is formed from the stacked rows
+//! `A = [√(2|wⱼ|) ∂rᵢ/∂u]` as `A Aᵀ` over fixed column tiles. So `F`, `∇F` and the
+//! Gauss–Newton matrix are bitwise the same for any number of threads. Workspaces are
+//! allocated once (one per concurrently running group, kept in a pool): an evaluation
+//! allocates nothing after the first.
 
-use nalgebra::DMatrix;
+use std::sync::Mutex;
+
+use nalgebra::{DMatrix, DMatrixViewMut};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::measures::Measure;
 use crate::mechanics::{LagrangianSystem, Task};
 use crate::uncertainty::Samples;
-use crate::vi::{terminal_jacobian, Adjoint, Guess, SimError, Trajectory, VariationalIntegrator};
+use crate::vi::{
+    Adjoint, Guess, NewtonStats, SimError, TerminalJacobian, Trajectory, VariationalIntegrator,
+};
 
 /// Weights of the Lagrange term (control effort) and the Mayer term (mean squared miss) in one
 /// objective.
@@ -129,26 +153,87 @@ pub trait UncertainObjectives: Send {
     fn coefficients(&self) -> &[f64];
 }
 
-struct Workspace<const N: usize> {
-    range: std::ops::Range<usize>,
+/// Samples per group (the unit of parallel work and of the fixed summation order).
+pub const GROUP: usize = 32;
+
+/// Columns per tile of the Gauss–Newton product `A Aᵀ`.
+const TILE: usize = 16;
+
+/// Per-sample scratch of one running group.
+struct SampleWs<const N: usize> {
     traj: Trajectory<N>,
-    /// Nodes of the sample before the previous one, and a buffer (Newton predictors).
-    older: Vec<[f64; N]>,
-    held: Vec<[f64; N]>,
+    tj: TerminalJacobian<N>,
+    /// The predictor `Pⱼ`, and the previous stage of a continuation.
+    path: Vec<[f64; N]>,
+    stage: Vec<[f64; N]>,
+    row: Vec<f64>,
+    params: Vec<f64>,
+}
+
+/// Newton statistics of one evaluation, over all samples (see [`NewtonStats`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SweepStats {
+    /// Simulations (samples and predictor runs).
+    pub simulations: usize,
+    /// Integrator steps over all simulations.
+    pub steps: usize,
+    pub newton: NewtonStats,
+    /// Samples that needed the continuation fallback.
+    pub continued: usize,
+}
+
+impl SweepStats {
+    fn add(&mut self, st: &NewtonStats, steps: usize) {
+        self.simulations += 1;
+        self.steps += steps;
+        let n = &mut self.newton;
+        n.iterations += st.iterations;
+        n.max_iterations = n.max_iterations.max(st.max_iterations);
+        n.max_residual = n.max_residual.max(st.max_residual);
+        n.max_floor = n.max_floor.max(st.max_floor);
+        n.floor_steps += st.floor_steps;
+    }
+
+    fn merge(&mut self, o: &SweepStats) {
+        self.simulations += o.simulations;
+        self.steps += o.steps;
+        self.continued += o.continued;
+        let n = &mut self.newton;
+        n.iterations += o.newton.iterations;
+        n.max_iterations = n.max_iterations.max(o.newton.max_iterations);
+        n.max_residual = n.max_residual.max(o.newton.max_residual);
+        n.max_floor = n.max_floor.max(o.newton.max_floor);
+        n.floor_steps += o.newton.floor_steps;
+    }
+
+    /// Mean Newton iterations per integrator step.
+    pub fn mean_iterations(&self) -> f64 {
+        self.newton.iterations as f64 / self.steps.max(1) as f64
+    }
+}
+
+/// Results of one group, summed in sample order.
+#[derive(Debug, Clone)]
+struct GroupOut {
     miss: f64,
     grad: Vec<f64>,
-    row: Vec<f64>,
-    /// `√(2|wⱼ|) ∂rᵢ/∂u` as rows (chunk samples × task dim), and the same with the sign of
-    /// `wⱼ` (Smolyak rules have negative weights): `G = signed_rowsᵀ rows = 2 Σ wⱼ RⱼᵀRⱼ`.
-    rows: DMatrix<f64>,
-    signed_rows: DMatrix<f64>,
-    any_negative: bool,
-    gn: DMatrix<f64>,
-    /// Per-sample misses `Yⱼ` and gradients `∇Yⱼ` (rows of `nu`), for measures other than
-    /// the mean (empty otherwise).
-    ys: Vec<f64>,
-    grads: Vec<f64>,
+    stats: SweepStats,
     error: Option<(usize, SimError)>,
+}
+
+/// The first-order predictor model around the centre of the samples.
+struct Predictor<const N: usize> {
+    centre: Vec<f64>,
+    /// `(parameter index, δᵢ)` of the uncertain parameters.
+    dirs: Vec<(usize, f64)>,
+    nominal: Trajectory<N>,
+    /// `(Qᵢ − Q̄)/δᵢ` per direction (zero if that simulation failed).
+    slopes: Vec<Vec<[f64; N]>>,
+    probe: Trajectory<N>,
+    params: Vec<f64>,
+    /// Whether the centre simulated at the current controls (otherwise every sample starts
+    /// from [`Guess::Extrapolate`]).
+    valid: bool,
 }
 
 /// Expectation objectives of one system and task over a sample set.
@@ -159,27 +244,51 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     pub qdot0: [f64; N],
     pub samples: &'a Samples,
     pub intervals: usize,
+    param_names: Vec<String>,
     /// Measure of the miss (default: the mean).
     measure: Measure,
-    workspaces: Vec<Workspace<N>>,
-    /// All `Yⱼ` and `∂M/∂Yⱼ` (non-mean measures).
+    predictor: Predictor<N>,
+    pool: Mutex<Vec<SampleWs<N>>>,
+    groups: Vec<GroupOut>,
+    /// `Aᵀ` stacked by sample (`nu × (samples · dim)`, column `j·dim + i` is
+    /// `√(2|wⱼ|) ∂rᵢ/∂u` of sample `j`), and the same with the signs of the weights.
+    rows: DMatrix<f64>,
+    signed_rows: DMatrix<f64>,
+    any_negative: bool,
+    /// All `Yⱼ`, `∇Yⱼ` (rows of `nu`) and `∂M/∂Yⱼ` (non-mean measures).
     all_y: Vec<f64>,
+    grads: Vec<f64>,
     coef: Vec<f64>,
+    stats: SweepStats,
 }
 
 /// Final configuration and velocity `(q_K, q̇_K)` of one sample.
 pub type FinalState<const N: usize> = ([f64; N], [f64; N]);
 
-/// A sample whose simulation failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("sample {sample}: {error}")]
+/// A sample whose simulation failed, with its parameter values.
+#[derive(Debug, Clone, PartialEq)]
 pub struct SampleError {
     pub sample: usize,
+    /// `(name, value)` of every system parameter of the sample.
+    pub params: Vec<(String, f64)>,
     pub error: SimError,
 }
 
+impl std::fmt::Display for SampleError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let p: Vec<String> = self
+            .params
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect();
+        write!(f, "sample {} ({}): {}", self.sample, p.join(", "), self.error)
+    }
+}
+
+impl std::error::Error for SampleError {}
+
 impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<'a, S, Tk, N> {
-    /// Set up workspaces: one chunk per rayon thread of the current pool.
+    /// Set up the objectives (the workspaces are sized here, once).
     pub fn new(
         integ: VariationalIntegrator<'a, S, N>,
         task: &'a Tk,
@@ -188,40 +297,42 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         samples: &'a Samples,
         intervals: usize,
     ) -> Self {
-        let threads = rayon::current_num_threads().max(1);
         let ns = samples.len();
-        let chunks = threads.min(ns.max(1));
-        let nu = intervals * integ.m;
-        let dim = task.dim();
-        let workspaces = (0..chunks)
-            .map(|c| {
-                let range = (c * ns / chunks)..((c + 1) * ns / chunks);
-                Workspace {
-                    traj: Trajectory::new(intervals),
-                    older: vec![[0.0; N]; intervals + 1],
-                    held: vec![[0.0; N]; intervals + 1],
-                    miss: 0.0,
-                    grad: vec![0.0; nu],
-                    row: vec![0.0; nu],
-                    rows: DMatrix::zeros(range.len() * dim, nu),
-                    signed_rows: DMatrix::zeros(0, 0),
-                    any_negative: false,
-                    gn: DMatrix::zeros(nu, nu),
-                    ys: Vec::new(),
-                    grads: Vec::new(),
-                    error: None,
-                    range,
-                }
-            })
-            .collect::<Vec<Workspace<N>>>();
-        let mut workspaces = workspaces;
-        for ws in &mut workspaces {
-            if ws.range.clone().any(|j| samples.weights[j] < 0.0) {
-                ws.any_negative = true;
-                ws.signed_rows = DMatrix::zeros(ws.rows.nrows(), nu);
+        let np = samples.params.first().map_or(0, |p| p.len());
+        // centre of the samples and the uncertain directions
+        let wsum: f64 = samples.weights.iter().sum();
+        let mut centre = vec![0.0; np];
+        for (p, &w) in samples.params.iter().zip(&samples.weights) {
+            let w = if wsum > 0.0 { w / wsum } else { 1.0 / ns as f64 };
+            for (c, v) in centre.iter_mut().zip(p) {
+                *c += w * v;
             }
         }
+        let mut dirs = Vec::new();
+        for i in 0..np {
+            let spread = samples
+                .params
+                .iter()
+                .fold(0.0_f64, |a, p| a.max((p[i] - centre[i]).abs()));
+            if spread > 0.0 {
+                dirs.push((i, 0.5 * spread));
+            }
+        }
+        let m = integ.m;
+        let nu = intervals * m;
+        let any_negative = samples.weights.iter().any(|w| *w < 0.0);
+        let groups = ns.div_ceil(GROUP);
         SampledObjectives {
+            param_names: integ.sys.param_names(),
+            predictor: Predictor {
+                slopes: vec![vec![[0.0; N]; intervals + 1]; dirs.len()],
+                centre,
+                dirs,
+                nominal: Trajectory::new(intervals, m),
+                probe: Trajectory::new(intervals, m),
+                params: vec![0.0; np],
+                valid: false,
+            },
             integ,
             task,
             q0,
@@ -229,9 +340,23 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             samples,
             intervals,
             measure: Measure::Mean,
-            workspaces,
-            all_y: Vec::new(),
+            pool: Mutex::new(Vec::new()),
+            groups: vec![
+                GroupOut {
+                    miss: 0.0,
+                    grad: vec![0.0; nu],
+                    stats: SweepStats::default(),
+                    error: None,
+                };
+                groups
+            ],
+            rows: DMatrix::zeros(0, 0),
+            signed_rows: DMatrix::zeros(0, 0),
+            any_negative,
+            all_y: vec![0.0; ns],
+            grads: Vec::new(),
             coef: Vec::new(),
+            stats: SweepStats::default(),
         }
     }
 
@@ -239,6 +364,129 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
     pub fn with_measure(mut self, measure: Measure) -> Self {
         self.set_measure(measure);
         self
+    }
+
+    /// Newton statistics of the last evaluation.
+    pub fn last_stats(&self) -> SweepStats {
+        self.stats
+    }
+
+    /// The parameters of sample `j` with their names (for messages).
+    fn named_params(&self, j: usize) -> Vec<(String, f64)> {
+        self.param_names
+            .iter()
+            .cloned()
+            .zip(self.samples.params[j].iter().copied())
+            .collect()
+    }
+
+    /// Simulate the centre and the probes of the predictor at `u` (if the centre fails, the
+    /// samples go without the model).
+    fn update_predictor(&mut self, u: &[f64]) -> SweepStats {
+        let pr = &mut self.predictor;
+        let integ = &self.integ;
+        let mut stats = SweepStats::default();
+        pr.valid = integ
+            .simulate(&self.q0, &self.qdot0, u, &pr.centre, &mut pr.nominal)
+            .is_ok();
+        stats.add(&pr.nominal.stats, self.intervals);
+        if !pr.valid {
+            return stats;
+        }
+        for (d, &(i, delta)) in pr.dirs.iter().enumerate() {
+            pr.params.copy_from_slice(&pr.centre);
+            pr.params[i] += delta;
+            let ok = integ
+                .simulate_with(
+                    &self.q0,
+                    &self.qdot0,
+                    u,
+                    &pr.params,
+                    &mut pr.probe,
+                    Guess::Follow(&pr.nominal.q),
+                )
+                .is_ok();
+            stats.add(&pr.probe.stats, self.intervals);
+            for (k, s) in pr.slopes[d].iter_mut().enumerate() {
+                for l in 0..N {
+                    s[l] = if ok {
+                        (pr.probe.q[k][l] - pr.nominal.q[k][l]) / delta
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+        stats
+    }
+
+    fn take_ws(&self) -> SampleWs<N> {
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        pool.pop().unwrap_or_else(|| SampleWs {
+            traj: Trajectory::new(self.intervals, self.integ.m),
+            tj: TerminalJacobian::new(self.task.dim()),
+            path: vec![[0.0; N]; self.intervals + 1],
+            stage: vec![[0.0; N]; self.intervals + 1],
+            row: vec![0.0; self.intervals * self.integ.m],
+            params: vec![0.0; self.predictor.centre.len()],
+        })
+    }
+
+    /// Simulate sample `j` into `ws.traj` from the predictor, with the continuation fallback
+    /// (`Ok(true)` if the fallback was needed).
+    fn simulate_sample(
+        integ: &VariationalIntegrator<'_, S, N>,
+        pr: &Predictor<N>,
+        (q0, qdot0): (&[f64; N], &[f64; N]),
+        u: &[f64],
+        xi: &[f64],
+        ws: &mut SampleWs<N>,
+        stats: &mut SweepStats,
+    ) -> Result<bool, SimError> {
+        let steps = ws.traj.intervals();
+        if !pr.valid {
+            let r = integ.simulate(q0, qdot0, u, xi, &mut ws.traj);
+            stats.add(&ws.traj.stats, steps);
+            return r.map(|_| false);
+        }
+        for (k, p) in ws.path.iter_mut().enumerate() {
+            *p = pr.nominal.q[k];
+            for (d, &(i, _)) in pr.dirs.iter().enumerate() {
+                let dx = xi[i] - pr.centre[i];
+                for l in 0..N {
+                    p[l] += pr.slopes[d][k][l] * dx;
+                }
+            }
+        }
+        let first =
+            integ.simulate_with(q0, qdot0, u, xi, &mut ws.traj, Guess::Follow(&ws.path));
+        stats.add(&ws.traj.stats, steps);
+        let Err(first_error) = first else {
+            return Ok(false);
+        };
+        // continuation in the parameters from the centre
+        ws.stage.copy_from_slice(&pr.nominal.q);
+        for stage in 1..=4 {
+            let t = stage as f64 / 4.0;
+            for (p, (&c, &x)) in ws.params.iter_mut().zip(pr.centre.iter().zip(xi)) {
+                *p = c + t * (x - c);
+            }
+            let r = integ.simulate_with(
+                q0,
+                qdot0,
+                u,
+                &ws.params,
+                &mut ws.traj,
+                Guess::Follow(&ws.stage),
+            );
+            stats.add(&ws.traj.stats, steps);
+            if r.is_err() {
+                return Err(first_error);
+            }
+            ws.stage.copy_from_slice(&ws.traj.q);
+        }
+        stats.continued += 1;
+        Ok(true)
     }
 
     fn evaluate_impl(
@@ -250,6 +498,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
     ) -> Result<(), SampleError> {
         let nu = self.num_controls();
         assert_eq!(u.len(), nu, "control vector length");
+        let ns = self.samples.len();
+        let dim = self.task.dim();
         let h = self.integ.h;
         let per_sample = self.measure != Measure::Mean && weights.is_none();
         let level = if per_sample {
@@ -262,44 +512,98 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         for (g, v) in out.grad_effort.iter_mut().zip(u) {
             *g = h * v;
         }
-        let (integ, task, samples) = (&self.integ, self.task, self.samples);
-        let (q0, qdot0) = (self.q0, self.qdot0);
-        self.workspaces.par_iter_mut().for_each(|ws| {
-            ws.miss = 0.0;
-            ws.error = None;
-            if level >= Level::Gradient {
-                ws.grad.fill(0.0);
+        let mut stats = self.update_predictor(u);
+        let gn = level == Level::GaussNewton;
+        if gn && self.rows.ncols() != ns * dim {
+            self.rows = DMatrix::zeros(nu, ns * dim);
+            if self.any_negative {
+                self.signed_rows = DMatrix::zeros(nu, ns * dim);
             }
-            let dim = task.dim();
-            for (local, j) in ws.range.clone().enumerate() {
-                let params = &samples.params[j];
-                let w = weights.map_or(samples.weights[j], |ws| ws[j]);
-                // Neighbouring samples have nearby trajectories: start Newton from a secant
-                // through the last two (`older` holds the nodes of the one before the last).
-                ws.held.copy_from_slice(&ws.traj.q);
-                let guess = match local {
-                    0 => Guess::Extrapolate,
-                    1 => Guess::Previous,
-                    _ => Guess::Secant(&ws.older),
-                };
-                let result = integ.simulate_with(&q0, &qdot0, u, params, &mut ws.traj, guess);
-                std::mem::swap(&mut ws.held, &mut ws.older);
-                if let Err(e) = result {
-                    ws.error = Some((j, e));
-                    return;
+        }
+        let want_grads = per_sample && level >= Level::Gradient;
+        if want_grads && self.grads.len() != ns * nu {
+            self.grads = vec![0.0; ns * nu];
+        }
+        let ng = self.groups.len();
+        let SampledObjectives {
+            integ,
+            task,
+            q0,
+            qdot0,
+            samples,
+            predictor,
+            pool,
+            groups,
+            rows,
+            signed_rows,
+            any_negative,
+            all_y,
+            grads,
+            intervals,
+            ..
+        } = self;
+        let (integ, task, samples, pr) = (&*integ, &**task, &**samples, &*predictor);
+        let x0 = (&*q0, &*qdot0);
+        let any_negative = *any_negative;
+        let rows_g = split_groups(rows.as_mut_slice(), GROUP * dim * nu, gn, ng);
+        let signed_g = split_groups(
+            signed_rows.as_mut_slice(),
+            GROUP * dim * nu,
+            gn && any_negative,
+            ng,
+        );
+        let ys_g = split_groups(all_y.as_mut_slice(), GROUP, true, ng);
+        let grads_g = split_groups(grads.as_mut_slice(), GROUP * nu, want_grads, ng);
+        let intervals = *intervals;
+        let new_ws = || SampleWs {
+            traj: Trajectory::new(intervals, integ.m),
+            tj: TerminalJacobian::new(dim),
+            path: vec![[0.0; N]; intervals + 1],
+            stage: vec![[0.0; N]; intervals + 1],
+            row: vec![0.0; nu],
+            params: vec![0.0; pr.centre.len()],
+        };
+        groups
+            .par_iter_mut()
+            .zip(rows_g)
+            .zip(signed_g)
+            .zip(ys_g)
+            .zip(grads_g)
+            .enumerate()
+            .for_each(|(gi, ((((go, rows_g), signed_g), ys_g), grads_g))| {
+                let mut ws = pool
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .pop()
+                    .unwrap_or_else(new_ws);
+                go.miss = 0.0;
+                go.error = None;
+                go.stats = SweepStats::default();
+                if level >= Level::Gradient {
+                    go.grad.fill(0.0);
                 }
-                let tj = terminal_jacobian(
-                    integ.sys,
-                    task,
-                    &ws.traj.q_final(),
-                    &ws.traj.p_final(),
-                    params,
-                );
-                let y: f64 = tj.r[..dim].iter().map(|r| r * r).sum();
-                ws.miss += w * y;
-                if per_sample {
-                    ws.ys[local] = y;
-                    if level >= Level::Gradient {
+                let start = gi * GROUP;
+                let end = (start + GROUP).min(ns);
+                for j in start..end {
+                    let local = j - start;
+                    let xi = &samples.params[j];
+                    let w = weights.map_or(samples.weights[j], |ws| ws[j]);
+                    if let Err(e) =
+                        Self::simulate_sample(integ, pr, x0, u, xi, &mut ws, &mut go.stats)
+                    {
+                        go.error = Some((j, e));
+                        break;
+                    }
+                    let (qf, pf) = (ws.traj.q_final(), ws.traj.p_final());
+                    ws.tj.compute(integ.sys, task, &qf, &pf, xi);
+                    let tj = &ws.tj;
+                    if tj.r.iter().chain(tj.dq.iter().flatten()).chain(tj.dp.iter().flatten()).any(|v| !v.is_finite()) {
+                        go.error = Some((j, SimError::NonFinite { step: intervals }));
+                        break;
+                    }
+                    let y: f64 = tj.r.iter().map(|r| r * r).sum();
+                    go.miss += w * y;
+                    let seed = || {
                         let mut dq = [0.0; N];
                         let mut dp = [0.0; N];
                         for i in 0..dim {
@@ -308,132 +612,205 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                                 dp[l] += 2.0 * tj.r[i] * tj.dp[i][l];
                             }
                         }
-                        let row = &mut ws.grads[local * nu..(local + 1) * nu];
-                        row.fill(0.0);
-                        if let Err(e) = Adjoint::backward(integ, &ws.traj, &dq, &dp, 1.0, row) {
-                            ws.error = Some((j, e));
-                            return;
+                        (dq, dp)
+                    };
+                    let result = if per_sample {
+                        ys_g[local] = y;
+                        if level >= Level::Gradient {
+                            let (dq, dp) = seed();
+                            let row = &mut grads_g[local * nu..(local + 1) * nu];
+                            row.fill(0.0);
+                            Adjoint::backward(integ, &ws.traj, &dq, &dp, 1.0, row)
+                        } else {
+                            Ok(())
                         }
-                    }
-                    continue;
-                }
-                match level {
-                    Level::Value => {}
-                    Level::Gradient => {
-                        let mut dq = [0.0; N];
-                        let mut dp = [0.0; N];
-                        for i in 0..dim {
-                            for l in 0..N {
-                                dq[l] += 2.0 * tj.r[i] * tj.dq[i][l];
-                                dp[l] += 2.0 * tj.r[i] * tj.dp[i][l];
+                    } else {
+                        match level {
+                            Level::Value => Ok(()),
+                            Level::Gradient => {
+                                let (dq, dp) = seed();
+                                Adjoint::backward(integ, &ws.traj, &dq, &dp, w, &mut go.grad)
                             }
-                        }
-                        if let Err(e) =
-                            Adjoint::backward(integ, &ws.traj, &dq, &dp, w, &mut ws.grad)
-                        {
-                            ws.error = Some((j, e));
-                            return;
-                        }
-                    }
-                    Level::GaussNewton => {
-                        let scale = (2.0 * w.abs()).sqrt();
-                        for i in 0..dim {
-                            ws.row.fill(0.0);
-                            if let Err(e) = Adjoint::backward(
-                                integ,
-                                &ws.traj,
-                                &tj.dq[i],
-                                &tj.dp[i],
-                                1.0,
-                                &mut ws.row,
-                            ) {
-                                ws.error = Some((j, e));
-                                return;
-                            }
-                            let two_wr = 2.0 * w * tj.r[i];
-                            for (g, rv) in ws.grad.iter_mut().zip(&ws.row) {
-                                *g += two_wr * rv;
-                            }
-                            let ri = local * dim + i;
-                            for (c, rv) in ws.row.iter().enumerate() {
-                                ws.rows[(ri, c)] = scale * rv;
-                                if ws.any_negative {
-                                    ws.signed_rows[(ri, c)] = w.signum() * scale * rv;
+                            Level::GaussNewton => {
+                                let scale = (2.0 * w.abs()).sqrt();
+                                let mut r = Ok(());
+                                for i in 0..dim {
+                                    ws.row.fill(0.0);
+                                    r = Adjoint::backward(
+                                        integ,
+                                        &ws.traj,
+                                        &tj.dq[i],
+                                        &tj.dp[i],
+                                        1.0,
+                                        &mut ws.row,
+                                    );
+                                    if r.is_err() {
+                                        break;
+                                    }
+                                    let two_wr = 2.0 * w * tj.r[i];
+                                    for (g, rv) in go.grad.iter_mut().zip(&ws.row) {
+                                        *g += two_wr * rv;
+                                    }
+                                    let c = (local * dim + i) * nu;
+                                    for (dst, rv) in rows_g[c..c + nu].iter_mut().zip(&ws.row) {
+                                        *dst = scale * rv;
+                                    }
+                                    if any_negative {
+                                        let sg = w.signum() * scale;
+                                        for (dst, rv) in
+                                            signed_g[c..c + nu].iter_mut().zip(&ws.row)
+                                        {
+                                            *dst = sg * rv;
+                                        }
+                                    }
                                 }
+                                r
                             }
                         }
+                    };
+                    if let Err(e) = result {
+                        go.error = Some((j, e));
+                        break;
                     }
                 }
-            }
-            if level == Level::GaussNewton {
-                if ws.any_negative {
-                    ws.gn.gemm_tr(1.0, &ws.signed_rows, &ws.rows, 0.0);
-                } else {
-                    ws.gn.gemm_tr(1.0, &ws.rows, &ws.rows, 0.0);
-                }
-            }
-        });
-        if let Some((sample, error)) = self
-            .workspaces
-            .iter()
-            .filter_map(|ws| ws.error.clone())
-            .min_by_key(|(j, _)| *j)
-        {
-            return Err(SampleError { sample, error });
+                pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
+            });
+        for go in self.groups.iter() {
+            stats.merge(&go.stats);
+        }
+        self.stats = stats;
+        if let Some((sample, error)) = self.groups.iter().find_map(|g| g.error.clone()) {
+            return Err(SampleError {
+                sample,
+                params: self.named_params(sample),
+                error,
+            });
         }
         if per_sample {
-            for ws in &self.workspaces {
-                self.all_y[ws.range.clone()].copy_from_slice(&ws.ys);
-            }
             let coef = (level >= Level::Gradient).then_some(self.coef.as_mut_slice());
-            out.miss = self.measure.evaluate(&self.all_y, &samples.weights, coef);
+            out.miss = self.measure.evaluate(&self.all_y, &self.samples.weights, coef);
             if level >= Level::Gradient {
                 out.grad_miss.fill(0.0);
-                for ws in &self.workspaces {
-                    for (local, j) in ws.range.clone().enumerate() {
-                        let c = self.coef[j];
-                        for (g, v) in out
-                            .grad_miss
-                            .iter_mut()
-                            .zip(&ws.grads[local * nu..(local + 1) * nu])
-                        {
-                            *g += c * v;
-                        }
+                for (j, row) in self.grads.chunks(nu).enumerate() {
+                    let c = self.coef[j];
+                    for (g, v) in out.grad_miss.iter_mut().zip(row) {
+                        *g += c * v;
                     }
                 }
             }
             return Ok(());
         }
-        out.miss = self.workspaces.iter().map(|ws| ws.miss).sum();
+        out.miss = self.groups.iter().map(|g| g.miss).sum();
         if level >= Level::Gradient {
             out.grad_miss.fill(0.0);
-            for ws in &self.workspaces {
-                for (g, v) in out.grad_miss.iter_mut().zip(&ws.grad) {
+            for go in &self.groups {
+                for (g, v) in out.grad_miss.iter_mut().zip(&go.grad) {
                     *g += v;
                 }
             }
         }
-        if level == Level::GaussNewton {
-            out.gn_miss.fill(0.0);
-            for ws in &self.workspaces {
-                out.gn_miss += &ws.gn;
-            }
+        if gn {
+            let left = if self.any_negative {
+                &self.signed_rows
+            } else {
+                &self.rows
+            };
+            gauss_newton_product(left, &self.rows, &mut out.gn_miss);
         }
         Ok(())
     }
 
-    /// Final states `(q_K, q̇_K)` of every sample under `u` (for clouds and figures).
+    /// Final states `(q_K, q̇_K)` of every sample under `u` (for clouds and figures); the
+    /// first failed sample is an error.
     pub fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState<N>>, SampleError> {
-        let mut traj = Trajectory::new(self.intervals);
-        let mut out = Vec::with_capacity(self.samples.len());
-        for (j, params) in self.samples.params.iter().enumerate() {
-            self.integ
-                .simulate(&self.q0, &self.qdot0, u, params, &mut traj)
-                .map_err(|error| SampleError { sample: j, error })?;
-            let (q, p) = (traj.q_final(), traj.p_final());
-            out.push((q, self.integ.velocity(&q, &p, params)));
+        let checks = self.check_samples(u);
+        if let Some(c) = checks.iter().find(|c| c.result.is_err()) {
+            return Err(SampleError {
+                sample: c.sample,
+                params: self.named_params(c.sample),
+                error: c.result.clone().unwrap_err(),
+            });
         }
-        Ok(out)
+        Ok(checks.into_iter().map(|c| (c.q_final, c.qdot_final)).collect())
+    }
+
+    /// Simulate every sample under `u` and report each one: status, Newton statistics and
+    /// final state.
+    pub fn check_samples(&mut self, u: &[f64]) -> Vec<SampleCheck<N>> {
+        assert_eq!(u.len(), self.num_controls(), "control vector length");
+        self.update_predictor(u);
+        let this = &*self;
+        let x0 = (&this.q0, &this.qdot0);
+        let out: Vec<SampleCheck<N>> = (0..this.samples.len())
+            .into_par_iter()
+            .map_init(
+                || this.take_ws(),
+                |ws, j| {
+                    let xi = &this.samples.params[j];
+                    let mut st = SweepStats::default();
+                    let r = Self::simulate_sample(&this.integ, &this.predictor, x0, u, xi, ws, &mut st);
+                    let (q, p) = (ws.traj.q_final(), ws.traj.p_final());
+                    SampleCheck {
+                        sample: j,
+                        result: r.map(|_| ()),
+                        continued: st.continued > 0,
+                        stats: st,
+                        q_final: q,
+                        qdot_final: this.integ.velocity(&q, &p, xi),
+                    }
+                },
+            )
+            .collect();
+        out
+    }
+}
+
+/// One sample's simulation under given controls (see
+/// [`SampledObjectives::check_samples`]).
+#[derive(Debug, Clone)]
+pub struct SampleCheck<const N: usize> {
+    pub sample: usize,
+    pub result: Result<(), SimError>,
+    /// Whether the continuation fallback was needed.
+    pub continued: bool,
+    pub stats: SweepStats,
+    pub q_final: [f64; N],
+    pub qdot_final: [f64; N],
+}
+
+/// `sl` cut into the disjoint per-group pieces of `width` entries (or `ng` empty pieces).
+fn split_groups(sl: &mut [f64], width: usize, on: bool, ng: usize) -> Vec<&mut [f64]> {
+    if on {
+        sl.chunks_mut(width).collect()
+    } else {
+        (0..ng).map(|_| -> &mut [f64] { &mut [] }).collect()
+    }
+}
+
+/// `G = L Rᵀ` for `nu × M` matrices `L` and `R` with a symmetric product (`L = R`, or `L`
+/// the row-signed `R`), computed over fixed column tiles (lower part, then mirrored):
+/// the same bits for any number of threads.
+fn gauss_newton_product(left: &DMatrix<f64>, right: &DMatrix<f64>, g: &mut DMatrix<f64>) {
+    let nu = right.nrows();
+    g.as_mut_slice()
+        .par_chunks_mut(TILE * nu)
+        .enumerate()
+        .for_each(|(t, cols)| {
+            let c0 = t * TILE;
+            let width = cols.len() / nu;
+            let mut block = DMatrixViewMut::from_slice(cols, nu, width);
+            let mut lower = block.rows_mut(c0, nu - c0);
+            lower.gemm(
+                1.0,
+                &left.rows(c0, nu - c0),
+                &right.rows(c0, width).transpose(),
+                0.0,
+            );
+        });
+    for j in 0..nu {
+        for i in 0..j {
+            g[(i, j)] = g[(j, i)];
+        }
     }
 }
 
@@ -459,14 +836,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
     fn set_measure(&mut self, measure: Measure) {
         self.measure = measure;
         if measure != Measure::Mean {
-            let nu = self.num_controls();
-            let ns = self.samples.len();
-            for ws in &mut self.workspaces {
-                ws.ys.resize(ws.range.len(), 0.0);
-                ws.grads.resize(ws.range.len() * nu, 0.0);
-            }
-            self.all_y.resize(ns, 0.0);
-            self.coef.resize(ns, 0.0);
+            self.coef.resize(self.samples.len(), 0.0);
         }
     }
 

@@ -164,7 +164,7 @@ impl Simulator<'_> {
     fn nominal_tip(&self, u: &[f64]) -> Result<Vec<(f64, [f64; 2])>, Error> {
         self.check(u)?;
         let o = &self.objectives;
-        let mut traj = Trajectory::new(o.intervals);
+        let mut traj = Trajectory::new(o.intervals, o.integ.m);
         o.integ
             .simulate(&o.q0, &o.qdot0, u, &self.nominal, &mut traj)
             .map_err(|e| Error::Simulation(e.to_string()))?;

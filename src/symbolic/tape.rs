@@ -333,25 +333,31 @@ impl Tape {
     /// constants of `T`); `out` receives the outputs in order.
     #[inline]
     pub fn eval<T: Real>(&self, vars: &[&[T]], consts: &[f64], out: &mut [T]) {
+        self.eval_into(vars, consts, &mut [out])
+    }
+
+    /// [`Self::eval`] with the outputs split over several slices (filled in order).
+    #[inline]
+    pub fn eval_into<T: Real>(&self, vars: &[&[T]], consts: &[f64], outs: &mut [&mut [T]]) {
         match self.n_regs {
-            0..=16 => self.run::<T, 16>(vars, consts, out),
-            17..=64 => self.run::<T, 64>(vars, consts, out),
-            65..=STACK_REGISTERS => self.run::<T, STACK_REGISTERS>(vars, consts, out),
+            0..=16 => self.run::<T, 16>(vars, consts, outs),
+            17..=64 => self.run::<T, 64>(vars, consts, outs),
+            65..=STACK_REGISTERS => self.run::<T, STACK_REGISTERS>(vars, consts, outs),
             _ => {
                 let mut regs = vec![T::zero(); self.n_regs];
-                self.exec(&mut regs, vars, consts, out)
+                self.exec(&mut regs, vars, consts, outs)
             }
         }
     }
 
     #[inline]
-    fn run<T: Real, const R: usize>(&self, vars: &[&[T]], consts: &[f64], out: &mut [T]) {
+    fn run<T: Real, const R: usize>(&self, vars: &[&[T]], consts: &[f64], outs: &mut [&mut [T]]) {
         let mut regs = [T::zero(); R];
-        self.exec(&mut regs[..self.n_regs], vars, consts, out)
+        self.exec(&mut regs[..self.n_regs], vars, consts, outs)
     }
 
     #[inline]
-    fn exec<T: Real>(&self, r: &mut [T], vars: &[&[T]], consts: &[f64], out: &mut [T]) {
+    fn exec<T: Real>(&self, r: &mut [T], vars: &[&[T]], consts: &[f64], outs: &mut [&mut [T]]) {
         let mut i = 0;
         for v in vars {
             r[i..i + v.len()].copy_from_slice(v);
@@ -362,7 +368,11 @@ impl Tape {
             i += 1;
         }
         debug_assert_eq!(i, self.n_inputs, "tape inputs");
-        debug_assert_eq!(out.len(), self.outputs.len(), "tape outputs");
+        debug_assert_eq!(
+            outs.iter().map(|o| o.len()).sum::<usize>(),
+            self.outputs.len(),
+            "tape outputs"
+        );
         for ins in &self.code {
             let a = || r[ins.a as usize];
             let v = match ins.code {
@@ -406,11 +416,14 @@ impl Tape {
             };
             r[ins.dst as usize] = v;
         }
-        for (o, src) in out.iter_mut().zip(&self.outputs) {
-            *o = match *src {
-                Out::Reg(k) => r[k as usize],
-                Out::Const(c) => T::cst(c),
-            };
+        let mut src = self.outputs.iter();
+        for out in outs.iter_mut() {
+            for (o, s) in out.iter_mut().zip(&mut src) {
+                *o = match *s {
+                    Out::Reg(k) => r[k as usize],
+                    Out::Const(c) => T::cst(c),
+                };
+            }
         }
     }
 }

@@ -24,7 +24,7 @@ use nalgebra::SVector;
 
 use super::integrator::{Trajectory, VariationalIntegrator};
 use crate::ad::{Dual, Real};
-use crate::mechanics::{lift_params, solve_small, LagrangianSystem, Task, MAX_PARAMS, MAX_TASK};
+use crate::mechanics::{solve_small, LagrangianSystem, Task};
 
 /// Backward sweeps over a stored trajectory.
 pub struct Adjoint;
@@ -54,7 +54,7 @@ impl Adjoint {
             for (j, gj) in row.iter_mut().enumerate() {
                 let mut s = 0.0;
                 for i in 0..N {
-                    s += integ.b[i * m + j] * w[i];
+                    s += traj.b[i * m + j] * w[i];
                 }
                 *gj += hh * s;
             }
@@ -66,19 +66,63 @@ impl Adjoint {
     }
 }
 
-/// A task residual and its Jacobian at the final node.
-#[derive(Debug, Clone, Copy)]
+/// A task residual and its Jacobian at the final node (a workspace: allocate once with
+/// [`TerminalJacobian::new`], refill with [`TerminalJacobian::compute`]).
+#[derive(Debug, Clone)]
 pub struct TerminalJacobian<const N: usize> {
     pub dim: usize,
     /// `r(q_K, q̇_K)`.
-    pub r: [f64; MAX_TASK],
+    pub r: Vec<f64>,
     /// `∂rᵢ/∂q_K`.
-    pub dq: [[f64; N]; MAX_TASK],
+    pub dq: Vec<[f64; N]>,
     /// `∂rᵢ/∂p_K`.
-    pub dp: [[f64; N]; MAX_TASK],
+    pub dp: Vec<[f64; N]>,
+    scratch: Vec<Dual<f64>>,
 }
 
-/// The task residual `r(q, M(q)⁻¹p)` and its derivatives in `(q, p)` (`2N` dual passes).
+impl<const N: usize> TerminalJacobian<N> {
+    pub fn new(dim: usize) -> Self {
+        TerminalJacobian {
+            dim,
+            r: vec![0.0; dim],
+            dq: vec![[0.0; N]; dim],
+            dp: vec![[0.0; N]; dim],
+            scratch: vec![Dual::cst(0.0); dim],
+        }
+    }
+
+    /// The task residual `r(q, M(q)⁻¹p)` and its derivatives in `(q, p)` (`2N` dual passes).
+    /// A singular mass matrix gives NaN entries (callers check finiteness).
+    pub fn compute<S, Tk>(&mut self, sys: &S, task: &Tk, q: &[f64; N], p: &[f64; N], params: &[f64])
+    where
+        S: LagrangianSystem<N> + ?Sized,
+        Tk: Task<N> + ?Sized,
+    {
+        debug_assert_eq!(task.dim(), self.dim);
+        for dir in 0..2 * N {
+            let mut qd = [Dual::<f64>::cst(0.0); N];
+            let mut pd = [Dual::<f64>::cst(0.0); N];
+            for i in 0..N {
+                qd[i] = Dual::new(q[i], if dir == i { 1.0 } else { 0.0 });
+                pd[i] = Dual::new(p[i], if dir == N + i { 1.0 } else { 0.0 });
+            }
+            let mass = sys.mass_matrix(&qd, params);
+            let qdot = solve_small(mass, pd).unwrap_or([Dual::cst(f64::NAN); N]);
+            task.residual(&qd, &qdot, params, &mut self.scratch);
+            for i in 0..self.dim {
+                let v = self.scratch[i];
+                self.r[i] = v.re;
+                if dir < N {
+                    self.dq[i][dir] = v.eps;
+                } else {
+                    self.dp[i][dir - N] = v.eps;
+                }
+            }
+        }
+    }
+}
+
+/// [`TerminalJacobian::compute`] into a new workspace (for one-off uses).
 pub fn terminal_jacobian<S, Tk, const N: usize>(
     sys: &S,
     task: &Tk,
@@ -90,34 +134,7 @@ where
     S: LagrangianSystem<N> + ?Sized,
     Tk: Task<N> + ?Sized,
 {
-    let dim = task.dim();
-    assert!(dim <= MAX_TASK && params.len() <= MAX_PARAMS);
-    let pp = lift_params::<Dual<f64>>(params);
-    let mut out = TerminalJacobian {
-        dim,
-        r: [0.0; MAX_TASK],
-        dq: [[0.0; N]; MAX_TASK],
-        dp: [[0.0; N]; MAX_TASK],
-    };
-    let mut res = [Dual::<f64>::cst(0.0); MAX_TASK];
-    for dir in 0..2 * N {
-        let mut qd = [Dual::<f64>::cst(0.0); N];
-        let mut pd = [Dual::<f64>::cst(0.0); N];
-        for i in 0..N {
-            qd[i] = Dual::new(q[i], if dir == i { 1.0 } else { 0.0 });
-            pd[i] = Dual::new(p[i], if dir == N + i { 1.0 } else { 0.0 });
-        }
-        let mass = sys.mass_matrix(&qd, &pp[..params.len()]);
-        let qdot = solve_small(mass, pd).expect("singular mass matrix");
-        task.residual(&qd, &qdot, &pp[..params.len()], &mut res[..dim]);
-        for i in 0..dim {
-            out.r[i] = res[i].re;
-            if dir < N {
-                out.dq[i][dir] = res[i].eps;
-            } else {
-                out.dp[i][dir - N] = res[i].eps;
-            }
-        }
-    }
-    out
+    let mut tj = TerminalJacobian::new(task.dim());
+    tj.compute(sys, task, q, p, params);
+    tj
 }

@@ -1,5 +1,46 @@
 //! Forward simulation with the variational integrator (position–momentum form, see
-//! [`super`]); each step's implicit equation is solved by Newton's method.
+//! [`super`]); each step's implicit equation `R(b) = p_k + D₁L_d(q_k, b) + f_k⁻ = 0` is solved
+//! for `b = q_{k+1}` by Newton's method, `b ← b − δ`, `D₁₂L_d(q_k, b) δ = R(b)`.
+//!
+//! # Which root, and when it has converged
+//!
+//! `R` has more roots than the physical one: for small `h`, `D₁₂L_d ≈ −M/h` and the root
+//! near `q_k + h M⁻¹p_k` is the continuation of the motion, while other roots sit at steps
+//! of order one (where the `(h/2)·½vᵀ∂M v` terms balance `M v`). Newton is kept on the
+//! branch of its predictor by the restricted monotonicity test of affine-invariant Newton
+//! methods (Deuflhard): a step `b − λδ` is accepted only if the next Newton correction has
+//! shrunk, `|δ_next| ≤ (1 − (1 − Θ̄)λ)|δ|` with `Θ̄` = [`NewtonSettings::max_contraction`]
+//! (¾ by default, i.e. `1 − λ/4`); otherwise `λ` is halved. Corrections at the rounding level
+//! (below `64 ε` of the configuration) carry no information and pass. Iterates that keep
+//! their corrections shrinking stay in the region around the predictor where the root is
+//! unique (Kantorovich); if no `λ ≥ 1/64` passes, there is no solution near the predictor
+//! (a wrong branch ahead, or a fold of the discrete flow) and the step fails with
+//! [`SimError::NoContinuation`] instead of returning a far-away root.
+//!
+//! A step has converged when either
+//! - the residual is below `tol · max(1, |p_k|∞)` or below its rounding floor
+//!   `16 ε (|p_k| + |L_v| + (h/2)|L_q| + |f_k|)` (the terms `R` is summed from; a residual
+//!   there cannot be reduced further), or
+//! - the Newton correction is below `4 ε max(|b|∞, |b − q_k|∞)` (a few ulps of the
+//!   configuration or of the step).
+//!
+//! # Predictors
+//!
+//! The Newton start of every step comes from a [`Guess`]: explicit Euler at the first step
+//! and linear extrapolation after it, or a reference trajectory `P` that the solution is
+//! expected to follow, `b₀ = q_k + (P_{k+1} − P_k)` (the sampled objectives pass a
+//! first-order model in the parameters around the nominal sample). The predictor depends only
+//! on the arguments, never on what the workspace held before, so a simulation's result does
+//! not depend on the order in which samples are simulated.
+//!
+//! # Regime
+//!
+//! The iteration matrix is `D₁₂ = −M/h + (h/4)L_qq + ½(L_qv − L_vq)`; Newton's contraction
+//! near the root is governed by `η = |h M⁻¹((h/4)L_qq + ½(L_qv − L_vq))|`, of the order of
+//! `(h ω)²` for the fastest frequency `ω` of the linearized system plus `h |v| |M⁻¹∂M|`.
+//! For `η ≪ 1` (the robot arm: `h = 1/19 s`, `η ≈ 0.05`) Newton converges in two or three
+//! iterations from the predictors above; as `η` approaches one the step size must shrink
+//! (more intervals).
 
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -9,13 +50,17 @@ use crate::mechanics::{mass_times, LagrangianSystem};
 
 /// Newton settings of one integrator step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NewtonSettings {
     /// Stop when `‖p_k + D₁L_d(q_k, q_{k+1}) + f_k⁻‖∞ ≤ tol · max(1, ‖p_k‖∞)`
-    /// (momentum units). Default 1e-12.
+    /// (momentum units), or at the rounding floor (see the module docs). Default 1e-12.
     pub tol: f64,
     /// Maximum Newton iterations per step. Default 25.
     pub max_iter: usize,
+    /// Largest accepted contraction factor `|δ_{j+1}|/|δ_j|` of an undamped Newton step
+    /// (the branch test, see the module docs); a damped step `λ` must reach
+    /// `1 − (1 − max_contraction) λ`. Default 0.75 (Deuflhard's `1 − λ/4`).
+    pub max_contraction: f64,
 }
 
 impl Default for NewtonSettings {
@@ -23,7 +68,27 @@ impl Default for NewtonSettings {
         NewtonSettings {
             tol: 1e-12,
             max_iter: 25,
+            max_contraction: 0.75,
         }
+    }
+}
+
+impl NewtonSettings {
+    /// Check the values (a message naming the field).
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.tol > 0.0 && self.tol < 1.0) {
+            return Err(format!("newton.tol = {} must be in (0, 1)", self.tol));
+        }
+        if self.max_iter == 0 || self.max_iter > 10_000 {
+            return Err(format!("newton.max_iter = {} must be in 1..=10000", self.max_iter));
+        }
+        if !(self.max_contraction > 0.0 && self.max_contraction < 1.0) {
+            return Err(format!(
+                "newton.max_contraction = {} must be in (0, 1)",
+                self.max_contraction
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -36,22 +101,38 @@ pub enum SimError {
         iterations: usize,
         residual: f64,
     },
+    #[error("no solution of step {step} near its predictor: the Newton corrections stopped contracting (factor {contraction:.2} after {iterations} iterations, residual {residual:.3e})")]
+    NoContinuation {
+        step: usize,
+        iterations: usize,
+        contraction: f64,
+        residual: f64,
+    },
     #[error("singular Newton matrix D12 L_d in step {step}")]
     Singular { step: usize },
     #[error("non-finite state in step {step}")]
     NonFinite { step: usize },
 }
 
+impl SimError {
+    /// The step that failed.
+    pub fn step(&self) -> usize {
+        match *self {
+            SimError::NewtonFailed { step, .. }
+            | SimError::NoContinuation { step, .. }
+            | SimError::Singular { step }
+            | SimError::NonFinite { step } => step,
+        }
+    }
+}
+
 /// Starting guess of each step's Newton iteration.
 #[derive(Debug, Clone, Copy)]
 pub enum Guess<'t, const N: usize> {
-    /// Linear extrapolation from the last two nodes (explicit Euler at the first step).
+    /// Explicit Euler at the first step, linear extrapolation `2q_k − q_{k−1}` after it.
     Extrapolate,
-    /// The trajectory already stored in the workspace, shifted (see `simulate_with`).
-    Previous,
-    /// Secant in parameter space: the workspace holds the trajectory of the previous sample,
-    /// the argument the nodes of the one before; the step increments are extrapolated linearly.
-    Secant(&'t [[f64; N]]),
+    /// Follow a reference trajectory `P` (`K + 1` nodes): `b₀ = q_k + (P_{k+1} − P_k)`.
+    Follow(&'t [[f64; N]]),
 }
 
 /// A simulated trajectory: nodes, momenta and the converged slot blocks of every interval
@@ -64,13 +145,30 @@ pub struct Trajectory<const N: usize> {
     pub p: Vec<[f64; N]>,
     /// Slot blocks of interval `k` at the converged `(q_k, q_{k+1})`.
     pub blocks: Vec<LdBlocks<N>>,
-    /// Total Newton iterations of the last simulation.
-    pub newton_iterations: usize,
+    /// The input map `B(p)` of the last simulation (row-major `N × m`).
+    pub b: Vec<f64>,
+    /// Newton statistics of the last simulation.
+    pub stats: NewtonStats,
+}
+
+/// Newton statistics of one simulation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct NewtonStats {
+    /// Newton iterations over all steps.
+    pub iterations: usize,
+    /// Most iterations in one step.
+    pub max_iterations: usize,
+    /// Largest final residual `‖R‖∞` of a step (momentum units).
+    pub max_residual: f64,
+    /// Largest rounding-floor estimate of a step's residual.
+    pub max_floor: f64,
+    /// Steps accepted at the rounding floor or by the step criterion rather than `tol`.
+    pub floor_steps: usize,
 }
 
 impl<const N: usize> Trajectory<N> {
-    /// Workspace for `intervals` steps.
-    pub fn new(intervals: usize) -> Self {
+    /// Workspace for `intervals` steps and `m` controls.
+    pub fn new(intervals: usize, m: usize) -> Self {
         let zero = LdBlocks {
             d1: SVector::zeros(),
             d2: SVector::zeros(),
@@ -83,7 +181,8 @@ impl<const N: usize> Trajectory<N> {
             q: vec![[0.0; N]; intervals + 1],
             p: vec![[0.0; N]; intervals + 1],
             blocks: vec![zero; intervals],
-            newton_iterations: 0,
+            b: vec![0.0; N * m],
+            stats: NewtonStats::default(),
         }
     }
 
@@ -103,14 +202,30 @@ impl<const N: usize> Trajectory<N> {
     }
 }
 
-/// The integrator for one system: step `h`, input map `B`, Newton settings.
+/// Smallest damping factor of a Newton step before the step is declared to have no solution
+/// near its predictor.
+const MIN_DAMPING: f64 = 1.0 / 64.0;
+
+/// How one step's Newton iteration ended.
+#[derive(Debug, Clone, Copy)]
+struct StepInfo {
+    iterations: usize,
+    residual: f64,
+    floor: f64,
+    at_floor: bool,
+}
+
+/// The integrator for one system: step `h`, number of controls `m`, Newton settings.
 pub struct VariationalIntegrator<'s, S: LagrangianSystem<N>, const N: usize> {
     pub sys: &'s S,
     pub h: f64,
-    /// `B`, row-major `N × m`.
-    pub b: Vec<f64>,
     pub m: usize,
     pub newton: NewtonSettings,
+}
+
+#[inline]
+fn amax<const N: usize>(x: &[f64; N]) -> f64 {
+    x.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
 }
 
 impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N> {
@@ -118,7 +233,6 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
         VariationalIntegrator {
             sys,
             h,
-            b: sys.input_matrix(),
             m: sys.num_controls(),
             newton,
         }
@@ -137,10 +251,8 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
         self.simulate_with(q0, qdot0, u, params, traj, Guess::Extrapolate)
     }
 
-    /// [`Self::simulate`] with a choice of Newton starting guess. [`Guess::Previous`] reuses the
-    /// trajectory already in `traj` (a simulation for nearby parameters or controls), shifted by
-    /// the current deviation: `q_{k+1} ≈ q̃_{k+1} + (q_k − q̃_k)`. Over a fine sample grid this
-    /// saves Newton iterations; the result is the same to the Newton tolerance.
+    /// [`Self::simulate`] with a choice of Newton predictor (see the module docs). The result
+    /// depends only on the arguments (not on what `traj` held before).
     pub fn simulate_with(
         &self,
         q0: &[f64; N],
@@ -152,88 +264,154 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
     ) -> Result<(), SimError> {
         let k_int = traj.intervals();
         debug_assert_eq!(u.len(), k_int * self.m);
-        let mut old_k = traj.q[0];
+        self.sys.input_matrix(params, &mut traj.b);
         traj.q[0] = *q0;
         traj.p[0] = mass_times(self.sys, q0, qdot0, params);
-        traj.newton_iterations = 0;
+        traj.stats = NewtonStats::default();
         let h = self.h;
         for k in 0..k_int {
             let uk = &u[k * self.m..(k + 1) * self.m];
-            let f = half_force::<N>(&self.b, uk, h);
+            let f = half_force::<N>(&traj.b, uk, h);
             let qk = traj.q[k];
             let pk = SVector::<f64, N>::from(traj.p[k]);
-            let old_next = traj.q[k + 1];
             let mut b = [0.0; N];
-            if let Guess::Secant(before) = guess {
-                // q_{k+1} ≈ q_k + 2(q̃_{k+1} − q̃_k) − (q̂_{k+1} − q̂_k)
-                for i in 0..N {
-                    b[i] =
-                        qk[i] + 2.0 * (old_next[i] - old_k[i]) - (before[k + 1][i] - before[k][i]);
+            match guess {
+                Guess::Follow(path) => {
+                    for i in 0..N {
+                        b[i] = qk[i] + (path[k + 1][i] - path[k][i]);
+                    }
                 }
-            } else if matches!(guess, Guess::Previous) {
-                for i in 0..N {
-                    b[i] = old_next[i] + (qk[i] - old_k[i]);
+                Guess::Extrapolate if k == 0 => {
+                    let v = self.velocity(&qk, &traj.p[k], params);
+                    for i in 0..N {
+                        b[i] = qk[i] + h * v[i];
+                    }
                 }
-            } else if k == 0 {
-                // explicit Euler at the first step
-                let m0 = self.sys.derivatives(&qk, params).m;
-                let mm = SMatrix::<f64, N, N>::from_fn(|i, j| m0[i][j]);
-                let v = super::solve(&mm, &pk).unwrap_or_else(SVector::zeros);
-                for i in 0..N {
-                    b[i] = qk[i] + h * v[i];
-                }
-            } else {
-                // linear extrapolation
-                let qm = traj.q[k - 1];
-                for i in 0..N {
-                    b[i] = 2.0 * qk[i] - qm[i];
+                Guess::Extrapolate => {
+                    let qm = traj.q[k - 1];
+                    for i in 0..N {
+                        b[i] = 2.0 * qk[i] - qm[i];
+                    }
                 }
             }
-            old_k = old_next;
-            let scale = pk.amax().max(1.0);
-            let mut converged = None;
-            let mut residual = f64::INFINITY;
-            for it in 0..=self.newton.max_iter {
-                let blk = ld_blocks(self.sys, &qk, &b, h, params);
-                let r = pk + blk.d1 + f;
-                residual = r.amax();
-                if !residual.is_finite() {
-                    return Err(SimError::NonFinite { step: k });
-                }
-                if residual <= self.newton.tol * scale {
-                    converged = Some(blk);
-                    traj.newton_iterations += it;
-                    break;
-                }
-                if it == self.newton.max_iter {
-                    break;
-                }
-                let delta = super::solve(&blk.d12, &r).ok_or(SimError::Singular { step: k })?;
-                for i in 0..N {
-                    b[i] -= delta[i];
-                }
-            }
-            let Some(blk) = converged else {
-                return Err(SimError::NewtonFailed {
-                    step: k,
-                    iterations: self.newton.max_iter,
-                    residual,
-                });
-            };
+            let (blk, info) = self.newton_step(k, &qk, &pk, &f, &mut b, params)?;
+            let st = &mut traj.stats;
+            st.iterations += info.iterations;
+            st.max_iterations = st.max_iterations.max(info.iterations);
+            st.max_residual = st.max_residual.max(info.residual);
+            st.max_floor = st.max_floor.max(info.floor);
+            st.floor_steps += info.at_floor as usize;
             traj.q[k + 1] = b;
-            let pn = blk.d2 + f;
-            traj.p[k + 1] = pn.into();
+            traj.p[k + 1] = (blk.d2 + f).into();
             traj.blocks[k] = blk;
         }
         Ok(())
     }
 
+    /// Solve `R(b) = p_k + D₁L_d(q_k, b) + f = 0` from the predictor in `b` (damped Newton
+    /// with the monotonicity test of the module docs); `b` ends at the solution.
+    fn newton_step(
+        &self,
+        k: usize,
+        qk: &[f64; N],
+        pk: &SVector<f64, N>,
+        f: &SVector<f64, N>,
+        b: &mut [f64; N],
+        params: &[f64],
+    ) -> Result<(LdBlocks<N>, StepInfo), SimError> {
+        let eps = f64::EPSILON;
+        let h = self.h;
+        let tol = self.newton.tol * pk.amax().max(1.0);
+        let f_abs = f.amax();
+        let max_evals = self.newton.max_iter + 1;
+        let mut blk = ld_blocks(self.sys, qk, b, h, params);
+        let mut r = pk + blk.d1 + f;
+        let mut evals = 1;
+        let mut delta: Option<SVector<f64, N>> = None;
+        loop {
+            let residual = r.amax();
+            if !residual.is_finite() {
+                return Err(SimError::NonFinite { step: k });
+            }
+            // D₁L_d = (h/2)L_q − L_v, D₂L_d = (h/2)L_q + L_v: their sum and difference
+            // give the magnitudes of the two terms R is summed from.
+            let lq_half = 0.5 * (blk.d1 + blk.d2).amax();
+            let lv = 0.5 * (blk.d2 - blk.d1).amax();
+            let floor = 16.0 * eps * (pk.amax() + lv + lq_half + f_abs);
+            let info = |at_floor: bool| StepInfo {
+                iterations: evals - 1,
+                residual,
+                floor,
+                at_floor,
+            };
+            if residual <= tol || residual <= floor {
+                return Ok((blk, info(residual > tol)));
+            }
+            let d = match delta.take() {
+                Some(d) => d,
+                None => super::solve(&blk.d12, &r).ok_or(SimError::Singular { step: k })?,
+            };
+            let step = d.amax();
+            if !step.is_finite() {
+                return Err(SimError::NonFinite { step: k });
+            }
+            let mut dq = [0.0; N];
+            for i in 0..N {
+                dq[i] = b[i] - qk[i];
+            }
+            let scale = amax(b).max(amax(&dq));
+            if step <= 4.0 * eps * scale {
+                return Ok((blk, info(true)));
+            }
+            if evals >= max_evals {
+                return Err(SimError::NewtonFailed {
+                    step: k,
+                    iterations: self.newton.max_iter,
+                    residual,
+                });
+            }
+            // damped trial steps b − λδ until the next correction has shrunk
+            let mut lambda = 1.0;
+            loop {
+                let mut trial = *b;
+                for i in 0..N {
+                    trial[i] -= lambda * d[i];
+                }
+                let blk_t = ld_blocks(self.sys, qk, &trial, h, params);
+                let r_t = pk + blk_t.d1 + f;
+                evals += 1;
+                let d_t = if r_t.amax().is_finite() {
+                    super::solve(&blk_t.d12, &r_t).filter(|x| x.amax().is_finite())
+                } else {
+                    None
+                };
+                let theta = d_t.map_or(f64::INFINITY, |x| x.amax() / step);
+                let noise = d_t.is_some_and(|x| x.amax() <= 64.0 * eps * scale);
+                let limit = 1.0 - (1.0 - self.newton.max_contraction) * lambda;
+                if theta <= limit || noise {
+                    *b = trial;
+                    blk = blk_t;
+                    r = r_t;
+                    delta = d_t;
+                    break;
+                }
+                lambda *= 0.5;
+                if lambda < MIN_DAMPING || evals >= max_evals {
+                    return Err(SimError::NoContinuation {
+                        step: k,
+                        iterations: evals - 1,
+                        contraction: theta,
+                        residual,
+                    });
+                }
+            }
+        }
+    }
+
     /// Velocity `q̇ = M(q)⁻¹ p` at a node (the continuous state matching a discrete momentum).
     pub fn velocity(&self, q: &[f64; N], p: &[f64; N], params: &[f64]) -> [f64; N] {
-        let m0 = self.sys.derivatives(q, params).m;
-        let mm = SMatrix::<f64, N, N>::from_fn(|i, j| m0[i][j]);
-        let v = super::solve(&mm, &SVector::<f64, N>::from(*p)).unwrap_or_else(SVector::zeros);
-        v.into()
+        let m0 = self.sys.mass_matrix::<f64>(q, params);
+        crate::mechanics::solve_small(m0, *p).unwrap_or([0.0; N])
     }
 
     /// Total energy `½ q̇ᵀM q̇ + V` at a node, with `q̇ = M⁻¹p`.

@@ -30,13 +30,15 @@
 pub mod adjoint;
 pub mod integrator;
 
-pub use adjoint::{terminal_jacobian, Adjoint};
-pub use integrator::{Guess, NewtonSettings, SimError, Trajectory, VariationalIntegrator};
+pub use adjoint::{terminal_jacobian, Adjoint, TerminalJacobian};
+pub use integrator::{
+    Guess, NewtonSettings, NewtonStats, SimError, Trajectory, VariationalIntegrator,
+};
 
 use nalgebra::{SMatrix, SVector};
 
 use crate::ad::Real;
-use crate::mechanics::{lagrangian_dq, mass_times, LagrangianSystem, MechDerivs};
+use crate::mechanics::{lagrangian_dq, mass_times, LagDerivs, LagrangianSystem};
 
 /// `D₁L_d`, `D₂L_d` and their four Jacobian blocks at one interval `(a, b)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,7 +51,9 @@ pub struct LdBlocks<const N: usize> {
     pub d22: SMatrix<f64, N, N>,
 }
 
-/// Evaluate [`LdBlocks`] from the derivatives of `M` and `V` at the midpoint.
+/// Evaluate [`LdBlocks`] from the derivatives of `L` at the midpoint
+/// ([`LagrangianSystem::lagrangian_derivatives`]).
+#[inline]
 pub fn ld_blocks<S, const N: usize>(
     sys: &S,
     a: &[f64; N],
@@ -66,34 +70,12 @@ where
         c[i] = 0.5 * (a[i] + b[i]);
         v[i] = (b[i] - a[i]) / h;
     }
-    let d: MechDerivs<N> = sys.derivatives(&c, p);
-    let mut lq = SVector::<f64, N>::zeros();
-    let mut lv = SVector::<f64, N>::zeros();
-    let mut lqq = SMatrix::<f64, N, N>::zeros();
-    let mut lqv = SMatrix::<f64, N, N>::zeros();
+    let d: LagDerivs<N> = sys.lagrangian_derivatives(&c, &v, p);
+    let lq = SVector::<f64, N>::from(d.lq);
+    let lv = SVector::<f64, N>::from(d.lv);
+    let lqq = SMatrix::<f64, N, N>::from_fn(|i, j| d.lqq[i][j]);
+    let lqv = SMatrix::<f64, N, N>::from_fn(|i, j| d.lqv[i][j]);
     let mm = SMatrix::<f64, N, N>::from_fn(|i, j| d.m[i][j]);
-    for i in 0..N {
-        let mut s = 0.0;
-        for j in 0..N {
-            lv[i] += d.m[i][j] * v[j];
-            let mut t = 0.0;
-            for k in 0..N {
-                s += v[j] * d.dm[i][j][k] * v[k];
-                t += d.dm[i][j][k] * v[k];
-            }
-            lqv[(i, j)] = t;
-        }
-        lq[i] = 0.5 * s - d.dv[i];
-        for l in 0..N {
-            let mut s2 = 0.0;
-            for j in 0..N {
-                for k in 0..N {
-                    s2 += v[j] * d.d2m[i][l][j][k] * v[k];
-                }
-            }
-            lqq[(i, l)] = 0.5 * s2 - d.d2v[i][l];
-        }
-    }
     let lvq = lqv.transpose();
     let q4 = lqq * (h / 4.0);
     let mh = mm / h;
@@ -115,7 +97,7 @@ pub fn ld_slots_generic<S, T, const N: usize>(
     a: &[T; N],
     b: &[T; N],
     h: f64,
-    p: &[T],
+    p: &[f64],
 ) -> ([T; N], [T; N])
 where
     S: LagrangianSystem<N> + ?Sized,
@@ -174,12 +156,11 @@ mod tests {
         let p = [1.0, 1.002, 1.0, 1.1];
         let (a, b, h) = ([0.3, -0.8], [0.35, -0.7], 0.05);
         let blk = ld_blocks(&arm, &a, &b, h, &p);
-        let pd = p.map(Dual::<f64>::cst);
         for dir in 0..4 {
             let seed = |x: &[f64; 2], off: usize| {
                 [0, 1].map(|i| Dual::new(x[i], if dir == off + i { 1.0 } else { 0.0 }))
             };
-            let (d1, d2) = ld_slots_generic(&arm, &seed(&a, 0), &seed(&b, 2), h, &pd);
+            let (d1, d2) = ld_slots_generic(&arm, &seed(&a, 0), &seed(&b, 2), h, &p);
             for i in 0..2 {
                 assert!((d1[i].re - blk.d1[i]).abs() < 1e-13);
                 assert!((d2[i].re - blk.d2[i]).abs() < 1e-13);
