@@ -112,21 +112,55 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
         Ok(ok)
     }
 
-    /// Jacobian into `jt` (n × m, column `i` = ∇gᵢ).
-    pub fn jacobian(&mut self, x: &[f64], jt: &mut DMatrix<f64>) -> Result<bool, Error> {
+    /// Jacobian values in pattern order into `vals`.
+    pub fn jacobian_values(&mut self, x: &[f64], vals: &mut [f64]) -> Result<bool, Error> {
         if self.jac.nrows == 0 {
             return Ok(true);
         }
         self.counts.jacobian += 1;
         let nlp = &mut *self.nlp;
-        let vals = &mut self.jac_values;
         let ok = Self::guard(&mut self.last_error, "jacobian_values", || {
             nlp.jacobian_values(x, vals)
         })?;
-        if !ok {
+        if ok {
+            finite("jacobian_values", vals)?;
+        }
+        Ok(ok)
+    }
+
+    /// Values of the lower triangle of `∇²L(x, 1, λ)` in pattern order into `vals`;
+    /// `Ok(false)` also when the problem has no Hessian.
+    pub fn hessian_values(
+        &mut self,
+        x: &[f64],
+        lambda: &[f64],
+        vals: &mut [f64],
+    ) -> Result<bool, Error> {
+        if self.hess.is_none() {
             return Ok(false);
         }
-        finite("jacobian_values", &self.jac_values)?;
+        self.counts.hessian += 1;
+        let nlp = &mut *self.nlp;
+        let ok = Self::guard(&mut self.last_error, "hessian_values", || {
+            nlp.hessian_values(x, 1.0, lambda, vals)
+        })?;
+        if ok {
+            finite("hessian_values", vals)?;
+        }
+        Ok(ok)
+    }
+
+    /// Jacobian into `jt` (n × m, column `i` = ∇gᵢ).
+    pub fn jacobian(&mut self, x: &[f64], jt: &mut DMatrix<f64>) -> Result<bool, Error> {
+        if self.jac.nrows == 0 {
+            return Ok(true);
+        }
+        let mut vals = std::mem::take(&mut self.jac_values);
+        let ok = self.jacobian_values(x, &mut vals);
+        self.jac_values = vals;
+        if !ok? {
+            return Ok(false);
+        }
         jt.fill(0.0);
         // a row-major m × n buffer is the column-major n × m transpose
         self.jac
@@ -141,21 +175,20 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
         lambda: &[f64],
         h: &mut DMatrix<f64>,
     ) -> Result<bool, Error> {
-        let Some(pat) = &self.hess else {
+        let Some(pat) = self.hess.take() else {
             return Ok(false);
         };
-        self.counts.hessian += 1;
-        let nlp = &mut *self.nlp;
-        let vals = &mut self.hess_values;
-        let ok = Self::guard(&mut self.last_error, "hessian_values", || {
-            nlp.hessian_values(x, 1.0, lambda, vals)
-        })?;
-        if !ok {
+        let mut vals = std::mem::take(&mut self.hess_values);
+        self.hess = Some(pat);
+        let ok = self.hessian_values(x, lambda, &mut vals);
+        self.hess_values = vals;
+        if !ok? {
             return Ok(false);
         }
-        finite("hessian_values", &self.hess_values)?;
         h.fill(0.0);
-        pat.add_to_dense(&self.hess_values, h.as_mut_slice(), true);
+        if let Some(pat) = &self.hess {
+            pat.add_to_dense(&self.hess_values, h.as_mut_slice(), true);
+        }
         Ok(true)
     }
 }
