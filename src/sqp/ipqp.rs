@@ -84,6 +84,8 @@ pub struct QpVectors<'a> {
 const FRAC: f64 = 0.995;
 const DELTA_C: f64 = 1e-10;
 const MAX_ITER: usize = 200;
+/// Pivots below this magnitude count as zero (singular KKT matrix).
+const PIVOT_TOL: f64 = 1e-280;
 
 /// Workspace of the interior-point QP solver for fixed dimensions.
 pub struct IpQp {
@@ -138,9 +140,9 @@ pub struct IpQp {
     sol: Vec<f64>,
     reg: Vec<f64>,
     zero: Vec<f64>,
-    signs: Vec<i8>,
     hd: Vec<f64>,
     ad: Vec<f64>,
+    aty: Vec<f64>,
     // classification
     fixed: Vec<bool>,
     eq_row: Vec<bool>,
@@ -208,9 +210,9 @@ impl IpQp {
             sol: vec![0.0; n + m],
             reg: vec![0.0; n + m],
             zero: vec![0.0; n + m],
-            signs: (0..n + m).map(|i| if i < n { 1 } else { -1 }).collect(),
             hd: vn(),
             ad: vm(),
+            aty: vn(),
             fixed: vec![false; n],
             eq_row: vec![false; m],
             free_row: vec![false; m],
@@ -331,7 +333,9 @@ impl IpQp {
                 self.wu[i] = 0.0;
             }
         }
-        let mut best_stall = 0usize;
+        let mut best_err = f64::INFINITY;
+        let mut stall = 0usize;
+        let debug = std::env::var_os("DMOC_SQP_DEBUG2").is_some();
         let mut status = IpStatus::IterationLimit;
         for iter in 0..MAX_ITER {
             self.iterations = iter;
@@ -346,9 +350,15 @@ impl IpQp {
                 self.r_d[j] = self.hd[j] + mat.tau * self.d[j] + v.c[j] - self.zl[j] + self.zu[j];
             }
             // − Aᵀy
+            self.aty.fill(0.0);
             for k in 0..mat.j_rows.len() {
                 let (i, j) = (mat.j_rows[k], mat.j_cols[k]);
-                self.r_d[j] -= mat.j_vals[k] * self.y[i];
+                self.aty[j] += mat.j_vals[k] * self.y[i];
+            }
+            let mut aty_norm: f64 = 0.0;
+            for j in 0..n {
+                self.r_d[j] -= self.aty[j];
+                aty_norm = aty_norm.max(self.aty[j].abs());
             }
             for j in 0..n {
                 if self.fixed[j] {
@@ -410,10 +420,40 @@ impl IpQp {
                 }
             }
             let mu = if count > 0 { mu_sum / count as f64 } else { 0.0 };
-            let tight = pr <= 1e-10 * data_scale && du <= 1e-10 * c_scale && mu <= 1e-11 * c_scale;
-            let loose = pr <= 1e-7 * data_scale && du <= 1e-7 * c_scale && mu <= 1e-8 * c_scale;
-            if tight || (loose && best_stall >= 3) {
+            // normwise-relative residuals: a near-singular QP has a large step, and its
+            // residuals can only be small relative to the terms that make them up
+            let hd_norm = self
+                .hd
+                .iter()
+                .zip(&self.d)
+                .fold(0.0f64, |a, (h, d)| a.max((h + mat.tau * d).abs()));
+            let z_norm = self
+                .zl
+                .iter()
+                .chain(&self.zu)
+                .fold(0.0f64, |a, x| a.max(x.abs()));
+            let du_scale = c_scale.max(hd_norm).max(aty_norm).max(z_norm);
+            let pr_scale = data_scale.max(self.ad.iter().fold(0.0f64, |a, x| a.max(x.abs())));
+            let err = (pr / pr_scale).max(du / du_scale).max(mu / du_scale);
+            if debug {
+                eprintln!("    it {iter} pr {pr:.2e} du {du:.2e} mu {mu:.2e} err {err:.2e}");
+            }
+            if err <= 1e-10 {
                 status = IpStatus::Optimal;
+                break;
+            }
+            if err < 0.5 * best_err {
+                best_err = err;
+                stall = 0;
+            } else {
+                stall += 1;
+            }
+            if stall >= 5 {
+                status = if err <= 1e-7 {
+                    IpStatus::Optimal
+                } else {
+                    IpStatus::IterationLimit
+                };
                 break;
             }
             let ymax = self.y.iter().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -490,8 +530,8 @@ impl IpQp {
                 kkt.values_mut()[slot] -= self.sol[n + i];
             }
             self.factorizations += 1;
-            match kkt.factor(&self.reg, &self.signs, 1e-13) {
-                Ok(0) => {}
+            match kkt.factor(&self.reg, PIVOT_TOL) {
+                Ok(inertia) if inertia.negative == m && inertia.tiny == 0 => {}
                 Ok(_) => {
                     status = IpStatus::WrongInertia;
                     break;
@@ -526,15 +566,6 @@ impl IpQp {
             };
             self.direction(v, kkt, sigma * mu, true);
             let alpha = self.step_length(v);
-            best_stall = if alpha < 1e-6 { best_stall + 1 } else { 0 };
-            if best_stall >= 6 {
-                status = if loose {
-                    IpStatus::Optimal
-                } else {
-                    IpStatus::IterationLimit
-                };
-                break;
-            }
             // ---- update ----
             for j in 0..n {
                 self.d[j] += alpha * self.dd[j];
@@ -550,10 +581,6 @@ impl IpQp {
                 self.q[i] += alpha * self.dq[i];
                 self.zp[i] += alpha * self.dzp[i];
                 self.zq[i] += alpha * self.dzq[i];
-            }
-            if count == 0 && pr <= 1e-10 * data_scale && du <= 1e-10 * c_scale {
-                status = IpStatus::Optimal;
-                break;
             }
         }
         self.total_iterations += self.iterations;

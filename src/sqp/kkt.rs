@@ -7,14 +7,16 @@
 //!
 //! factored as `P K Pᵀ = L D̂ Lᵀ` (unit lower `L`, diagonal `D̂`) by `faer`'s sparse LDLᵀ
 //! (simplicial or supernodal, faer's choice by the flop count of the symbolic analysis)
-//! after an approximate-minimum-degree ordering `P`, with **expected pivot signs**: `+` for the
-//! `n` variables, `−` for the `m` rows. A pivot of the wrong sign, or smaller than
-//! `pivot_tol` in magnitude, is replaced by `±pivot_tol` and counted. By Sylvester's law of
-//! inertia, a factorization without replaced pivots proves the inertia `(n, m, 0)`, i.e.
-//! that `H + Σ_d + τI + AᵀD⁻¹A` is positive definite on the null space of the rows with
-//! `D = 0` (Gould's theorem): the condition under which the QP step is the unique minimizer.
-//! The caller (the interior-point QP, [`super::ipqp`]) treats any replaced pivot as "wrong
-//! inertia" and raises `τ`.
+//! after an approximate-minimum-degree ordering `P`, without pivoting. A pivot smaller than
+//! `pivot_tol` in magnitude is replaced by `±pivot_tol` and counted as *tiny*. By
+//! Sylvester's law of inertia the numbers of positive and negative entries of `D̂` are those
+//! of the eigenvalues of `K` (whatever the elimination order): `m` negative pivots and no
+//! tiny one prove the inertia `(n, m, 0)`, i.e. that `H + Σ_d + τI + AᵀD⁻¹A` is positive
+//! definite on the null space of the rows with `D = 0` (Gould's theorem) — the condition
+//! under which the QP step is the unique minimizer. The caller (the interior-point QP,
+//! [`super::ipqp`]) raises `τ` when the inertia is wrong. (Expected signs per position
+//! would be wrong here: an ordering that eliminates a row before its variables moves the
+//! negative pivots.)
 //!
 //! Rows with `D = 0` (equalities) get a static regularization `−δ_c` in the factored matrix
 //! only; [`SparseLdlt::solve_refined`] removes its effect by iterative refinement against the
@@ -54,12 +56,22 @@ pub struct SparseLdlt {
     symbolic: SymbolicCholesky<usize>,
     supernodal: bool,
     l_values: Vec<f64>,
-    signs: Vec<i8>,
+    /// Position of each pivot `D̂ₖ` in `l_values`.
+    pivot_pos: Vec<usize>,
     mem: MemBuffer,
     reg_saved: Vec<f64>,
     work: Vec<f64>,
     resid: Vec<f64>,
     corr: Vec<f64>,
+}
+
+/// Signs of the pivots of a factorization.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Inertia {
+    /// Negative pivots.
+    pub negative: usize,
+    /// Pivots below the tolerance (replaced; the matrix is numerically singular).
+    pub tiny: usize,
 }
 
 /// The sparse analysis could not be done (faer's error, e.g. index overflow or memory).
@@ -177,7 +189,7 @@ impl SparseLdlt {
                 symbolic,
                 supernodal,
                 l_values: Vec::new(),
-                signs: vec![0; dim],
+                pivot_pos: Vec::new(),
                 mem: MemBuffer::new(StackReq::EMPTY),
                 reg_saved: vec![0.0; dim],
                 work: vec![0.0; dim],
@@ -231,6 +243,23 @@ impl SparseLdlt {
             .map_err(|_| AnalyzeError(format!("out of memory for {len} factor entries")))?;
         l.resize(len, 0.0);
         self.l_values = l;
+        self.pivot_pos = match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => s.col_ptr()[..self.dim].to_vec(),
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let mut pos = Vec::with_capacity(self.dim);
+                let (begin, end) = (s.supernode_begin(), s.supernode_end());
+                let val_ptr = s.col_ptr_for_val();
+                for k in 0..s.n_supernodes() {
+                    let ncols = end[k] - begin[k];
+                    let nrows = (val_ptr[k + 1] - val_ptr[k]) / ncols.max(1);
+                    for c in 0..ncols {
+                        pos.push(val_ptr[k] + c * nrows + c);
+                    }
+                }
+                pos
+            }
+        };
+        debug_assert_eq!(self.pivot_pos.len(), self.dim);
         Ok(())
     }
 
@@ -245,18 +274,16 @@ impl SparseLdlt {
         self.diag_slot[i]
     }
 
-    /// Factor `K + diag(reg)` with expected signs `signs` (original order, `±1`). Returns the
-    /// number of pivots that had the wrong sign or magnitude below `pivot_tol` (replaced by
-    /// `±pivot_tol`); `0` proves the expected inertia. `Err` on a zero pivot faer refuses.
-    pub fn factor(&mut self, reg: &[f64], signs: &[i8], pivot_tol: f64) -> Result<usize, ()> {
+    /// Factor `K + diag(reg)`; returns its inertia as seen by the pivots. `Err` on a
+    /// factorization with non-finite values.
+    pub fn factor(&mut self, reg: &[f64], pivot_tol: f64) -> Result<Inertia, ()> {
         for i in 0..self.dim {
             let s = self.diag_slot[i];
             self.reg_saved[i] = self.values[s];
             self.values[s] += reg[i];
-            self.signs[self.perm_inv[i]] = signs[i];
         }
         let regularization = LdltRegularization {
-            dynamic_regularization_signs: Some(&self.signs),
+            dynamic_regularization_signs: None,
             dynamic_regularization_delta: pivot_tol,
             dynamic_regularization_epsilon: pivot_tol,
         };
@@ -294,7 +321,14 @@ impl SparseLdlt {
         }
         let finite = self.l_values.iter().all(|v| v.is_finite());
         match out {
-            Ok(info) if finite => Ok(info.dynamic_regularization_count),
+            Ok(info) if finite => Ok(Inertia {
+                negative: self
+                    .pivot_pos
+                    .iter()
+                    .filter(|&&p| self.l_values[p] < 0.0)
+                    .count(),
+                tiny: info.dynamic_regularization_count,
+            }),
             _ => Err(()),
         }
     }
@@ -457,11 +491,15 @@ mod tests {
         for (s, v) in slots.iter().zip(&vals) {
             k.values_mut()[*s] += v;
         }
-        let mut signs = vec![1i8; n + m];
-        signs[n..].fill(-1);
         let mut reg = vec![0.0; n + m];
         reg[n..].fill(-1e-10);
-        assert_eq!(k.factor(&reg, &signs, 1e-14), Ok(0));
+        assert_eq!(
+            k.factor(&reg, 1e-14),
+            Ok(Inertia {
+                negative: m,
+                tiny: 0
+            })
+        );
         let b: Vec<f64> = (0..n + m).map(|i| (i as f64).sin()).collect();
         let mut x = vec![0.0; n + m];
         let rel = k.solve_refined(&b, &vec![0.0; n + m], &mut x, 5);
@@ -475,6 +513,7 @@ mod tests {
             let s = k.diag_slot(i);
             k.values_mut()[s] -= 10.0;
         }
-        assert!(k.factor(&reg, &signs, 1e-14).map_or(true, |c| c > 0));
+        let inertia = k.factor(&reg, 1e-14).unwrap();
+        assert!(inertia.negative > m, "{inertia:?}");
     }
 }

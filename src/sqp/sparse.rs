@@ -145,6 +145,9 @@ impl Sparse {
                 tau,
             };
             let st = self.ip.solve(&mat, v, &mut self.kkt, deadline);
+            if std::env::var_os("DMOC_SQP_DEBUG").is_some() {
+                eprintln!("  ipqp tau={tau:.3e} -> {st:?} in {} it", self.ip.iterations());
+            }
             if st != IpStatus::WrongInertia && st != IpStatus::Numerical {
                 self.tau = tau;
                 if tau > 0.0 {
