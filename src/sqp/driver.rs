@@ -357,8 +357,7 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
                     zl: &mut self.zl,
                     zu: &mut self.zu,
                 };
-                self.backend
-                    .elastic(&inp, self.nu, &mut out, self.deadline)
+                self.backend.elastic(&inp, self.nu, &mut out, self.deadline)
             };
             if self.time_is_up() {
                 return Some((Status::MaxIterations, "time limit (in the QP)".into()));
@@ -547,8 +546,7 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
                 };
                 if self.backend.soc(&inp, &mut self.ds, self.deadline) {
                     for j in 0..n {
-                        self.x_t[j] =
-                            (self.x[j] + self.ds[j]).clamp(b.x_lower[j], b.x_upper[j]);
+                        self.x_t[j] = (self.x[j] + self.ds[j]).clamp(b.x_lower[j], b.x_upper[j]);
                     }
                     if let Some(fs) = self.ev.objective(&self.x_t)? {
                         if self.ev.constraints(&self.x_t, &mut self.g_t)? {
@@ -618,7 +616,10 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
             ));
         }
         if self.time_is_up() {
-            return Some((Status::MaxIterations, "time limit (in the line search)".into()));
+            return Some((
+                Status::MaxIterations,
+                "time limit (in the line search)".into(),
+            ));
         }
         if self.in_elastic && self.nu >= self.nu_max && kkt.primal > o.constr_viol_tol {
             return Some((

@@ -303,8 +303,16 @@ impl IpQp {
                 let (lo, hi) = margin(l, u);
                 self.d[j] = 0.0f64.clamp(lo, hi);
             }
-            self.zl[j] = if l.is_finite() && !self.fixed[j] { 1.0 } else { 0.0 };
-            self.zu[j] = if u.is_finite() && !self.fixed[j] { 1.0 } else { 0.0 };
+            self.zl[j] = if l.is_finite() && !self.fixed[j] {
+                1.0
+            } else {
+                0.0
+            };
+            self.zu[j] = if u.is_finite() && !self.fixed[j] {
+                1.0
+            } else {
+                0.0
+            };
         }
         mul_a(mat, &self.d, &mut self.ad);
         for i in 0..m {
@@ -335,7 +343,6 @@ impl IpQp {
         }
         let mut best_err = f64::INFINITY;
         let mut stall = 0usize;
-        let debug = std::env::var_os("DMOC_SQP_DEBUG2").is_some();
         let mut status = IpStatus::IterationLimit;
         for iter in 0..MAX_ITER {
             self.iterations = iter;
@@ -419,7 +426,11 @@ impl IpQp {
                     count += 2;
                 }
             }
-            let mu = if count > 0 { mu_sum / count as f64 } else { 0.0 };
+            let mu = if count > 0 {
+                mu_sum / count as f64
+            } else {
+                0.0
+            };
             // normwise-relative residuals: a near-singular QP has a large step, and its
             // residuals can only be small relative to the terms that make them up
             let hd_norm = self
@@ -435,9 +446,6 @@ impl IpQp {
             let du_scale = c_scale.max(hd_norm).max(aty_norm).max(z_norm);
             let pr_scale = data_scale.max(self.ad.iter().fold(0.0f64, |a, x| a.max(x.abs())));
             let err = (pr / pr_scale).max(du / du_scale).max(mu / du_scale);
-            if debug {
-                eprintln!("    it {iter} pr {pr:.2e} du {du:.2e} mu {mu:.2e} err {err:.2e}");
-            }
             if err <= 1e-10 {
                 status = IpStatus::Optimal;
                 break;
@@ -536,7 +544,7 @@ impl IpQp {
                     status = IpStatus::WrongInertia;
                     break;
                 }
-                Err(()) => {
+                Err(_) => {
                     status = IpStatus::Numerical;
                     break;
                 }
@@ -611,13 +619,7 @@ impl IpQp {
 
     /// Newton direction for the complementarity target `target` (`σμ`); with `corrector`
     /// the second-order terms of the stored affine direction are included.
-    fn direction(
-        &mut self,
-        v: &QpVectors,
-        kkt: &mut SparseLdlt,
-        target: f64,
-        corrector: bool,
-    ) {
+    fn direction(&mut self, v: &QpVectors, kkt: &mut SparseLdlt, target: f64, corrector: bool) {
         let (n, m) = (self.n, self.m);
         let elastic = v.elastic.is_some();
         // ρ for a pair (distance w, multiplier z, affine products)
@@ -660,8 +662,10 @@ impl IpQp {
                 e_c += es / self.sig_s[i];
             }
             if elastic {
-                let ep = -self.r_p[i] + rho(self.p[i], self.zp[i], self.a_dp[i], self.a_dzp[i]) / self.p[i];
-                let eq = -self.r_q[i] + rho(self.q[i], self.zq[i], self.a_dq[i], self.a_dzq[i]) / self.q[i];
+                let ep = -self.r_p[i]
+                    + rho(self.p[i], self.zp[i], self.a_dp[i], self.a_dzp[i]) / self.p[i];
+                let eq = -self.r_q[i]
+                    + rho(self.q[i], self.zq[i], self.a_dq[i], self.a_dzq[i]) / self.q[i];
                 self.e_p[i] = ep;
                 self.e_q[i] = eq;
                 e_c += -ep / self.dp_diag[i] + eq / self.dq_diag[i];
@@ -675,7 +679,11 @@ impl IpQp {
         }
         for i in 0..m {
             // the second block is −Δy
-            self.dy[i] = if self.free_row[i] { 0.0 } else { -self.sol[n + i] };
+            self.dy[i] = if self.free_row[i] {
+                0.0
+            } else {
+                -self.sol[n + i]
+            };
         }
         for j in 0..n {
             let dd = self.dd[j];
@@ -788,10 +796,20 @@ impl IpQp {
                 continue;
             }
             if v.x_lower[j].is_finite() {
-                sum += pair(self.d[j] - v.x_lower[j], self.dd[j], self.zl[j], self.dzl[j]);
+                sum += pair(
+                    self.d[j] - v.x_lower[j],
+                    self.dd[j],
+                    self.zl[j],
+                    self.dzl[j],
+                );
             }
             if v.x_upper[j].is_finite() {
-                sum += pair(v.x_upper[j] - self.d[j], -self.dd[j], self.zu[j], self.dzu[j]);
+                sum += pair(
+                    v.x_upper[j] - self.d[j],
+                    -self.dd[j],
+                    self.zu[j],
+                    self.dzu[j],
+                );
             }
         }
         for i in 0..self.m {
@@ -800,10 +818,20 @@ impl IpQp {
             }
             if !self.eq_row[i] {
                 if v.row_lower[i].is_finite() {
-                    sum += pair(self.s[i] - v.row_lower[i], self.ds[i], self.wl[i], self.dwl[i]);
+                    sum += pair(
+                        self.s[i] - v.row_lower[i],
+                        self.ds[i],
+                        self.wl[i],
+                        self.dwl[i],
+                    );
                 }
                 if v.row_upper[i].is_finite() {
-                    sum += pair(v.row_upper[i] - self.s[i], -self.ds[i], self.wu[i], self.dwu[i]);
+                    sum += pair(
+                        v.row_upper[i] - self.s[i],
+                        -self.ds[i],
+                        self.wu[i],
+                        self.dwu[i],
+                    );
                 }
             }
             if v.elastic.is_some() {

@@ -40,9 +40,8 @@ use faer::{Conj, MatMut, Par, Side, Spec};
 /// A symmetric matrix pattern with its LDLᵀ factor (see the module docs).
 pub struct SparseLdlt {
     dim: usize,
-    /// `perm[new] = old`, `perm_inv[old] = new`.
+    /// `perm[new] = old`.
     perm: Vec<usize>,
-    perm_inv: Vec<usize>,
     /// Permuted CSC of the triangle the factorization reads (upper for simplicial, lower for
     /// supernodal), sorted, without duplicates.
     col_ptr: Vec<usize>,
@@ -73,6 +72,10 @@ pub struct Inertia {
     /// Pivots below the tolerance (replaced; the matrix is numerically singular).
     pub tiny: usize,
 }
+
+/// The numeric factorization broke down (zero or non-finite pivot).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FactorError;
 
 /// The sparse analysis could not be done (faer's error, e.g. index overflow or memory).
 #[derive(Debug, Clone, PartialEq)]
@@ -179,7 +182,6 @@ impl SparseLdlt {
             SparseLdlt {
                 dim,
                 perm,
-                perm_inv,
                 col_ptr,
                 row_idx,
                 values: vec![0.0; nnz],
@@ -276,7 +278,7 @@ impl SparseLdlt {
 
     /// Factor `K + diag(reg)`; returns its inertia as seen by the pivots. `Err` on a
     /// factorization with non-finite values.
-    pub fn factor(&mut self, reg: &[f64], pivot_tol: f64) -> Result<Inertia, ()> {
+    pub fn factor(&mut self, reg: &[f64], pivot_tol: f64) -> Result<Inertia, FactorError> {
         for i in 0..self.dim {
             let s = self.diag_slot[i];
             self.reg_saved[i] = self.values[s];
@@ -329,7 +331,7 @@ impl SparseLdlt {
                     .count(),
                 tiny: info.dynamic_regularization_count,
             }),
-            _ => Err(()),
+            _ => Err(FactorError),
         }
     }
 
@@ -459,7 +461,9 @@ mod tests {
         let (n, m) = (7, 3);
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 33) as f64 / (1u64 << 31) as f64) - 0.5
         };
         let mut dense = DMatrix::<f64>::zeros(n + m, n + m);
@@ -504,7 +508,11 @@ mod tests {
         let mut x = vec![0.0; n + m];
         let rel = k.solve_refined(&b, &vec![0.0; n + m], &mut x, 5);
         assert!(rel < 1e-13, "{rel}");
-        let xd = dense.clone().lu().solve(&nalgebra::DVector::from_vec(b)).unwrap();
+        let xd = dense
+            .clone()
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(b))
+            .unwrap();
         for i in 0..n + m {
             assert!((x[i] - xd[i]).abs() < 1e-10 * (1.0 + xd[i].abs()), "{i}");
         }

@@ -193,7 +193,11 @@ impl SqpSolver {
             }
             be.allocate().map_err(|e| Error::InvalidProblem(e.0))?;
             let ev = Evaluator::new(nlp, jac, hess);
-            finish(Driver::new(o, start, ev, bounds, be, x, lam), callback, start)
+            finish(
+                Driver::new(o, start, ev, bounds, be, x, lam),
+                callback,
+                start,
+            )
         } else {
             let est = dense::memory_bytes(n, m, !exact);
             if est > budget {
@@ -201,7 +205,11 @@ impl SqpSolver {
             }
             let be = dense::Dense::new(n, m, exact, &bounds);
             let ev = Evaluator::new(nlp, jac, hess);
-            finish(Driver::new(o, start, ev, bounds, be, x, lam), callback, start)
+            finish(
+                Driver::new(o, start, ev, bounds, be, x, lam),
+                callback,
+                start,
+            )
         }
     }
 }

@@ -57,7 +57,12 @@ pub struct Sparse {
 
 impl Sparse {
     /// Symbolic analysis of the KKT pattern (no numeric allocation yet).
-    pub fn analyze(n: usize, m: usize, jac: &Pattern, hess: &Pattern) -> Result<Self, AnalyzeError> {
+    pub fn analyze(
+        n: usize,
+        m: usize,
+        jac: &Pattern,
+        hess: &Pattern,
+    ) -> Result<Self, AnalyzeError> {
         let (mut rows, mut cols) = (Vec::new(), Vec::new());
         for (&r, &c) in hess.rows.iter().zip(&hess.cols) {
             rows.push(r);
@@ -145,9 +150,6 @@ impl Sparse {
                 tau,
             };
             let st = self.ip.solve(&mat, v, &mut self.kkt, deadline);
-            if std::env::var_os("DMOC_SQP_DEBUG").is_some() {
-                eprintln!("  ipqp tau={tau:.3e} -> {st:?} in {} it", self.ip.iterations());
-            }
             if st != IpStatus::WrongInertia && st != IpStatus::Numerical {
                 self.tau = tau;
                 if tau > 0.0 {
@@ -209,7 +211,14 @@ impl Backend for Sparse {
         x: &[f64],
         trial: bool,
     ) -> Result<bool, Error> {
-        ev.jacobian_values(x, if trial { &mut self.j_vals_t } else { &mut self.j_vals })
+        ev.jacobian_values(
+            x,
+            if trial {
+                &mut self.j_vals_t
+            } else {
+                &mut self.j_vals
+            },
+        )
     }
 
     fn accept_trial(&mut self) {
