@@ -17,6 +17,7 @@ run: build
 test: deps
 	cargo test --release
 	bash scripts/pyomo_e2e.sh
+	@bash scripts/corpus_note.sh
 
 # AMPL solver protocol end to end with Pyomo from PyPI (creates .venv when missing).
 test-pyomo: deps

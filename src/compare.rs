@@ -432,9 +432,9 @@ mod tests {
     fn nl_cases_read_files_and_reference_values() {
         let dir = std::env::temp_dir().join(format!("dmoc-compare-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        // HS071 as written by Pyomo (the shared test material of the `.nl` reader)
+        // HS071 as written by Pyomo (vendored test material of the `.nl` reader)
         let sample =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/nl/samples/hs071.pyomo610.nl");
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nl/samples/hs071.pyomo610.nl");
         std::fs::copy(&sample, dir.join("sq.nl")).unwrap();
         std::fs::write(dir.join("bad.nl"), "not an nl file").unwrap();
         std::fs::write(
@@ -460,7 +460,7 @@ mod tests {
         assert!(nl_cases(&[dir.join("missing.nl")]).is_err());
         // a maximization (of a square, unbounded) is reported with the file's sign
         let max = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../shared/nl/samples/amplnlreader/hs6max.nl");
+            .join("tests/data/nl/samples/amplnlreader/hs6max.nl");
         let rows = run(
             &nl_cases(&[max]).unwrap(),
             &[SolverKind::Sqp],

@@ -1,44 +1,18 @@
-//! Every `.nl` file under `../shared/nl/` parses (or is refused naming the feature), and the
-//! tape derivatives agree with central differences on every CUTE file.
+//! Every `.nl` file parses (or is refused naming the feature), and the tape derivatives agree
+//! with central differences on every CUTE file: on the vendored files (`tests/data/nl/`) always,
+//! on the full corpus (`$DMOC_NL_CORPUS` or `../shared/nl`) when it is present.
+
+mod common;
 
 use std::path::{Path, PathBuf};
 
+use common::{corpus, nl_files, vendored, vendored_file};
 use dmoc::nl::{self, NlOptions};
 use dmoc::nlp::Nlp;
 
-fn data_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/nl")
-}
-
-fn nl_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let mut entries: Vec<_> = std::fs::read_dir(dir)
-        .unwrap_or_else(|e| {
-            panic!(
-                "{}: {e} (the shared .nl data must be beside the project)",
-                dir.display()
-            )
-        })
-        .map(|e| e.unwrap().path())
-        .collect();
-    entries.sort();
-    for p in entries {
-        if p.is_dir() {
-            nl_files(&p, out);
-        } else if p.extension().is_some_and(|e| e == "nl") {
-            out.push(p);
-        }
-    }
-}
-
-#[test]
-fn every_shared_file_parses_or_is_refused_by_name() {
-    let mut files = Vec::new();
-    nl_files(&data_dir(), &mut files);
-    assert!(
-        files.len() >= 146 + 14,
-        "only {} .nl files found",
-        files.len()
-    );
+/// Parse every `.nl` under `dir`: the files and the refused ones with their messages.
+fn parse_all(dir: &Path) -> (Vec<PathBuf>, Vec<(PathBuf, String)>) {
+    let files = nl_files(dir);
     let mut refused = Vec::new();
     for f in &files {
         match nl::load(f, &NlOptions::default()) {
@@ -49,18 +23,78 @@ fn every_shared_file_parses_or_is_refused_by_name() {
             Err(e) => {
                 let msg = e.to_string();
                 println!("refused {}: {msg}", f.display());
+                assert!(
+                    msg.contains("not supported"),
+                    "{}: error does not name an unsupported feature: {msg}",
+                    f.display()
+                );
                 refused.push((f.clone(), msg));
             }
         }
     }
-    for (f, msg) in &refused {
+    (files, refused)
+}
+
+#[test]
+fn vendored_files_parse_or_are_refused_by_name() {
+    let (files, refused) = parse_all(&vendored());
+    // 36 CUTE models and 29 samples (see tests/data/nl/README.md).
+    assert_eq!(files.len(), 65);
+    let names: Vec<_> = refused
+        .iter()
+        .map(|(f, _)| f.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["bard1.nl"], "{refused:?}");
+    assert!(refused[0].1.contains("complementarity"), "{}", refused[0].1);
+}
+
+#[test]
+fn corpus_files_parse_or_are_refused_by_name() {
+    let Some(dir) = corpus("corpus_files_parse_or_are_refused_by_name") else {
+        return;
+    };
+    let (files, refused) = parse_all(&dir);
+    assert!(
+        files.len() >= 146 + 14,
+        "only {} .nl files found",
+        files.len()
+    );
+    assert!(refused.len() <= 2, "unexpected refusals: {refused:?}");
+}
+
+/// Every vendored data file (not the README, licences or `optima.csv`, which are ours) is a
+/// byte-for-byte copy of the corpus file at the same path.
+#[test]
+fn vendored_files_are_unmodified_copies_of_the_corpus() {
+    let Some(dir) = corpus("vendored_files_are_unmodified_copies_of_the_corpus") else {
+        return;
+    };
+    fn walk(d: &Path, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    let root = vendored();
+    let mut files = Vec::new();
+    walk(&root.join("cute"), &mut files);
+    walk(&root.join("samples"), &mut files);
+    files.sort();
+    assert!(files.len() > 65, "{} files", files.len());
+    for f in &files {
+        let rel = f.strip_prefix(&root).unwrap();
+        let theirs = std::fs::read(dir.join(rel))
+            .unwrap_or_else(|e| panic!("{}: not in the corpus: {e}", rel.display()));
         assert!(
-            msg.contains("not supported"),
-            "{}: error does not name an unsupported feature: {msg}",
-            f.display()
+            std::fs::read(f).unwrap() == theirs,
+            "{} differs from the corpus copy",
+            rel.display()
         );
     }
-    assert!(refused.len() <= 2, "unexpected refusals: {refused:?}");
 }
 
 /// Outcome of [`fd_check`].
@@ -252,10 +286,20 @@ fn columns(n: usize) -> Vec<usize> {
 }
 
 #[test]
-fn cute_derivatives_match_central_differences() {
-    let mut files = Vec::new();
-    nl_files(&data_dir().join("cute"), &mut files);
-    assert_eq!(files.len(), 146);
+fn vendored_cute_derivatives_match_central_differences() {
+    cute_derivatives_match_central_differences(&vendored().join("cute"), 36);
+}
+
+#[test]
+fn corpus_cute_derivatives_match_central_differences() {
+    if let Some(dir) = corpus("corpus_cute_derivatives_match_central_differences") {
+        cute_derivatives_match_central_differences(&dir.join("cute"), 146);
+    }
+}
+
+fn cute_derivatives_match_central_differences(dir: &Path, count: usize) {
+    let files = nl_files(dir);
+    assert_eq!(files.len(), count);
     let mut failures = Vec::new();
     let (mut total, mut unverifiable) = (0, 0);
     for f in &files {
@@ -322,10 +366,23 @@ fn cute_derivatives_match_central_differences() {
 }
 
 #[test]
-fn sample_derivatives_match_central_differences() {
+fn vendored_sample_derivatives_match_central_differences() {
+    // All 29 sample files but bard1 (refused: complementarity).
+    assert_eq!(sample_derivatives_match(&vendored().join("samples")), 28);
+}
+
+#[test]
+fn corpus_sample_derivatives_match_central_differences() {
+    if let Some(dir) = corpus("corpus_sample_derivatives_match_central_differences") {
+        let checked = sample_derivatives_match(&dir.join("samples"));
+        assert!(checked >= 27, "only {checked} sample files checked");
+    }
+}
+
+/// Derivative check of every loadable file under `dir`; returns how many were checked.
+fn sample_derivatives_match(dir: &Path) -> usize {
     // Defined variables (ch3, nlwriter2), binary files, nonconvex couenne models, Pyomo output.
-    let mut files = Vec::new();
-    nl_files(&data_dir().join("samples"), &mut files);
+    let files = nl_files(dir);
     let mut checked = 0;
     for f in &files {
         let Ok(mut p) = nl::load(f, &NlOptions::default()) else {
@@ -354,14 +411,15 @@ fn sample_derivatives_match_central_differences() {
         assert_eq!(r.unverifiable, 0, "{}", p.name);
         checked += 1;
     }
-    assert!(checked >= 27, "only {checked} sample files checked");
+    checked
 }
 
 #[test]
 fn text_and_binary_files_of_the_same_model_agree() {
-    let dir = data_dir().join("samples/nlwriter2");
-    let mut t = nl::load(&dir.join("ex_text.nl"), &NlOptions::default()).unwrap();
-    let mut b = nl::load(&dir.join("ex_binary.nl"), &NlOptions::default()).unwrap();
+    let text = vendored_file("samples/nlwriter2/ex_text.nl");
+    let binary = vendored_file("samples/nlwriter2/ex_binary.nl");
+    let mut t = nl::load(&text, &NlOptions::default()).unwrap();
+    let mut b = nl::load(&binary, &NlOptions::default()).unwrap();
     assert_eq!(t.model.suffixes, b.model.suffixes);
     assert_eq!(t.model.suffixes[0].name, "zork");
     assert_eq!(
@@ -386,7 +444,7 @@ fn text_and_binary_files_of_the_same_model_agree() {
 
 #[test]
 fn integer_variables_are_relaxed_or_refused() {
-    let f = data_dir().join("samples/couenne/circle.nl");
+    let f = vendored_file("samples/couenne/circle.nl");
     let p = nl::load(&f, &NlOptions::default()).unwrap();
     assert_eq!(p.model.header.num_integer(), 1);
     assert!(
@@ -404,8 +462,8 @@ fn integer_variables_are_relaxed_or_refused() {
 
 #[test]
 fn maximized_objective_is_negated_for_the_solver() {
-    let dir = data_dir().join("samples/amplnlreader");
-    let mut max = nl::load(&dir.join("hs6max.nl"), &NlOptions::default()).unwrap();
+    let f = vendored_file("samples/amplnlreader/hs6max.nl");
+    let mut max = nl::load(&f, &NlOptions::default()).unwrap();
     assert!(max.model.obj_maximize[0]);
     assert_eq!(max.sign, -1.0);
     let x = [0.3, 0.4];
@@ -415,7 +473,7 @@ fn maximized_objective_is_negated_for_the_solver() {
 
 #[test]
 fn sol_file_layout() {
-    let f = data_dir().join("samples/hs071.pyomo610.nl");
+    let f = vendored_file("samples/hs071.pyomo610.nl");
     let mut p = nl::load(&f, &NlOptions::default()).unwrap();
     let s = dmoc::solver::solve(
         dmoc::solver::SolverKind::Ipopt,
@@ -458,7 +516,7 @@ fn ampl_protocol_writes_sol_next_to_the_stub() {
     std::fs::create_dir_all(&dir).unwrap();
     let stub = dir.join("hs071");
     std::fs::copy(
-        data_dir().join("samples/hs071.pyomo610.nl"),
+        vendored_file("samples/hs071.pyomo610.nl"),
         stub.with_extension("nl"),
     )
     .unwrap();
@@ -475,7 +533,7 @@ fn ampl_protocol_writes_sol_next_to_the_stub() {
 
 #[test]
 fn hessian_size_limit_falls_back_to_quasi_newton() {
-    let f = data_dir().join("samples/hs071.pyomo610.nl");
+    let f = vendored_file("samples/hs071.pyomo610.nl");
     let opts = NlOptions {
         max_hessian_work: 1,
         ..Default::default()

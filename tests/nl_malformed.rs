@@ -1,16 +1,18 @@
 //! Malformed `.nl` input gives an error naming a line or byte offset, never a panic.
+//! Seeds are vendored files (`tests/data/nl/`).
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::cell::Cell;
 
 use dmoc::nl::{self, NlOptions, NlProblem};
 use dmoc::nlp::Nlp;
 use dmoc::Error;
 use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 fn data(rel: &str) -> Vec<u8> {
-    let p: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/nl")
-        .join(rel);
+    let p = common::vendored_file(rel);
     std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
@@ -146,35 +148,46 @@ fn mutation() -> impl Strategy<Value = Mutation> {
     ]
 }
 
-static CASES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-static ERRORS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+/// Mutated files per run.
+const CASES: u32 = 3000;
 
+/// One run of the property "a mutated file is parsed or rejected with a located error, and
+/// evaluating a parsed one never panics", on exactly [`CASES`] mutated files (counted by
+/// this test alone), from a fixed random seed so that a failure reproduces.
 #[test]
-fn mutation_run_is_substantial() {
-    mutated_files_never_panic();
-    let (c, e) = (
-        CASES.load(std::sync::atomic::Ordering::Relaxed),
-        ERRORS.load(std::sync::atomic::Ordering::Relaxed),
-    );
-    println!("{c} mutated files, {e} rejected with located errors");
-    assert!(c >= 3000 && e >= c / 4, "{c} cases, {e} errors");
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 3000, failure_persistence: None, ..ProptestConfig::default() })]
-    #[test]
-    fn mutated_files_never_panic(seed in 0..SEEDS.len(), muts in prop::collection::vec(mutation(), 1..4)) {
-        let mut b = data(SEEDS[seed]);
+fn mutated_files_never_panic() {
+    let seeds: Vec<Vec<u8>> = SEEDS.iter().map(|s| data(s)).collect();
+    let config = Config {
+        cases: CASES,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    let mut runner =
+        TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    let (cases, errors) = (Cell::new(0usize), Cell::new(0usize));
+    let strategy = (0..SEEDS.len(), prop::collection::vec(mutation(), 1..4));
+    let result = runner.run(&strategy, |(seed, muts)| {
+        cases.set(cases.get() + 1);
+        let mut b = seeds[seed].clone();
         for m in &muts {
-            if b.is_empty() { break; }
+            if b.is_empty() {
+                break;
+            }
             b = apply(&b, m);
         }
-        CASES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         if let Some(msg) = exercise(&b) {
-            ERRORS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            errors.set(errors.get() + 1);
             assert_located(&msg);
         }
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
     }
+    let (c, e) = (cases.get(), errors.get());
+    println!("{c} mutated files, {e} rejected with located errors");
+    assert_eq!(c, CASES as usize, "cases run");
+    assert!(e >= c / 4 && e < c, "{e} of {c} rejected");
 }
 
 #[test]

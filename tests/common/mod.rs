@@ -1,0 +1,74 @@
+//! Where the `.nl` test material is: the small vendored set in `tests/data/nl/` (always
+//! present) and the full corpus (optional: `$DMOC_NL_CORPUS`, else `../shared/nl`).
+// Each test binary uses a different subset of these helpers.
+#![allow(dead_code)]
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Environment variable naming the full corpus folder. When set, the folder must exist.
+pub const CORPUS_VAR: &str = "DMOC_NL_CORPUS";
+
+/// The vendored `.nl` files (`tests/data/nl/`, see its README).
+pub fn vendored() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nl")
+}
+
+/// One vendored file, relative to [`vendored`].
+pub fn vendored_file(rel: &str) -> PathBuf {
+    let p = vendored().join(rel);
+    assert!(
+        p.is_file(),
+        "{} is missing from the repository",
+        p.display()
+    );
+    p
+}
+
+/// The full corpus, if present: `$DMOC_NL_CORPUS` (which must then be a folder), else
+/// `../shared/nl` beside the project. When absent, says so on the terminal (outside the
+/// test harness's output capture, so it shows in every run) and returns `None`.
+pub fn corpus(test: &str) -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os(CORPUS_VAR) {
+        let p = PathBuf::from(p);
+        assert!(
+            p.is_dir(),
+            "{CORPUS_VAR}={} is not a folder (unset it to skip the full-corpus tests)",
+            p.display()
+        );
+        return Some(p);
+    }
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/nl");
+    if p.is_dir() {
+        return Some(p);
+    }
+    // Written to the process's stderr directly: `eprintln!` would be captured and hidden.
+    let _ = writeln!(
+        std::io::stderr(),
+        "note: {test}: full .nl corpus not found ({CORPUS_VAR} unset, no {}): skipped",
+        p.display()
+    );
+    None
+}
+
+/// Every `.nl` file under `dir`, sorted, recursively.
+pub fn nl_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    collect(dir, &mut out);
+    out
+}
+
+fn collect(dir: &Path, out: &mut Vec<PathBuf>) {
+    let mut entries: Vec<_> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            collect(&p, out);
+        } else if p.extension().is_some_and(|e| e == "nl") {
+            out.push(p);
+        }
+    }
+}
