@@ -5,7 +5,9 @@
 //!   F + ∇F + Gauss–Newton Hessian, with 1 and 2 threads (median of repeated runs);
 //! - one reference point and the whole 36-point front, Gauss–Newton vs quasi-Newton Hessian,
 //!   1 vs 2 threads;
-//! - the deterministic DMOC solve and how it grows with the number of intervals.
+//! - the deterministic DMOC solve and how it grows with the number of intervals: Ipopt,
+//!   SQP (exact Hessian) and SQP (BFGS) side by side (`-- dmoc-n` runs only this part;
+//!   committed as `bench/results/sqp_dmoc_n.md`).
 
 use std::time::Instant;
 
@@ -57,6 +59,10 @@ fn eval_times(pf: &ProblemFile, u: &[f64], reps: usize) -> [f64; 3] {
 fn main() {
     let quick = std::env::args().any(|a| a == "quick");
     let pf = ProblemFile::builtin();
+    if std::env::args().any(|a| a == "dmoc-n") {
+        dmoc_vs_n(&pf, quick);
+        return;
+    }
     let settings = SolverSettings::default();
     let det = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
     let u = det.controls_flat();
@@ -191,21 +197,40 @@ fn main() {
         println!("largest relative deviation of the {kind}/{hessian:?} front from ipopt/GaussNewton: {dev:.1e}");
     }
 
+    dmoc_vs_n(&pf, quick);
+}
+
+/// The deterministic DMOC solve and its growth with N: Ipopt, SQP with the exact Hessian
+/// (automatic path: dense up to 150 variables, sparse beyond) and SQP with damped BFGS
+/// (dense, only up to N = 100), side by side in one run; prints a Markdown table.
+fn dmoc_vs_n(pf: &ProblemFile, quick: bool) {
     println!("\n== deterministic DMOC solve and its growth with N ==");
-    println!(
-        "{:>6} {:>8} {:<7} {:>10} {:>6} {:>14} status",
-        "N", "vars", "solver", "time [ms]", "iter", "J1"
-    );
+    println!("| N | vars | solver | time [ms] | sqp/ipopt | iter | J1 | rel. J1 diff to ipopt | status |");
+    println!("|---:|---:|---|---:|---:|---:|---:|---:|---|");
     let ns: &[usize] = if quick {
         &[19, 100]
     } else {
         &[19, 50, 100, 200, 500, 1000]
     };
+    let ipopt = SolverSettings::default();
+    let exact = SolverSettings::default();
+    let mut bfgs = SolverSettings::default();
+    bfgs.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
+    bfgs.set(SolverKind::Sqp, "max_time_s=120").unwrap();
     for &n in ns {
         let mut p = pf.clone();
         p.ocp.intervals = n;
-        for (kind, s) in [(SolverKind::Ipopt, &settings), (SolverKind::Sqp, &sqp)] {
-            let reps = if n <= 100 { 5 } else { 1 };
+        let mut runs: Vec<(&str, SolverKind, &SolverSettings)> = vec![
+            ("ipopt", SolverKind::Ipopt, &ipopt),
+            ("sqp exact", SolverKind::Sqp, &exact),
+        ];
+        if n <= 100 {
+            runs.push(("sqp bfgs", SolverKind::Sqp, &bfgs));
+        }
+        let mut t_ipopt = f64::NAN;
+        let mut j_ipopt = f64::NAN;
+        for (name, kind, s) in runs {
+            let reps = if n <= 200 { 5 } else { 3 };
             let mut times = Vec::new();
             let mut last = None;
             for _ in 0..reps {
@@ -215,20 +240,25 @@ fn main() {
                         last = Some(r);
                     }
                     Err(e) => {
-                        println!("{:>6} {:>8} {:<7} {e}", n, 4 * n + 2, kind.as_str());
+                        println!("| {n} | {} | {name} | | | | | | error: {e} |", 4 * n + 2);
                         break;
                     }
                 }
             }
             if let Some(r) = last {
+                let t = median(times);
+                if kind == SolverKind::Ipopt {
+                    t_ipopt = t;
+                    j_ipopt = r.j1;
+                }
                 println!(
-                    "{:>6} {:>8} {:<7} {:>10.2} {:>6} {:>14.8} {}",
-                    n,
+                    "| {n} | {} | {name} | {:.2} | {:.2} | {} | {:.10} | {:.1e} | {} |",
                     r.n_variables,
-                    kind.as_str(),
-                    median(times) * 1e3,
+                    t * 1e3,
+                    t / t_ipopt,
                     r.iterations,
                     r.j1,
+                    ((r.j1 - j_ipopt) / j_ipopt).abs(),
                     r.status
                 );
             }

@@ -153,6 +153,10 @@ pub struct IpQp {
     z_upper: Vec<f64>,
     iterations: usize,
     total_iterations: usize,
+    polished: usize,
+    act_var: Vec<u8>,
+    act_row: Vec<u8>,
+    dfix: Vec<f64>,
     factorizations: usize,
 }
 
@@ -221,6 +225,10 @@ impl IpQp {
             z_upper: vn(),
             iterations: 0,
             total_iterations: 0,
+            polished: 0,
+            act_var: vec![0; n],
+            act_row: vec![0; m],
+            dfix: vn(),
             factorizations: 0,
         }
     }
@@ -245,6 +253,10 @@ impl IpQp {
     /// KKT factorizations over the lifetime of this workspace.
     pub fn factorizations(&self) -> usize {
         self.factorizations
+    }
+    /// Solves whose result was replaced by the active-set polish.
+    pub fn polished(&self) -> usize {
+        self.polished
     }
     /// Interior-point iterations over the lifetime of this workspace.
     pub fn total_iterations(&self) -> usize {
@@ -456,12 +468,12 @@ impl IpQp {
             } else {
                 stall += 1;
             }
-            if stall >= 5 {
-                status = if err <= 1e-7 {
-                    IpStatus::Optimal
-                } else {
-                    IpStatus::IterationLimit
-                };
+            if stall >= 5 && err <= 1e-7 {
+                status = IpStatus::Optimal;
+                break;
+            }
+            if stall >= 30 {
+                status = IpStatus::IterationLimit;
                 break;
             }
             let ymax = self.y.iter().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -614,7 +626,191 @@ impl IpQp {
                 self.z_upper[j] = self.zu[j];
             }
         }
+        if status == IpStatus::Optimal && !elastic {
+            self.polish(mat, v, kkt);
+        }
         status
+    }
+
+    /// Active-set polish of an interior-point solution (as in OSQP): with the bounds and
+    /// rows whose multiplier exceeds their distance taken as active equalities and the others
+    /// dropped, one KKT solve gives the exact minimizer on that active set; it replaces the
+    /// interior-point solution when it is feasible and its multipliers have the right signs
+    /// (to `1e-9` relative). Gives exact complementarity and zero multipliers off the
+    /// active set.
+    fn polish(&mut self, mat: &QpMatrices, v: &QpVectors, kkt: &mut SparseLdlt) {
+        let (n, m) = (self.n, self.m);
+        // classification: 0 inactive, 1 lower, 2 upper, 3 fixed / equality
+        for j in 0..n {
+            self.act_var[j] = if self.fixed[j] {
+                3
+            } else if v.x_lower[j].is_finite() && self.zl[j] > self.d[j] - v.x_lower[j] {
+                1
+            } else if v.x_upper[j].is_finite() && self.zu[j] > v.x_upper[j] - self.d[j] {
+                2
+            } else {
+                0
+            };
+            self.dfix[j] = match self.act_var[j] {
+                1 | 3 => v.x_lower[j],
+                2 => v.x_upper[j],
+                _ => 0.0,
+            };
+        }
+        for i in 0..m {
+            self.act_row[i] = if self.free_row[i] {
+                0
+            } else if self.eq_row[i] {
+                3
+            } else if v.row_lower[i].is_finite() && self.wl[i] > self.s[i] - v.row_lower[i] {
+                1
+            } else if v.row_upper[i].is_finite() && self.wu[i] > v.row_upper[i] - self.s[i] {
+                2
+            } else {
+                0
+            };
+        }
+        // KKT of the active set
+        {
+            let vals = kkt.values_mut();
+            vals.fill(0.0);
+            for k in 0..mat.h_rows.len() {
+                let (r, c) = (mat.h_rows[k], mat.h_cols[k]);
+                if self.act_var[r] == 0 && self.act_var[c] == 0 {
+                    vals[mat.h_slots[k]] += mat.h_vals[k];
+                }
+            }
+            for k in 0..mat.j_rows.len() {
+                let (i, j) = (mat.j_rows[k], mat.j_cols[k]);
+                if self.act_var[j] == 0 && self.act_row[i] != 0 {
+                    vals[mat.j_slots[k]] += mat.j_vals[k];
+                }
+            }
+        }
+        for j in 0..n {
+            let slot = kkt.diag_slot(j);
+            kkt.values_mut()[slot] += if self.act_var[j] == 0 { mat.tau } else { 1.0 };
+        }
+        for i in 0..m {
+            let slot = kkt.diag_slot(n + i);
+            if self.act_row[i] == 0 {
+                kkt.values_mut()[slot] -= 1.0;
+            }
+            self.reg[n + i] = if self.act_row[i] == 0 { 0.0 } else { -DELTA_C };
+        }
+        match kkt.factor(&self.reg, PIVOT_TOL) {
+            Ok(inertia) if inertia.negative == m && inertia.tiny == 0 => {}
+            _ => return,
+        }
+        // right-hand side: the fixed part moved over
+        mul_h(mat, &self.dfix, &mut self.hd);
+        mul_a(mat, &self.dfix, &mut self.ad);
+        for j in 0..n {
+            self.rhs[j] = if self.act_var[j] == 0 {
+                -(v.c[j] + self.hd[j] + mat.tau * self.dfix[j])
+            } else {
+                0.0
+            };
+        }
+        for i in 0..m {
+            let b = match self.act_row[i] {
+                1 | 3 => v.row_lower[i],
+                2 => v.row_upper[i],
+                _ => 0.0,
+            };
+            self.rhs[n + i] = if self.act_row[i] == 0 {
+                0.0
+            } else {
+                b - self.ad[i]
+            };
+        }
+        kkt.solve_refined(&self.rhs, &self.zero, &mut self.sol, 5);
+        if self.sol.iter().any(|x| !x.is_finite()) {
+            return;
+        }
+        // candidate: d, λ (= the second block), bound multipliers from stationarity
+        for j in 0..n {
+            self.dd[j] = if self.act_var[j] == 0 {
+                self.sol[j]
+            } else {
+                self.dfix[j]
+            };
+        }
+        mul_h(mat, &self.dd, &mut self.hd);
+        mul_a(mat, &self.dd, &mut self.ad);
+        let scale_p = self.ad.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+        let mut ok = true;
+        for i in 0..m {
+            let r = self.ad[i];
+            let tol = 1e-9 * scale_p.max(v.row_lower[i].abs().min(1e300)).max(1.0);
+            let lam = if self.act_row[i] == 0 {
+                0.0
+            } else {
+                self.sol[n + i]
+            };
+            self.dy[i] = lam;
+            if self.free_row[i] {
+                continue;
+            }
+            if r < v.row_lower[i] - tol || r > v.row_upper[i] + tol {
+                ok = false;
+            }
+        }
+        for j in 0..n {
+            self.r_d[j] = self.hd[j] + mat.tau * self.dd[j] + v.c[j];
+        }
+        for k in 0..mat.j_rows.len() {
+            let (i, j) = (mat.j_rows[k], mat.j_cols[k]);
+            self.r_d[j] += mat.j_vals[k] * self.dy[i];
+        }
+        let scale_d = self
+            .r_d
+            .iter()
+            .chain(&self.hd)
+            .fold(v.c.iter().fold(1.0f64, |a, x| a.max(x.abs())), |a, x| {
+                a.max(x.abs())
+            });
+        let dtol = 1e-9 * scale_d;
+        for i in 0..m {
+            let lam = self.dy[i];
+            match self.act_row[i] {
+                1 if lam > dtol => ok = false,
+                2 if lam < -dtol => ok = false,
+                _ => {}
+            }
+        }
+        for j in 0..n {
+            let tol = 1e-9 * self.dd[j].abs().max(1.0);
+            if self.dd[j] < v.x_lower[j] - tol || self.dd[j] > v.x_upper[j] + tol {
+                ok = false;
+            }
+            let r = self.r_d[j];
+            match self.act_var[j] {
+                0 if r.abs() > dtol => ok = false,
+                1 if r < -dtol => ok = false,
+                2 if r > dtol => ok = false,
+                _ => {}
+            }
+        }
+        if !ok {
+            return;
+        }
+        for j in 0..n {
+            self.d[j] = self.dd[j].clamp(v.x_lower[j], v.x_upper[j]);
+            let r = self.r_d[j];
+            let (zl, zu) = match self.act_var[j] {
+                1 => (r.max(0.0), 0.0),
+                2 => (0.0, (-r).max(0.0)),
+                3 => (r.max(0.0), (-r).max(0.0)),
+                _ => (0.0, 0.0),
+            };
+            self.z_lower[j] = zl;
+            self.z_upper[j] = zu;
+        }
+        for i in 0..m {
+            self.lambda[i] = self.dy[i];
+        }
+        self.polished += 1;
     }
 
     /// Newton direction for the complementarity target `target` (`σμ`); with `corrector`

@@ -200,8 +200,9 @@ impl Backend for Sparse {
         let (nnz, sn) = self.factor_info();
         let (it, fac) = self.qp_counts();
         format!(
-            ": {} KKT factor with {nnz} entries, {it} interior-point QP iterations, {fac} factorizations",
-            if sn { "supernodal" } else { "simplicial" }
+            ": {} KKT factor with {nnz} entries, {it} interior-point QP iterations, {fac} factorizations, {} polished QPs",
+            if sn { "supernodal" } else { "simplicial" },
+            self.ip.polished()
         )
     }
 

@@ -1,0 +1,263 @@
+//! The sparse SQP path: its interior-point QP against the dense Goldfarb–Idnani QP on random
+//! strictly convex QPs, the DMOC arm with more intervals against Ipopt, path selection and
+//! the memory budget.
+
+use dmoc::dmoc::solve_ocp;
+use dmoc::hs;
+use dmoc::nlp::Status;
+use dmoc::problem_file::ProblemFile;
+use dmoc::solver::{SolverKind, SolverSettings};
+use dmoc::sqp::ipqp::{IpQp, IpStatus, QpMatrices, QpVectors};
+use dmoc::sqp::kkt::SparseLdlt;
+use dmoc::sqp::qp::{QpProblem, QpSolver, QpStatus};
+use dmoc::sqp::{SqpLinearAlgebra, SqpOptions, SqpSolver};
+use dmoc::Error;
+use nalgebra::DMatrix;
+use proptest::prelude::*;
+
+/// A random strictly convex QP that is feasible by construction (bounds around a point).
+struct RandomQp {
+    n: usize,
+    m: usize,
+    h: DMatrix<f64>,
+    a: DMatrix<f64>,
+    c: Vec<f64>,
+    rl: Vec<f64>,
+    ru: Vec<f64>,
+    xl: Vec<f64>,
+    xu: Vec<f64>,
+}
+
+fn random_qp(seed: u64, n: usize, m: usize) -> RandomQp {
+    let mut s = seed.wrapping_mul(2862933555777941757).wrapping_add(3037000493);
+    let mut rnd = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let mm = DMatrix::from_fn(n, n, |_, _| rnd());
+    let h = mm.transpose() * &mm / n as f64 + DMatrix::identity(n, n) * 0.5;
+    // sparse rows: about three entries each
+    let mut a = DMatrix::zeros(m, n);
+    for i in 0..m {
+        for _ in 0..3 {
+            let j = ((rnd() + 1.0) * 0.5 * n as f64) as usize % n;
+            a[(i, j)] = rnd() * 2.0;
+        }
+    }
+    let x0: Vec<f64> = (0..n).map(|_| rnd()).collect();
+    let r0 = &a * nalgebra::DVector::from_column_slice(&x0);
+    let c: Vec<f64> = (0..n).map(|_| 3.0 * rnd()).collect();
+    let (mut rl, mut ru) = (vec![0.0; m], vec![0.0; m]);
+    for i in 0..m {
+        let kind = rnd();
+        let w = 0.5 * (rnd() + 1.0);
+        if kind < -0.5 {
+            rl[i] = r0[i];
+            ru[i] = r0[i];
+        } else if kind < 0.0 {
+            rl[i] = r0[i] - w;
+            ru[i] = f64::INFINITY;
+        } else if kind < 0.5 {
+            rl[i] = f64::NEG_INFINITY;
+            ru[i] = r0[i] + w;
+        } else {
+            rl[i] = r0[i] - w;
+            ru[i] = r0[i] + w;
+        }
+    }
+    let (mut xl, mut xu) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        let kind = rnd();
+        xl[j] = if kind < 0.3 {
+            f64::NEG_INFINITY
+        } else {
+            x0[j] - 0.3 * (rnd() + 1.0)
+        };
+        xu[j] = if kind > 0.7 {
+            f64::INFINITY
+        } else {
+            x0[j] + 0.3 * (rnd() + 1.0)
+        };
+    }
+    RandomQp {
+        n,
+        m,
+        h,
+        a,
+        c,
+        rl,
+        ru,
+        xl,
+        xu,
+    }
+}
+
+/// Solve with the sparse interior-point QP: (x, λ, objective).
+fn sparse_solve(q: &RandomQp) -> (IpStatus, Vec<f64>, Vec<f64>) {
+    let (n, m) = (q.n, q.m);
+    let (mut hr, mut hc, mut hv) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..n {
+        for j in 0..=i {
+            hr.push(i);
+            hc.push(j);
+            hv.push(q.h[(i, j)]);
+        }
+    }
+    let (mut jr, mut jc, mut jv) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..m {
+        for j in 0..n {
+            if q.a[(i, j)] != 0.0 {
+                jr.push(i);
+                jc.push(j);
+                jv.push(q.a[(i, j)]);
+            }
+        }
+    }
+    let mut rows: Vec<usize> = hr.clone();
+    let mut cols: Vec<usize> = hc.clone();
+    rows.extend(jr.iter().map(|r| n + r));
+    cols.extend(&jc);
+    let (mut kkt, slots) = SparseLdlt::analyze(n + m, &rows, &cols).unwrap();
+    kkt.allocate().unwrap();
+    let nh = hr.len();
+    let mat = QpMatrices {
+        n,
+        m,
+        h_rows: &hr,
+        h_cols: &hc,
+        h_vals: &hv,
+        h_slots: &slots[..nh],
+        j_rows: &jr,
+        j_cols: &jc,
+        j_vals: &jv,
+        j_slots: &slots[nh..],
+        tau: 0.0,
+    };
+    let v = QpVectors {
+        c: &q.c,
+        row_lower: &q.rl,
+        row_upper: &q.ru,
+        x_lower: &q.xl,
+        x_upper: &q.xu,
+        elastic: None,
+    };
+    let mut ip = IpQp::new(n, m);
+    let st = ip.solve(&mat, &v, &mut kkt, None);
+    (st, ip.x().to_vec(), ip.lambda().to_vec())
+}
+
+fn dense_solve(q: &RandomQp) -> (QpStatus, Vec<f64>, Vec<f64>) {
+    let l = q.h.clone().cholesky().unwrap().l();
+    let a_t = q.a.transpose();
+    let mut s = QpSolver::new(q.n, q.m);
+    let st = s.solve(
+        &QpProblem {
+            hessian_factor: &l,
+            gradient: &q.c,
+            a_t: &a_t,
+            a_lower: &q.rl,
+            a_upper: &q.ru,
+            x_lower: &q.xl,
+            x_upper: &q.xu,
+        },
+        &[],
+    );
+    (st, s.x().to_vec(), s.lambda().to_vec())
+}
+
+fn objective(q: &RandomQp, x: &[f64]) -> f64 {
+    let xv = nalgebra::DVector::from_column_slice(x);
+    0.5 * (xv.transpose() * &q.h * &xv)[0] + q.c.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(60))]
+    /// The interior-point QP on the sparse KKT system finds the unique minimizer the dense
+    /// dual active-set method finds (same x, objective and multipliers).
+    #[test]
+    fn sparse_qp_matches_dense_qp(seed in 0u64..1_000_000, n in 2usize..14, m in 0usize..10) {
+        let q = random_qp(seed, n, m);
+        let (sd, xd, ld) = dense_solve(&q);
+        prop_assume!(sd == QpStatus::Optimal);
+        let (ss, xs, ls) = sparse_solve(&q);
+        prop_assert_eq!(ss, IpStatus::Optimal);
+        let (fd, fs) = (objective(&q, &xd), objective(&q, &xs));
+        prop_assert!((fd - fs).abs() <= 1e-8 * fd.abs().max(1.0), "f {} vs {}", fd, fs);
+        for j in 0..n {
+            prop_assert!((xd[j] - xs[j]).abs() <= 1e-6, "x[{}] {} vs {}", j, xd[j], xs[j]);
+        }
+        // multipliers are unique under LICQ; with m ≥ n the active set may be degenerate
+        for i in 0..if m < n { m } else { 0 } {
+            prop_assert!((ld[i] - ls[i]).abs() <= 1e-5 * ld[i].abs().max(1.0), "λ[{}] {} vs {}", i, ld[i], ls[i]);
+        }
+    }
+}
+
+/// The arm with 200 intervals (802 variables): the automatic choice is the sparse path, and
+/// it reaches Ipopt's J1.
+#[test]
+fn dmoc_arm_200_intervals_sparse_matches_ipopt() {
+    let mut pf = ProblemFile::builtin();
+    pf.ocp.intervals = 200;
+    let settings = SolverSettings::default();
+    let ip = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let sq = solve_ocp(&pf, SolverKind::Sqp, &settings, None).unwrap();
+    assert_eq!(sq.status, Status::Optimal, "{sq:?}");
+    assert!(sq.max_violation < 1e-8);
+    let rel = (sq.j1 - ip.j1).abs() / ip.j1;
+    assert!(rel < 1e-6, "J1 {} vs Ipopt {}", sq.j1, ip.j1);
+}
+
+/// Both paths solve the built-in set; the message names the path taken.
+#[test]
+fn forced_sparse_path_solves_the_builtin_set() {
+    let o = SqpOptions {
+        linear_algebra: SqpLinearAlgebra::Sparse,
+        ..Default::default()
+    };
+    let mut misses = Vec::new();
+    let problems = hs::all();
+    for p in &problems {
+        let s = SqpSolver::new(o.clone()).solve(&mut p.build()).unwrap();
+        assert!(s.message.contains("[sparse path"), "{}", s.message);
+        let err = hs::relative_error(s.objective, p.fstar.unwrap());
+        if !(s.status.is_success() && err <= 1e-5) {
+            misses.push(format!("{} ({}, {err:.1e})", p.name, s.status));
+        }
+    }
+    assert!(
+        misses.len() * 10 <= problems.len(),
+        "sparse path misses {misses:?}"
+    );
+    let s = SqpSolver::default()
+        .solve(&mut problems[0].build())
+        .unwrap();
+    assert!(s.message.contains("[dense path"), "{}", s.message);
+}
+
+/// The memory budget refuses with the estimate and the budget in the message.
+#[test]
+fn memory_budget_refusal_names_estimate_and_budget() {
+    let mut pf = ProblemFile::builtin();
+    pf.ocp.intervals = 300;
+    let mut settings = SolverSettings::default();
+    settings.set(SolverKind::Sqp, "memory_budget_mb=0.01").unwrap();
+    let e = solve_ocp(&pf, SolverKind::Sqp, &settings, None).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("too large") && msg.contains("MiB") && msg.contains("memory_budget_mb = 0.01"),
+        "{msg}"
+    );
+    // the dense path refuses for its own estimate, the sparse one for the factor size
+    let o = SqpOptions {
+        linear_algebra: SqpLinearAlgebra::Dense,
+        memory_budget_mb: 1e-6,
+        ..Default::default()
+    };
+    let e = SqpSolver::new(o)
+        .solve(&mut hs::all()[0].build())
+        .unwrap_err();
+    assert!(matches!(e, Error::InvalidProblem(ref m) if m.contains("dense path")), "{e}");
+}
