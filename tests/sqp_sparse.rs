@@ -29,7 +29,9 @@ struct RandomQp {
 }
 
 fn random_qp(seed: u64, n: usize, m: usize) -> RandomQp {
-    let mut s = seed.wrapping_mul(2862933555777941757).wrapping_add(3037000493);
+    let mut s = seed
+        .wrapping_mul(2862933555777941757)
+        .wrapping_add(3037000493);
     let mut rnd = move || {
         s = s
             .wrapping_mul(6364136223846793005)
@@ -243,7 +245,9 @@ fn memory_budget_refusal_names_estimate_and_budget() {
     let mut pf = ProblemFile::builtin();
     pf.ocp.intervals = 300;
     let mut settings = SolverSettings::default();
-    settings.set(SolverKind::Sqp, "memory_budget_mb=0.01").unwrap();
+    settings
+        .set(SolverKind::Sqp, "memory_budget_mb=0.01")
+        .unwrap();
     let e = solve_ocp(&pf, SolverKind::Sqp, &settings, None).unwrap_err();
     let msg = e.to_string();
     assert!(
@@ -259,5 +263,8 @@ fn memory_budget_refusal_names_estimate_and_budget() {
     let e = SqpSolver::new(o)
         .solve(&mut hs::all()[0].build())
         .unwrap_err();
-    assert!(matches!(e, Error::InvalidProblem(ref m) if m.contains("dense path")), "{e}");
+    assert!(
+        matches!(e, Error::InvalidProblem(ref m) if m.contains("dense path")),
+        "{e}"
+    );
 }
