@@ -9,9 +9,10 @@
 use std::fmt::Write;
 use std::time::Instant;
 
+use dmoc::app::pareto_front_with;
 use dmoc::moo::indicators::{coverage, hypervolume, non_dominated, spacing, spread};
 use dmoc::moo::methods::normalized_points;
-use dmoc::moo::{pareto_front_with, FrontMethod, FrontState};
+use dmoc::moo::{FrontMethod, FrontState};
 use dmoc::problem_file::ProblemFile;
 use dmoc::report::compare_figure::{fronts_svg, Series};
 use dmoc::solver::{SolverKind, SolverSettings};

@@ -11,14 +11,10 @@
 
 use std::time::Instant;
 
-use dmoc::dmoc::solve_ocp;
-use dmoc::moo::{
-    pareto_front, samples_of, Evaluation, HessianChoice, Level, SampledObjectives,
-    UncertainObjectives,
-};
+use dmoc::app::{self, pareto_front, solve_ocp};
+use dmoc::moo::{Evaluation, HessianChoice, Level};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
-use dmoc::vi::VariationalIntegrator;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -33,14 +29,9 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 fn eval_times(pf: &ProblemFile, u: &[f64], reps: usize) -> [f64; 3] {
-    let arm = pf.system.two_link().unwrap();
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec().unwrap();
-    let samples = samples_of(pf);
-    let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+    let model = app::build(pf).unwrap();
+    let samples = app::samples_of(pf).unwrap();
+    let mut obj = model.objectives(&samples);
     let mut out = Evaluation::new(obj.num_controls());
     [Level::Value, Level::Gradient, Level::GaussNewton].map(|level| {
         obj.evaluate(u, level, &mut out).unwrap();
@@ -66,7 +57,7 @@ fn main() {
     let settings = SolverSettings::default();
     let det = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
     let u = det.controls_flat();
-    let samples = samples_of(&pf).len();
+    let samples = app::samples_of(&pf).unwrap().len();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!(
         "machine: {cores} cores; robot arm, {samples} samples, {} controls",

@@ -3,6 +3,7 @@
 //! See `ARCHITECTURE.md` for the module map and the data flow.
 
 pub mod ad;
+pub mod app;
 pub mod compare;
 pub mod dmoc;
 pub mod error;

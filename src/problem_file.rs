@@ -1,14 +1,16 @@
 //! The problem-file schema (TOML, serde): system, deterministic optimal control problem,
 //! solver, uncertainty and Pareto-front settings. `problems/two_link.toml` is the paper's robot
 //! arm and is embedded in the binary as the default ([`ProblemFile::builtin`]).
+//!
+//! This module only describes and checks the file: numbers finite and in range, sizes
+//! consistent, names known — every message names its key. Turning a file into a system, a
+//! transcription and a front is the application layer's job ([`crate::app`]).
+
+use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dmoc::OcpSpec;
 use crate::error::Error;
-use crate::mechanics::cart_pole::{pole_tip, CartPole};
-use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
-use crate::mechanics::ConfigurationTask;
 use crate::solver::{SolverKind, SolverSettings};
 use crate::vi::NewtonSettings;
 
@@ -59,6 +61,40 @@ pub enum SystemSpec {
         /// Pole length in m.
         pole_length: f64,
     },
+    /// Any Lagrangian system written as expressions (see
+    /// [`crate::mechanics::symbolic`]): `L = ½ q̇ᵀM(q; p)q̇ − V(q; p)`, `f = B(p) u`.
+    Lagrangian {
+        /// Names of the `n ≥ 1` generalized coordinates.
+        coordinates: Vec<String>,
+        /// Parameter names with their nominal values (any names; uncertain parameters refer
+        /// to them).
+        #[serde(default)]
+        parameters: BTreeMap<String, f64>,
+        /// `n × n` symmetric mass matrix: expressions of the coordinates and parameters.
+        mass_matrix: Vec<Vec<Scalar>>,
+        /// Potential energy: an expression of the coordinates and parameters.
+        potential: Scalar,
+        /// `n × m` input map `B` (`f = B u`): numbers or expressions of the parameters.
+        input_matrix: Vec<Vec<Scalar>>,
+    },
+}
+
+/// A number or an expression (text).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Scalar {
+    Number(f64),
+    Expr(String),
+}
+
+impl Scalar {
+    /// As expression text (numbers in full precision).
+    pub fn text(&self) -> String {
+        match self {
+            Scalar::Number(v) => format!("{v:?}"),
+            Scalar::Expr(s) => s.clone(),
+        }
+    }
 }
 
 /// The deterministic optimal control problem.
@@ -69,28 +105,37 @@ pub struct OcpSection {
     pub t_final: f64,
     /// Number of time intervals `K` (`K + 1` nodes).
     pub intervals: usize,
-    /// Initial configuration (rad).
+    /// Initial configuration (one entry per coordinate).
     pub q0: Vec<f64>,
-    /// Initial velocity (rad/s).
-    pub qdot0: Vec<f64>,
+    /// Initial velocity (default: at rest).
+    #[serde(default)]
+    pub qdot0: Option<Vec<f64>>,
     /// Tip goal position (m); two-link arm only.
     #[serde(default)]
     pub target: Option<[f64; 2]>,
     /// Tip goal velocity (m/s); two-link arm only.
     #[serde(default)]
     pub target_velocity: Option<[f64; 2]>,
-    /// Goal configuration; systems with a configuration task (the cart-pole). The initial
-    /// guess interpolates towards it.
+    /// Goal configuration (a configuration task `r = (q − q_final, q̇ − q̇_final)`); the
+    /// cart-pole's task, or the task of a `lagrangian` system without `terminal`.
     #[serde(default)]
     pub q_final: Option<Vec<f64>>,
     /// Goal velocity (default: at rest); with `q_final`.
     #[serde(default)]
     pub qdot_final: Option<Vec<f64>>,
-    /// Inverse-kinematics branch the initial guess interpolates towards: 0 (θ ≈ (0.848,
-    /// 2.294) for the default goal) or 1 (the mirrored elbow).
+    /// Terminal residual `r(q_N, q̇_N; p)` of a `lagrangian` system: expressions of the
+    /// coordinates, their velocities `NAME_dot` and the parameters. `r = 0` in the
+    /// deterministic problem; `Y = |r|²` is the miss under uncertainty.
+    #[serde(default)]
+    pub terminal: Option<Vec<String>>,
+    /// Configuration the initial guess interpolates towards (default: `q_final`, else `q0`).
+    #[serde(default)]
+    pub q_guess: Option<Vec<f64>>,
+    /// Inverse-kinematics branch the initial guess of the two-link arm interpolates towards:
+    /// 0 (θ ≈ (0.848, 2.294) for the default goal) or 1 (the mirrored elbow).
     #[serde(default)]
     pub ik_branch: usize,
-    /// Optional torque bounds (N·m) for every interval.
+    /// Optional bounds on every control component, for every interval.
     #[serde(default)]
     pub control_bounds: Option<ControlBounds>,
     /// Newton settings of the integrator steps.
@@ -129,6 +174,30 @@ impl SolverSection {
     }
 }
 
+/// `Err` naming `key` unless `v` is finite.
+fn finite(key: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("{key} = {v} is not a finite number"))
+    }
+}
+
+fn all_finite(key: &str, v: &[f64]) -> Result<(), String> {
+    for (i, x) in v.iter().enumerate() {
+        finite(&format!("{key}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+fn positive(key: &str, v: f64) -> Result<(), String> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("{key} = {v} must be a positive finite number"))
+    }
+}
+
 impl ProblemFile {
     /// Parse TOML text (`origin` names the source in errors).
     pub fn parse(text: &str, origin: &str) -> Result<Self, Error> {
@@ -158,13 +227,28 @@ impl ProblemFile {
             .expect("the built-in problem file is valid")
     }
 
-    fn validate(&self) -> Result<(), String> {
+    /// Check every number and size that can be checked without building the system (the
+    /// expressions are checked when the system is built, [`crate::app`]).
+    pub fn validate(&self) -> Result<(), String> {
         let o = &self.ocp;
-        if o.q0.len() != 2 || o.qdot0.len() != 2 {
-            return Err(
-                "ocp.q0 and ocp.qdot0 need 2 entries (both systems have 2 degrees of freedom)"
-                    .into(),
-            );
+        let n = self.system.dof();
+        let dof_text = || format!("{n} (the system has {n} degrees of freedom)");
+        let sized = |key: &str, v: &[f64]| -> Result<(), String> {
+            if v.len() != n {
+                return Err(format!(
+                    "{key} needs {} entries, found {}",
+                    dof_text(),
+                    v.len()
+                ));
+            }
+            all_finite(key, v)
+        };
+        sized("ocp.q0", &o.q0)?;
+        if let Some(v) = &o.qdot0 {
+            sized("ocp.qdot0", v)?;
+        }
+        if let Some(v) = &o.q_guess {
+            sized("ocp.q_guess", v)?;
         }
         if o.intervals < 2 || o.intervals > 100_000 {
             return Err(format!(
@@ -172,71 +256,168 @@ impl ProblemFile {
                 o.intervals
             ));
         }
-        if !(o.t_final > 0.0 && o.t_final.is_finite()) {
-            return Err("ocp.t_final must be positive".into());
+        positive("ocp.t_final", o.t_final)?;
+        let h = o.t_final / o.intervals as f64;
+        if !(1e-9..=1e6).contains(&h) {
+            return Err(format!(
+                "ocp.t_final / ocp.intervals = {h:e} s is outside the supported step range [1e-9, 1e6] s"
+            ));
         }
         if o.ik_branch > 1 {
             return Err("ocp.ik_branch must be 0 or 1".into());
         }
-        match &self.system {
-            SystemSpec::TwoLinkArm {
-                lengths, masses, ..
-            } => {
-                if lengths.iter().chain(masses).any(|v| !(*v > 0.0)) {
-                    return Err("system lengths and masses must be positive".into());
-                }
-                if o.target.is_none() || o.target_velocity.is_none() {
-                    return Err("the two-link arm needs ocp.target and ocp.target_velocity".into());
-                }
-                if o.q_final.is_some() || o.qdot_final.is_some() {
-                    return Err("the two-link arm's task is ocp.target, not ocp.q_final".into());
+        o.newton.validate().map_err(|e| format!("ocp.{e}"))?;
+        if let Some(b) = &o.control_bounds {
+            if b.lower.len() != b.upper.len() {
+                return Err(format!(
+                    "ocp.control_bounds: lower has {} entries, upper {}",
+                    b.lower.len(),
+                    b.upper.len()
+                ));
+            }
+            for (i, (lo, up)) in b.lower.iter().zip(&b.upper).enumerate() {
+                if lo.is_nan()
+                    || up.is_nan()
+                    || !(lo <= up)
+                    || *lo == f64::INFINITY
+                    || *up == f64::NEG_INFINITY
+                {
+                    return Err(format!(
+                        "ocp.control_bounds[{i}]: [{lo}, {up}] is not an interval (lower ≤ upper, no NaN)"
+                    ));
                 }
             }
-            SystemSpec::CartPole {
-                cart_mass,
-                pole_mass,
-                pole_length,
-                ..
+        }
+        let q_task = || -> Result<(), String> {
+            let Some(q) = &o.q_final else {
+                return Err(format!(
+                    "the {} system needs ocp.q_final (and optional ocp.qdot_final){}",
+                    self.system.kind_name(),
+                    if matches!(self.system, SystemSpec::Lagrangian { .. }) {
+                        " or ocp.terminal"
+                    } else {
+                        ""
+                    }
+                ));
+            };
+            sized("ocp.q_final", q)?;
+            if let Some(v) = &o.qdot_final {
+                sized("ocp.qdot_final", v)?;
+            }
+            Ok(())
+        };
+        match &self.system {
+            SystemSpec::TwoLinkArm {
+                gravity,
+                lengths,
+                masses,
             } => {
-                if [cart_mass, pole_mass, pole_length]
-                    .iter()
-                    .any(|v| !(**v > 0.0))
-                {
-                    return Err("cart mass, pole mass and pole length must be positive".into());
+                finite("system.gravity", *gravity)?;
+                for i in 0..2 {
+                    positive(&format!("system.lengths[{i}]"), lengths[i])?;
+                    positive(&format!("system.masses[{i}]"), masses[i])?;
                 }
-                if o.q_final.as_ref().map(|q| q.len()) != Some(2)
-                    || o.qdot_final.as_ref().is_some_and(|q| q.len() != 2)
-                {
+                let (Some(t), Some(v)) = (o.target, o.target_velocity) else {
+                    return Err("the two-link arm needs ocp.target and ocp.target_velocity".into());
+                };
+                all_finite("ocp.target", &t)?;
+                all_finite("ocp.target_velocity", &v)?;
+                if o.q_final.is_some() || o.qdot_final.is_some() || o.terminal.is_some() {
                     return Err(
-                        "the cart-pole needs ocp.q_final (and optional ocp.qdot_final) \
-                                with 2 entries (x, theta)"
+                        "the two-link arm's task is ocp.target, not ocp.q_final or ocp.terminal"
                             .into(),
                     );
                 }
-                if o.target.is_some() || o.target_velocity.is_some() {
+            }
+            SystemSpec::CartPole {
+                gravity,
+                cart_mass,
+                pole_mass,
+                pole_length,
+            } => {
+                finite("system.gravity", *gravity)?;
+                positive("system.cart_mass", *cart_mass)?;
+                positive("system.pole_mass", *pole_mass)?;
+                positive("system.pole_length", *pole_length)?;
+                if o.target.is_some() || o.target_velocity.is_some() || o.terminal.is_some() {
                     return Err("the cart-pole's task is ocp.q_final, not ocp.target".into());
+                }
+                q_task()?;
+            }
+            SystemSpec::Lagrangian {
+                coordinates,
+                parameters,
+                ..
+            } => {
+                if coordinates.is_empty() {
+                    return Err("system.coordinates: at least one coordinate is needed".into());
+                }
+                for (k, v) in parameters {
+                    finite(&format!("system.parameters.{k}"), *v)?;
+                }
+                if o.target.is_some() || o.target_velocity.is_some() {
+                    return Err(
+                        "ocp.target is the two-link arm's task; a lagrangian system uses ocp.terminal or ocp.q_final"
+                            .into(),
+                    );
+                }
+                match (&o.terminal, &o.q_final) {
+                    (Some(_), Some(_)) => {
+                        return Err("give either ocp.terminal or ocp.q_final, not both".into())
+                    }
+                    (Some(t), None) if t.is_empty() => {
+                        return Err(
+                            "ocp.terminal: at least one residual expression is needed".into()
+                        )
+                    }
+                    (Some(_), None) => {
+                        if o.qdot_final.is_some() {
+                            return Err(
+                                "ocp.qdot_final goes with ocp.q_final, not ocp.terminal".into()
+                            );
+                        }
+                    }
+                    (None, _) => q_task()?,
                 }
             }
         }
         if let Some(u) = &self.uncertainty {
-            u.validate(self.system.param_names())?;
+            if let Some(names) = self.system.param_names() {
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                u.validate(&names)?;
+            }
+        }
+        if let Some(p) = &self.pareto {
+            p.validate().map_err(|e| format!("pareto.{e}"))?;
         }
         Ok(())
     }
 }
 
 impl SystemSpec {
-    /// Parameter names of the system, in order.
-    pub fn param_names(&self) -> &'static [&'static str] {
+    /// Degrees of freedom.
+    pub fn dof(&self) -> usize {
         match self {
-            SystemSpec::TwoLinkArm { .. } => &["L1", "L2", "m1", "m2"],
-            SystemSpec::CartPole { .. } => &["m_cart", "m_pole", "l_pole"],
+            SystemSpec::TwoLinkArm { .. } | SystemSpec::CartPole { .. } => 2,
+            SystemSpec::Lagrangian { coordinates, .. } => coordinates.len(),
         }
     }
 
-    /// Nominal parameter vector.
-    pub fn nominal_params(&self) -> Vec<f64> {
-        match self {
+    /// Parameter names of the system, in order.
+    pub fn param_names(&self) -> Option<Vec<String>> {
+        let names: Vec<&str> = match self {
+            SystemSpec::TwoLinkArm { .. } => vec!["L1", "L2", "m1", "m2"],
+            SystemSpec::CartPole { .. } => vec!["m_cart", "m_pole", "l_pole"],
+            SystemSpec::Lagrangian { parameters, .. } => {
+                return Some(parameters.keys().cloned().collect())
+            }
+        };
+        Some(names.into_iter().map(String::from).collect())
+    }
+
+    /// Nominal parameter vector (in the order of [`Self::param_names`]).
+    pub fn nominal_params(&self) -> Option<Vec<f64>> {
+        Some(match self {
             SystemSpec::TwoLinkArm {
                 lengths, masses, ..
             } => vec![lengths[0], lengths[1], masses[0], masses[1]],
@@ -246,19 +427,8 @@ impl SystemSpec {
                 pole_length,
                 ..
             } => vec![*cart_mass, *pole_mass, *pole_length],
-        }
-    }
-
-    /// The two-link arm, or an error naming the system for code that only supports the arm
-    /// (generic code uses [`ProblemFile::system_and_task`]).
-    pub fn two_link(&self) -> Result<TwoLinkArm, Error> {
-        match self {
-            SystemSpec::TwoLinkArm { gravity, .. } => Ok(TwoLinkArm { g: *gravity }),
-            other => Err(Error::InvalidProblem(format!(
-                "this needs the two-link arm, the problem file describes {}",
-                other.kind_name()
-            ))),
-        }
+            SystemSpec::Lagrangian { parameters, .. } => parameters.values().copied().collect(),
+        })
     }
 
     /// The `kind` name of the system, as in problem files.
@@ -266,110 +436,7 @@ impl SystemSpec {
         match self {
             SystemSpec::TwoLinkArm { .. } => "two_link_arm",
             SystemSpec::CartPole { .. } => "cart_pole",
+            SystemSpec::Lagrangian { .. } => "lagrangian",
         }
-    }
-}
-
-/// The system of a problem file with its task, for code generic over both
-/// (see [`with_system!`](crate::with_system)).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SystemAndTask {
-    TwoLinkArm(TwoLinkArm, TipTask),
-    CartPole(CartPole, ConfigurationTask<2>),
-}
-
-impl SystemAndTask {
-    /// The end effector's final position and velocity `(x, y, vx, vy)`: the arm's tip, the
-    /// pole's tip.
-    pub fn tip_state(&self, q: &[f64; 2], qdot: &[f64; 2], p: &[f64]) -> [f64; 4] {
-        match self {
-            SystemAndTask::TwoLinkArm(..) => {
-                let (t, v) = (tip(q, p), tip_velocity(q, qdot, p));
-                [t[0], t[1], v[0], v[1]]
-            }
-            SystemAndTask::CartPole(..) => pole_tip(q, qdot, p),
-        }
-    }
-}
-
-/// Run `$body` with `$sys: &S` and `$task: &Tk` bound to the problem file's system and task
-/// (`S: LagrangianSystem<2>`, `Tk: Task<2>`), whichever system it is.
-#[macro_export]
-macro_rules! with_system {
-    ($pf:expr, |$sys:ident, $task:ident| $body:expr) => {
-        match $pf.system_and_task() {
-            $crate::problem_file::SystemAndTask::TwoLinkArm(s, t) => {
-                let ($sys, $task) = (&s, &t);
-                $body
-            }
-            $crate::problem_file::SystemAndTask::CartPole(s, t) => {
-                let ($sys, $task) = (&s, &t);
-                $body
-            }
-        }
-    };
-}
-
-impl OcpSection {
-    /// The tip task of the two-link arm (panics without `target`; validated at parse time).
-    pub fn task(&self) -> TipTask {
-        TipTask {
-            target: self.target.expect("ocp.target (two-link arm)"),
-            target_velocity: self.target_velocity.unwrap_or([0.0; 2]),
-        }
-    }
-
-    /// The configuration task (panics without `q_final`; validated at parse time).
-    pub fn configuration_task(&self) -> ConfigurationTask<2> {
-        let q = self.q_final.as_ref().expect("ocp.q_final");
-        let v = self.qdot_final.clone().unwrap_or(vec![0.0; 2]);
-        ConfigurationTask {
-            q: [q[0], q[1]],
-            qdot: [v[0], v[1]],
-        }
-    }
-}
-
-impl ProblemFile {
-    /// The system and its task.
-    pub fn system_and_task(&self) -> SystemAndTask {
-        match &self.system {
-            SystemSpec::TwoLinkArm { gravity, .. } => {
-                SystemAndTask::TwoLinkArm(TwoLinkArm { g: *gravity }, self.ocp.task())
-            }
-            SystemSpec::CartPole { gravity, .. } => {
-                SystemAndTask::CartPole(CartPole { g: *gravity }, self.ocp.configuration_task())
-            }
-        }
-    }
-
-    /// The deterministic OCP as a transcription spec.
-    pub fn ocp_spec(&self) -> Result<OcpSpec<2>, Error> {
-        let o = &self.ocp;
-        let params = self.system.nominal_params();
-        let guess_final = match &self.system {
-            SystemSpec::TwoLinkArm { .. } => {
-                let target = o.task().target;
-                let ik = inverse_kinematics(target, params[0], params[1]).ok_or_else(|| {
-                    Error::InvalidProblem(format!(
-                        "the target {target:?} is out of the arm's reach"
-                    ))
-                })?;
-                ik[o.ik_branch]
-            }
-            SystemSpec::CartPole { .. } => o.configuration_task().q,
-        };
-        Ok(OcpSpec {
-            q0: [o.q0[0], o.q0[1]],
-            qdot0: [o.qdot0[0], o.qdot0[1]],
-            t_final: o.t_final,
-            intervals: o.intervals,
-            params,
-            control_bounds: o
-                .control_bounds
-                .as_ref()
-                .map(|b| (b.lower.clone(), b.upper.clone())),
-            guess_final,
-        })
     }
 }

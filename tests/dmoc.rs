@@ -1,16 +1,15 @@
 //! The DMOC transcription of the robot arm: derivatives, Ipopt solve, replay.
 
-use dmoc::dmoc::{solve_ocp, DmocProblem};
-use dmoc::nlp::{check_derivatives, CheckOptions, Nlp, Status};
+use dmoc::app::{self, solve_ocp};
+use dmoc::nlp::{check_derivatives, CheckOptions, Status};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
-use dmoc::vi::{Trajectory, VariationalIntegrator};
 
 #[test]
 fn paper_dimensions() {
     let pf = ProblemFile::builtin();
-    let (arm, task) = (pf.system.two_link().unwrap(), pf.ocp.task());
-    let nlp = DmocProblem::new(&arm, &task, pf.ocp_spec().unwrap()).unwrap();
+    let model = app::build(&pf).unwrap();
+    let nlp = model.transcription().unwrap();
     assert_eq!(nlp.num_variables(), 78);
     assert_eq!(nlp.num_constraints(), 44);
 }
@@ -18,8 +17,8 @@ fn paper_dimensions() {
 #[test]
 fn derivatives_pass_the_checker_at_random_points() {
     let pf = ProblemFile::builtin();
-    let (arm, task) = (pf.system.two_link().unwrap(), pf.ocp.task());
-    let mut nlp = DmocProblem::new(&arm, &task, pf.ocp_spec().unwrap()).unwrap();
+    let model = app::build(&pf).unwrap();
+    let mut nlp = model.transcription().unwrap();
     let n = nlp.num_variables();
     let mut x0 = vec![0.0; n];
     nlp.initial_point(&mut x0);
@@ -39,7 +38,7 @@ fn derivatives_pass_the_checker_at_random_points() {
             seed,
             ..Default::default()
         };
-        let r = check_derivatives(&mut nlp, Some(&x), &opts).unwrap();
+        let r = check_derivatives(nlp.as_mut(), Some(&x), &opts).unwrap();
         assert!(r.passed(), "point {seed}: {r}");
         assert!(r.hessian.is_some());
     }
@@ -53,25 +52,16 @@ fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
     let r = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
     assert_eq!(r.status, Status::Optimal);
     assert!(r.max_violation < 1e-9, "violation {}", r.max_violation);
-    assert!((r.tip_final[0]).abs() < 1e-9 && (r.tip_final[1] - 1.5).abs() < 1e-9);
-    assert!(r.tip_final[2].abs() < 1e-8 && r.tip_final[3].abs() < 1e-8);
+    let tip = r.tip_final.unwrap();
+    assert!((tip[0]).abs() < 1e-9 && (tip[1] - 1.5).abs() < 1e-9);
+    assert!(tip[2].abs() < 1e-8 && tip[3].abs() < 1e-8);
     assert!(r.j1 > 1.0 && r.j1 < 1e3, "J1 = {}", r.j1);
     // Replay the controls through the integrator.
-    let arm = pf.system.two_link().unwrap();
-    let spec = pf.ocp_spec().unwrap();
-    let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut traj = Trajectory::new(spec.intervals, 2);
-    integ
-        .simulate(
-            &spec.q0,
-            &spec.qdot0,
-            &r.controls_flat(),
-            &spec.params,
-            &mut traj,
-        )
+    let model = app::build(&pf).unwrap();
+    let motion = model
+        .simulate(&r.controls_flat(), model.nominal_params())
         .unwrap();
-    let worst = traj
+    let worst = motion
         .q
         .iter()
         .zip(&r.q)

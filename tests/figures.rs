@@ -2,7 +2,8 @@
 
 use std::path::PathBuf;
 
-use dmoc::moo::{pareto_front, samples_of, FrontState};
+use dmoc::app::{self, pareto_front};
+use dmoc::moo::FrontState;
 use dmoc::problem_file::ProblemFile;
 use dmoc::report::figures::{self, marked_points};
 use dmoc::solver::SolverKind;
@@ -31,7 +32,7 @@ fn scratch_dir(name: &str) -> PathBuf {
 #[test]
 fn a_short_front_gives_all_figures_with_their_labels() {
     let (pf, state) = small_front(5, 4);
-    assert_eq!(state.samples, samples_of(&pf).len());
+    assert_eq!(state.samples, app::samples_of(&pf).unwrap().len());
     assert!(state.points.len() >= 3, "{} points", state.points.len());
 
     let [pp1, pp2, pp3] = marked_points(&state).unwrap();
@@ -45,7 +46,8 @@ fn a_short_front_gives_all_figures_with_their_labels() {
     assert!(state.points.iter().all(|p| p.j1 <= effort(pp3)));
 
     let out = scratch_dir("figures");
-    let files = figures::write_all(&pf, &state, &out).unwrap();
+    let data = app::figure_data(&pf, &state).unwrap();
+    let files = figures::write_all(&state, &data, &out).unwrap();
     let names: Vec<String> = files
         .iter()
         .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
@@ -106,7 +108,6 @@ fn a_short_front_gives_all_figures_with_their_labels() {
 fn figures_refuse_a_front_of_another_sample_set() {
     let pf = ProblemFile::builtin();
     let (_, state) = small_front(3, 1);
-    let out = scratch_dir("figures-mismatch");
-    let err = figures::write_all(&pf, &state, &out).unwrap_err();
+    let err = app::figure_data(&pf, &state).unwrap_err();
     assert!(err.to_string().contains("samples"), "{err}");
 }

@@ -3,19 +3,13 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use dmoc::dmoc::{solve_ocp, DmocProblem};
-use dmoc::mechanics::cart_pole::CartPole;
-use dmoc::mechanics::ConfigurationTask;
+use dmoc::app::{self, pareto_front_with, solve_ocp};
 use dmoc::moo::indicators::{dominates, non_dominated};
 use dmoc::moo::scalarize::{Scalarization, ScalarizedProblem};
-use dmoc::moo::{
-    pareto_front_with, samples_of, FrontMethod, FrontState, HessianChoice, Normalization,
-    SampledObjectives, PAPER_OBJECTIVES,
-};
-use dmoc::nlp::{check_derivatives, CheckOptions, Nlp, Status};
+use dmoc::moo::{FrontMethod, FrontState, HessianChoice, Normalization, PAPER_OBJECTIVES};
+use dmoc::nlp::{check_derivatives, CheckOptions, Status};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
-use dmoc::vi::VariationalIntegrator;
 
 const CART_POLE: &str = include_str!("../problems/cart_pole.toml");
 
@@ -52,9 +46,8 @@ fn tmp_dir(name: &str) -> PathBuf {
 #[test]
 fn cart_pole_transcription_passes_the_derivative_checker() {
     let pf = cart_pole();
-    let sys = CartPole { g: 9.81 };
-    let task = pf.ocp.configuration_task();
-    let mut nlp = DmocProblem::new(&sys, &task, pf.ocp_spec().unwrap()).unwrap();
+    let model = app::build(&pf).unwrap();
+    let mut nlp = model.transcription().unwrap();
     assert_eq!(nlp.num_variables(), 2 * 41 + 40);
     let n = nlp.num_variables();
     let mut x0 = vec![0.0; n];
@@ -69,7 +62,7 @@ fn cart_pole_transcription_passes_the_derivative_checker() {
             seed,
             ..Default::default()
         };
-        let r = check_derivatives(&mut nlp, Some(&x), &opts).unwrap();
+        let r = check_derivatives(nlp.as_mut(), Some(&x), &opts).unwrap();
         assert!(r.passed(), "point {seed}: {r}");
         assert!(r.hessian.is_some() && r.jacobian.is_some());
     }
@@ -78,16 +71,11 @@ fn cart_pole_transcription_passes_the_derivative_checker() {
 #[test]
 fn scalarized_problems_pass_the_derivative_checker_on_the_cart_pole() {
     let pf = cart_pole();
-    let sys = CartPole { g: 9.81 };
-    let task: ConfigurationTask<2> = pf.ocp.configuration_task();
-    let spec = pf.ocp_spec().unwrap();
-    let samples = samples_of(&pf);
+    let model = app::build(&pf).unwrap();
+    let samples = app::samples_of(&pf).unwrap();
     assert_eq!(samples.len(), 11);
     let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
-    let integ =
-        VariationalIntegrator::new(&sys, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+    let mut obj = model.objectives(&samples);
     let norm = Normalization {
         offset: [0.0; 2],
         scale: [50.0, 0.5],
@@ -107,7 +95,7 @@ fn scalarized_problems_pass_the_derivative_checker_on_the_cart_pole() {
         },
     ] {
         let mut p = ScalarizedProblem::new(
-            &mut obj,
+            obj.as_mut(),
             PAPER_OBJECTIVES,
             norm,
             kind,

@@ -2,14 +2,10 @@
 //! smoothed failure probability against central differences; a front with CVaR as the second
 //! objective; the chance-constrained problem.
 
-use dmoc::dmoc::solve_ocp;
-use dmoc::moo::{
-    chance_constrained, pareto_front, samples_of, Evaluation, Level, Measure, SampledObjectives,
-    UncertainObjectives,
-};
+use dmoc::app::{self, pareto_front, solve_ocp};
+use dmoc::moo::{Evaluation, Level, Measure};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
-use dmoc::vi::VariationalIntegrator;
 
 /// The robot arm with a 3 × 3 Gauss rule of the paper's length densities (9 samples).
 fn gauss3() -> ProblemFile {
@@ -29,15 +25,10 @@ fn lcg(state: &mut u64) -> f64 {
 #[test]
 fn adjoint_gradients_of_the_new_measures_match_central_differences() {
     let pf = gauss3();
-    let arm = pf.system.two_link().unwrap();
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec().unwrap();
-    let samples = samples_of(&pf);
+    let model = app::build(&pf).unwrap();
+    let samples = app::samples_of(&pf).unwrap();
     assert_eq!(samples.len(), 9);
-    let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+    let mut obj = model.objectives(&samples);
     let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     let nu = obj.num_controls();
     let mut out = Evaluation::new(nu);
@@ -112,14 +103,9 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
         ..pareto.clone()
     });
     let ey = {
-        let arm = pf.system.two_link().unwrap();
-        let task = pf.ocp.task();
-        let spec = pf.ocp_spec().unwrap();
-        let samples = samples_of(&pf);
-        let integ =
-            VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-        let mut obj =
-            SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+        let model = app::build(&pf).unwrap();
+        let samples = app::samples_of(&pf).unwrap();
+        let mut obj = model.objectives(&samples);
         let mut out = Evaluation::new(obj.num_controls());
         obj.evaluate(&det.controls_flat(), Level::Value, &mut out)
             .unwrap();
@@ -150,7 +136,7 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
         .replace("nodes = 34", "nodes = 5");
     let pf = ProblemFile::parse(&text, "gauss5").unwrap();
     let (tol, alpha) = (0.3, 0.1);
-    let r = chance_constrained(&pf, SolverKind::Ipopt, &settings, tol, 0.2 * tol, alpha).unwrap();
+    let r = app::chance(&pf, SolverKind::Ipopt, &settings, tol, 0.2 * tol, alpha).unwrap();
     let st = &r.probability_stage;
     assert!(st.status.is_success(), "{:?}", st.status);
     // active constraint (the unconstrained optimum is u = 0 with P = 1)

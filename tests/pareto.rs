@@ -4,14 +4,12 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use dmoc::dmoc::solve_ocp;
-use dmoc::moo::{
-    pareto_front, samples_of, Evaluation, Level, SampledObjectives, UncertainObjectives,
-};
+use dmoc::app::{self, pareto_front, solve_ocp};
+use dmoc::moo::{Evaluation, Level, UncertainObjectives};
 use dmoc::problem_file::ProblemFile;
 use dmoc::report;
 use dmoc::solver::{SolverKind, SolverSettings};
-use dmoc::vi::{NewtonSettings, VariationalIntegrator};
+use dmoc::vi::NewtonSettings;
 
 fn coarse(nodes: usize) -> ProblemFile {
     let mut pf = ProblemFile::builtin();
@@ -31,15 +29,10 @@ fn lcg(state: &mut u64) -> f64 {
 #[test]
 fn adjoint_gradient_of_the_expected_miss_matches_central_differences() {
     let pf = coarse(6);
-    let arm = pf.system.two_link().unwrap();
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec().unwrap();
-    let samples = samples_of(&pf);
+    let model = app::build(&pf).unwrap();
+    let samples = app::samples_of(&pf).unwrap();
     assert_eq!(samples.len(), 36);
-    let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+    let mut obj = model.objectives(&samples);
     let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     let nu = obj.num_controls();
     let mut out = Evaluation::new(nu);
@@ -86,19 +79,15 @@ fn adjoint_gradient_of_the_expected_miss_matches_central_differences() {
 
 #[test]
 fn failing_samples_fail_the_evaluation_cleanly() {
-    let pf = coarse(3);
-    let arm = pf.system.two_link().unwrap();
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec().unwrap();
-    let samples = samples_of(&pf);
-    let newton = NewtonSettings {
+    let mut pf = coarse(3);
+    pf.ocp.newton = NewtonSettings {
         tol: 1e-12,
         max_iter: 1,
         ..Default::default()
     };
-    let integ = VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
+    let model = app::build(&pf).unwrap();
+    let samples = app::samples_of(&pf).unwrap();
+    let mut obj = model.objectives(&samples);
     let mut out = Evaluation::new(obj.num_controls());
     let u = vec![80.0; obj.num_controls()];
     let err = obj.evaluate(&u, Level::Gradient, &mut out).unwrap_err();
@@ -156,24 +145,15 @@ fn front_reproduces_the_papers_qualitative_results() {
         .fold((f64::MAX, 0.0f64), |(l, h), g| (l.min(*g), h.max(*g)));
     assert!(hi < 2.0 * lo, "uneven spacing {gaps:?}");
     // The cloud of final states contracts along the front (towards more effort).
-    let arm = pf.system.two_link().unwrap();
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec().unwrap();
-    let samples = samples_of(&pf);
-    let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
-    let spread = |obj: &mut SampledObjectives<_, _, 2>, u: &[f64]| {
+    let model = app::build(&pf).unwrap();
+    let samples = app::samples_of(&pf).unwrap();
+    let mut obj = model.objectives(&samples);
+    let spread = |obj: &mut dyn UncertainObjectives, u: &[f64]| {
         let fs = obj.final_states(u).unwrap();
         let tips: Vec<[f64; 4]> = fs
             .iter()
             .zip(&samples.params)
-            .map(|((q, v), p)| {
-                let t = dmoc::mechanics::robot_arm::tip(q, p);
-                let tv = dmoc::mechanics::robot_arm::tip_velocity(q, v, p);
-                [t[0], t[1], tv[0], tv[1]]
-            })
+            .map(|((q, v), p)| model.end_effector(q, v, p).unwrap())
             .collect();
         let mut mean = [0.0; 4];
         for (t, w) in tips.iter().zip(&samples.weights) {
@@ -189,7 +169,7 @@ fn front_reproduces_the_papers_qualitative_results() {
     let spreads: Vec<f64> = state
         .points
         .iter()
-        .map(|p| spread(&mut obj, &p.controls))
+        .map(|p| spread(obj.as_mut(), &p.controls))
         .collect();
     for w in spreads.windows(2) {
         assert!(
@@ -197,7 +177,7 @@ fn front_reproduces_the_papers_qualitative_results() {
             "final-state spread grows along the front: {spreads:?}"
         );
     }
-    let det_spread = spread(&mut obj, &det.controls);
+    let det_spread = spread(obj.as_mut(), &det.controls);
     assert!(det_spread > spreads[spreads.len() - 1]);
 }
 

@@ -1,7 +1,7 @@
 //! Regression: the dense SQP with the exact Hessian solves the DMOC robot arm (the reduced
 //! Hessian is indefinite after the first step; the convexification must not blow up).
 
-use dmoc::dmoc::solve_ocp;
+use dmoc::app::solve_ocp;
 use dmoc::nlp::Status;
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};

@@ -2,7 +2,7 @@
 //! strictly convex QPs, the DMOC arm with more intervals against Ipopt, path selection and
 //! the memory budget.
 
-use dmoc::dmoc::solve_ocp;
+use dmoc::app::solve_ocp;
 use dmoc::hs;
 use dmoc::nlp::Status;
 use dmoc::problem_file::ProblemFile;

@@ -4,7 +4,6 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use dmoc::moo::chance_constrained;
 use dmoc::solver::SolverKind;
 
 #[derive(clap::Args)]
@@ -38,7 +37,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     for o in &a.options {
         settings.set(kind, o)?;
     }
-    let r = chance_constrained(
+    let r = dmoc::app::chance(
         &pf,
         kind,
         &settings,

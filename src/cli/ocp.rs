@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use dmoc::dmoc::solve_ocp;
+use dmoc::app::solve_ocp;
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::SolverKind;
 
@@ -53,14 +53,27 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         println!("status         {}", r.status);
         println!("J1             {:.10}", r.j1);
         println!("max violation  {:.3e}", r.max_violation);
+        let list = |v: &[f64], prec: usize| -> String {
+            let items: Vec<String> = v.iter().map(|x| format!("{x:.prec$}")).collect();
+            format!("({})", items.join(", "))
+        };
         println!(
-            "q final        ({:.6}, {:.6}) rad",
-            r.q_final[0], r.q_final[1]
+            "q final        {} [{}]",
+            list(&r.q_final, 6),
+            r.coordinates.join(", ")
         );
+        println!("qdot final     {}", list(&r.qdot_final, 6));
+        let rmax = r.residual.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         println!(
-            "tip final      ({:.6}, {:.6}) m, velocity ({:.2e}, {:.2e}) m/s",
-            r.tip_final[0], r.tip_final[1], r.tip_final[2], r.tip_final[3]
+            "terminal       |r|inf = {rmax:.2e} over {} components",
+            r.residual.len()
         );
+        if let Some(t) = r.tip_final {
+            println!(
+                "tip final      ({:.6}, {:.6}) m, velocity ({:.2e}, {:.2e}) m/s",
+                t[0], t[1], t[2], t[3]
+            );
+        }
         println!("iterations     {}", r.iterations);
         println!("time           {:.2} ms", r.time_s * 1e3);
     }

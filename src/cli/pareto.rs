@@ -6,7 +6,8 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use dmoc::moo::{pareto_front_with, FrontMethod, FrontState, HessianChoice, ParetoPoint};
+use dmoc::app::pareto_front_with;
+use dmoc::moo::{FrontMethod, FrontState, HessianChoice, ParetoPoint};
 use dmoc::report;
 use dmoc::solver::SolverKind;
 
@@ -152,12 +153,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             q.discarded
         );
     }
-    let arm = pf.system.two_link().is_ok();
-    if !a.no_figures && !arm {
-        println!("figures: drawn for the two-link arm only");
-    }
-    if !a.no_figures && arm && !state.points.is_empty() {
-        for f in report::figures::write_all(&pf, &state, &out)? {
+    if !a.no_figures && !state.points.is_empty() {
+        let data = dmoc::app::figure_data(&pf, &state)?;
+        for f in report::figures::write_all(&state, &data, &out)? {
             println!("figure {}", f.display());
         }
     }

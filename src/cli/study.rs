@@ -13,13 +13,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use dmoc::dmoc::solve_ocp;
-use dmoc::moo::{
-    pareto_front, samples_of, Evaluation, FrontState, Level, SampledObjectives, UncertainObjectives,
-};
-use dmoc::problem_file::ProblemFile;
+use dmoc::app::{self, pareto_front, samples_of, solve_ocp, Model};
+use dmoc::moo::{Evaluation, FrontState, Level};
 use dmoc::uncertainty::{SampleRule, Samples, UncertaintySpec};
-use dmoc::vi::VariationalIntegrator;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -42,17 +38,11 @@ pub struct Args {
 
 /// `(J₂, ∇J₂)` of controls `u` over `samples`, and the time of one evaluation.
 fn j2_and_gradient(
-    pf: &ProblemFile,
+    model: &dyn Model,
     samples: &Samples,
     u: &[f64],
 ) -> anyhow::Result<(f64, Vec<f64>, f64)> {
-    let arm = pf.system.two_link()?;
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec()?;
-    let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, samples, spec.intervals);
+    let mut obj = model.objectives(samples);
     let mut ev = Evaluation::new(obj.num_controls());
     obj.evaluate(u, Level::Gradient, &mut ev)?;
     // time: repeat for at least 50 ms
@@ -174,8 +164,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         for p in &mut u.parameters {
             p.nodes = n;
         }
-        u.validate(pf.system.param_names())
-            .map_err(anyhow::Error::msg)?;
+        pf.validate().map_err(anyhow::Error::msg)?;
     }
     let Some(reference) = pf.uncertainty.clone() else {
         anyhow::bail!("the problem has no [uncertainty] section to compare against");
@@ -187,7 +176,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         p.points = n;
         pf.pareto = Some(p);
     }
-    let ref_samples = samples_of(&pf);
+    let model = app::build(&pf)?;
+    let ref_samples = samples_of(&pf)?;
     println!(
         "dmoc study: {} with {} reference samples ({:?})",
         pf.name,
@@ -216,7 +206,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut ref_vals = Vec::new();
     let mut ref_eval_s = 0.0;
     for (_, u) in &controls {
-        let (j, g, t) = j2_and_gradient(&pf, &ref_samples, u)?;
+        let (j, g, t) = j2_and_gradient(model.as_ref(), &ref_samples, u)?;
         ref_eval_s = t;
         ref_vals.push((j, g));
     }
@@ -230,18 +220,24 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut rows = Vec::new();
     for (label, spec) in rules(&reference, a.quick) {
         let mut rpf = pf.clone();
-        if let Err(e) = spec.validate(rpf.system.param_names()) {
-            println!("{label}: skipped ({e})");
-            continue;
-        }
         rpf.uncertainty = Some(spec);
-        let samples = samples_of(&rpf);
+        let samples = match rpf
+            .validate()
+            .map_err(anyhow::Error::msg)
+            .and_then(|_| Ok(samples_of(&rpf)?))
+        {
+            Ok(s) => s,
+            Err(e) => {
+                println!("{label}: skipped ({e})");
+                continue;
+            }
+        };
         let mut j2_err: f64 = 0.0;
         let mut grad_err: f64 = 0.0;
         let mut eval_s = 0.0;
         let mut failed = None;
         for ((_, u), (jr, gr)) in controls.iter().zip(&ref_vals) {
-            let (j, g, t) = match j2_and_gradient(&rpf, &samples, u) {
+            let (j, g, t) = match j2_and_gradient(model.as_ref(), &samples, u) {
                 Ok(v) => v,
                 Err(e) => {
                     failed = Some(e);
@@ -283,7 +279,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 }
                 let mut self_err: Option<f64> = Some(0.0);
                 for p in &f.points {
-                    match j2_and_gradient(&pf, &ref_samples, &p.controls) {
+                    match j2_and_gradient(model.as_ref(), &ref_samples, &p.controls) {
                         Ok((jr, _, _)) => {
                             self_err = self_err.map(|e| e.max((p.j2 - jr).abs() / jr))
                         }

@@ -25,10 +25,6 @@
 //! `μ₁ᵀD₁L_d + λ_rᵀ r`. Those second derivatives (third derivatives of `M` and `V`) come from
 //! evaluating the generic `M` and `V` with nested dual numbers. Structures are built once.
 
-pub mod run;
-
-pub use run::{solve_ocp, OcpResult};
-
 use std::collections::BTreeMap;
 
 use crate::ad::{Dual, Dual2, Real};
@@ -500,8 +496,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
                     pk[i] += zd[2 * N + j] * (0.5 * h * bmat[i * m + j]);
                 }
             }
-            let qdot =
-                solve_small(sys.mass_matrix(&b, pp), pk).unwrap_or([Dual::cst(f64::NAN); N]);
+            let qdot = solve_small(sys.mass_matrix(&b, pp), pk).unwrap_or([Dual::cst(f64::NAN); N]);
             task.residual(&b, &qdot, pp, &mut r);
             let mut s = dot(w1, &d1);
             for i in 0..dim {

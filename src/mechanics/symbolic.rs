@@ -71,7 +71,9 @@ fn check_names(names: &[String], key: &str, taken: &[String]) -> Result<(), Stri
             ));
         }
         if RESERVED.contains(&name.as_str()) {
-            return Err(format!("{key}: `{name}` is reserved (a function or constant)"));
+            return Err(format!(
+                "{key}: `{name}` is reserved (a function or constant)"
+            ));
         }
         if names[..i].contains(name) || taken.contains(name) {
             return Err(format!("{key}: the name `{name}` is used twice"));
@@ -81,12 +83,7 @@ fn check_names(names: &[String], key: &str, taken: &[String]) -> Result<(), Stri
 }
 
 /// Parse `src` with the given names bound to inputs; errors name `key`.
-fn parse_with(
-    g: &mut Graph,
-    src: &str,
-    key: &str,
-    names: &[(&str, Id)],
-) -> Result<Id, String> {
+fn parse_with(g: &mut Graph, src: &str, key: &str, names: &[(&str, Id)]) -> Result<Id, String> {
     let resolve = |n: &str| names.iter().find(|(k, _)| *k == n).map(|(_, id)| *id);
     parse(src, g, &resolve).map_err(|e| format!("{key} = \"{src}\": {e}"))
 }
@@ -103,7 +100,9 @@ impl SymbolicSystem {
         check_names(&pnames, "system.parameters", &spec.coordinates)?;
         for (name, v) in &spec.parameters {
             if !v.is_finite() {
-                return Err(format!("system.parameters.{name} = {v} is not a finite number"));
+                return Err(format!(
+                    "system.parameters.{name} = {v} is not a finite number"
+                ));
             }
         }
         if spec.mass_matrix.len() != n || spec.mass_matrix.iter().any(|r| r.len() != n) {
@@ -132,7 +131,11 @@ impl SymbolicSystem {
             .map(String::as_str)
             .zip(c.iter().copied())
             .collect();
-        let p_names: Vec<(&str, Id)> = pnames.iter().map(String::as_str).zip(p.iter().copied()).collect();
+        let p_names: Vec<(&str, Id)> = pnames
+            .iter()
+            .map(String::as_str)
+            .zip(p.iter().copied())
+            .collect();
         qp_names.extend(p_names.iter().copied());
 
         let mut mass = vec![vec![Id(0); n]; n];
@@ -214,7 +217,11 @@ impl SymbolicSystem {
     fn check_symmetric(&self, g: &Graph, mass: &[Vec<Id>]) -> Result<(), String> {
         let n = self.n;
         let configs: Vec<Vec<f64>> = (0..5)
-            .map(|k| (0..n).map(|i| ((k * 7 + i * 3) as f64 * 0.731).sin() * 2.0).collect())
+            .map(|k| {
+                (0..n)
+                    .map(|i| ((k * 7 + i * 3) as f64 * 0.731).sin() * 2.0)
+                    .collect()
+            })
             .collect();
         for i in 0..n {
             for j in 0..i {
@@ -270,8 +277,7 @@ impl<const N: usize> LagrangianSystem<N> for SymbolicSystem {
         debug_assert_eq!(N, self.n);
         let mut out = [[T::zero(); N]; N];
         let v = [T::zero(); N];
-        self.mass
-            .eval(&[q, &v], p, out.as_flattened_mut());
+        self.mass.eval(&[q, &v], p, out.as_flattened_mut());
         out
     }
 
@@ -355,13 +361,25 @@ impl SymbolicTask {
         }
         let mut outs = Vec::with_capacity(terminal.len());
         for (i, src) in terminal.iter().enumerate() {
-            outs.push(parse_with(&mut g, src, &format!("ocp.terminal[{i}]"), &names)?);
+            outs.push(parse_with(
+                &mut g,
+                src,
+                &format!("ocp.terminal[{i}]"),
+                &names,
+            )?);
         }
         Ok(SymbolicTask {
             n,
             names: terminal.to_vec(),
             tape: Tape::compile(&g, &outs, 2 * n + params.len()),
         })
+    }
+
+    /// Rename the residual components (default: their expression texts).
+    pub fn named(mut self, names: Vec<String>) -> Self {
+        assert_eq!(names.len(), self.names.len(), "one name per component");
+        self.names = names;
+        self
     }
 }
 
@@ -443,7 +461,10 @@ mod tests {
         let mut s = arm_spec();
         s.mass_matrix[0][1] = "m3 * L1".into();
         let e = SymbolicSystem::new(&s).unwrap_err();
-        assert!(e.contains("system.mass_matrix[0][1]") && e.contains("unknown name `m3`"), "{e}");
+        assert!(
+            e.contains("system.mass_matrix[0][1]") && e.contains("unknown name `m3`"),
+            "{e}"
+        );
         let mut s = arm_spec();
         s.mass_matrix.pop();
         assert!(SymbolicSystem::new(&s).unwrap_err().contains("2 × 2"));
@@ -460,15 +481,22 @@ mod tests {
         let mut s = arm_spec();
         s.potential = "g *".into();
         let e = SymbolicSystem::new(&s).unwrap_err();
-        assert!(e.contains("system.potential") && e.contains("column"), "{e}");
+        assert!(
+            e.contains("system.potential") && e.contains("column"),
+            "{e}"
+        );
     }
 
     #[test]
     fn terminal_residuals_read_velocities() {
         let coords = ["a".to_string(), "b".to_string()];
         let params = ["L".to_string()];
-        let task = SymbolicTask::new(&coords, &params, &["L*cos(a) - 1".into(), "a_dot + 2*b_dot".into()])
-            .unwrap();
+        let task = SymbolicTask::new(
+            &coords,
+            &params,
+            &["L*cos(a) - 1".into(), "a_dot + 2*b_dot".into()],
+        )
+        .unwrap();
         let mut r = [0.0; 2];
         Task::<2>::residual(&task, &[0.5, 0.0], &[1.0, 3.0], &[2.0], &mut r);
         assert!((r[0] - (2.0 * 0.5f64.cos() - 1.0)).abs() < 1e-15);

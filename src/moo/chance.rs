@@ -20,14 +20,10 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::measures::Measure;
-use super::objectives::{Evaluation, Level, SampledObjectives, UncertainObjectives};
-use super::run::samples_of;
-use crate::dmoc::solve_ocp;
+use super::objectives::{Evaluation, Level, UncertainObjectives};
 use crate::error::Error;
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern, Status, WarmStart};
-use crate::problem_file::ProblemFile;
 use crate::solver::{self, SolverKind, SolverSettings};
-use crate::vi::VariationalIntegrator;
 
 /// `min E(u)` s.t. `M(u) ≤ limit` as an [`Nlp`], the constraint passed as `M/limit ≤ 1`.
 pub struct ChanceProblem<'o> {
@@ -206,8 +202,9 @@ pub struct ChanceResult {
     pub probability_stage: ChanceStage,
 }
 
-/// Solve the chance-constrained problem of `pf`: minimize the effort subject to the smoothed
-/// `P(|r| > tolerance) ≤ alpha` (logistic width `width`, m).
+/// Solve the chance-constrained problem on `obj` from the deterministic controls `u_det`:
+/// minimize the effort subject to the smoothed `P(|r| > tolerance) ≤ alpha` (logistic width
+/// `width`, units of `r`); `bounds` are optional bounds on every control variable.
 ///
 /// The smoothed probability is flat wherever every sample fails or none does, and a solver
 /// started far from its feasible set easily steps there (towards the effort minimum `u = 0`)
@@ -223,8 +220,11 @@ pub struct ChanceResult {
 /// Both stages give the solver the Hessian `σ h I + λ/limit · 2 Σⱼ cⱼ RⱼᵀRⱼ` (see
 /// [`ChanceProblem`]); with quasi-Newton the first steps leave the region where the
 /// constraint has a gradient and the solves end infeasible.
+#[allow(clippy::too_many_arguments)]
 pub fn chance_constrained(
-    pf: &ProblemFile,
+    obj: &mut dyn UncertainObjectives,
+    u_det: Vec<f64>,
+    bounds: Option<(Vec<f64>, Vec<f64>)>,
     kind: SolverKind,
     settings: &SolverSettings,
     tolerance: f64,
@@ -245,23 +245,8 @@ pub fn chance_constrained(
         beta: 1.0 - alpha,
         smoothing: 0.01 * t2,
     };
-    let arm = pf.system.two_link()?;
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec()?;
-    let samples = samples_of(pf);
-    let integ =
-        VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
-        SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
-    let det = solve_ocp(pf, kind, settings, None)?;
-    if !det.status.is_success() {
-        return Err(Error::InvalidProblem(format!(
-            "the deterministic problem did not solve ({})",
-            det.status
-        )));
-    }
-    let u_det = det.controls_flat();
     let nu = obj.num_controls();
+    let samples = obj.num_samples();
     let mut ev = Evaluation::new(nu);
     // (effort, smoothed P, sharp P, mean miss) at a point
     let mut measure_at =
@@ -276,11 +261,7 @@ pub fn chance_constrained(
             }
             Ok(out)
         };
-    let at_det = measure_at(&mut obj, &u_det)?;
-    let bounds = spec
-        .control_bounds
-        .as_ref()
-        .map(|(lo, up)| (lo.repeat(spec.intervals), up.repeat(spec.intervals)));
+    let at_det = measure_at(obj, &u_det)?;
     let mut stage = |obj: &mut dyn UncertainObjectives,
                      measure: Measure,
                      limit: f64,
@@ -312,19 +293,13 @@ pub fn chance_constrained(
     // stage 1 only provides a start: a few hundred iterations at most
     let mut first_settings = settings.clone();
     first_settings.set(kind, "max_iter=300")?;
-    let first = stage(&mut obj, cvar, t2, u_det, &first_settings)?;
-    let second = stage(
-        &mut obj,
-        prob_measure,
-        alpha,
-        first.controls.clone(),
-        settings,
-    )?;
+    let first = stage(obj, cvar, t2, u_det, &first_settings)?;
+    let second = stage(obj, prob_measure, alpha, first.controls.clone(), settings)?;
     Ok(ChanceResult {
         alpha,
         tolerance,
         width,
-        samples: samples.len(),
+        samples,
         deterministic: at_det,
         cvar_stage: first,
         probability_stage: second,

@@ -15,7 +15,6 @@ pub mod methods;
 pub mod nsga2;
 pub mod objectives;
 pub mod refpoint;
-pub mod run;
 pub mod scalarize;
 pub mod settings;
 
@@ -24,8 +23,8 @@ pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
 pub use measures::Measure;
 pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodSettings};
 pub use objectives::{
-    Evaluation, Level, Objective, SampledObjectives, UncertainObjectives, PAPER_OBJECTIVES,
+    Evaluation, FinalState, Level, Objective, SampleError, SampleReport, SampledObjectives,
+    SweepStats, UncertainObjectives, PAPER_OBJECTIVES,
 };
 pub use refpoint::{Normalization, ReferencePointProblem};
-pub use run::{pareto_front, pareto_front_with, samples_of};
 pub use settings::{HessianChoice, ParetoSettings};

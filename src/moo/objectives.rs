@@ -151,6 +151,47 @@ pub trait UncertainObjectives: Send {
     /// `∂M/∂Yⱼ` of the last evaluation at [`Level::Gradient`] with a measure other than the
     /// mean (empty otherwise).
     fn coefficients(&self) -> &[f64];
+    /// Newton statistics of the last evaluation.
+    fn last_stats(&self) -> SweepStats;
+    /// Simulate every sample under `u` and report each one (status, Newton statistics, final
+    /// state), in sample order.
+    fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport>;
+    /// Final states `(q_K, q̇_K)` of every sample under `u`; the first failed sample is an
+    /// error.
+    fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState>, SampleError> {
+        let reports = self.check_samples(u);
+        let mut out = Vec::with_capacity(reports.len());
+        for r in reports {
+            match r.result {
+                Ok(()) => out.push((r.q_final, r.qdot_final)),
+                Err(error) => {
+                    return Err(SampleError {
+                        sample: r.sample,
+                        params: r.params,
+                        error,
+                    })
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Final configuration and velocity `(q_K, q̇_K)` of one sample.
+pub type FinalState = (Vec<f64>, Vec<f64>);
+
+/// One sample's simulation under given controls ([`UncertainObjectives::check_samples`]).
+#[derive(Debug, Clone)]
+pub struct SampleReport {
+    pub sample: usize,
+    /// `(name, value)` of every system parameter of the sample.
+    pub params: Vec<(String, f64)>,
+    pub result: Result<(), SimError>,
+    /// Whether the continuation fallback was needed.
+    pub continued: bool,
+    pub stats: SweepStats,
+    pub q_final: Vec<f64>,
+    pub qdot_final: Vec<f64>,
 }
 
 /// Samples per group (the unit of parallel work and of the fixed summation order).
@@ -194,7 +235,8 @@ impl SweepStats {
         n.floor_steps += st.floor_steps;
     }
 
-    fn merge(&mut self, o: &SweepStats) {
+    /// Add another sweep's statistics.
+    pub fn merge(&mut self, o: &SweepStats) {
         self.simulations += o.simulations;
         self.steps += o.steps;
         self.continued += o.continued;
@@ -262,9 +304,6 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     stats: SweepStats,
 }
 
-/// Final configuration and velocity `(q_K, q̇_K)` of one sample.
-pub type FinalState<const N: usize> = ([f64; N], [f64; N]);
-
 /// A sample whose simulation failed, with its parameter values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleError {
@@ -281,7 +320,13 @@ impl std::fmt::Display for SampleError {
             .iter()
             .map(|(k, v)| format!("{k} = {v}"))
             .collect();
-        write!(f, "sample {} ({}): {}", self.sample, p.join(", "), self.error)
+        write!(
+            f,
+            "sample {} ({}): {}",
+            self.sample,
+            p.join(", "),
+            self.error
+        )
     }
 }
 
@@ -303,7 +348,11 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         let wsum: f64 = samples.weights.iter().sum();
         let mut centre = vec![0.0; np];
         for (p, &w) in samples.params.iter().zip(&samples.weights) {
-            let w = if wsum > 0.0 { w / wsum } else { 1.0 / ns as f64 };
+            let w = if wsum > 0.0 {
+                w / wsum
+            } else {
+                1.0 / ns as f64
+            };
             for (c, v) in centre.iter_mut().zip(p) {
                 *c += w * v;
             }
@@ -364,11 +413,6 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
     pub fn with_measure(mut self, measure: Measure) -> Self {
         self.set_measure(measure);
         self
-    }
-
-    /// Newton statistics of the last evaluation.
-    pub fn last_stats(&self) -> SweepStats {
-        self.stats
     }
 
     /// The parameters of sample `j` with their names (for messages).
@@ -458,8 +502,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 }
             }
         }
-        let first =
-            integ.simulate_with(q0, qdot0, u, xi, &mut ws.traj, Guess::Follow(&ws.path));
+        let first = integ.simulate_with(q0, qdot0, u, xi, &mut ws.traj, Guess::Follow(&ws.path));
         stats.add(&ws.traj.stats, steps);
         let Err(first_error) = first else {
             return Ok(false);
@@ -597,7 +640,13 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     let (qf, pf) = (ws.traj.q_final(), ws.traj.p_final());
                     ws.tj.compute(integ.sys, task, &qf, &pf, xi);
                     let tj = &ws.tj;
-                    if tj.r.iter().chain(tj.dq.iter().flatten()).chain(tj.dp.iter().flatten()).any(|v| !v.is_finite()) {
+                    if tj
+                        .r
+                        .iter()
+                        .chain(tj.dq.iter().flatten())
+                        .chain(tj.dp.iter().flatten())
+                        .any(|v| !v.is_finite())
+                    {
                         go.error = Some((j, SimError::NonFinite { step: intervals }));
                         break;
                     }
@@ -657,8 +706,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                                     }
                                     if any_negative {
                                         let sg = w.signum() * scale;
-                                        for (dst, rv) in
-                                            signed_g[c..c + nu].iter_mut().zip(&ws.row)
+                                        for (dst, rv) in signed_g[c..c + nu].iter_mut().zip(&ws.row)
                                         {
                                             *dst = sg * rv;
                                         }
@@ -688,7 +736,9 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         }
         if per_sample {
             let coef = (level >= Level::Gradient).then_some(self.coef.as_mut_slice());
-            out.miss = self.measure.evaluate(&self.all_y, &self.samples.weights, coef);
+            out.miss = self
+                .measure
+                .evaluate(&self.all_y, &self.samples.weights, coef);
             if level >= Level::Gradient {
                 out.grad_miss.fill(0.0);
                 for (j, row) in self.grads.chunks(nu).enumerate() {
@@ -720,62 +770,35 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         Ok(())
     }
 
-    /// Final states `(q_K, q̇_K)` of every sample under `u` (for clouds and figures); the
-    /// first failed sample is an error.
-    pub fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState<N>>, SampleError> {
-        let checks = self.check_samples(u);
-        if let Some(c) = checks.iter().find(|c| c.result.is_err()) {
-            return Err(SampleError {
-                sample: c.sample,
-                params: self.named_params(c.sample),
-                error: c.result.clone().unwrap_err(),
-            });
-        }
-        Ok(checks.into_iter().map(|c| (c.q_final, c.qdot_final)).collect())
-    }
-
-    /// Simulate every sample under `u` and report each one: status, Newton statistics and
-    /// final state.
-    pub fn check_samples(&mut self, u: &[f64]) -> Vec<SampleCheck<N>> {
+    fn reports(&mut self, u: &[f64]) -> Vec<SampleReport> {
         assert_eq!(u.len(), self.num_controls(), "control vector length");
         self.update_predictor(u);
         let this = &*self;
         let x0 = (&this.q0, &this.qdot0);
-        let out: Vec<SampleCheck<N>> = (0..this.samples.len())
+        let out: Vec<SampleReport> = (0..this.samples.len())
             .into_par_iter()
             .map_init(
                 || this.take_ws(),
                 |ws, j| {
                     let xi = &this.samples.params[j];
                     let mut st = SweepStats::default();
-                    let r = Self::simulate_sample(&this.integ, &this.predictor, x0, u, xi, ws, &mut st);
+                    let r =
+                        Self::simulate_sample(&this.integ, &this.predictor, x0, u, xi, ws, &mut st);
                     let (q, p) = (ws.traj.q_final(), ws.traj.p_final());
-                    SampleCheck {
+                    SampleReport {
                         sample: j,
+                        params: this.named_params(j),
                         result: r.map(|_| ()),
                         continued: st.continued > 0,
                         stats: st,
-                        q_final: q,
-                        qdot_final: this.integ.velocity(&q, &p, xi),
+                        q_final: q.to_vec(),
+                        qdot_final: this.integ.velocity(&q, &p, xi).to_vec(),
                     }
                 },
             )
             .collect();
         out
     }
-}
-
-/// One sample's simulation under given controls (see
-/// [`SampledObjectives::check_samples`]).
-#[derive(Debug, Clone)]
-pub struct SampleCheck<const N: usize> {
-    pub sample: usize,
-    pub result: Result<(), SimError>,
-    /// Whether the continuation fallback was needed.
-    pub continued: bool,
-    pub stats: SweepStats,
-    pub q_final: [f64; N],
-    pub qdot_final: [f64; N],
 }
 
 /// `sl` cut into the disjoint per-group pieces of `width` entries (or `ng` empty pieces).
@@ -866,5 +889,13 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
 
     fn coefficients(&self) -> &[f64] {
         &self.coef
+    }
+
+    fn last_stats(&self) -> SweepStats {
+        self.stats
+    }
+
+    fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport> {
+        self.reports(u)
     }
 }

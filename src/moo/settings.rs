@@ -52,3 +52,25 @@ impl Default for ParetoSettings {
         }
     }
 }
+
+impl ParetoSettings {
+    /// Check the values (a message naming the field).
+    pub fn validate(&self) -> Result<(), String> {
+        if self.points == 0 || self.points > 100_000 {
+            return Err(format!("points = {} must be in 1..=100000", self.points));
+        }
+        for (key, v) in [
+            ("step_along", self.step_along),
+            ("step_away", self.step_away),
+            ("reachable_tol", self.reachable_tol),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("{key} = {v} must be a positive finite number"));
+            }
+        }
+        if !(self.tol > 0.0 && self.tol < 1.0) {
+            return Err(format!("tol = {} must be in (0, 1)", self.tol));
+        }
+        self.measure.validate()
+    }
+}

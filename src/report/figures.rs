@@ -16,9 +16,13 @@
 //!
 //! Figure 1 shows the weights of the grid nodes (the paper's `P_kl`, its eq. 10), each as a
 //! cell centred at its node and reaching halfway to the neighbouring nodes; it is only written
-//! when the problem has exactly two uncertain components. Figures 2 and 4 re-simulate every
-//! sample under the respective controls ([`SampledObjectives::final_states`]); figure 3 right
-//! simulates the nominal system once per marked point.
+//! when the problem has exactly two uncertain components.
+//!
+//! Systems without an end effector (any `lagrangian` system) get the same figures in their
+//! own terms: the clouds show the terminal residual components in pairs `(r₀, r₁), (r₂, r₃),
+//! …` with the goal at the origin, and figure 3 right shows every coordinate over time (one
+//! panel per coordinate). The figures draw what they are given ([`FigureData`], computed by
+//! [`crate::app::figure_data`]); nothing is simulated here.
 //!
 //! PP1–PP3 are chosen by [`marked_points`]:
 //! - **PP1**: among the front points that dominate the deterministic point (no worse in both
@@ -37,11 +41,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::Error;
-use crate::mechanics::robot_arm::{tip, tip_velocity, TipTask, TwoLinkArm};
-use crate::moo::{samples_of, FrontState, SampledObjectives, UncertainObjectives};
-use crate::problem_file::ProblemFile;
+use crate::moo::FrontState;
 use crate::uncertainty::Samples;
-use crate::vi::{Trajectory, VariationalIntegrator};
 
 /// File name of figure 1 (probability of the grid cells).
 pub const FIG1: &str = "fig1_probability.svg";
@@ -113,130 +114,82 @@ pub fn marked_points(state: &FrontState) -> Option<[usize; 3]> {
     Some([pp1, pp2, pp3])
 }
 
-/// Final tip positions and velocities of every sample under one control sequence.
-struct Cloud {
-    tips: Vec<[f64; 2]>,
-    velocities: Vec<[f64; 2]>,
+/// One cloud panel's meaning: what it shows, its axis labels and the goal point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PanelSpec {
+    pub what: String,
+    pub labels: [String; 2],
+    pub goal: [f64; 2],
 }
 
-/// The simulations behind the figures.
-struct Simulator<'a> {
-    objectives: SampledObjectives<'a, TwoLinkArm, TipTask, 2>,
-    nominal: Vec<f64>,
-    h: f64,
+/// The final states of every sample under one control sequence, one point list per panel
+/// (in sample order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cloud {
+    pub panels: Vec<Vec<[f64; 2]>>,
 }
 
-impl Simulator<'_> {
-    fn check(&self, u: &[f64]) -> Result<(), Error> {
-        let expected = self.objectives.num_controls();
-        if u.len() != expected {
-            return Err(Error::Dimension {
-                what: "controls of a front point".into(),
-                expected,
-                got: u.len(),
-            });
-        }
-        Ok(())
-    }
-
-    fn cloud(&mut self, u: &[f64]) -> Result<Cloud, Error> {
-        self.check(u)?;
-        let finals = self
-            .objectives
-            .final_states(u)
-            .map_err(|e| Error::Simulation(e.to_string()))?;
-        let params = &self.objectives.samples.params;
-        Ok(Cloud {
-            tips: finals
-                .iter()
-                .zip(params)
-                .map(|((q, _), p)| tip(q, p))
-                .collect(),
-            velocities: finals
-                .iter()
-                .zip(params)
-                .map(|((q, v), p)| tip_velocity(q, v, p))
-                .collect(),
-        })
-    }
-
-    /// `(t_k, tip(q_k))` at the nominal parameters.
-    fn nominal_tip(&self, u: &[f64]) -> Result<Vec<(f64, [f64; 2])>, Error> {
-        self.check(u)?;
-        let o = &self.objectives;
-        let mut traj = Trajectory::new(o.intervals, o.integ.m);
-        o.integ
-            .simulate(&o.q0, &o.qdot0, u, &self.nominal, &mut traj)
-            .map_err(|e| Error::Simulation(e.to_string()))?;
-        Ok(traj
-            .q
-            .iter()
-            .enumerate()
-            .map(|(k, q)| (k as f64 * self.h, tip(q, &self.nominal)))
-            .collect())
-    }
+/// A motion over time: `values[k][c]` is curve `c` at time `t[k]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    pub t: Vec<f64>,
+    pub values: Vec<Vec<f64>>,
 }
 
-/// Write all figures for `state` (computed for `pf`) into `out`; returns the files written.
-pub fn write_all(pf: &ProblemFile, state: &FrontState, out: &Path) -> Result<Vec<PathBuf>, Error> {
-    let samples = samples_of(pf);
-    if samples.len() != state.samples {
-        return Err(Error::InvalidProblem(format!(
-            "the front has {} samples, the problem file {}",
-            state.samples,
-            samples.len()
-        )));
-    }
-    let marked = marked_points(state)
-        .ok_or_else(|| Error::InvalidProblem("the front has no points to plot".into()))?;
-    let arm = pf.system.two_link()?;
-    let task = pf.ocp.task();
-    let spec = pf.ocp_spec()?;
-    let h = spec.t_final / spec.intervals as f64;
-    let integ = VariationalIntegrator::new(&arm, h, pf.ocp.newton);
-    let mut sim = Simulator {
-        objectives: SampledObjectives::new(
-            integ,
-            &task,
-            spec.q0,
-            spec.qdot0,
-            &samples,
-            spec.intervals,
-        ),
-        nominal: spec.params.clone(),
-        h,
-    };
-    let goal = Goal {
-        position: task.target,
-        velocity: task.target_velocity,
-    };
-    let det_cloud = sim.cloud(&state.deterministic.controls)?;
-    let mut clouds = Vec::new();
-    let mut trajectories = Vec::new();
-    for &i in &marked {
-        clouds.push(sim.cloud(&state.points[i].controls)?);
-        trajectories.push(sim.nominal_tip(&state.points[i].controls)?);
-    }
-    let weights = Weights::new(&samples);
+/// Everything the figures show besides the front itself.
+#[derive(Debug, Clone)]
+pub struct FigureData {
+    pub samples: Samples,
+    /// PP1–PP3 (indices into the front's points, see [`marked_points`]).
+    pub marked: [usize; 3],
+    pub panels: Vec<PanelSpec>,
+    /// Final states under the deterministic control.
+    pub deterministic: Cloud,
+    /// Final states of PP1–PP3.
+    pub clouds: Vec<Cloud>,
+    /// Axis label of the motions' values.
+    pub trajectory_axis: String,
+    /// Names of the curves of the motions (tip x and y, or the coordinates).
+    pub trajectory_names: Vec<String>,
+    /// Goal value of each curve at `t_f`, where there is one.
+    pub trajectory_goals: Vec<Option<f64>>,
+    /// Nominal motions of PP1–PP3.
+    pub motions: Vec<Series>,
+    pub t_final: f64,
+}
 
+/// Write all figures for `state` from `data` into `out`; returns the files written.
+pub fn write_all(state: &FrontState, data: &FigureData, out: &Path) -> Result<Vec<PathBuf>, Error> {
+    let weights = Weights::new(&data.samples);
     let mut files = Vec::new();
-    if samples.names.len() == 2 {
+    if data.samples.names.len() == 2 {
         files.push(render(&out.join(FIG1), (700, 600), |a| {
-            fig1(a, &samples, &weights)
+            fig1(a, &data.samples, &weights)
         })?);
     }
-    files.push(render(&out.join(FIG2), (1150, 520), |a| {
-        fig2(a, &det_cloud, &weights, &goal)
-    })?);
+    let np = data.panels.len().max(1);
+    files.push(render(
+        &out.join(FIG2),
+        (120 + 515 * np as u32, 520),
+        |a| fig2(a, data, &weights),
+    )?);
     files.push(render(&out.join(FIG3_FRONT), (800, 600), |a| {
-        fig3_front(a, state, &marked)
+        fig3_front(a, state, &data.marked)
     })?);
-    files.push(render(&out.join(FIG3_TRAJECTORIES), (800, 600), |a| {
-        fig3_trajectories(a, &trajectories, &goal, spec.t_final)
+    let nc = data.trajectory_names.len();
+    let size = if nc <= 2 {
+        (800, 600)
+    } else {
+        (900, 60 + 300 * nc.div_ceil(2) as u32)
+    };
+    files.push(render(&out.join(FIG3_TRAJECTORIES), size, |a| {
+        fig3_trajectories(a, data)
     })?);
-    files.push(render(&out.join(FIG4), (1000, 1250), |a| {
-        fig4(a, &clouds, &weights, &goal)
-    })?);
+    files.push(render(
+        &out.join(FIG4),
+        (120 + 440 * np as u32, 1250),
+        |a| fig4(a, data, &weights),
+    )?);
     Ok(files)
 }
 
@@ -260,12 +213,6 @@ fn render(
     }
     super::write_atomic(path, svg.as_bytes())?;
     Ok(path.to_path_buf())
-}
-
-/// The goal state of the tip.
-struct Goal {
-    position: [f64; 2],
-    velocity: [f64; 2],
 }
 
 /// Sample weights with the drawing order (increasing weight) and the colour scale.
@@ -536,71 +483,81 @@ fn with_cloud_legend<'b>(area: &Area<'b>, weights: &Weights) -> DrawResult<Area<
     Ok(rest)
 }
 
-const TIP_LABELS: (&str, &str) = ("tip x (m)", "tip y (m)");
-const VELOCITY_LABELS: (&str, &str) = ("tip velocity x (m/s)", "tip velocity y (m/s)");
-
-/// Position and velocity boxes covering `clouds` and the goal.
-fn cloud_bounds(clouds: &[&Cloud], goal: &Goal) -> [[(f64, f64); 2]; 2] {
-    let tips = clouds.iter().flat_map(|c| &c.tips).chain([&goal.position]);
-    let vels = clouds
+/// Per panel, a box covering the panel's points in `clouds` and its goal.
+fn cloud_bounds(clouds: &[&Cloud], panels: &[PanelSpec]) -> Vec<[(f64, f64); 2]> {
+    panels
         .iter()
-        .flat_map(|c| &c.velocities)
-        .chain([&goal.velocity]);
-    [bounds(tips), bounds(vels)]
+        .enumerate()
+        .map(|(k, p)| {
+            let pts = clouds
+                .iter()
+                .flat_map(move |c| c.panels[k].iter())
+                .chain([&p.goal]);
+            bounds(pts)
+        })
+        .collect()
 }
 
-/// A position panel and a velocity panel of one cloud, titled `titles`.
-fn cloud_panels(
-    panels: [&Area; 2],
-    titles: [String; 2],
+/// The panels of one cloud in a row of `areas`, titled by `title(panel)`.
+fn cloud_row(
+    areas: &[Area],
+    title: impl Fn(usize, &PanelSpec) -> String,
     cloud: &Cloud,
-    [bt, bv]: [[(f64, f64); 2]; 2],
+    boxes: &[[(f64, f64); 2]],
     weights: &Weights,
-    goal: &Goal,
+    panels: &[PanelSpec],
 ) -> DrawResult {
-    let [tt, tv] = titles;
-    cloud_panel(
-        panels[0],
-        &tt,
-        TIP_LABELS,
-        bt,
-        &cloud.tips,
-        weights,
-        goal.position,
-    )?;
-    let (points, at) = (&cloud.velocities, goal.velocity);
-    cloud_panel(panels[1], &tv, VELOCITY_LABELS, bv, points, weights, at)
+    for (k, p) in panels.iter().enumerate() {
+        let labels = (p.labels[0].as_str(), p.labels[1].as_str());
+        cloud_panel(
+            &areas[k],
+            &title(k, p),
+            labels,
+            boxes[k],
+            &cloud.panels[k],
+            weights,
+            p.goal,
+        )?;
+    }
+    Ok(())
 }
 
 /// Final states under the deterministic control (paper's Fig. 2).
-fn fig2(area: &Area, cloud: &Cloud, weights: &Weights, goal: &Goal) -> DrawResult {
+fn fig2(area: &Area, data: &FigureData, weights: &Weights) -> DrawResult {
     let main = with_colour_bar(&with_cloud_legend(area, weights)?, weights)?;
-    let panels = main.split_evenly((1, 2));
-    let titles = ["positions", "velocities"]
-        .map(|w| format!("Final tip {w} under the deterministic control"));
-    let bounds = cloud_bounds(&[cloud], goal);
-    cloud_panels(
-        [&panels[0], &panels[1]],
-        titles,
-        cloud,
-        bounds,
+    let np = data.panels.len();
+    let areas = main.split_evenly((1, np.max(1)));
+    let boxes = cloud_bounds(&[&data.deterministic], &data.panels);
+    cloud_row(
+        &areas,
+        |_, p| format!("Final {} under the deterministic control", p.what),
+        &data.deterministic,
+        &boxes,
         weights,
-        goal,
+        &data.panels,
     )
 }
 
 /// Final-state clouds of PP1–PP3 on common axes (paper's Fig. 4).
-fn fig4(area: &Area, clouds: &[Cloud], weights: &Weights, goal: &Goal) -> DrawResult {
+fn fig4(area: &Area, data: &FigureData, weights: &Weights) -> DrawResult {
     let main = with_colour_bar(&with_cloud_legend(area, weights)?, weights)?;
-    let panels = main.split_evenly((clouds.len(), 2));
-    let all: Vec<&Cloud> = clouds.iter().collect();
-    let bounds = cloud_bounds(&all, goal);
-    for (i, cloud) in clouds.iter().enumerate() {
-        let letters = [2 * i, 2 * i + 1].map(|k| char::from(b'a' + k as u8));
-        let titles = [("positions", letters[0]), ("velocities", letters[1])]
-            .map(|(w, l)| format!("({l}) PP{}: final tip {w}", i + 1));
-        let pair = [&panels[2 * i], &panels[2 * i + 1]];
-        cloud_panels(pair, titles, cloud, bounds, weights, goal)?;
+    let np = data.panels.len().max(1);
+    let areas = main.split_evenly((data.clouds.len(), np));
+    let all: Vec<&Cloud> = data.clouds.iter().collect();
+    let boxes = cloud_bounds(&all, &data.panels);
+    for (i, cloud) in data.clouds.iter().enumerate() {
+        let row = &areas[i * np..(i + 1) * np];
+        cloud_row(
+            row,
+            |k, p| {
+                let letter = char::from(b'a' + ((i * np + k) % 26) as u8);
+                format!("({letter}) PP{}: final {}", i + 1, p.what)
+            },
+            cloud,
+            &boxes,
+            weights,
+            &data.panels,
+        )?;
     }
     Ok(())
 }
@@ -616,7 +573,11 @@ fn fig3_front(area: &Area, state: &FrontState, marked: &[usize; 3]) -> DrawResul
         headroom(range(all().map(|p| p.1), 0.08), 0.35),
     ];
     let labels = ("J1: control effort", "J2: mean squared terminal miss");
-    let mut chart = chart(area, "Pareto front (reference-point method)", labels, box_)?;
+    let title = match &state.quality {
+        Some(q) => format!("Pareto front ({})", q.method),
+        None => "Pareto front (reference-point method)".to_string(),
+    };
+    let mut chart = chart(area, &title, labels, box_)?;
     chart
         .draw_series(LineSeries::new(
             front.iter().copied(),
@@ -648,32 +609,72 @@ fn fig3_front(area: &Area, state: &FrontState, marked: &[usize; 3]) -> DrawResul
     legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
-/// Nominal tip coordinates over time of PP1–PP3 (paper's Fig. 3 right).
-fn fig3_trajectories(
-    area: &Area,
-    trajectories: &[Vec<(f64, [f64; 2])>],
-    goal: &Goal,
-    t_final: f64,
-) -> DrawResult {
-    let values = trajectories
-        .iter()
-        .flatten()
-        .flat_map(|(_, x)| *x)
-        .chain(goal.position);
-    let box_ = [(0.0, t_final), headroom(range(values, 0.05), 0.3)];
-    let title = "Tip at nominal lengths for PP1–PP3 (x solid, y dashed)";
-    let mut chart = chart(area, title, ("time t (s)", "tip coordinate (m)"), box_)?;
-    for (k, traj) in trajectories.iter().enumerate() {
-        let c = PP_COLOURS[k].stroke_width(2);
-        chart.draw_series(DashedLineSeries::new(
-            traj.iter().map(|(t, x)| (*t, x[1])),
-            8,
-            5,
-            c,
+/// Nominal motions of PP1–PP3 (paper's Fig. 3 right): with two curves (the tip's `x` and
+/// `y`) one chart, `x` solid and `y` dashed; with more, one panel per curve.
+fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
+    let names = &data.trajectory_names;
+    let t_final = data.t_final;
+    if names.len() > 2 {
+        let (title_strip, rest) = area.split_vertically(40);
+        title_strip.draw(&Text::new(
+            "Nominal motion of PP1 (red), PP2 (green), PP3 (magenta); goal at t_f marked",
+            (20, 10),
+            (FONT, 18).into_font(),
         ))?;
+        let panels = rest.split_evenly((names.len().div_ceil(2), 2));
+        for (c, name) in names.iter().enumerate() {
+            let values = data
+                .motions
+                .iter()
+                .flat_map(|m| m.values.iter().map(move |v| v[c]))
+                .chain(data.trajectory_goals[c]);
+            let box_ = [(0.0, t_final), range(values, 0.05)];
+            let mut chart = chart(&panels[c], name, ("time t (s)", name.as_str()), box_)?;
+            for (k, m) in data.motions.iter().enumerate() {
+                let colour = PP_COLOURS[k % 3].stroke_width(2);
+                chart.draw_series(LineSeries::new(
+                    m.t.iter().zip(&m.values).map(|(t, v)| (*t, v[c])),
+                    colour,
+                ))?;
+            }
+            if let Some(g) = data.trajectory_goals[c] {
+                chart.draw_series(goal_marker((t_final, g)))?;
+            }
+        }
+        return Ok(());
+    }
+    let goals: Vec<f64> = data.trajectory_goals.iter().flatten().copied().collect();
+    let values = data
+        .motions
+        .iter()
+        .flat_map(|m| m.values.iter().flatten().copied())
+        .chain(goals.iter().copied());
+    let box_ = [(0.0, t_final), headroom(range(values, 0.05), 0.3)];
+    let solid = names.first().cloned().unwrap_or_default();
+    let dashed = names.get(1).cloned().unwrap_or_default();
+    let title = format!("Nominal motion of PP1–PP3 ({solid} solid, {dashed} dashed)");
+    let mut chart = chart(
+        area,
+        &title,
+        ("time t (s)", data.trajectory_axis.as_str()),
+        box_,
+    )?;
+    for (k, m) in data.motions.iter().enumerate() {
+        let c = PP_COLOURS[k % 3].stroke_width(2);
+        if names.len() > 1 {
+            chart.draw_series(DashedLineSeries::new(
+                m.t.iter().zip(&m.values).map(|(t, x)| (*t, x[1])),
+                8,
+                5,
+                c,
+            ))?;
+        }
         chart
-            .draw_series(LineSeries::new(traj.iter().map(|(t, x)| (*t, x[0])), c))?
-            .label(format!("PP{}: tip x (solid), tip y (dashed)", k + 1))
+            .draw_series(LineSeries::new(
+                m.t.iter().zip(&m.values).map(|(t, x)| (*t, x[0])),
+                c,
+            ))?
+            .label(format!("PP{}: {solid} (solid), {dashed} (dashed)", k + 1))
             .legend(move |(x, y)| {
                 EmptyElement::at((x, y))
                     + PathElement::new([(0, -3), (20, -3)], c)
@@ -681,18 +682,25 @@ fn fig3_trajectories(
                     + PathElement::new([(12, 3), (20, 3)], c)
             });
     }
-    chart
-        .draw_series(
-            goal.position
-                .map(|g| goal_marker((t_final, g)))
-                .into_iter()
-                .flatten(),
-        )?
-        .label(format!(
-            "goal at t_f: x = {}, y = {}",
-            goal.position[0], goal.position[1]
-        ))
-        .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+    if !goals.is_empty() {
+        let label = names
+            .iter()
+            .zip(&data.trajectory_goals)
+            .filter_map(|(n, g)| g.map(|g| format!("{n} = {g}")))
+            .collect::<Vec<_>>()
+            .join(", ");
+        chart
+            .draw_series(
+                goals
+                    .iter()
+                    .map(|&g| goal_marker((t_final, g)))
+                    .collect::<Vec<_>>()
+                    .into_iter()
+                    .flatten(),
+            )?
+            .label(format!("goal at t_f: {label}"))
+            .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+    }
     legend(&mut chart, SeriesLabelPosition::UpperLeft)
 }
 

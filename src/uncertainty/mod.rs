@@ -78,17 +78,31 @@ impl Distribution {
             ));
         }
         if let Distribution::TruncatedNormal { sigma, mean, .. } = *self {
-            if !(sigma > 0.0) || !mean.is_finite() {
-                return Err("sigma must be positive and the mean finite".into());
+            if !(sigma > 0.0 && sigma.is_finite()) || !mean.is_finite() {
+                return Err(format!(
+                    "sigma = {sigma} must be positive and finite and the mean = {mean} finite"
+                ));
+            }
+            // the density must not vanish on the whole box (weights 0/0)
+            let z = |x: f64| ((x - mean) / sigma).abs();
+            let nearest = if (lo..=up).contains(&mean) {
+                0.0
+            } else {
+                z(lo).min(z(up))
+            };
+            if nearest > 37.0 {
+                return Err(format!(
+                    "the density vanishes on the bounds [{lo}, {up}]: they lie more than 37 sigma (sigma = {sigma}) from the mean {mean}"
+                ));
             }
         }
         Ok(())
     }
 }
 
-/// One uncertain parameter of the system. (Its table is flattened with the distribution's
-/// fields, which serde cannot combine with rejecting unknown keys.)
+/// One uncertain parameter of the system.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawParameter")]
 pub struct UncertainParameter {
     /// Name of the system parameter (e.g. `L1`).
     pub name: String,
@@ -98,6 +112,69 @@ pub struct UncertainParameter {
     /// points for the Gauss rule (unused by the other rules).
     #[serde(default)]
     pub nodes: usize,
+}
+
+/// The `[[uncertainty.parameters]]` table as written: every key known, unknown keys
+/// rejected (serde cannot reject unknown keys of a flattened enum, so the distribution is
+/// assembled here).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawParameter {
+    name: String,
+    distribution: String,
+    #[serde(default)]
+    mean: Option<f64>,
+    #[serde(default)]
+    sigma: Option<f64>,
+    lower: f64,
+    upper: f64,
+    #[serde(default)]
+    nodes: usize,
+}
+
+impl TryFrom<RawParameter> for UncertainParameter {
+    type Error = String;
+    fn try_from(r: RawParameter) -> Result<Self, String> {
+        let distribution = match r.distribution.as_str() {
+            "truncated_normal" => {
+                let (Some(mean), Some(sigma)) = (r.mean, r.sigma) else {
+                    return Err(format!(
+                        "uncertain parameter `{}`: truncated_normal needs mean and sigma",
+                        r.name
+                    ));
+                };
+                Distribution::TruncatedNormal {
+                    mean,
+                    sigma,
+                    lower: r.lower,
+                    upper: r.upper,
+                }
+            }
+            "uniform" => {
+                if r.mean.is_some() || r.sigma.is_some() {
+                    return Err(format!(
+                        "uncertain parameter `{}`: a uniform distribution has no mean or sigma",
+                        r.name
+                    ));
+                }
+                Distribution::Uniform {
+                    lower: r.lower,
+                    upper: r.upper,
+                }
+            }
+            other => {
+                return Err(format!(
+                    "uncertain parameter `{}`: unknown distribution `{other}` (known: truncated_normal, uniform)",
+                    r.name
+                ))
+            }
+        };
+        Ok(UncertainParameter {
+            name: r.name,
+            distribution,
+            nodes: r.nodes,
+        })
+    }
 }
 
 /// How the expectation is discretized.
@@ -143,7 +220,13 @@ impl UncertaintySpec {
         if self.parameters.is_empty() {
             return Err("uncertainty.parameters is empty".into());
         }
-        for p in &self.parameters {
+        for (i, p) in self.parameters.iter().enumerate() {
+            if self.parameters[..i].iter().any(|q| q.name == p.name) {
+                return Err(format!(
+                    "uncertain parameter `{}` is listed twice in uncertainty.parameters",
+                    p.name
+                ));
+            }
             if !param_names.contains(&p.name.as_str()) {
                 return Err(format!(
                     "uncertain parameter `{}` is not a system parameter (known: {param_names:?})",
@@ -245,8 +328,9 @@ impl UncertaintySpec {
     }
 
     /// The samples: full parameter vectors (nominal values for the certain parameters) and
-    /// their weights.
-    pub fn samples(&self, param_names: &[&str], nominal: &[f64]) -> Samples {
+    /// their weights (an error if the weights are not finite or sum to zero, e.g. a sigma far
+    /// below the node spacing).
+    pub fn samples(&self, param_names: &[&str], nominal: &[f64]) -> Result<Samples, String> {
         let index: Vec<usize> = self
             .parameters
             .iter()
@@ -268,12 +352,19 @@ impl UncertaintySpec {
                 v
             })
             .collect();
-        Samples {
+        let total: f64 = weights.iter().sum();
+        if !(total.is_finite() && total > 0.0) || weights.iter().any(|w| !w.is_finite()) {
+            return Err(format!(
+                "the sample weights of rule {:?} are not finite (sum {total}): is a sigma far below the node spacing?",
+                self.rule
+            ));
+        }
+        Ok(Samples {
             names: self.parameters.iter().map(|p| p.name.clone()).collect(),
             coords,
             params,
             weights,
-        }
+        })
     }
 }
 
@@ -383,7 +474,9 @@ mod tests {
 
     #[test]
     fn paper_grid_has_1156_normalized_symmetric_samples() {
-        let s = paper().samples(&["L1", "L2", "m1", "m2"], &[1.0, 1.0, 1.0, 1.0]);
+        let s = paper()
+            .samples(&["L1", "L2", "m1", "m2"], &[1.0, 1.0, 1.0, 1.0])
+            .unwrap();
         assert_eq!(s.len(), 1156);
         assert!((s.weights.iter().sum::<f64>() - 1.0).abs() < 1e-14);
         // the grid spans the bounds

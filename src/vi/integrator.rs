@@ -80,7 +80,10 @@ impl NewtonSettings {
             return Err(format!("newton.tol = {} must be in (0, 1)", self.tol));
         }
         if self.max_iter == 0 || self.max_iter > 10_000 {
-            return Err(format!("newton.max_iter = {} must be in 1..=10000", self.max_iter));
+            return Err(format!(
+                "newton.max_iter = {} must be in 1..=10000",
+                self.max_iter
+            ));
         }
         if !(self.max_contraction > 0.0 && self.max_contraction < 1.0) {
             return Err(format!(
@@ -396,7 +399,14 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
                     break;
                 }
                 lambda *= 0.5;
-                if lambda < MIN_DAMPING || evals >= max_evals {
+                if evals >= max_evals {
+                    return Err(SimError::NewtonFailed {
+                        step: k,
+                        iterations: self.newton.max_iter,
+                        residual,
+                    });
+                }
+                if lambda < MIN_DAMPING {
                     return Err(SimError::NoContinuation {
                         step: k,
                         iterations: evals - 1,

@@ -1,0 +1,292 @@
+//! From a problem file to a [`Model`]: the system, its task and the OCP, with the dimension
+//! chosen at run time from a registry of `N = 1..=`[`MAX_DOF`].
+
+use super::model::{EndEffector, ModelImpl};
+use super::Model;
+use crate::dmoc::OcpSpec;
+use crate::error::Error;
+use crate::mechanics::cart_pole::{pole_tip, CartPole};
+use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
+use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
+use crate::mechanics::{cholesky_check, ConfigurationTask, LagrangianSystem, Task};
+use crate::problem_file::{ProblemFile, Scalar, SystemSpec};
+
+/// Largest number of degrees of freedom (the registry instantiates the pipeline for every
+/// `N ≤ MAX_DOF`).
+pub const MAX_DOF: usize = 12;
+
+/// Run `$body` with `$N` a constant equal to the runtime dimension `$n`.
+macro_rules! with_dof {
+    ($n:expr, |$N:ident| $body:expr) => {
+        match $n {
+            1 => {
+                const $N: usize = 1;
+                $body
+            }
+            2 => {
+                const $N: usize = 2;
+                $body
+            }
+            3 => {
+                const $N: usize = 3;
+                $body
+            }
+            4 => {
+                const $N: usize = 4;
+                $body
+            }
+            5 => {
+                const $N: usize = 5;
+                $body
+            }
+            6 => {
+                const $N: usize = 6;
+                $body
+            }
+            7 => {
+                const $N: usize = 7;
+                $body
+            }
+            8 => {
+                const $N: usize = 8;
+                $body
+            }
+            9 => {
+                const $N: usize = 9;
+                $body
+            }
+            10 => {
+                const $N: usize = 10;
+                $body
+            }
+            11 => {
+                const $N: usize = 11;
+                $body
+            }
+            12 => {
+                const $N: usize = 12;
+                $body
+            }
+            n => Err(Error::InvalidProblem(format!(
+                "a system with {n} degrees of freedom: dmoc supports 1..={MAX_DOF}"
+            ))),
+        }
+    };
+}
+
+fn arm_tip(q: &[f64], qdot: &[f64], p: &[f64]) -> [f64; 4] {
+    let (q, v) = ([q[0], q[1]], [qdot[0], qdot[1]]);
+    let (x, w) = (tip(&q, p), tip_velocity(&q, &v, p));
+    [x[0], x[1], w[0], w[1]]
+}
+
+fn cart_pole_tip(q: &[f64], qdot: &[f64], p: &[f64]) -> [f64; 4] {
+    pole_tip(&[q[0], q[1]], &[qdot[0], qdot[1]], p)
+}
+
+fn array<const N: usize>(v: &[f64]) -> [f64; N] {
+    std::array::from_fn(|i| v[i])
+}
+
+/// The OCP numbers of `pf` for a system with `m` controls and parameters `params`.
+fn ocp_spec<const N: usize>(
+    pf: &ProblemFile,
+    m: usize,
+    params: Vec<f64>,
+    guess_final: &[f64],
+) -> Result<OcpSpec<N>, Error> {
+    let o = &pf.ocp;
+    let control_bounds = match &o.control_bounds {
+        Some(b) => {
+            if b.lower.len() != m {
+                return Err(Error::InvalidProblem(format!(
+                    "ocp.control_bounds needs {m} entries in lower and upper (one per control), found {}",
+                    b.lower.len()
+                )));
+            }
+            Some((b.lower.clone(), b.upper.clone()))
+        }
+        None => None,
+    };
+    Ok(OcpSpec {
+        q0: array(&o.q0),
+        qdot0: o.qdot0.as_deref().map_or([0.0; N], array),
+        t_final: o.t_final,
+        intervals: o.intervals,
+        params,
+        control_bounds,
+        guess_final: array(guess_final),
+    })
+}
+
+fn model<S, Tk, const N: usize>(
+    pf: &ProblemFile,
+    sys: S,
+    task: Tk,
+    coordinates: Vec<String>,
+    params: Vec<f64>,
+    guess_final: &[f64],
+    end_effector: Option<EndEffector>,
+) -> Result<Box<dyn Model>, Error>
+where
+    S: LagrangianSystem<N> + Send + 'static,
+    Tk: Task<N> + Send + 'static,
+{
+    let spec = ocp_spec::<N>(pf, sys.num_controls(), params, guess_final)?;
+    // the mass matrix must be positive definite where the motion starts
+    let m0 = sys.mass_matrix::<f64>(&spec.q0, &spec.params);
+    if let Err(k) = cholesky_check(&m0) {
+        return Err(Error::InvalidProblem(format!(
+            "system.mass_matrix is not positive definite at ocp.q0 = {:?} (leading {k} × {k} minor ≤ 0)",
+            spec.q0
+        )));
+    }
+    Ok(Box::new(ModelImpl {
+        name: pf.name.clone(),
+        sys,
+        task,
+        spec,
+        newton: pf.ocp.newton,
+        coordinates,
+        end_effector,
+    }))
+}
+
+/// Build the model of a problem file (every expression parsed and checked, the dimension
+/// chosen).
+pub fn build(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
+    let o = &pf.ocp;
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    match &pf.system {
+        SystemSpec::TwoLinkArm {
+            gravity,
+            lengths,
+            masses,
+        } => {
+            let params = vec![lengths[0], lengths[1], masses[0], masses[1]];
+            let task = TipTask {
+                target: o.target.expect("validated"),
+                target_velocity: o.target_velocity.expect("validated"),
+            };
+            let guess = match &o.q_guess {
+                Some(q) => q.clone(),
+                None => {
+                    let ik = inverse_kinematics(task.target, lengths[0], lengths[1]).ok_or_else(
+                        || {
+                            Error::InvalidProblem(format!(
+                                "ocp.target = {:?} is out of the arm's reach",
+                                task.target
+                            ))
+                        },
+                    )?;
+                    ik[o.ik_branch].to_vec()
+                }
+            };
+            model::<_, _, 2>(
+                pf,
+                TwoLinkArm { g: *gravity },
+                task,
+                names(&["theta1", "theta2"]),
+                params,
+                &guess,
+                Some(arm_tip),
+            )
+        }
+        SystemSpec::CartPole {
+            gravity,
+            cart_mass,
+            pole_mass,
+            pole_length,
+        } => {
+            let q_final = o.q_final.clone().expect("validated");
+            let qdot_final = o.qdot_final.clone().unwrap_or(vec![0.0; 2]);
+            let task = ConfigurationTask::<2> {
+                q: array(&q_final),
+                qdot: array(&qdot_final),
+            };
+            let guess = o.q_guess.clone().unwrap_or(q_final);
+            model::<_, _, 2>(
+                pf,
+                CartPole { g: *gravity },
+                task,
+                names(&["x", "theta"]),
+                vec![*cart_mass, *pole_mass, *pole_length],
+                &guess,
+                Some(cart_pole_tip),
+            )
+        }
+        SystemSpec::Lagrangian {
+            coordinates,
+            parameters,
+            mass_matrix,
+            potential,
+            input_matrix,
+        } => {
+            let spec = SymbolicSpec {
+                coordinates: coordinates.clone(),
+                parameters: parameters.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+                mass_matrix: mass_matrix
+                    .iter()
+                    .map(|r| r.iter().map(Scalar::text).collect())
+                    .collect(),
+                potential: potential.text(),
+                input_matrix: input_matrix
+                    .iter()
+                    .map(|r| {
+                        r.iter()
+                            .map(|e| match e {
+                                Scalar::Number(v) => Entry::Number(*v),
+                                Scalar::Expr(s) => Entry::Expr(s.clone()),
+                            })
+                            .collect()
+                    })
+                    .collect(),
+            };
+            let sys = SymbolicSystem::new(&spec).map_err(Error::InvalidProblem)?;
+            let pnames: Vec<String> = parameters.keys().cloned().collect();
+            let mut component_names = None;
+            let terminal: Vec<String> = match (&o.terminal, &o.q_final) {
+                (Some(t), _) => t.clone(),
+                (None, Some(qf)) => {
+                    let vf = o.qdot_final.clone().unwrap_or(vec![0.0; qf.len()]);
+                    let mut t: Vec<String> = coordinates
+                        .iter()
+                        .zip(qf)
+                        .map(|(c, v)| format!("{c} - ({v:?})"))
+                        .collect();
+                    t.extend(
+                        coordinates
+                            .iter()
+                            .zip(&vf)
+                            .map(|(c, v)| format!("{c}_dot - ({v:?})")),
+                    );
+                    let mut n: Vec<String> = coordinates.clone();
+                    n.extend(coordinates.iter().map(|c| format!("{c}_dot")));
+                    component_names = Some(n);
+                    t
+                }
+                (None, None) => unreachable!("validated"),
+            };
+            let mut task = SymbolicTask::new(coordinates, &pnames, &terminal)
+                .map_err(Error::InvalidProblem)?;
+            if let Some(n) = component_names {
+                task = task.named(n);
+            }
+            let guess = o
+                .q_guess
+                .clone()
+                .or_else(|| o.q_final.clone())
+                .unwrap_or_else(|| o.q0.clone());
+            let params = sys.nominal_params().to_vec();
+            with_dof!(sys.dof(), |N| model::<_, _, N>(
+                pf,
+                sys,
+                task,
+                coordinates.clone(),
+                params,
+                &guess,
+                None
+            ))
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! [`Model`] for a system `S`, a task `Tk` and a dimension `N`.
+
+use serde::Serialize;
+
+use super::Model;
+use crate::dmoc::{DmocProblem, OcpSpec};
+use crate::error::Error;
+use crate::mechanics::{LagrangianSystem, Task};
+use crate::moo::{SampledObjectives, UncertainObjectives};
+use crate::nlp::{Nlp, Solution, Status, WarmStart};
+use crate::solver::{self, SolverKind, SolverSettings};
+use crate::uncertainty::Samples;
+use crate::vi::{NewtonSettings, Trajectory, VariationalIntegrator};
+
+/// End effector `(x, y, vx, vy)` from `(q, q̇, p)`.
+pub type EndEffector = fn(&[f64], &[f64], &[f64]) -> [f64; 4];
+
+/// A model instance (see [`super::build`]).
+pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
+    pub name: String,
+    pub sys: S,
+    pub task: Tk,
+    pub spec: OcpSpec<N>,
+    pub newton: NewtonSettings,
+    pub coordinates: Vec<String>,
+    pub end_effector: Option<EndEffector>,
+}
+
+/// Outcome of a deterministic DMOC solve.
+#[derive(Debug, Clone, Serialize)]
+pub struct OcpResult {
+    pub problem: String,
+    pub solver: SolverKind,
+    pub status: Status,
+    /// Control effort `J₁ = Σ h ½|u_k|²`.
+    #[serde(rename = "J1")]
+    pub j1: f64,
+    /// Largest constraint violation (integrator equations, initial and terminal conditions).
+    pub max_violation: f64,
+    pub coordinates: Vec<String>,
+    pub q_final: Vec<f64>,
+    /// Final velocity `q̇_K = M(q_K)⁻¹ p_K` (from the final discrete momentum).
+    pub qdot_final: Vec<f64>,
+    /// Names and values of the terminal residual `r(q_K, q̇_K)` at the solution.
+    pub residual_names: Vec<String>,
+    pub residual: Vec<f64>,
+    /// Final end-effector position and velocity `(x, y, vx, vy)` (the arm's tip, the
+    /// cart-pole's pole tip), for systems that have one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_final: Option<[f64; 4]>,
+    pub iterations: usize,
+    pub time_s: f64,
+    pub n_variables: usize,
+    pub n_constraints: usize,
+    /// Nodes `q_0 … q_K`, one row of `n` per node.
+    pub q: Vec<Vec<f64>>,
+    /// Controls, one row (`m` entries) per interval.
+    pub controls: Vec<Vec<f64>>,
+    #[serde(skip)]
+    pub solution: Solution,
+}
+
+impl OcpResult {
+    /// Controls as a flat vector (`K × m`).
+    pub fn controls_flat(&self) -> Vec<f64> {
+        self.controls.iter().flatten().copied().collect()
+    }
+}
+
+/// A simulated motion: times, nodes and node velocities `q̇_k = M(q_k)⁻¹ p_k`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Motion {
+    pub t: Vec<f64>,
+    pub q: Vec<Vec<f64>>,
+    pub qdot: Vec<Vec<f64>>,
+}
+
+fn array<const N: usize>(v: &[f64]) -> [f64; N] {
+    std::array::from_fn(|i| v[i])
+}
+
+impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
+    fn integrator(&self) -> VariationalIntegrator<'_, S, N> {
+        VariationalIntegrator::new(&self.sys, self.step(), self.newton)
+    }
+
+    fn step(&self) -> f64 {
+        self.spec.t_final / self.spec.intervals as f64
+    }
+
+    fn check_controls(&self, u: &[f64]) -> Result<(), Error> {
+        let expected = self.spec.intervals * self.sys.num_controls();
+        if u.len() != expected {
+            return Err(Error::Dimension {
+                what: "control vector".into(),
+                expected,
+                got: u.len(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl<S, Tk, const N: usize> Model for ModelImpl<S, Tk, N>
+where
+    S: LagrangianSystem<N> + Send,
+    Tk: Task<N> + Send,
+{
+    fn dof(&self) -> usize {
+        N
+    }
+
+    fn num_controls(&self) -> usize {
+        self.sys.num_controls()
+    }
+
+    fn intervals(&self) -> usize {
+        self.spec.intervals
+    }
+
+    fn t_final(&self) -> f64 {
+        self.spec.t_final
+    }
+
+    fn coordinate_names(&self) -> Vec<String> {
+        self.coordinates.clone()
+    }
+
+    fn residual_names(&self) -> Vec<String> {
+        self.task.component_names()
+    }
+
+    fn param_names(&self) -> Vec<String> {
+        self.sys.param_names()
+    }
+
+    fn nominal_params(&self) -> &[f64] {
+        &self.spec.params
+    }
+
+    fn control_bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.spec.control_bounds.clone()
+    }
+
+    fn transcription(&self) -> Result<Box<dyn Nlp + '_>, Error> {
+        Ok(Box::new(DmocProblem::new(
+            &self.sys,
+            &self.task,
+            self.spec.clone(),
+        )?))
+    }
+
+    fn solve_ocp(
+        &self,
+        kind: SolverKind,
+        settings: &SolverSettings,
+        warm: Option<&WarmStart>,
+    ) -> Result<OcpResult, Error> {
+        let params = &self.spec.params;
+        let m = self.sys.num_controls();
+        let mut nlp = DmocProblem::new(&self.sys, &self.task, self.spec.clone())?;
+        let sol = solver::solve(kind, settings, &mut nlp, warm, None)?;
+        let (q, u) = nlp.unpack(&sol.x);
+        let (residual, pk) = nlp.terminal(&sol.x);
+        let qf = *q.last().expect("at least two nodes");
+        let qdot = self.integrator().velocity(&qf, &pk, params);
+        Ok(OcpResult {
+            problem: self.name.clone(),
+            solver: kind,
+            status: sol.status,
+            j1: sol.objective,
+            max_violation: sol.constraint_violation,
+            coordinates: self.coordinates.clone(),
+            q_final: qf.to_vec(),
+            qdot_final: qdot.to_vec(),
+            residual_names: self.task.component_names(),
+            residual,
+            tip_final: self.end_effector.map(|f| f(&qf, &qdot, params)),
+            iterations: sol.iterations,
+            time_s: sol.time_s,
+            n_variables: nlp.num_variables(),
+            n_constraints: nlp.num_constraints(),
+            q: q.iter().map(|x| x.to_vec()).collect(),
+            controls: u.chunks(m).map(|c| c.to_vec()).collect(),
+            solution: sol,
+        })
+    }
+
+    fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn UncertainObjectives + 'a> {
+        Box::new(SampledObjectives::new(
+            self.integrator(),
+            &self.task,
+            self.spec.q0,
+            self.spec.qdot0,
+            samples,
+            self.spec.intervals,
+        ))
+    }
+
+    fn simulate(&self, u: &[f64], params: &[f64]) -> Result<Motion, Error> {
+        self.check_controls(u)?;
+        let integ = self.integrator();
+        let mut traj = Trajectory::new(self.spec.intervals, self.sys.num_controls());
+        integ
+            .simulate(&self.spec.q0, &self.spec.qdot0, u, params, &mut traj)
+            .map_err(|e| Error::Simulation(e.to_string()))?;
+        let h = self.step();
+        Ok(Motion {
+            t: (0..=self.spec.intervals).map(|k| k as f64 * h).collect(),
+            q: traj.q.iter().map(|x| x.to_vec()).collect(),
+            qdot: traj
+                .q
+                .iter()
+                .zip(&traj.p)
+                .map(|(q, p)| integ.velocity(q, p, params).to_vec())
+                .collect(),
+        })
+    }
+
+    fn terminal_residual(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Vec<f64> {
+        let mut r = vec![0.0; self.task.dim()];
+        self.task
+            .residual(&array::<N>(q), &array::<N>(qdot), params, &mut r);
+        r
+    }
+
+    fn end_effector(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Option<[f64; 4]> {
+        self.end_effector.map(|f| f(q, qdot, params))
+    }
+}

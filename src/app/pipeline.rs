@@ -1,0 +1,408 @@
+//! The pipeline steps of a problem file: samples, the deterministic solve, fronts, the
+//! chance-constrained problem, sample checks and the data behind the figures.
+
+use serde::Serialize;
+
+use super::{Model, OcpResult};
+use crate::error::Error;
+use crate::moo::chance::{chance_constrained, ChanceResult};
+use crate::moo::{
+    FrontDriver, FrontMethod, FrontState, MethodDriver, ObjectivePoint, ParetoPoint, SweepStats,
+};
+use crate::problem_file::ProblemFile;
+use crate::report::figures::{Cloud, FigureData, PanelSpec, Series};
+use crate::solver::{SolverKind, SolverSettings};
+use crate::uncertainty::Samples;
+
+/// The sample set of a problem file (a single nominal sample without `[uncertainty]`).
+pub fn samples(pf: &ProblemFile, model: &dyn Model) -> Result<Samples, Error> {
+    let nominal = model.nominal_params();
+    match &pf.uncertainty {
+        Some(u) => {
+            let names = model.param_names();
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            u.validate(&names)
+                .and_then(|_| u.samples(&names, nominal))
+                .map_err(|e| Error::InvalidProblem(format!("[uncertainty]: {e}")))
+        }
+        None => Ok(Samples::nominal(nominal)),
+    }
+}
+
+/// [`samples`] of a problem file (builds its model).
+pub fn samples_of(pf: &ProblemFile) -> Result<Samples, Error> {
+    let model = super::build(pf)?;
+    samples(pf, model.as_ref())
+}
+
+/// Solve the deterministic problem of a problem file (`dmoc ocp`).
+pub fn solve_ocp(
+    pf: &ProblemFile,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    warm: Option<&crate::nlp::WarmStart>,
+) -> Result<OcpResult, Error> {
+    super::build(pf)?.solve_ocp(kind, settings, warm)
+}
+
+/// Solve the deterministic problem, with an error if it did not end successfully.
+fn deterministic(
+    model: &dyn Model,
+    kind: SolverKind,
+    settings: &SolverSettings,
+) -> Result<OcpResult, Error> {
+    let det = model.solve_ocp(kind, settings, None)?;
+    if !det.status.is_success() {
+        return Err(Error::InvalidProblem(format!(
+            "the deterministic problem did not solve ({}): {}",
+            det.status, det.solution.message
+        )));
+    }
+    Ok(det)
+}
+
+/// Bounds of every control variable (the per-interval bounds repeated).
+fn all_bounds(model: &dyn Model) -> Option<(Vec<f64>, Vec<f64>)> {
+    let k = model.intervals();
+    model
+        .control_bounds()
+        .map(|(lo, up)| (lo.repeat(k), up.repeat(k)))
+}
+
+/// Compute (or continue, from `resume`) the reference-point Pareto front of a problem file.
+/// `on_point` runs after every accepted point.
+pub fn pareto_front(
+    pf: &ProblemFile,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    resume: Option<FrontState>,
+    on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
+) -> Result<FrontState, Error> {
+    pareto_front_with(
+        pf,
+        FrontMethod::ReferencePoint,
+        kind,
+        settings,
+        resume,
+        on_point,
+    )
+}
+
+/// Compute the front of a problem file by any [`FrontMethod`] (only the reference-point
+/// method can resume a saved run).
+pub fn pareto_front_with(
+    pf: &ProblemFile,
+    method: FrontMethod,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    resume: Option<FrontState>,
+    on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
+) -> Result<FrontState, Error> {
+    if resume.is_some() && method != FrontMethod::ReferencePoint {
+        return Err(Error::InvalidProblem(format!(
+            "only the reference-point method can resume a run, not {method}"
+        )));
+    }
+    let model = super::build(pf)?;
+    let samples = samples(pf, model.as_ref())?;
+    let pareto = pf.pareto.clone().unwrap_or_default();
+    pareto.validate().map_err(Error::InvalidProblem)?;
+    let mut objectives = model.objectives(&samples);
+    objectives.set_measure(pareto.measure);
+    let mut point_settings = settings.clone();
+    point_settings.set_tolerance(pareto.tol);
+    let mut driver = FrontDriver::new(objectives.as_mut(), kind, point_settings);
+    driver.control_bounds = all_bounds(model.as_ref());
+    let mut state = match resume {
+        Some(mut s) => {
+            if s.samples != samples.len() || s.problem != pf.name {
+                return Err(Error::InvalidProblem(format!(
+                    "the saved front is for `{}` with {} samples, not `{}` with {}",
+                    s.problem,
+                    s.samples,
+                    pf.name,
+                    samples.len()
+                )));
+            }
+            let nu = model.intervals() * model.num_controls();
+            for (what, c) in std::iter::once(("the deterministic point", &s.deterministic.controls))
+                .chain(s.points.iter().map(|p| ("a point", &p.controls)))
+            {
+                if c.len() != nu || c.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::InvalidProblem(format!(
+                        "the saved front does not fit the problem: {what} has {} control values (finite: {}), the problem needs {nu}",
+                        c.len(),
+                        c.iter().all(|v| v.is_finite())
+                    )));
+                }
+            }
+            s.settings.points = pareto.points;
+            s.complete = false;
+            if s.points.len() < pareto.points {
+                s.directions_done = s
+                    .directions_done
+                    .map(|d| d && s.points.len() >= pareto.points);
+            }
+            s
+        }
+        None => {
+            let det = deterministic(model.as_ref(), kind, settings)?;
+            let u = det.controls_flat();
+            let f = driver.evaluate(&u)?;
+            FrontState::new(
+                &pf.name,
+                kind,
+                samples.len(),
+                pareto,
+                ObjectivePoint {
+                    j1: f[0],
+                    j2: f[1],
+                    controls: u,
+                },
+                det.time_s,
+            )?
+        }
+    };
+    let mut methods = MethodDriver::new(driver, pf.methods.clone().unwrap_or_default());
+    methods.run(method, &mut state, on_point)?;
+    Ok(state)
+}
+
+/// The chance-constrained problem of `pf`: minimize the effort subject to the smoothed
+/// `P(|r| > tolerance) ≤ alpha` (see [`chance_constrained`]).
+pub fn chance(
+    pf: &ProblemFile,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    tolerance: f64,
+    width: f64,
+    alpha: f64,
+) -> Result<ChanceResult, Error> {
+    let model = super::build(pf)?;
+    let samples = samples(pf, model.as_ref())?;
+    let det = deterministic(model.as_ref(), kind, settings)?;
+    let mut obj = model.objectives(&samples);
+    chance_constrained(
+        obj.as_mut(),
+        det.controls_flat(),
+        all_bounds(model.as_ref()),
+        kind,
+        settings,
+        tolerance,
+        width,
+        alpha,
+    )
+}
+
+/// Every sample's simulation under one control sequence (`dmoc check-samples`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckReport {
+    pub problem: String,
+    pub samples: usize,
+    pub failed: usize,
+    /// Samples that needed the continuation fallback.
+    pub continued: usize,
+    /// Over all samples.
+    pub stats: SweepStats,
+    pub rows: Vec<CheckRow>,
+}
+
+/// One sample of a [`CheckReport`].
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckRow {
+    pub sample: usize,
+    pub params: Vec<(String, f64)>,
+    /// `ok`, or what failed.
+    pub status: String,
+    pub continued: bool,
+    pub newton_iterations: usize,
+    pub max_newton_iterations: usize,
+    pub max_residual: f64,
+    pub floor_steps: usize,
+}
+
+/// Simulate every sample of `pf` under `controls` (default: the deterministic solution).
+pub fn check_samples(
+    pf: &ProblemFile,
+    controls: Option<Vec<f64>>,
+    kind: SolverKind,
+    settings: &SolverSettings,
+) -> Result<CheckReport, Error> {
+    let model = super::build(pf)?;
+    let samples = samples(pf, model.as_ref())?;
+    let u = match controls {
+        Some(u) => u,
+        None => deterministic(model.as_ref(), kind, settings)?.controls_flat(),
+    };
+    let nu = model.intervals() * model.num_controls();
+    if u.len() != nu {
+        return Err(Error::Dimension {
+            what: "controls".into(),
+            expected: nu,
+            got: u.len(),
+        });
+    }
+    let mut obj = model.objectives(&samples);
+    let reports = obj.check_samples(&u);
+    let mut stats = SweepStats::default();
+    let rows: Vec<CheckRow> = reports
+        .into_iter()
+        .map(|r| {
+            stats.merge(&r.stats);
+            CheckRow {
+                sample: r.sample,
+                params: r.params,
+                status: match &r.result {
+                    Ok(()) => "ok".into(),
+                    Err(e) => e.to_string(),
+                },
+                continued: r.continued,
+                newton_iterations: r.stats.newton.iterations,
+                max_newton_iterations: r.stats.newton.max_iterations,
+                max_residual: r.stats.newton.max_residual,
+                floor_steps: r.stats.newton.floor_steps,
+            }
+        })
+        .collect();
+    Ok(CheckReport {
+        problem: pf.name.clone(),
+        samples: samples.len(),
+        failed: rows.iter().filter(|r| r.status != "ok").count(),
+        continued: rows.iter().filter(|r| r.continued).count(),
+        stats,
+        rows,
+    })
+}
+
+/// Everything the figures of a front show, computed here so that the report only draws:
+/// final-state clouds of the deterministic control and of PP1–PP3, and nominal motions of
+/// PP1–PP3. Systems with an end effector (the arm, the cart-pole) show its position and
+/// velocity, as in the paper; other systems show the terminal residual components in pairs
+/// and every coordinate over time.
+pub fn figure_data(pf: &ProblemFile, state: &FrontState) -> Result<FigureData, Error> {
+    let model = super::build(pf)?;
+    let samples = samples(pf, model.as_ref())?;
+    if samples.len() != state.samples {
+        return Err(Error::InvalidProblem(format!(
+            "the front has {} samples, the problem file {}",
+            state.samples,
+            samples.len()
+        )));
+    }
+    let marked = crate::report::figures::marked_points(state)
+        .ok_or_else(|| Error::InvalidProblem("the front has no points to plot".into()))?;
+    let nominal = model.nominal_params().to_vec();
+    let end_effector =
+        model.end_effector(&vec![0.0; model.dof()], &vec![0.0; model.dof()], &nominal);
+    // the panels and the goal in each
+    let residual_names = model.residual_names();
+    let (panels, trajectory_names): (Vec<PanelSpec>, Vec<String>) = match end_effector {
+        Some(_) => {
+            let o = &pf.ocp;
+            // the goal of the end effector: the arm's target, or the configuration goal mapped
+            let goal = match (o.target, o.target_velocity) {
+                (Some(t), Some(v)) => [t[0], t[1], v[0], v[1]],
+                _ => {
+                    let qf = o.q_final.clone().unwrap_or(vec![0.0; model.dof()]);
+                    let vf = o.qdot_final.clone().unwrap_or(vec![0.0; model.dof()]);
+                    model.end_effector(&qf, &vf, &nominal).expect("has one")
+                }
+            };
+            (
+                vec![
+                    PanelSpec {
+                        what: "tip positions".into(),
+                        labels: ["tip x (m)".into(), "tip y (m)".into()],
+                        goal: [goal[0], goal[1]],
+                    },
+                    PanelSpec {
+                        what: "tip velocities".into(),
+                        labels: ["tip velocity x (m/s)".into(), "tip velocity y (m/s)".into()],
+                        goal: [goal[2], goal[3]],
+                    },
+                ],
+                vec!["tip x".into(), "tip y".into()],
+            )
+        }
+        None => {
+            let panels = residual_names
+                .chunks(2)
+                .map(|pair| {
+                    let y = pair.get(1).cloned().unwrap_or_else(|| "0".into());
+                    PanelSpec {
+                        what: format!("terminal residual ({}, {y})", pair[0]),
+                        labels: [pair[0].clone(), y],
+                        goal: [0.0, 0.0],
+                    }
+                })
+                .collect();
+            (panels, model.coordinate_names())
+        }
+    };
+    let project = |q: &[f64], qdot: &[f64], p: &[f64]| -> Vec<[f64; 2]> {
+        match model.end_effector(q, qdot, p) {
+            Some(e) => vec![[e[0], e[1]], [e[2], e[3]]],
+            None => {
+                let r = model.terminal_residual(q, qdot, p);
+                r.chunks(2)
+                    .map(|c| [c[0], c.get(1).copied().unwrap_or(0.0)])
+                    .collect()
+            }
+        }
+    };
+    let mut obj = model.objectives(&samples);
+    let mut cloud = |u: &[f64]| -> Result<Cloud, Error> {
+        let finals = obj
+            .final_states(u)
+            .map_err(|e| Error::Simulation(e.to_string()))?;
+        let mut panels_pts: Vec<Vec<[f64; 2]>> =
+            vec![Vec::with_capacity(finals.len()); panels.len()];
+        for ((q, v), p) in finals.iter().zip(&samples.params) {
+            for (k, pt) in project(q, v, p).into_iter().enumerate() {
+                panels_pts[k].push(pt);
+            }
+        }
+        Ok(Cloud { panels: panels_pts })
+    };
+    let deterministic = cloud(&state.deterministic.controls)?;
+    let mut clouds = Vec::new();
+    let mut motions = Vec::new();
+    for &i in &marked {
+        let u = &state.points[i].controls;
+        clouds.push(cloud(u)?);
+        let m = model.simulate(u, &nominal)?;
+        let values: Vec<Vec<f64>> =
+            m.q.iter()
+                .zip(&m.qdot)
+                .map(|(q, v)| match model.end_effector(q, v, &nominal) {
+                    Some(e) => vec![e[0], e[1]],
+                    None => q.clone(),
+                })
+                .collect();
+        motions.push(Series { t: m.t, values });
+    }
+    drop(obj);
+    let goal_values: Vec<Option<f64>> = match end_effector {
+        Some(_) => vec![Some(panels[0].goal[0]), Some(panels[0].goal[1])],
+        None => match &pf.ocp.q_final {
+            Some(qf) => qf.iter().map(|v| Some(*v)).collect(),
+            None => vec![None; model.dof()],
+        },
+    };
+    Ok(FigureData {
+        samples,
+        marked,
+        panels,
+        deterministic,
+        clouds,
+        trajectory_axis: if end_effector.is_some() {
+            "tip coordinate (m)".into()
+        } else {
+            "coordinate".into()
+        },
+        trajectory_names,
+        trajectory_goals: goal_values,
+        motions,
+        t_final: model.t_final(),
+    })
+}
