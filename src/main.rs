@@ -36,6 +36,8 @@ enum Command {
     Chance(cli::chance::Args),
     /// Accuracy and cost of the sample rules against the file's own (writes a Markdown table).
     Study(cli::study::Args),
+    /// Simulate every sample under one control sequence and report each one.
+    CheckSamples(cli::check_samples::Args),
 }
 
 /// `dmoc … | head` closes stdout early; `println!` then panics with a broken pipe. Exit
@@ -77,6 +79,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(a) => cli::bench::run(a),
         Command::Chance(a) => cli::chance::run(a),
         Command::Study(a) => cli::study::run(a),
+        Command::CheckSamples(a) => cli::check_samples::run(a),
     };
     match result {
         Ok(code) => code,

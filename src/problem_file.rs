@@ -21,6 +21,13 @@ pub const TWO_LINK_TOML: &str = include_str!("../problems/two_link.toml");
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemFile {
+    /// Where the file came from (a path, or a description for texts); set by
+    /// [`ProblemFile::parse`], prefixed to the errors of building its system.
+    #[serde(skip)]
+    pub origin: String,
+    /// Folder that relative paths in the file are relative to (`None` for texts).
+    #[serde(skip)]
+    pub base_dir: Option<std::path::PathBuf>,
     pub name: String,
     #[serde(default)]
     pub description: String,
@@ -128,6 +135,9 @@ pub struct OcpSection {
     /// deterministic problem; `Y = |r|²` is the miss under uncertainty.
     #[serde(default)]
     pub terminal: Option<Vec<String>>,
+    /// Short names of the `terminal` components for reports (default `r0`, `r1`, …).
+    #[serde(default)]
+    pub terminal_names: Option<Vec<String>>,
     /// Configuration the initial guess interpolates towards (default: `q_final`, else `q0`).
     #[serde(default)]
     pub q_guess: Option<Vec<f64>>,
@@ -201,10 +211,11 @@ fn positive(key: &str, v: f64) -> Result<(), String> {
 impl ProblemFile {
     /// Parse TOML text (`origin` names the source in errors).
     pub fn parse(text: &str, origin: &str) -> Result<Self, Error> {
-        let pf: ProblemFile = toml::from_str(text).map_err(|e| Error::Parse {
+        let mut pf: ProblemFile = toml::from_str(text).map_err(|e| Error::Parse {
             path: origin.to_string(),
             message: e.to_string(),
         })?;
+        pf.origin = origin.to_string();
         pf.validate().map_err(|message| Error::Parse {
             path: origin.to_string(),
             message,
@@ -218,7 +229,13 @@ impl ProblemFile {
             path: path.display().to_string(),
             source,
         })?;
-        Self::parse(&text, &path.display().to_string())
+        let mut pf = Self::parse(&text, &path.display().to_string())?;
+        pf.base_dir = Some(
+            path.parent()
+                .map(std::path::Path::to_path_buf)
+                .unwrap_or_default(),
+        );
+        Ok(pf)
     }
 
     /// The embedded robot-arm problem.
@@ -232,12 +249,15 @@ impl ProblemFile {
     pub fn validate(&self) -> Result<(), String> {
         let o = &self.ocp;
         let n = self.system.dof();
-        let dof_text = || format!("{n} (the system has {n} degrees of freedom)");
+        if let SystemSpec::Lagrangian { coordinates, .. } = &self.system {
+            if coordinates.is_empty() {
+                return Err("system.coordinates: at least one coordinate is needed".into());
+            }
+        }
         let sized = |key: &str, v: &[f64]| -> Result<(), String> {
             if v.len() != n {
                 return Err(format!(
-                    "{key} needs {} entries, found {}",
-                    dof_text(),
+                    "{key} needs {n} entries (one per coordinate), found {}",
                     v.len()
                 ));
             }
@@ -370,14 +390,28 @@ impl ProblemFile {
                             "ocp.terminal: at least one residual expression is needed".into()
                         )
                     }
-                    (Some(_), None) => {
+                    (Some(t), None) => {
+                        if let Some(n) = &o.terminal_names {
+                            if n.len() != t.len() {
+                                return Err(format!(
+                                    "ocp.terminal_names has {} names for {} ocp.terminal components",
+                                    n.len(),
+                                    t.len()
+                                ));
+                            }
+                        }
                         if o.qdot_final.is_some() {
                             return Err(
                                 "ocp.qdot_final goes with ocp.q_final, not ocp.terminal".into()
                             );
                         }
                     }
-                    (None, _) => q_task()?,
+                    (None, _) => {
+                        if o.terminal_names.is_some() {
+                            return Err("ocp.terminal_names goes with ocp.terminal".into());
+                        }
+                        q_task()?
+                    }
                 }
             }
         }

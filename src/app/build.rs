@@ -153,8 +153,18 @@ where
 }
 
 /// Build the model of a problem file (every expression parsed and checked, the dimension
-/// chosen).
+/// chosen). Errors name the file.
 pub fn build(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
+    build_model(pf).map_err(|e| match e {
+        Error::InvalidProblem(message) if !pf.origin.is_empty() => Error::Parse {
+            path: pf.origin.clone(),
+            message,
+        },
+        e => e,
+    })
+}
+
+fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
     let o = &pf.ocp;
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     match &pf.system {
@@ -244,9 +254,14 @@ pub fn build(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
             };
             let sys = SymbolicSystem::new(&spec).map_err(Error::InvalidProblem)?;
             let pnames: Vec<String> = parameters.keys().cloned().collect();
-            let mut component_names = None;
+            let component_names;
             let terminal: Vec<String> = match (&o.terminal, &o.q_final) {
-                (Some(t), _) => t.clone(),
+                (Some(t), _) => {
+                    component_names = o.terminal_names.clone().unwrap_or_else(|| {
+                        (0..t.len()).map(|i| format!("r{i}")).collect()
+                    });
+                    t.clone()
+                }
                 (None, Some(qf)) => {
                     let vf = o.qdot_final.clone().unwrap_or(vec![0.0; qf.len()]);
                     let mut t: Vec<String> = coordinates
@@ -262,16 +277,14 @@ pub fn build(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                     );
                     let mut n: Vec<String> = coordinates.clone();
                     n.extend(coordinates.iter().map(|c| format!("{c}_dot")));
-                    component_names = Some(n);
+                    component_names = n;
                     t
                 }
                 (None, None) => unreachable!("validated"),
             };
-            let mut task = SymbolicTask::new(coordinates, &pnames, &terminal)
-                .map_err(Error::InvalidProblem)?;
-            if let Some(n) = component_names {
-                task = task.named(n);
-            }
+            let task = SymbolicTask::new(coordinates, &pnames, &terminal)
+                .map_err(Error::InvalidProblem)?
+                .named(component_names);
             let guess = o
                 .q_guess
                 .clone()

@@ -330,7 +330,7 @@ pub fn figure_data(pf: &ProblemFile, state: &FrontState) -> Result<FigureData, E
                 .map(|pair| {
                     let y = pair.get(1).cloned().unwrap_or_else(|| "0".into());
                     PanelSpec {
-                        what: format!("terminal residual ({}, {y})", pair[0]),
+                        what: format!("residual ({}, {y})", pair[0]),
                         labels: [pair[0].clone(), y],
                         goal: [0.0, 0.0],
                     }

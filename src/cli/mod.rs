@@ -4,6 +4,7 @@ pub mod ampl;
 pub mod bench;
 pub mod chance;
 pub mod check;
+pub mod check_samples;
 pub mod compare;
 pub mod hs;
 pub mod ocp;

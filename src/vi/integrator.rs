@@ -27,8 +27,9 @@
 //! # Predictors
 //!
 //! The Newton start of every step comes from a [`Guess`]: explicit Euler at the first step
-//! and linear extrapolation after it, or a reference trajectory `P` that the solution is
-//! expected to follow, `b₀ = q_k + (P_{k+1} − P_k)` (the sampled objectives pass a
+//! and linear extrapolation `2q_k − q_{k−1}` after it, or that extrapolation corrected by the
+//! second difference of a reference trajectory `P` the solution is expected to resemble,
+//! `b₀ = 2q_k − q_{k−1} + (P_{k+1} − 2P_k + P_{k−1})` (the sampled objectives pass a
 //! first-order model in the parameters around the nominal sample). The predictor depends only
 //! on the arguments, never on what the workspace held before, so a simulation's result does
 //! not depend on the order in which samples are simulated.
@@ -134,7 +135,9 @@ impl SimError {
 pub enum Guess<'t, const N: usize> {
     /// Explicit Euler at the first step, linear extrapolation `2q_k − q_{k−1}` after it.
     Extrapolate,
-    /// Follow a reference trajectory `P` (`K + 1` nodes): `b₀ = q_k + (P_{k+1} − P_k)`.
+    /// Follow a reference trajectory `P` (`K + 1` nodes): the trajectory's own step plus the
+    /// reference's change of step, `b₀ = 2q_k − q_{k−1} + (P_{k+1} − 2P_k + P_{k−1})`
+    /// (`b₀ = q_0 + P_1 − P_0` at the first step).
     Follow(&'t [[f64; N]]),
 }
 
@@ -279,9 +282,17 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
             let pk = SVector::<f64, N>::from(traj.p[k]);
             let mut b = [0.0; N];
             match guess {
-                Guess::Follow(path) => {
+                Guess::Follow(path) if k == 0 => {
                     for i in 0..N {
-                        b[i] = qk[i] + (path[k + 1][i] - path[k][i]);
+                        b[i] = qk[i] + (path[1][i] - path[0][i]);
+                    }
+                }
+                Guess::Follow(path) => {
+                    // own velocity, the reference's change of it
+                    let qm = traj.q[k - 1];
+                    for i in 0..N {
+                        let accel = (path[k + 1][i] - path[k][i]) - (path[k][i] - path[k - 1][i]);
+                        b[i] = qk[i] + (qk[i] - qm[i]) + accel;
                     }
                 }
                 Guess::Extrapolate if k == 0 => {

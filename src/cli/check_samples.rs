@@ -1,0 +1,99 @@
+//! `dmoc check-samples [FILE.toml] [--controls front.json#k] [--json]`: simulate every
+//! sample under one control sequence (default: the deterministic DMOC solution) and list each
+//! sample's status, Newton iterations and largest step residual.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use dmoc::moo::FrontState;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Problem file (default: the built-in robot arm).
+    file: Option<PathBuf>,
+    /// Controls to simulate: `front.json` (the deterministic point) or `front.json#k` (Pareto
+    /// point k, in the file's order). Default: solve the deterministic problem.
+    #[arg(long)]
+    controls: Option<String>,
+    /// Print every sample, not only the failed ones.
+    #[arg(long)]
+    all: bool,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn read_controls(spec: &str) -> anyhow::Result<Vec<f64>> {
+    let (path, index) = match spec.rsplit_once('#') {
+        Some((p, k)) => (
+            p,
+            Some(
+                k.parse::<usize>()
+                    .with_context(|| format!("`{k}` in --controls is not a point index"))?,
+            ),
+        ),
+        None => (spec, None),
+    };
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
+    let state: FrontState =
+        serde_json::from_str(&text).with_context(|| format!("{path} is not a front.json"))?;
+    Ok(match index {
+        None => state.deterministic.controls,
+        Some(k) => {
+            let n = state.points.len();
+            state
+                .points
+                .into_iter()
+                .nth(k)
+                .with_context(|| format!("{path} has {n} points, no point {k}"))?
+                .controls
+        }
+    })
+}
+
+pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    let pf = super::ocp::load(&a.file)?;
+    let controls = a.controls.as_deref().map(read_controls).transpose()?;
+    let kind = pf.solver.name;
+    let settings = pf.solver.settings(kind)?;
+    let r = dmoc::app::check_samples(&pf, controls, kind, &settings)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "{}: {} samples, {} failed, {} needed the continuation fallback; Newton {:.2} iterations per step on average, at most {}, largest step residual {:.2e}",
+            r.problem,
+            r.samples,
+            r.failed,
+            r.continued,
+            r.stats.mean_iterations(),
+            r.stats.newton.max_iterations,
+            r.stats.newton.max_residual
+        );
+        for row in r.rows.iter().filter(|row| a.all || row.status != "ok") {
+            let p: Vec<String> = row.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            println!(
+                "sample {:>6}  {}  iterations {:>4} (max {:>2})  residual {:.2e}{}  {}",
+                row.sample,
+                p.join(" "),
+                row.newton_iterations,
+                row.max_newton_iterations,
+                row.max_residual,
+                if row.continued { "  continued" } else { "" },
+                row.status
+            );
+        }
+        if r.failed > 0 {
+            println!(
+                "advice: a sample without a solution near the nominal motion means the time step is too coarse for the motion (more ocp.intervals) or the distribution reaches parameters where the maneuver changes character (narrower bounds)"
+            );
+        }
+    }
+    Ok(if r.failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
