@@ -6,6 +6,11 @@ use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 use dmoc::vi::{Trajectory, VariationalIntegrator};
 
+/// Optimal control effort `J1` of the paper's deterministic arm problem (N = 19). Not in the
+/// paper; Ipopt (`tol=1e-12`) and the built-in SQP (exact Hessian and BFGS) all give
+/// 50.753314558228 to 13 digits (`dmoc ocp --json -o tol=1e-12 [--solver sqp]`).
+const J1_OPTIMAL: f64 = 50.753314558228;
+
 #[test]
 fn paper_dimensions() {
     let pf = ProblemFile::builtin();
@@ -55,7 +60,11 @@ fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
     assert!(r.max_violation < 1e-9, "violation {}", r.max_violation);
     assert!((r.tip_final[0]).abs() < 1e-9 && (r.tip_final[1] - 1.5).abs() < 1e-9);
     assert!(r.tip_final[2].abs() < 1e-8 && r.tip_final[3].abs() < 1e-8);
-    assert!(r.j1 > 1.0 && r.j1 < 1e3, "J1 = {}", r.j1);
+    assert!(
+        (r.j1 - J1_OPTIMAL).abs() <= 1e-10 * J1_OPTIMAL,
+        "J1 = {} instead of {J1_OPTIMAL}",
+        r.j1
+    );
     // Replay the controls through the integrator.
     let arm = pf.system.two_link().unwrap();
     let spec = pf.ocp_spec().unwrap();

@@ -28,11 +28,10 @@ fn check_bounds(what: &str, lower: &[f64], upper: &[f64]) -> Result<(), Error> {
 
 fn check_shape(what: &str, p: &Pattern, nrows: usize, ncols: usize) -> Result<(), Error> {
     if p.nrows != nrows || p.ncols != ncols {
-        return Err(Error::Dimension {
-            what: format!("{what} pattern shape (rows × cols)"),
-            expected: nrows * ncols,
-            got: p.nrows * p.ncols,
-        });
+        return Err(Error::InvalidProblem(format!(
+            "the {what} pattern is {}×{} (rows × cols), expected {nrows}×{ncols}",
+            p.nrows, p.ncols
+        )));
     }
     Ok(())
 }
@@ -87,4 +86,49 @@ pub fn check_problem<P: Nlp + ?Sized>(
         hessian,
         x0,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nlp::{EvalResult, Nlp};
+
+    /// Three variables, two constraints, with a Jacobian pattern of the given shape.
+    struct Shaped(usize, usize);
+
+    impl Nlp for Shaped {
+        fn num_variables(&self) -> usize {
+            3
+        }
+        fn num_constraints(&self) -> usize {
+            2
+        }
+        fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+            lower.fill(0.0);
+            upper.fill(1.0);
+        }
+        fn initial_point(&self, x: &mut [f64]) {
+            x.fill(0.5);
+        }
+        fn objective(&mut self, _x: &[f64]) -> EvalResult<f64> {
+            Ok(0.0)
+        }
+        fn gradient(&mut self, _x: &[f64], g: &mut [f64]) -> EvalResult {
+            g.fill(0.0);
+            Ok(())
+        }
+        fn jacobian_structure(&self) -> Pattern {
+            Pattern::empty(self.0, self.1)
+        }
+    }
+
+    #[test]
+    fn transposed_pattern_names_both_shapes() {
+        assert!(check_problem(&Shaped(2, 3), false, None).is_ok());
+        let e = check_problem(&Shaped(3, 2), false, None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "invalid problem: the Jacobian pattern is 3×2 (rows × cols), expected 2×3"
+        );
+    }
 }
