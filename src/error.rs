@@ -52,6 +52,15 @@ pub enum Error {
     #[error("Ipopt: {0}")]
     Ipopt(String),
 
+    /// An Ipopt solve was started from inside a callback of another Ipopt solve on the same
+    /// thread. Ipopt 3.11.9 with MUMPS is not reentrant, so this is refused instead of
+    /// deadlocking on the process-wide solve lock.
+    #[error(
+        "Ipopt was called from inside an Ipopt callback; nested Ipopt solves are not supported \
+         (MUMPS is not reentrant): use the SQP solver for the inner problem"
+    )]
+    ReentrantIpopt,
+
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
     Io {

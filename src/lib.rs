@@ -2,6 +2,9 @@
 //!
 //! See `ARCHITECTURE.md` for the module map and the data flow.
 
+// All `unsafe` code is in `ipopt::ffi`, the one module allowed to opt out.
+#![deny(unsafe_code)]
+
 pub mod ad;
 pub mod compare;
 pub mod dmoc;

@@ -1,6 +1,8 @@
 //! The `dmoc` command line. Each subcommand lives in `src/cli/<name>.rs` as an `Args` struct
 //! and a `run` function; this file only dispatches.
 
+#![forbid(unsafe_code)]
+
 use clap::{Parser, Subcommand};
 
 mod cli;

@@ -1,12 +1,85 @@
-//! Choosing a solver by name: the one entry point the CLI, the transcriptions and the
-//! Pareto driver use, so that every problem can be solved by each solver and compared.
+//! The solver contract and choosing a solver by name.
+//!
+//! [`Solver`] is what Ipopt ([`IpoptSolver`]) and the built-in SQP ([`SqpSolver`]) have in
+//! common: solve an [`Nlp`] from its start or a [`WarmStart`], with an optional
+//! per-iteration callback, ending in a [`Solution`] whose [`crate::nlp::Status`] says how it
+//! ended, or in a typed [`Error`] when no meaningful solve happened. Both keep the
+//! [`Nlp::new_x`] contract, check the problem ([`crate::nlp::validate`]) and their settings
+//! before evaluating anything, and turn callback panics and NaN/∞ outputs into errors.
+//! Settings are built and checked with [`IpoptOptions::builder`] / [`SqpOptions::builder`]
+//! ([`settings`]).
+//!
+//! [`solve`] with a [`SolverKind`] and [`SolverSettings`] is the one entry point the CLI, the
+//! transcriptions and the Pareto driver use, so that every problem can be solved by each
+//! solver and compared.
+
+pub mod settings;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::ipopt::{IpoptOptions, IpoptSolver};
-use crate::nlp::{IterCallback, Nlp, Solution, WarmStart};
+use crate::nlp::{IterCallback, NewPointTracker, Nlp, Solution, WarmStart};
 use crate::sqp::{SqpOptions, SqpSolver};
+pub use settings::{IpoptOptionsBuilder, SqpOptionsBuilder};
+
+/// A nonlinear-programming solver (see the module docs for the contract).
+///
+/// The trait is object safe: `Box<dyn Solver>` ([`SolverSettings::solver`]) picks a solver at
+/// run time. `IpoptSolver` and `SqpSolver` also have inherent generic `solve`/`solve_with`
+/// methods with the same contract, without dynamic dispatch.
+pub trait Solver {
+    /// Which solver this is.
+    fn kind(&self) -> SolverKind;
+
+    /// Solve `nlp`, from `warm.x` when a warm start is given (with its multipliers where the
+    /// solver uses them), calling `callback` once per iteration (returning `false` stops the
+    /// solve with [`crate::nlp::Status::UserStop`]).
+    fn solve_with<'a>(
+        &self,
+        nlp: &'a mut dyn Nlp,
+        warm: Option<&'a WarmStart>,
+        callback: Option<IterCallback<'a>>,
+    ) -> Result<Solution, Error>;
+
+    /// Solve `nlp` from its own starting point.
+    fn solve(&self, nlp: &mut dyn Nlp) -> Result<Solution, Error> {
+        self.solve_with(nlp, None, None)
+    }
+}
+
+impl Solver for IpoptSolver {
+    fn kind(&self) -> SolverKind {
+        SolverKind::Ipopt
+    }
+
+    /// Ipopt passes its own `new_x` flag on to the problem.
+    fn solve_with<'a>(
+        &self,
+        nlp: &'a mut dyn Nlp,
+        warm: Option<&'a WarmStart>,
+        callback: Option<IterCallback<'a>>,
+    ) -> Result<Solution, Error> {
+        IpoptSolver::solve_with(self, nlp, warm, callback)
+    }
+}
+
+impl Solver for SqpSolver {
+    fn kind(&self) -> SolverKind {
+        SolverKind::Sqp
+    }
+
+    /// The problem is wrapped in a [`NewPointTracker`], which calls `new_x` for the SQP.
+    fn solve_with<'a>(
+        &self,
+        nlp: &'a mut dyn Nlp,
+        warm: Option<&'a WarmStart>,
+        callback: Option<IterCallback<'a>>,
+    ) -> Result<Solution, Error> {
+        let mut tracked = NewPointTracker::new(nlp);
+        SqpSolver::solve_with(self, &mut tracked, warm, callback)
+    }
+}
 
 /// The solvers dmoc can run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -73,6 +146,14 @@ impl SolverSettings {
         self.sqp.tol = tol;
     }
 
+    /// The chosen solver with its settings.
+    pub fn solver(&self, kind: SolverKind) -> Box<dyn Solver> {
+        match kind {
+            SolverKind::Ipopt => Box::new(IpoptSolver::new(self.ipopt.clone())),
+            SolverKind::Sqp => Box::new(SqpSolver::new(self.sqp.clone())),
+        }
+    }
+
     /// Console output of the chosen solver on (`true`) or off.
     pub fn verbose(&mut self, on: bool) {
         self.ipopt.print_level = if on { 5 } else { 0 };
@@ -80,7 +161,7 @@ impl SolverSettings {
     }
 }
 
-/// Solve `nlp` with the chosen solver.
+/// Solve `nlp` with the chosen solver (through [`Solver`], so with its whole contract).
 pub fn solve<'a, P: Nlp + ?Sized>(
     kind: SolverKind,
     settings: &SolverSettings,
@@ -88,10 +169,20 @@ pub fn solve<'a, P: Nlp + ?Sized>(
     warm: Option<&'a WarmStart>,
     callback: Option<IterCallback<'a>>,
 ) -> Result<Solution, Error> {
+    // `&mut P` is itself an `Nlp` (forwarding), so unsized problems work too.
+    let mut nlp = nlp;
     match kind {
-        SolverKind::Ipopt => {
-            IpoptSolver::new(settings.ipopt.clone()).solve_with(nlp, warm, callback)
-        }
-        SolverKind::Sqp => SqpSolver::new(settings.sqp.clone()).solve_with(nlp, warm, callback),
+        SolverKind::Ipopt => Solver::solve_with(
+            &IpoptSolver::new(settings.ipopt.clone()),
+            &mut nlp,
+            warm,
+            callback,
+        ),
+        SolverKind::Sqp => Solver::solve_with(
+            &SqpSolver::new(settings.sqp.clone()),
+            &mut nlp,
+            warm,
+            callback,
+        ),
     }
 }

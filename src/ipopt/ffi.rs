@@ -5,10 +5,12 @@
 //! - every callback runs the user's code inside `catch_unwind`; a panic, a non-finite value or
 //!   a wrong-length output is recorded in [`Context::fatal`] and reported as a failed
 //!   evaluation, and the intermediate callback then stops the solve;
-//! - sparsity indices were validated in Rust ([`crate::nlp::Pattern::validate`]) before the
-//!   solve, so the structure arrays written here are in range;
+//! - sparsity indices were validated in Rust ([`crate::nlp::Pattern::validate`]) and every
+//!   size and index converted to Ipopt's 32-bit `Index` with a check ([`IndexPattern`],
+//!   [`c_index`]) before the solve, so the structure arrays written here are in range;
 //! - every slice built from a C pointer has the length Ipopt announced, checked against the
-//!   sizes this problem reported.
+//!   sizes this problem reported;
+//! - Ipopt's `new_x` flag is passed on to [`Nlp::new_x`] before the evaluation it comes with.
 
 use std::ffi::CString;
 use std::os::raw::c_void;
@@ -22,16 +24,60 @@ use crate::nlp::{Bounds, EvalCounts, IterCallback, IterInfo, Nlp, Pattern, WarmS
 /// Ipopt treats bounds beyond ±1e19 as infinite (`nlp_lower_bound_inf`).
 const IPOPT_INF: f64 = 1e20;
 
+/// Ipopt's index type (`int`).
+pub(super) type Index = sys::CNLP_Index;
+
+/// `v` as an Ipopt index, or an error naming `what` when it does not fit.
+pub(super) fn c_index(what: &str, v: usize) -> Result<Index, Error> {
+    Index::try_from(v).map_err(|_| {
+        Error::InvalidProblem(format!(
+            "{what} = {v} exceeds Ipopt's index range (at most {})",
+            Index::MAX
+        ))
+    })
+}
+
+/// A validated sparsity pattern as Ipopt's zero-based index arrays.
+pub(super) struct IndexPattern {
+    rows: Vec<Index>,
+    cols: Vec<Index>,
+    nnz: Index,
+}
+
+impl IndexPattern {
+    /// Convert `p` (already validated: indices inside its shape) with checked conversions.
+    pub fn new(what: &str, p: &Pattern) -> Result<IndexPattern, Error> {
+        let convert = |v: &[usize]| -> Result<Vec<Index>, Error> {
+            v.iter().map(|&i| c_index(what, i)).collect()
+        };
+        Ok(IndexPattern {
+            rows: convert(&p.rows)?,
+            cols: convert(&p.cols)?,
+            nnz: c_index(&format!("number of {what} entries"), p.nnz())?,
+        })
+    }
+
+    fn len(&self) -> usize {
+        self.rows.len()
+    }
+}
+
 /// Everything the callbacks need, reached through Ipopt's `user_data` pointer.
 pub(super) struct Context<'a, P: Nlp + ?Sized> {
     pub nlp: &'a mut P,
     pub n: usize,
     pub m: usize,
+    /// `n` and `m` as Ipopt indices (checked).
+    pub n_c: Index,
+    pub m_c: Index,
     pub bounds: Bounds,
     pub x0: Vec<f64>,
     pub warm: Option<&'a WarmStart>,
-    pub jac: Pattern,
-    pub hess: Option<Pattern>,
+    pub jac: IndexPattern,
+    pub hess: Option<IndexPattern>,
+    /// `nlp.new_x` succeeded at the current point (false before the first point and after
+    /// a failed `new_x`, which is then retried with the next evaluation).
+    pub announced: bool,
     pub counts: EvalCounts,
     /// First panic or non-finite value from user code; stops the solve.
     pub fatal: Option<Error>,
@@ -92,19 +138,31 @@ fn finite(callback: &'static str, v: &[f64]) -> Result<(), Guarded> {
     }
 }
 
-fn length(callback: &'static str, expected: usize, got: i32) -> Result<usize, Guarded> {
-    if got < 0 || got as usize != expected {
-        return Err(Guarded::Fatal(Error::Dimension {
-            what: format!("Ipopt's `{callback}` arguments"),
+fn length(callback: &'static str, expected: usize, got: Index) -> Result<usize, Guarded> {
+    match usize::try_from(got) {
+        Ok(g) if g == expected => Ok(expected),
+        _ => Err(Guarded::Fatal(Error::Dimension {
+            what: format!("Ipopt's `{callback}` arguments (got {got})"),
             expected,
-            got: got.max(0) as usize,
-        }));
+            got: usize::try_from(got).unwrap_or(0),
+        })),
     }
-    Ok(expected)
 }
 
 fn eval_err(e: crate::nlp::EvalError) -> Guarded {
     Guarded::Eval(e.0)
+}
+
+impl<P: Nlp + ?Sized> Context<'_, P> {
+    /// Pass Ipopt's `new_x` flag on to the problem before an evaluation at `x`.
+    fn at_point(&mut self, new_x: sys::CNLP_Bool, x: &[f64]) -> Result<(), Guarded> {
+        if new_x != 0 || !self.announced {
+            self.announced = false;
+            self.nlp.new_x(x).map_err(eval_err)?;
+            self.announced = true;
+        }
+        Ok(())
+    }
 }
 
 /// A slice over `len` values at `p`; empty when `len == 0` (C may pass null then).
@@ -151,10 +209,10 @@ unsafe extern "C" fn sizes<P: Nlp + ?Sized>(
     // SAFETY: see `ctx`; the out-pointers are valid per the cnlp API.
     unsafe {
         let c = ctx::<P>(user_data);
-        *n = c.n as i32;
-        *m = c.m as i32;
-        *nnz_jac = c.jac.nnz() as i32;
-        *nnz_hess = c.hess.as_ref().map_or(0, |h| h.nnz()) as i32;
+        *n = c.n_c;
+        *m = c.m_c;
+        *nnz_jac = c.jac.nnz;
+        *nnz_hess = c.hess.as_ref().map_or(0, |h| h.nnz);
     }
     1
 }
@@ -173,7 +231,7 @@ unsafe extern "C" fn init<P: Nlp + ?Sized>(
 ) -> sys::CNLP_Bool {
     // SAFETY: see `ctx`.
     let c = unsafe { ctx::<P>(user_data) };
-    if n as usize != c.n || m as usize != c.m {
+    if n != c.n_c || m != c.m_c {
         return 0;
     }
     let (nn, mm) = (c.n, c.m);
@@ -224,7 +282,7 @@ unsafe extern "C" fn bounds<P: Nlp + ?Sized>(
 ) -> sys::CNLP_Bool {
     // SAFETY: see `ctx`.
     let c = unsafe { ctx::<P>(user_data) };
-    if n as usize != c.n || m as usize != c.m {
+    if n != c.n_c || m != c.m_c {
         return 0;
     }
     let clip = |v: f64| v.clamp(-IPOPT_INF, IPOPT_INF);
@@ -249,7 +307,7 @@ unsafe extern "C" fn bounds<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_f<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    _new_x: sys::CNLP_Bool,
+    new_x: sys::CNLP_Bool,
     obj: *mut sys::CNLP_Number,
     user_data: sys::CNLP_UserDataPtr,
 ) -> sys::CNLP_Bool {
@@ -259,6 +317,7 @@ unsafe extern "C" fn eval_f<P: Nlp + ?Sized>(
         let n = length("objective", c.n, n)?;
         // SAFETY: x has n entries; obj is a valid out-pointer.
         let x = unsafe { slice(x, n) };
+        c.at_point(new_x, x)?;
         c.counts.objective += 1;
         let f = c.nlp.objective(x).map_err(eval_err)?;
         finite("objective", &[f])?;
@@ -270,7 +329,7 @@ unsafe extern "C" fn eval_f<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_grad_f<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    _new_x: sys::CNLP_Bool,
+    new_x: sys::CNLP_Bool,
     grad: *mut sys::CNLP_Number,
     user_data: sys::CNLP_UserDataPtr,
 ) -> sys::CNLP_Bool {
@@ -280,6 +339,7 @@ unsafe extern "C" fn eval_grad_f<P: Nlp + ?Sized>(
         let n = length("gradient", c.n, n)?;
         // SAFETY: x and grad have n entries.
         let (x, grad) = unsafe { (slice(x, n), slice_mut(grad, n)) };
+        c.at_point(new_x, x)?;
         c.counts.gradient += 1;
         c.nlp.gradient(x, grad).map_err(eval_err)?;
         finite("gradient", grad)
@@ -289,7 +349,7 @@ unsafe extern "C" fn eval_grad_f<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_g<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    _new_x: sys::CNLP_Bool,
+    new_x: sys::CNLP_Bool,
     m: sys::CNLP_Index,
     g: *mut sys::CNLP_Number,
     user_data: sys::CNLP_UserDataPtr,
@@ -301,29 +361,28 @@ unsafe extern "C" fn eval_g<P: Nlp + ?Sized>(
         let m = length("constraints", c.m, m)?;
         // SAFETY: x has n entries, g has m entries.
         let (x, g) = unsafe { (slice(x, n), slice_mut(g, m)) };
+        c.at_point(new_x, x)?;
         c.counts.constraints += 1;
         c.nlp.constraints(x, g).map_err(eval_err)?;
         finite("constraints", g)
     })
 }
 
-/// Write a validated pattern into Ipopt's structure arrays.
+/// Write a converted pattern into Ipopt's structure arrays.
 ///
 /// # Safety
-/// `rows` and `cols` must point to `p.nnz()` writable entries.
-unsafe fn write_structure(p: &Pattern, rows: *mut sys::CNLP_Index, cols: *mut sys::CNLP_Index) {
+/// `rows` and `cols` must point to `p.len()` writable entries.
+unsafe fn write_structure(p: &IndexPattern, rows: *mut Index, cols: *mut Index) {
     // SAFETY: guaranteed by the caller.
-    let (r, c) = unsafe { (slice_mut(rows, p.nnz()), slice_mut(cols, p.nnz())) };
-    for k in 0..p.nnz() {
-        r[k] = p.rows[k] as i32;
-        c[k] = p.cols[k] as i32;
-    }
+    let (r, c) = unsafe { (slice_mut(rows, p.len()), slice_mut(cols, p.len())) };
+    r.copy_from_slice(&p.rows);
+    c.copy_from_slice(&p.cols);
 }
 
 unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    _new_x: sys::CNLP_Bool,
+    new_x: sys::CNLP_Bool,
     _m: sys::CNLP_Index,
     nele: sys::CNLP_Index,
     rows: *mut sys::CNLP_Index,
@@ -334,7 +393,7 @@ unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
     // SAFETY: see `ctx`.
     let c = unsafe { ctx::<P>(user_data) };
     c.guard("jacobian", |c| {
-        let nnz = length("jacobian", c.jac.nnz(), nele)?;
+        let nnz = length("jacobian", c.jac.len(), nele)?;
         if values.is_null() {
             // SAFETY: structure request; rows/cols have nele == nnz entries.
             unsafe { write_structure(&c.jac, rows, cols) };
@@ -343,6 +402,7 @@ unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
         let n = length("jacobian", c.n, n)?;
         // SAFETY: x has n entries, values has nnz entries.
         let (x, v) = unsafe { (slice(x, n), slice_mut(values, nnz)) };
+        c.at_point(new_x, x)?;
         c.counts.jacobian += 1;
         c.nlp.jacobian_values(x, v).map_err(eval_err)?;
         finite("jacobian", v)
@@ -352,7 +412,7 @@ unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_h<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    _new_x: sys::CNLP_Bool,
+    new_x: sys::CNLP_Bool,
     obj_factor: sys::CNLP_Number,
     m: sys::CNLP_Index,
     lambda: *const sys::CNLP_Number,
@@ -371,7 +431,7 @@ unsafe extern "C" fn eval_h<P: Nlp + ?Sized>(
                 "Ipopt asked for a Hessian the problem does not provide".into(),
             )));
         };
-        let nnz = length("hessian", hess.nnz(), nele)?;
+        let nnz = length("hessian", hess.len(), nele)?;
         if values.is_null() {
             // SAFETY: structure request; rows/cols have nele == nnz entries.
             unsafe { write_structure(hess, rows, cols) };
@@ -381,6 +441,7 @@ unsafe extern "C" fn eval_h<P: Nlp + ?Sized>(
         let m = length("hessian", c.m, m)?;
         // SAFETY: x has n entries, lambda m, values nnz.
         let (x, lambda, v) = unsafe { (slice(x, n), slice(lambda, m), slice_mut(values, nnz)) };
+        c.at_point(new_x, x)?;
         c.counts.hessian += 1;
         c.nlp
             .hessian_values(x, obj_factor, lambda, v)
@@ -405,7 +466,7 @@ unsafe extern "C" fn intermediate<P: Nlp + ?Sized>(
 ) -> sys::CNLP_Bool {
     // SAFETY: see `ctx`.
     let c = unsafe { ctx::<P>(user_data) };
-    c.iterations = iter.max(0) as usize;
+    c.iterations = usize::try_from(iter).unwrap_or(0);
     if c.fatal.is_some() {
         return 0;
     }

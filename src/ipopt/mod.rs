@@ -4,18 +4,27 @@
 //! With the problem's exact Hessian when it has one, otherwise with Ipopt's limited-memory
 //! quasi-Newton approximation (`hessian_approximation = limited-memory`).
 //!
-//! Safety and robustness (see [`ffi`]): user callbacks run inside `catch_unwind`; a panic or a
+//! Safety and robustness (see the `ffi` module): user callbacks run inside `catch_unwind`; a panic or a
 //! NaN/∞ value stops the solve and comes back as [`Error::CallbackPanic`] /
 //! [`Error::NonFinite`] naming the callback; an [`crate::nlp::EvalError`] makes Ipopt back
 //! off. Sparsity patterns and dimensions are checked before any C call.
 //!
+//! Ipopt's `new_x` flag is passed on to [`Nlp::new_x`]. Options are checked in Rust before
+//! any C call ([`IpoptOptions::validate`]; [`IpoptOptions::builder`] builds checked options),
+//! and every size and index is converted to Ipopt's 32-bit index with a check.
+//!
 //! MUMPS in 3.11.9 is not thread-safe: a process-wide lock serializes all Ipopt solves, so
 //! calling `solve` from several threads is safe (but not parallel). Parallelize inside
-//! evaluations instead.
+//! evaluations instead. A solve started from inside a callback of a running solve on the same
+//! thread returns [`Error::ReentrantIpopt`] instead of deadlocking on that lock. (A callback
+//! that starts a solve on *another* thread and waits for it still deadlocks: the lock cannot
+//! tell that thread from an independent caller.)
 
+#[allow(unsafe_code)]
 mod ffi;
 
-use std::sync::Mutex;
+use std::cell::Cell;
+use std::sync::{Mutex, MutexGuard};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -27,6 +36,36 @@ pub use ffi::OptionValue;
 
 /// Serializes Ipopt solves (MUMPS 3.11.9 keeps global state).
 static IPOPT_LOCK: Mutex<()> = Mutex::new(());
+
+thread_local! {
+    /// This thread is inside an Ipopt solve (holds [`IPOPT_LOCK`]).
+    static IN_SOLVE: Cell<bool> = const { Cell::new(false) };
+}
+
+/// The right to run Ipopt: the process-wide lock plus this thread's in-solve mark, both
+/// released on drop (also when a callback panics).
+struct SolveLock {
+    _lock: MutexGuard<'static, ()>,
+}
+
+impl SolveLock {
+    /// Take the lock, or [`Error::ReentrantIpopt`] if this thread already holds it (a callback
+    /// of a running solve): locking again would deadlock.
+    fn acquire() -> Result<SolveLock, Error> {
+        if IN_SOLVE.with(Cell::get) {
+            return Err(Error::ReentrantIpopt);
+        }
+        let lock = IPOPT_LOCK.lock().unwrap_or_else(|p| p.into_inner());
+        IN_SOLVE.with(|f| f.set(true));
+        Ok(SolveLock { _lock: lock })
+    }
+}
+
+impl Drop for SolveLock {
+    fn drop(&mut self) {
+        IN_SOLVE.with(|f| f.set(false));
+    }
+}
 
 /// Which Hessian Ipopt uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -40,24 +79,38 @@ pub enum HessianMode {
 }
 
 /// Typed common Ipopt options, plus pass-through `key=value` options.
+///
+/// Build checked options with [`IpoptOptions::builder`]; [`IpoptSolver`] checks them again
+/// ([`IpoptOptions::validate`]) before every solve, since the fields are public.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct IpoptOptions {
-    /// Desired relative convergence tolerance (`tol`). Default 1e-8.
+    /// Desired relative convergence tolerance (`tol`, dimensionless, > 0). Default 1e-8.
     pub tol: f64,
-    /// "Acceptable" tolerance (`acceptable_tol`). Default 1e-6.
+    /// "Acceptable" tolerance (`acceptable_tol`, dimensionless, > 0). Default 1e-6.
     pub acceptable_tol: f64,
-    /// Maximum number of iterations (`max_iter`). Default 3000.
+    /// Maximum number of iterations (`max_iter`, at most `i32::MAX`). Default 3000.
     pub max_iter: usize,
-    /// Maximum CPU time in seconds (`max_cpu_time`). Default: none.
+    /// Maximum CPU time in seconds (`max_cpu_time`, > 0). Default: none.
     pub max_cpu_time: Option<f64>,
     /// Exact or limited-memory Hessian.
     pub hessian: HessianMode,
     /// Ipopt's console output level 0..=12 (`print_level`); 0 (silent) by default.
     pub print_level: i32,
     /// Further options as `(name, value)`; values are tried as integer, number, then string.
+    /// Names are Ipopt option names (letters, digits, `_`), not the typed fields above.
     pub extra: Vec<(String, String)>,
 }
+
+/// Ipopt options that have a typed field in [`IpoptOptions`].
+const TYPED: &[&str] = &[
+    "tol",
+    "acceptable_tol",
+    "max_iter",
+    "max_cpu_time",
+    "hessian_approximation",
+    "print_level",
+];
 
 impl Default for IpoptOptions {
     fn default() -> Self {
@@ -75,8 +128,73 @@ impl Default for IpoptOptions {
 
 impl IpoptOptions {
     /// Parse `key=value` and add it to the pass-through options (typed fields are set
-    /// directly for `tol`, `max_iter`, `print_level` and `hessian_approximation`).
+    /// directly for `tol`, `acceptable_tol`, `max_iter`, `max_cpu_time`, `print_level` and
+    /// `hessian_approximation`). A rejected value leaves the options unchanged.
     pub fn set(&mut self, key_value: &str) -> Result<(), Error> {
+        let mut next = self.clone();
+        next.set_unchecked(key_value)?;
+        next.validate()?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Check every option: positive finite tolerances and time limit, `max_iter` within
+    /// Ipopt's integer range, `print_level` in 0..=12, pass-through names well formed and
+    /// not shadowing a typed field, no NUL bytes. Names Ipopt itself does not know are found
+    /// only when a solve hands them over.
+    pub fn validate(&self) -> Result<(), Error> {
+        let invalid = |name: &str, reason: String| {
+            Err(Error::InvalidOption {
+                name: name.into(),
+                reason,
+            })
+        };
+        for (name, v) in [("tol", self.tol), ("acceptable_tol", self.acceptable_tol)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return invalid(name, format!("must be a positive number (got {v})"));
+            }
+        }
+        if let Some(t) = self.max_cpu_time {
+            if !(t > 0.0 && t.is_finite()) {
+                return invalid(
+                    "max_cpu_time",
+                    format!("must be a positive number of seconds (got {t})"),
+                );
+            }
+        }
+        if i32::try_from(self.max_iter).is_err() {
+            return invalid(
+                "max_iter",
+                format!("must be at most {} (got {})", i32::MAX, self.max_iter),
+            );
+        }
+        if !(0..=12).contains(&self.print_level) {
+            return invalid(
+                "print_level",
+                format!("must be in 0..=12 (got {})", self.print_level),
+            );
+        }
+        for (name, value) in &self.extra {
+            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                return invalid(
+                    name,
+                    "an Ipopt option name has only letters, digits and `_`".into(),
+                );
+            }
+            if TYPED.contains(&name.as_str()) {
+                return invalid(
+                    name,
+                    "has a typed field in IpoptOptions; set that instead".into(),
+                );
+            }
+            if value.is_empty() || value.contains('\0') {
+                return invalid(name, format!("empty value or NUL byte in `{value}`"));
+            }
+        }
+        Ok(())
+    }
+
+    fn set_unchecked(&mut self, key_value: &str) -> Result<(), Error> {
         let (k, v) = key_value
             .split_once('=')
             .ok_or_else(|| Error::InvalidOption {
@@ -139,21 +257,29 @@ impl IpoptSolver {
         callback: Option<IterCallback<'a>>,
     ) -> Result<Solution, Error> {
         let start = Instant::now();
+        self.options.validate()?;
         let (n, m) = (nlp.num_variables(), nlp.num_constraints());
-        if n > i32::MAX as usize || m > i32::MAX as usize {
-            return Err(Error::InvalidProblem("too many variables for Ipopt".into()));
-        }
+        let (n_c, m_c) = (
+            ffi::c_index("number of variables", n)?,
+            ffi::c_index("number of constraints", m)?,
+        );
+        let max_iter = ffi::c_index("max_iter", self.options.max_iter)?;
         let use_hessian = self.options.hessian == HessianMode::Exact;
         let CheckedProblem {
             bounds,
-            jacobian: jac,
-            hessian: hess,
+            jacobian,
+            hessian,
             x0,
         } = check_problem(nlp, use_hessian, warm)?;
+        let jac = ffi::IndexPattern::new("Jacobian", &jacobian)?;
+        let hess = match &hessian {
+            Some(h) => Some(ffi::IndexPattern::new("Hessian", h)?),
+            None => None,
+        };
         let has_multipliers = warm.is_some_and(|w| w.constraint_multipliers.is_some());
         let exact_hessian = hess.is_some();
 
-        let _guard = IPOPT_LOCK.lock().unwrap_or_else(|p| p.into_inner());
+        let lock = SolveLock::acquire()?;
         let mut handle = ffi::Handle::new::<P>()?;
         let mut options: Vec<(String, OptionValue)> = vec![
             ("sb".into(), OptionValue::Str("yes".into())),
@@ -166,10 +292,7 @@ impl IpoptSolver {
                 "acceptable_tol".into(),
                 OptionValue::Num(self.options.acceptable_tol),
             ),
-            (
-                "max_iter".into(),
-                OptionValue::Int(self.options.max_iter.min(i32::MAX as usize) as i32),
-            ),
+            ("max_iter".into(), OptionValue::Int(max_iter)),
         ];
         if let Some(t) = self.options.max_cpu_time {
             options.push(("max_cpu_time".into(), OptionValue::Num(t)));
@@ -202,11 +325,14 @@ impl IpoptSolver {
             nlp,
             n,
             m,
+            n_c,
+            m_c,
             bounds,
             x0,
             warm,
             jac,
             hess,
+            announced: false,
             counts: EvalCounts::default(),
             fatal: None,
             last_eval_error: None,
@@ -216,7 +342,7 @@ impl IpoptSolver {
         };
         let raw = handle.solve(&mut ctx);
         drop(handle);
-        drop(_guard);
+        drop(lock);
         if let Some(e) = ctx.fatal.take() {
             return Err(e);
         }

@@ -8,7 +8,7 @@
 //!
 //! Operators keep the *file* numbering `o0..o82` of "Writing .nl files" (D. M. Gay), which
 //! differs from ASL's internal numbering above 58. Semantics (value and derivative of each
-//! operator) are implemented in [`Op::eval`] and [`super::tape`].
+//! operator) are implemented in [`Op::eval2`] and [`super::tape`].
 
 /// Index of a node in the [`Arena`].
 pub type ExprId = u32;

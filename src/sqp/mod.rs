@@ -17,7 +17,7 @@
 //! provides second derivatives and [`SqpOptions::hessian`] is `Exact`, otherwise the damped
 //! BFGS matrix of module [`bfgs`]. The QP multipliers become the new `λ` (full step in the
 //! multipliers). The step length `α` comes from a backtracking line search on the l1 merit
-//! function `φ_ν = f + ν·v(x)` with a second-order correction (module [`merit`]).
+//! function `φ_ν = f + ν·v(x)` with a second-order correction (module [`mod@merit`]).
 //!
 //! **Elastic mode.** When the linearized constraints are inconsistent (the QP is infeasible)
 //! the step solves instead the always-feasible elastic QP
@@ -214,7 +214,7 @@ impl SqpOptions {
         Ok(())
     }
 
-    fn validate(&self) -> Result<(), Error> {
+    pub(crate) fn validate(&self) -> Result<(), Error> {
         let positive = [
             ("tol", self.tol),
             ("constr_viol_tol", self.constr_viol_tol),
