@@ -1,5 +1,6 @@
-# The two set-up commands of the README: `make run` (main job) and `make test` (all tests).
-# Both install missing Debian packages first (scripts/deps.sh).
+# The two set-up commands of the README: `make run` (main job) and `make test` (fmt, clippy,
+# doc and all tests; `.ci/run` is `make test`). Both install missing Debian packages first
+# (scripts/deps.sh).
 
 OUT ?= out/robot-arm
 
@@ -14,7 +15,14 @@ run: build
 	./target/release/dmoc ocp
 	./target/release/dmoc pareto --out $(OUT)
 
+# Style, lints, docs, then every test (the full .nl corpus too when it is present).
 test: deps
+	cargo fmt --all --check
+	@echo "make test: cargo fmt --check passed"
+	cargo clippy --all-targets --release -- -D warnings
+	@echo "make test: cargo clippy (warnings denied) passed"
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
+	@echo "make test: cargo doc (warnings denied) passed"
 	cargo test --release
 	bash scripts/pyomo_e2e.sh
 	@bash scripts/corpus_note.sh

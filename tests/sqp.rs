@@ -14,8 +14,8 @@ fn sqp(hessian: SqpHessian) -> SqpSolver {
 }
 
 /// SQP reaches the published optimum (relative 1e-5) on the built-in set, with the exact
-/// Hessian and with damped BFGS. The issue asks for ≥ 90 %; today every problem passes, so
-/// the test pins that and names any miss.
+/// Hessian and with damped BFGS. Every problem passes, so the test pins that and names any
+/// miss.
 #[test]
 fn hs_set_reaches_published_optima() {
     for mode in [SqpHessian::Exact, SqpHessian::Bfgs] {

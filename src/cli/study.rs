@@ -25,8 +25,8 @@ use dmoc::vi::VariationalIntegrator;
 pub struct Args {
     /// Problem file (default: the built-in robot arm); its `[uncertainty]` is the reference.
     file: Option<PathBuf>,
-    /// Markdown table to write.
-    #[arg(long, default_value = "bench/results/sample_rules.md")]
+    /// Markdown table to write (the committed one is `bench/results/sample_rules.md`).
+    #[arg(long, default_value = "out/sample_rules.md")]
     out: PathBuf,
     /// Pareto points per front (default: the file's).
     #[arg(long)]
@@ -323,7 +323,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     writeln!(md, "# Sample rules: accuracy and cost\n")?;
     writeln!(
         md,
-        "Made by `cargo run --release -- study{}{}{}{}` on {} ({} cores available to rayon).\n",
+        "Made by `dmoc study{}{}{}{} --out {}` on {} ({} cores available to rayon).\n",
         a.file
             .as_ref()
             .map_or(String::new(), |f| format!(" {}", f.display())),
@@ -331,6 +331,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         if a.quick { " --quick" } else { "" },
         a.reference_gauss
             .map_or(String::new(), |n| format!(" --reference-gauss {n}")),
+        a.out.display(),
         pf.name,
         rayon::current_num_threads()
     )?;
