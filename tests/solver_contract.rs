@@ -6,30 +6,43 @@
 use std::sync::mpsc;
 use std::time::Duration;
 
+use dmoc::hs;
 use dmoc::ipopt::{IpoptOptions, IpoptSolver};
-use dmoc::nlp::{EvalError, EvalResult, Nlp, Pattern, Status};
+use dmoc::nlp::{DenseProblem, EvalError, EvalResult, Nlp, Pattern, Status};
 use dmoc::solver::{self, Solver, SolverKind, SolverSettings};
 use dmoc::sqp::SqpOptions;
 use dmoc::Error;
 
-/// HS071 that does its work in `new_x` (as a simulation-based problem would) and answers
-/// every evaluation from that cache: an evaluation at a point that was not announced by
-/// `new_x` is an error, so a solver that drops `new_x` cannot solve it.
-#[derive(Default)]
+/// HS071 (the built-in one) that evaluates `f` and `g` in `new_x`, as a simulation-based
+/// problem would, and answers from that cache: an evaluation at a point `new_x` did not
+/// announce is an error, so a solver that drops `new_x` cannot solve it.
 struct Cached {
+    inner: DenseProblem,
     /// Point of the last `new_x` and `(f, g)` computed there.
-    at: Option<(Vec<f64>, f64, [f64; 2])>,
+    at: Option<(Vec<f64>, f64, Vec<f64>)>,
     new_x_calls: usize,
     evaluations: usize,
     /// Evaluations at a point `new_x` did not announce.
     unannounced: usize,
 }
 
+impl Default for Cached {
+    fn default() -> Self {
+        Cached {
+            inner: hs::by_name("hs071").unwrap(),
+            at: None,
+            new_x_calls: 0,
+            evaluations: 0,
+            unannounced: 0,
+        }
+    }
+}
+
 impl Cached {
-    fn cached(&mut self, x: &[f64]) -> EvalResult<(f64, [f64; 2])> {
+    fn announced(&mut self, x: &[f64]) -> EvalResult<(f64, &[f64])> {
         self.evaluations += 1;
         match &self.at {
-            Some((p, f, g)) if p.as_slice() == x => Ok((*f, *g)),
+            Some((p, f, g)) if p.as_slice() == x => Ok((*f, g)),
             _ => {
                 self.unannounced += 1;
                 Err(EvalError(
@@ -42,59 +55,58 @@ impl Cached {
 
 impl Nlp for Cached {
     fn num_variables(&self) -> usize {
-        4
+        self.inner.num_variables()
     }
     fn num_constraints(&self) -> usize {
-        2
+        self.inner.num_constraints()
     }
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
-        lower.fill(1.0);
-        upper.fill(5.0);
+        self.inner.variable_bounds(lower, upper)
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
-        lower.copy_from_slice(&[25.0, 40.0]);
-        upper.copy_from_slice(&[f64::INFINITY, 40.0]);
+        self.inner.constraint_bounds(lower, upper)
     }
     fn initial_point(&self, x: &mut [f64]) {
-        x.copy_from_slice(&[1.0, 5.0, 5.0, 1.0]);
+        self.inner.initial_point(x)
     }
     fn new_x(&mut self, x: &[f64]) -> EvalResult {
         self.new_x_calls += 1;
-        let f = x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2];
-        let g = [x[0] * x[1] * x[2] * x[3], x.iter().map(|v| v * v).sum()];
+        let f = self.inner.objective(x)?;
+        let mut g = vec![0.0; self.inner.num_constraints()];
+        self.inner.constraints(x, &mut g)?;
         self.at = Some((x.to_vec(), f, g));
         Ok(())
     }
     fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
-        Ok(self.cached(x)?.0)
+        Ok(self.announced(x)?.0)
     }
-    fn gradient(&mut self, x: &[f64], g: &mut [f64]) -> EvalResult {
-        self.cached(x)?;
-        g[0] = x[0] * x[3] + x[3] * (x[0] + x[1] + x[2]);
-        g[1] = x[0] * x[3];
-        g[2] = x[0] * x[3] + 1.0;
-        g[3] = x[0] * (x[0] + x[1] + x[2]);
-        Ok(())
+    fn gradient(&mut self, x: &[f64], grad: &mut [f64]) -> EvalResult {
+        self.announced(x)?;
+        self.inner.gradient(x, grad)
     }
     fn constraints(&mut self, x: &[f64], g: &mut [f64]) -> EvalResult {
-        g.copy_from_slice(&self.cached(x)?.1);
+        g.copy_from_slice(self.announced(x)?.1);
         Ok(())
     }
     fn jacobian_structure(&self) -> Pattern {
-        Pattern::dense(2, 4)
+        self.inner.jacobian_structure()
     }
-    fn jacobian_values(&mut self, x: &[f64], v: &mut [f64]) -> EvalResult {
-        self.cached(x)?;
-        v[..4].copy_from_slice(&[
-            x[1] * x[2] * x[3],
-            x[0] * x[2] * x[3],
-            x[0] * x[1] * x[3],
-            x[0] * x[1] * x[2],
-        ]);
-        for (k, xi) in x.iter().enumerate() {
-            v[4 + k] = 2.0 * xi;
-        }
-        Ok(())
+    fn jacobian_values(&mut self, x: &[f64], values: &mut [f64]) -> EvalResult {
+        self.announced(x)?;
+        self.inner.jacobian_values(x, values)
+    }
+    fn hessian_structure(&self) -> Option<Pattern> {
+        self.inner.hessian_structure()
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        obj_factor: f64,
+        lambda: &[f64],
+        values: &mut [f64],
+    ) -> EvalResult {
+        self.announced(x)?;
+        self.inner.hessian_values(x, obj_factor, lambda, values)
     }
 }
 
@@ -142,11 +154,7 @@ fn solver_solve_and_the_derivative_checker_keep_the_new_x_contract() {
         assert_eq!((p.unannounced, sol.status), (0, Status::Optimal), "{kind}");
     }
     let mut p = Cached::default();
-    let opts = dmoc::nlp::CheckOptions {
-        hessian: false,
-        ..Default::default()
-    };
-    let r = dmoc::nlp::check_derivatives(&mut p, None, &opts).unwrap();
+    let r = dmoc::nlp::check_derivatives(&mut p, None, &Default::default()).unwrap();
     assert_eq!(p.unannounced, 0);
     assert!(r.passed(), "{r}");
 }
