@@ -2,14 +2,14 @@
 //!
 //! Solves the NLP of [`crate::nlp`] (`min f(x)` s.t. `g_L ≤ g(x) ≤ g_U`, `x_L ≤ x ≤ x_U`).
 //!
-//! **Two paths, one driver.** The iteration below ([`driver`]) runs on one of two linear
+//! **Two paths, one driver.** The iteration below (`driver.rs`) runs on one of two linear
 //! algebra back ends, chosen automatically ([`SqpOptions::linear_algebra`] = `auto`) and
 //! named in the solution's message (`… [dense path]` / `… [sparse path]`):
-//! - *dense* ([`dense`]): `n × n` Hessian and `n × m` Jacobian, the Goldfarb–Idnani QP
+//! - *dense* (`dense.rs`): `n × n` Hessian and `n × m` Jacobian, the Goldfarb–Idnani QP
 //!   warm-started from the previous working set; for small problems
 //!   (`n ≤` [`SqpOptions::max_dense_variables`], `m ≤` [`SqpOptions::max_dense_constraints`])
 //!   and for damped BFGS (a dense matrix);
-//! - *sparse* ([`sparse`]): the exact Hessian and the Jacobian in triplet form, every QP
+//! - *sparse* (`sparse.rs`): the exact Hessian and the Jacobian in triplet form, every QP
 //!   solved by a primal-dual interior-point method ([`ipqp`]) on the sparse KKT matrix,
 //!   factored by faer's sparse LDLᵀ with an inertia check ([`kkt`]).
 //!
@@ -29,7 +29,7 @@
 //! warm-started from the previous active set. `H` is the exact `∇²ₓₓL(x, λ) = ∇²f +
 //! Σλᵢ∇²gᵢ` shifted by `τI` until it is positive definite (module [`hessian`]) when the problem
 //! provides second derivatives and [`SqpOptions::hessian`] is `Exact` (dense path; the
-//! sparse path convexifies by the inertia of the KKT matrix instead, module [`sparse`]),
+//! sparse path convexifies by the inertia of the KKT matrix instead, module `sparse.rs`),
 //! otherwise the damped BFGS matrix of module [`bfgs`]. The QP multipliers become the new `λ` (full step in the
 //! multipliers). The step length `α` comes from a backtracking line search on the l1 merit
 //! function `φ_ν = f + ν·v(x)` with a second-order correction (module [`mod@merit`]).
@@ -48,7 +48,7 @@
 //! a violated point where the linearization admits no reduction of `v`
 //! (`v − v_lin ≤ 1e-9·max(1, v)`) and the step is negligible (`‖d‖_∞ ≤ 1e-8(1 + ‖x‖_∞)`, or
 //! this persists for 5 iterations), or where the line search makes no progress, is a
-//! stationary point of the infeasibility: the solve ends with [`Status::Infeasible`].
+//! stationary point of the infeasibility: the solve ends with [`Status::Infeasible`](crate::nlp::Status::Infeasible).
 //!
 //! **Termination** (scaled as in Ipopt, `s_max = 100`): with the QP multipliers `(λ, z_L,
 //! z_U)` at the current `x`,
@@ -59,14 +59,14 @@
 //!     complementarity: max |multiplier · distance to its bound| / s_c  ≤ compl_tol
 //!     s_d = max(s_max, (‖λ‖₁ + ‖z‖₁)/(m + 2n)) / s_max,  s_c = max(s_max, ‖z‖₁/2n) / s_max
 //! ```
-//! → [`Status::Optimal`]; the same with [`SqpOptions::acceptable_tol`] for all three →
-//! [`Status::Acceptable`] when the line search or the QP fails. Limits on iterations,
-//! objective evaluations and wall time end with [`Status::MaxIterations`].
+//! → [`Status::Optimal`](crate::nlp::Status::Optimal); the same with [`SqpOptions::acceptable_tol`] for all three →
+//! [`Status::Acceptable`](crate::nlp::Status::Acceptable) when the line search or the QP fails. Limits on iterations,
+//! objective evaluations and wall time end with [`Status::MaxIterations`](crate::nlp::Status::MaxIterations).
 //!
 //! **Robustness** (as in the Ipopt driver): problem data are validated first; a callback
 //! panic or a NaN/∞ output is an [`Error`] naming the callback ([`Error::CallbackPanic`],
 //! [`Error::NonFinite`]); an [`crate::nlp::EvalError`] shortens the line-search step, or ends
-//! the solve with [`Status::EvaluationError`] if the point where it happens cannot be
+//! the solve with [`Status::EvaluationError`](crate::nlp::Status::EvaluationError) if the point where it happens cannot be
 //! avoided. All matrices and vectors are allocated once per solve; the QP solvers check the
 //! wall-time limit too.
 
