@@ -40,7 +40,8 @@ pub struct Args {
     /// Continue the run saved in DIR/front.json (writes back to DIR).
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
-    /// Solver option `key=value` (repeatable).
+    /// Solver option `key=value` (repeatable); `tol=X` is also the tolerance of the
+    /// reference-point solves (the file's `[pareto] tol`).
     #[arg(long = "option", short = 'o')]
     options: Vec<String>,
     /// Do not write the figures (SVG) after the run.
@@ -72,6 +73,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         settings.set(kind, o)?;
     }
     let mut pareto = pf.pareto.clone().unwrap_or_default();
+    // The reference-point solves run at `[pareto] tol` (it replaces the solver's own `tol`):
+    // an explicit `-o tol=X` is meant for them too.
+    if let Some(t) = a.options.iter().rev().find_map(|o| {
+        let (k, v) = o.split_once('=')?;
+        (k.trim() == "tol").then(|| v.trim().parse::<f64>().ok())?
+    }) {
+        pareto.tol = t;
+    }
     if let Some(n) = a.points {
         pareto.points = n;
     }
