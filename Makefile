@@ -21,7 +21,7 @@ test: deps
 	@echo "make test: cargo fmt --check passed"
 	cargo clippy --all-targets --release -- -D warnings
 	@echo "make test: cargo clippy (warnings denied) passed"
-	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
+	RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps
 	@echo "make test: cargo doc (warnings denied) passed"
 	cargo test --release
 	bash scripts/pyomo_e2e.sh
