@@ -56,33 +56,77 @@ fn quiet_broken_pipe() {
     }));
 }
 
+/// The error and its causes on one line, each cause once: a cause whose text the message
+/// already contains (an `Io` error prints its OS error itself) is not repeated.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if text.contains(&c) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&c);
+    }
+    text
+}
+
 fn main() -> std::process::ExitCode {
     quiet_broken_pipe();
+    // SIGINT / SIGTERM: the long runs (pareto, chance, solve, the AMPL protocol) stop cleanly
+    // on a flag; every other subcommand exits at once, all with status 128 + signal.
+    let cooperative = |s: anyhow::Result<cli::signals::Signals>| {
+        s.unwrap_or_else(|e| {
+            eprintln!("error: cannot install the signal handlers: {e}");
+            std::process::exit(2)
+        })
+    };
     // The AMPL solver protocol (`dmoc STUB -AMPL`) is not a clap subcommand.
     let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     if cli::ampl::wants_ampl(&args) {
-        return cli::ampl::run(&args);
+        let signals = cooperative(cli::signals::Signals::cooperative());
+        return cli::ampl::run(&args, &signals);
     }
     if cli::ampl::wants_version(&args) {
         return cli::ampl::print_version();
     }
     let cli = Cli::parse();
+    let long = matches!(
+        cli.command,
+        Command::Pareto(_) | Command::Chance(_) | Command::Solve(_)
+    );
+    let signals = if long {
+        Some(cooperative(cli::signals::Signals::cooperative()))
+    } else {
+        if let Err(e) = cli::signals::Signals::immediate() {
+            eprintln!("error: cannot install the signal handlers: {e}");
+            return std::process::ExitCode::from(2);
+        }
+        None
+    };
+    let signals = signals.as_ref();
     let result = match cli.command {
         Command::Hs(a) => cli::hs::run(a),
         Command::Check(a) => cli::check::run(a),
         Command::Ocp(a) => cli::ocp::run(a),
-        Command::Pareto(a) => cli::pareto::run(a),
+        Command::Pareto(a) => cli::pareto::run(a, signals.expect("installed")),
         Command::Compare(a) => cli::compare::run(a),
-        Command::Solve(a) => cli::solve::run(a),
+        Command::Solve(a) => cli::solve::run(a, signals.expect("installed")),
         Command::Bench(a) => cli::bench::run(a),
-        Command::Chance(a) => cli::chance::run(a),
+        Command::Chance(a) => cli::chance::run(a, signals.expect("installed")),
         Command::Study(a) => cli::study::run(a),
     };
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::from(2)
+            eprintln!("error: {}", error_text(&e));
+            // stopped by a signal before anything was saved: still the signal's status
+            match signals.and_then(|s| s.exit_code()) {
+                Some(c) => std::process::ExitCode::from(c),
+                None => std::process::ExitCode::from(2),
+            }
         }
     }
 }

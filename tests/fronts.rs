@@ -9,10 +9,10 @@ use dmoc::mechanics::ConfigurationTask;
 use dmoc::moo::indicators::{dominates, non_dominated};
 use dmoc::moo::scalarize::{Scalarization, ScalarizedProblem};
 use dmoc::moo::{
-    pareto_front_with, samples_of, FrontMethod, FrontState, HessianChoice, Normalization,
+    pareto_front_with, samples_of, FrontMethod, FrontState, HessianChoice, Normalization, Origin,
     SampledObjectives, PAPER_OBJECTIVES,
 };
-use dmoc::nlp::{check_derivatives, CheckOptions, Nlp, Status};
+use dmoc::nlp::{check_derivatives, CheckOptions, Nlp};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 use dmoc::vi::VariationalIntegrator;
@@ -152,13 +152,14 @@ fn cart_pole_ocp_and_fronts_run_from_the_command_line() {
     );
     assert!(tip[2].abs() < 1e-8 && tip[3].abs() < 1e-8, "{tip:?}");
     assert_eq!(v["controls"][0].as_array().unwrap().len(), 1);
-    // The scalarizations are not robust on this problem (see docs/fronts.md): only the
-    // reference-point front is required from the command line.
-    let method = "reference-point";
-    {
+    // Every method, the scalarizations included (they failed here before the guide front
+    // and the quasi-Newton fallback, see docs/fronts.md).
+    for &m in FrontMethod::ALL {
+        let method = m.as_str();
         let dir = tmp_dir(method);
         let out = Command::new(dmoc_bin())
             .args(["pareto", "problems/cart_pole.toml", "--points", "6"])
+            .args(["--nsga2", "20,10", "--no-figures"])
             .args(["--method", method, "--out"])
             .arg(&dir)
             .output()
@@ -171,7 +172,12 @@ fn cart_pole_ocp_and_fronts_run_from_the_command_line() {
         );
         let state: FrontState = dmoc::report::read_front_json(&dir.join("front.json")).unwrap();
         assert_eq!(state.samples, 11);
-        assert!(state.points.len() >= 4, "{method}: {}", state.points.len());
+        assert!(
+            state.points.len() >= 4 && state.points.len() <= 6,
+            "{method}: {} points, failed {:?}",
+            state.points.len(),
+            state.failed.iter().map(|p| &p.note).collect::<Vec<_>>()
+        );
         let q = state.quality.as_ref().expect("quality in front.json");
         assert_eq!(q.method.as_str(), method);
         assert!(q.indicators.hypervolume > 0.0);
@@ -213,10 +219,23 @@ fn every_method_returns_non_dominated_points_and_nbi_agrees_with_the_reference_p
             pts.len(),
             "{m}: dominated points"
         );
-        assert!(s
-            .points
-            .iter()
-            .all(|p| p.status.is_success() || p.status == Status::Optimal));
+        // Only a solver labels a point: gradient methods' points were solved (or stand in
+        // for a failed anchor, saying so), NSGA-II's carry no solver status at all.
+        for p in &s.points {
+            match m {
+                FrontMethod::Nsga2 => {
+                    assert_eq!(p.status, None, "{m}: {p:?}");
+                    assert_eq!(p.origin, Origin::Evolutionary);
+                }
+                _ => {
+                    assert!(p.solved(), "{m}: {:?} {:?}", p.status, p.note);
+                    assert_eq!(p.origin, Origin::Solved, "{m}: {:?}", p.note);
+                }
+            }
+        }
+        for f in &s.failed {
+            assert!(!f.solved() || f.note.is_some(), "{m}: {f:?}");
+        }
         let q = s.quality.as_ref().unwrap();
         assert_eq!(q.method, m);
         assert!(q.evaluations > 0 && q.indicators.hypervolume > 0.0);

@@ -25,7 +25,7 @@ pub fn print_version() -> ExitCode {
     ExitCode::SUCCESS
 }
 
-pub fn run(args: &[std::ffi::OsString]) -> ExitCode {
+pub fn run(args: &[std::ffi::OsString], signals: &super::signals::Signals) -> ExitCode {
     let stub = Path::new(&args[1]);
     // Options: the environment variable, then `key=value` words after `-AMPL` (Pyomo passes
     // both; repeated words are kept once). `subsolver=` is Pyomo's spelling of `solver=`.
@@ -41,10 +41,13 @@ pub fn run(args: &[std::ffi::OsString]) -> ExitCode {
         }
     }
     let options = words.join(" ");
-    match ampl::run(stub, &options) {
+    match ampl::run_with(stub, &options, Some(&signals.flag)) {
         Ok(o) => {
             println!("{}", o.message);
-            ExitCode::SUCCESS
+            match signals.exit_code() {
+                Some(c) => ExitCode::from(c),
+                None => ExitCode::SUCCESS,
+            }
         }
         Err(e) => {
             eprintln!("dmoc: {e}");

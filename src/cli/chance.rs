@@ -4,8 +4,12 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use dmoc::moo::chance_constrained;
+use dmoc::moo::chance::{chance_constrained_with, ChanceCaps};
+use dmoc::moo::RunControl;
 use dmoc::solver::SolverKind;
+
+use super::progress::Progress;
+use super::signals::Signals;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -26,26 +30,51 @@ pub struct Args {
     /// Solver option `key=value` (repeatable).
     #[arg(long = "option", short = 'o')]
     options: Vec<String>,
+    /// Iteration cap of each stage.
+    #[arg(long, default_value_t = ChanceCaps::default().max_iter)]
+    max_iter: usize,
+    /// Wall-time cap of each stage, seconds.
+    #[arg(long, value_parser = super::pareto::parse_seconds, default_value_t = ChanceCaps::default().max_time_s)]
+    solve_time: f64,
+    /// Stop the whole run after SECONDS.
+    #[arg(long, value_name = "SECONDS", value_parser = super::pareto::parse_seconds)]
+    max_time: Option<f64>,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
+    /// No progress lines.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
-pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     let pf = super::ocp::load(&a.file)?;
     let kind = a.solver.unwrap_or(pf.solver.name);
     let mut settings = pf.solver.settings(kind)?;
     for o in &a.options {
         settings.set(kind, o)?;
     }
-    let r = chance_constrained(
+    let caps = ChanceCaps {
+        max_iter: a.max_iter,
+        max_time_s: a.solve_time,
+    };
+    let control = RunControl::new()
+        .with_stop_flag(signals.flag.clone())
+        .with_max_time(a.max_time);
+    let mut progress = Progress::new(a.quiet || a.json);
+    let r = chance_constrained_with(
         &pf,
         kind,
         &settings,
         a.tolerance,
         a.width * a.tolerance,
         a.alpha,
-    )?;
+        caps,
+        &control,
+        &mut progress,
+    );
+    progress.clear();
+    let r = r?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
@@ -58,14 +87,22 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             "  deterministic       J1 {:>9.4}  P~ {:.4}  P {:.4}  E[Y] {:.4e}",
             d[0], d[1], d[2], d[3]
         );
-        for (name, s) in [
-            ("CVaR stage", &r.cvar_stage),
-            ("chance-constrained", &r.probability_stage),
-        ] {
+        let stages = [
+            ("CVaR stage", r.cvar_stage.as_ref()),
+            ("chance-constrained", Some(&r.probability_stage)),
+        ];
+        for (name, s) in stages {
+            let Some(s) = s else {
+                println!("  {name:<19} skipped: the deterministic controls satisfy P~ <= alpha");
+                continue;
+            };
             println!(
                 "  {name:<19} J1 {:>9.4}  P~ {:.4}  P {:.4}  E[Y] {:.4e}  {} ({} iterations, {} sample passes, {:.2} s)",
                 s.j1, s.probability, s.probability_sharp, s.mean_miss, s.status, s.iterations, s.sample_passes, s.time_s
             );
+        }
+        if let Some(why) = &r.infeasible {
+            println!("  {why}");
         }
     }
     Ok(if r.probability_stage.status.is_success() {

@@ -18,6 +18,16 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    // a zero step would divide by zero and blame the derivatives
+    if !(a.step > 0.0 && a.step.is_finite() && a.step < 1.0) {
+        anyhow::bail!(
+            "--step must be a relative step in (0, 1), e.g. 1e-6 (got {})",
+            a.step
+        );
+    }
+    if !(a.tolerance > 0.0 && a.tolerance.is_finite()) {
+        anyhow::bail!("--tolerance must be positive (got {})", a.tolerance);
+    }
     let opts = CheckOptions {
         step: a.step,
         tolerance: a.tolerance,

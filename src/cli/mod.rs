@@ -8,5 +8,7 @@ pub mod compare;
 pub mod hs;
 pub mod ocp;
 pub mod pareto;
+pub mod progress;
+pub mod signals;
 pub mod solve;
 pub mod study;

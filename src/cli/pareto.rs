@@ -1,51 +1,97 @@
-//! `dmoc pareto [FILE.toml] [--solver S] [--points N] [--out DIR] [--resume DIR] [--no-figures]`:
-//! the robot-arm Pareto front under uncertainty (the paper's main result), with its figures
-//! (`dmoc::report::figures`).
+//! `dmoc pareto [FILE.toml] [--method M] [--points N] [--out DIR | --resume DIR] [--force]
+//! [--max-time S] [--quiet] [--no-figures]`: the Pareto front under uncertainty (the paper's
+//! main result by default), with its figures (`dmoc::report::figures`).
+//!
+//! The output folder is locked for the run (`DIR/.dmoc.lock`); a finished or partial front in
+//! it is never overwritten without `--force` (or continued with `--resume DIR`). `front.json`
+//! and `front.csv` are rewritten atomically after every finished point. SIGINT / SIGTERM stop
+//! the run cleanly (exit 130 / 143), `--max-time` too (exit 1); both print how to resume.
 
-use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::fs::File;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use dmoc::moo::{pareto_front_with, FrontMethod, FrontState, HessianChoice, ParetoPoint};
+use anyhow::Context;
+use dmoc::moo::{run_front, FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
 use dmoc::report;
 use dmoc::solver::SolverKind;
+
+use super::progress::Progress;
+use super::signals::Signals;
 
 #[derive(clap::Args)]
 pub struct Args {
     /// Problem file (default: the built-in robot arm).
     file: Option<PathBuf>,
     /// Front method: reference-point (the paper's), weighted-sum, epsilon-constraint, nbi or
-    /// nsga2.
-    #[arg(long, default_value = "reference-point")]
-    method: FrontMethod,
-    /// Region `lo,hi` of the scalarizations, in units of the deterministic J1 (default: the
+    /// nsga2 (default: reference-point, or the method of the run given to --resume).
+    #[arg(long)]
+    method: Option<FrontMethod>,
+    /// Region `LO,HI` of the scalarizations, in units of the deterministic J1 (default: the
     /// file's `[methods] region`, 0.88,1.22).
-    #[arg(long, value_delimiter = ',', num_args = 2)]
-    region: Option<Vec<f64>>,
+    #[arg(long, value_name = "LO,HI", value_parser = parse_pair::<f64>)]
+    region: Option<(f64, f64)>,
     /// NSGA-II population and generations `P,G`.
-    #[arg(long, value_delimiter = ',', num_args = 2)]
-    nsga2: Option<Vec<usize>>,
-    /// Solver for the reference-point problems (default: the file's).
+    #[arg(long, value_name = "P,G", value_parser = parse_pair::<usize>)]
+    nsga2: Option<(usize, usize)>,
+    /// Solver for the inner problems (default: the file's).
     #[arg(long)]
     solver: Option<SolverKind>,
     /// Number of Pareto points (default: the file's, 36).
     #[arg(long)]
     points: Option<usize>,
-    /// Hessian of the reference-point problems: gauss-newton or quasi-newton.
+    /// Hessian of the inner problems: gauss-newton or quasi-newton.
     #[arg(long, value_parser = parse_hessian)]
     hessian: Option<HessianChoice>,
     /// Output directory for front.json, front.csv and the figures.
     #[arg(long, default_value = "out/robot-arm")]
     out: PathBuf,
     /// Continue the run saved in DIR/front.json (writes back to DIR).
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", conflicts_with = "force")]
     resume: Option<PathBuf>,
+    /// Overwrite a front already in the output directory.
+    #[arg(long)]
+    force: bool,
+    /// Stop the whole run after SECONDS (cleanly, with every finished point saved).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    max_time: Option<f64>,
+    /// Iteration cap of every inner solve (default: the file's `[pareto] max_iter`, 3000).
+    #[arg(long)]
+    max_iter: Option<usize>,
+    /// Wall-time cap of every inner solve in seconds (default: `[pareto] max_time_s`, 120).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    solve_time: Option<f64>,
     /// Solver option `key=value` (repeatable).
     #[arg(long = "option", short = 'o')]
     options: Vec<String>,
     /// Do not write the figures (SVG) after the run.
     #[arg(long)]
     no_figures: bool,
+    /// No progress output (the summary and errors only).
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// `A,B` (as `--help` writes it).
+pub fn parse_pair<T: std::str::FromStr>(s: &str) -> Result<(T, T), String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    match parts.as_slice() {
+        [a, b] => match (a.parse(), b.parse()) {
+            (Ok(a), Ok(b)) => Ok((a, b)),
+            _ => Err(format!("expected two numbers A,B (got `{s}`)")),
+        },
+        _ => Err(format!(
+            "expected two values separated by a comma (got `{s}`)"
+        )),
+    }
+}
+
+/// A positive, finite number of seconds.
+pub fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("expected a positive number of seconds (got `{s}`)")),
+    }
 }
 
 fn parse_hessian(s: &str) -> Result<HessianChoice, String> {
@@ -56,13 +102,83 @@ fn parse_hessian(s: &str) -> Result<HessianChoice, String> {
     }
 }
 
-pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+/// Create `dir` and lock it for this process (the lock goes with the process).
+pub fn lock_dir(dir: &Path) -> anyhow::Result<File> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+    let path = dir.join(".dmoc.lock");
+    let f = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+    match f.try_lock() {
+        Ok(()) => Ok(f),
+        Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
+            "another dmoc run is writing into {} (it holds {}); wait for it or choose another \
+             --out",
+            dir.display(),
+            path.display()
+        ),
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("cannot lock {}", path.display()))
+        }
+    }
+}
+
+/// Files of a run in its output directory.
+const OUTPUTS: &[&str] = &[
+    "front.json",
+    "front.csv",
+    report::figures::FIG1,
+    report::figures::FIG2,
+    report::figures::FIG3_FRONT,
+    report::figures::FIG3_TRAJECTORIES,
+    report::figures::FIG4,
+];
+
+pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     let mut pf = super::ocp::load(&a.file)?;
     let out = a.resume.clone().unwrap_or(a.out.clone());
+    let _lock = lock_dir(&out)?;
+    let json = out.join("front.json");
+    let csv = out.join("front.csv");
     let resume = match &a.resume {
-        Some(dir) => Some(report::read_front_json(&dir.join("front.json"))?),
-        None => None,
+        Some(_) => Some(
+            report::read_front_json(&json)
+                .with_context(|| format!("cannot resume from {}", out.display()))?,
+        ),
+        None => {
+            if json.exists() && !a.force {
+                let what = report::read_front_json(&json).map_or_else(
+                    |_| "a front.json".to_string(),
+                    |s| {
+                        format!(
+                            "a {} front of `{}` by {} ({} points)",
+                            if s.complete { "complete" } else { "partial" },
+                            s.problem,
+                            s.method,
+                            s.points.len()
+                        )
+                    },
+                );
+                anyhow::bail!(
+                    "{} already holds {what}; continue it with --resume {}, or overwrite it with \
+                     --force",
+                    out.display(),
+                    out.display()
+                );
+            }
+            for f in OUTPUTS {
+                let p = out.join(f);
+                if p.exists() {
+                    std::fs::remove_file(&p)
+                        .with_context(|| format!("cannot remove {}", p.display()))?;
+                }
+            }
+            None
+        }
     };
+    let method = a
+        .method
+        .or(resume.as_ref().map(|s| s.method))
+        .unwrap_or_default();
     let kind = a
         .solver
         .or(resume.as_ref().map(|s| s.solver))
@@ -71,62 +187,80 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     for o in &a.options {
         settings.set(kind, o)?;
     }
-    let mut pareto = pf.pareto.clone().unwrap_or_default();
+    let mut pareto = match &resume {
+        Some(s) => s.settings.clone(),
+        None => pf.pareto.clone().unwrap_or_default(),
+    };
     if let Some(n) = a.points {
         pareto.points = n;
     }
     if let Some(h) = a.hessian {
         pareto.hessian = h;
     }
+    if let Some(n) = a.max_iter {
+        pareto.max_iter = n;
+    }
+    if let Some(t) = a.solve_time {
+        pareto.max_time_s = t;
+    }
+    pareto.validate()?;
     pf.pareto = Some(pareto.clone());
-    let mut ms = pf.methods.clone().unwrap_or_default();
-    if let Some(r) = &a.region {
-        ms.region = [r[0], r[1]];
-    }
-    if let Some(g) = &a.nsga2 {
-        ms.nsga2.population = g[0];
-        ms.nsga2.generations = g[1];
-    }
-    pf.methods = Some(ms);
-    std::fs::create_dir_all(&out)?;
-    let tty = std::io::stdout().is_terminal();
-    let json = out.join("front.json");
-    let csv = out.join("front.csv");
-    println!(
-        "dmoc pareto: {} by {} with {}, {} points requested, output in {}",
-        pf.name,
-        a.method,
-        kind,
-        pareto.points,
-        out.display()
-    );
-    let total = pareto.points;
-    let on_point = |state: &FrontState, p: &ParetoPoint| {
-        report::write_front_json(&json, state)?;
-        report::write_atomic(&csv, report::front_csv(state).as_bytes())?;
-        let done = state.points.len();
-        let bar = if tty {
-            let w = 20 * done / total.max(1);
-            format!("[{}{}] ", "#".repeat(w.min(20)), " ".repeat(20 - w.min(20)))
-        } else {
-            String::new()
-        };
-        println!(
-            "{bar}{done:>3}/{total} along {:>+3}  J1 {:>10.5}  J2 {:.5e}  target ({:.4}, {:.4e})  {} iter  {:.2} s{}",
-            p.along,
-            p.j1,
-            p.j2,
-            p.target[0],
-            p.target[1],
-            p.iterations,
-            p.time_s,
-            if p.pushes > 0 { format!("  ({} pushes)", p.pushes) } else { String::new() }
-        );
-        Ok(())
+    let mut ms = match resume.as_ref().and_then(|s| s.method_settings.clone()) {
+        Some(m) => m,
+        None => pf.methods.clone().unwrap_or_default(),
     };
-    let state = pareto_front_with(&pf, a.method, kind, &settings, resume, on_point)?;
-    report::write_front_json(&json, &state)?;
-    report::write_atomic(&csv, report::front_csv(&state).as_bytes())?;
+    if let Some((lo, hi)) = a.region {
+        ms.region = [lo, hi];
+    }
+    if let Some((p, g)) = a.nsga2 {
+        ms.nsga2.population = p;
+        ms.nsga2.generations = g;
+    }
+    ms.validate()?;
+    pf.methods = Some(ms);
+    let quiet = a.quiet;
+    if !quiet {
+        println!(
+            "dmoc pareto: {} by {method} with {kind}, {} points requested, output in {}{}",
+            pf.name,
+            pareto.points,
+            out.display(),
+            if resume.is_some() { " (resumed)" } else { "" }
+        );
+    }
+    let save = |state: &FrontState| {
+        report::write_front_json(&json, state)?;
+        report::write_atomic(&csv, report::front_csv(state).as_bytes())
+    };
+    let mut progress = Progress::new(quiet).with_save(Box::new(save));
+    let control = RunControl::new()
+        .with_stop_flag(signals.flag.clone())
+        .with_max_time(a.max_time);
+    let result = run_front(&pf, method, kind, &settings, resume, control, &mut progress);
+    progress.clear();
+    let state = result?;
+    let file_arg = a
+        .file
+        .as_ref()
+        .map(|f| format!("{} ", f.display()))
+        .unwrap_or_default();
+    let resume_hint = format!("dmoc pareto {file_arg}--resume {}", out.display());
+    if let Some(stop) = state.stop {
+        let what = match stop {
+            StopReason::Interrupted => format!("stopped by {}", signals.name()),
+            StopReason::TimeLimit => format!("stopped at --max-time {}", a.max_time.unwrap_or(0.0)),
+        };
+        eprintln!(
+            "{what}: {} points and {} failed attempts saved in {}; continue with\n  {resume_hint}",
+            state.points.len(),
+            state.failed.len(),
+            json.display()
+        );
+        return Ok(match stop {
+            StopReason::Interrupted => ExitCode::from(signals.exit_code().unwrap_or(130)),
+            StopReason::TimeLimit => ExitCode::FAILURE,
+        });
+    }
     println!(
         "deterministic J1 {:.5} J2 {:.5e}; {} Pareto points ({} samples) in {:.2} s total, {:.3} s per point",
         state.deterministic.j1,
@@ -152,18 +286,36 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             q.discarded
         );
     }
+    for f in &state.failed {
+        println!(
+            "  failed or dropped: {}",
+            f.note.as_deref().unwrap_or("(no note)")
+        );
+    }
+    if state.points.is_empty() {
+        eprintln!(
+            "error: no Pareto point found ({} attempts failed, see `failed` in {})",
+            state.failed.len(),
+            json.display()
+        );
+        return Ok(ExitCode::FAILURE);
+    }
     let arm = pf.system.two_link().is_ok();
     if !a.no_figures && !arm {
         println!("figures: drawn for the two-link arm only");
     }
-    if !a.no_figures && arm && !state.points.is_empty() {
+    if !a.no_figures && arm {
         for f in report::figures::write_all(&pf, &state, &out)? {
             println!("figure {}", f.display());
         }
     }
-    Ok(if state.complete {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    if !state.complete {
+        eprintln!(
+            "the front is incomplete ({} of {} points); continue with\n  {resume_hint}",
+            state.points.len(),
+            state.settings.points
+        );
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -5,9 +5,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use anyhow::Context;
+use dmoc::moo::control::{capped_solve, Caps, RunControl, Silent, Solved};
 use dmoc::nl::{self, IntegerPolicy, NlOptions};
-use dmoc::nlp::{Bounds, Nlp};
-use dmoc::solver::{self, SolverKind, SolverSettings};
+use dmoc::nlp::{Bounds, Nlp, Status};
+use dmoc::solver::{SolverKind, SolverSettings};
+
+use super::signals::Signals;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -34,6 +38,10 @@ pub struct Args {
     /// Show the solver's own console output.
     #[arg(long, short)]
     verbose: bool,
+    /// Stop the solve after SECONDS of wall time (status max_iterations; also Ipopt's
+    /// `max_cpu_time` and the SQP's `max_time_s` unless they are lower).
+    #[arg(long, value_name = "SECONDS", value_parser = super::pareto::parse_seconds)]
+    max_time: Option<f64>,
 }
 
 /// Everything `dmoc solve --json` prints.
@@ -55,7 +63,7 @@ pub struct Report {
     pub warnings: Vec<String>,
 }
 
-pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     let mut settings = SolverSettings::default();
     settings.verbose(a.verbose);
     for o in &a.options {
@@ -78,12 +86,33 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             eprintln!("warning: {w}");
         }
     }
-    let s = solver::solve(a.solver, &settings, &mut p, None, None)?;
+    let caps = Caps {
+        max_time_s: a.max_time.unwrap_or(f64::INFINITY),
+        ..Caps::NONE
+    };
+    let control = RunControl::new().with_stop_flag(signals.flag.clone());
+    let (s, stopped) = match capped_solve(
+        a.solver,
+        &settings,
+        caps,
+        &mut p,
+        None,
+        &control,
+        &mut Silent,
+    )? {
+        Solved::Done(s) => (*s, false),
+        Solved::Abandoned(_, Some(mut s)) => {
+            s.status = Status::UserStop;
+            s.message = format!("stopped by {}", signals.name());
+            (*s, true)
+        }
+        Solved::Abandoned(_, None) => anyhow::bail!("stopped by {}", signals.name()),
+    };
     let bounds = Bounds::of(&p);
     let violation = bounds.max_violation(&s.x, &s.constraints);
     if let Some(path) = &a.sol {
         let text = nl::sol::write_sol(&p, &s, &format!("dmoc ({}): {}", a.solver, s.message));
-        std::fs::write(path, text)?;
+        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
     let r = Report {
         problem: p.name.clone(),
@@ -118,7 +147,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             r.time_s, r.setup_s
         );
     }
-    Ok(if s.status.is_success() {
+    Ok(if stopped {
+        ExitCode::from(signals.exit_code().unwrap_or(130))
+    } else if s.status.is_success() {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE

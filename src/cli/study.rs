@@ -180,6 +180,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let Some(reference) = pf.uncertainty.clone() else {
         anyhow::bail!("the problem has no [uncertainty] section to compare against");
     };
+    // fail now, not after the whole study, when the table cannot be written
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+    }
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(&a.out)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", a.out.display()))?;
     let kind = pf.solver.name;
     let settings = pf.solver.settings(kind)?;
     if let Some(n) = a.points {
@@ -385,10 +395,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         )?,
         None => writeln!(md, "No rule reproduced the front within 1e-3.")?,
     }
-    if let Some(dir) = a.out.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::write(&a.out, &md)?;
+    std::fs::write(&a.out, &md)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", a.out.display()))?;
     println!("{}", md.lines().last().unwrap_or(""));
     println!("table written to {}", a.out.display());
     Ok(ExitCode::SUCCESS)

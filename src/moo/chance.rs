@@ -19,6 +19,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use super::control::{capped_solve, Caps, Observer, RunControl, Silent, Solved, Stage, StageKind};
 use super::measures::Measure;
 use super::objectives::{Evaluation, Level, SampledObjectives, UncertainObjectives};
 use super::run::samples_of;
@@ -26,7 +27,7 @@ use crate::dmoc::solve_ocp;
 use crate::error::Error;
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern, Status, WarmStart};
 use crate::problem_file::ProblemFile;
-use crate::solver::{self, SolverKind, SolverSettings};
+use crate::solver::{SolverKind, SolverSettings};
 use crate::vi::VariationalIntegrator;
 
 /// `min E(u)` s.t. `M(u) ≤ limit` as an [`Nlp`], the constraint passed as `M/limit ≤ 1`.
@@ -179,6 +180,8 @@ pub struct ChanceStage {
     pub measure: Measure,
     pub limit: f64,
     pub status: Status,
+    /// The solver's wording of the outcome.
+    pub message: String,
     pub iterations: usize,
     pub sample_passes: usize,
     pub time_s: f64,
@@ -200,10 +203,14 @@ pub struct ChanceResult {
     pub samples: usize,
     /// Deterministic DMOC solution: effort, smoothed and sharp failure probability, mean miss.
     pub deterministic: [f64; 4],
-    /// Stage 1: the conservative CVaR bound `CVaR_{1−α}(Y) ≤ τ²`.
-    pub cvar_stage: ChanceStage,
+    /// Stage 1: the conservative CVaR bound `CVaR_{1−α}(Y) ≤ τ²` (skipped when the
+    /// deterministic controls already satisfy `P̃ ≤ α`).
+    pub cvar_stage: Option<ChanceStage>,
     /// Stage 2: `P̃ ≤ α` from the stage-1 solution (the answer).
     pub probability_stage: ChanceStage,
+    /// When the answer is not a solution: why `α` could not be met.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub infeasible: Option<String>,
 }
 
 /// Solve the chance-constrained problem of `pf`: minimize the effort subject to the smoothed
@@ -217,8 +224,16 @@ pub struct ChanceResult {
 ///    approximation of the chance constraint (`CVaR_{1−α}(Y) ≤ τ²` implies
 ///    `P(Y > τ²) ≤ α`), whose gradient never vanishes — from the deterministic solution;
 ///    CVaR smoothing `ε = 0.01 τ²`.
-///    (At most 300 iterations: it only provides the start of stage 2.)
+///    (At most 300 iterations: it only provides the start of stage 2.) Skipped when the
+///    deterministic controls already satisfy `P̃ ≤ α` (stage 2 then starts there).
 /// 2. `min E` s.t. `P̃ ≤ α` from the stage-1 solution, which is (nearly) feasible for it.
+///    If that solve fails (a first step towards `u = 0` can still leave the region where
+///    `P̃` has a gradient), it is repeated with Ipopt's filter limited to a constraint
+///    violation of 1 (`theta_max_fact = 1`), from the same start and then from the
+///    deterministic controls. When every attempt fails, [`ChanceResult::infeasible`] says
+///    which smallest `P̃` was reached.
+///
+/// Every solve is capped ([`ChanceCaps`]) and watched by the run's control.
 ///
 /// Both stages give the solver the Hessian `σ h I + λ/limit · 2 Σⱼ cⱼ RⱼᵀRⱼ` (see
 /// [`ChanceProblem`]); with quasi-Newton the first steps leave the region where the
@@ -230,6 +245,54 @@ pub fn chance_constrained(
     tolerance: f64,
     width: f64,
     alpha: f64,
+) -> Result<ChanceResult, Error> {
+    chance_constrained_with(
+        pf,
+        kind,
+        settings,
+        tolerance,
+        width,
+        alpha,
+        ChanceCaps::default(),
+        &RunControl::new(),
+        &mut Silent,
+    )
+}
+
+/// Iterations of the CVaR stage (it only provides a start).
+const CVAR_ITERATIONS: usize = 300;
+
+/// Caps of the chance-constrained solves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ChanceCaps {
+    /// Iterations of each stage. Default 500.
+    pub max_iter: usize,
+    /// Wall time of each stage, seconds. Default 300.
+    pub max_time_s: f64,
+}
+
+impl Default for ChanceCaps {
+    fn default() -> Self {
+        ChanceCaps {
+            max_iter: 500,
+            max_time_s: 300.0,
+        }
+    }
+}
+
+/// [`chance_constrained`] with caps on every stage, the run's `control` (a stop request or
+/// the deadline ends the run with an error naming the stage) and progress to `observer`.
+#[allow(clippy::too_many_arguments)]
+pub fn chance_constrained_with(
+    pf: &ProblemFile,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    tolerance: f64,
+    width: f64,
+    alpha: f64,
+    caps: ChanceCaps,
+    control: &RunControl,
+    observer: &mut dyn Observer,
 ) -> Result<ChanceResult, Error> {
     if !(alpha > 0.0 && alpha < 1.0) {
         return Err(Error::InvalidProblem("alpha must be in (0, 1)".into()));
@@ -251,9 +314,30 @@ pub fn chance_constrained(
     let samples = samples_of(pf);
     let integ =
         VariationalIntegrator::new(&arm, spec.t_final / spec.intervals as f64, pf.ocp.newton);
-    let mut obj =
+    let mut sampled =
         SampledObjectives::new(integ, &task, spec.q0, spec.qdot0, &samples, spec.intervals);
-    let det = solve_ocp(pf, kind, settings, None)?;
+    let mut obj = super::control::Counted::new(&mut sampled, control.passes.clone());
+    let begin = |observer: &mut dyn Observer, k: usize, label: &str| {
+        observer.begin(&Stage {
+            kind: StageKind::Chance,
+            k,
+            of: 3,
+            unit: k - 1,
+            units: 3,
+            label: label.into(),
+        })
+    };
+    begin(observer, 1, "deterministic DMOC");
+    let det_caps = Caps {
+        max_iter: usize::MAX,
+        max_time_s: caps.max_time_s,
+    };
+    let det = solve_ocp(
+        pf,
+        kind,
+        &super::control::capped_settings(settings, det_caps),
+        None,
+    )?;
     if !det.status.is_success() {
         return Err(Error::InvalidProblem(format!(
             "the deterministic problem did not solve ({})",
@@ -277,28 +361,53 @@ pub fn chance_constrained(
             Ok(out)
         };
     let at_det = measure_at(&mut obj, &u_det)?;
+    observer.end(&format!(
+        "deterministic: J1 {:.4}, P~ {:.4}, P {:.4}, {:.2} s",
+        at_det[0], at_det[1], at_det[2], det.time_s
+    ));
     let bounds = spec
         .control_bounds
         .as_ref()
         .map(|(lo, up)| (lo.repeat(spec.intervals), up.repeat(spec.intervals)));
+    let caps = Caps {
+        max_iter: caps.max_iter,
+        max_time_s: caps.max_time_s,
+    };
     let mut stage = |obj: &mut dyn UncertainObjectives,
                      measure: Measure,
                      limit: f64,
                      start: Vec<f64>,
-                     settings: &SolverSettings|
+                     settings: &SolverSettings,
+                     observer: &mut dyn Observer|
      -> Result<ChanceStage, Error> {
         let t0 = Instant::now();
         obj.set_measure(measure);
         let mut prob = ChanceProblem::new(obj, limit, start.clone());
         prob.bounds = bounds.clone();
         let warm = WarmStart::primal(start);
-        let sol = solver::solve(kind, settings, &mut prob, Some(&warm), None)?;
+        let sol = match capped_solve(
+            kind,
+            settings,
+            caps,
+            &mut prob,
+            Some(&warm),
+            control,
+            observer,
+        )? {
+            Solved::Done(sol) => sol,
+            Solved::Abandoned(r, _) => {
+                return Err(Error::InvalidProblem(format!(
+                    "the chance-constrained solve was {r}"
+                )))
+            }
+        };
         let passes = prob.passes;
         let at = measure_at(obj, &sol.x)?;
         Ok(ChanceStage {
             measure,
             limit,
             status: sol.status,
+            message: sol.message.clone(),
             iterations: sol.iterations,
             sample_passes: passes,
             time_s: t0.elapsed().as_secs_f64(),
@@ -309,17 +418,93 @@ pub fn chance_constrained(
             controls: sol.x,
         })
     };
-    // stage 1 only provides a start: a few hundred iterations at most
-    let mut first_settings = settings.clone();
-    first_settings.set(kind, "max_iter=300")?;
-    let first = stage(&mut obj, cvar, t2, u_det, &first_settings)?;
-    let second = stage(
-        &mut obj,
-        prob_measure,
-        alpha,
-        first.controls.clone(),
-        settings,
-    )?;
+    let line = |name: &str, s: &ChanceStage| {
+        format!(
+            "{name}: J1 {:.4}, P~ {:.4}, P {:.4}, {} ({}), {} iterations, {:.2} s",
+            s.j1, s.probability, s.probability_sharp, s.status, s.message, s.iterations, s.time_s
+        )
+    };
+    // Stage 1 (only when the deterministic controls violate the constraint): the convex
+    // conservative CVaR bound gives a start that satisfies it.
+    let first = if at_det[1] > alpha {
+        begin(observer, 2, "CVaR bound");
+        // it only provides a start: at most CVAR_ITERATIONS iterations
+        let mut s1 = settings.clone();
+        s1.ipopt.max_iter = s1.ipopt.max_iter.min(CVAR_ITERATIONS);
+        s1.sqp.max_iter = s1.sqp.max_iter.min(CVAR_ITERATIONS);
+        let s = stage(&mut obj, cvar, t2, u_det.clone(), &s1, observer)?;
+        observer.end(&line("CVaR stage", &s));
+        Some(s)
+    } else {
+        None
+    };
+    // Stage 2 from the stage-1 point (or the deterministic one). The smoothed probability is
+    // flat where every sample fails: a first step towards the effort minimum can leave the
+    // region where the constraint has a gradient and end "locally infeasible". If so, solve
+    // again with Ipopt's filter limited to constraint violations of at most 1
+    // (`theta_max_fact = 1`, the constraint is `P̃/α ≤ 1`), which keeps the iterates near
+    // the feasible set, from the same start and then from the deterministic controls.
+    let start = match &first {
+        Some(s) => s.controls.clone(),
+        None => u_det.clone(),
+    };
+    let mut starts = vec![(start.clone(), false)];
+    if kind == SolverKind::Ipopt {
+        starts.push((start.clone(), true));
+        if first.is_some() {
+            starts.push((u_det.clone(), true));
+        }
+    }
+    let mut tried: Vec<ChanceStage> = Vec::new();
+    for (k, (start, guarded)) in starts.into_iter().enumerate() {
+        begin(
+            observer,
+            3,
+            if guarded {
+                "P~ <= alpha, guarded filter"
+            } else {
+                "P~ <= alpha"
+            },
+        );
+        let mut s2 = settings.clone();
+        if guarded {
+            s2.ipopt.extra.push(("theta_max_fact".into(), "1".into()));
+        }
+        let st = stage(&mut obj, prob_measure, alpha, start, &s2, observer)?;
+        observer.end(&line(
+            if k == 0 {
+                "chance-constrained"
+            } else {
+                "chance-constrained (again, guarded filter)"
+            },
+            &st,
+        ));
+        let done = st.status.is_success();
+        tried.push(st);
+        if done {
+            break;
+        }
+    }
+    let second = tried.pop().expect("one attempt");
+    let infeasible = (!second.status.is_success()).then(|| {
+        let (p_min, j1_at) = tried
+            .iter()
+            .chain(std::iter::once(&second))
+            .chain(first.iter())
+            .map(|s| (s.probability, s.j1))
+            .chain(std::iter::once((at_det[1], at_det[0])))
+            .fold(
+                (f64::INFINITY, f64::NAN),
+                |a, b| if b.0 < a.0 { b } else { a },
+            );
+        format!(
+            "no solve met P~ <= {alpha}: the smallest smoothed failure probability reached is \
+             P~ = {p_min:.4} (at J1 = {j1_at:.4}; the deterministic controls have P~ = {:.4}), \
+             so the requested probability may be infeasible for failure |r| > {tolerance} on \
+             these samples: try a larger alpha (at least {p_min:.4}) or tolerance",
+            at_det[1]
+        )
+    });
     Ok(ChanceResult {
         alpha,
         tolerance,
@@ -328,5 +513,6 @@ pub fn chance_constrained(
         deterministic: at_det,
         cvar_stage: first,
         probability_stage: second,
+        infeasible,
     })
 }

@@ -23,12 +23,16 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use super::control::{
+    capped_solve, is_point_error, Caps, Observer, RunControl, Solved, Stage, StageKind, StopReason,
+};
+use super::methods::{FrontMethod, MethodProgress, MethodSettings};
 use super::objectives::{Objective, PAPER_OBJECTIVES};
 use super::refpoint::{Normalization, ReferencePointProblem};
 use super::{ParetoSettings, UncertainObjectives};
 use crate::error::Error;
 use crate::nlp::{Status, WarmStart};
-use crate::solver::{self, SolverKind, SolverSettings};
+use crate::solver::{SolverKind, SolverSettings};
 
 /// A point of the objective plane with its controls.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,12 +44,34 @@ pub struct ObjectivePoint {
     pub controls: Vec<f64>,
 }
 
-/// One Pareto point and how it was found.
+/// Where a point comes from; separate from the solver's [`Status`], which only a solver sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Origin {
+    /// Solved by the solver as the method's own problem for this point (the status is that
+    /// solve's).
+    #[default]
+    Solved,
+    /// The method's own problem failed and the solution of another problem stands in for it
+    /// (e.g. an anchor taken from a reference-point solve; the status is that solve's, the
+    /// note says which).
+    Fallback,
+    /// A member of NSGA-II's final population: no solver ran (`status` is `None`).
+    Evolutionary,
+}
+
+/// A number, or `null` (JSON has no NaN: a failed attempt's objectives are written as
+/// `null`) read back as NaN.
+fn number_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// One Pareto point (or a failed attempt at one, with NaN objectives) and how it was found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParetoPoint {
-    #[serde(rename = "J1")]
+    #[serde(rename = "J1", deserialize_with = "number_or_nan")]
     pub j1: f64,
-    #[serde(rename = "J2")]
+    #[serde(rename = "J2", deserialize_with = "number_or_nan")]
     pub j2: f64,
     /// Target `T` in objective units.
     pub target: [f64; 2],
@@ -55,13 +81,66 @@ pub struct ParetoPoint {
     /// more / less control effort.
     pub along: i32,
     pub controls: Vec<f64>,
-    pub status: Status,
+    /// How the solve of this point's problem ended, as its solver said; `None` when no solver
+    /// ran (NSGA-II).
+    pub status: Option<Status>,
+    /// Where the point comes from.
+    #[serde(default)]
+    pub origin: Origin,
+    /// Why the attempt failed or the point was dropped, or what stands in for it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
     pub iterations: usize,
     /// Passes over all samples (values, gradients, Gauss–Newton Hessians).
     pub sample_passes: [usize; 3],
     /// Targets that were reachable and had to be pushed further.
     pub pushes: usize,
     pub time_s: f64,
+}
+
+impl ParetoPoint {
+    /// A solver said this point's problem was solved (optimal or acceptable).
+    pub fn solved(&self) -> bool {
+        self.status.is_some_and(Status::is_success)
+    }
+
+    /// A failed attempt: no objective values, the start as controls.
+    pub fn failed(status: Status, note: String, start: &[f64], time_s: f64) -> Self {
+        ParetoPoint {
+            j1: f64::NAN,
+            j2: f64::NAN,
+            target: [0.0; 2],
+            target_normalized: [0.0; 2],
+            along: 0,
+            controls: start.to_vec(),
+            status: Some(status),
+            origin: Origin::Solved,
+            note: Some(note),
+            iterations: 0,
+            sample_passes: [0; 3],
+            pushes: 0,
+            time_s,
+        }
+    }
+
+    /// The status (or `none`) and the note, for messages.
+    pub fn outcome(&self) -> String {
+        let status = self.status.map_or("no solver status", Status::as_str);
+        match &self.note {
+            Some(n) => format!("{status} ({n})"),
+            None => status.to_string(),
+        }
+    }
+}
+
+/// A failed solve as a failed point: evaluation errors as [`Status::EvaluationError`], the
+/// rest as [`Status::Failure`], the error's text as the note.
+pub(crate) fn error_point(e: &Error, start: &[f64], time_s: f64) -> ParetoPoint {
+    let status = match e {
+        Error::Simulation(_) | Error::NonFinite { .. } | Error::Eval(_) => Status::EvaluationError,
+        _ => Status::Failure,
+    };
+    ParetoPoint::failed(status, e.to_string(), start, time_s)
 }
 
 /// Timing of a front computation.
@@ -79,19 +158,39 @@ pub struct Timing {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrontState {
     pub problem: String,
+    /// The front method of this run.
+    #[serde(default)]
+    pub method: FrontMethod,
     pub solver: SolverKind,
     /// Number of uncertainty samples.
     pub samples: usize,
     pub settings: ParetoSettings,
+    /// Settings of the methods other than the reference point, as used by this run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method_settings: Option<MethodSettings>,
     pub normalization: Normalization,
     /// The deterministic DMOC solution evaluated under uncertainty.
     pub deterministic: ObjectivePoint,
     /// Pareto points, ordered by `along` (increasing `J1`).
     pub points: Vec<ParetoPoint>,
+    /// Attempts that failed or points that were dropped, each with its status and a note
+    /// saying why (in the order they happened).
+    #[serde(default)]
+    pub failed: Vec<ParetoPoint>,
     /// Whether the walk towards more (`[0]`) and less (`[1]`) effort is finished.
     pub directions_done: [bool; 2],
     pub timing: Timing,
+    /// Passes over all samples of the whole run (values / + gradients / + Gauss–Newton
+    /// Hessians), all sessions of a resumed run.
+    #[serde(default)]
+    pub sample_passes: [usize; 3],
     pub complete: bool,
+    /// Why the last session of the run stopped early (`None`: it ran to its end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<StopReason>,
+    /// Where a method other than the reference point stands (to resume it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub progress: Option<MethodProgress>,
     /// Method, indicators and cost of the finished front (see [`super::methods`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quality: Option<super::methods::FrontQuality>,
@@ -107,7 +206,11 @@ impl FrontState {
         deterministic: ObjectivePoint,
         deterministic_s: f64,
     ) -> Result<Self, Error> {
-        if !(deterministic.j1 > 0.0 && deterministic.j2 > 0.0) {
+        if !(deterministic.j1 > 0.0
+            && deterministic.j2 > 0.0
+            && deterministic.j1.is_finite()
+            && deterministic.j2.is_finite())
+        {
             return Err(Error::InvalidProblem(format!(
                 "cannot normalize by the deterministic point ({}, {})",
                 deterministic.j1, deterministic.j2
@@ -115,6 +218,7 @@ impl FrontState {
         }
         Ok(FrontState {
             problem: problem.to_string(),
+            method: FrontMethod::ReferencePoint,
             solver,
             samples,
             normalization: Normalization {
@@ -122,17 +226,67 @@ impl FrontState {
                 scale: [deterministic.j1, deterministic.j2],
             },
             settings,
+            method_settings: None,
             deterministic,
             points: Vec::new(),
+            failed: Vec::new(),
             directions_done: [false, false],
             timing: Timing {
                 deterministic_s,
                 total_s: deterministic_s,
                 ..Default::default()
             },
+            sample_passes: [0; 3],
             complete: false,
+            stop: None,
+            progress: None,
             quality: None,
         })
+    }
+
+    /// Check a saved state against the problem it is resumed on: the problem's name, number
+    /// of samples and of controls, finite numbers everywhere a run reads them.
+    pub fn check_against(
+        &self,
+        problem: &str,
+        samples: usize,
+        controls: usize,
+    ) -> Result<(), Error> {
+        let bad = |m: String| Err(Error::InvalidProblem(format!("the saved front {m}")));
+        if self.problem != problem || self.samples != samples {
+            return bad(format!(
+                "is for `{}` with {} samples, not `{problem}` with {samples}",
+                self.problem, self.samples
+            ));
+        }
+        let n = |p: &[f64]| p.len() != controls || p.iter().any(|v| !v.is_finite());
+        if n(&self.deterministic.controls) {
+            return bad(format!(
+                "has deterministic controls of length {} (or non-finite ones); the problem has \
+                 {controls} controls (were `intervals` or the system changed?)",
+                self.deterministic.controls.len()
+            ));
+        }
+        let s = self.normalization.scale;
+        if !(s[0] > 0.0 && s[1] > 0.0 && s[0].is_finite() && s[1].is_finite()) {
+            return bad(format!("has an invalid normalization scale {s:?}"));
+        }
+        for p in &self.points {
+            if n(&p.controls) || !p.j1.is_finite() || !p.j2.is_finite() {
+                return bad(format!(
+                    "has a point (along {:+}) with {} controls or non-finite values; the problem \
+                     has {controls} controls",
+                    p.along,
+                    p.controls.len()
+                ));
+            }
+        }
+        if let Some(MethodProgress::Scalarization { anchors, .. }) = &self.progress {
+            if anchors.iter().any(|a| n(&a.controls)) {
+                return bad(format!("has an anchor without {controls} finite controls"));
+            }
+        }
+        self.settings.validate()
     }
 
     /// The point furthest along direction `dir` (+1 or −1), or the first point.
@@ -145,6 +299,12 @@ impl FrontState {
     }
 }
 
+/// A solve that ended with a point (solved or failed) or was abandoned.
+pub(crate) enum Attempt {
+    Point(ParetoPoint, [f64; 2]),
+    Abandoned(StopReason),
+}
+
 /// Runs the reference-point method over a sampled objective.
 pub struct FrontDriver<'o> {
     pub objectives: &'o mut dyn UncertainObjectives,
@@ -152,6 +312,11 @@ pub struct FrontDriver<'o> {
     pub solver: SolverKind,
     pub solver_settings: SolverSettings,
     pub control_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    /// Stop requests and the run's deadline.
+    pub control: RunControl,
+    /// End the walk towards more (less) effort once a point has `s₁` above `[1]` (below
+    /// `[0]`): a guide front covering a region (see [`super::methods`]).
+    pub until: Option<[f64; 2]>,
 }
 
 impl<'o> FrontDriver<'o> {
@@ -166,6 +331,8 @@ impl<'o> FrontDriver<'o> {
             solver,
             solver_settings,
             control_bounds: None,
+            control: RunControl::new(),
+            until: None,
         }
     }
 
@@ -186,13 +353,23 @@ impl<'o> FrontDriver<'o> {
         p.values(u).map_err(|e| Error::Simulation(e.0))
     }
 
-    /// Solve one reference-point problem from `start`.
-    fn solve_target(
+    /// Caps of every inner solve.
+    pub fn caps(settings: &ParetoSettings) -> Caps {
+        Caps {
+            max_iter: settings.max_iter,
+            max_time_s: settings.max_time_s,
+        }
+    }
+
+    /// Solve one reference-point problem from `start` (capped; errors of this solve make a
+    /// failed point).
+    pub(crate) fn solve_target(
         &mut self,
         state: &FrontState,
         target_n: [f64; 2],
         start: &[f64],
-    ) -> Result<(ParetoPoint, [f64; 2]), Error> {
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
         let t0 = Instant::now();
         let norm = state.normalization;
         let mut prob = ReferencePointProblem::new(
@@ -205,29 +382,53 @@ impl<'o> FrontDriver<'o> {
         );
         prob.bounds = self.control_bounds.clone();
         let warm = WarmStart::primal(start.to_vec());
-        let sol = solver::solve(
+        let solved = capped_solve(
             self.solver,
             &self.solver_settings,
+            Self::caps(&state.settings),
             &mut prob,
             Some(&warm),
-            None,
-        )?;
-        let f = prob.values(&sol.x).map_err(|e| Error::Simulation(e.0))?;
+            &self.control,
+            observer,
+        );
+        let target = norm.invert(target_n);
+        let sol = match solved {
+            Ok(Solved::Done(sol)) => sol,
+            Ok(Solved::Abandoned(r, _)) => return Ok(Attempt::Abandoned(r)),
+            Err(e) if is_point_error(&e) => {
+                let mut p = error_point(&e, start, t0.elapsed().as_secs_f64());
+                (p.target, p.target_normalized) = (target, target_n);
+                return Ok(Attempt::Point(p, [f64::NAN; 2]));
+            }
+            Err(e) => return Err(e),
+        };
+        let f = match prob.values(&sol.x) {
+            Ok(f) => f,
+            Err(e) => {
+                let mut p =
+                    error_point(&Error::Simulation(e.0), &sol.x, t0.elapsed().as_secs_f64());
+                (p.target, p.target_normalized) = (target, target_n);
+                p.iterations = sol.iterations;
+                return Ok(Attempt::Point(p, [f64::NAN; 2]));
+            }
+        };
         let s = norm.apply(f);
         let point = ParetoPoint {
             j1: f[0],
             j2: f[1],
-            target: norm.invert(target_n),
+            target,
             target_normalized: target_n,
             along: 0,
             controls: sol.x.clone(),
-            status: sol.status,
+            status: Some(sol.status),
+            origin: Origin::Solved,
+            note: (!sol.status.is_success()).then(|| sol.message.clone()),
             iterations: sol.iterations,
             sample_passes: prob.passes,
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
         };
-        Ok((point, s))
+        Ok(Attempt::Point(point, s))
     }
 
     /// Solve for `target_n`, pushing it away along `-normal` while it is reachable.
@@ -237,14 +438,20 @@ impl<'o> FrontDriver<'o> {
         mut target_n: [f64; 2],
         normal: [f64; 2],
         start: &[f64],
-    ) -> Result<(ParetoPoint, [f64; 2]), Error> {
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
         let h2 = state.settings.step_away;
+        let t0 = Instant::now();
         for pushes in 0..8 {
-            let (mut p, s) = self.solve_target(state, target_n, start)?;
+            let (mut p, s) = match self.solve_target(state, target_n, start, observer)? {
+                Attempt::Point(p, s) => (p, s),
+                abandoned => return Ok(abandoned),
+            };
             let dist = ((s[0] - target_n[0]).powi(2) + (s[1] - target_n[1]).powi(2)).sqrt();
-            if dist > state.settings.reachable_tol || !p.status.is_success() {
+            if dist > state.settings.reachable_tol || !p.solved() {
                 p.pushes = pushes;
-                return Ok((p, s));
+                p.time_s = t0.elapsed().as_secs_f64();
+                return Ok(Attempt::Point(p, s));
             }
             target_n = [target_n[0] - h2 * normal[0], target_n[1] - h2 * normal[1]];
         }
@@ -253,21 +460,79 @@ impl<'o> FrontDriver<'o> {
         ))
     }
 
-    /// Compute (or continue) the front. `on_point` runs after every accepted point with the
-    /// state so far (save it there). Stops at `settings.points` points or the ends of the front.
+    /// Solve from `start`, and if that fails from `fallback` (when it differs).
+    fn solve_with_retry(
+        &mut self,
+        state: &FrontState,
+        target_n: [f64; 2],
+        normal: [f64; 2],
+        start: &[f64],
+        fallback: &[f64],
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
+        let first = self.solve_unreachable(state, target_n, normal, start, observer)?;
+        match &first {
+            Attempt::Point(p, _) if !p.solved() && start != fallback => {
+                let second = self.solve_unreachable(state, target_n, normal, fallback, observer)?;
+                match second {
+                    Attempt::Point(mut q, s) if !q.solved() => {
+                        q.note = Some(format!(
+                            "{}; from the secant predictor: {}",
+                            q.outcome(),
+                            p.outcome()
+                        ));
+                        Ok(Attempt::Point(q, s))
+                    }
+                    other => Ok(other),
+                }
+            }
+            _ => Ok(first),
+        }
+    }
+
+    /// Compute (or continue) the front. `observer` sees every stage, and saves the state
+    /// after every finished or failed point. Stops at `settings.points` points, the ends of
+    /// the front in both directions, or a stop of the run's control (then `state.stop` says
+    /// why and nothing of the abandoned solve is kept).
     pub fn run(
         &mut self,
         state: &mut FrontState,
-        mut on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
+        observer: &mut dyn Observer,
     ) -> Result<(), Error> {
         let t_run = Instant::now();
         let total_before = state.timing.total_s;
         let settings = state.settings.clone();
         let norm = state.normalization;
+        state.stop = None;
         let finish = |state: &mut FrontState| {
             state.timing.total_s = total_before + t_run.elapsed().as_secs_f64();
             let n = state.points.len().max(1) as f64;
             state.timing.per_point_s = state.points.iter().map(|p| p.time_s).sum::<f64>() / n;
+        };
+        let stage = |state: &FrontState, label: String| Stage {
+            kind: StageKind::ReferencePoint,
+            k: state.points.len() + 1,
+            of: settings.points,
+            unit: state.points.len(),
+            units: settings.points,
+            label,
+        };
+        let line = |state: &FrontState, p: &ParetoPoint, extra: &str| {
+            format!(
+                "point {:>3}/{} along {:>+3}: J1 {:.6} J2 {:.6e}, {} iter, {:.2} s{}{extra}",
+                state.points.len(),
+                settings.points,
+                p.along,
+                p.j1,
+                p.j2,
+                p.iterations,
+                p.time_s,
+                if p.pushes > 0 {
+                    format!(", {} pushes", p.pushes)
+                } else {
+                    String::new()
+                },
+            )
         };
         if state.points.is_empty() {
             let s_det = norm.apply([state.deterministic.j1, state.deterministic.j2]);
@@ -277,10 +542,32 @@ impl<'o> FrontDriver<'o> {
                 s_det[1] - settings.step_away * diag[1],
             ];
             let start = state.deterministic.controls.clone();
-            let (p, _) = self.solve_unreachable(state, t0, diag, &start)?;
+            observer.begin(&stage(state, "first point".into()));
+            let p = match self.solve_unreachable(state, t0, diag, &start, observer)? {
+                Attempt::Point(p, _) => p,
+                Attempt::Abandoned(r) => {
+                    state.stop = Some(r);
+                    finish(state);
+                    return Ok(());
+                }
+            };
+            if !p.solved() {
+                observer.end(&format!(
+                    "point 1/{} failed: {}",
+                    settings.points,
+                    p.outcome()
+                ));
+                state.failed.push(p);
+                state.directions_done = [true, true];
+                state.complete = false;
+                finish(state);
+                observer.save(state)?;
+                return Ok(());
+            }
             state.points.push(p);
             finish(state);
-            on_point(state, state.points.last().unwrap())?;
+            observer.end(&line(state, state.points.last().unwrap(), ""));
+            observer.save(state)?;
         }
         // Walk towards more effort up to half the budget, then towards less effort, then give
         // what is left to the first direction again (if the second one ended early).
@@ -325,26 +612,183 @@ impl<'o> FrontDriver<'o> {
                         .collect(),
                     None => prev.controls.clone(),
                 };
-                let (mut p, s) = self.solve_unreachable(state, target, n, &start)?;
+                let label = format!(
+                    "along {:+}, target ({:.4}, {:.4})",
+                    prev.along + dir,
+                    target[0],
+                    target[1]
+                );
+                observer.begin(&stage(state, label));
+                let attempt =
+                    self.solve_with_retry(state, target, n, &start, &prev.controls, observer)?;
+                let (mut p, s) = match attempt {
+                    Attempt::Point(p, s) => (p, s),
+                    Attempt::Abandoned(r) => {
+                        state.stop = Some(r);
+                        finish(state);
+                        return Ok(());
+                    }
+                };
+                p.along = prev.along + dir;
                 let moved = (s[0] - s_prev[0]) * t[0] + (s[1] - s_prev[1]) * t[1];
-                let valid = p.status.is_success() && s[0] >= 0.0 && s[1] >= 0.0;
-                if !valid || moved < 0.2 * settings.step_along {
-                    // no progress along the front: its end in this direction
+                let valid = p.solved() && s[0] >= 0.0 && s[1] >= 0.0;
+                if !valid {
+                    // A failed point ends its direction; the other direction goes on.
+                    let why = if p.solved() {
+                        "negative objectives".to_string()
+                    } else {
+                        p.outcome()
+                    };
+                    observer.end(&format!(
+                        "point along {:+} failed: {why}; the walk towards {} effort ends",
+                        p.along,
+                        if dir > 0 { "more" } else { "less" }
+                    ));
+                    p.note = Some(why);
+                    state.failed.push(p);
                     state.directions_done[d] = true;
+                    finish(state);
+                    observer.save(state)?;
                     break;
                 }
-                p.along = prev.along + dir;
+                if moved < 0.2 * settings.step_along {
+                    // no progress along the front: its end in this direction
+                    observer.end(&format!(
+                        "the front ends towards {} effort (along {:+})",
+                        if dir > 0 { "more" } else { "less" },
+                        prev.along
+                    ));
+                    state.directions_done[d] = true;
+                    finish(state);
+                    observer.save(state)?;
+                    break;
+                }
                 let along = p.along;
+                if let Some([lo, hi]) = self.until {
+                    if (dir > 0 && s[0] > hi) || (dir < 0 && s[0] < lo) {
+                        state.directions_done[d] = true;
+                    }
+                }
                 state.points.push(p);
                 state.points.sort_by_key(|p| p.along);
                 finish(state);
                 let added = state.points.iter().find(|q| q.along == along).unwrap();
-                on_point(state, added)?;
+                observer.end(&line(state, added, ""));
+                observer.save(state)?;
             }
         }
         state.complete =
             state.points.len() >= settings.points || state.directions_done.iter().all(|d| *d);
         finish(state);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::moo::control::Silent;
+    use crate::moo::objectives::{Evaluation, Level, SampleError};
+    use crate::moo::Measure;
+
+    /// Two controls, `E = ½|u|²`, `Y = |u − (2, 2)|²`: the front is `u = t (2, 2)`. Beyond
+    /// `E > 3` the "simulation" returns NaN (as a diverging integrator would), which the
+    /// solver driver turns into an error of the solve.
+    struct Toy;
+
+    impl UncertainObjectives for Toy {
+        fn num_controls(&self) -> usize {
+            2
+        }
+        fn num_samples(&self) -> usize {
+            1
+        }
+        fn step(&self) -> f64 {
+            1.0
+        }
+        fn measure(&self) -> Measure {
+            Measure::Mean
+        }
+        fn set_measure(&mut self, _m: Measure) {}
+        fn evaluate(
+            &mut self,
+            u: &[f64],
+            level: Level,
+            out: &mut Evaluation,
+        ) -> Result<(), SampleError> {
+            out.level = level;
+            out.effort = 0.5 * (u[0] * u[0] + u[1] * u[1]);
+            out.miss = (u[0] - 2.0).powi(2) + (u[1] - 2.0).powi(2);
+            if out.effort > 3.0 {
+                out.miss = f64::NAN;
+            }
+            for j in 0..2 {
+                out.grad_effort[j] = u[j];
+                out.grad_miss[j] = 2.0 * (u[j] - 2.0);
+            }
+            out.gn_miss.fill(0.0);
+            out.gn_miss[(0, 0)] = 2.0;
+            out.gn_miss[(1, 1)] = 2.0;
+            Ok(())
+        }
+        fn evaluate_weighted(
+            &mut self,
+            u: &[f64],
+            level: Level,
+            _w: &[f64],
+            out: &mut Evaluation,
+        ) -> Result<(), SampleError> {
+            self.evaluate(u, level, out)
+        }
+        fn coefficients(&self) -> &[f64] {
+            &[]
+        }
+    }
+
+    fn start() -> FrontState {
+        let settings = ParetoSettings {
+            points: 1000,
+            ..Default::default()
+        };
+        let det = ObjectivePoint {
+            j1: 1.0,
+            j2: 2.0,
+            controls: vec![1.0, 1.0],
+        };
+        FrontState::new("toy", SolverKind::Ipopt, 1, settings, det, 0.0).unwrap()
+    }
+
+    #[test]
+    fn a_failed_point_ends_its_direction_and_the_other_goes_on() {
+        let mut toy = Toy;
+        let mut driver = FrontDriver::new(&mut toy, SolverKind::Ipopt, SolverSettings::default());
+        let mut state = start();
+        driver.run(&mut state, &mut Silent).unwrap();
+        assert!(state.complete && state.directions_done == [true, true]);
+        let (lo, hi) = (
+            state.points.first().unwrap().along,
+            state.points.last().unwrap().along,
+        );
+        assert!(lo < -3 && hi > 3, "both directions walked: {lo}..{hi}");
+        // towards more effort the walk ended at the failure, which is recorded with its
+        // cause; no point beyond E = 3
+        assert!(state.points.iter().all(|p| p.j1 <= 3.0 && p.solved()));
+        let f = state
+            .failed
+            .iter()
+            .find(|p| p.along > 0)
+            .expect("a failed point");
+        assert!(!f.solved(), "{f:?}");
+        assert!(
+            f.note.as_deref().unwrap_or("").contains("non-finite"),
+            "{f:?}"
+        );
+        // a resumed run does not retry the ended directions (before: the same error at once)
+        let saved = state.clone();
+        let mut state =
+            serde_json::from_str::<FrontState>(&serde_json::to_string(&saved).unwrap()).unwrap();
+        state.settings.points = 2000;
+        driver.run(&mut state, &mut Silent).unwrap();
+        assert_eq!(state.points, saved.points);
     }
 }

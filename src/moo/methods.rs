@@ -19,10 +19,18 @@
 //!                       (the weight supporting the front there)
 //! ```
 //!
-//! Each solve is warm-started from the previous point (secant predictor `2uᵢ − uᵢ₋₁`).
-//! Failed solves and dominated points are dropped (counted in [`FrontQuality::discarded`]):
+//! Each solve is warm-started from the previous point (secant predictor `2uᵢ − uᵢ₋₁`), capped
+//! ([`super::control`]), and on failure (or a jump to another basin) solved again from the
+//! previous point, then from the solution of a reference-point problem aimed at the same part
+//! of the front (target `b` for NBI, `(ε, s₂(B))` for the epsilon-constraint, `s_prev − w/|w|`
+//! for the weighted sum). A scalarization that still fails is recorded in
+//! [`FrontState::failed`] with its status and why; dominated points are moved there too, so
 //! every method returns non-dominated points only. NSGA-II runs on the same controls and
-//! samples without derivatives, in a box around the deterministic controls.
+//! samples without derivatives, in a box around the deterministic controls, and returns at
+//! most `points` members of its first front (thinned by crowding distance).
+//!
+//! Every method saves its state after each finished stage (anchor, point, generation) and can
+//! resume from it ([`MethodProgress`]) with the same points as an uninterrupted run.
 //!
 //! `ParetoPoint::target` holds, per method: reference point: the target; weighted sum: the
 //! weights `w` in `z`; epsilon-constraint: `(ε, 0)` in objective units of `Ĵ₁`; NBI: the base
@@ -32,15 +40,15 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::front::FrontState;
+use super::control::{capped_solve, is_point_error, Observer, Solved, Stage, StageKind};
+use super::front::{error_point, Attempt, FrontState, Origin};
 use super::indicators::{default_reference_point, non_dominated, FrontIndicators};
-use super::nsga2::{nsga2, Nsga2Settings};
+use super::nsga2::{thin, Nsga2, Nsga2Checkpoint, Nsga2Settings};
 use super::objectives::Level;
 use super::scalarize::{Scalarization, ScalarizedProblem};
-use super::{FrontDriver, ParetoPoint, UncertainObjectives};
+use super::{FrontDriver, HessianChoice, ParetoPoint, UncertainObjectives};
 use crate::error::Error;
-use crate::nlp::{Status, WarmStart};
-use crate::solver;
+use crate::nlp::WarmStart;
 
 /// The front methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -74,6 +82,13 @@ impl FrontMethod {
             FrontMethod::Nsga2 => "nsga2",
         }
     }
+    /// Weighted sum, epsilon-constraint or NBI.
+    pub fn is_scalarization(self) -> bool {
+        matches!(
+            self,
+            FrontMethod::WeightedSum | FrontMethod::EpsilonConstraint | FrontMethod::Nbi
+        )
+    }
 }
 
 impl std::fmt::Display for FrontMethod {
@@ -99,7 +114,8 @@ impl std::str::FromStr for FrontMethod {
     }
 }
 
-/// Settings of the methods other than the reference point.
+/// Settings of the methods other than the reference point (the `[methods]` section). Their
+/// inner solves are capped by `[pareto] max_iter` and `max_time_s`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MethodSettings {
@@ -109,9 +125,6 @@ pub struct MethodSettings {
     pub nsga2: Nsga2Settings,
     /// NSGA-II box: `u_det ± box_halfwidth · max(1, maxᵢ |u_det,i|)` (or the control bounds).
     pub box_halfwidth: f64,
-    /// Iteration limit of each scalarized solve along the front (a solve that needs more is
-    /// retried from the neighbouring point, then discarded); the anchors are not limited.
-    pub max_iter: usize,
 }
 
 impl Default for MethodSettings {
@@ -120,9 +133,83 @@ impl Default for MethodSettings {
             region: [0.88, 1.22],
             nsga2: Nsga2Settings::default(),
             box_halfwidth: 0.5,
-            max_iter: 200,
         }
     }
+}
+
+impl MethodSettings {
+    /// Check every setting; the error names the key (as in the `[methods]` section).
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |name: &str, reason: String| {
+            Err(Error::InvalidOption {
+                name: format!("methods.{name}"),
+                reason,
+            })
+        };
+        let [lo, hi] = self.region;
+        if !(0.0 < lo && lo < hi && hi.is_finite()) {
+            return bad(
+                "region",
+                format!("must satisfy 0 < lo < hi < ∞ (got [{lo}, {hi}])"),
+            );
+        }
+        if !(self.box_halfwidth > 0.0 && self.box_halfwidth.is_finite()) {
+            return bad(
+                "box_halfwidth",
+                format!("must be positive and finite (got {})", self.box_halfwidth),
+            );
+        }
+        let g = &self.nsga2;
+        if g.population < 4 {
+            return bad(
+                "nsga2.population",
+                format!("must be at least 4 (got {})", g.population),
+            );
+        }
+        if g.generations < 1 {
+            return bad("nsga2.generations", "must be at least 1 (got 0)".into());
+        }
+        if !(0.0..=1.0).contains(&g.crossover_probability) {
+            return bad(
+                "nsga2.crossover_probability",
+                format!("must be in [0, 1] (got {})", g.crossover_probability),
+            );
+        }
+        if let Some(p) = g.mutation_probability {
+            if !(0.0..=1.0).contains(&p) {
+                return bad(
+                    "nsga2.mutation_probability",
+                    format!("must be in [0, 1] (got {p})"),
+                );
+            }
+        }
+        for (name, v) in [
+            ("nsga2.eta_crossover", g.eta_crossover),
+            ("nsga2.eta_mutation", g.eta_mutation),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(name, format!("must be positive and finite (got {v})"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where a run of a method other than the reference point stands (saved in `front.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MethodProgress {
+    /// A scalarization: the anchors found so far (0, 1 or 2) and the number of scalarized
+    /// solves done (each is in `points` or `failed`, `along` = its index).
+    Scalarization {
+        /// The guide front: reference points covering the region.
+        #[serde(default)]
+        guide: Vec<ParetoPoint>,
+        anchors: Vec<ParetoPoint>,
+        attempts: usize,
+    },
+    /// NSGA-II after its last finished generation.
+    Nsga2(Nsga2Checkpoint),
 }
 
 /// What a method run cost and how good its front is (`front.json`'s `quality`).
@@ -135,7 +222,8 @@ pub struct FrontQuality {
     pub sample_passes: [usize; 3],
     /// Objective evaluations `F(u)` (one per pass).
     pub evaluations: usize,
-    /// Points dropped because their solve failed or another point dominates them.
+    /// Points dropped because their solve failed or another point dominates them (each is in
+    /// `failed` with the reason).
     pub discarded: usize,
     /// The anchors of the scalarizations, normalized.
     #[serde(default)]
@@ -160,78 +248,138 @@ pub fn normalized_points(state: &FrontState) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// The scalarizations' geometry from the anchors `A`, `B` (normalized): utopia `U`, range
+/// `R` and, for the weighted sum, the weight angles at the anchors.
+#[derive(Debug, Clone, Copy)]
+struct Geometry {
+    utopia: [f64; 2],
+    range: [f64; 2],
+    phi: [f64; 2],
+}
+
+impl Geometry {
+    fn point(&self, z: [f64; 2]) -> [f64; 2] {
+        [
+            self.utopia[0] + z[0] * self.range[0],
+            self.utopia[1] + z[1] * self.range[1],
+        ]
+    }
+
+    /// The `i`-th of `n` scalarizations of `method`.
+    fn scalarization(&self, method: FrontMethod, i: usize, n: usize) -> Scalarization {
+        let beta = i as f64 / (n - 1) as f64;
+        match method {
+            FrontMethod::EpsilonConstraint => Scalarization::EpsilonConstraint {
+                eps: self.point([beta, 0.0])[0],
+            },
+            FrontMethod::Nbi => Scalarization::Nbi {
+                base: self.point([beta, 1.0 - beta]),
+                normal: [
+                    -self.range[0] * std::f64::consts::FRAC_1_SQRT_2,
+                    -self.range[1] * std::f64::consts::FRAC_1_SQRT_2,
+                ],
+            },
+            _ => {
+                let phi = self.phi[0] + beta * (self.phi[1] - self.phi[0]);
+                // min w_z·z = (w_z,1/R₁) s₁ + (w_z,2/R₂) s₂ + const
+                let w = [phi.cos() / self.range[0], phi.sin() / self.range[1]];
+                let sum = w[0] + w[1];
+                Scalarization::WeightedSum {
+                    w: [w[0] / sum, w[1] / sum],
+                }
+            }
+        }
+    }
+}
+
+/// A scalarization in words, for notes and progress lines.
+fn describe(kind: Scalarization) -> String {
+    match kind {
+        Scalarization::WeightedSum { w } => format!("weights ({:.4}, {:.4})", w[0], w[1]),
+        Scalarization::EpsilonConstraint { eps } => format!("ε = {eps:.5}"),
+        Scalarization::Nbi { base, .. } => format!("base ({:.4}, {:.4})", base[0], base[1]),
+    }
+}
+
 /// Runs any [`FrontMethod`] over a sampled objective.
 pub struct MethodDriver<'o> {
     pub front: FrontDriver<'o>,
     pub settings: MethodSettings,
-    passes: [usize; 3],
 }
 
 impl<'o> MethodDriver<'o> {
     pub fn new(front: FrontDriver<'o>, settings: MethodSettings) -> Self {
-        MethodDriver {
-            front,
-            settings,
-            passes: [0; 3],
-        }
+        MethodDriver { front, settings }
     }
 
     fn objectives(&mut self) -> &mut dyn UncertainObjectives {
         self.front.objectives
     }
 
-    /// Solve one scalarization from controls `start`.
+    /// Solve one scalarization from controls `start` (capped). With the Gauss–Newton
+    /// Hessian the solve gets at most [`GAUSS_NEWTON_ITERATIONS`] iterations, and if it fails
+    /// it is solved again with the quasi-Newton Hessian: Gauss–Newton drops the residuals'
+    /// curvature, which is harmless where the miss is small (the arm) and makes the solver
+    /// cycle near the solution where it is not (the cart-pole).
     fn solve(
         &mut self,
         state: &FrontState,
         kind: Scalarization,
         start: &[f64],
-        capped: bool,
-    ) -> Result<ParetoPoint, Error> {
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
+        let hessian = state.settings.hessian;
+        if hessian == HessianChoice::QuasiNewton {
+            return self.solve_with(state, kind, start, hessian, usize::MAX, observer);
+        }
+        let first = self.solve_with(
+            state,
+            kind,
+            start,
+            hessian,
+            GAUSS_NEWTON_ITERATIONS,
+            observer,
+        )?;
+        match first {
+            Attempt::Point(p, _) if !p.solved() => {
+                let second = self.solve_with(
+                    state,
+                    kind,
+                    start,
+                    HessianChoice::QuasiNewton,
+                    usize::MAX,
+                    observer,
+                )?;
+                Ok(match second {
+                    Attempt::Point(mut q, s) => {
+                        if !q.solved() {
+                            q.note = Some(format!(
+                                "{}; with the Gauss–Newton Hessian: {}",
+                                q.note.as_deref().unwrap_or(""),
+                                p.outcome()
+                            ));
+                        }
+                        Attempt::Point(q, s)
+                    }
+                    a => a,
+                })
+            }
+            a => Ok(a),
+        }
+    }
+
+    fn solve_with(
+        &mut self,
+        state: &FrontState,
+        kind: Scalarization,
+        start: &[f64],
+        hessian: HessianChoice,
+        max_iter: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
         let t0 = Instant::now();
         let functions = self.front.functions;
         let bounds = self.front.control_bounds.clone();
-        let (solver, mut settings) = (self.front.solver, self.front.solver_settings.clone());
-        if capped {
-            settings.ipopt.max_iter = settings.ipopt.max_iter.min(self.settings.max_iter);
-        }
-        let failed = |status: Status| ParetoPoint {
-            j1: f64::NAN,
-            j2: f64::NAN,
-            target: [0.0; 2],
-            target_normalized: [0.0; 2],
-            along: 0,
-            controls: start.to_vec(),
-            status,
-            iterations: 0,
-            sample_passes: [0; 3],
-            pushes: 0,
-            time_s: t0.elapsed().as_secs_f64(),
-        };
-        let Ok(mut prob) = ScalarizedProblem::new(
-            self.front.objectives,
-            functions,
-            state.normalization,
-            kind,
-            start.to_vec(),
-            bounds,
-            state.settings.hessian,
-        ) else {
-            // the start cannot be simulated
-            self.passes[0] += 1;
-            return Ok(failed(Status::EvaluationError));
-        };
-        let warm = WarmStart::primal(prob.start.clone());
-        let sol = solver::solve(solver, &settings, &mut prob, Some(&warm), None)?;
-        let nu = start.len();
-        let u = sol.x[..nu].to_vec();
-        let f = prob.eval.values(&u);
-        for (a, b) in self.passes.iter_mut().zip(prob.eval.passes) {
-            *a += b;
-        }
-        let Ok(f) = f else {
-            return Ok(failed(Status::EvaluationError));
-        };
         let norm = state.normalization;
         let target = match kind {
             Scalarization::WeightedSum { w } => w,
@@ -243,46 +391,69 @@ impl<'o> MethodDriver<'o> {
             Scalarization::EpsilonConstraint { eps } => [eps, 0.0],
             Scalarization::Nbi { base, .. } => base,
         };
-        Ok(ParetoPoint {
+        let failed = |e: &Error, u: &[f64]| {
+            let mut p = error_point(e, u, t0.elapsed().as_secs_f64());
+            (p.target, p.target_normalized) = (target, target_n);
+            Ok(Attempt::Point(p, [f64::NAN; 2]))
+        };
+        let mut prob = match ScalarizedProblem::new(
+            self.front.objectives,
+            functions,
+            norm,
+            kind,
+            start.to_vec(),
+            bounds,
+            hessian,
+        ) {
+            Ok(p) => p,
+            Err(e) => {
+                return failed(
+                    &Error::Simulation(format!("the start cannot be simulated: {}", e.0)),
+                    start,
+                )
+            }
+        };
+        let warm = WarmStart::primal(prob.start.clone());
+        let sol = match capped_solve(
+            self.front.solver,
+            &self.front.solver_settings,
+            {
+                let mut c = FrontDriver::caps(&state.settings);
+                c.max_iter = c.max_iter.min(max_iter);
+                c
+            },
+            &mut prob,
+            Some(&warm),
+            &self.front.control,
+            observer,
+        ) {
+            Ok(Solved::Done(sol)) => sol,
+            Ok(Solved::Abandoned(r, _)) => return Ok(Attempt::Abandoned(r)),
+            Err(e) if is_point_error(&e) => return failed(&e, start),
+            Err(e) => return Err(e),
+        };
+        let nu = start.len();
+        let u = sol.x[..nu].to_vec();
+        let f = match prob.eval.values(&u) {
+            Ok(f) => f,
+            Err(e) => return failed(&Error::Simulation(e.0), &u),
+        };
+        let p = ParetoPoint {
             j1: f[0],
             j2: f[1],
             target,
             target_normalized: target_n,
             along: 0,
             controls: u,
-            status: sol.status,
+            status: Some(sol.status),
+            origin: Origin::Solved,
+            note: (!sol.status.is_success()).then(|| sol.message.clone()),
             iterations: sol.iterations,
             sample_passes: prob.eval.passes,
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
-        })
-    }
-
-    /// Controls solving the reference-point problem for `target` (normalized), if it solves.
-    fn refpoint_solution(
-        &mut self,
-        state: &FrontState,
-        target: [f64; 2],
-        start: &[f64],
-    ) -> Result<Option<Vec<f64>>, Error> {
-        let functions = self.front.functions;
-        let (solver, mut settings) = (self.front.solver, self.front.solver_settings.clone());
-        settings.ipopt.max_iter = settings.ipopt.max_iter.min(self.settings.max_iter);
-        let mut prob = super::ReferencePointProblem::new(
-            self.front.objectives,
-            functions,
-            state.normalization,
-            target,
-            start.to_vec(),
-            state.settings.hessian,
-        );
-        prob.bounds = self.front.control_bounds.clone();
-        let warm = WarmStart::primal(start.to_vec());
-        let sol = solver::solve(solver, &settings, &mut prob, Some(&warm), None)?;
-        for (a, b) in self.passes.iter_mut().zip(prob.passes) {
-            *a += b;
-        }
-        Ok(sol.status.is_success().then_some(sol.x))
+        };
+        Ok(Attempt::Point(p, norm.apply(f)))
     }
 
     /// `λ = −∇s₂·∇s₁/|∇s₁|²` at `u`: the trade-off (slope of the front) at a Pareto point.
@@ -293,7 +464,6 @@ impl<'o> MethodDriver<'o> {
         self.objectives()
             .evaluate(u, Level::Gradient, &mut e)
             .map_err(|e| Error::Simulation(e.to_string()))?;
-        self.passes[1] += 1;
         let g = |i: usize, j: usize| {
             (fs[i].effort * e.grad_effort[j] + fs[i].miss * e.grad_miss[j]) / norm.scale[i]
         };
@@ -305,221 +475,528 @@ impl<'o> MethodDriver<'o> {
         Ok(-dot / nn)
     }
 
-    /// Compute the front of `method` into `state` (which holds the deterministic point and no
-    /// points yet, or a partial reference-point front to continue). `on_point` runs after every
-    /// accepted point of the reference-point method and once per point at the end otherwise.
+    /// Compute (or continue) the front of `method` into `state` (which holds the
+    /// deterministic point and, when resumed, what the saved run found). `observer` sees every
+    /// stage and saves the state after each. On a stop of the run's control `state.stop`
+    /// says why and the state can be resumed.
     pub fn run(
         &mut self,
         method: FrontMethod,
         state: &mut FrontState,
-        mut on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
+        observer: &mut dyn Observer,
     ) -> Result<(), Error> {
+        state.settings.validate()?;
+        self.settings.validate()?;
+        state.method = method;
+        if method != FrontMethod::ReferencePoint {
+            state.method_settings = Some(self.settings.clone());
+        }
         let t_run = Instant::now();
         let total_before = state.timing.total_s;
-        let mut anchors = None;
-        let mut region = None;
-        let raw: Vec<ParetoPoint> = match method {
-            FrontMethod::ReferencePoint => {
-                self.front.run(state, &mut on_point)?;
-                for p in &state.points {
-                    for (a, b) in self.passes.iter_mut().zip(p.sample_passes) {
-                        *a += b;
-                    }
-                }
-                state.points.clone()
-            }
-            FrontMethod::Nsga2 => self.nsga2(state)?,
-            _ => {
-                let (pts, a) = self.scalarized(method, state)?;
-                anchors = Some(a);
-                region = Some(self.settings.region);
-                pts
-            }
+        let passes_before = self.front.control.passes.get();
+        let result = match method {
+            FrontMethod::ReferencePoint => self.front.run(state, observer),
+            FrontMethod::Nsga2 => self.nsga2(state, observer),
+            _ => self.scalarized(method, state, observer),
         };
-        // Keep successful, non-dominated points only.
-        let ok: Vec<ParetoPoint> = raw
-            .into_iter()
-            .filter(|p| p.status.is_success() && p.j1.is_finite() && p.j2.is_finite())
-            .collect();
-        let f: Vec<[f64; 2]> = ok.iter().map(|p| [p.j1, p.j2]).collect();
-        let keep = non_dominated(&f);
-        let n_raw = match method {
-            FrontMethod::Nsga2 => ok.len(),
-            _ => self.requested(method, state),
-        };
-        let mut points: Vec<ParetoPoint> = keep.into_iter().map(|i| ok[i].clone()).collect();
-        if method != FrontMethod::ReferencePoint {
-            points.sort_by(|a, b| a.j1.total_cmp(&b.j1));
-            for (i, p) in points.iter_mut().enumerate() {
-                p.along = i as i32;
-            }
+        let passes = self.front.control.passes.get();
+        for i in 0..3 {
+            state.sample_passes[i] += passes[i] - passes_before[i];
         }
-        let discarded = n_raw.saturating_sub(points.len());
-        state.points = points;
         if method != FrontMethod::ReferencePoint {
             state.timing.total_s = total_before + t_run.elapsed().as_secs_f64();
-            let n = state.points.len().max(1) as f64;
-            state.timing.per_point_s = (state.timing.total_s - total_before) / n;
-            state.complete = true;
-            for p in &state.points {
-                on_point(state, p)?;
-            }
         }
+        result?;
+        if state.stop.is_some() {
+            observer.save(state)?;
+            return Ok(());
+        }
+        let mut discarded = state.failed.len();
+        if method != FrontMethod::ReferencePoint {
+            // Keep non-dominated points only; the others go to `failed` with the reason.
+            let f: Vec<[f64; 2]> = state.points.iter().map(|p| [p.j1, p.j2]).collect();
+            let keep = non_dominated(&f);
+            let points = std::mem::take(&mut state.points);
+            for (i, mut p) in points.into_iter().enumerate() {
+                if keep.contains(&i) {
+                    state.points.push(p);
+                } else {
+                    if method.is_scalarization() {
+                        let by = keep
+                            .iter()
+                            .map(|&k| f[k])
+                            .find(|q| q[0] <= p.j1 && q[1] <= p.j2)
+                            .unwrap_or([f64::NAN; 2]);
+                        p.note = Some(format!(
+                            "dropped: the point (J1 {:.6}, J2 {:.6e}) is dominated by or equal \
+                             to the point (J1 {:.6}, J2 {:.6e})",
+                            p.j1, p.j2, by[0], by[1]
+                        ));
+                        state.failed.push(p);
+                    }
+                    discarded += 1;
+                }
+            }
+            state.points.sort_by(|a, b| a.j1.total_cmp(&b.j1));
+            for (i, p) in state.points.iter_mut().enumerate() {
+                p.along = i as i32;
+            }
+            let n = state.points.len().max(1) as f64;
+            state.timing.per_point_s = (state.timing.total_s - state.timing.deterministic_s) / n;
+            state.complete = true;
+        }
+        let (anchors, region) = match &state.progress {
+            Some(MethodProgress::Scalarization { anchors, .. }) if anchors.len() == 2 => {
+                let a = |k: usize| state.normalization.apply([anchors[k].j1, anchors[k].j2]);
+                (
+                    Some([a(0), a(1)]),
+                    state.method_settings.as_ref().map(|m| m.region),
+                )
+            }
+            _ => (None, None),
+        };
         state.quality = Some(FrontQuality {
             method,
             indicators: indicators_of(state),
-            sample_passes: self.passes,
-            evaluations: self.passes.iter().sum::<usize>(),
+            sample_passes: state.sample_passes,
+            evaluations: state.sample_passes.iter().sum::<usize>(),
             discarded,
             anchors,
             region,
         });
+        observer.save(state)?;
         Ok(())
     }
 
-    fn requested(&self, method: FrontMethod, state: &FrontState) -> usize {
-        match method {
-            FrontMethod::ReferencePoint => state.points.len(),
-            _ => state.settings.points,
-        }
+    /// A reference-point solve for `target` (normalized) from `start`.
+    fn refpoint_start(
+        &mut self,
+        state: &FrontState,
+        target: [f64; 2],
+        start: &[f64],
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
+        self.front.solve_target(state, target, start, observer)
     }
 
-    /// Anchors, then `n` scalarized solves.
+    /// The guide front: the reference-point walk until it covers the region (or ends).
+    fn guide(
+        &mut self,
+        state: &FrontState,
+        units: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<Result<Vec<ParetoPoint>, super::StopReason>, Error> {
+        /// Shows the walk's stages as the guide stage of the method's run; saves nothing.
+        struct Guide<'a> {
+            inner: &'a mut dyn Observer,
+            units: usize,
+        }
+        impl Observer for Guide<'_> {
+            fn begin(&mut self, stage: &Stage) {
+                self.inner.begin(&Stage {
+                    kind: StageKind::Guide,
+                    k: stage.k,
+                    of: 0,
+                    unit: 0,
+                    units: self.units,
+                    label: stage.label.clone(),
+                })
+            }
+            fn tick(&mut self, iteration: usize, evaluations: usize) {
+                self.inner.tick(iteration, evaluations)
+            }
+            fn end(&mut self, line: &str) {
+                self.inner.end(&format!("guide {line}"))
+            }
+        }
+        let mut g = state.clone();
+        g.points.clear();
+        g.failed.clear();
+        g.directions_done = [false; 2];
+        g.progress = None;
+        g.settings.points = GUIDE_POINTS;
+        self.front.until = Some(self.settings.region);
+        let r = self.front.run(
+            &mut g,
+            &mut Guide {
+                inner: observer,
+                units,
+            },
+        );
+        self.front.until = None;
+        r?;
+        Ok(match g.stop {
+            Some(r) => Err(r),
+            None => Ok(g.points),
+        })
+    }
+
+    /// One anchor `argmin s₂ s.t. s₁ ≤ e`, the best of several capped solves (see the module
+    /// docs); `Err` when the run was stopped.
+    fn anchor(
+        &mut self,
+        state: &FrontState,
+        e: f64,
+        low: f64,
+        guide: &[ParetoPoint],
+        observer: &mut dyn Observer,
+    ) -> Result<Result<ParetoPoint, super::StopReason>, Error> {
+        let norm = state.normalization;
+        let kind = Scalarization::EpsilonConstraint { eps: e };
+        // Scaling u scales the effort quadratically: controls with s₁ = e exactly.
+        let scaled = |u: &[f64], s1: f64| -> Vec<f64> {
+            let a = (e / s1).sqrt();
+            u.iter().map(|v| a * v).collect()
+        };
+        let s_det = norm.apply([state.deterministic.j1, state.deterministic.j2]);
+        let u_det = state.deterministic.controls.clone();
+        macro_rules! attempt {
+            ($a:expr) => {
+                match $a? {
+                    Attempt::Point(p, _) => p,
+                    Attempt::Abandoned(r) => return Ok(Err(r)),
+                }
+            };
+        }
+        let mut notes = Vec::new();
+        // the guide point nearest to s₁ = e, or a reference-point solve aimed at (e, low)
+        let near = match guide.iter().min_by(|a, b| {
+            let d = |p: &ParetoPoint| (norm.apply([p.j1, p.j2])[0] - e).abs();
+            d(a).total_cmp(&d(b))
+        }) {
+            Some(g) => g.clone(),
+            None => {
+                let r = attempt!(self.refpoint_start(
+                    state,
+                    [e, low],
+                    &scaled(&u_det, s_det[0]),
+                    observer
+                ));
+                if !r.solved() {
+                    notes.push(format!("reference-point start: {}", r.outcome()));
+                }
+                r
+            }
+        };
+        let mut best: Option<ParetoPoint> = None;
+        let consider = |best: &mut Option<ParetoPoint>,
+                        p: ParetoPoint,
+                        from: &str,
+                        notes: &mut Vec<String>| {
+            if !p.solved() {
+                notes.push(format!("from {from}: {}", p.outcome()));
+            }
+            *best = Some(match best.take() {
+                None => p,
+                Some(b) => better_of(kind, norm, b, p),
+            });
+        };
+        if near.solved() {
+            // the ε-constraint from that Pareto point scaled onto s₁ = e (feasible, near the
+            // front), then from the point itself
+            let s1 = norm.apply([near.j1, near.j2])[0];
+            let p = attempt!(self.solve(state, kind, &scaled(&near.controls, s1), observer));
+            consider(
+                &mut best,
+                p,
+                "the nearest reference point scaled onto the bound",
+                &mut notes,
+            );
+            if !best.as_ref().is_some_and(|b| b.solved()) {
+                let p = attempt!(self.solve(state, kind, &near.controls, observer));
+                consider(&mut best, p, "the nearest reference point", &mut notes);
+            }
+        }
+        if !best.as_ref().is_some_and(|b| b.solved()) {
+            let p = attempt!(self.solve(state, kind, &scaled(&u_det, s_det[0]), observer));
+            consider(
+                &mut best,
+                p,
+                "the scaled deterministic controls",
+                &mut notes,
+            );
+        }
+        let mut best = best.expect("at least one attempt");
+        if !best.solved() && near.solved() {
+            // The nearest reference point is a Pareto point near J1 = e: it stands in.
+            let mut p = near;
+            p.origin = Origin::Fallback;
+            p.note = Some(format!(
+                "the ε-constraint anchor ε = {e} failed ({}); the reference point with J1 {:.6} \
+                 stands in",
+                notes.join("; "),
+                p.j1
+            ));
+            return Ok(Ok(p));
+        }
+        if !best.solved() {
+            best.note = Some(notes.join("; "));
+        }
+        Ok(Ok(best))
+    }
+
+    /// Anchors, then `n` scalarized solves (resuming from `state.progress`).
     fn scalarized(
         &mut self,
         method: FrontMethod,
-        state: &FrontState,
-    ) -> Result<(Vec<ParetoPoint>, [[f64; 2]; 2]), Error> {
-        let n = state.settings.points.max(2);
-        let [e_lo, e_hi] = self.settings.region;
-        if !(0.0 < e_lo && e_lo < e_hi) {
-            return Err(Error::InvalidProblem(format!(
-                "the region [{e_lo}, {e_hi}] must satisfy 0 < lo < hi"
-            )));
+        state: &mut FrontState,
+        observer: &mut dyn Observer,
+    ) -> Result<(), Error> {
+        let n = state.settings.points;
+        if n < 2 {
+            return Err(Error::InvalidOption {
+                name: "points".into(),
+                reason: format!("{method} needs at least 2 points (got {n})"),
+            });
         }
+        let [e_lo, e_hi] = self.settings.region;
         let norm = state.normalization;
-        let s_det = norm.apply([state.deterministic.j1, state.deterministic.j2]);
-        // Scaling u scales the effort quadratically: a feasible start for each anchor.
-        let scaled = |c: f64| -> Vec<f64> {
-            let a = (c / s_det[0]).sqrt();
-            state.deterministic.controls.iter().map(|v| a * v).collect()
+        let (guide, mut anchors, attempts) = match state.progress.take() {
+            Some(MethodProgress::Scalarization {
+                guide,
+                anchors,
+                attempts,
+            }) => (guide, anchors, attempts),
+            Some(MethodProgress::Nsga2(_)) => {
+                return Err(Error::InvalidProblem(
+                    "the saved front is an NSGA-II run, not a scalarization".into(),
+                ))
+            }
+            None => (Vec::new(), Vec::new(), 0),
         };
-        // Each anchor from three starts: the scaled and the unscaled deterministic controls
-        // and the solution of the reference-point problem with target (e, 0). The problem
-        // is not convex; keep the best local solution.
-        let u_det = state.deterministic.controls.clone();
-        let anchor = |this: &mut Self, e: f64| -> Result<ParetoPoint, Error> {
-            let kind = Scalarization::EpsilonConstraint { eps: e };
-            let a = this.solve(state, kind, &scaled(e), false)?;
-            let b = this.solve(state, kind, &u_det, false)?;
-            let mut best = better_of(kind, norm, a, b);
-            if let Some(u) = this.refpoint_solution(state, [e, 0.0], &scaled(e))? {
-                let c = this.solve(state, kind, &u, false)?;
-                best = better_of(kind, norm, best, c);
-                if !best.status.is_success() {
-                    // The reference-point solution is a Pareto point near J1 = e: use it.
-                    let f = this.front.evaluate(&u)?;
-                    this.passes[0] += 1;
-                    best.j1 = f[0];
-                    best.j2 = f[1];
-                    best.controls = u;
-                    best.status = Status::Optimal;
+        let units = n + 3;
+        let guide = if guide.is_empty() && anchors.len() < 2 {
+            match self.guide(state, units, observer)? {
+                Ok(g) => g,
+                Err(r) => {
+                    state.stop = Some(r);
+                    return Ok(());
                 }
             }
-            Ok(best)
+        } else {
+            guide
         };
-        let pa = anchor(self, e_lo)?;
-        let pb = anchor(self, e_hi)?;
-        for p in [&pa, &pb] {
-            if !p.status.is_success() {
-                return Err(Error::InvalidProblem(format!(
-                    "an anchor solve failed ({}); try another region",
-                    p.status
-                )));
+        let guide_s: Vec<[f64; 2]> = guide.iter().map(|p| norm.apply([p.j1, p.j2])).collect();
+        // a target far below the front: s₂ of the deterministic point minus 1 in the normalized
+        // units (the front's s₂ is about 1 there)
+        let low = norm.apply([state.deterministic.j1, state.deterministic.j2])[1] - 1.0;
+        while anchors.len() < 2 {
+            let k = anchors.len();
+            let e = [e_lo, e_hi][k];
+            observer.begin(&Stage {
+                kind: StageKind::Anchor,
+                k: k + 1,
+                of: 2,
+                unit: k + 1,
+                units,
+                label: format!("J1 ≤ {e} J1_det"),
+            });
+            let t0 = Instant::now();
+            let p = match self.anchor(state, e, low, &guide, observer)? {
+                Ok(p) => p,
+                Err(r) => {
+                    state.progress = Some(MethodProgress::Scalarization {
+                        guide: guide.clone(),
+                        anchors,
+                        attempts,
+                    });
+                    state.stop = Some(r);
+                    return Ok(());
+                }
+            };
+            if !p.solved() {
+                let why = format!(
+                    "the anchor for J1 ≤ {e} J1_det failed: {}; try another region \
+                     (--region lo,hi)",
+                    p.outcome()
+                );
+                observer.end(&why);
+                let mut p = p;
+                p.note = Some(why.clone());
+                state.failed.push(p);
+                state.progress = Some(MethodProgress::Scalarization {
+                    guide: guide.clone(),
+                    anchors,
+                    attempts,
+                });
+                observer.save(state)?;
+                return Err(Error::InvalidProblem(why));
             }
+            observer.end(&format!(
+                "anchor {}/2 (J1 ≤ {e} J1_det): J1 {:.6} J2 {:.6e}, {}{}, {:.2} s",
+                k + 1,
+                p.j1,
+                p.j2,
+                p.outcome(),
+                if p.origin == Origin::Fallback {
+                    " (fallback)"
+                } else {
+                    ""
+                },
+                t0.elapsed().as_secs_f64()
+            ));
+            anchors.push(p);
+            state.progress = Some(MethodProgress::Scalarization {
+                guide: guide.clone(),
+                anchors: anchors.clone(),
+                attempts,
+            });
+            observer.save(state)?;
         }
+        let (pa, pb) = (anchors[0].clone(), anchors[1].clone());
         let sa = norm.apply([pa.j1, pa.j2]);
         let sb = norm.apply([pb.j1, pb.j2]);
-        let utopia = [sa[0], sb[1]];
         let range = [sb[0] - sa[0], sa[1] - sb[1]];
         if !(range[0] > 0.0 && range[1] > 0.0) {
+            state.progress = Some(MethodProgress::Scalarization {
+                guide: guide.clone(),
+                anchors,
+                attempts,
+            });
             return Err(Error::InvalidProblem(format!(
                 "the anchors {sa:?}, {sb:?} do not span a front (the objectives do not conflict \
                  in this region)"
             )));
         }
-        let to_s = |z: [f64; 2]| [utopia[0] + z[0] * range[0], utopia[1] + z[1] * range[1]];
-        let (phi_a, phi_b) = if method == FrontMethod::WeightedSum {
+        let phi = if method == FrontMethod::WeightedSum {
             // weights in z: w_z = (cos φ, sin φ) ∝ (λ R₁, R₂) with λ the trade-off in s.
             let la = self.tradeoff(state, &pa.controls)?;
             let lb = self.tradeoff(state, &pb.controls)?;
-            (
+            [
                 (range[1]).atan2(la * range[0]),
                 (range[1]).atan2(lb * range[0]),
-            )
+            ]
         } else {
-            (0.0, 0.0)
+            [0.0, 0.0]
         };
-        let mut out: Vec<ParetoPoint> = Vec::with_capacity(n);
-        let mut prev: Option<Vec<f64>> = None;
-        let mut last = pa.controls.clone();
-        for i in 0..n {
-            let beta = i as f64 / (n - 1) as f64;
-            let kind = match method {
-                FrontMethod::EpsilonConstraint => Scalarization::EpsilonConstraint {
-                    eps: to_s([beta, 0.0])[0],
-                },
-                FrontMethod::Nbi => {
-                    let base = to_s([beta, 1.0 - beta]);
-                    let normal = [
-                        -range[0] * std::f64::consts::FRAC_1_SQRT_2,
-                        -range[1] * std::f64::consts::FRAC_1_SQRT_2,
-                    ];
-                    Scalarization::Nbi { base, normal }
-                }
-                FrontMethod::WeightedSum => {
-                    let phi = phi_a + beta * (phi_b - phi_a);
-                    // min w_z·z = (w_z,1/R₁) s₁ + (w_z,2/R₂) s₂ + const
-                    let (wz1, wz2) = (phi.cos(), phi.sin());
-                    let w = [wz1 / range[0], wz2 / range[1]];
-                    let sum = w[0] + w[1];
-                    Scalarization::WeightedSum {
-                        w: [w[0] / sum, w[1] / sum],
+        let geo = Geometry {
+            utopia: [sa[0], sb[1]],
+            range,
+            phi,
+        };
+        // The walk so far: the controls of the anchor A and of every solved point in order
+        // (secant predictor), and the last attempt (jump check).
+        let mut solved: Vec<(usize, Vec<f64>)> = state
+            .points
+            .iter()
+            .filter(|p| (p.along as usize) < attempts)
+            .map(|p| (p.along as usize, p.controls.clone()))
+            .collect();
+        solved.sort_by_key(|(i, _)| *i);
+        let mut walk: Vec<Vec<f64>> = vec![pa.controls.clone()];
+        walk.extend(solved.into_iter().map(|(_, u)| u));
+        let last_attempt = |state: &FrontState, i: usize| -> Option<ParetoPoint> {
+            state
+                .points
+                .iter()
+                .chain(&state.failed)
+                .find(|p| p.along as usize + 1 == i && p.origin == Origin::Solved)
+                .cloned()
+        };
+        for i in attempts..n {
+            let kind = geo.scalarization(method, i, n);
+            observer.begin(&Stage {
+                kind: StageKind::Scalarization,
+                k: i + 1,
+                of: n,
+                unit: i + 3,
+                units,
+                label: describe(kind),
+            });
+            let t0 = Instant::now();
+            let last = walk.last().unwrap().clone();
+            let start: Vec<f64> = match walk.len() {
+                1 => last.clone(),
+                k => last
+                    .iter()
+                    .zip(&walk[k - 2])
+                    .map(|(a, b)| 2.0 * a - b)
+                    .collect(),
+            };
+            macro_rules! attempt {
+                ($a:expr) => {
+                    match $a? {
+                        Attempt::Point(p, _) => p,
+                        Attempt::Abandoned(r) => {
+                            state.progress =
+                                Some(MethodProgress::Scalarization { guide: guide.clone(), anchors, attempts: i });
+                            state.stop = Some(r);
+                            return Ok(());
+                        }
                     }
-                }
-                _ => unreachable!("not a scalarization"),
-            };
-            let start: Vec<f64> = match &prev {
-                Some(p) => last.iter().zip(p).map(|(a, b)| 2.0 * a - b).collect(),
-                None => last.clone(),
-            };
-            let mut p = self.solve(state, kind, &start, true)?;
+                };
+            }
+            let mut p = attempt!(self.solve(state, kind, &start, observer));
             // A local solver can jump to another basin of this non-convex problem: if the
             // point is far from its predecessor (more than 3 expected steps in z) or failed,
             // solve again from the predecessor and keep the better local solution.
-            let far = match out.last() {
-                Some(q) if q.status.is_success() && p.status.is_success() => {
+            let previous = last_attempt(state, i);
+            let is_far = |p: &ParetoPoint| match &previous {
+                Some(q) if q.solved() && p.solved() => {
                     let (a, b) = (norm.apply([p.j1, p.j2]), norm.apply([q.j1, q.j2]));
                     let dz = ((a[0] - b[0]) / range[0]).hypot((a[1] - b[1]) / range[1]);
                     dz > 3.0 * std::f64::consts::SQRT_2 / (n - 1) as f64
                 }
                 _ => false,
             };
-            if far || !p.status.is_success() {
-                let retry = self.solve(state, kind, &last, true)?;
+            let far = is_far(&p);
+            let mut notes = Vec::new();
+            if !p.solved() {
+                notes.push(format!("from the secant predictor: {}", p.outcome()));
+            }
+            if far || !p.solved() {
+                let retry = attempt!(self.solve(state, kind, &last, observer));
+                if !retry.solved() {
+                    notes.push(format!("from the previous point: {}", retry.outcome()));
+                }
                 p = better_of(kind, norm, p, retry);
             }
-            if p.status.is_success() {
-                prev = Some(std::mem::replace(&mut last, p.controls.clone()));
+            if (!p.solved() || is_far(&p)) && !guide.is_empty() {
+                // from the point of the guide front nearest to where this scalarization
+                // should land
+                let g = nearest_guide(kind, &guide_s);
+                let q = attempt!(self.solve(state, kind, &guide[g].controls, observer));
+                if !q.solved() {
+                    notes.push(format!(
+                        "from the guide point J1 {:.6}: {}",
+                        guide[g].j1,
+                        q.outcome()
+                    ));
+                }
+                p = better_of(kind, norm, p, q);
             }
             p.along = i as i32;
-            out.push(p);
+            p.time_s = t0.elapsed().as_secs_f64();
+            if p.solved() {
+                walk.push(p.controls.clone());
+                observer.end(&format!(
+                    "point {:>3}/{n} ({}): J1 {:.6} J2 {:.6e}, {} iter, {:.2} s",
+                    i + 1,
+                    describe(kind),
+                    p.j1,
+                    p.j2,
+                    p.iterations,
+                    p.time_s
+                ));
+                state.points.push(p);
+            } else {
+                let why = format!("{} failed: {}", describe(kind), notes.join("; "));
+                observer.end(&format!("point {:>3}/{n} {why}", i + 1));
+                p.note = Some(why);
+                state.failed.push(p);
+            }
+            state.progress = Some(MethodProgress::Scalarization {
+                guide: guide.clone(),
+                anchors: anchors.clone(),
+                attempts: i + 1,
+            });
+            observer.save(state)?;
         }
-        Ok((out, [sa, sb]))
+        Ok(())
     }
 
-    /// NSGA-II in the box around the deterministic controls.
-    fn nsga2(&mut self, state: &FrontState) -> Result<Vec<ParetoPoint>, Error> {
+    /// NSGA-II in the box around the deterministic controls (resuming from a checkpoint).
+    fn nsga2(&mut self, state: &mut FrontState, observer: &mut dyn Observer) -> Result<(), Error> {
         let t0 = Instant::now();
         let u_det = state.deterministic.controls.clone();
         let nu = u_det.len();
@@ -537,39 +1014,135 @@ impl<'o> MethodDriver<'o> {
         let norm = state.normalization;
         let fs = self.front.functions;
         let settings = self.settings.nsga2.clone();
+        let generations = settings.generations;
+        let control = self.front.control.clone();
         let obj = &mut *self.front.objectives;
         let mut e = super::Evaluation::new(nu);
-        let mut passes = 0usize;
-        let seeds = vec![u_det.clone()];
-        let r = nsga2(&lo, &hi, &seeds, &settings, |u| {
-            passes += 1;
-            obj.evaluate(u, Level::Value, &mut e).ok()?;
-            Some(norm.apply([e.value(&fs[0]), e.value(&fs[1])]))
-        });
-        self.passes[0] += passes;
-        let time = t0.elapsed().as_secs_f64();
-        let pts = r
-            .front
-            .iter()
-            .map(|ind| {
-                let f = norm.invert(ind.f);
-                ParetoPoint {
-                    j1: f[0],
-                    j2: f[1],
-                    target: f,
-                    target_normalized: ind.f,
-                    along: 0,
-                    controls: ind.x.clone(),
-                    status: Status::Optimal,
-                    iterations: settings.generations,
-                    sample_passes: [0; 3],
-                    pushes: 0,
-                    time_s: time / r.front.len().max(1) as f64,
+        let mut count = 0usize;
+        let mut eval = |u: &[f64], observer: &mut dyn Observer| {
+            if let Some(r) = control.stop_reason() {
+                return Err(r);
+            }
+            count += 1;
+            observer.tick(count, control.evaluations());
+            Ok(obj
+                .evaluate(u, Level::Value, &mut e)
+                .ok()
+                .map(|()| norm.apply([e.value(&fs[0]), e.value(&fs[1])])))
+        };
+        let stage = |g: usize| Stage {
+            kind: StageKind::Generation,
+            k: g,
+            of: generations,
+            unit: g,
+            units: generations + 1,
+            label: if g == 0 {
+                "initial population".into()
+            } else {
+                String::new()
+            },
+        };
+        let mut run = match state.progress.take() {
+            Some(MethodProgress::Nsga2(c)) => {
+                Nsga2::resume(&lo, &hi, &settings, &c).map_err(Error::InvalidProblem)?
+            }
+            Some(_) => {
+                return Err(Error::InvalidProblem(
+                    "the saved front is a scalarization run, not NSGA-II".into(),
+                ))
+            }
+            None => {
+                observer.begin(&stage(0));
+                match Nsga2::start(&lo, &hi, std::slice::from_ref(&u_det), &settings, |u| {
+                    eval(u, observer)
+                }) {
+                    Ok(r) => r,
+                    Err(r) => {
+                        state.stop = Some(r);
+                        return Ok(());
+                    }
                 }
-            })
-            .collect();
-        Ok(pts)
+            }
+        };
+        let points = state.settings.points;
+        let publish = |run: &Nsga2, state: &mut FrontState| {
+            let mut front = run.front();
+            thin(&mut front, points);
+            let time = t0.elapsed().as_secs_f64();
+            state.points = front
+                .iter()
+                .enumerate()
+                .map(|(k, ind)| {
+                    let f = norm.invert(ind.f);
+                    ParetoPoint {
+                        j1: f[0],
+                        j2: f[1],
+                        target: f,
+                        target_normalized: ind.f,
+                        along: k as i32,
+                        controls: ind.x.clone(),
+                        status: None,
+                        origin: Origin::Evolutionary,
+                        note: None,
+                        iterations: run.generation,
+                        sample_passes: [0; 3],
+                        pushes: 0,
+                        time_s: time / front.len().max(1) as f64,
+                    }
+                })
+                .collect();
+            state.progress = Some(MethodProgress::Nsga2(run.checkpoint()));
+        };
+        publish(&run, state);
+        let line = |run: &Nsga2, state: &FrontState| {
+            format!(
+                "generation {:>3}/{generations}: {} points on the first front, {} evaluations \
+                 ({} failed)",
+                run.generation,
+                state.points.len(),
+                run.evaluations,
+                run.failed_evaluations
+            )
+        };
+        observer.end(&line(&run, state));
+        observer.save(state)?;
+        while !run.finished() {
+            observer.begin(&stage(run.generation + 1));
+            if let Err(r) = run.step(|u| eval(u, observer)) {
+                state.stop = Some(r);
+                return Ok(());
+            }
+            publish(&run, state);
+            observer.end(&line(&run, state));
+            observer.save(state)?;
+        }
+        Ok(())
     }
+}
+
+/// Iteration cap of a scalarized solve with the Gauss–Newton Hessian before it is solved
+/// again with quasi-Newton (on the arm they need 10–150).
+const GAUSS_NEWTON_ITERATIONS: usize = 300;
+
+/// Most points of the guide front (the walk ends earlier once it covers the region).
+const GUIDE_POINTS: usize = 400;
+
+/// The guide point nearest to where `kind` should land: the bound for the epsilon-constraint,
+/// the line `b + t n` for NBI, the smallest `w·s` for the weighted sum.
+fn nearest_guide(kind: Scalarization, guide: &[[f64; 2]]) -> usize {
+    let d = |s: &[f64; 2]| -> f64 {
+        match kind {
+            Scalarization::EpsilonConstraint { eps } => (s[0] - eps).abs(),
+            Scalarization::Nbi { base, normal } => {
+                let nn = normal[0].hypot(normal[1]);
+                ((s[0] - base[0]) * normal[1] - (s[1] - base[1]) * normal[0]).abs() / nn
+            }
+            Scalarization::WeightedSum { w } => w[0] * s[0] + w[1] * s[1],
+        }
+    };
+    (0..guide.len())
+        .min_by(|&a, &b| d(&guide[a]).total_cmp(&d(&guide[b])))
+        .unwrap_or(0)
 }
 
 /// The better of two local solutions of one scalarization: successful first, then by the
@@ -582,7 +1155,7 @@ fn better_of(
     b: ParetoPoint,
 ) -> ParetoPoint {
     let value = |p: &ParetoPoint| -> f64 {
-        if !p.status.is_success() {
+        if !p.solved() {
             return f64::INFINITY;
         }
         let s = norm.apply([p.j1, p.j2]);

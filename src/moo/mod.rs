@@ -8,6 +8,7 @@
 //!   on the same objectives; [`indicators`]: hypervolume, spacing, spread, coverage.
 
 pub mod chance;
+pub mod control;
 pub mod front;
 pub mod indicators;
 pub mod measures;
@@ -20,12 +21,13 @@ pub mod scalarize;
 pub mod settings;
 
 pub use chance::{chance_constrained, ChanceProblem, ChanceResult, ChanceStage};
-pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
+pub use control::{Observer, RunControl, StopReason};
+pub use front::{FrontDriver, FrontState, ObjectivePoint, Origin, ParetoPoint};
 pub use measures::Measure;
-pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodSettings};
+pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodProgress, MethodSettings};
 pub use objectives::{
     Evaluation, Level, Objective, SampledObjectives, UncertainObjectives, PAPER_OBJECTIVES,
 };
 pub use refpoint::{Normalization, ReferencePointProblem};
-pub use run::{pareto_front, pareto_front_with, samples_of};
+pub use run::{pareto_front, pareto_front_with, run_front, samples_of};
 pub use settings::{HessianChoice, ParetoSettings};

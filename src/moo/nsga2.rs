@@ -62,7 +62,7 @@ pub struct Nsga2Result {
 
 /// SplitMix64: small, seedable, good enough for a baseline.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(pub u64);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
@@ -158,33 +158,71 @@ fn better(a: &Individual, b: &Individual) -> bool {
     a.rank < b.rank || (a.rank == b.rank && a.crowding > b.crowding)
 }
 
-/// Run NSGA-II on `eval` over the box `[lo, hi]`, starting from `seeds` (completed by uniform
-/// random points in the box).
-pub fn nsga2(
-    lo: &[f64],
-    hi: &[f64],
-    seeds: &[Vec<f64>],
-    settings: &Nsga2Settings,
-    mut eval: impl FnMut(&[f64]) -> Option<[f64; 2]>,
-) -> Nsga2Result {
-    let n = lo.len();
-    let np = settings.population.max(4) & !1; // even
-    let pm = settings
-        .mutation_probability
-        .unwrap_or(1.0 / n.max(1) as f64);
-    let mut rng = Rng::new(settings.seed);
-    let mut evaluations = 0;
-    let mut failed = 0;
-    let mut evaluate = |x: Vec<f64>, evaluations: &mut usize, failed: &mut usize| {
-        *evaluations += 1;
-        let f = eval(&x).unwrap_or_else(|| {
-            *failed += 1;
-            [f64::INFINITY; 2]
-        });
-        let f = if f.iter().all(|v| v.is_finite()) {
-            f
-        } else {
-            [f64::INFINITY; 2]
+/// A member of the population as saved in a checkpoint (`f = None`: the evaluation failed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SavedIndividual {
+    pub x: Vec<f64>,
+    pub f: Option<[f64; 2]>,
+}
+
+/// Everything needed to continue a run after its last finished generation (saved in
+/// `front.json` by the front driver): the population in order, the generator's state and the
+/// counters. Ranks and crowding distances follow from the population.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Nsga2Checkpoint {
+    /// Generations finished (0: the initial population only).
+    pub generation: usize,
+    pub rng: u64,
+    pub population: Vec<SavedIndividual>,
+    pub evaluations: usize,
+    pub failed_evaluations: usize,
+}
+
+/// NSGA-II one generation at a time, so that a run can report progress, stop between
+/// evaluations and resume from a [`Nsga2Checkpoint`] with the same result as an uninterrupted
+/// run.
+#[derive(Debug, Clone)]
+pub struct Nsga2 {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    settings: Nsga2Settings,
+    np: usize,
+    pm: f64,
+    rng: Rng,
+    pop: Vec<Individual>,
+    pub generation: usize,
+    pub evaluations: usize,
+    pub failed_evaluations: usize,
+}
+
+impl Nsga2 {
+    fn empty(lo: &[f64], hi: &[f64], settings: &Nsga2Settings) -> Self {
+        let n = lo.len();
+        Nsga2 {
+            lo: lo.to_vec(),
+            hi: hi.to_vec(),
+            settings: settings.clone(),
+            np: settings.population.max(4) & !1, // even
+            pm: settings
+                .mutation_probability
+                .unwrap_or(1.0 / n.max(1) as f64),
+            rng: Rng::new(settings.seed),
+            pop: Vec::new(),
+            generation: 0,
+            evaluations: 0,
+            failed_evaluations: 0,
+        }
+    }
+
+    fn individual(&mut self, x: Vec<f64>, f: Option<[f64; 2]>) -> Individual {
+        self.evaluations += 1;
+        let f = match f {
+            Some(f) if f.iter().all(|v| v.is_finite()) => f,
+            Some(_) => [f64::INFINITY; 2],
+            None => {
+                self.failed_evaluations += 1;
+                [f64::INFINITY; 2]
+            }
         };
         Individual {
             x,
@@ -192,28 +230,121 @@ pub fn nsga2(
             rank: 0,
             crowding: 0.0,
         }
-    };
-    let mut pop: Vec<Individual> = Vec::with_capacity(2 * np);
-    for i in 0..np {
-        let x: Vec<f64> = match seeds.get(i) {
-            Some(s) => s
+    }
+
+    fn rank(&mut self) {
+        let fronts = non_dominated_sort(&mut self.pop);
+        for f in &fronts {
+            crowding(&mut self.pop, f);
+        }
+    }
+
+    /// The initial population over the box `[lo, hi]`: `seeds` (clamped to the box), then
+    /// uniform random points. `eval` returning `Err` stops the run (nothing is kept).
+    pub fn start<E>(
+        lo: &[f64],
+        hi: &[f64],
+        seeds: &[Vec<f64>],
+        settings: &Nsga2Settings,
+        mut eval: impl FnMut(&[f64]) -> Result<Option<[f64; 2]>, E>,
+    ) -> Result<Self, E> {
+        let mut r = Nsga2::empty(lo, hi, settings);
+        let n = lo.len();
+        for i in 0..r.np {
+            let x: Vec<f64> = match seeds.get(i) {
+                Some(s) => s
+                    .iter()
+                    .zip(lo.iter().zip(hi))
+                    .map(|(v, (l, h))| v.clamp(*l, *h))
+                    .collect(),
+                None => (0..n)
+                    .map(|j| lo[j] + r.rng.uniform() * (hi[j] - lo[j]))
+                    .collect(),
+            };
+            let f = eval(&x)?;
+            let ind = r.individual(x, f);
+            r.pop.push(ind);
+        }
+        r.rank();
+        Ok(r)
+    }
+
+    /// Continue from a checkpoint (same box and settings as the run that saved it).
+    pub fn resume(
+        lo: &[f64],
+        hi: &[f64],
+        settings: &Nsga2Settings,
+        c: &Nsga2Checkpoint,
+    ) -> Result<Self, String> {
+        let mut r = Nsga2::empty(lo, hi, settings);
+        if c.population.len() != r.np {
+            return Err(format!(
+                "the saved NSGA-II population has {} members, the settings ask for {}",
+                c.population.len(),
+                r.np
+            ));
+        }
+        if let Some(m) = c.population.iter().find(|m| m.x.len() != lo.len()) {
+            return Err(format!(
+                "a saved NSGA-II member has {} controls, the problem has {}",
+                m.x.len(),
+                lo.len()
+            ));
+        }
+        r.rng = Rng::new(c.rng);
+        r.generation = c.generation;
+        r.evaluations = c.evaluations;
+        r.failed_evaluations = c.failed_evaluations;
+        r.pop = c
+            .population
+            .iter()
+            .map(|m| Individual {
+                x: m.x.clone(),
+                f: m.f.unwrap_or([f64::INFINITY; 2]),
+                rank: 0,
+                crowding: 0.0,
+            })
+            .collect();
+        r.rank();
+        Ok(r)
+    }
+
+    /// The state after the last finished generation.
+    pub fn checkpoint(&self) -> Nsga2Checkpoint {
+        Nsga2Checkpoint {
+            generation: self.generation,
+            rng: self.rng.0,
+            population: self
+                .pop
                 .iter()
-                .zip(lo.iter().zip(hi))
-                .map(|(v, (l, h))| v.clamp(*l, *h))
+                .map(|i| SavedIndividual {
+                    x: i.x.clone(),
+                    f: i.f[0].is_finite().then_some(i.f),
+                })
                 .collect(),
-            None => (0..n)
-                .map(|j| lo[j] + rng.uniform() * (hi[j] - lo[j]))
-                .collect(),
-        };
-        pop.push(evaluate(x, &mut evaluations, &mut failed));
+            evaluations: self.evaluations,
+            failed_evaluations: self.failed_evaluations,
+        }
     }
-    let fronts = non_dominated_sort(&mut pop);
-    for f in &fronts {
-        crowding(&mut pop, f);
+
+    /// Whether all generations of the settings are done.
+    pub fn finished(&self) -> bool {
+        self.generation >= self.settings.generations
     }
-    for _gen in 0..settings.generations {
+
+    /// One generation: tournaments, crossover, mutation, evaluation of the offspring and
+    /// elitist survival. On `Err` from `eval` the generation is dropped (the state stays at
+    /// the previous one).
+    pub fn step<E>(
+        &mut self,
+        mut eval: impl FnMut(&[f64]) -> Result<Option<[f64; 2]>, E>,
+    ) -> Result<(), E> {
+        let np = self.np;
+        let (lo, hi) = (self.lo.clone(), self.hi.clone());
+        let mut rng = self.rng.clone();
         let mut children = Vec::with_capacity(np);
         while children.len() < np {
+            let pop = &self.pop;
             let pick = |rng: &mut Rng| {
                 let (a, b) = (rng.below(np), rng.below(np));
                 if better(&pop[a], &pop[b]) {
@@ -225,18 +356,32 @@ pub fn nsga2(
             let (pa, pb) = (pick(&mut rng), pick(&mut rng));
             let mut c1 = pop[pa].x.clone();
             let mut c2 = pop[pb].x.clone();
-            if rng.uniform() < settings.crossover_probability {
-                sbx(&mut c1, &mut c2, lo, hi, settings.eta_crossover, &mut rng);
+            if rng.uniform() < self.settings.crossover_probability {
+                sbx(
+                    &mut c1,
+                    &mut c2,
+                    &lo,
+                    &hi,
+                    self.settings.eta_crossover,
+                    &mut rng,
+                );
             }
             for c in [&mut c1, &mut c2] {
-                mutate(c, lo, hi, settings.eta_mutation, pm, &mut rng);
+                mutate(c, &lo, &hi, self.settings.eta_mutation, self.pm, &mut rng);
             }
             children.push(c1);
             children.push(c2);
         }
-        for c in children {
-            pop.push(evaluate(c, &mut evaluations, &mut failed));
+        let mut values = Vec::with_capacity(np);
+        for c in &children {
+            values.push(eval(c)?);
         }
+        self.rng = rng;
+        for (c, f) in children.into_iter().zip(values) {
+            let ind = self.individual(c, f);
+            self.pop.push(ind);
+        }
+        let mut pop = std::mem::take(&mut self.pop);
         let fronts = non_dominated_sort(&mut pop);
         let mut keep = Vec::with_capacity(np);
         for f in &fronts {
@@ -251,28 +396,67 @@ pub fn nsga2(
             }
         }
         keep.sort_unstable();
-        let mut next = Vec::with_capacity(2 * np);
-        for (i, ind) in pop.into_iter().enumerate() {
-            if keep.binary_search(&i).is_ok() {
-                next.push(ind);
-            }
-        }
-        pop = next;
-        let fronts = non_dominated_sort(&mut pop);
-        for f in &fronts {
-            crowding(&mut pop, f);
-        }
+        self.pop = pop
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| keep.binary_search(i).is_ok())
+            .map(|(_, ind)| ind)
+            .collect();
+        self.rank();
+        self.generation += 1;
+        Ok(())
     }
-    let mut front: Vec<Individual> = pop
-        .into_iter()
-        .filter(|i| i.rank == 0 && i.f[0].is_finite())
-        .collect();
-    front.sort_by(|a, b| a.f[0].total_cmp(&b.f[0]));
-    front.dedup_by(|a, b| a.f == b.f);
+
+    /// The current first front, sorted by `f₁`, duplicates and failed members removed.
+    pub fn front(&self) -> Vec<Individual> {
+        let mut front: Vec<Individual> = self
+            .pop
+            .iter()
+            .filter(|i| i.rank == 0 && i.f[0].is_finite())
+            .cloned()
+            .collect();
+        front.sort_by(|a, b| a.f[0].total_cmp(&b.f[0]));
+        front.dedup_by(|a, b| a.f == b.f);
+        front
+    }
+}
+
+/// At most `n` members of a front (sorted by `f₁`), thinned by crowding: while too many, drop
+/// the interior member with the smallest crowding distance (the end points stay).
+pub fn thin(front: &mut Vec<Individual>, n: usize) {
+    let n = n.max(2);
+    while front.len() > n {
+        let idx: Vec<usize> = (0..front.len()).collect();
+        crowding(front, &idx);
+        let (k, _) = front
+            .iter()
+            .enumerate()
+            .skip(1)
+            .take(front.len() - 2)
+            .min_by(|a, b| a.1.crowding.total_cmp(&b.1.crowding))
+            .expect("more than two members");
+        front.remove(k);
+    }
+}
+
+/// Run NSGA-II on `eval` over the box `[lo, hi]`, starting from `seeds` (completed by uniform
+/// random points in the box).
+pub fn nsga2(
+    lo: &[f64],
+    hi: &[f64],
+    seeds: &[Vec<f64>],
+    settings: &Nsga2Settings,
+    mut eval: impl FnMut(&[f64]) -> Option<[f64; 2]>,
+) -> Nsga2Result {
+    let ok = |f| Ok::<_, std::convert::Infallible>(f);
+    let Ok(mut r) = Nsga2::start(lo, hi, seeds, settings, |x| ok(eval(x)));
+    while !r.finished() {
+        let Ok(()) = r.step(|x| ok(eval(x)));
+    }
     Nsga2Result {
-        front,
-        evaluations,
-        failed_evaluations: failed,
+        front: r.front(),
+        evaluations: r.evaluations,
+        failed_evaluations: r.failed_evaluations,
     }
 }
 
@@ -344,6 +528,63 @@ mod tests {
         let hv = crate::moo::indicators::hypervolume(&f, [1.1, 1.1]);
         let ideal = 0.1 + 2.0 / 3.0 + 0.11;
         assert!(hv > 0.9 * ideal, "hv {hv} vs {ideal}");
+    }
+
+    #[test]
+    fn a_run_resumed_from_a_checkpoint_equals_an_uninterrupted_run() {
+        let n = 4;
+        let s = Nsga2Settings {
+            population: 12,
+            generations: 6,
+            ..Default::default()
+        };
+        let (lo, hi) = (vec![0.0; n], vec![1.0; n]);
+        let whole = nsga2(&lo, &hi, &[], &s, |x| Some(zdt1(x)));
+        let ok = |x: &[f64]| Ok::<_, ()>(Some(zdt1(x)));
+        let mut r = Nsga2::start(&lo, &hi, &[], &s, ok).unwrap();
+        r.step(ok).unwrap();
+        r.step(ok).unwrap();
+        // a generation stopped half-way leaves the state at the last finished one
+        let mut calls = 0;
+        let stop = r.step(|x| {
+            calls += 1;
+            if calls > 5 {
+                Err(())
+            } else {
+                Ok(Some(zdt1(x)))
+            }
+        });
+        assert!(stop.is_err());
+        let c: Nsga2Checkpoint =
+            serde_json::from_str(&serde_json::to_string(&r.checkpoint()).unwrap()).unwrap();
+        assert_eq!(c.generation, 2);
+        let mut r = Nsga2::resume(&lo, &hi, &s, &c).unwrap();
+        while !r.finished() {
+            r.step(ok).unwrap();
+        }
+        let f: Vec<_> = r.front().iter().map(|i| (i.x.clone(), i.f)).collect();
+        let g: Vec<_> = whole.front.iter().map(|i| (i.x.clone(), i.f)).collect();
+        assert_eq!(f, g);
+        assert_eq!(r.evaluations, whole.evaluations);
+    }
+
+    #[test]
+    fn thinning_keeps_the_ends_and_the_requested_number() {
+        let mut front: Vec<Individual> = (0..10)
+            .map(|i| {
+                let t = (i * i) as f64 / 81.0;
+                Individual {
+                    x: vec![t],
+                    f: [t, 1.0 - t],
+                    rank: 0,
+                    crowding: 0.0,
+                }
+            })
+            .collect();
+        thin(&mut front, 4);
+        assert_eq!(front.len(), 4);
+        assert_eq!(front[0].f[0], 0.0);
+        assert_eq!(front[3].f[0], 1.0);
     }
 
     #[test]

@@ -30,12 +30,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
         path.file_name().and_then(|s| s.to_str()).unwrap_or("out"),
         std::process::id()
     ));
-    {
+    let written = (|| {
         let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
         f.write_all(bytes).map_err(io_err(&tmp))?;
         f.sync_all().map_err(io_err(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(io_err(path))
+    })();
+    if written.is_err() {
+        // no `.NAME.tmpPID` left behind
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, path).map_err(io_err(path))
+    written
 }
 
 /// `front.json`.
@@ -58,11 +63,23 @@ pub fn read_front_json(path: &Path) -> Result<FrontState, Error> {
 
 /// `front.csv`: one row per Pareto point, ordered along the front.
 pub fn front_csv(state: &FrontState) -> String {
-    let mut s = String::from("along,J1,J2,target_J1,target_J2,status,iterations,time_s\n");
+    let mut s = String::from("along,J1,J2,target_J1,target_J2,status,origin,iterations,time_s\n");
     for p in &state.points {
+        let origin = match p.origin {
+            crate::moo::Origin::Solved => "solved",
+            crate::moo::Origin::Fallback => "fallback",
+            crate::moo::Origin::Evolutionary => "evolutionary",
+        };
         s.push_str(&format!(
-            "{},{:.12e},{:.12e},{:.12e},{:.12e},{},{},{:.4}\n",
-            p.along, p.j1, p.j2, p.target[0], p.target[1], p.status, p.iterations, p.time_s
+            "{},{:.12e},{:.12e},{:.12e},{:.12e},{},{origin},{},{:.4}\n",
+            p.along,
+            p.j1,
+            p.j2,
+            p.target[0],
+            p.target[1],
+            p.status.map_or("none", |s| s.as_str()),
+            p.iterations,
+            p.time_s
         ));
     }
     s
