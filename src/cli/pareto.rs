@@ -61,7 +61,8 @@ pub struct Args {
     /// Wall-time cap of every inner solve in seconds (default: `[pareto] max_time_s`, 120).
     #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
     solve_time: Option<f64>,
-    /// Solver option `key=value` (repeatable).
+    /// Solver option `key=value` (repeatable); `tol=X` is also the tolerance of the
+    /// reference-point solves (the file's `[pareto] tol`).
     #[arg(long = "option", short = 'o')]
     options: Vec<String>,
     /// Do not write the figures (SVG) after the run.
@@ -191,6 +192,14 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         Some(s) => s.settings.clone(),
         None => pf.pareto.clone().unwrap_or_default(),
     };
+    // The inner solves run at `[pareto] tol` (it replaces the solver's own `tol`): an explicit
+    // `-o tol=X` is meant for them too.
+    if let Some(t) = a.options.iter().rev().find_map(|o| {
+        let (k, v) = o.split_once('=')?;
+        (k.trim() == "tol").then(|| v.trim().parse::<f64>().ok())?
+    }) {
+        pareto.tol = t;
+    }
     if let Some(n) = a.points {
         pareto.points = n;
     }
