@@ -62,7 +62,7 @@ fn sqp_front_matches_ipopt_front_to_1e_6() {
         let bad: Vec<_> = s
             .points
             .iter()
-            .filter(|p| p.status != Status::Optimal)
+            .filter(|p| p.status != Some(Status::Optimal))
             .map(|p| (p.along, p.status))
             .collect();
         assert!(bad.is_empty(), "{name}: points not optimal: {bad:?}");
