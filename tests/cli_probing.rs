@@ -315,3 +315,45 @@ fn study_refuses_an_unwritable_table_before_it_starts() {
     assert!(t0.elapsed().as_secs() < 60);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn max_time_stops_a_run_cleanly_and_it_resumes_from_there() {
+    let dir = tmp("max-time");
+    let file = arm(&dir, |t| t);
+    let out = dir.join("out");
+    let long = [
+        "--method",
+        "nsga2",
+        "--nsga2",
+        "40,100000",
+        "--max-time",
+        "1.5",
+    ];
+    let t0 = std::time::Instant::now();
+    let o = pareto(&file, &out, &long);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(t0.elapsed().as_secs_f64() < 30.0);
+    assert!(stderr(&o).contains("--resume"), "{}", text(&o));
+    let s: FrontState = dmoc::report::read_front_json(&out.join("front.json")).unwrap();
+    assert_eq!(s.stop, Some(dmoc::moo::StopReason::TimeLimit));
+    let Some(dmoc::moo::MethodProgress::Nsga2(c)) = &s.progress else {
+        panic!("no NSGA-II checkpoint: {:?}", s.progress)
+    };
+    let done = c.generation;
+    assert!(done >= 1 && !s.points.is_empty());
+    // the resumed run goes on from the saved generation
+    let o = dmoc()
+        .arg("pareto")
+        .arg(&file)
+        .args(["--no-figures", "--quiet", "--max-time", "1.5", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let s: FrontState = dmoc::report::read_front_json(&out.join("front.json")).unwrap();
+    let Some(dmoc::moo::MethodProgress::Nsga2(c)) = &s.progress else {
+        panic!("no NSGA-II checkpoint")
+    };
+    assert!(c.generation > done, "{} after {done}", c.generation);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,7 +1,8 @@
 //! Progress of long runs on the console: on a terminal, one status line redrawn in place (a
 //! bar over the run's stages, the current stage, solver iteration, passes over the samples,
-//! elapsed and estimated time left) with every finished stage printed above it; otherwise one
-//! flushed line per finished stage, and a heartbeat line every 30 s while a stage runs.
+//! elapsed and estimated time left; cut to the terminal's width) with every finished stage
+//! printed above it; otherwise one flushed line per finished stage, and a heartbeat line every
+//! 30 s while a stage runs.
 //! `quiet` prints nothing.
 
 use std::io::{IsTerminal, Write};
@@ -26,7 +27,28 @@ pub struct Progress<'a> {
     evaluations: usize,
     last_draw: Instant,
     last_heartbeat: Instant,
+    /// Terminal width in characters.
+    width: usize,
     save: Option<SaveHook<'a>>,
+}
+
+/// The terminal's width: `COLUMNS`, else `tput cols` (asked once), else 100.
+fn terminal_width() -> usize {
+    let from_env = std::env::var("COLUMNS")
+        .ok()
+        .and_then(|c| c.trim().parse::<usize>().ok());
+    let from_tput = || {
+        let o = std::process::Command::new("tput")
+            .arg("cols")
+            .stderr(std::process::Stdio::inherit())
+            .output()
+            .ok()?;
+        String::from_utf8_lossy(&o.stdout)
+            .trim()
+            .parse::<usize>()
+            .ok()
+    };
+    from_env.or_else(from_tput).unwrap_or(100).max(20)
 }
 
 fn clock(s: f64) -> String {
@@ -41,8 +63,10 @@ fn clock(s: f64) -> String {
 impl<'a> Progress<'a> {
     pub fn new(quiet: bool) -> Self {
         let now = Instant::now();
+        let tty = std::io::stdout().is_terminal();
         Progress {
-            tty: std::io::stdout().is_terminal(),
+            width: if tty && !quiet { terminal_width() } else { 100 },
+            tty,
             quiet,
             start: now,
             stage: None,
@@ -112,15 +136,15 @@ impl<'a> Progress<'a> {
         }
         s.push_str(&st.to_string());
         if self.iteration > 0 {
-            s.push_str(&format!(" · iteration {}", self.iteration));
+            s.push_str(&format!(" · it {}", self.iteration));
         }
         s.push_str(&format!(
-            " · {} evaluations · {} elapsed",
+            " · {} evals · {}",
             self.evaluations,
             clock(self.start.elapsed().as_secs_f64())
         ));
         if let Some(left) = self.estimate() {
-            s.push_str(&format!(" · about {} left", clock(left)));
+            s.push_str(&format!(" · ~{} left", clock(left)));
         }
         Some(s)
     }
@@ -128,12 +152,7 @@ impl<'a> Progress<'a> {
     fn draw(&mut self) {
         self.last_draw = Instant::now();
         let Some(s) = self.status() else { return };
-        let width = std::env::var("COLUMNS")
-            .ok()
-            .and_then(|c| c.parse::<usize>().ok())
-            .unwrap_or(100)
-            .max(20);
-        let s: String = s.chars().take(width - 1).collect();
+        let s: String = s.chars().take(self.width - 1).collect();
         print!("\r\x1b[2K{s}");
         let _ = std::io::stdout().flush();
     }
