@@ -316,56 +316,52 @@ impl<'o> MethodDriver<'o> {
         self.front.objectives
     }
 
-    /// Solve one scalarization from controls `start` (capped). With the Gauss–Newton
-    /// Hessian the solve gets at most [`GAUSS_NEWTON_ITERATIONS`] iterations, and if it fails
-    /// it is solved again with the quasi-Newton Hessian: Gauss–Newton drops the residuals'
-    /// curvature, which is harmless where the miss is small (the arm) and makes the solver
-    /// cycle near the solution where it is not (the cart-pole).
-    fn solve(
+    /// Solve one scalarization from each of `starts` in turn (capped) until `accept`s a
+    /// point, and return the best (with notes on every failed try). With the Gauss–Newton
+    /// Hessian every start is tried first with it (at most [`GAUSS_NEWTON_ITERATIONS`]
+    /// iterations), then every start again with quasi-Newton: Gauss–Newton drops the
+    /// residuals' curvature, which is harmless where the miss is small (the arm) and makes the
+    /// solver cycle near the solution where it is not (the cart-pole). `Err` when the run's
+    /// control stopped it.
+    fn solve_from(
         &mut self,
         state: &FrontState,
         kind: Scalarization,
-        start: &[f64],
+        starts: &[(&str, Vec<f64>)],
+        accept: &dyn Fn(&ParetoPoint) -> bool,
         observer: &mut dyn Observer,
-    ) -> Result<Attempt, Error> {
-        let hessian = state.settings.hessian;
-        if hessian == HessianChoice::QuasiNewton {
-            return self.solve_with(state, kind, start, hessian, usize::MAX, observer);
+    ) -> Result<Result<(ParetoPoint, Vec<String>), super::StopReason>, Error> {
+        let norm = state.normalization;
+        let mut hessians = vec![(HessianChoice::QuasiNewton, usize::MAX)];
+        if state.settings.hessian == HessianChoice::GaussNewton {
+            hessians.insert(0, (HessianChoice::GaussNewton, GAUSS_NEWTON_ITERATIONS));
         }
-        let first = self.solve_with(
-            state,
-            kind,
-            start,
-            hessian,
-            GAUSS_NEWTON_ITERATIONS,
-            observer,
-        )?;
-        match first {
-            Attempt::Point(p, _) if !p.solved() => {
-                let second = self.solve_with(
-                    state,
-                    kind,
-                    start,
-                    HessianChoice::QuasiNewton,
-                    usize::MAX,
-                    observer,
-                )?;
-                Ok(match second {
-                    Attempt::Point(mut q, s) => {
-                        if !q.solved() {
-                            q.note = Some(format!(
-                                "{}; with the Gauss–Newton Hessian: {}",
-                                q.note.as_deref().unwrap_or(""),
-                                p.outcome()
-                            ));
-                        }
-                        Attempt::Point(q, s)
-                    }
-                    a => a,
-                })
+        let mut best: Option<ParetoPoint> = None;
+        let mut notes = Vec::new();
+        for (hessian, cap) in hessians {
+            for (name, start) in starts {
+                let p = match self.solve_with(state, kind, start, hessian, cap, observer)? {
+                    Attempt::Point(p, _) => p,
+                    Attempt::Abandoned(r) => return Ok(Err(r)),
+                };
+                if !p.solved() {
+                    let h = match hessian {
+                        HessianChoice::GaussNewton => "Gauss–Newton",
+                        HessianChoice::QuasiNewton => "quasi-Newton",
+                    };
+                    notes.push(format!("from {name} ({h}): {}", p.outcome()));
+                }
+                let b = match best.take() {
+                    None => p,
+                    Some(b) => better_of(kind, norm, b, p),
+                };
+                if accept(&b) {
+                    return Ok(Ok((b, notes)));
+                }
+                best = Some(b);
             }
-            a => Ok(a),
         }
+        Ok(Ok((best.expect("at least one start"), notes)))
     }
 
     fn solve_with(
@@ -678,45 +674,33 @@ impl<'o> MethodDriver<'o> {
                 r
             }
         };
-        let mut best: Option<ParetoPoint> = None;
-        let consider = |best: &mut Option<ParetoPoint>,
-                        p: ParetoPoint,
-                        from: &str,
-                        notes: &mut Vec<String>| {
-            if !p.solved() {
-                notes.push(format!("from {from}: {}", p.outcome()));
-            }
-            *best = Some(match best.take() {
-                None => p,
-                Some(b) => better_of(kind, norm, b, p),
-            });
-        };
+        // the ε-constraint from the nearest Pareto point scaled onto s₁ = e (feasible, near
+        // the front), from the point itself, from the scaled deterministic controls
+        let mut starts = Vec::new();
         if near.solved() {
-            // the ε-constraint from that Pareto point scaled onto s₁ = e (feasible, near the
-            // front), then from the point itself
             let s1 = norm.apply([near.j1, near.j2])[0];
-            let p = attempt!(self.solve(state, kind, &scaled(&near.controls, s1), observer));
-            consider(
-                &mut best,
-                p,
+            starts.push((
                 "the nearest reference point scaled onto the bound",
-                &mut notes,
-            );
-            if !best.as_ref().is_some_and(|b| b.solved()) {
-                let p = attempt!(self.solve(state, kind, &near.controls, observer));
-                consider(&mut best, p, "the nearest reference point", &mut notes);
-            }
+                scaled(&near.controls, s1),
+            ));
+            starts.push(("the nearest reference point", near.controls.clone()));
         }
-        if !best.as_ref().is_some_and(|b| b.solved()) {
-            let p = attempt!(self.solve(state, kind, &scaled(&u_det, s_det[0]), observer));
-            consider(
-                &mut best,
-                p,
-                "the scaled deterministic controls",
-                &mut notes,
-            );
-        }
-        let mut best = best.expect("at least one attempt");
+        starts.push((
+            "the scaled deterministic controls",
+            scaled(&u_det, s_det[0]),
+        ));
+        let (best, more) = match self.solve_from(
+            state,
+            kind,
+            &starts,
+            &|p: &ParetoPoint| p.solved(),
+            observer,
+        )? {
+            Ok(x) => x,
+            Err(r) => return Ok(Err(r)),
+        };
+        notes.extend(more);
+        let mut best = best;
         if !best.solved() && near.solved() {
             // The nearest reference point is a Pareto point near J1 = e: it stands in.
             let mut p = near;
@@ -913,23 +897,10 @@ impl<'o> MethodDriver<'o> {
                     .map(|(a, b)| 2.0 * a - b)
                     .collect(),
             };
-            macro_rules! attempt {
-                ($a:expr) => {
-                    match $a? {
-                        Attempt::Point(p, _) => p,
-                        Attempt::Abandoned(r) => {
-                            state.progress =
-                                Some(MethodProgress::Scalarization { guide: guide.clone(), anchors, attempts: i });
-                            state.stop = Some(r);
-                            return Ok(());
-                        }
-                    }
-                };
-            }
-            let mut p = attempt!(self.solve(state, kind, &start, observer));
-            // A local solver can jump to another basin of this non-convex problem: if the
-            // point is far from its predecessor (more than 3 expected steps in z) or failed,
-            // solve again from the predecessor and keep the better local solution.
+            // A local solver can jump to another basin of this non-convex problem: a point
+            // farther than 3 expected steps (in z) from its predecessor is not accepted at
+            // once; the starts are the secant predictor, the predecessor and the point of the
+            // guide front nearest to where this scalarization should land.
             let previous = last_attempt(state, i);
             let is_far = |p: &ParetoPoint| match &previous {
                 Some(q) if q.solved() && p.solved() => {
@@ -939,32 +910,29 @@ impl<'o> MethodDriver<'o> {
                 }
                 _ => false,
             };
-            let far = is_far(&p);
-            let mut notes = Vec::new();
-            if !p.solved() {
-                notes.push(format!("from the secant predictor: {}", p.outcome()));
+            let mut starts = vec![("the secant predictor", start.clone())];
+            if last != start {
+                starts.push(("the previous point", last.clone()));
             }
-            if far || !p.solved() {
-                let retry = attempt!(self.solve(state, kind, &last, observer));
-                if !retry.solved() {
-                    notes.push(format!("from the previous point: {}", retry.outcome()));
+            if !guide.is_empty() {
+                starts.push((
+                    "the nearest guide point",
+                    guide[nearest_guide(kind, &guide_s)].controls.clone(),
+                ));
+            }
+            let accept = |p: &ParetoPoint| p.solved() && !is_far(p);
+            let (mut p, notes) = match self.solve_from(state, kind, &starts, &accept, observer)? {
+                Ok(x) => x,
+                Err(r) => {
+                    state.progress = Some(MethodProgress::Scalarization {
+                        guide: guide.clone(),
+                        anchors,
+                        attempts: i,
+                    });
+                    state.stop = Some(r);
+                    return Ok(());
                 }
-                p = better_of(kind, norm, p, retry);
-            }
-            if (!p.solved() || is_far(&p)) && !guide.is_empty() {
-                // from the point of the guide front nearest to where this scalarization
-                // should land
-                let g = nearest_guide(kind, &guide_s);
-                let q = attempt!(self.solve(state, kind, &guide[g].controls, observer));
-                if !q.solved() {
-                    notes.push(format!(
-                        "from the guide point J1 {:.6}: {}",
-                        guide[g].j1,
-                        q.outcome()
-                    ));
-                }
-                p = better_of(kind, norm, p, q);
-            }
+            };
             p.along = i as i32;
             p.time_s = t0.elapsed().as_secs_f64();
             if p.solved() {
