@@ -468,7 +468,7 @@ pub fn chance_constrained_with(
         );
         let mut s2 = settings.clone();
         if guarded {
-            s2.ipopt.extra.push(("theta_max_fact".into(), "1".into()));
+            s2.ipopt.extra.push(("theta_max_fact".into(), "1.0".into()));
         }
         let st = stage(&mut obj, prob_measure, alpha, start, &s2, observer)?;
         observer.end(&line(
