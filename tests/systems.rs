@@ -85,7 +85,11 @@ fn examples_solve_with_exact_derivatives() {
             .args(["ocp", file.to_str().unwrap(), "--json"])
             .output()
             .unwrap();
-        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["status"], "optimal", "{name}");
         let viol = v["max_violation"].as_f64().unwrap();
@@ -127,7 +131,10 @@ fn examples_solve_with_exact_derivatives() {
             let fd = (fp - ev.miss) / (2.0 * step);
             worst = worst.max((fd - grad[i]).abs() / gnorm);
         }
-        assert!(worst < 1e-6, "{name}: adjoint vs central differences {worst:e}");
+        assert!(
+            worst < 1e-6,
+            "{name}: adjoint vs central differences {worst:e}"
+        );
     }
 }
 
@@ -136,14 +143,22 @@ fn examples_give_non_dominated_fronts() {
     for name in ["pendulum", "three_link", "cart_double_pendulum"] {
         let mut pf = problem(name);
         pf.pareto.as_mut().unwrap().points = 6;
-        let s = pareto_front(&pf, SolverKind::Ipopt, &SolverSettings::default(), None, |_, _| {
-            Ok(())
-        })
+        let s = pareto_front(
+            &pf,
+            SolverKind::Ipopt,
+            &SolverSettings::default(),
+            None,
+            |_, _| Ok(()),
+        )
         .unwrap();
         assert_eq!(s.points.len(), 6, "{name}");
-        assert!(s.points.iter().all(|p| p.status.is_success()), "{name}");
+        assert!(s.points.iter().all(|p| p.solved()), "{name}");
         let pts: Vec<[f64; 2]> = s.points.iter().map(|p| [p.j1, p.j2]).collect();
-        assert_eq!(non_dominated(&pts).len(), pts.len(), "{name}: dominated points");
+        assert_eq!(
+            non_dominated(&pts).len(),
+            pts.len(),
+            "{name}: dominated points"
+        );
         // the deterministic control is dominated, as for the paper's arm
         let det = &s.deterministic;
         assert!(
@@ -205,11 +220,19 @@ fn malformed_problem_files_get_errors_naming_the_key() {
             "system.input_matrix must be 3 × m",
         ),
         (
-            variant(&three, "\"L1*cos(a1) + L2*cos(a2) + L3*cos(a3)\",", "\"L1*cos(a1) + a4_dot\","),
+            variant(
+                &three,
+                "\"L1*cos(a1) + L2*cos(a2) + L3*cos(a3)\",",
+                "\"L1*cos(a1) + a4_dot\",",
+            ),
             "ocp.terminal[0]",
         ),
         (
-            variant(&three, "q0 = [-1.5707963267948966, -1.5707963267948966, -1.5707963267948966]", "q0 = [0.0, 0.0]"),
+            variant(
+                &three,
+                "q0 = [-1.5707963267948966, -1.5707963267948966, -1.5707963267948966]",
+                "q0 = [0.0, 0.0]",
+            ),
             "ocp.q0 needs 3 entries (one per coordinate), found 2",
         ),
         (
@@ -233,11 +256,19 @@ fn malformed_problem_files_get_errors_naming_the_key() {
             "unknown field `nodez`",
         ),
         (
-            variant(&three, "coordinates = [\"a1\", \"a2\", \"a3\"]", "coordinates = [\"a1\", \"a2\", \"a1\"]"),
+            variant(
+                &three,
+                "coordinates = [\"a1\", \"a2\", \"a3\"]",
+                "coordinates = [\"a1\", \"a2\", \"a1\"]",
+            ),
             "the name `a1` is used twice",
         ),
         (
-            variant(&three, "coordinates = [\"a1\", \"a2\", \"a3\"]", "coordinates = []"),
+            variant(
+                &three,
+                "coordinates = [\"a1\", \"a2\", \"a3\"]",
+                "coordinates = []",
+            ),
             "at least one coordinate",
         ),
         (
@@ -265,7 +296,11 @@ fn malformed_problem_files_get_errors_naming_the_key() {
             "ocp.qdot0[1] = inf is not a finite number",
         ),
         (
-            variant(&three, "terminal = [", "q_final = [0.0, 0.0, 0.0]\nterminal = ["),
+            variant(
+                &three,
+                "terminal = [",
+                "q_final = [0.0, 0.0, 0.0]\nterminal = [",
+            ),
             "give either ocp.terminal or ocp.q_final",
         ),
     ];

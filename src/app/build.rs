@@ -257,9 +257,10 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
             let component_names;
             let terminal: Vec<String> = match (&o.terminal, &o.q_final) {
                 (Some(t), _) => {
-                    component_names = o.terminal_names.clone().unwrap_or_else(|| {
-                        (0..t.len()).map(|i| format!("r{i}")).collect()
-                    });
+                    component_names = o
+                        .terminal_names
+                        .clone()
+                        .unwrap_or_else(|| (0..t.len()).map(|i| format!("r{i}")).collect());
                     t.clone()
                 }
                 (None, Some(qf)) => {

@@ -24,8 +24,8 @@ mod pipeline;
 pub use build::{build, MAX_DOF};
 pub use model::{Motion, OcpResult};
 pub use pipeline::{
-    chance, check_samples, figure_data, pareto_front, pareto_front_with, samples, samples_of,
-    solve_ocp, CheckReport, CheckRow,
+    chance, chance_with, check_samples, figure_data, pareto_front, pareto_front_with, run_front,
+    samples, samples_of, solve_ocp, CheckReport, CheckRow,
 };
 
 use crate::error::Error;

@@ -5,9 +5,11 @@ use serde::Serialize;
 
 use super::{Model, OcpResult};
 use crate::error::Error;
-use crate::moo::chance::{chance_constrained, ChanceResult};
+use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
+use crate::moo::control::{capped_settings, Caps, Counted, Observer, Silent, Stage, StageKind};
 use crate::moo::{
-    FrontDriver, FrontMethod, FrontState, MethodDriver, ObjectivePoint, ParetoPoint, SweepStats,
+    FrontDriver, FrontMethod, FrontState, MethodDriver, MethodSettings, ObjectivePoint,
+    ParetoPoint, RunControl, SweepStats,
 };
 use crate::problem_file::ProblemFile;
 use crate::report::figures::{Cloud, FigureData, PanelSpec, Series};
@@ -70,7 +72,7 @@ fn all_bounds(model: &dyn Model) -> Option<(Vec<f64>, Vec<f64>)> {
 }
 
 /// Compute (or continue, from `resume`) the reference-point Pareto front of a problem file.
-/// `on_point` runs after every accepted point.
+/// `on_point` runs after every change of the front with a point in it (the last point).
 pub fn pareto_front(
     pf: &ProblemFile,
     kind: SolverKind,
@@ -88,8 +90,8 @@ pub fn pareto_front(
     )
 }
 
-/// Compute the front of a problem file by any [`FrontMethod`] (only the reference-point
-/// method can resume a saved run).
+/// Compute (or continue) the front of a problem file by any [`FrontMethod`], without stop
+/// requests, deadline or progress report (see [`run_front`] for those).
 pub fn pareto_front_with(
     pf: &ProblemFile,
     method: FrontMethod,
@@ -98,58 +100,88 @@ pub fn pareto_front_with(
     resume: Option<FrontState>,
     on_point: impl FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>,
 ) -> Result<FrontState, Error> {
-    if resume.is_some() && method != FrontMethod::ReferencePoint {
-        return Err(Error::InvalidProblem(format!(
-            "only the reference-point method can resume a run, not {method}"
-        )));
+    struct Hook<F>(F);
+    impl<F: FnMut(&FrontState, &ParetoPoint) -> Result<(), Error>> Observer for Hook<F> {
+        fn save(&mut self, state: &FrontState) -> Result<(), Error> {
+            match state.points.last() {
+                Some(p) => (self.0)(state, p),
+                None => Ok(()),
+            }
+        }
     }
+    run_front(
+        pf,
+        method,
+        kind,
+        settings,
+        resume,
+        RunControl::new(),
+        &mut Hook(on_point),
+    )
+}
+
+/// Compute (or continue, from `resume`, which is checked against the problem first) the
+/// front of a problem file by `method`, under the run's `control`, reporting to `observer`.
+/// When the control stops the run, the returned state has `stop` set and can be resumed.
+pub fn run_front(
+    pf: &ProblemFile,
+    method: FrontMethod,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    resume: Option<FrontState>,
+    control: RunControl,
+    observer: &mut dyn Observer,
+) -> Result<FrontState, Error> {
+    let pareto = pf.pareto.clone().unwrap_or_default();
+    pareto.validate()?;
+    let method_settings = pf.methods.clone().unwrap_or_default();
+    method_settings.validate()?;
     let model = super::build(pf)?;
     let samples = samples(pf, model.as_ref())?;
-    let pareto = pf.pareto.clone().unwrap_or_default();
-    pareto.validate().map_err(Error::InvalidProblem)?;
-    let mut objectives = model.objectives(&samples);
-    objectives.set_measure(pareto.measure);
+    let mut sampled = model.objectives(&samples);
+    sampled.set_measure(pareto.measure);
+    let nu = sampled.num_controls();
+    let mut objectives = Counted::new(sampled.as_mut(), control.passes.clone());
     let mut point_settings = settings.clone();
     point_settings.set_tolerance(pareto.tol);
-    let mut driver = FrontDriver::new(objectives.as_mut(), kind, point_settings);
+    let mut driver = FrontDriver::new(&mut objectives, kind, point_settings);
+    driver.control = control.clone();
     driver.control_bounds = all_bounds(model.as_ref());
     let mut state = match resume {
         Some(mut s) => {
-            if s.samples != samples.len() || s.problem != pf.name {
-                return Err(Error::InvalidProblem(format!(
-                    "the saved front is for `{}` with {} samples, not `{}` with {}",
-                    s.problem,
-                    s.samples,
-                    pf.name,
-                    samples.len()
-                )));
+            s.check_against(&pf.name, samples.len(), nu)?;
+            check_resume(&s, method, &method_settings, pareto.points)?;
+            if method == FrontMethod::ReferencePoint {
+                s.settings.points = pareto.points;
+                s.complete = false;
             }
-            let nu = model.intervals() * model.num_controls();
-            for (what, c) in std::iter::once(("the deterministic point", &s.deterministic.controls))
-                .chain(s.points.iter().map(|p| ("a point", &p.controls)))
-            {
-                if c.len() != nu || c.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::InvalidProblem(format!(
-                        "the saved front does not fit the problem: {what} has {} control values (finite: {}), the problem needs {nu}",
-                        c.len(),
-                        c.iter().all(|v| v.is_finite())
-                    )));
-                }
+            if method == FrontMethod::Nsga2 {
+                s.complete = false;
             }
-            s.settings.points = pareto.points;
-            s.complete = false;
-            if s.points.len() < pareto.points {
-                s.directions_done = s
-                    .directions_done
-                    .map(|d| d && s.points.len() >= pareto.points);
-            }
+            s.stop = None;
             s
         }
         None => {
-            let det = deterministic(model.as_ref(), kind, settings)?;
+            observer.begin(&Stage {
+                kind: StageKind::Deterministic,
+                k: 1,
+                of: 1,
+                unit: 0,
+                units: 1,
+                label: "DMOC".into(),
+            });
+            let caps = Caps {
+                max_iter: usize::MAX,
+                max_time_s: pareto.max_time_s,
+            };
+            let det = deterministic(model.as_ref(), kind, &capped_settings(settings, caps))?;
             let u = det.controls_flat();
             let f = driver.evaluate(&u)?;
-            FrontState::new(
+            observer.end(&format!(
+                "deterministic DMOC solution: J1 {:.6} J2 {:.6e}, {} iter, {:.2} s",
+                f[0], f[1], det.iterations, det.time_s
+            ));
+            let mut s = FrontState::new(
                 &pf.name,
                 kind,
                 samples.len(),
@@ -160,16 +192,70 @@ pub fn pareto_front_with(
                     controls: u,
                 },
                 det.time_s,
-            )?
+            )?;
+            s.method = method;
+            s
         }
     };
-    let mut methods = MethodDriver::new(driver, pf.methods.clone().unwrap_or_default());
-    methods.run(method, &mut state, on_point)?;
+    let mut methods = MethodDriver::new(driver, method_settings);
+    if state.complete && method != FrontMethod::ReferencePoint && method != FrontMethod::Nsga2 {
+        observer.end("the saved run is complete: nothing to do");
+        return Ok(state);
+    }
+    methods.run(method, &mut state, observer)?;
     Ok(state)
 }
 
+/// Whether a saved run fits what is asked now (method, points, method settings).
+fn check_resume(
+    saved: &FrontState,
+    method: FrontMethod,
+    ms: &MethodSettings,
+    points: usize,
+) -> Result<(), Error> {
+    let bad = |m: String| Err(Error::InvalidProblem(format!("cannot resume: {m}")));
+    if saved.method != method {
+        return bad(format!(
+            "the saved front was computed by {}, not {method} (pass --method {})",
+            saved.method, saved.method
+        ));
+    }
+    if let Some(old) = &saved.method_settings {
+        if method.is_scalarization() && old.region != ms.region {
+            return bad(format!(
+                "the saved run used the region {:?}, not {:?}",
+                old.region, ms.region
+            ));
+        }
+        if method == FrontMethod::Nsga2
+            && (old.nsga2.population != ms.nsga2.population
+                || old.nsga2.seed != ms.nsga2.seed
+                || old.box_halfwidth != ms.box_halfwidth)
+        {
+            return bad(format!(
+                "the saved NSGA-II run used population {} and seed {} (box {}), not {} and {} \
+                 (box {})",
+                old.nsga2.population,
+                old.nsga2.seed,
+                old.box_halfwidth,
+                ms.nsga2.population,
+                ms.nsga2.seed,
+                ms.box_halfwidth
+            ));
+        }
+    }
+    if method.is_scalarization() && saved.settings.points != points && !saved.complete {
+        return bad(format!(
+            "the saved {method} run places {} points; --points {points} would change every \
+             one of them (start a new run)",
+            saved.settings.points
+        ));
+    }
+    Ok(())
+}
+
 /// The chance-constrained problem of `pf`: minimize the effort subject to the smoothed
-/// `P(|r| > tolerance) ≤ alpha` (see [`chance_constrained`]).
+/// `P(|r| > tolerance) ≤ alpha` (see [`chance_constrained_with`]).
 pub fn chance(
     pf: &ProblemFile,
     kind: SolverKind,
@@ -178,19 +264,67 @@ pub fn chance(
     width: f64,
     alpha: f64,
 ) -> Result<ChanceResult, Error> {
-    let model = super::build(pf)?;
-    let samples = samples(pf, model.as_ref())?;
-    let det = deterministic(model.as_ref(), kind, settings)?;
-    let mut obj = model.objectives(&samples);
-    chance_constrained(
-        obj.as_mut(),
-        det.controls_flat(),
-        all_bounds(model.as_ref()),
+    chance_with(
+        pf,
         kind,
         settings,
         tolerance,
         width,
         alpha,
+        ChanceCaps::default(),
+        &RunControl::new(),
+        &mut Silent,
+    )
+}
+
+/// [`chance`] with caps on every stage, the run's `control` and progress to `observer`.
+#[allow(clippy::too_many_arguments)]
+pub fn chance_with(
+    pf: &ProblemFile,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    tolerance: f64,
+    width: f64,
+    alpha: f64,
+    caps: ChanceCaps,
+    control: &RunControl,
+    observer: &mut dyn Observer,
+) -> Result<ChanceResult, Error> {
+    let model = super::build(pf)?;
+    let samples = samples(pf, model.as_ref())?;
+    observer.begin(&Stage {
+        kind: StageKind::Deterministic,
+        k: 1,
+        of: 1,
+        unit: 0,
+        units: 1,
+        label: "DMOC".into(),
+    });
+    let det_caps = Caps {
+        max_iter: usize::MAX,
+        max_time_s: caps.max_time_s,
+    };
+    let det = deterministic(model.as_ref(), kind, &capped_settings(settings, det_caps))?;
+    observer.end(&format!(
+        "deterministic DMOC solution: {} iter, {:.2} s",
+        det.iterations, det.time_s
+    ));
+    let mut obj = model.objectives(&samples);
+    let start = ChanceStart {
+        controls: det.controls_flat(),
+        bounds: all_bounds(model.as_ref()),
+    };
+    chance_constrained_with(
+        obj.as_mut(),
+        start,
+        kind,
+        settings,
+        tolerance,
+        width,
+        alpha,
+        caps,
+        control,
+        observer,
     )
 }
 

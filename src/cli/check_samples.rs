@@ -35,8 +35,7 @@ fn read_controls(spec: &str) -> anyhow::Result<Vec<f64>> {
         ),
         None => (spec, None),
     };
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
     let state: FrontState =
         serde_json::from_str(&text).with_context(|| format!("{path} is not a front.json"))?;
     Ok(match index {

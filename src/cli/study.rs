@@ -21,8 +21,8 @@ use dmoc::uncertainty::{SampleRule, Samples, UncertaintySpec};
 pub struct Args {
     /// Problem file (default: the built-in robot arm); its `[uncertainty]` is the reference.
     file: Option<PathBuf>,
-    /// Markdown table to write.
-    #[arg(long, default_value = "bench/results/sample_rules.md")]
+    /// Markdown table to write (the committed one is `bench/results/sample_rules.md`).
+    #[arg(long, default_value = "out/sample_rules.md")]
     out: PathBuf,
     /// Pareto points per front (default: the file's).
     #[arg(long)]
@@ -169,6 +169,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let Some(reference) = pf.uncertainty.clone() else {
         anyhow::bail!("the problem has no [uncertainty] section to compare against");
     };
+    // fail now, not after the whole study, when the table cannot be written
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+    }
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(&a.out)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", a.out.display()))?;
     let kind = pf.solver.name;
     let settings = pf.solver.settings(kind)?;
     if let Some(n) = a.points {
@@ -319,7 +329,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     writeln!(md, "# Sample rules: accuracy and cost\n")?;
     writeln!(
         md,
-        "Made by `cargo run --release -- study{}{}{}{}` on {} ({} cores available to rayon).\n",
+        "Made by `dmoc study{}{}{}{} --out {}` on {} ({} cores available to rayon).\n",
         a.file
             .as_ref()
             .map_or(String::new(), |f| format!(" {}", f.display())),
@@ -327,6 +337,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         if a.quick { " --quick" } else { "" },
         a.reference_gauss
             .map_or(String::new(), |n| format!(" --reference-gauss {n}")),
+        a.out.display(),
         pf.name,
         rayon::current_num_threads()
     )?;
@@ -381,10 +392,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         )?,
         None => writeln!(md, "No rule reproduced the front within 1e-3.")?,
     }
-    if let Some(dir) = a.out.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::write(&a.out, &md)?;
+    std::fs::write(&a.out, &md)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", a.out.display()))?;
     println!("{}", md.lines().last().unwrap_or(""));
     println!("table written to {}", a.out.display());
     Ok(ExitCode::SUCCESS)

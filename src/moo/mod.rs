@@ -8,6 +8,7 @@
 //!   on the same objectives; [`indicators`]: hypervolume, spacing, spread, coverage.
 
 pub mod chance;
+pub mod control;
 pub mod front;
 pub mod indicators;
 pub mod measures;
@@ -19,9 +20,10 @@ pub mod scalarize;
 pub mod settings;
 
 pub use chance::{chance_constrained, ChanceProblem, ChanceResult, ChanceStage};
-pub use front::{FrontDriver, FrontState, ObjectivePoint, ParetoPoint};
+pub use control::{Observer, RunControl, StopReason};
+pub use front::{FrontDriver, FrontState, ObjectivePoint, Origin, ParetoPoint};
 pub use measures::Measure;
-pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodSettings};
+pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodProgress, MethodSettings};
 pub use objectives::{
     Evaluation, FinalState, Level, Objective, SampleError, SampleReport, SampledObjectives,
     SweepStats, UncertainObjectives, PAPER_OBJECTIVES,
