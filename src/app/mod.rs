@@ -22,10 +22,10 @@ mod model;
 mod pipeline;
 
 pub use build::{build, MAX_DOF};
-pub use model::{Motion, OcpResult};
+pub use model::{EndEffector, ModelImpl, Motion, OcpResult};
 pub use pipeline::{
-    chance, chance_with, check_samples, figure_data, pareto_front, pareto_front_with, run_front,
-    samples, samples_of, solve_ocp, CheckReport, CheckRow,
+    chance, chance_with, check_samples, figure_data, front, pareto_front, pareto_front_with,
+    run_front, samples, samples_of, solve_ocp, CheckReport, CheckRow, FrontRun,
 };
 
 use crate::error::Error;
@@ -36,6 +36,8 @@ use crate::uncertainty::Samples;
 
 /// A problem file's system, task and deterministic optimal control problem, built once.
 pub trait Model: Send + Sync {
+    /// The problem's name (recorded in front.json).
+    fn name(&self) -> &str;
     /// Degrees of freedom `n`.
     fn dof(&self) -> usize;
     /// Controls `m` per interval.

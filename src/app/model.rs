@@ -80,6 +80,21 @@ fn array<const N: usize>(v: &[f64]) -> [f64; N] {
 }
 
 impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
+    /// A model of a system written in Rust (the library's route; problem files go through
+    /// [`super::build`]): default Newton settings, coordinates named `q1 … qN`, no end
+    /// effector.
+    pub fn new(name: &str, sys: S, task: Tk, spec: OcpSpec<N>) -> Self {
+        ModelImpl {
+            name: name.to_string(),
+            sys,
+            task,
+            spec,
+            newton: NewtonSettings::default(),
+            coordinates: (1..=N).map(|i| format!("q{i}")).collect(),
+            end_effector: None,
+        }
+    }
+
     fn integrator(&self) -> VariationalIntegrator<'_, S, N> {
         VariationalIntegrator::new(&self.sys, self.step(), self.newton)
     }
@@ -106,6 +121,9 @@ where
     S: LagrangianSystem<N> + Send,
     Tk: Task<N> + Send,
 {
+    fn name(&self) -> &str {
+        &self.name
+    }
     fn dof(&self) -> usize {
         N
     }

@@ -9,7 +9,7 @@ use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, Chan
 use crate::moo::control::{capped_settings, Caps, Counted, Observer, Silent, Stage, StageKind};
 use crate::moo::{
     FrontDriver, FrontMethod, FrontState, MethodDriver, MethodSettings, ObjectivePoint,
-    ParetoPoint, RunControl, SweepStats,
+    ParetoPoint, ParetoSettings, RunControl, SweepStats,
 };
 use crate::problem_file::ProblemFile;
 use crate::report::figures::{Cloud, FigureData, PanelSpec, Series};
@@ -132,13 +132,50 @@ pub fn run_front(
     control: RunControl,
     observer: &mut dyn Observer,
 ) -> Result<FrontState, Error> {
-    let pareto = pf.pareto.clone().unwrap_or_default();
-    pareto.validate()?;
-    let method_settings = pf.methods.clone().unwrap_or_default();
-    method_settings.validate()?;
+    let run = FrontRun {
+        method,
+        solver: kind,
+        settings: settings.clone(),
+        pareto: pf.pareto.clone().unwrap_or_default(),
+        methods: pf.methods.clone().unwrap_or_default(),
+    };
     let model = super::build(pf)?;
     let samples = samples(pf, model.as_ref())?;
-    let mut sampled = model.objectives(&samples);
+    front(model.as_ref(), &samples, &run, resume, control, observer)
+}
+
+/// What a front run computes: the method, the solver, its settings and the front's settings
+/// (the `[pareto]` and `[methods]` sections of a problem file).
+#[derive(Debug, Clone, Default)]
+pub struct FrontRun {
+    pub method: FrontMethod,
+    pub solver: SolverKind,
+    pub settings: SolverSettings,
+    pub pareto: ParetoSettings,
+    pub methods: MethodSettings,
+}
+
+/// The front of any [`Model`] over `samples` (the library's entry; [`run_front`] is the
+/// problem-file one): the deterministic DMOC solution first (unless resumed), then the
+/// method's points, each saved through `observer`.
+pub fn front(
+    model: &dyn Model,
+    samples: &Samples,
+    run: &FrontRun,
+    resume: Option<FrontState>,
+    control: RunControl,
+    observer: &mut dyn Observer,
+) -> Result<FrontState, Error> {
+    let FrontRun {
+        method,
+        solver: kind,
+        ref settings,
+        ref pareto,
+        methods: ref method_settings,
+    } = *run;
+    pareto.validate()?;
+    method_settings.validate()?;
+    let mut sampled = model.objectives(samples);
     sampled.set_measure(pareto.measure);
     let nu = sampled.num_controls();
     let mut objectives = Counted::new(sampled.as_mut(), control.passes.clone());
@@ -146,11 +183,11 @@ pub fn run_front(
     point_settings.set_tolerance(pareto.tol);
     let mut driver = FrontDriver::new(&mut objectives, kind, point_settings);
     driver.control = control.clone();
-    driver.control_bounds = all_bounds(model.as_ref());
+    driver.control_bounds = all_bounds(model);
     let mut state = match resume {
         Some(mut s) => {
-            s.check_against(&pf.name, samples.len(), nu)?;
-            check_resume(&s, method, &method_settings, pareto.points)?;
+            s.check_against(model.name(), samples.len(), nu)?;
+            check_resume(&s, method, method_settings, pareto.points)?;
             if method == FrontMethod::ReferencePoint {
                 s.settings.points = pareto.points;
                 s.complete = false;
@@ -174,7 +211,7 @@ pub fn run_front(
                 max_iter: usize::MAX,
                 max_time_s: pareto.max_time_s,
             };
-            let det = deterministic(model.as_ref(), kind, &capped_settings(settings, caps))?;
+            let det = deterministic(model, kind, &capped_settings(settings, caps))?;
             let u = det.controls_flat();
             let f = driver.evaluate(&u)?;
             observer.end(&format!(
@@ -182,10 +219,10 @@ pub fn run_front(
                 f[0], f[1], det.iterations, det.time_s
             ));
             let mut s = FrontState::new(
-                &pf.name,
+                model.name(),
                 kind,
                 samples.len(),
-                pareto,
+                pareto.clone(),
                 ObjectivePoint {
                     j1: f[0],
                     j2: f[1],
@@ -197,7 +234,7 @@ pub fn run_front(
             s
         }
     };
-    let mut methods = MethodDriver::new(driver, method_settings);
+    let mut methods = MethodDriver::new(driver, method_settings.clone());
     if state.complete && method != FrontMethod::ReferencePoint && method != FrontMethod::Nsga2 {
         observer.end("the saved run is complete: nothing to do");
         return Ok(state);

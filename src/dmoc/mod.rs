@@ -51,6 +51,28 @@ pub struct OcpSpec<const N: usize> {
     pub guess_final: [f64; N],
 }
 
+impl<const N: usize> OcpSpec<N> {
+    /// Start at rest in `q0`, `intervals` steps to `t_final` (s), nominal parameters `params`,
+    /// unbounded controls, the initial guess interpolating towards `guess_final`.
+    pub fn from_rest(
+        q0: [f64; N],
+        guess_final: [f64; N],
+        t_final: f64,
+        intervals: usize,
+        params: Vec<f64>,
+    ) -> Self {
+        OcpSpec {
+            q0,
+            qdot0: [0.0; N],
+            t_final,
+            intervals,
+            params,
+            control_bounds: None,
+            guess_final,
+        }
+    }
+}
+
 /// The DMOC NLP for a system `S` and a task `Tk`.
 pub struct DmocProblem<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     sys: &'a S,

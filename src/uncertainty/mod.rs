@@ -215,6 +215,17 @@ pub struct UncertaintySpec {
 }
 
 impl UncertaintySpec {
+    /// The rule `rule` over `parameters` with the rule's default level, count and seed.
+    pub fn new(rule: SampleRule, parameters: Vec<UncertainParameter>) -> Self {
+        UncertaintySpec {
+            rule,
+            level: None,
+            count: None,
+            seed: None,
+            parameters,
+        }
+    }
+
     /// Check names against the system's parameter names and the settings for consistency.
     pub fn validate(&self, param_names: &[&str]) -> Result<(), String> {
         if self.parameters.is_empty() {
