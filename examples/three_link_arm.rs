@@ -74,7 +74,10 @@ fn main() -> Result<(), Error> {
     run.pareto.points = 8;
     let front = app::front(&model, &samples, &run, None, RunControl::new(), &mut Silent)?;
     let d = &front.deterministic;
-    println!("deterministic controls: J1 = {:.4}, J2 = {:.4e}", d.j1, d.j2);
+    println!(
+        "deterministic controls: J1 = {:.4}, J2 = {:.4e}",
+        d.j1, d.j2
+    );
     for p in &front.points {
         println!("J1 = {:9.4}  J2 = {:.4e}", p.j1, p.j2);
     }

@@ -8,6 +8,7 @@
 pub mod ad;
 pub mod app;
 pub mod compare;
+pub mod config;
 pub mod dmoc;
 pub mod error;
 pub mod hs;

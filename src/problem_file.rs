@@ -10,9 +10,9 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::{MethodSettings, NewtonSettings, ParetoSettings};
 use crate::error::Error;
 use crate::solver::{SolverKind, SolverSettings};
-use crate::vi::NewtonSettings;
 
 /// The built-in default problem (the paper's two-link arm).
 pub const TWO_LINK_TOML: &str = include_str!("../problems/two_link.toml");
@@ -38,10 +38,10 @@ pub struct ProblemFile {
     #[serde(default)]
     pub uncertainty: Option<crate::uncertainty::UncertaintySpec>,
     #[serde(default)]
-    pub pareto: Option<crate::moo::ParetoSettings>,
+    pub pareto: Option<ParetoSettings>,
     /// Settings of the other front methods (`dmoc pareto --method`).
     #[serde(default)]
-    pub methods: Option<crate::moo::MethodSettings>,
+    pub methods: Option<MethodSettings>,
 }
 
 /// The mechanical system.
@@ -422,7 +422,10 @@ impl ProblemFile {
             }
         }
         if let Some(p) = &self.pareto {
-            p.validate().map_err(|e| format!("pareto.{e}"))?;
+            p.validate().map_err(|e| e.to_string())?;
+        }
+        if let Some(m) = &self.methods {
+            m.validate().map_err(|e| e.to_string())?;
         }
         Ok(())
     }

@@ -289,7 +289,7 @@ fn malformed_problem_files_get_errors_naming_the_key() {
         ),
         (
             variant(arm, "step_along = 0.05", "step_along = 0"),
-            "pareto.step_along = 0 must be a positive finite number",
+            "`pareto.step_along`: must be a positive finite number (got 0)",
         ),
         (
             variant(arm, "qdot0 = [0.0, 0.0]", "qdot0 = [0.0, inf]"),

@@ -40,22 +40,7 @@
 //! With negative weights (Smolyak rules) the variance can come out negative and the CVaR
 //! inner problem may lose convexity; use nonnegative rules (grid, Gauss, QMC, MC) with them.
 
-use serde::{Deserialize, Serialize};
-
-/// The second objective's measure of the miss `Y = |r|²`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Measure {
-    /// `E[Y]` (the paper's `Ĵ₂`).
-    #[default]
-    Mean,
-    /// `Var[Y] = E[Y²] − E[Y]²`.
-    Variance,
-    /// Smoothed CVaR at level `beta` (`0 < beta < 1`) with softplus width `smoothing` (units of `Y`).
-    Cvar { beta: f64, smoothing: f64 },
-    /// Smoothed `P(|r| > tolerance)` with a logistic step of `width` (units of `|r|`).
-    FailureProbability { tolerance: f64, width: f64 },
-}
+pub use crate::config::Measure;
 
 fn logistic(z: f64) -> f64 {
     if z >= 0.0 {
@@ -72,41 +57,6 @@ fn softplus(z: f64) -> f64 {
 }
 
 impl Measure {
-    pub fn validate(&self) -> Result<(), String> {
-        match *self {
-            Measure::Mean | Measure::Variance => Ok(()),
-            Measure::Cvar { beta, smoothing } => {
-                if !(beta > 0.0 && beta < 1.0 && smoothing > 0.0 && smoothing.is_finite()) {
-                    Err("cvar needs 0 < beta < 1 and smoothing > 0".into())
-                } else {
-                    Ok(())
-                }
-            }
-            Measure::FailureProbability { tolerance, width } => {
-                if !(tolerance > 0.0 && tolerance.is_finite() && width > 0.0 && width.is_finite()) {
-                    Err("failure_probability needs tolerance > 0 and width > 0".into())
-                } else {
-                    Ok(())
-                }
-            }
-        }
-    }
-
-    /// Whether the Gauss–Newton Hessian applies (only to the mean).
-    pub fn has_gauss_newton(&self) -> bool {
-        matches!(self, Measure::Mean)
-    }
-
-    /// Short name for tables.
-    pub fn label(&self) -> String {
-        match *self {
-            Measure::Mean => "E[Y]".into(),
-            Measure::Variance => "Var[Y]".into(),
-            Measure::Cvar { beta, .. } => format!("CVaR_{beta}[Y]"),
-            Measure::FailureProbability { tolerance, .. } => format!("P(|r|>{tolerance})"),
-        }
-    }
-
     /// `M(Y)` for misses `y` with weights `w`; with `coef`, also `cⱼ = ∂M/∂Yⱼ`.
     pub fn evaluate(&self, y: &[f64], w: &[f64], coef: Option<&mut [f64]>) -> f64 {
         assert_eq!(y.len(), w.len());

@@ -43,10 +43,11 @@ use serde::{Deserialize, Serialize};
 use super::control::{capped_solve, is_point_error, Observer, Solved, Stage, StageKind};
 use super::front::{error_point, Attempt, FrontState, Origin};
 use super::indicators::{default_reference_point, non_dominated, FrontIndicators};
-use super::nsga2::{thin, Nsga2, Nsga2Checkpoint, Nsga2Settings};
+use super::nsga2::{thin, Nsga2, Nsga2Checkpoint};
 use super::objectives::Level;
 use super::scalarize::{Scalarization, ScalarizedProblem};
 use super::{FrontDriver, HessianChoice, ParetoPoint, UncertainObjectives};
+pub use crate::config::MethodSettings;
 use crate::error::Error;
 use crate::nlp::WarmStart;
 
@@ -111,87 +112,6 @@ impl std::str::FromStr for FrontMethod {
                      epsilon-constraint, nbi, nsga2)"
                 ),
             })
-    }
-}
-
-/// Settings of the methods other than the reference point (the `[methods]` section). Their
-/// inner solves are capped by `[pareto] max_iter` and `max_time_s`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct MethodSettings {
-    /// Region `Ĵ₁ ∈ [e_lo, e_hi] · Ĵ₁(u_det)` of the scalarizations.
-    pub region: [f64; 2],
-    /// NSGA-II settings.
-    pub nsga2: Nsga2Settings,
-    /// NSGA-II box: `u_det ± box_halfwidth · max(1, maxᵢ |u_det,i|)` (or the control bounds).
-    pub box_halfwidth: f64,
-}
-
-impl Default for MethodSettings {
-    fn default() -> Self {
-        MethodSettings {
-            region: [0.88, 1.22],
-            nsga2: Nsga2Settings::default(),
-            box_halfwidth: 0.5,
-        }
-    }
-}
-
-impl MethodSettings {
-    /// Check every setting; the error names the key (as in the `[methods]` section).
-    pub fn validate(&self) -> Result<(), Error> {
-        let bad = |name: &str, reason: String| {
-            Err(Error::InvalidOption {
-                name: format!("methods.{name}"),
-                reason,
-            })
-        };
-        let [lo, hi] = self.region;
-        if !(0.0 < lo && lo < hi && hi.is_finite()) {
-            return bad(
-                "region",
-                format!("must satisfy 0 < lo < hi < ∞ (got [{lo}, {hi}])"),
-            );
-        }
-        if !(self.box_halfwidth > 0.0 && self.box_halfwidth.is_finite()) {
-            return bad(
-                "box_halfwidth",
-                format!("must be positive and finite (got {})", self.box_halfwidth),
-            );
-        }
-        let g = &self.nsga2;
-        if g.population < 4 {
-            return bad(
-                "nsga2.population",
-                format!("must be at least 4 (got {})", g.population),
-            );
-        }
-        if g.generations < 1 {
-            return bad("nsga2.generations", "must be at least 1 (got 0)".into());
-        }
-        if !(0.0..=1.0).contains(&g.crossover_probability) {
-            return bad(
-                "nsga2.crossover_probability",
-                format!("must be in [0, 1] (got {})", g.crossover_probability),
-            );
-        }
-        if let Some(p) = g.mutation_probability {
-            if !(0.0..=1.0).contains(&p) {
-                return bad(
-                    "nsga2.mutation_probability",
-                    format!("must be in [0, 1] (got {p})"),
-                );
-            }
-        }
-        for (name, v) in [
-            ("nsga2.eta_crossover", g.eta_crossover),
-            ("nsga2.eta_mutation", g.eta_mutation),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return bad(name, format!("must be positive and finite (got {v})"));
-            }
-        }
-        Ok(())
     }
 }
 

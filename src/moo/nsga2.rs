@@ -14,33 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Settings of NSGA-II.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Nsga2Settings {
-    pub population: usize,
-    pub generations: usize,
-    pub crossover_probability: f64,
-    pub eta_crossover: f64,
-    pub eta_mutation: f64,
-    /// Mutation probability per variable (`None`: `1/n`).
-    pub mutation_probability: Option<f64>,
-    pub seed: u64,
-}
-
-impl Default for Nsga2Settings {
-    fn default() -> Self {
-        Nsga2Settings {
-            population: 60,
-            generations: 100,
-            crossover_probability: 0.9,
-            eta_crossover: 15.0,
-            eta_mutation: 20.0,
-            mutation_probability: None,
-            seed: 1,
-        }
-    }
-}
+pub use crate::config::Nsga2Settings;
 
 /// One member of the population.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,0 +1,56 @@
+//! The second objective's measure of the miss `Y = |r|²` as data (the `measure` key of
+//! `[pareto]`); the formulas and their gradients are [`crate::moo::measures`].
+
+use serde::{Deserialize, Serialize};
+
+/// The second objective's measure of the miss `Y = |r|²`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Measure {
+    /// `E[Y]` (the paper's `Ĵ₂`).
+    #[default]
+    Mean,
+    /// `Var[Y] = E[Y²] − E[Y]²`.
+    Variance,
+    /// Smoothed CVaR at level `beta` (`0 < beta < 1`) with softplus width `smoothing` (units of `Y`).
+    Cvar { beta: f64, smoothing: f64 },
+    /// Smoothed `P(|r| > tolerance)` with a logistic step of `width` (units of `|r|`).
+    FailureProbability { tolerance: f64, width: f64 },
+}
+
+impl Measure {
+    pub fn validate(&self) -> Result<(), String> {
+        match *self {
+            Measure::Mean | Measure::Variance => Ok(()),
+            Measure::Cvar { beta, smoothing } => {
+                if !(beta > 0.0 && beta < 1.0 && smoothing > 0.0 && smoothing.is_finite()) {
+                    Err("cvar needs 0 < beta < 1 and smoothing > 0".into())
+                } else {
+                    Ok(())
+                }
+            }
+            Measure::FailureProbability { tolerance, width } => {
+                if !(tolerance > 0.0 && tolerance.is_finite() && width > 0.0 && width.is_finite()) {
+                    Err("failure_probability needs tolerance > 0 and width > 0".into())
+                } else {
+                    Ok(())
+                }
+            }
+        }
+    }
+
+    /// Whether the Gauss–Newton Hessian applies (only to the mean).
+    pub fn has_gauss_newton(&self) -> bool {
+        matches!(self, Measure::Mean)
+    }
+
+    /// Short name for tables.
+    pub fn label(&self) -> String {
+        match *self {
+            Measure::Mean => "E[Y]".into(),
+            Measure::Variance => "Var[Y]".into(),
+            Measure::Cvar { beta, .. } => format!("CVaR_{beta}[Y]"),
+            Measure::FailureProbability { tolerance, .. } => format!("P(|r|>{tolerance})"),
+        }
+    }
+}
