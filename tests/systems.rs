@@ -324,3 +324,76 @@ fn malformed_problem_files_get_errors_naming_the_key() {
     }
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
 }
+
+fn dmoc(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_dmoc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// n = 1 (pendulum) and n = 3 (double pendulum on a cart) through every `--method`, the
+/// figures and `study`, from the command line. (The three-link arm runs every method too,
+/// but its scalarizations need minutes: see ARCHITECTURE.md, "Front methods".)
+#[test]
+fn one_and_three_dof_run_every_method_figures_and_study() {
+    for name in ["pendulum", "cart_double_pendulum"] {
+        let file = format!("problems/{name}.toml");
+        for m in dmoc::moo::FrontMethod::ALL {
+            let dir =
+                std::env::temp_dir().join(format!("dmoc-sys-{name}-{m}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            let figures = *m == dmoc::moo::FrontMethod::ReferencePoint;
+            let mut args = vec!["pareto", &file, "--method", m.as_str(), "--points", "4"];
+            args.extend(["--nsga2", "20,8", "--quiet", "--out", dir.to_str().unwrap()]);
+            if !figures {
+                args.push("--no-figures");
+            }
+            let out = dmoc(&args);
+            assert!(
+                out.status.success(),
+                "{name} {m}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let s = dmoc::report::read_front_json(&dir.join("front.json")).unwrap();
+            assert!(s.points.len() >= 3, "{name} {m}: {} points", s.points.len());
+            let pts: Vec<[f64; 2]> = s.points.iter().map(|p| [p.j1, p.j2]).collect();
+            assert_eq!(non_dominated(&pts).len(), pts.len(), "{name} {m}");
+            if *m != dmoc::moo::FrontMethod::Nsga2 {
+                assert!(s.points.iter().all(|p| p.solved()), "{name} {m}");
+            }
+            if figures {
+                let svgs: Vec<_> = std::fs::read_dir(&dir)
+                    .unwrap()
+                    .filter_map(|e| e.ok())
+                    .filter(|e| e.path().extension().is_some_and(|x| x == "svg"))
+                    .collect();
+                assert!(svgs.len() >= 3, "{name}: {} figures", svgs.len());
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+        let md = std::env::temp_dir().join(format!("dmoc-sys-{name}-{}.md", std::process::id()));
+        let out = dmoc(&[
+            "study",
+            &file,
+            "--quick",
+            "--points",
+            "4",
+            "--out",
+            md.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{name} study: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let table = std::fs::read_to_string(&md).unwrap();
+        let rows = table
+            .lines()
+            .filter(|l| l.starts_with("| gauss") || l.starts_with("| grid"))
+            .count();
+        assert!(rows >= 4, "{name} study: {rows} rule rows\n{table}");
+        let _ = std::fs::remove_file(&md);
+    }
+}

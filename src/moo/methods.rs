@@ -609,24 +609,34 @@ impl<'o> MethodDriver<'o> {
             "the scaled deterministic controls",
             scaled(&u_det, s_det[0]),
         ));
-        let (best, more) = match self.solve_from(
-            state,
-            kind,
-            &starts,
-            &|p: &ParetoPoint| p.solved(),
-            observer,
-        )? {
+        // A solve is accepted as the anchor only if it is no worse than the nearest Pareto
+        // point (up to 10 % and 1e-3 normalized, since that point sits near, not on, the bound):
+        // in a chaotic system a start slightly off the front can end in a far worse local
+        // minimum of s₂.
+        let s_near = norm.apply([near.j1, near.j2]);
+        let bar = near
+            .solved()
+            .then_some(1.1 * s_near[1] + 1e-3)
+            .unwrap_or(f64::INFINITY);
+        let good = |p: &ParetoPoint| p.solved() && norm.apply([p.j1, p.j2])[1] <= bar;
+        let (best, more) = match self.solve_from(state, kind, &starts, &good, observer)? {
             Ok(x) => x,
             Err(r) => return Ok(Err(r)),
         };
         notes.extend(more);
         let mut best = best;
-        if !best.solved() && near.solved() {
+        if best.solved() && !good(&best) {
+            notes.push(format!(
+                "the best solve (J1 {:.6}, J2 {:.6e}) is worse than the nearest reference point",
+                best.j1, best.j2
+            ));
+        }
+        if !good(&best) && near.solved() && s_near[0] <= e * 1.01 {
             // The nearest reference point is a Pareto point near J1 = e: it stands in.
             let mut p = near;
             p.origin = Origin::Fallback;
             p.note = Some(format!(
-                "the ε-constraint anchor ε = {e} failed ({}); the reference point with J1 {:.6} \
+                "the ε-constraint anchor ε = {e} failed or was worse ({}); the reference point with J1 {:.6} \
                  stands in",
                 notes.join("; "),
                 p.j1
