@@ -248,3 +248,39 @@ fn sigterm_stops_a_scalarization_cleanly_and_resume_finishes_it_identically() {
     same_points(&resumed, &front(&dir.join("whole")));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn quasi_newton_solves_only_follow_failed_gauss_newton_solves() {
+    // The arm with 2 × 2 Gauss samples: every ε-constraint solve converges with Gauss–Newton,
+    // some farther from their predecessor than a step and so tried from the other starts too.
+    // Those converged solves need no quasi-Newton round (before: every start again with
+    // quasi-Newton, 593839 gradient-only sample passes instead of 0, the same front).
+    let dir = tmp("quasi-newton");
+    let file = coarse("problems/two_link.toml", 34, Some(2), &dir);
+    let out = dir.join("eps");
+    let o = dmoc()
+        .arg("pareto")
+        .arg(&file)
+        .args(["--method", "epsilon-constraint", "--no-figures", "--quiet"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let s = front(&out);
+    let gauss_newton_failed = s
+        .points
+        .iter()
+        .chain(&s.failed)
+        .filter_map(|p| p.note.as_deref())
+        .any(|n| n.contains("Gauss–Newton"));
+    assert!(!gauss_newton_failed, "a Gauss–Newton solve failed");
+    let q = s.quality.unwrap();
+    assert!(s.points.len() >= 10, "{} points", s.points.len());
+    assert_eq!(
+        q.sample_passes[1], 0,
+        "quasi-Newton passes {:?}",
+        q.sample_passes
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -319,7 +319,8 @@ impl<'o> MethodDriver<'o> {
     /// Solve one scalarization from each of `starts` in turn (capped) until `accept`s a
     /// point, and return the best (with notes on every failed try). With the Gauss–Newton
     /// Hessian every start is tried first with it (at most [`GAUSS_NEWTON_ITERATIONS`]
-    /// iterations), then every start again with quasi-Newton: Gauss–Newton drops the
+    /// iterations), then, if none of these solves converged, every start again with
+    /// quasi-Newton: Gauss–Newton drops the
     /// residuals' curvature, which is harmless where the miss is small (the arm) and makes the
     /// solver cycle near the solution where it is not (the cart-pole). `Err` when the run's
     /// control stopped it.
@@ -339,6 +340,12 @@ impl<'o> MethodDriver<'o> {
         let mut best: Option<ParetoPoint> = None;
         let mut notes = Vec::new();
         for (hessian, cap) in hessians {
+            if best.as_ref().is_some_and(|b| b.solved()) {
+                // A Gauss–Newton solve converged (only farther than `accept` wants): the
+                // quasi-Newton round is for failed solves, and from the same starts it lands
+                // in the same local solutions at many times the cost.
+                break;
+            }
             for (name, start) in starts {
                 let p = match self.solve_with(state, kind, start, hessian, cap, observer)? {
                     Attempt::Point(p, _) => p,
