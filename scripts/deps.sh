@@ -21,10 +21,10 @@ if ! command -v cargo >/dev/null 2>&1; then
   echo "deps: cargo not found; install Rust (https://rustup.rs) and re-run" >&2
   exit 1
 fi
-# `make test` also runs rustfmt and clippy (in rustup's default profile).
-for tool in fmt clippy; do
-  if ! cargo "$tool" --version >/dev/null 2>&1; then
-    echo "deps: cargo $tool not found; install it with: rustup component add ${tool/fmt/rustfmt}" >&2
+# `make test` also runs rustfmt and clippy (both in rustup's default profile).
+for tool in rustfmt clippy; do
+  if ! command -v "${tool/clippy/cargo-clippy}" >/dev/null 2>&1; then
+    echo "deps: $tool not found; install it with: rustup component add $tool" >&2
     exit 1
   fi
 done
