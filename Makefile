@@ -13,7 +13,7 @@ build: deps
 
 run: build
 	./target/release/dmoc ocp
-	./target/release/dmoc pareto --out $(OUT)
+	./target/release/dmoc pareto --out $(OUT) --force
 
 # Style, lints, docs, then every test (the full .nl corpus too when it is present).
 test: deps

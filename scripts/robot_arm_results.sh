@@ -19,8 +19,8 @@ git diff --quiet HEAD -- src problems Cargo.toml Cargo.lock || commit="$commit +
   echo '$ dmoc ocp'
   "$bin" ocp
   echo
-  echo '$ dmoc pareto --out out/robot-arm'
-  "$bin" pareto --out out/robot-arm
+  echo '$ dmoc pareto --out out/robot-arm --force'
+  "$bin" pareto --out out/robot-arm --force
   echo '```'
 } > "$out.tmp"
 mv "$out.tmp" "$out"
