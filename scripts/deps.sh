@@ -21,9 +21,12 @@ if ! command -v cargo >/dev/null 2>&1; then
   echo "deps: cargo not found; install Rust (https://rustup.rs) and re-run" >&2
   exit 1
 fi
-# `make test` also runs rustfmt and clippy (both in rustup's default profile).
+# `make test` also runs rustfmt and clippy (both in rustup's default profile). Run the tools
+# themselves, not `cargo fmt/clippy --version` (cargo may wait for a build lock), and not just
+# `command -v`: rustup installs proxies for both even when the component is missing, and a
+# proxy without its component fails when run.
 for tool in rustfmt clippy; do
-  if ! command -v "${tool/clippy/cargo-clippy}" >/dev/null 2>&1; then
+  if ! "${tool/clippy/cargo-clippy}" --version >/dev/null 2>&1; then
     echo "deps: $tool not found; install it with: rustup component add $tool" >&2
     exit 1
   fi
