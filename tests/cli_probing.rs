@@ -1,4 +1,4 @@
-//! What probing the command line found (issue 15), each as a test: argument forms that
+//! What probing the command line found, each as a test: argument forms that
 //! `--help` writes, settings that must be refused, an output folder that is locked and never
 //! overwritten silently, resumed fronts checked against the problem, errors printed once with
 //! their path, `dmoc solve --max-time`, `dmoc check --step 0`.

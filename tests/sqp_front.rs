@@ -1,4 +1,4 @@
-//! The Pareto front computed with the built-in SQP matches Ipopt's (issue 16): the robot arm
+//! The Pareto front computed with the built-in SQP matches Ipopt's: the robot arm
 //! with a 3 × 3 Gauss rule of the paper's length densities (9 samples instead of 1156; the
 //! front's shape and its numerical behaviour are those of the full problem), 36 points.
 //!
