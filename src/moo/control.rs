@@ -177,6 +177,8 @@ pub struct Stage {
     pub kind: StageKind,
     /// 1-based.
     pub k: usize,
+    /// Number of stages of this kind; 0 when not known in advance (the guide walk ends when
+    /// it covers the region).
     pub of: usize,
     /// 0-based index among all stages of the run.
     pub unit: usize,
@@ -187,7 +189,10 @@ pub struct Stage {
 
 impl std::fmt::Display for Stage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} {}/{}", self.kind.as_str(), self.k, self.of)?;
+        write!(f, "{} {}", self.kind.as_str(), self.k)?;
+        if self.of > 0 {
+            write!(f, "/{}", self.of)?;
+        }
         if !self.label.is_empty() {
             write!(f, " ({})", self.label)?;
         }
@@ -370,6 +375,22 @@ mod tests {
         fn tick(&mut self, _i: usize, _e: usize) {
             self.0 += 1;
         }
+    }
+
+    #[test]
+    fn a_stage_of_unknown_count_shows_no_total() {
+        let mut s = Stage {
+            kind: StageKind::Guide,
+            k: 2,
+            of: 0,
+            unit: 0,
+            units: 5,
+            label: "along +1".into(),
+        };
+        assert_eq!(s.to_string(), "guide point 2 (along +1)");
+        s.of = 7;
+        s.label.clear();
+        assert_eq!(s.to_string(), "guide point 2/7");
     }
 
     #[test]
