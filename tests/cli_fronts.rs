@@ -214,38 +214,40 @@ fn sigint_stops_the_reference_point_walk_cleanly_and_resume_finishes_it_identica
 }
 
 #[test]
-fn sigterm_stops_a_scalarization_cleanly_and_resume_finishes_it_identically() {
+fn sigterm_stops_each_scalarization_cleanly_and_resume_finishes_it_identically() {
     let dir = tmp("sigterm");
     let file = coarse("problems/cart_pole.toml", 11, Some(2), &dir);
-    let args = [
-        "--method",
-        "epsilon-constraint",
-        "--points",
-        "6",
-        "--no-figures",
-    ];
-    let stopped = interrupt(&args, &file, &dir.join("run"), 1, "TERM");
-    assert!(stopped.progress.is_some());
-    let o = dmoc()
-        .arg("pareto")
-        .arg(&file)
-        .args(["--no-figures", "--resume"])
-        .arg(dir.join("run"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let resumed = front(&dir.join("run"));
-    assert!(resumed.complete && resumed.method == FrontMethod::EpsilonConstraint);
-    let o = dmoc()
-        .arg("pareto")
-        .arg(&file)
-        .args(args)
-        .arg("--out")
-        .arg(dir.join("whole"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    same_points(&resumed, &front(&dir.join("whole")));
+    for m in [
+        FrontMethod::WeightedSum,
+        FrontMethod::EpsilonConstraint,
+        FrontMethod::Nbi,
+    ] {
+        let args = ["--method", m.as_str(), "--points", "6", "--no-figures"];
+        let run = dir.join(format!("{m}-run"));
+        let stopped = interrupt(&args, &file, &run, 1, "TERM");
+        assert!(stopped.progress.is_some(), "{m}");
+        let o = dmoc()
+            .arg("pareto")
+            .arg(&file)
+            .args(["--no-figures", "--resume"])
+            .arg(&run)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{m}: {}", text(&o));
+        let resumed = front(&run);
+        assert!(resumed.complete && resumed.method == m, "{m}");
+        let whole = dir.join(format!("{m}-whole"));
+        let o = dmoc()
+            .arg("pareto")
+            .arg(&file)
+            .args(args)
+            .arg("--out")
+            .arg(&whole)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{m}: {}", text(&o));
+        same_points(&resumed, &front(&whole));
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
