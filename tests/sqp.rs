@@ -227,7 +227,8 @@ fn user_stop_and_limits() {
     assert_eq!(s.iterations, 3);
 }
 
-/// A problem too large for dense SQP is refused at once (no allocation of n² memory).
+/// A problem too large for dense SQP is refused at once on the dense path (no allocation of
+/// n² memory); the automatic choice takes the sparse path with limited-memory BFGS instead.
 struct Big;
 impl Nlp for Big {
     fn num_variables(&self) -> usize {
@@ -249,12 +250,20 @@ impl Nlp for Big {
 
 #[test]
 fn too_large_is_a_clear_refusal() {
-    let e = SqpSolver::default().solve(&mut Big).unwrap_err();
+    let dense = SqpOptions {
+        linear_algebra: dmoc::sqp::SqpLinearAlgebra::Dense,
+        ..SqpOptions::default()
+    };
+    let e = SqpSolver::new(dense).solve(&mut Big).unwrap_err();
     let msg = e.to_string();
     assert!(
         matches!(e, Error::InvalidProblem(_)) && msg.contains("too large"),
         "{msg}"
     );
+    let s = SqpSolver::default().solve(&mut Big).unwrap();
+    assert_eq!(s.status, Status::Optimal, "{}", s.message);
+    assert!(s.message.contains("limited-memory BFGS"), "{}", s.message);
+    assert!(s.x.iter().all(|v| v.abs() < 1e-8));
 }
 
 /// Invalid patterns are rejected before any evaluation.

@@ -7,8 +7,10 @@ use dmoc::hs;
 use dmoc::nlp::Status;
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
-use dmoc::sqp::ipqp::{IpQp, IpStatus, QpMatrices, QpVectors};
+use dmoc::sqp::bfgs::QuasiNewton;
+use dmoc::sqp::ipqp::{IpQp, IpStatus, LowRank, QpMatrices, QpVectors};
 use dmoc::sqp::kkt::SparseLdlt;
+use dmoc::sqp::lbfgs::LimitedBfgs;
 use dmoc::sqp::qp::{QpProblem, QpSolver, QpStatus};
 use dmoc::sqp::{SqpLinearAlgebra, SqpOptions, SqpSolver};
 use dmoc::Error;
@@ -96,15 +98,27 @@ fn random_qp(seed: u64, n: usize, m: usize) -> RandomQp {
     }
 }
 
-/// Solve with the sparse interior-point QP: (x, λ, objective).
+/// The QP Hessian given to the sparse solver: as triplets, or as `σI + G E Gᵀ`.
+enum Hess<'a> {
+    Triplets(&'a DMatrix<f64>),
+    LowRank(&'a LimitedBfgs),
+}
+
+/// Solve with the sparse interior-point QP: (status, x, λ).
 fn sparse_solve(q: &RandomQp) -> (IpStatus, Vec<f64>, Vec<f64>) {
+    sparse_solve_with(q, Hess::Triplets(&q.h))
+}
+
+fn sparse_solve_with(q: &RandomQp, hess: Hess<'_>) -> (IpStatus, Vec<f64>, Vec<f64>) {
     let (n, m) = (q.n, q.m);
     let (mut hr, mut hc, mut hv) = (Vec::new(), Vec::new(), Vec::new());
-    for i in 0..n {
-        for j in 0..=i {
-            hr.push(i);
-            hc.push(j);
-            hv.push(q.h[(i, j)]);
+    if let Hess::Triplets(h) = hess {
+        for i in 0..n {
+            for j in 0..=i {
+                hr.push(i);
+                hc.push(j);
+                hv.push(h[(i, j)]);
+            }
         }
     }
     let (mut jr, mut jc, mut jv) = (Vec::new(), Vec::new(), Vec::new());
@@ -124,6 +138,17 @@ fn sparse_solve(q: &RandomQp) -> (IpStatus, Vec<f64>, Vec<f64>) {
     let (mut kkt, slots) = SparseLdlt::analyze(n + m, &rows, &cols).unwrap();
     kkt.allocate().unwrap();
     let nh = hr.len();
+    let (tau, low_rank, rank) = match hess {
+        Hess::Triplets(_) => (0.0, None, 0),
+        Hess::LowRank(b) => (
+            b.sigma(),
+            Some(LowRank {
+                cols: b.columns(),
+                signs: b.signs(),
+            }),
+            b.max_rank(),
+        ),
+    };
     let mat = QpMatrices {
         n,
         m,
@@ -135,7 +160,8 @@ fn sparse_solve(q: &RandomQp) -> (IpStatus, Vec<f64>, Vec<f64>) {
         j_cols: &jc,
         j_vals: &jv,
         j_slots: &slots[nh..],
-        tau: 0.0,
+        tau,
+        low_rank,
     };
     let v = QpVectors {
         c: &q.c,
@@ -145,7 +171,7 @@ fn sparse_solve(q: &RandomQp) -> (IpStatus, Vec<f64>, Vec<f64>) {
         x_upper: &q.xu,
         elastic: None,
     };
-    let mut ip = IpQp::new(n, m);
+    let mut ip = IpQp::with_rank(n, m, rank);
     let st = ip.solve(&mat, &v, &mut kkt, None);
     (st, ip.x().to_vec(), ip.lambda().to_vec())
 }
@@ -195,6 +221,89 @@ proptest! {
             prop_assert!((ld[i] - ls[i]).abs() <= 1e-5 * ld[i].abs().max(1.0), "λ[{}] {} vs {}", i, ld[i], ls[i]);
         }
     }
+}
+
+/// A limited-memory BFGS matrix from `pairs` random pairs (some of negative curvature,
+/// damped), and the same matrix dense.
+fn random_lbfgs(seed: u64, n: usize, pairs: usize) -> (LimitedBfgs, DMatrix<f64>) {
+    let mut s = seed.wrapping_mul(0x9E3779B97F4A7C15).wrapping_add(7);
+    let mut rnd = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let mut b = LimitedBfgs::new(n, 4);
+    for _ in 0..pairs {
+        let sv: Vec<f64> = (0..n).map(|_| rnd()).collect();
+        let c = 10f64.powf(3.0 * rnd());
+        let yv: Vec<f64> = sv.iter().map(|x| c * (2.0 * x + 0.8 * rnd())).collect();
+        b.update(&sv, &yv);
+    }
+    let mut dense = DMatrix::zeros(n, n);
+    let (mut e, mut col) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        e.fill(0.0);
+        e[j] = 1.0;
+        b.apply(&e, &mut col);
+        for i in 0..n {
+            dense[(i, j)] = col[i];
+        }
+    }
+    (b, dense)
+}
+
+/// A Hessian given as `σI + G E Gᵀ` (Sherman–Morrison–Woodbury around the sparse factor)
+/// gives the QP solution of the same matrix given as triplets, on a fixed sweep with harsh
+/// pairs (curvature scales over six decades, more pairs than free variables).
+#[test]
+fn low_rank_hessian_matches_the_same_hessian_as_triplets() {
+    let (mut solved, mut numerical) = (0usize, 0usize);
+    for seed in 0..400u64 {
+        let n = 2 + (seed % 12) as usize;
+        let m = (seed / 12 % 10) as usize;
+        let pairs = 1 + (seed / 120 % 4) as usize;
+        let mut q = random_qp(seed, n, m);
+        // fixed variables too (the DMOC initial state): every third one
+        for j in (0..n).step_by(3) {
+            q.xl[j] = 0.1 * j as f64;
+            q.xu[j] = q.xl[j];
+        }
+        let (b, dense) = random_lbfgs(seed, n, pairs);
+        let (st, xt, lt) = sparse_solve_with(&q, Hess::Triplets(&dense));
+        if st != IpStatus::Optimal {
+            continue;
+        }
+        let (sl, xl, ll) = sparse_solve_with(&q, Hess::LowRank(&b));
+        if sl == IpStatus::Numerical {
+            numerical += 1;
+            continue;
+        }
+        assert_eq!(sl, IpStatus::Optimal, "seed {seed}");
+        solved += 1;
+        let scale = xt.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+        for j in 0..n {
+            assert!(
+                (xt[j] - xl[j]).abs() <= 1e-7 * scale,
+                "seed {seed}: x[{j}] {} vs {}",
+                xt[j],
+                xl[j]
+            );
+        }
+        for i in 0..if m < n { m } else { 0 } {
+            assert!(
+                (lt[i] - ll[i]).abs() <= 1e-6 * lt[i].abs().max(1.0),
+                "seed {seed}: λ[{i}] {} vs {}",
+                lt[i],
+                ll[i]
+            );
+        }
+    }
+    eprintln!("low-rank QPs: {solved} solved, {numerical} numerical");
+    assert!(
+        solved >= 4 * numerical,
+        "{solved} solved, {numerical} numerical"
+    );
 }
 
 /// The arm with 200 intervals (802 variables): the automatic choice is the sparse path, and
@@ -267,4 +376,41 @@ fn memory_budget_refusal_names_estimate_and_budget() {
         matches!(e, Error::InvalidProblem(ref m) if m.contains("dense path")),
         "{e}"
     );
+}
+
+/// The interior-point QP on a fixed sweep of random QPs, including cases that once cycled
+/// between opposite bounds (a corrector step raising μ), stopped on a NaN counted as
+/// converged, or were polished onto a wrong active set.
+#[test]
+fn sparse_qp_matches_dense_qp_on_a_fixed_sweep() {
+    let mut cases: Vec<(u64, usize, usize)> = vec![
+        (341, 2, 0),
+        (119, 3, 3),
+        (13482, 2, 9),
+        (16334, 7, 3),
+        (1347, 13, 9),
+    ];
+    for seed in 0..1500u64 {
+        cases.push((seed, 2 + (seed % 12) as usize, (seed / 12 % 10) as usize));
+    }
+    let mut compared = 0;
+    for (seed, n, m) in cases {
+        let q = random_qp(seed, n, m);
+        let (sd, xd, _) = dense_solve(&q);
+        if sd != QpStatus::Optimal {
+            continue;
+        }
+        let (ss, xs, _) = sparse_solve(&q);
+        assert_eq!(ss, IpStatus::Optimal, "seed {seed}, n {n}, m {m}");
+        for j in 0..n {
+            assert!(
+                (xd[j] - xs[j]).abs() <= 1e-6,
+                "seed {seed}, n {n}, m {m}: x[{j}] {} vs {}",
+                xd[j],
+                xs[j]
+            );
+        }
+        compared += 1;
+    }
+    assert!(compared > 1000, "{compared}");
 }

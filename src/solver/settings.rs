@@ -20,7 +20,7 @@
 
 use crate::error::Error;
 use crate::ipopt::{HessianMode, IpoptOptions};
-use crate::sqp::{SqpHessian, SqpOptions};
+use crate::sqp::{SqpHessian, SqpLinearAlgebra, SqpOptions};
 
 /// A builder type with one setter per listed field and a checking `build()`.
 macro_rules! settings_builder {
@@ -106,6 +106,16 @@ settings_builder! {
         max_time_s: Option<f64>,
         /// Exact Hessian or damped BFGS.
         hessian: SqpHessian,
+        /// Pairs of the limited-memory BFGS of the sparse path (≥ 1).
+        lbfgs_memory: usize,
+        /// Dense, sparse or automatic linear algebra.
+        linear_algebra: SqpLinearAlgebra,
+        /// With `Auto`: the dense path up to this many variables.
+        max_dense_variables: usize,
+        /// With `Auto`: the dense path up to this many constraints.
+        max_dense_constraints: usize,
+        /// Memory budget of the solver's matrices in MiB (> 0).
+        memory_budget_mb: f64,
         /// Second-order correction on a rejected full step.
         second_order_correction: bool,
         /// Largest l1 penalty, relative to the objective's scale (> 0).
@@ -192,6 +202,24 @@ mod tests {
         assert_eq!(
             rejected(SqpOptions::builder().armijo(0.7).build()),
             "armijo"
+        );
+        let o = SqpOptions::builder()
+            .linear_algebra(SqpLinearAlgebra::Sparse)
+            .lbfgs_memory(4usize)
+            .max_dense_variables(10usize)
+            .build()
+            .unwrap();
+        assert_eq!(
+            (o.linear_algebra, o.lbfgs_memory, o.max_dense_variables),
+            (SqpLinearAlgebra::Sparse, 4, 10)
+        );
+        assert_eq!(
+            rejected(SqpOptions::builder().lbfgs_memory(0usize).build()),
+            "lbfgs_memory"
+        );
+        assert_eq!(
+            rejected(SqpOptions::builder().memory_budget_mb(0.0).build()),
+            "memory_budget_mb"
         );
     }
 }

@@ -26,6 +26,16 @@ pub enum BfgsUpdate {
     Skipped,
 }
 
+/// A quasi-Newton Hessian model updated by the driver after every accepted step
+/// (this dense matrix, or the limited-memory one of [`super::lbfgs`]).
+pub trait QuasiNewton {
+    /// Apply the damped update for the step `s` and the change `y` of the Lagrangian's
+    /// gradient.
+    fn update(&mut self, s: &[f64], y: &[f64]) -> BfgsUpdate;
+    /// Back to the initial matrix.
+    fn reset(&mut self);
+}
+
 /// Damped BFGS matrix with its work vectors.
 #[derive(Debug, Clone)]
 pub struct DampedBfgs {
@@ -44,15 +54,17 @@ impl DampedBfgs {
             updates: 0,
         }
     }
+}
 
+impl QuasiNewton for DampedBfgs {
     /// Back to the identity (and to the first-update scaling).
-    pub fn reset(&mut self) {
+    fn reset(&mut self) {
         self.b.fill_with_identity();
         self.updates = 0;
     }
 
     /// Apply the damped update for the pair `(s, y)`.
-    pub fn update(&mut self, s: &[f64], y: &[f64]) -> BfgsUpdate {
+    fn update(&mut self, s: &[f64], y: &[f64]) -> BfgsUpdate {
         let n = s.len();
         let sy = dot(s, y);
         if self.updates == 0 && sy > 0.0 {

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use nalgebra::DMatrix;
 
-use super::bfgs::DampedBfgs;
+use super::bfgs::{DampedBfgs, QuasiNewton};
 use super::driver::{Backend, QpIn, QpOut};
 use super::eval::Evaluator;
 use super::hessian::{self, Regularization, Shift};
@@ -436,8 +436,8 @@ impl Backend for Dense {
         }
     }
 
-    fn bfgs(&mut self) -> Option<&mut DampedBfgs> {
-        self.bfgs.as_mut()
+    fn bfgs(&mut self) -> Option<&mut dyn QuasiNewton> {
+        self.bfgs.as_mut().map(|b| b as &mut dyn QuasiNewton)
     }
 }
 

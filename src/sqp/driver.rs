@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use super::bfgs::DampedBfgs;
+use super::bfgs::QuasiNewton;
 use super::eval::Evaluator;
 use super::merit::{armijo, l1_violation, merit, model_derivative, update_penalty};
 use super::options::SqpOptions;
@@ -82,8 +82,8 @@ pub trait Backend {
     fn shift_text(&self) -> String;
     /// After an accepted step of length `α` (`−1` for a second-order correction).
     fn after_step(&mut self, last_alpha: f64);
-    /// The BFGS matrix, when the model is quasi-Newton.
-    fn bfgs(&mut self) -> Option<&mut DampedBfgs>;
+    /// The BFGS matrix (dense or limited-memory), when the model is quasi-Newton.
+    fn bfgs(&mut self) -> Option<&mut dyn QuasiNewton>;
 }
 
 /// Scaled KKT residuals.
@@ -227,6 +227,10 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
             viol_lin: 0.0,
             in_elastic: false,
         }
+    }
+
+    pub fn print_level(&self) -> i32 {
+        self.o.print_level
     }
 
     pub fn bounds(&self) -> &Bounds {

@@ -27,11 +27,27 @@
 //! means `H + τI` is not positive definite on the null space of the equalities, and the solve
 //! ends with [`IpStatus::WrongInertia`] so that the caller raises `τ`.
 //!
+//! **Safeguard**: when the corrector step would raise `μ` (the second-order term can throw
+//! the iterate from one bound to the opposite one and back, a cycle), the plain Newton step
+//! with `σ ≥ 0.5` is taken instead, its `α` halved until `μ(α) ≤ (1 − 0.1α(1 − σ))μ`.
+//!
 //! **Ends**: [`IpStatus::Optimal`] when the primal residual, dual residual and `μ` are below
-//! `1e-10` relative to the data (`1e-7` after a stall); [`IpStatus::Infeasible`] when the
+//! `1e-10` relative to the data (`1e-7` after a stall, or when the factorization breaks down
+//! at such a point); [`IpStatus::Infeasible`] when the
 //! multipliers exceed `1e10·max(1, ‖c‖_∞, ν)` while the primal residual stays, the usual
-//! sign of inconsistent constraints; [`IpStatus::IterationLimit`] after 200 iterations or
-//! at the deadline.
+//! sign of inconsistent constraints; [`IpStatus::IterationLimit`] after 200 iterations, at
+//! the deadline or on a step `α < 1e-12`; [`IpStatus::Numerical`] on a non-finite iterate.
+//! The active-set polish corrects its active set up to 4 times (a violated bound or row
+//! made active, an active one with the wrong multiplier sign dropped).
+//!
+//! **Low-rank Hessian terms** (the limited-memory BFGS of [`super::lbfgs`]): `H` may carry a
+//! term `G E Gᵀ` (`G` with `r` columns, `E = diag(±1)`) that is not in the sparse matrix.
+//! The KKT matrix `K = K₀ + U E Uᵀ`, `U = [G; 0]`, is then solved by Sherman–Morrison–
+//! Woodbury with the sparse factor of `K₀`: after each factorization `Z = K₀⁻¹U` (`r`
+//! solves) and the capacitance `C = E + UᵀZ` (`r × r`, LU with partial pivoting), and per
+//! solve `x = K₀⁻¹b − Z C⁻¹ Uᵀ K₀⁻¹b`. The rows of fixed (or, in the polish, active)
+//! variables are removed from `U` as they are from `K₀`. With `H ≻ 0` (BFGS) the inertia of
+//! `K₀` with `H₀ = τI` is the one required, so its check stands for that of `K`.
 //!
 //! Multipliers are returned in Ipopt's convention for the QP (`(H + τI)d + c + Aᵀλ − z_L +
 //! z_U = 0`, so `λ = −y`). All work arrays are allocated in [`IpQp::new`].
@@ -52,6 +68,23 @@ pub enum IpStatus {
     Numerical,
 }
 
+/// How one polish round ended.
+enum Polish {
+    Accepted,
+    /// Rejected; the active set was corrected for another round.
+    Changed,
+    /// The active-set KKT matrix was singular or the solve not finite.
+    Failed,
+}
+
+/// A symmetric low-rank term `G E Gᵀ` of the QP Hessian: `G` column-major with `n` rows
+/// and `signs.len()` columns, `E = diag(signs)`, `signs` all `±1`.
+#[derive(Debug, Clone, Copy)]
+pub struct LowRank<'a> {
+    pub cols: &'a [f64],
+    pub signs: &'a [f64],
+}
+
 /// The matrices of the QP in triplet form, with their slots in the KKT matrix.
 pub struct QpMatrices<'a> {
     pub n: usize,
@@ -68,6 +101,8 @@ pub struct QpMatrices<'a> {
     pub j_slots: &'a [usize],
     /// Identity shift `τ ≥ 0` of `H`.
     pub tau: f64,
+    /// A low-rank term of `H` outside the sparse pattern (see the module docs).
+    pub low_rank: Option<LowRank<'a>>,
 }
 
 /// The vectors of one QP.
@@ -84,6 +119,17 @@ pub struct QpVectors<'a> {
 const FRAC: f64 = 0.995;
 const DELTA_C: f64 = 1e-10;
 const MAX_ITER: usize = 200;
+/// Centring `σ` of the fallback step when the corrector does not reduce `μ`.
+const CENTRING: f64 = 0.5;
+/// Refinement steps of the polish solve (a row of small norm converges slowly against
+/// the static regularization `δ_c`).
+const POLISH_REFINE: usize = 20;
+/// Active-set corrections of the polish.
+const POLISH_ROUNDS: usize = 4;
+/// A step length below this ends the solve (no progress is possible).
+const MIN_STEP: f64 = 1e-12;
+/// Relative residual a Sherman–Morrison–Woodbury solve must reach.
+const WOODBURY_TOL: f64 = 1e-8;
 /// Pivots below this magnitude count as zero (singular KKT matrix).
 const PIVOT_TOL: f64 = 1e-280;
 
@@ -158,10 +204,17 @@ pub struct IpQp {
     act_row: Vec<u8>,
     dfix: Vec<f64>,
     factorizations: usize,
+    woodbury: Woodbury,
 }
 
 impl IpQp {
+    /// Workspace for QPs without a low-rank Hessian term.
     pub fn new(n: usize, m: usize) -> Self {
+        Self::with_rank(n, m, 0)
+    }
+
+    /// Workspace for QPs whose Hessian has a low-rank term of at most `max_rank` columns.
+    pub fn with_rank(n: usize, m: usize, max_rank: usize) -> Self {
         let vn = || vec![0.0; n];
         let vm = || vec![0.0; m];
         IpQp {
@@ -230,6 +283,7 @@ impl IpQp {
             act_row: vec![0; m],
             dfix: vn(),
             factorizations: 0,
+            woodbury: Woodbury::new(n, m, max_rank),
         }
     }
 
@@ -458,6 +512,13 @@ impl IpQp {
             let du_scale = c_scale.max(hd_norm).max(aty_norm).max(z_norm);
             let pr_scale = data_scale.max(self.ad.iter().fold(0.0f64, |a, x| a.max(x.abs())));
             let err = (pr / pr_scale).max(du / du_scale).max(mu / du_scale);
+            // `f64::max` drops NaN: a non-finite iterate must not pass as converged
+            if !(mu.is_finite() && err.is_finite())
+                || self.d.iter().chain(&self.y).any(|x| !x.is_finite())
+            {
+                status = IpStatus::Numerical;
+                break;
+            }
             if err <= 1e-10 {
                 status = IpStatus::Optimal;
                 break;
@@ -556,13 +617,39 @@ impl IpQp {
                     status = IpStatus::WrongInertia;
                     break;
                 }
+                // as μ → 0 the diagonal z/w of a degenerate QP overflows: a point already
+                // within the stall tolerance is the solution
                 Err(_) => {
-                    status = IpStatus::Numerical;
+                    status = if err <= 1e-7 {
+                        IpStatus::Optimal
+                    } else {
+                        IpStatus::Numerical
+                    };
                     break;
                 }
             }
+            let fixed = &self.fixed;
+            if !self
+                .woodbury
+                .prepare(mat.low_rank, |j| fixed[j], kkt, &self.zero)
+            {
+                status = if err <= 1e-7 {
+                    IpStatus::Optimal
+                } else {
+                    IpStatus::Numerical
+                };
+                break;
+            }
             // ---- predictor (σ = 0), then corrector ----
             self.direction(v, kkt, 0.0, false);
+            if !self.woodbury.solved() {
+                status = if err <= 1e-7 {
+                    IpStatus::Optimal
+                } else {
+                    IpStatus::Numerical
+                };
+                break;
+            }
             let alpha_aff = self.step_length(v);
             let mu_aff = if count > 0 {
                 self.mu_after(v, alpha_aff) / count as f64
@@ -585,7 +672,37 @@ impl IpQp {
                 0.0
             };
             self.direction(v, kkt, sigma * mu, true);
-            let alpha = self.step_length(v);
+            let mut alpha = self.step_length(v);
+            // safeguard: a corrector step that does not reduce μ (the second-order term
+            // can send the iterate from one bound to the opposite one and back, a cycle) is
+            // replaced by the plain centred Newton step
+            if count > 0 && self.mu_after(v, alpha) / count as f64 > mu {
+                let sigma = sigma.max(CENTRING);
+                self.direction(v, kkt, sigma * mu, false);
+                alpha = self.step_length(v);
+                // the quadratic term ΔwΔz of μ(α) shrinks faster than the linear decrease
+                for _ in 0..30 {
+                    if self.mu_after(v, alpha) / count as f64
+                        <= (1.0 - 0.1 * alpha * (1.0 - sigma)) * mu
+                    {
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+            }
+            if !self.woodbury.solved() {
+                status = if err <= 1e-7 {
+                    IpStatus::Optimal
+                } else {
+                    IpStatus::Numerical
+                };
+                break;
+            }
+            if alpha < MIN_STEP {
+                // blocked at the boundary (typically inconsistent constraints)
+                status = IpStatus::IterationLimit;
+                break;
+            }
             // ---- update ----
             for j in 0..n {
                 self.d[j] += alpha * self.dd[j];
@@ -670,6 +787,19 @@ impl IpQp {
                 0
             };
         }
+        for _ in 0..POLISH_ROUNDS {
+            match self.polish_round(mat, v, kkt) {
+                Polish::Accepted | Polish::Failed => return,
+                Polish::Changed => {}
+            }
+        }
+    }
+
+    /// One polish solve on the current active set. A candidate that is infeasible or has a
+    /// multiplier of the wrong sign changes the active set for the next round: a violated
+    /// bound or row becomes active, an active one with the wrong sign is dropped.
+    fn polish_round(&mut self, mat: &QpMatrices, v: &QpVectors, kkt: &mut SparseLdlt) -> Polish {
+        let (n, m) = (self.n, self.m);
         // KKT of the active set
         {
             let vals = kkt.values_mut();
@@ -700,7 +830,14 @@ impl IpQp {
         }
         match kkt.factor(&self.reg, PIVOT_TOL) {
             Ok(inertia) if inertia.negative == m && inertia.tiny == 0 => {}
-            _ => return,
+            _ => return Polish::Failed,
+        }
+        let act = &self.act_var;
+        if !self
+            .woodbury
+            .prepare(mat.low_rank, |j| act[j] != 0, kkt, &self.zero)
+        {
+            return Polish::Failed;
         }
         // right-hand side: the fixed part moved over
         mul_h(mat, &self.dfix, &mut self.hd);
@@ -724,9 +861,10 @@ impl IpQp {
                 b - self.ad[i]
             };
         }
-        kkt.solve_refined(&self.rhs, &self.zero, &mut self.sol, 5);
-        if self.sol.iter().any(|x| !x.is_finite()) {
-            return;
+        self.woodbury
+            .solve(kkt, &self.rhs, &self.zero, &mut self.sol, POLISH_REFINE);
+        if !self.woodbury.solved() || self.sol.iter().any(|x| !x.is_finite()) {
+            return Polish::Failed;
         }
         // candidate: d, λ (= the second block), bound multipliers from stationarity
         for j in 0..n {
@@ -742,7 +880,12 @@ impl IpQp {
         let mut ok = true;
         for i in 0..m {
             let r = self.ad[i];
-            let tol = 1e-9 * scale_p.max(v.row_lower[i].abs().min(1e300)).max(1.0);
+            // scale from the finite bounds only (an infinite one would switch the test off)
+            let b_scale = [v.row_lower[i], v.row_upper[i]]
+                .iter()
+                .filter(|b| b.is_finite())
+                .fold(1.0f64, |a, b| a.max(b.abs()));
+            let tol = 1e-9 * scale_p.max(b_scale);
             let lam = if self.act_row[i] == 0 {
                 0.0
             } else {
@@ -752,8 +895,12 @@ impl IpQp {
             if self.free_row[i] {
                 continue;
             }
-            if r < v.row_lower[i] - tol || r > v.row_upper[i] + tol {
+            if r < v.row_lower[i] - tol {
                 ok = false;
+                self.act_row[i] = 1;
+            } else if r > v.row_upper[i] + tol {
+                ok = false;
+                self.act_row[i] = 2;
             }
         }
         for j in 0..n {
@@ -773,27 +920,36 @@ impl IpQp {
         let dtol = 1e-9 * scale_d;
         for i in 0..m {
             let lam = self.dy[i];
-            match self.act_row[i] {
-                1 if lam > dtol => ok = false,
-                2 if lam < -dtol => ok = false,
-                _ => {}
+            if (self.act_row[i] == 1 && lam > dtol) || (self.act_row[i] == 2 && lam < -dtol) {
+                ok = false;
+                self.act_row[i] = 0;
             }
         }
         for j in 0..n {
             let tol = 1e-9 * self.dd[j].abs().max(1.0);
-            if self.dd[j] < v.x_lower[j] - tol || self.dd[j] > v.x_upper[j] + tol {
-                ok = false;
-            }
             let r = self.r_d[j];
-            match self.act_var[j] {
-                0 if r.abs() > dtol => ok = false,
-                1 if r < -dtol => ok = false,
-                2 if r > dtol => ok = false,
-                _ => {}
+            let act = if self.dd[j] < v.x_lower[j] - tol {
+                1
+            } else if self.dd[j] > v.x_upper[j] + tol {
+                2
+            } else if (self.act_var[j] == 1 && r < -dtol) || (self.act_var[j] == 2 && r > dtol) {
+                0
+            } else {
+                self.act_var[j]
+            };
+            if act != self.act_var[j] || (act == 0 && r.abs() > dtol) {
+                ok = false;
+                self.act_var[j] = act;
+                self.dfix[j] = match act {
+                    1 => v.x_lower[j],
+                    2 => v.x_upper[j],
+                    3 => self.dfix[j],
+                    _ => 0.0,
+                };
             }
         }
         if !ok {
-            return;
+            return Polish::Changed;
         }
         for j in 0..n {
             self.d[j] = self.dd[j].clamp(v.x_lower[j], v.x_upper[j]);
@@ -811,6 +967,7 @@ impl IpQp {
             self.lambda[i] = self.dy[i];
         }
         self.polished += 1;
+        Polish::Accepted
     }
 
     /// Newton direction for the complementarity target `target` (`σμ`); with `corrector`
@@ -868,7 +1025,8 @@ impl IpQp {
             }
             self.rhs[n + i] = e_c;
         }
-        kkt.solve_refined(&self.rhs, &self.zero, &mut self.sol, 3);
+        self.woodbury
+            .solve(kkt, &self.rhs, &self.zero, &mut self.sol, 3);
         // recover the eliminated quantities
         for j in 0..n {
             self.dd[j] = if self.fixed[j] { 0.0 } else { self.sol[j] };
@@ -1039,7 +1197,7 @@ impl IpQp {
     }
 }
 
-/// `out = H x` (symmetric, from the lower triangle).
+/// `out = H x` (symmetric, from the lower triangle, plus the low-rank term; without `τI`).
 pub fn mul_h(mat: &QpMatrices, x: &[f64], out: &mut [f64]) {
     out.fill(0.0);
     for k in 0..mat.h_rows.len() {
@@ -1049,6 +1207,256 @@ pub fn mul_h(mat: &QpMatrices, x: &[f64], out: &mut [f64]) {
             out[j] += v * x[i];
         }
     }
+    if let Some(lr) = mat.low_rank {
+        let n = mat.n;
+        for (l, &sign) in lr.signs.iter().enumerate() {
+            let g = &lr.cols[l * n..(l + 1) * n];
+            let c = sign * g.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
+            if c != 0.0 {
+                for (o, gj) in out.iter_mut().zip(g) {
+                    *o += c * gj;
+                }
+            }
+        }
+    }
+}
+
+/// Sherman–Morrison–Woodbury around the sparse KKT factor for a low-rank Hessian term (see
+/// the module docs); inactive (rank 0) for QPs without one. Work arrays sized once.
+struct Woodbury {
+    n: usize,
+    m: usize,
+    rank: usize,
+    /// `U`'s nonzero block: the columns of `G` with the eliminated rows zeroed (`n × r`).
+    u: Vec<f64>,
+    /// `Z = K₀⁻¹U` (`(n + m) × r`).
+    z: Vec<f64>,
+    /// LU factors of the capacitance `C = E + UᵀZ` (`r × r`, column-major) and its pivots.
+    cap: Vec<f64>,
+    piv: Vec<usize>,
+    signs: Vec<f64>,
+    t: Vec<f64>,
+    col: Vec<f64>,
+    resid: Vec<f64>,
+    corr: Vec<f64>,
+    solved: bool,
+}
+
+impl Woodbury {
+    fn new(n: usize, m: usize, max_rank: usize) -> Self {
+        Woodbury {
+            n,
+            m,
+            rank: 0,
+            u: vec![0.0; n * max_rank],
+            z: vec![0.0; (n + m) * max_rank],
+            cap: vec![0.0; max_rank * max_rank],
+            piv: vec![0; max_rank],
+            signs: vec![0.0; max_rank],
+            t: vec![0.0; max_rank],
+            col: vec![0.0; if max_rank > 0 { n + m } else { 0 }],
+            resid: vec![0.0; if max_rank > 0 { n + m } else { 0 }],
+            corr: vec![0.0; if max_rank > 0 { n + m } else { 0 }],
+            solved: true,
+        }
+    }
+
+    /// After a factorization of `K₀`: `Z` and the LU of `C`. `eliminated(j)` says which
+    /// variables are not in the system. `false` when `C` is singular (or the term is larger
+    /// than the workspace).
+    fn prepare(
+        &mut self,
+        lr: Option<LowRank<'_>>,
+        eliminated: impl Fn(usize) -> bool,
+        kkt: &mut SparseLdlt,
+        zero: &[f64],
+    ) -> bool {
+        let (n, m) = (self.n, self.m);
+        let Some(lr) = lr.filter(|l| !l.signs.is_empty()) else {
+            self.rank = 0;
+            return true;
+        };
+        let r = lr.signs.len();
+        if r > self.piv.len() {
+            return false;
+        }
+        self.rank = r;
+        self.signs[..r].copy_from_slice(lr.signs);
+        for l in 0..r {
+            for j in 0..n {
+                self.u[l * n + j] = if eliminated(j) {
+                    0.0
+                } else {
+                    lr.cols[l * n + j]
+                };
+            }
+            self.col[..n].copy_from_slice(&self.u[l * n..(l + 1) * n]);
+            self.col[n..].fill(0.0);
+            let zl = &mut self.z[l * (n + m)..(l + 1) * (n + m)];
+            kkt.solve_refined(&self.col, zero, zl, 3);
+        }
+        // C = E + UᵀZ
+        for k in 0..r {
+            for l in 0..r {
+                let uz: f64 = self.u[l * n..(l + 1) * n]
+                    .iter()
+                    .zip(&self.z[k * (n + m)..k * (n + m) + n])
+                    .map(|(a, b)| a * b)
+                    .sum();
+                self.cap[k * r + l] = uz + if k == l { lr.signs[l] } else { 0.0 };
+            }
+        }
+        lu_factor(&mut self.cap[..r * r], r, &mut self.piv[..r])
+    }
+
+    /// `x = K⁻¹b`: each `K₀` solve refined (`max_refine` steps), then up to `max_refine`
+    /// steps of refinement against `K` itself. Afterwards [`Woodbury::solved`] says whether
+    /// the residual reached `WOODBURY_TOL` relative to `‖b‖ + ‖x‖` (nearly dependent
+    /// pairs make `C` ill-conditioned through cancellation in `G E Gᵀ`).
+    fn solve(
+        &mut self,
+        kkt: &mut SparseLdlt,
+        b: &[f64],
+        zero: &[f64],
+        x: &mut [f64],
+        max_refine: usize,
+    ) {
+        self.solved = true;
+        if self.rank == 0 {
+            kkt.solve_refined(b, zero, x, max_refine);
+            return;
+        }
+        self.apply_inverse(kkt, b, zero, x, max_refine);
+        let n = self.n;
+        let bnorm = b.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for step in 0..=max_refine {
+            // resid = b − (K₀ + U E Uᵀ) x
+            kkt.multiply(x, Some(zero), &mut self.resid);
+            for l in 0..self.rank {
+                let g = &self.u[l * n..(l + 1) * n];
+                let c = self.signs[l] * g.iter().zip(&x[..n]).map(|(a, b)| a * b).sum::<f64>();
+                for (r, gj) in self.resid[..n].iter_mut().zip(g) {
+                    *r += c * gj;
+                }
+            }
+            let mut rn: f64 = 0.0;
+            for (r, bi) in self.resid.iter_mut().zip(b) {
+                *r = bi - *r;
+                rn = rn.max(r.abs());
+            }
+            let xn = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if !(rn > 1e-15 * (bnorm + xn)) {
+                break;
+            }
+            if step == max_refine {
+                self.solved = rn <= WOODBURY_TOL * (bnorm + xn);
+                break;
+            }
+            let (resid, mut corr) = (
+                std::mem::take(&mut self.resid),
+                std::mem::take(&mut self.corr),
+            );
+            self.apply_inverse(kkt, &resid, zero, &mut corr, max_refine);
+            for (xi, ci) in x.iter_mut().zip(&corr) {
+                *xi += ci;
+            }
+            self.resid = resid;
+            self.corr = corr;
+        }
+    }
+
+    /// Whether the last [`Woodbury::solve`] reached its tolerance.
+    fn solved(&self) -> bool {
+        self.solved
+    }
+
+    /// One Sherman–Morrison–Woodbury application `x = K₀⁻¹b − Z C⁻¹ Uᵀ K₀⁻¹b`.
+    fn apply_inverse(
+        &mut self,
+        kkt: &mut SparseLdlt,
+        b: &[f64],
+        zero: &[f64],
+        x: &mut [f64],
+        max_refine: usize,
+    ) {
+        kkt.solve_refined(b, zero, x, max_refine);
+        let (n, m, r) = (self.n, self.m, self.rank);
+        for l in 0..r {
+            self.t[l] = self.u[l * n..(l + 1) * n]
+                .iter()
+                .zip(&x[..n])
+                .map(|(a, b)| a * b)
+                .sum();
+        }
+        lu_solve(&self.cap[..r * r], r, &self.piv[..r], &mut self.t[..r]);
+        for l in 0..r {
+            let w = self.t[l];
+            for (xi, zi) in x.iter_mut().zip(&self.z[l * (n + m)..(l + 1) * (n + m)]) {
+                *xi -= w * zi;
+            }
+        }
+    }
+}
+
+/// In-place LU with partial pivoting of the column-major `r × r` matrix `a`; `false` if
+/// singular (a pivot below `1e-14` of the largest entry).
+fn lu_factor(a: &mut [f64], r: usize, piv: &mut [usize]) -> bool {
+    let amax = a.iter().fold(0.0f64, |x, v| x.max(v.abs()));
+    if !amax.is_finite() {
+        return false;
+    }
+    for k in 0..r {
+        let (mut p, mut best) = (k, a[k * r + k].abs());
+        for i in k + 1..r {
+            if a[k * r + i].abs() > best {
+                (p, best) = (i, a[k * r + i].abs());
+            }
+        }
+        if best <= 1e-14 * amax {
+            return false;
+        }
+        piv[k] = p;
+        if p != k {
+            for c in 0..r {
+                a.swap(c * r + k, c * r + p);
+            }
+        }
+        let d = a[k * r + k];
+        for i in k + 1..r {
+            a[k * r + i] /= d;
+        }
+        for c in k + 1..r {
+            let f = a[c * r + k];
+            if f != 0.0 {
+                for i in k + 1..r {
+                    a[c * r + i] -= a[k * r + i] * f;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Solve with the factors of [`lu_factor`], in place.
+fn lu_solve(a: &[f64], r: usize, piv: &[usize], b: &mut [f64]) {
+    // the row swaps of the factorization act on whole rows (L included): apply them all
+    // first, then the two triangular solves
+    for k in 0..r {
+        b.swap(k, piv[k]);
+    }
+    for k in 0..r {
+        let bk = b[k];
+        for i in k + 1..r {
+            b[i] -= a[k * r + i] * bk;
+        }
+    }
+    for k in (0..r).rev() {
+        b[k] /= a[k * r + k];
+        let bk = b[k];
+        for i in 0..k {
+            b[i] -= a[k * r + i] * bk;
+        }
+    }
 }
 
 /// `out = A x`.
@@ -1056,5 +1464,47 @@ pub fn mul_a(mat: &QpMatrices, x: &[f64], out: &mut [f64]) {
     out.fill(0.0);
     for k in 0..mat.j_rows.len() {
         out[mat.j_rows[k]] += mat.j_vals[k] * x[mat.j_cols[k]];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lu_with_pivoting_solves_small_systems() {
+        let mut state = 11u64;
+        let mut rnd = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for r in 1..12 {
+            // column-major, with a small leading diagonal so that pivoting happens
+            let a: Vec<f64> = (0..r * r)
+                .map(|k| {
+                    if k % (r + 1) == 0 {
+                        1e-3 * rnd()
+                    } else {
+                        rnd()
+                    }
+                })
+                .collect();
+            let x: Vec<f64> = (0..r).map(|_| rnd()).collect();
+            let mut b = vec![0.0; r];
+            for c in 0..r {
+                for i in 0..r {
+                    b[i] += a[c * r + i] * x[c];
+                }
+            }
+            let mut f = a.clone();
+            let mut piv = vec![0; r];
+            assert!(lu_factor(&mut f, r, &mut piv));
+            lu_solve(&f, r, &piv, &mut b);
+            for i in 0..r {
+                assert!((b[i] - x[i]).abs() < 1e-9, "r = {r}: {} vs {}", b[i], x[i]);
+            }
+        }
     }
 }

@@ -77,6 +77,7 @@ mod eval;
 pub mod hessian;
 pub mod ipqp;
 pub mod kkt;
+pub mod lbfgs;
 pub mod merit;
 pub mod options;
 pub mod qp;
@@ -128,11 +129,22 @@ impl SqpSolver {
             return Err(Error::InvalidProblem("the problem has no variables".into()));
         }
         let wants_hessian = o.hessian == SqpHessian::Exact;
-        // the dense estimate needs no pattern: refuse a hopeless dense solve at once
-        let budget = o.memory_budget_mb * MIB;
         let bfgs = !wants_hessian || nlp.hessian_structure().is_none();
-        if bfgs || o.linear_algebra == SqpLinearAlgebra::Dense {
-            let est = dense::memory_bytes(n, m, bfgs);
+        let budget = o.memory_budget_mb * MIB;
+        let dense_est = dense::memory_bytes(n, m, bfgs);
+        let sparse = match o.linear_algebra {
+            SqpLinearAlgebra::Dense => false,
+            SqpLinearAlgebra::Sparse => true,
+            // quasi-Newton stays on the dense BFGS matrix while it fits the budget (the
+            // limited-memory model of the sparse path is the weaker one, see `lbfgs`)
+            SqpLinearAlgebra::Auto => {
+                (n > o.max_dense_variables || m > o.max_dense_constraints)
+                    && (!bfgs || dense_est > budget)
+            }
+        };
+        // the dense estimate needs no pattern: refuse a hopeless dense solve at once
+        if !sparse {
+            let est = dense_est;
             if est > budget {
                 return Err(too_large("dense", n, m, est, o.memory_budget_mb, bfgs));
             }
@@ -165,28 +177,14 @@ impl SqpSolver {
             x[j] = x[j].clamp(bounds.x_lower[j], bounds.x_upper[j]);
         }
         let exact = hess.is_some();
-        let sparse = match o.linear_algebra {
-            SqpLinearAlgebra::Dense => false,
-            SqpLinearAlgebra::Sparse => {
-                if !exact {
-                    return Err(Error::InvalidOption {
-                        name: "linear_algebra".into(),
-                        reason: "the sparse SQP path needs the exact Hessian (hessian=exact and \
-                                 a problem that provides one); damped BFGS is dense"
-                            .into(),
-                    });
-                }
-                true
-            }
-            SqpLinearAlgebra::Auto => {
-                exact && (n > o.max_dense_variables || m > o.max_dense_constraints)
-            }
-        };
         if sparse {
-            let hp = hess.clone().expect("exact Hessian pattern");
-            let mut be = sparse::Sparse::analyze(n, m, &jac, &hp).map_err(|e| {
-                Error::InvalidProblem(format!("sparse analysis of the KKT matrix failed: {}", e.0))
-            })?;
+            let mut be = sparse::Sparse::analyze(n, m, &jac, hess.as_ref(), o.lbfgs_memory)
+                .map_err(|e| {
+                    Error::InvalidProblem(format!(
+                        "sparse analysis of the KKT matrix failed: {}",
+                        e.0
+                    ))
+                })?;
             let est = be.memory_bytes();
             if est > budget {
                 return Err(too_large("sparse", n, m, est, o.memory_budget_mb, false));
@@ -199,10 +197,6 @@ impl SqpSolver {
                 start,
             )
         } else {
-            let est = dense::memory_bytes(n, m, !exact);
-            if est > budget {
-                return Err(too_large("dense", n, m, est, o.memory_budget_mb, !exact));
-            }
             let be = dense::Dense::new(n, m, exact, &bounds);
             let ev = Evaluator::new(nlp, jac, hess);
             finish(
@@ -221,7 +215,8 @@ fn too_large(path: &str, n: usize, m: usize, est: f64, budget_mb: f64, bfgs: boo
          {budget_mb} MiB; raise memory_budget_mb or use Ipopt",
         est / MIB,
         if bfgs {
-            " (damped BFGS keeps a dense n × n matrix; the exact Hessian allows the sparse path)"
+            " (damped BFGS keeps a dense n × n matrix on the dense path; linear_algebra=sparse \
+             uses limited-memory BFGS)"
         } else {
             ""
         }
@@ -240,6 +235,9 @@ fn finish<'a, P: Nlp + ?Sized, B: Backend>(
         drv.backend.path(),
         drv.backend.details()
     );
+    if drv.print_level() > 0 {
+        eprintln!("sqp: {status}: {message}");
+    }
     // multipliers of the last QP (solved at x itself, or at the previous iterate when the
     // solve ended before the next QP)
     let lam_out = if drv.have_qp_multipliers {

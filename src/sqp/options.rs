@@ -8,13 +8,15 @@ use crate::error::Error;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum SqpLinearAlgebra {
-    /// Dense for small problems (`max_dense_variables`, `max_dense_constraints`) and for
-    /// damped BFGS (a dense matrix), sparse otherwise.
+    /// Dense for small problems (`max_dense_variables`, `max_dense_constraints`), sparse
+    /// otherwise; with a quasi-Newton model dense while the dense BFGS matrix fits
+    /// `memory_budget_mb`, sparse with limited-memory BFGS beyond.
     #[default]
     Auto,
     /// Dense matrices, Goldfarb–Idnani QP.
     Dense,
-    /// Sparse KKT systems (faer LDLᵀ), interior-point QP; needs the exact Hessian.
+    /// Sparse KKT systems (faer LDLᵀ), interior-point QP; the exact Hessian or
+    /// limited-memory BFGS.
     Sparse,
 }
 
@@ -26,7 +28,8 @@ pub enum SqpHessian {
     /// when it provides one, damped BFGS otherwise.
     #[default]
     Exact,
-    /// Damped BFGS even when an exact Hessian exists.
+    /// Damped BFGS even when an exact Hessian exists: a dense matrix on the dense path,
+    /// limited-memory (`lbfgs_memory` pairs) on the sparse path.
     Bfgs,
 }
 
@@ -51,6 +54,8 @@ pub struct SqpOptions {
     pub max_time_s: Option<f64>,
     /// Exact Hessian or damped BFGS.
     pub hessian: SqpHessian,
+    /// Pairs `(s, y)` kept by the limited-memory BFGS of the sparse path (≥ 1). Default `10`.
+    pub lbfgs_memory: usize,
     /// Dense or sparse linear algebra; `Auto` (default) chooses by size.
     pub linear_algebra: SqpLinearAlgebra,
     /// With `Auto`: the dense path for at most this many variables (and at most
@@ -85,6 +90,7 @@ impl Default for SqpOptions {
             max_evaluations: 20000,
             max_time_s: None,
             hessian: SqpHessian::Exact,
+            lbfgs_memory: 10,
             linear_algebra: SqpLinearAlgebra::Auto,
             max_dense_variables: 150,
             max_dense_constraints: 300,
@@ -149,6 +155,7 @@ impl SqpOptions {
                 }
             }
             "memory_budget_mb" => self.memory_budget_mb = num()?,
+            "lbfgs_memory" | "limited_memory_max_history" => self.lbfgs_memory = int()?,
             "max_dense_variables" => self.max_dense_variables = int()?,
             "max_dense_constraints" => self.max_dense_constraints = int()?,
             "second_order_correction" => {
@@ -189,6 +196,12 @@ impl SqpOptions {
                     reason: format!("must be a positive number (got {v})"),
                 });
             }
+        }
+        if self.lbfgs_memory == 0 {
+            return Err(Error::InvalidOption {
+                name: "lbfgs_memory".into(),
+                reason: "must be at least 1".into(),
+            });
         }
         if !(self.armijo > 0.0 && self.armijo < 0.5) {
             return Err(Error::InvalidOption {

@@ -13,21 +13,29 @@
 //! the same way, starting from the plain QP's. The Levenberg–Marquardt-style damping after
 //! short steps is the dense path's (a floor on `τ`).
 //!
+//! **Quasi-Newton.** Without an exact Hessian (or with `hessian = bfgs`) the model is the
+//! limited-memory damped BFGS matrix `σI + G E Gᵀ` of [`super::lbfgs`]: the KKT matrix has
+//! `σI` in its Hessian block (no Hessian pattern at all) and the interior-point QP adds the
+//! `2k` low-rank columns by Sherman–Morrison–Woodbury. The matrix is positive definite, so
+//! the inertia search ends at the first try.
+//!
 //! **Elastic mode** is the same interior-point QP with the elastic variables `p, q ≥ 0` of
 //! every row eliminated into the row diagonal of the KKT matrix: no matrix of size `n + 2m`.
 //!
 //! Memory: the KKT factor `L` (its size is known from the symbolic analysis before any
-//! numeric work), the KKT values and indices, and `O(n + m)` vectors ([`Sparse::memory_bytes`]).
+//! numeric work), the KKT values and indices, `O(n + m)` vectors, and with quasi-Newton the
+//! pairs, the columns and `K₀⁻¹U`: `O(k(n + m))` ([`Sparse::memory_bytes`]).
 
 use std::time::Instant;
 
-use super::bfgs::DampedBfgs;
+use super::bfgs::QuasiNewton;
 use super::dense::damping_update;
 use super::driver::{Backend, QpIn, QpOut};
 use super::eval::Evaluator;
 use super::hessian::Regularization;
-use super::ipqp::{IpQp, IpStatus, QpMatrices, QpVectors};
+use super::ipqp::{IpQp, IpStatus, LowRank, QpMatrices, QpVectors};
 use super::kkt::{AnalyzeError, SparseLdlt};
+use super::lbfgs::LimitedBfgs;
 use crate::error::Error;
 use crate::nlp::{Nlp, Pattern, Status};
 
@@ -50,19 +58,26 @@ pub struct Sparse {
     kkt: SparseLdlt,
     ip: IpQp,
     reg: Regularization,
-    /// `τ` of the last successful QP solve.
+    /// `τ` of the last successful QP solve (added to `σ` with quasi-Newton).
     tau: f64,
     s_h: f64,
+    /// The limited-memory BFGS model, when there is no exact Hessian.
+    qn: Option<LimitedBfgs>,
 }
 
 impl Sparse {
-    /// Symbolic analysis of the KKT pattern (no numeric allocation yet).
+    /// Symbolic analysis of the KKT pattern (no numeric allocation yet). Without `hess` the
+    /// model is limited-memory BFGS with `lbfgs_memory` pairs.
     pub fn analyze(
         n: usize,
         m: usize,
         jac: &Pattern,
-        hess: &Pattern,
+        hess: Option<&Pattern>,
+        lbfgs_memory: usize,
     ) -> Result<Self, AnalyzeError> {
+        let empty = Pattern::empty(n, n);
+        let qn = hess.is_none().then(|| LimitedBfgs::new(n, lbfgs_memory));
+        let hess = hess.unwrap_or(&empty);
         let (mut rows, mut cols) = (Vec::new(), Vec::new());
         for (&r, &c) in hess.rows.iter().zip(&hess.cols) {
             rows.push(r);
@@ -91,6 +106,7 @@ impl Sparse {
             reg: Regularization::default(),
             tau: 0.0,
             s_h: 1.0,
+            qn,
         })
     }
 
@@ -99,7 +115,12 @@ impl Sparse {
         let (n, m) = (self.n as f64, self.m as f64);
         let nj = self.j_rows.len() as f64;
         let nh = self.h_rows.len() as f64;
-        self.kkt.factor_bytes() + 8.0 * (5.0 * nj + 4.0 * nh) + 8.0 * 60.0 * (n + m)
+        // quasi-Newton: pairs and columns (4k·n), U and Z (2k·(2n + m)), capacitance
+        let qn = self.qn.as_ref().map_or(0.0, |q| {
+            let r = q.max_rank() as f64;
+            2.0 * r * n + r * (2.0 * n + m) + r * r
+        });
+        self.kkt.factor_bytes() + 8.0 * (5.0 * nj + 4.0 * nh) + 8.0 * (60.0 * (n + m) + qn)
     }
 
     /// Entries of the KKT factor and whether it is supernodal.
@@ -113,7 +134,8 @@ impl Sparse {
         self.j_vals = vec![0.0; self.j_rows.len()];
         self.j_vals_t = vec![0.0; self.j_rows.len()];
         self.h_vals = vec![0.0; self.h_rows.len()];
-        self.ip = IpQp::new(self.n, self.m);
+        let rank = self.qn.as_ref().map_or(0, LimitedBfgs::max_rank);
+        self.ip = IpQp::with_rank(self.n, self.m, rank);
         Ok(())
     }
 
@@ -136,6 +158,11 @@ impl Sparse {
         };
         let mut tried_zero = tau > 0.0;
         loop {
+            let sigma = self.qn.as_ref().map_or(0.0, LimitedBfgs::sigma);
+            let low_rank = self.qn.as_ref().map(|q| LowRank {
+                cols: q.columns(),
+                signs: q.signs(),
+            });
             let mat = QpMatrices {
                 n: self.n,
                 m: self.m,
@@ -147,7 +174,8 @@ impl Sparse {
                 j_cols: &self.j_cols,
                 j_vals: &self.j_vals,
                 j_slots: &self.j_slots,
-                tau,
+                tau: sigma + tau,
+                low_rank,
             };
             let st = self.ip.solve(&mat, v, &mut self.kkt, deadline);
             if st != IpStatus::WrongInertia && st != IpStatus::Numerical {
@@ -159,6 +187,14 @@ impl Sparse {
             }
             if deadline.is_some_and(|t| Instant::now() > t) {
                 return IpStatus::IterationLimit;
+            }
+            // nearly dependent quasi-Newton pairs (an ill-conditioned Woodbury
+            // capacitance): start the model again from σI before convexifying
+            if st == IpStatus::Numerical {
+                if let Some(q) = self.qn.as_mut().filter(|q| !q.signs().is_empty()) {
+                    q.reset();
+                    continue;
+                }
             }
             if tau > 1e20 * self.s_h {
                 return st;
@@ -199,8 +235,12 @@ impl Backend for Sparse {
     fn details(&self) -> String {
         let (nnz, sn) = self.factor_info();
         let (it, fac) = self.qp_counts();
+        let model = match &self.qn {
+            Some(q) => format!(", limited-memory BFGS ({} pairs)", q.max_rank() / 2),
+            None => String::new(),
+        };
         format!(
-            ": {} KKT factor with {nnz} entries, {it} interior-point QP iterations, {fac} factorizations, {} polished QPs",
+            ": {} KKT factor with {nnz} entries, {it} interior-point QP iterations, {fac} factorizations, {} polished QPs{model}",
             if sn { "supernodal" } else { "simplicial" },
             self.ip.polished()
         )
@@ -251,6 +291,10 @@ impl Backend for Sparse {
         x: &[f64],
         lam: &[f64],
     ) -> Result<Option<(Status, String)>, Error> {
+        if let Some(q) = &self.qn {
+            self.s_h = q.sigma().max(1.0);
+            return Ok(None);
+        }
         if !ev.hessian_values(x, lam, &mut self.h_vals)? {
             return Ok(Some((
                 Status::EvaluationError,
@@ -314,10 +358,12 @@ impl Backend for Sparse {
     }
 
     fn after_step(&mut self, last_alpha: f64) {
-        damping_update(&mut self.reg, self.tau, self.s_h, last_alpha);
+        if self.qn.is_none() {
+            damping_update(&mut self.reg, self.tau, self.s_h, last_alpha);
+        }
     }
 
-    fn bfgs(&mut self) -> Option<&mut DampedBfgs> {
-        None
+    fn bfgs(&mut self) -> Option<&mut dyn QuasiNewton> {
+        self.qn.as_mut().map(|q| q as &mut dyn QuasiNewton)
     }
 }
