@@ -214,37 +214,75 @@ fn sigint_stops_the_reference_point_walk_cleanly_and_resume_finishes_it_identica
 }
 
 #[test]
-fn sigterm_stops_a_scalarization_cleanly_and_resume_finishes_it_identically() {
+fn sigterm_stops_each_scalarization_cleanly_and_resume_finishes_it_identically() {
     let dir = tmp("sigterm");
     let file = coarse("problems/cart_pole.toml", 11, Some(2), &dir);
-    let args = [
-        "--method",
-        "epsilon-constraint",
-        "--points",
-        "6",
-        "--no-figures",
-    ];
-    let stopped = interrupt(&args, &file, &dir.join("run"), 1, "TERM");
-    assert!(stopped.progress.is_some());
+    for m in [
+        FrontMethod::WeightedSum,
+        FrontMethod::EpsilonConstraint,
+        FrontMethod::Nbi,
+    ] {
+        let args = ["--method", m.as_str(), "--points", "6", "--no-figures"];
+        let run = dir.join(format!("{m}-run"));
+        let stopped = interrupt(&args, &file, &run, 1, "TERM");
+        assert!(stopped.progress.is_some(), "{m}");
+        let o = dmoc()
+            .arg("pareto")
+            .arg(&file)
+            .args(["--no-figures", "--resume"])
+            .arg(&run)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{m}: {}", text(&o));
+        let resumed = front(&run);
+        assert!(resumed.complete && resumed.method == m, "{m}");
+        let whole = dir.join(format!("{m}-whole"));
+        let o = dmoc()
+            .arg("pareto")
+            .arg(&file)
+            .args(args)
+            .arg("--out")
+            .arg(&whole)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{m}: {}", text(&o));
+        same_points(&resumed, &front(&whole));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn quasi_newton_solves_only_follow_failed_gauss_newton_solves() {
+    // The arm with 2 × 2 Gauss samples: every ε-constraint solve converges with Gauss–Newton,
+    // some farther from their predecessor than a step and so tried from the other starts too.
+    // Those converged solves need no quasi-Newton round (before: every start again with
+    // quasi-Newton, 593839 gradient-only sample passes instead of 0, the same front).
+    let dir = tmp("quasi-newton");
+    let file = coarse("problems/two_link.toml", 34, Some(2), &dir);
+    let out = dir.join("eps");
     let o = dmoc()
         .arg("pareto")
         .arg(&file)
-        .args(["--no-figures", "--resume"])
-        .arg(dir.join("run"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let resumed = front(&dir.join("run"));
-    assert!(resumed.complete && resumed.method == FrontMethod::EpsilonConstraint);
-    let o = dmoc()
-        .arg("pareto")
-        .arg(&file)
-        .args(args)
+        .args(["--method", "epsilon-constraint", "--no-figures", "--quiet"])
         .arg("--out")
-        .arg(dir.join("whole"))
+        .arg(&out)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    same_points(&resumed, &front(&dir.join("whole")));
+    let s = front(&out);
+    let gauss_newton_failed = s
+        .points
+        .iter()
+        .chain(&s.failed)
+        .filter_map(|p| p.note.as_deref())
+        .any(|n| n.contains("Gauss–Newton"));
+    assert!(!gauss_newton_failed, "a Gauss–Newton solve failed");
+    let q = s.quality.unwrap();
+    assert!(s.points.len() >= 10, "{} points", s.points.len());
+    assert_eq!(
+        q.sample_passes[1], 0,
+        "quasi-Newton passes {:?}",
+        q.sample_passes
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
