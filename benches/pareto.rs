@@ -50,6 +50,11 @@ fn eval_times(pf: &ProblemFile, u: &[f64], reps: usize) -> [f64; 3] {
 fn main() {
     let quick = std::env::args().any(|a| a == "quick");
     let pf = ProblemFile::builtin();
+    if std::env::args().any(|a| a == "symbolic") {
+        let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+        symbolic_vs_hand_coded(&det.controls_flat(), if quick { 10 } else { 50 });
+        return;
+    }
     if std::env::args().any(|a| a == "dmoc-n") {
         dmoc_vs_n(&pf, quick);
         return;
@@ -88,6 +93,8 @@ fn main() {
         by_threads[0][1] / by_threads[1][1],
         by_threads[0][2] / by_threads[1][2]
     );
+
+    symbolic_vs_hand_coded(&u, if quick { 10 } else { 50 });
 
     println!("\n== Pareto front: solvers and Hessians side by side ==");
     println!(
@@ -255,4 +262,42 @@ fn dmoc_vs_n(pf: &ProblemFile, quick: bool) {
             }
         }
     }
+}
+
+/// The cost of generality: the paper's arm written in a problem file (`kind = "lagrangian"`,
+/// compiled expression tapes) against the hand-coded `TwoLinkArm`, one evaluation each over
+/// the 1156 samples, interleaved in one run (2 threads).
+fn symbolic_vs_hand_coded(u: &[f64], reps: usize) {
+    println!("\n== the paper's arm: symbolic problem file vs hand-coded system (2 threads) ==");
+    let built_in = ProblemFile::builtin();
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/two_link_symbolic.toml");
+    let symbolic = ProblemFile::load(&path).unwrap();
+    let pool = pool(2);
+    // alternate the two so that load changes on the shared machine hit both alike
+    let mut t = [Vec::new(), Vec::new()];
+    for _ in 0..5 {
+        for (k, pf) in [&built_in, &symbolic].into_iter().enumerate() {
+            t[k].push(pool.install(|| eval_times(pf, u, reps)));
+        }
+    }
+    let med = |k: usize, level: usize| median(t[k].iter().map(|x| x[level]).collect());
+    println!(
+        "{:<12} {:>12} {:>14} {:>20}",
+        "system", "F [ms]", "F+gradF [ms]", "F+gradF+GN [ms]"
+    );
+    for (k, name) in ["hand-coded", "symbolic"].into_iter().enumerate() {
+        println!(
+            "{name:<12} {:>12.3} {:>14.3} {:>20.3}",
+            med(k, 0) * 1e3,
+            med(k, 1) * 1e3,
+            med(k, 2) * 1e3
+        );
+    }
+    println!(
+        "symbolic / hand-coded: F {:.2}x, F+gradF {:.2}x, with GN {:.2}x (target: within 3x)",
+        med(1, 0) / med(0, 0),
+        med(1, 1) / med(0, 1),
+        med(1, 2) / med(0, 2)
+    );
 }

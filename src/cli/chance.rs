@@ -93,7 +93,12 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         ];
         for (name, s) in stages {
             let Some(s) = s else {
-                println!("  {name:<19} skipped: the deterministic controls satisfy P~ <= alpha");
+                let why = if d[1] <= r.alpha {
+                    "the deterministic controls satisfy P~ <= alpha"
+                } else {
+                    "the guarded solve from the deterministic controls succeeded"
+                };
+                println!("  {name:<19} skipped: {why}");
                 continue;
             };
             println!(

@@ -217,18 +217,20 @@ pub struct ChanceResult {
 /// started far from its feasible set easily steps there (towards the effort minimum `u = 0`)
 /// and stalls, locally infeasible. So the solve runs in two stages:
 ///
-/// 1. `min E` s.t. the smoothed `CVaR_{1−α}(Y) ≤ τ²` — the convex conservative
+/// 0. (Ipopt) `min E` s.t. `P̃ ≤ α` from the deterministic solution with Ipopt's filter
+///    limited to a constraint violation of 1 (`theta_max_fact = 1`), which keeps the
+///    iterates near the feasible set. On the paper's grid this is the solve that succeeds
+///    (1.3 s, where the CVaR stage below spends its whole 300-iteration cap); when it does,
+///    nothing else runs.
+/// 1. Otherwise `min E` s.t. the smoothed `CVaR_{1−α}(Y) ≤ τ²` — the convex conservative
 ///    approximation of the chance constraint (`CVaR_{1−α}(Y) ≤ τ²` implies
 ///    `P(Y > τ²) ≤ α`), whose gradient never vanishes — from the deterministic solution;
 ///    CVaR smoothing `ε = 0.01 τ²`.
 ///    (At most 300 iterations: it only provides the start of stage 2.) Skipped when the
 ///    deterministic controls already satisfy `P̃ ≤ α` (stage 2 then starts there).
-/// 2. `min E` s.t. `P̃ ≤ α` from the stage-1 solution, which is (nearly) feasible for it.
-///    If that solve fails (a first step towards `u = 0` can still leave the region where
-///    `P̃` has a gradient), it is repeated with Ipopt's filter limited to a constraint
-///    violation of 1 (`theta_max_fact = 1`), from the same start and then from the
-///    deterministic controls. When every attempt fails, [`ChanceResult::infeasible`] says
-///    which smallest `P̃` was reached.
+/// 2. `min E` s.t. `P̃ ≤ α` from the stage-1 solution, which is (nearly) feasible for it;
+///    if that fails, again with the guarded filter (Ipopt). When every attempt fails,
+///    [`ChanceResult::infeasible`] says which smallest `P̃` was reached.
 ///
 /// Every solve is capped ([`ChanceCaps`]) and watched by the run's control.
 ///
@@ -408,65 +410,74 @@ pub fn chance_constrained_with(
             s.j1, s.probability, s.probability_sharp, s.status, s.message, s.iterations, s.time_s
         )
     };
-    // Stage 1 (only when the deterministic controls violate the constraint): the convex
-    // conservative CVaR bound gives a start that satisfies it.
-    let first = if at_det[1] > alpha {
-        begin(observer, 2, "CVaR bound");
-        // it only provides a start: at most CVAR_ITERATIONS iterations
-        let mut s1 = settings.clone();
-        s1.ipopt.max_iter = s1.ipopt.max_iter.min(CVAR_ITERATIONS);
-        s1.sqp.max_iter = s1.sqp.max_iter.min(CVAR_ITERATIONS);
-        let s = stage(&mut obj, cvar, t2, u_det.clone(), &s1, observer)?;
-        observer.end(&line("CVaR stage", &s));
-        Some(s)
-    } else {
-        None
-    };
-    // Stage 2 from the stage-1 point (or the deterministic one). The smoothed probability is
-    // flat where every sample fails: a first step towards the effort minimum can leave the
-    // region where the constraint has a gradient and end "locally infeasible". If so, solve
-    // again with Ipopt's filter limited to constraint violations of at most 1
-    // (`theta_max_fact = 1`, the constraint is `P̃/α ≤ 1`), which keeps the iterates near
-    // the feasible set, from the same start and then from the deterministic controls.
-    let start = match &first {
-        Some(s) => s.controls.clone(),
-        None => u_det.clone(),
-    };
-    let mut starts = vec![(start.clone(), false)];
-    if kind == SolverKind::Ipopt {
-        starts.push((start.clone(), true));
-        if first.is_some() {
-            starts.push((u_det.clone(), true));
-        }
-    }
     let mut tried: Vec<ChanceStage> = Vec::new();
-    for (k, (start, guarded)) in starts.into_iter().enumerate() {
-        begin(
-            observer,
-            3,
+    // One attempt at `P̃ ≤ α` from `start`. The smoothed probability is flat where every
+    // sample fails: a first step towards the effort minimum can leave the region where the
+    // constraint has a gradient and end "locally infeasible". The guarded attempt limits
+    // Ipopt's filter to constraint violations of at most 1 (`theta_max_fact = 1`, the
+    // constraint is `P̃/α ≤ 1`), which keeps the iterates near the feasible set.
+    // One attempt at `P̃ ≤ α` from a start. The smoothed probability is flat where every
+    // sample fails: a first step towards the effort minimum can leave the region where the
+    // constraint has a gradient and end "locally infeasible". The guarded attempt limits
+    // Ipopt's filter to constraint violations of at most 1 (`theta_max_fact = 1`, the
+    // constraint is `P̃/α ≤ 1`), which keeps the iterates near the feasible set.
+    macro_rules! attempt {
+        ($start:expr, $guarded:expr, $name:expr) => {{
+            let guarded: bool = $guarded;
+            begin(
+                observer,
+                3,
+                if guarded {
+                    "P~ <= alpha, guarded filter"
+                } else {
+                    "P~ <= alpha"
+                },
+            );
+            let mut s2 = settings.clone();
             if guarded {
-                "P~ <= alpha, guarded filter"
-            } else {
-                "P~ <= alpha"
-            },
+                s2.ipopt.extra.push(("theta_max_fact".into(), "1.0".into()));
+            }
+            let st = stage(&mut obj, prob_measure, alpha, $start, &s2, observer)?;
+            observer.end(&line($name, &st));
+            let done = st.status.is_success();
+            tried.push(st);
+            done
+        }};
+    }
+    // With Ipopt, first the guarded solve from the deterministic controls (cheap, and on the
+    // paper's grid the one that succeeds). Otherwise, or when it fails: stage 1, the convex
+    // conservative CVaR bound (only when the deterministic controls violate the constraint),
+    // gives a start that satisfies it; then `P̃ ≤ α` from there, unguarded and guarded.
+    let mut done = false;
+    if kind == SolverKind::Ipopt {
+        done = attempt!(
+            u_det.clone(),
+            true,
+            "chance-constrained (guarded filter, from the deterministic controls)"
         );
-        let mut s2 = settings.clone();
-        if guarded {
-            s2.ipopt.extra.push(("theta_max_fact".into(), "1.0".into()));
+    }
+    let mut first = None;
+    if !done {
+        if at_det[1] > alpha {
+            begin(observer, 2, "CVaR bound");
+            // it only provides a start: at most CVAR_ITERATIONS iterations
+            let mut s1 = settings.clone();
+            s1.ipopt.max_iter = s1.ipopt.max_iter.min(CVAR_ITERATIONS);
+            s1.sqp.max_iter = s1.sqp.max_iter.min(CVAR_ITERATIONS);
+            let s = stage(&mut obj, cvar, t2, u_det.clone(), &s1, observer)?;
+            observer.end(&line("CVaR stage", &s));
+            first = Some(s);
         }
-        let st = stage(&mut obj, prob_measure, alpha, start, &s2, observer)?;
-        observer.end(&line(
-            if k == 0 {
-                "chance-constrained"
-            } else {
-                "chance-constrained (again, guarded filter)"
-            },
-            &st,
-        ));
-        let done = st.status.is_success();
-        tried.push(st);
-        if done {
-            break;
+        let start = first.as_ref().map_or(u_det.clone(), |s| s.controls.clone());
+        let guards: &[bool] = if kind == SolverKind::Ipopt {
+            &[false, true]
+        } else {
+            &[false]
+        };
+        for &guarded in guards {
+            if attempt!(start.clone(), guarded, "chance-constrained") {
+                break;
+            }
         }
     }
     let second = tried.pop().expect("one attempt");

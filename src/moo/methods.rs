@@ -621,10 +621,11 @@ impl<'o> MethodDriver<'o> {
         // in a chaotic system a start slightly off the front can end in a far worse local
         // minimum of s₂.
         let s_near = norm.apply([near.j1, near.j2]);
-        let bar = near
-            .solved()
-            .then_some(1.1 * s_near[1] + 1e-3)
-            .unwrap_or(f64::INFINITY);
+        let bar = if near.solved() {
+            1.1 * s_near[1] + 1e-3
+        } else {
+            f64::INFINITY
+        };
         let good = |p: &ParetoPoint| p.solved() && norm.apply([p.j1, p.j2])[1] <= bar;
         let (best, more) = match self.solve_from(state, kind, &starts, &good, observer)? {
             Ok(x) => x,

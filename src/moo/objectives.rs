@@ -586,6 +586,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             ..
         } = self;
         let (integ, task, samples, pr) = (&*integ, &**task, &**samples, &*predictor);
+        // shared by the running groups
+        let pool: &Mutex<_> = pool;
         let x0 = (&*q0, &*qdot0);
         let any_negative = *any_negative;
         let rows_g = split_groups(rows.as_mut_slice(), GROUP * dim * nu, gn, ng);

@@ -78,7 +78,7 @@ impl Distribution {
             ));
         }
         if let Distribution::TruncatedNormal { sigma, mean, .. } = *self {
-            if !(sigma > 0.0 && sigma.is_finite()) || !mean.is_finite() {
+            if !(sigma > 0.0 && sigma.is_finite() && mean.is_finite()) {
                 return Err(format!(
                     "sigma = {sigma} must be positive and finite and the mean = {mean} finite"
                 ));
