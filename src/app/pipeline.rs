@@ -63,6 +63,30 @@ fn deterministic(
     Ok(det)
 }
 
+/// [`deterministic`] as the first stage of a run: reported to `observer`, capped at
+/// `max_time_s` seconds of wall time (no iteration cap beyond the solver's own).
+fn deterministic_stage(
+    model: &dyn Model,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    max_time_s: f64,
+    observer: &mut dyn Observer,
+) -> Result<OcpResult, Error> {
+    observer.begin(&Stage {
+        kind: StageKind::Deterministic,
+        k: 1,
+        of: 1,
+        unit: 0,
+        units: 1,
+        label: "DMOC".into(),
+    });
+    let caps = Caps {
+        max_iter: usize::MAX,
+        max_time_s,
+    };
+    deterministic(model, kind, &capped_settings(settings, caps))
+}
+
 /// Bounds of every control variable (the per-interval bounds repeated).
 fn all_bounds(model: &dyn Model) -> Option<(Vec<f64>, Vec<f64>)> {
     let k = model.intervals();
@@ -199,19 +223,7 @@ pub fn front(
             s
         }
         None => {
-            observer.begin(&Stage {
-                kind: StageKind::Deterministic,
-                k: 1,
-                of: 1,
-                unit: 0,
-                units: 1,
-                label: "DMOC".into(),
-            });
-            let caps = Caps {
-                max_iter: usize::MAX,
-                max_time_s: pareto.max_time_s,
-            };
-            let det = deterministic(model, kind, &capped_settings(settings, caps))?;
+            let det = deterministic_stage(model, kind, settings, pareto.max_time_s, observer)?;
             let u = det.controls_flat();
             let f = driver.evaluate(&u)?;
             observer.end(&format!(
@@ -329,19 +341,7 @@ pub fn chance_with(
 ) -> Result<ChanceResult, Error> {
     let model = super::build(pf)?;
     let samples = samples(pf, model.as_ref())?;
-    observer.begin(&Stage {
-        kind: StageKind::Deterministic,
-        k: 1,
-        of: 1,
-        unit: 0,
-        units: 1,
-        label: "DMOC".into(),
-    });
-    let det_caps = Caps {
-        max_iter: usize::MAX,
-        max_time_s: caps.max_time_s,
-    };
-    let det = deterministic(model.as_ref(), kind, &capped_settings(settings, det_caps))?;
+    let det = deterministic_stage(model.as_ref(), kind, settings, caps.max_time_s, observer)?;
     observer.end(&format!(
         "deterministic DMOC solution: {} iter, {:.2} s",
         det.iterations, det.time_s
