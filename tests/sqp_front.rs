@@ -12,7 +12,8 @@
 //! apart (on this rule as on the 1156-sample grid); at 3e-8 they are within 7e-7 of it and
 //! 2.3e-7 apart. So the comparison runs at 3e-8 (`dmoc pareto -o tol=3e-8`).
 
-use dmoc::moo::{pareto_front, FrontState};
+use dmoc::app::pareto_front;
+use dmoc::moo::FrontState;
 use dmoc::nlp::Status;
 use dmoc::problem_file::{ProblemFile, TWO_LINK_TOML};
 use dmoc::solver::{SolverKind, SolverSettings};

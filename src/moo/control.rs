@@ -280,6 +280,13 @@ impl UncertainObjectives for Counted<'_> {
     fn coefficients(&self) -> &[f64] {
         self.inner.coefficients()
     }
+    fn last_stats(&self) -> super::SweepStats {
+        self.inner.last_stats()
+    }
+    fn check_samples(&mut self, u: &[f64]) -> Vec<super::objectives::SampleReport> {
+        self.passes.add(Level::Value);
+        self.inner.check_samples(u)
+    }
 }
 
 /// How a capped solve ended.
