@@ -23,6 +23,7 @@ pub mod solver;
 pub mod sqp;
 pub mod symbolic;
 pub mod uncertainty;
+pub mod urdf;
 pub mod vi;
 
 pub use error::{Error, Result};

@@ -23,6 +23,7 @@
 pub mod cart_pole;
 pub mod robot_arm;
 pub mod symbolic;
+pub mod urdf;
 
 use crate::ad::{Dual, Dual2, Real};
 

@@ -1,0 +1,557 @@
+//! The URDF reader: the part of a robot description that dynamics needs, checked.
+//!
+//! Read from `<robot>`: every `<link>` with its optional `<inertial>` (mass, centre-of-mass
+//! `<origin xyz rpy>`, `<inertia ixx ixy ixz iyy iyz izz>` about the centre of mass in the
+//! frame rotated by `rpy`) and every `<joint>` of type `revolute`, `continuous`, `prismatic`
+//! or `fixed` with its `<parent>`, `<child>`, `<origin xyz rpy>` (the child frame in the
+//! parent frame at `q = 0`) and `<axis xyz>` (default `(1, 0, 0)`, normalized). Visuals,
+//! collisions, limits, dynamics, transmissions and `<mimic>` are ignored (a mimic joint is an
+//! independent coordinate, as in Pinocchio's default).
+//!
+//! Rotations: `rpy = (r, p, y)` is `R = R_z(y) R_y(p) R_x(r)` (fixed-axis roll, pitch, yaw).
+//!
+//! Checks (each error names the element): unknown or missing joint types (`floating` and
+//! `planar` are not supported), a joint without `<parent>`/`<child>` or naming an unknown
+//! link, a link with two parents, loops and disconnected links, duplicate names, numbers
+//! that do not parse or are not finite, a negative mass, a zero mass with a non-zero
+//! inertia, an `<inertial>` without `<mass>` or `<inertia>`, a positive mass whose inertia
+//! is not positive definite, a zero axis. A link without `<inertial>` is massless (URDF
+//! allows it for frames such as `world`).
+//!
+//! The tree: one root link (the link that is no joint's child); the coordinates are the
+//! movable joints in depth-first order from the root, the children of a link taken in the
+//! byte order of their joints' names ([`Robot::movable`]). That is Pinocchio's order: its
+//! reader (urdfdom) keeps the joints in a map sorted by name; checked on a branched tree
+//! whose file order differs.
+
+use std::path::Path;
+
+/// A URDF element that could not be read, and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{element}: {message}")]
+pub struct UrdfError {
+    /// The element (`link \`base\``, `joint \`elbow\``, `line 12`, …).
+    pub element: String,
+    pub message: String,
+}
+
+fn err<T>(element: impl Into<String>, message: impl Into<String>) -> Result<T, UrdfError> {
+    Err(UrdfError {
+        element: element.into(),
+        message: message.into(),
+    })
+}
+
+/// 3 × 3 matrices, row-major.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// A placement `xyz` (m) and `rpy` (rad).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    pub xyz: [f64; 3],
+    pub rpy: [f64; 3],
+}
+
+impl Pose {
+    /// `R = R_z(yaw) R_y(pitch) R_x(roll)`.
+    pub fn rotation(&self) -> Mat3 {
+        rpy_matrix(self.rpy)
+    }
+}
+
+/// `R_z(y) R_y(p) R_x(r)` for `rpy = (r, p, y)`.
+pub fn rpy_matrix(rpy: [f64; 3]) -> Mat3 {
+    let (sr, cr) = rpy[0].sin_cos();
+    let (sp, cp) = rpy[1].sin_cos();
+    let (sy, cy) = rpy[2].sin_cos();
+    [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+}
+
+/// Mass properties of a link.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inertial {
+    /// kg.
+    pub mass: f64,
+    /// Centre of mass and the orientation of the inertia's frame, in the link frame.
+    pub origin: Pose,
+    /// Inertia about the centre of mass in the `origin` frame (kg m², symmetric).
+    pub inertia: Mat3,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Link {
+    pub name: String,
+    pub inertial: Option<Inertial>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointType {
+    /// Rotation about the axis (limits ignored).
+    Revolute,
+    /// Rotation about the axis without limits.
+    Continuous,
+    /// Translation along the axis.
+    Prismatic,
+    /// Rigidly attached (merged into the parent body).
+    Fixed,
+}
+
+impl JointType {
+    pub fn is_movable(self) -> bool {
+        self != JointType::Fixed
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    pub kind: JointType,
+    /// Index into [`Robot::links`].
+    pub parent: usize,
+    pub child: usize,
+    /// The child frame in the parent frame at `q = 0`.
+    pub origin: Pose,
+    /// Unit axis in the joint (child) frame.
+    pub axis: [f64; 3],
+}
+
+/// A checked robot tree.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Robot {
+    pub name: String,
+    pub links: Vec<Link>,
+    pub joints: Vec<Joint>,
+    /// The root link.
+    pub root: usize,
+    /// Every joint, depth-first from the root (parents before children).
+    pub order: Vec<usize>,
+}
+
+impl Robot {
+    /// Read a URDF file.
+    pub fn load(path: &Path) -> Result<Self, UrdfError> {
+        let text = std::fs::read_to_string(path).map_err(|e| UrdfError {
+            element: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::parse(&text)
+    }
+
+    /// Read URDF text.
+    pub fn parse(text: &str) -> Result<Self, UrdfError> {
+        let doc = roxmltree::Document::parse(text).map_err(|e| UrdfError {
+            element: "XML".into(),
+            message: e.to_string(),
+        })?;
+        let robot = doc.root_element();
+        if robot.tag_name().name() != "robot" {
+            return err(
+                format!("<{}>", robot.tag_name().name()),
+                "the root element of a URDF must be <robot>",
+            );
+        }
+        let line = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row;
+        let mut links: Vec<Link> = Vec::new();
+        for node in elements(robot, "link") {
+            let name = name_of(node, "link", line(node))?;
+            let element = format!("link `{name}`");
+            if links.iter().any(|l| l.name == name) {
+                return err(element, "a second link with this name");
+            }
+            let inertial = match child(node, "inertial") {
+                Some(i) => Some(read_inertial(i, &element)?),
+                None => None,
+            };
+            links.push(Link { name, inertial });
+        }
+        if links.is_empty() {
+            return err("<robot>", "no <link> elements");
+        }
+        let link_index = |name: &str| links.iter().position(|l| l.name == name);
+        let mut joints: Vec<Joint> = Vec::new();
+        for node in elements(robot, "joint") {
+            let name = name_of(node, "joint", line(node))?;
+            let element = format!("joint `{name}`");
+            if joints.iter().any(|j| j.name == name) {
+                return err(element, "a second joint with this name");
+            }
+            let kind = match node.attribute("type") {
+                Some("revolute") => JointType::Revolute,
+                Some("continuous") => JointType::Continuous,
+                Some("prismatic") => JointType::Prismatic,
+                Some("fixed") => JointType::Fixed,
+                Some(t) => {
+                    return err(
+                        element,
+                        format!(
+                            "type `{t}` is not supported (revolute, continuous, prismatic, fixed)"
+                        ),
+                    )
+                }
+                None => return err(element, "no type attribute"),
+            };
+            let end = |tag: &'static str| -> Result<usize, UrdfError> {
+                let Some(c) = child(node, tag) else {
+                    return err(&element, format!("no <{tag}> element"));
+                };
+                let Some(l) = c.attribute("link") else {
+                    return err(&element, format!("<{tag}> has no link attribute"));
+                };
+                link_index(l).ok_or_else(|| UrdfError {
+                    element: element.clone(),
+                    message: format!("{tag} link `{l}` is not a link of the robot"),
+                })
+            };
+            let parent = end("parent")?;
+            let child_link = end("child")?;
+            if parent == child_link {
+                return err(element, "parent and child are the same link (a loop)");
+            }
+            let origin = match child(node, "origin") {
+                Some(o) => read_pose(o, &format!("{element} <origin>"))?,
+                None => Pose::default(),
+            };
+            let axis = match child(node, "axis") {
+                Some(a) if kind.is_movable() => {
+                    let v = triple(a, "xyz", &format!("{element} <axis>"))?.unwrap_or([1.0, 0.0, 0.0]);
+                    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    if !(n > 1e-12) {
+                        return err(element, "the axis is zero");
+                    }
+                    [v[0] / n, v[1] / n, v[2] / n]
+                }
+                _ => [1.0, 0.0, 0.0],
+            };
+            joints.push(Joint {
+                name,
+                kind,
+                parent,
+                child: child_link,
+                origin,
+                axis,
+            });
+        }
+        // the tree: one parent per link, one root, everything reachable
+        let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
+        for (j, joint) in joints.iter().enumerate() {
+            if let Some(other) = parent_joint[joint.child] {
+                return err(
+                    format!("link `{}`", links[joint.child].name),
+                    format!(
+                        "the child of two joints, `{}` and `{}` (a loop: URDF describes trees)",
+                        joints[other].name, joint.name
+                    ),
+                );
+            }
+            parent_joint[joint.child] = Some(j);
+        }
+        let roots: Vec<usize> = (0..links.len())
+            .filter(|&l| parent_joint[l].is_none())
+            .collect();
+        let root = match roots.as_slice() {
+            [r] => *r,
+            [] => return err("<robot>", "every link is some joint's child (a loop)"),
+            many => {
+                let names: Vec<&str> = many.iter().map(|&l| links[l].name.as_str()).collect();
+                return err(
+                    "<robot>",
+                    format!("more than one root link (links that are no joint's child): {names:?}"),
+                );
+            }
+        };
+        let mut order = Vec::with_capacity(joints.len());
+        let mut stack = vec![root];
+        let mut seen = vec![false; links.len()];
+        // bounded: every link is pushed at most once (one parent each)
+        while let Some(l) = stack.pop() {
+            seen[l] = true;
+            let mut children: Vec<usize> =
+                (0..joints.len()).filter(|&j| joints[j].parent == l).collect();
+            children.sort_by(|&a, &b| joints[a].name.as_bytes().cmp(joints[b].name.as_bytes()));
+            for &j in children.iter().rev() {
+                stack.push(joints[j].child);
+            }
+            if let Some(j) = parent_joint[l] {
+                order.push(j);
+            }
+        }
+        if let Some(l) = (0..links.len()).find(|&l| !seen[l]) {
+            return err(
+                format!("link `{}`", links[l].name),
+                format!(
+                    "not connected to the root link `{}` (its joints form a loop)",
+                    links[root].name
+                ),
+            );
+        }
+        Ok(Robot {
+            name: robot.attribute("name").unwrap_or("").to_string(),
+            links,
+            joints,
+            root,
+            order,
+        })
+    }
+
+    /// The movable joints in coordinate order (depth-first from the root).
+    pub fn movable(&self) -> Vec<usize> {
+        self.order
+            .iter()
+            .copied()
+            .filter(|&j| self.joints[j].kind.is_movable())
+            .collect()
+    }
+
+    pub fn link(&self, name: &str) -> Option<usize> {
+        self.links.iter().position(|l| l.name == name)
+    }
+
+    pub fn joint(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The joint whose child is link `l` (`None` for the root).
+    pub fn parent_joint(&self, l: usize) -> Option<usize> {
+        self.joints.iter().position(|j| j.child == l)
+    }
+}
+
+fn elements<'a, 'i>(
+    node: roxmltree::Node<'a, 'i>,
+    tag: &'static str,
+) -> impl Iterator<Item = roxmltree::Node<'a, 'i>> {
+    node.children()
+        .filter(move |n| n.is_element() && n.tag_name().name() == tag)
+}
+
+fn child<'a, 'i>(node: roxmltree::Node<'a, 'i>, tag: &'static str) -> Option<roxmltree::Node<'a, 'i>> {
+    elements(node, tag).next()
+}
+
+fn name_of(node: roxmltree::Node, what: &str, line: u32) -> Result<String, UrdfError> {
+    match node.attribute("name") {
+        Some(n) if !n.is_empty() => Ok(n.to_string()),
+        _ => err(format!("<{what}> at line {line}"), "no name attribute"),
+    }
+}
+
+fn number(text: &str, element: &str, attr: &str) -> Result<f64, UrdfError> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => err(element, format!("{attr} = {v} is not a finite number")),
+        Err(_) => err(element, format!("{attr} = `{text}` is not a number")),
+    }
+}
+
+/// Three numbers in attribute `attr` (`None` if absent).
+fn triple(node: roxmltree::Node, attr: &str, element: &str) -> Result<Option<[f64; 3]>, UrdfError> {
+    let Some(text) = node.attribute(attr) else {
+        return Ok(None);
+    };
+    let parts: Vec<&str> = text.split_whitespace().collect();
+    if parts.len() != 3 {
+        return err(element, format!("{attr} = `{text}` needs three numbers"));
+    }
+    let mut v = [0.0; 3];
+    for (x, p) in v.iter_mut().zip(&parts) {
+        *x = number(p, element, attr)?;
+    }
+    Ok(Some(v))
+}
+
+fn read_pose(node: roxmltree::Node, element: &str) -> Result<Pose, UrdfError> {
+    Ok(Pose {
+        xyz: triple(node, "xyz", element)?.unwrap_or_default(),
+        rpy: triple(node, "rpy", element)?.unwrap_or_default(),
+    })
+}
+
+fn read_inertial(node: roxmltree::Node, link: &str) -> Result<Inertial, UrdfError> {
+    let element = format!("{link} <inertial>");
+    let Some(m) = child(node, "mass") else {
+        return err(element, "no <mass> element");
+    };
+    let Some(mv) = m.attribute("value") else {
+        return err(element, "<mass> has no value attribute");
+    };
+    let mass = number(mv, &element, "mass")?;
+    let origin = match child(node, "origin") {
+        Some(o) => read_pose(o, &format!("{element} <origin>"))?,
+        None => Pose::default(),
+    };
+    let Some(i) = child(node, "inertia") else {
+        return err(element, "no <inertia> element");
+    };
+    let mut v = [0.0; 6];
+    for (x, key) in v.iter_mut().zip(["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]) {
+        let Some(t) = i.attribute(key) else {
+            return err(element, format!("<inertia> has no {key} attribute"));
+        };
+        *x = number(t, &element, key)?;
+    }
+    let inertia = [[v[0], v[1], v[2]], [v[1], v[3], v[4]], [v[2], v[4], v[5]]];
+    if mass < 0.0 {
+        return err(element, format!("mass = {mass} is negative"));
+    }
+    if mass == 0.0 && v.iter().any(|x| *x != 0.0) {
+        return err(
+            element,
+            "mass = 0 with a non-zero inertia (a massless frame has all inertia entries 0)",
+        );
+    }
+    if mass > 0.0 {
+        if let Err(k) = leading_minors(&inertia) {
+            return err(
+                element,
+                format!(
+                    "the inertia [[{}, {}, {}], [{}, {}, {}], [{}, {}, {}]] is not positive definite (leading {k} × {k} minor ≤ 0)",
+                    v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5]
+                ),
+            );
+        }
+    }
+    Ok(Inertial {
+        mass,
+        origin,
+        inertia,
+    })
+}
+
+/// `Err(k)` for the first leading `k × k` minor that is not positive.
+fn leading_minors(a: &Mat3) -> Result<(), usize> {
+    let d1 = a[0][0];
+    let d2 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let d3 = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+        - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+    match (d1 > 0.0, d2 > 0.0, d3 > 0.0) {
+        (false, _, _) => Err(1),
+        (_, false, _) => Err(2),
+        (_, _, false) => Err(3),
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chain(extra_joint: &str, inertial2: &str) -> String {
+        format!(
+            r#"<robot name="t">
+  <link name="base"/>
+  <link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="b">{inertial2}</link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 2"/></joint>
+  {extra_joint}
+</robot>"#
+        )
+    }
+
+    const GOOD_B: &str = r#"<inertial><origin xyz="0 0 0.5" rpy="0 1.5707963 0"/><mass value="2"/><inertia ixx="1" ixy="0" ixz="0" iyy="2" iyz="0" izz="3"/></inertial>"#;
+
+    #[test]
+    fn reads_a_chain() {
+        let r = Robot::parse(&chain(
+            r#"<joint name="j2" type="prismatic"><parent link="a"/><child link="b"/><origin xyz="1 0 0"/></joint>"#,
+            GOOD_B,
+        ))
+        .unwrap();
+        assert_eq!(r.links[r.root].name, "base");
+        assert_eq!(r.movable(), vec![0, 1]);
+        assert_eq!(r.joints[0].axis, [0.0, 0.0, 1.0]);
+        assert_eq!(r.joints[1].axis, [1.0, 0.0, 0.0], "default axis");
+        assert_eq!(r.joints[1].origin.xyz, [1.0, 0.0, 0.0]);
+        let b = r.links[2].inertial.unwrap();
+        assert_eq!((b.mass, b.origin.xyz[2], b.inertia[2][2]), (2.0, 0.5, 3.0));
+        assert!(r.links[0].inertial.is_none());
+    }
+
+    #[test]
+    fn rpy_is_z_y_x() {
+        // yaw 90°: x → y
+        let r = rpy_matrix([0.0, 0.0, std::f64::consts::FRAC_PI_2]);
+        assert!((r[1][0] - 1.0).abs() < 1e-15 && r[0][0].abs() < 1e-15);
+        // roll then pitch: R_y(p) R_x(r) e_y = R_y(p) (0, cos r, sin r)
+        let (rr, pp) = (0.3, -0.7);
+        let m = rpy_matrix([rr, pp, 0.0]);
+        let e = [m[0][1], m[1][1], m[2][1]];
+        let want = [rr.sin() * pp.sin(), rr.cos(), rr.sin() * pp.cos()];
+        for i in 0..3 {
+            assert!((e[i] - want[i]).abs() < 1e-15);
+        }
+    }
+
+    fn bad(extra: &str, inertial2: &str) -> String {
+        Robot::parse(&chain(extra, inertial2)).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn bad_descriptions_name_the_element() {
+        let j2 = |ty: &str| {
+            format!(r#"<joint name="j2" type="{ty}"><parent link="a"/><child link="b"/></joint>"#)
+        };
+        let e = bad(&j2("floating"), GOOD_B);
+        assert!(e.contains("joint `j2`") && e.contains("floating"), "{e}");
+        let e = bad(&j2("planar"), GOOD_B);
+        assert!(e.contains("joint `j2`") && e.contains("planar"), "{e}");
+        let e = bad(r#"<joint name="j2" type="fixed"><child link="b"/></joint>"#, GOOD_B);
+        assert!(e.contains("joint `j2`") && e.contains("no <parent>"), "{e}");
+        let e = bad(
+            r#"<joint name="j2" type="fixed"><parent link="zz"/><child link="b"/></joint>"#,
+            GOOD_B,
+        );
+        assert!(e.contains("`zz`") && e.contains("not a link"), "{e}");
+        // a loop: b → a while a is already base's child
+        let e = bad(
+            &format!(
+                "{}<joint name=\"j3\" type=\"fixed\"><parent link=\"b\"/><child link=\"a\"/></joint>",
+                j2("fixed")
+            ),
+            GOOD_B,
+        );
+        assert!(e.contains("link `a`") && e.contains("loop"), "{e}");
+        // a disconnected cycle
+        let e = Robot::parse(
+            r#"<robot name="t"><link name="r"/><link name="a"/><link name="b"/>
+            <joint name="x" type="fixed"><parent link="a"/><child link="b"/></joint>
+            <joint name="y" type="fixed"><parent link="b"/><child link="a"/></joint></robot>"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("loop"), "{e}");
+        let e = bad(&j2("fixed"), r#"<inertial><mass value="-1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        assert!(e.contains("link `b`") && e.contains("negative"), "{e}");
+        let e = bad(&j2("fixed"), r#"<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        assert!(e.contains("link `b`") && e.contains("mass = 0"), "{e}");
+        let e = bad(&j2("fixed"), r#"<inertial><mass value="1"/><inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        assert!(e.contains("link `b`") && e.contains("positive definite"), "{e}");
+        let e = bad(&j2("fixed"), r#"<inertial><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        assert!(e.contains("link `b`") && e.contains("no <mass>"), "{e}");
+        let e = bad(&j2("fixed"), r#"<inertial><mass value="1"/></inertial>"#);
+        assert!(e.contains("link `b`") && e.contains("no <inertia>"), "{e}");
+        let e = bad(&j2("fixed"), r#"<inertial><mass value="x1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        assert!(e.contains("`x1` is not a number"), "{e}");
+        let e = bad(
+            r#"<joint name="j2" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/></joint>"#,
+            GOOD_B,
+        );
+        assert!(e.contains("joint `j2`") && e.contains("axis is zero"), "{e}");
+        let e = bad(
+            r#"<joint name="j2" type="fixed"><parent link="a"/><child link="b"/><origin xyz="1 2"/></joint>"#,
+            GOOD_B,
+        );
+        assert!(e.contains("joint `j2` <origin>") && e.contains("three numbers"), "{e}");
+        let e = bad(&j2("fixed").replace("j2", "j1"), GOOD_B);
+        assert!(e.contains("joint `j1`") && e.contains("second joint"), "{e}");
+        let e = Robot::parse("<robot><link name='a'/><link name='b'/></robot>")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more than one root"), "{e}");
+        assert!(Robot::parse("<robot><link").is_err());
+    }
+}
