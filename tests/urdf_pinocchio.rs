@@ -1,0 +1,128 @@
+//! URDF systems against Pinocchio: the mass matrix, the generalized gravity torque `∂V/∂q`
+//! and every link frame's position, for the three vendored robots (`tests/data/urdf/`) at
+//! the 20 random configurations of `pinocchio_reference.json` (written by
+//! `scripts/pinocchio_reference.py` from Pinocchio's `crba`, `computeGeneralizedGravity` and
+//! `framesForwardKinematics`). Agreement is required to 1e-9 relative (to the largest entry
+//! of the reference matrix or vector).
+
+use std::path::Path;
+
+use dmoc::ad::Dual;
+use dmoc::mechanics::urdf::{UrdfOptions, UrdfSystem};
+use dmoc::mechanics::LagrangianSystem;
+use dmoc::urdf::Robot;
+use serde_json::Value;
+
+const TOL: f64 = 1e-9;
+
+fn data() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/urdf")
+}
+
+fn reference() -> Value {
+    let text = std::fs::read_to_string(data().join("pinocchio_reference.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// Largest error of `got` against `want` relative to the largest |want| (at least 1e-12, for
+/// frames at the origin).
+fn rel(got: &[f64], want: &[f64]) -> f64 {
+    assert_eq!(got.len(), want.len());
+    let scale = want.iter().fold(1e-12f64, |a, x| a.max(x.abs()));
+    got.iter()
+        .zip(want)
+        .fold(0.0f64, |a, (g, w)| a.max((g - w).abs() / scale))
+}
+
+fn check<const N: usize>(file: &str) -> [f64; 3] {
+    let all = reference();
+    let r = &all["robots"][file];
+    let robot = Robot::load(&data().join(file)).unwrap();
+    let base = UrdfSystem::new(robot.clone(), &UrdfOptions::default()).unwrap();
+    let joints: Vec<String> = r["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(base.joint_names(), joints, "{file}: coordinate order");
+    assert_eq!(base.dof(), N);
+    let samples = r["samples"].as_array().unwrap();
+    assert_eq!(samples.len(), 20);
+    let frames: Vec<String> = samples[0]["frames"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .cloned()
+        .collect();
+    let systems: Vec<UrdfSystem> = frames
+        .iter()
+        .map(|f| {
+            let opts = UrdfOptions {
+                frame: Some(f.clone()),
+                ..Default::default()
+            };
+            UrdfSystem::new(robot.clone(), &opts).unwrap()
+        })
+        .collect();
+    let p = base.nominal_params().to_vec();
+    let mut worst = [0.0f64; 3];
+    for s in samples {
+        let q: [f64; N] = floats(&s["q"]).try_into().unwrap();
+        let m = LagrangianSystem::<N>::mass_matrix(&base, &q, &p);
+        let want: Vec<f64> = s["mass_matrix"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(floats)
+            .collect();
+        let e = rel(m.as_flattened(), &want);
+        assert!(e < TOL, "{file}: mass matrix at q = {q:?}: relative error {e:e}");
+        worst[0] = worst[0].max(e);
+        // ∂V/∂q by one dual number per coordinate
+        let g: Vec<f64> = (0..N)
+            .map(|k| {
+                let qd: [Dual<f64>; N] =
+                    std::array::from_fn(|i| Dual::new(q[i], (i == k) as u8 as f64));
+                LagrangianSystem::<N>::potential(&base, &qd, &p).eps
+            })
+            .collect();
+        let e = rel(&g, &floats(&s["gravity"]));
+        assert!(e < TOL, "{file}: gravity at q = {q:?}: relative error {e:e}");
+        worst[1] = worst[1].max(e);
+        for (f, sys) in frames.iter().zip(&systems) {
+            let x = sys.frame_position(&q, &p);
+            let e = rel(&x, &floats(&s["frames"][f]));
+            assert!(e < TOL, "{file}: frame {f} at q = {q:?}: relative error {e:e}");
+            worst[2] = worst[2].max(e);
+        }
+    }
+    eprintln!(
+        "{file}: largest relative differences to Pinocchio {}: mass matrix {:.1e}, gravity {:.1e}, frame positions {:.1e} ({} frames)",
+        all["pinocchio"], worst[0], worst[1], worst[2], frames.len()
+    );
+    worst
+}
+
+#[test]
+fn double_pendulum_matches_pinocchio() {
+    check::<2>("double_pendulum.urdf");
+}
+
+#[test]
+fn ur5_matches_pinocchio() {
+    check::<6>("ur5_robot.urdf");
+}
+
+#[test]
+fn panda_matches_pinocchio() {
+    check::<9>("panda.urdf");
+}
