@@ -84,6 +84,29 @@ pub enum SystemSpec {
         /// `n × m` input map `B` (`f = B u`): numbers or expressions of the parameters.
         input_matrix: Vec<Vec<Scalar>>,
     },
+    /// A robot described in URDF (see [`crate::mechanics::urdf`]): the coordinates are its
+    /// movable joints in depth-first order; parameters `payload.mass` and the uncertain
+    /// `LINK.mass`, `LINK.com_x|y|z`, `JOINT.origin_x|y|z`, nominal values from the file.
+    Urdf {
+        /// The URDF file, relative to the problem file.
+        file: String,
+        /// The end-effector link of `ocp.target` (default: the last link depth-first).
+        #[serde(default)]
+        frame: Option<String>,
+        /// Gravity vector in m/s² (default `[0, 0, -9.81]`).
+        #[serde(default = "default_gravity")]
+        gravity: [f64; 3],
+        /// Joints with a torque/force (default: every movable joint).
+        #[serde(default)]
+        actuated: Option<Vec<String>>,
+        /// Nominal payload mass at the frame origin in kg (parameter `payload.mass`).
+        #[serde(default)]
+        payload: f64,
+    },
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
 }
 
 /// A number or an expression (text).
@@ -117,12 +140,13 @@ pub struct OcpSection {
     /// Initial velocity (default: at rest).
     #[serde(default)]
     pub qdot0: Option<Vec<f64>>,
-    /// Tip goal position (m); two-link arm only.
+    /// Tip goal position (m): `[x, y]` for the two-link arm, `[x, y, z]` of the frame of a
+    /// `urdf` system.
     #[serde(default)]
-    pub target: Option<[f64; 2]>,
-    /// Tip goal velocity (m/s); two-link arm only.
+    pub target: Option<Vec<f64>>,
+    /// Tip goal velocity (m/s), as `target` (a `urdf` system: default at rest).
     #[serde(default)]
-    pub target_velocity: Option<[f64; 2]>,
+    pub target_velocity: Option<Vec<f64>>,
     /// Goal configuration (a configuration task `r = (q − q_final, q̇ − q̇_final)`); the
     /// cart-pole's task, or the task of a `lagrangian` system without `terminal`.
     #[serde(default)]
@@ -200,6 +224,14 @@ fn all_finite(key: &str, v: &[f64]) -> Result<(), String> {
     Ok(())
 }
 
+/// `Err` naming `key` unless `v` has `len` finite entries.
+fn fixed_len(key: &str, v: &[f64], len: usize) -> Result<(), String> {
+    if v.len() != len {
+        return Err(format!("{key} needs {len} entries, found {}", v.len()));
+    }
+    all_finite(key, v)
+}
+
 fn positive(key: &str, v: f64) -> Result<(), String> {
     if v > 0.0 && v.is_finite() {
         Ok(())
@@ -248,13 +280,17 @@ impl ProblemFile {
     /// expressions are checked when the system is built, [`crate::app`]).
     pub fn validate(&self) -> Result<(), String> {
         let o = &self.ocp;
-        let n = self.system.dof();
+        let dof = self.system.dof();
         if let SystemSpec::Lagrangian { coordinates, .. } = &self.system {
             if coordinates.is_empty() {
                 return Err("system.coordinates: at least one coordinate is needed".into());
             }
         }
+        // a URDF system's dimension is known once its file is read (checked then)
         let sized = |key: &str, v: &[f64]| -> Result<(), String> {
+            let Some(n) = dof else {
+                return all_finite(key, v);
+            };
             if v.len() != n {
                 return Err(format!(
                     "{key} needs {n} entries (one per coordinate), found {}",
@@ -313,10 +349,10 @@ impl ProblemFile {
                 return Err(format!(
                     "the {} system needs ocp.q_final (and optional ocp.qdot_final){}",
                     self.system.kind_name(),
-                    if matches!(self.system, SystemSpec::Lagrangian { .. }) {
-                        " or ocp.terminal"
-                    } else {
-                        ""
+                    match self.system {
+                        SystemSpec::Lagrangian { .. } => " or ocp.terminal",
+                        SystemSpec::Urdf { .. } => " or ocp.target",
+                        _ => "",
                     }
                 ));
             };
@@ -337,11 +373,11 @@ impl ProblemFile {
                     positive(&format!("system.lengths[{i}]"), lengths[i])?;
                     positive(&format!("system.masses[{i}]"), masses[i])?;
                 }
-                let (Some(t), Some(v)) = (o.target, o.target_velocity) else {
+                let (Some(t), Some(v)) = (&o.target, &o.target_velocity) else {
                     return Err("the two-link arm needs ocp.target and ocp.target_velocity".into());
                 };
-                all_finite("ocp.target", &t)?;
-                all_finite("ocp.target_velocity", &v)?;
+                fixed_len("ocp.target", t, 2)?;
+                fixed_len("ocp.target_velocity", v, 2)?;
                 if o.q_final.is_some() || o.qdot_final.is_some() || o.terminal.is_some() {
                     return Err(
                         "the two-link arm's task is ocp.target, not ocp.q_final or ocp.terminal"
@@ -414,6 +450,61 @@ impl ProblemFile {
                     }
                 }
             }
+            SystemSpec::Urdf {
+                file,
+                frame,
+                gravity,
+                actuated,
+                payload,
+            } => {
+                if file.trim().is_empty() {
+                    return Err("system.file: the URDF file name is empty".into());
+                }
+                if frame.as_deref() == Some("") {
+                    return Err("system.frame: the link name is empty".into());
+                }
+                all_finite("system.gravity", gravity)?;
+                if actuated.as_ref().is_some_and(Vec::is_empty) {
+                    return Err("system.actuated: at least one joint is needed".into());
+                }
+                if !(payload.is_finite() && *payload >= 0.0) {
+                    return Err(format!(
+                        "system.payload = {payload} must be a finite mass ≥ 0 (kg)"
+                    ));
+                }
+                if o.terminal.is_some() || o.terminal_names.is_some() {
+                    return Err(
+                        "a urdf system's task is ocp.target (the frame position) or ocp.q_final, not ocp.terminal"
+                            .into(),
+                    );
+                }
+                match (&o.target, &o.q_final) {
+                    (Some(_), Some(_)) => {
+                        return Err("give either ocp.target or ocp.q_final, not both".into())
+                    }
+                    (Some(t), None) => {
+                        fixed_len("ocp.target", t, 3)?;
+                        if let Some(v) = &o.target_velocity {
+                            fixed_len("ocp.target_velocity", v, 3)?;
+                            if o.qdot_final.is_some() {
+                                return Err(
+                                    "give either ocp.target_velocity (the frame's) or ocp.qdot_final (the joints'), not both"
+                                        .into(),
+                                );
+                            }
+                        }
+                        if let Some(v) = &o.qdot_final {
+                            sized("ocp.qdot_final", v)?;
+                        }
+                    }
+                    (None, _) => {
+                        if o.target_velocity.is_some() {
+                            return Err("ocp.target_velocity goes with ocp.target".into());
+                        }
+                        q_task()?
+                    }
+                }
+            }
         }
         if let Some(u) = &self.uncertainty {
             if let Some(names) = self.system.param_names() {
@@ -432,17 +523,20 @@ impl ProblemFile {
 }
 
 impl SystemSpec {
-    /// Degrees of freedom.
-    pub fn dof(&self) -> usize {
+    /// Degrees of freedom (`None` for a URDF system: known once its file is read).
+    pub fn dof(&self) -> Option<usize> {
         match self {
-            SystemSpec::TwoLinkArm { .. } | SystemSpec::CartPole { .. } => 2,
-            SystemSpec::Lagrangian { coordinates, .. } => coordinates.len(),
+            SystemSpec::TwoLinkArm { .. } | SystemSpec::CartPole { .. } => Some(2),
+            SystemSpec::Lagrangian { coordinates, .. } => Some(coordinates.len()),
+            SystemSpec::Urdf { .. } => None,
         }
     }
 
-    /// Parameter names of the system, in order.
+    /// Parameter names of the system, in order (`None` for a URDF system: they are checked
+    /// against its file when it is built).
     pub fn param_names(&self) -> Option<Vec<String>> {
         let names: Vec<&str> = match self {
+            SystemSpec::Urdf { .. } => return None,
             SystemSpec::TwoLinkArm { .. } => vec!["L1", "L2", "m1", "m2"],
             SystemSpec::CartPole { .. } => vec!["m_cart", "m_pole", "l_pole"],
             SystemSpec::Lagrangian { parameters, .. } => {
@@ -465,6 +559,7 @@ impl SystemSpec {
                 ..
             } => vec![*cart_mass, *pole_mass, *pole_length],
             SystemSpec::Lagrangian { parameters, .. } => parameters.values().copied().collect(),
+            SystemSpec::Urdf { .. } => return None,
         })
     }
 
@@ -474,6 +569,7 @@ impl SystemSpec {
             SystemSpec::TwoLinkArm { .. } => "two_link_arm",
             SystemSpec::CartPole { .. } => "cart_pole",
             SystemSpec::Lagrangian { .. } => "lagrangian",
+            SystemSpec::Urdf { .. } => "urdf",
         }
     }
 }

@@ -85,7 +85,10 @@ fn check<const N: usize>(file: &str) -> [f64; 3] {
             .flat_map(floats)
             .collect();
         let e = rel(m.as_flattened(), &want);
-        assert!(e < TOL, "{file}: mass matrix at q = {q:?}: relative error {e:e}");
+        assert!(
+            e < TOL,
+            "{file}: mass matrix at q = {q:?}: relative error {e:e}"
+        );
         worst[0] = worst[0].max(e);
         // ∂V/∂q by one dual number per coordinate
         let g: Vec<f64> = (0..N)
@@ -96,12 +99,18 @@ fn check<const N: usize>(file: &str) -> [f64; 3] {
             })
             .collect();
         let e = rel(&g, &floats(&s["gravity"]));
-        assert!(e < TOL, "{file}: gravity at q = {q:?}: relative error {e:e}");
+        assert!(
+            e < TOL,
+            "{file}: gravity at q = {q:?}: relative error {e:e}"
+        );
         worst[1] = worst[1].max(e);
         for (f, sys) in frames.iter().zip(&systems) {
             let x = sys.frame_position(&q, &p);
             let e = rel(&x, &floats(&s["frames"][f]));
-            assert!(e < TOL, "{file}: frame {f} at q = {q:?}: relative error {e:e}");
+            assert!(
+                e < TOL,
+                "{file}: frame {f} at q = {q:?}: relative error {e:e}"
+            );
             worst[2] = worst[2].max(e);
         }
     }

@@ -8,6 +8,7 @@ use crate::error::Error;
 use crate::mechanics::cart_pole::{pole_tip, CartPole};
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
 use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
+use crate::mechanics::urdf::{FinalVelocity, FrameTask, UrdfOptions, UrdfSystem};
 use crate::mechanics::{cholesky_check, ConfigurationTask, LagrangianSystem, Task};
 use crate::problem_file::{ProblemFile, Scalar, SystemSpec};
 
@@ -175,8 +176,8 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
         } => {
             let params = vec![lengths[0], lengths[1], masses[0], masses[1]];
             let task = TipTask {
-                target: o.target.expect("validated"),
-                target_velocity: o.target_velocity.expect("validated"),
+                target: array(o.target.as_deref().expect("validated")),
+                target_velocity: array(o.target_velocity.as_deref().expect("validated")),
             };
             let guess = match &o.q_guess {
                 Some(q) => q.clone(),
@@ -297,6 +298,111 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 sys,
                 task,
                 coordinates.clone(),
+                params,
+                &guess,
+                None
+            ))
+        }
+        SystemSpec::Urdf {
+            file,
+            frame,
+            gravity,
+            actuated,
+            payload,
+        } => urdf_model(pf, file, frame, *gravity, actuated, *payload),
+    }
+}
+
+/// The model of a `urdf` system: read the file, resolve the parameter names (`payload.mass`
+/// and the uncertain ones), check the sizes the schema could not (the dimension is the
+/// file's) and pick the task (`ocp.target` for the frame, else `ocp.q_final`).
+fn urdf_model(
+    pf: &ProblemFile,
+    file: &str,
+    frame: &Option<String>,
+    gravity: [f64; 3],
+    actuated: &Option<Vec<String>>,
+    payload: f64,
+) -> Result<Box<dyn Model>, Error> {
+    let o = &pf.ocp;
+    let path = match &pf.base_dir {
+        Some(dir) => dir.join(file),
+        None => std::path::PathBuf::from(file),
+    };
+    let robot = crate::urdf::Robot::load(&path)
+        .map_err(|e| Error::InvalidProblem(format!("system.file = \"{}\": {e}", path.display())))?;
+    let opts = UrdfOptions {
+        frame: frame.clone(),
+        gravity,
+        actuated: actuated.clone(),
+        payload,
+        parameters: pf
+            .uncertainty
+            .iter()
+            .flat_map(|u| u.parameters.iter().map(|p| p.name.clone()))
+            .collect(),
+    };
+    let sys = UrdfSystem::new(robot, &opts)
+        .map_err(|e| Error::InvalidProblem(format!("system.file = \"{}\": {e}", path.display())))?;
+    let n = sys.dof();
+    let sizes = [
+        ("ocp.q0", Some(&o.q0)),
+        ("ocp.qdot0", o.qdot0.as_ref()),
+        ("ocp.q_guess", o.q_guess.as_ref()),
+        ("ocp.q_final", o.q_final.as_ref()),
+        ("ocp.qdot_final", o.qdot_final.as_ref()),
+    ];
+    for (key, v) in sizes {
+        if let Some(v) = v {
+            if v.len() != n {
+                return Err(Error::InvalidProblem(format!(
+                    "{key} needs {n} entries (one per movable joint of the URDF: {:?}), found {}",
+                    sys.joint_names(),
+                    v.len()
+                )));
+            }
+        }
+    }
+    let coordinates = sys.joint_names();
+    let params = sys.nominal_params().to_vec();
+    let guess = o
+        .q_guess
+        .clone()
+        .or_else(|| o.q_final.clone())
+        .unwrap_or_else(|| o.q0.clone());
+    match &o.target {
+        Some(t) => {
+            let velocity = match (&o.target_velocity, &o.qdot_final) {
+                (_, Some(v)) => FinalVelocity::Joints(v.clone()),
+                (Some(v), None) => FinalVelocity::Frame(array(v)),
+                (None, None) => FinalVelocity::Frame([0.0; 3]),
+            };
+            let task = FrameTask {
+                sys: sys.clone(),
+                target: array(t),
+                velocity,
+            };
+            with_dof!(n, |N| model::<_, _, N>(
+                pf,
+                sys,
+                task,
+                coordinates,
+                params,
+                &guess,
+                None
+            ))
+        }
+        None => {
+            let qf = o.q_final.clone().expect("validated");
+            let vf = o.qdot_final.clone().unwrap_or(vec![0.0; n]);
+            with_dof!(n, |N| model::<_, _, N>(
+                pf,
+                sys,
+                ConfigurationTask::<N> {
+                    q: array(&qf),
+                    qdot: array(&vf),
+                },
+                coordinates,
                 params,
                 &guess,
                 None

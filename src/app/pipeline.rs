@@ -471,8 +471,8 @@ pub fn figure_data(pf: &ProblemFile, state: &FrontState) -> Result<FigureData, E
         Some(_) => {
             let o = &pf.ocp;
             // the goal of the end effector: the arm's target, or the configuration goal mapped
-            let goal = match (o.target, o.target_velocity) {
-                (Some(t), Some(v)) => [t[0], t[1], v[0], v[1]],
+            let goal = match (&o.target, &o.target_velocity) {
+                (Some(t), Some(v)) if t.len() == 2 && v.len() == 2 => [t[0], t[1], v[0], v[1]],
                 _ => {
                     let qf = o.q_final.clone().unwrap_or(vec![0.0; model.dof()]);
                     let vf = o.qdot_final.clone().unwrap_or(vec![0.0; model.dof()]);

@@ -220,7 +220,11 @@ impl UrdfSystem {
             Some(name) => robot.link(name).ok_or_else(|| {
                 format!(
                     "system.frame = \"{name}\" is not a link of the robot (links: {:?})",
-                    robot.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>()
+                    robot
+                        .links
+                        .iter()
+                        .map(|l| l.name.as_str())
+                        .collect::<Vec<_>>()
                 )
             })?,
             None => robot.joints[*robot.order.last().expect("a movable joint")].child,
@@ -482,10 +486,7 @@ impl UrdfSystem {
                     mul_tf(&out.rot[pb], &pl.x_rot[b]),
                     add3(&out.pos[pb], &mv_tf(&out.rot[pb], &pl.x_pos[b])),
                 ),
-                None => (
-                    pl.x_rot[b].map(|r| r.map(T::cst)),
-                    pl.x_pos[b].map(T::cst),
-                ),
+                None => (pl.x_rot[b].map(|r| r.map(T::cst)), pl.x_pos[b].map(T::cst)),
             };
             let joint = &inner.robot.joints[body.joint];
             let a = joint.axis;
@@ -493,7 +494,11 @@ impl UrdfSystem {
             match joint.kind {
                 JointType::Prismatic => {
                     out.rot[b] = rj;
-                    out.pos[b] = [oj[0] + zw[0] * q[b], oj[1] + zw[1] * q[b], oj[2] + zw[2] * q[b]];
+                    out.pos[b] = [
+                        oj[0] + zw[0] * q[b],
+                        oj[1] + zw[1] * q[b],
+                        oj[2] + zw[2] * q[b],
+                    ];
                     out.w[b] = [z; 3];
                     out.v[b] = zw;
                 }
@@ -620,7 +625,11 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
             let (w, v) = (&ps.w[b], &ps.v[b]);
             // momentum of the composite body b moving with S_b
             let wxh = cross(w, &h[b]);
-            let lin = [v[0] * mass[b] + wxh[0], v[1] * mass[b] + wxh[1], v[2] * mass[b] + wxh[2]];
+            let lin = [
+                v[0] * mass[b] + wxh[0],
+                v[1] * mass[b] + wxh[1],
+                v[2] * mass[b] + wxh[2],
+            ];
             let hxv = cross(&h[b], v);
             let ang: [T; 3] = std::array::from_fn(|i| {
                 hxv[i] + inertia[b][i][0] * w[0] + inertia[b][i][1] * w[1] + inertia[b][i][2] * w[2]
@@ -690,12 +699,9 @@ impl<const N: usize> Task<N> for FrameTask {
         let mut n: Vec<String> = ["x", "y", "z"].iter().map(|s| s.to_string()).collect();
         match &self.velocity {
             FinalVelocity::Frame(_) => n.extend(["vx", "vy", "vz"].iter().map(|s| s.to_string())),
-            FinalVelocity::Joints(_) => n.extend(
-                self.sys
-                    .joint_names()
-                    .iter()
-                    .map(|j| format!("{j}_dot")),
-            ),
+            FinalVelocity::Joints(_) => {
+                n.extend(self.sys.joint_names().iter().map(|j| format!("{j}_dot")))
+            }
         }
         n
     }
@@ -762,7 +768,12 @@ mod tests {
             let m11 = 2.0 * i + 0.25 + 1.0 + 0.25 + c2;
             let m12 = i + 0.25 + 0.5 * c2;
             let m22 = i + 0.25;
-            for (a, b) in [(m[0][0], m11), (m[0][1], m12), (m[1][0], m12), (m[1][1], m22)] {
+            for (a, b) in [
+                (m[0][0], m11),
+                (m[0][1], m12),
+                (m[1][0], m12),
+                (m[1][1], m22),
+            ] {
                 assert!((a - b).abs() < 1e-14, "{a} vs {b}");
             }
             // axis −y: positive q lifts the arm (x → +z)

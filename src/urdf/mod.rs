@@ -217,7 +217,8 @@ impl Robot {
             };
             let axis = match child(node, "axis") {
                 Some(a) if kind.is_movable() => {
-                    let v = triple(a, "xyz", &format!("{element} <axis>"))?.unwrap_or([1.0, 0.0, 0.0]);
+                    let v =
+                        triple(a, "xyz", &format!("{element} <axis>"))?.unwrap_or([1.0, 0.0, 0.0]);
                     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                     if !(n > 1e-12) {
                         return err(element, "the axis is zero");
@@ -269,8 +270,9 @@ impl Robot {
         // bounded: every link is pushed at most once (one parent each)
         while let Some(l) = stack.pop() {
             seen[l] = true;
-            let mut children: Vec<usize> =
-                (0..joints.len()).filter(|&j| joints[j].parent == l).collect();
+            let mut children: Vec<usize> = (0..joints.len())
+                .filter(|&j| joints[j].parent == l)
+                .collect();
             children.sort_by(|&a, &b| joints[a].name.as_bytes().cmp(joints[b].name.as_bytes()));
             for &j in children.iter().rev() {
                 stack.push(joints[j].child);
@@ -328,7 +330,10 @@ fn elements<'a, 'i>(
         .filter(move |n| n.is_element() && n.tag_name().name() == tag)
 }
 
-fn child<'a, 'i>(node: roxmltree::Node<'a, 'i>, tag: &'static str) -> Option<roxmltree::Node<'a, 'i>> {
+fn child<'a, 'i>(
+    node: roxmltree::Node<'a, 'i>,
+    tag: &'static str,
+) -> Option<roxmltree::Node<'a, 'i>> {
     elements(node, tag).next()
 }
 
@@ -487,7 +492,9 @@ mod tests {
     }
 
     fn bad(extra: &str, inertial2: &str) -> String {
-        Robot::parse(&chain(extra, inertial2)).unwrap_err().to_string()
+        Robot::parse(&chain(extra, inertial2))
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -499,7 +506,10 @@ mod tests {
         assert!(e.contains("joint `j2`") && e.contains("floating"), "{e}");
         let e = bad(&j2("planar"), GOOD_B);
         assert!(e.contains("joint `j2`") && e.contains("planar"), "{e}");
-        let e = bad(r#"<joint name="j2" type="fixed"><child link="b"/></joint>"#, GOOD_B);
+        let e = bad(
+            r#"<joint name="j2" type="fixed"><child link="b"/></joint>"#,
+            GOOD_B,
+        );
         assert!(e.contains("joint `j2`") && e.contains("no <parent>"), "{e}");
         let e = bad(
             r#"<joint name="j2" type="fixed"><parent link="zz"/><child link="b"/></joint>"#,
@@ -524,30 +534,57 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("loop"), "{e}");
-        let e = bad(&j2("fixed"), r#"<inertial><mass value="-1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        let e = bad(
+            &j2("fixed"),
+            r#"<inertial><mass value="-1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+        );
         assert!(e.contains("link `b`") && e.contains("negative"), "{e}");
-        let e = bad(&j2("fixed"), r#"<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        let e = bad(
+            &j2("fixed"),
+            r#"<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+        );
         assert!(e.contains("link `b`") && e.contains("mass = 0"), "{e}");
-        let e = bad(&j2("fixed"), r#"<inertial><mass value="1"/><inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
-        assert!(e.contains("link `b`") && e.contains("positive definite"), "{e}");
-        let e = bad(&j2("fixed"), r#"<inertial><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        let e = bad(
+            &j2("fixed"),
+            r#"<inertial><mass value="1"/><inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+        );
+        assert!(
+            e.contains("link `b`") && e.contains("positive definite"),
+            "{e}"
+        );
+        let e = bad(
+            &j2("fixed"),
+            r#"<inertial><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+        );
         assert!(e.contains("link `b`") && e.contains("no <mass>"), "{e}");
         let e = bad(&j2("fixed"), r#"<inertial><mass value="1"/></inertial>"#);
         assert!(e.contains("link `b`") && e.contains("no <inertia>"), "{e}");
-        let e = bad(&j2("fixed"), r#"<inertial><mass value="x1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#);
+        let e = bad(
+            &j2("fixed"),
+            r#"<inertial><mass value="x1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
+        );
         assert!(e.contains("`x1` is not a number"), "{e}");
         let e = bad(
             r#"<joint name="j2" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/></joint>"#,
             GOOD_B,
         );
-        assert!(e.contains("joint `j2`") && e.contains("axis is zero"), "{e}");
+        assert!(
+            e.contains("joint `j2`") && e.contains("axis is zero"),
+            "{e}"
+        );
         let e = bad(
             r#"<joint name="j2" type="fixed"><parent link="a"/><child link="b"/><origin xyz="1 2"/></joint>"#,
             GOOD_B,
         );
-        assert!(e.contains("joint `j2` <origin>") && e.contains("three numbers"), "{e}");
+        assert!(
+            e.contains("joint `j2` <origin>") && e.contains("three numbers"),
+            "{e}"
+        );
         let e = bad(&j2("fixed").replace("j2", "j1"), GOOD_B);
-        assert!(e.contains("joint `j1`") && e.contains("second joint"), "{e}");
+        assert!(
+            e.contains("joint `j1`") && e.contains("second joint"),
+            "{e}"
+        );
         let e = Robot::parse("<robot><link name='a'/><link name='b'/></robot>")
             .unwrap_err()
             .to_string();

@@ -1,0 +1,196 @@
+//! `kind = "urdf"` problem files: the UR5 reach through `dmoc ocp` (optimal, the tool frame
+//! at the target at rest by a forward kinematics written here from the URDF, independent of
+//! the library's), the transcription's derivatives, and malformed files.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use dmoc::app;
+use dmoc::nlp::{check_derivatives, CheckOptions};
+use dmoc::problem_file::ProblemFile;
+use dmoc::urdf::{rpy_matrix, JointType, Robot};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+type Frame = ([[f64; 3]; 3], [f64; 3]);
+
+fn compose(a: &Frame, b: &Frame) -> Frame {
+    let mut r = [[0.0; 3]; 3];
+    let mut t = a.1;
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = (0..3).map(|k| a.0[i][k] * b.0[k][j]).sum();
+            t[i] += a.0[i][j] * b.1[j];
+        }
+    }
+    (r, t)
+}
+
+/// World position of `link` at `q` (coordinates = movable joints in `order`): the product of
+/// joint origins and joint motions from the root, as the URDF defines it.
+fn forward_kinematics(robot: &Robot, coords: &[String], q: &[f64], link: &str) -> [f64; 3] {
+    let mut chain = Vec::new();
+    let mut l = robot.link(link).unwrap();
+    while let Some(j) = robot.joints.iter().position(|j| j.child == l) {
+        chain.push(j);
+        l = robot.joints[j].parent;
+    }
+    let mut x: Frame = (
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        [0.0; 3],
+    );
+    for &j in chain.iter().rev() {
+        let joint = &robot.joints[j];
+        x = compose(&x, &(rpy_matrix(joint.origin.rpy), joint.origin.xyz));
+        let Some(k) = coords.iter().position(|c| *c == joint.name) else {
+            continue;
+        };
+        let a = joint.axis;
+        let motion: Frame = match joint.kind {
+            JointType::Prismatic => (
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                [a[0] * q[k], a[1] * q[k], a[2] * q[k]],
+            ),
+            _ => {
+                let (s, c) = q[k].sin_cos();
+                let k_ = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]];
+                let mut r = [[0.0; 3]; 3];
+                for i in 0..3 {
+                    for m in 0..3 {
+                        let e = if i == m { 1.0 } else { 0.0 };
+                        let kk: f64 = (0..3).map(|n| k_[i][n] * k_[n][m]).sum();
+                        r[i][m] = e + s * k_[i][m] + (1.0 - c) * kk;
+                    }
+                }
+                (r, [0.0; 3])
+            }
+        };
+        x = compose(&x, &motion);
+    }
+    x.1
+}
+
+#[test]
+fn ur5_reach_solves_and_the_tool_is_at_the_target_at_rest() {
+    let file = root().join("problems/ur5_reach.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_dmoc"))
+        .args(["ocp", file.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "optimal");
+    let viol = v["max_violation"].as_f64().unwrap();
+    assert!(viol < 1e-9, "violation {viol}");
+    let floats = |k: &str| -> Vec<f64> {
+        v[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let coords: Vec<String> = v["coordinates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap().to_string())
+        .collect();
+    let pf = ProblemFile::load(&file).unwrap();
+    let robot = Robot::load(&root().join("tests/data/urdf/ur5_robot.urdf")).unwrap();
+    let x = forward_kinematics(&robot, &coords, &floats("q_final"), "tool0");
+    let target = pf.ocp.target.clone().unwrap();
+    for i in 0..3 {
+        assert!(
+            (x[i] - target[i]).abs() < 1e-9,
+            "tool0 at {x:?}, target {target:?}"
+        );
+    }
+    let qdot = floats("qdot_final");
+    assert!(qdot.iter().all(|w| w.abs() < 1e-9), "not at rest: {qdot:?}");
+}
+
+#[test]
+fn ur5_transcription_passes_the_derivative_checker() {
+    let pf = ProblemFile::load(&root().join("problems/ur5_reach.toml")).unwrap();
+    let model = app::build(&pf).unwrap();
+    assert_eq!(model.dof(), 6);
+    assert_eq!(
+        model.param_names(),
+        ["payload.mass", "wrist_1_joint.origin_z"]
+    );
+    assert_eq!(model.nominal_params(), [0.5, 0.39225]);
+    let mut nlp = model.transcription().unwrap();
+    let mut x = vec![0.0; nlp.num_variables()];
+    nlp.initial_point(&mut x);
+    // away from the straight-line guess
+    for (i, v) in x.iter_mut().enumerate() {
+        *v += 0.1 * ((i as f64) * 0.7).sin();
+    }
+    let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
+    assert!(r.passed(), "{r}");
+    assert!(r.jacobian.is_some() && r.hessian.is_some());
+}
+
+fn error_of(text: &str) -> String {
+    let dir = root().join("problems");
+    let mut pf = match ProblemFile::parse(text, "test.toml") {
+        Ok(pf) => pf,
+        Err(e) => return e.to_string(),
+    };
+    pf.base_dir = Some(dir);
+    match app::build(&pf) {
+        Ok(m) => match app::samples(&pf, m.as_ref()) {
+            Ok(_) => panic!("accepted:\n{text}"),
+            Err(e) => e.to_string(),
+        },
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn malformed_urdf_problem_files_get_errors_naming_the_key() {
+    let base = std::fs::read_to_string(root().join("problems/ur5_reach.toml")).unwrap();
+    let with = |old: &str, new: &str| {
+        assert!(base.contains(old), "`{old}`");
+        error_of(&base.replacen(old, new, 1))
+    };
+    let e = with(
+        "name = \"wrist_1_joint.origin_z\"",
+        "name = \"wrist_9_joint.origin_z\"",
+    );
+    assert!(e.contains("`wrist_9_joint` is not a joint"), "{e}");
+    let e = with("name = \"payload.mass\"", "name = \"forearm.mass\"");
+    assert!(e.contains("`forearm` is not a link"), "{e}");
+    let e = with(
+        "q0 = [0.0, -1.2, 1.2, -1.57, -1.57, 0.0]",
+        "q0 = [0.0, -1.2]",
+    );
+    assert!(e.contains("ocp.q0 needs 6 entries"), "{e}");
+    let e = with("frame = \"tool0\"", "frame = \"hand\"");
+    assert!(e.contains("system.frame") && e.contains("hand"), "{e}");
+    let e = with("urdf/ur5_robot.urdf\"", "urdf/no_such_robot.urdf\"");
+    assert!(
+        e.contains("system.file") && e.contains("no_such_robot"),
+        "{e}"
+    );
+    let e = with("target = [", "target = [1.0, ");
+    assert!(e.contains("ocp.target needs 3 entries"), "{e}");
+    let e = with("payload = 0.5", "payload = -1.0");
+    assert!(e.contains("system.payload"), "{e}");
+    let e = with("qdot_final", "target_velocity = [0, 0, 0]\nqdot_final");
+    assert!(e.contains("not both"), "{e}");
+    let e = with(
+        "payload = 0.5",
+        "payload = 0.5\nactuated = [\"ee_fixed_joint\"]",
+    );
+    assert!(
+        e.contains("system.actuated") && e.contains("ee_fixed_joint"),
+        "{e}"
+    );
+}
