@@ -55,12 +55,14 @@ fn the_symbolic_paper_arm_reproduces_the_built_in_arm() {
     assert_eq!(fa.points.len(), 36);
     assert_eq!(fb.points.len(), 36);
     assert!(rel(fb.deterministic.j2, fa.deterministic.j2) < 1e-8);
+    let mut worst = rel(b.j1, a.j1);
     for p in &fa.points {
         let q = fb
             .points
             .iter()
             .find(|q| q.along == p.along)
             .expect("the same walk");
+        worst = worst.max(rel(q.j1, p.j1)).max(rel(q.j2, p.j2));
         assert!(
             rel(q.j1, p.j1) < 1e-8 && rel(q.j2, p.j2) < 1e-8,
             "point {}: ({}, {}) vs ({}, {})",
@@ -71,6 +73,9 @@ fn the_symbolic_paper_arm_reproduces_the_built_in_arm() {
             p.j2
         );
     }
+    eprintln!(
+        "symbolic vs built-in arm: largest relative difference of J1 and the front {worst:.1e}"
+    );
 }
 
 #[test]
