@@ -3,7 +3,7 @@
 //! This is how a user writes a mechanical system in a problem file (mass matrix, potential,
 //! input map and terminal residual as text, see [`crate::mechanics::symbolic`]). Three layers:
 //!
-//! - [`parse`]: text → expression graph. Numbers, names, `+ - * / ^` (also `**`), unary minus,
+//! - [`parse()`]: text → expression graph. Numbers, names, `+ - * / ^` (also `**`), unary minus,
 //!   parentheses, `sin cos tan exp log sqrt`, the constant `pi`. `^` binds tighter than unary
 //!   minus and is right associative (`-x^2 = -(x^2)`, `2^3^2 = 2^9`).
 //! - [`graph`]: a hash-consed expression DAG. Equal subexpressions are one node (common
