@@ -15,7 +15,7 @@
 //! torque enters both equations.) Parameters, in order: `p = (L₁, L₂, m₁, m₂)`.
 //! The tip is `(L₁cos θ₁ + L₂cos θ₂, L₁sin θ₁ + L₂sin θ₂)`, its velocity the time derivative.
 
-use super::{LagrangianSystem, MechDerivs, Task};
+use super::{LagDerivs, LagrangianSystem, MechDerivs, Task};
 use crate::ad::Real;
 
 /// Gravity in m/s².
@@ -92,6 +92,40 @@ impl LagrangianSystem<2> for TwoLinkArm {
         d.d2v = [[-a1 * s1, 0.0], [0.0, -a2 * s2]];
         d
     }
+
+    /// The contraction of [`Self::derivatives`] with `v`, written out (only `M₁₂` depends on
+    /// `q`, through `θ₁ − θ₂`): with `k = ½m₂l₁l₂`, `d = (−k s, k s)`, `e = −k c`,
+    ///
+    /// ```text
+    ///   L_q = v₁v₂ d − ∇V    L_v = M v    (L_qv)_i = (d_i v₂, d_i v₁)
+    ///   L_qq = v₁v₂ e [[1, −1], [−1, 1]] − ∇²V
+    /// ```
+    fn lagrangian_derivatives(&self, q: &[f64; 2], v: &[f64; 2], p: &[f64]) -> LagDerivs<2> {
+        let (l1, l2, m1, m2) = (p[0], p[1], p[2], p[3]);
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s, c) = (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2);
+        let k = 0.5 * m2 * l1 * l2;
+        let m = [
+            [(m1 / 3.0 + m2) * l1 * l1, k * c],
+            [k * c, m2 * l2 * l2 / 3.0],
+        ];
+        let d = [-k * s, k * s];
+        let a1 = (0.5 * m1 + m2) * l1 * self.g;
+        let a2 = 0.5 * m2 * l2 * self.g;
+        let vv = v[0] * v[1];
+        let e = -k * c * vv;
+        LagDerivs {
+            lq: [vv * d[0] - a1 * c1, vv * d[1] - a2 * c2],
+            lv: [
+                m[0][0] * v[0] + m[0][1] * v[1],
+                m[1][0] * v[0] + m[1][1] * v[1],
+            ],
+            lqq: [[e + a1 * s1, -e], [-e, e + a2 * s2]],
+            lqv: [[d[0] * v[1], d[0] * v[0]], [d[1] * v[1], d[1] * v[0]]],
+            m,
+        }
+    }
 }
 
 /// Tip position for any scalar type.
@@ -157,6 +191,33 @@ pub fn inverse_kinematics(target: [f64; 2], l1: f64, l2: f64) -> Option<[[f64; 2
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_written_out_lagrangian_derivatives_match_the_generic_contraction() {
+        let arm = TwoLinkArm::default();
+        let p = [1.003, 0.996, 1.02, 0.97];
+        for (q, v) in [
+            ([0.3, -1.2], [0.7, -2.1]),
+            ([-2.5, 1.9], [-1.3, 0.4]),
+            ([0.0, 0.0], [0.0, 0.0]),
+        ] {
+            let a = arm.lagrangian_derivatives(&q, &v, &p);
+            let b = LagDerivs::from_mech(&arm.derivatives(&q, &p), &v);
+            let close = |x: f64, y: f64| (x - y).abs() <= 1e-14 * (1.0 + y.abs());
+            for i in 0..2 {
+                assert!(
+                    close(a.lq[i], b.lq[i]) && close(a.lv[i], b.lv[i]),
+                    "{q:?} {v:?}"
+                );
+                for j in 0..2 {
+                    assert!(close(a.lqq[i][j], b.lqq[i][j]), "lqq {i}{j}: {a:?} {b:?}");
+                    assert!(close(a.lqv[i][j], b.lqv[i][j]), "lqv {i}{j}: {a:?} {b:?}");
+                    assert!(close(a.m[i][j], b.m[i][j]));
+                }
+            }
+        }
+    }
+
     use super::*;
     use crate::mechanics::derivatives_by_ad;
 
