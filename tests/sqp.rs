@@ -333,3 +333,67 @@ fn bt1_inflated_penalty_recovers() {
     assert_eq!(s.status, Status::Optimal, "{s:?}");
     assert!((s.objective + 1.0).abs() < 1e-8);
 }
+
+/// A dense convex quadratic `Σ(xⱼ − 1)² + (Σxⱼ)²/n`: with damped BFGS forced onto the dense
+/// path its first QP alone (`J₀ = L⁻ᵀ`, `n³/6` multiply-adds) takes seconds.
+struct DenseQuadratic(usize);
+impl Nlp for DenseQuadratic {
+    fn num_variables(&self) -> usize {
+        self.0
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.fill(0.0);
+    }
+    fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
+        let s: f64 = x.iter().sum();
+        Ok(x.iter().map(|v| (v - 1.0) * (v - 1.0)).sum::<f64>() + s * s / self.0 as f64)
+    }
+    fn gradient(&mut self, x: &[f64], g: &mut [f64]) -> EvalResult {
+        let s: f64 = x.iter().sum();
+        for (gi, xi) in g.iter_mut().zip(x) {
+            *gi = 2.0 * (xi - 1.0) + 2.0 * s / self.0 as f64;
+        }
+        Ok(())
+    }
+}
+
+/// `max_time_s` reaches inside the dense path's factorizations and QP: a solve whose first
+/// iteration takes seconds ends with the time limit right after the deadline.
+#[test]
+fn dense_path_stops_at_the_time_limit() {
+    let o = SqpOptions {
+        hessian: SqpHessian::Bfgs,
+        linear_algebra: dmoc::sqp::SqpLinearAlgebra::Dense,
+        max_time_s: Some(0.1),
+        ..Default::default()
+    };
+    let s = SqpSolver::new(o).solve(&mut DenseQuadratic(2500)).unwrap();
+    assert_eq!(s.status, Status::MaxIterations, "{}", s.message);
+    assert!(s.message.contains("time limit"), "{}", s.message);
+    assert_eq!(s.iterations, 0);
+    // generous for a loaded machine; without the checks inside the factorization and the QP
+    // the first iteration ran on to its end (2.3 s measured on the 2-core test machine)
+    assert!(s.time_s < 1.0, "{} s: {}", s.time_s, s.message);
+}
+
+/// `Auto` takes the sparse path with limited-memory BFGS above `max_dense_variables`, also
+/// when the dense BFGS matrix would fit the memory budget; small problems stay dense.
+#[test]
+fn auto_takes_limited_memory_bfgs_above_the_dense_size() {
+    let bfgs = || {
+        SqpSolver::new(SqpOptions {
+            hessian: SqpHessian::Bfgs,
+            ..Default::default()
+        })
+    };
+    let s = bfgs().solve(&mut DenseQuadratic(400)).unwrap();
+    assert_eq!(s.status, Status::Optimal, "{}", s.message);
+    assert!(s.message.contains("sparse path"), "{}", s.message);
+    assert!(s.message.contains("limited-memory BFGS"), "{}", s.message);
+    // the minimizer: all xⱼ equal, 2(x − 1) + 2x = 0, so xⱼ = 1/2
+    assert!(s.x.iter().all(|v| (v - 0.5).abs() < 1e-6), "{:?}", &s.x[..3]);
+    let s = bfgs().solve(&mut DenseQuadratic(100)).unwrap();
+    assert_eq!(s.status, Status::Optimal, "{}", s.message);
+    assert!(s.message.contains("dense path"), "{}", s.message);
+    assert!(s.x.iter().all(|v| (v - 0.5).abs() < 1e-6), "{:?}", &s.x[..3]);
+}

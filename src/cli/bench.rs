@@ -4,12 +4,16 @@
 //!   objective, gradient, constraints, Jacobian and Hessian of the Lagrangian.
 //! - `dmoc bench table DIR`: solve every `.nl` file of a folder with one or more solvers and
 //!   write a Markdown table (status, objective, iterations, time; comparison with a
-//!   `fstar.csv` of published optima when present).
+//!   `fstar.csv` of published optima when present). A column is a solver with options of
+//!   its own, `KIND[:key=value,…]` (e.g. `--solver sqp --solver sqp:hessian=bfgs`), and the
+//!   table ends with how many of the first column's optimal files each other column solves
+//!   to optimality.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::str::FromStr;
 use std::time::Instant;
 
 use dmoc::nl::{self, NlOptions};
@@ -43,9 +47,10 @@ struct NlArgs {
 struct TableArgs {
     /// Folder with `.nl` files (and optionally `fstar.csv`).
     dir: PathBuf,
-    /// Solvers to run (repeatable).
+    /// Solvers to run (repeatable), each `KIND` or `KIND:key=value[,key=value…]` with
+    /// options for that column only (applied after the `--option`s).
     #[arg(long = "solver", default_value = "ipopt")]
-    solvers: Vec<SolverKind>,
+    solvers: Vec<SolverSpec>,
     /// Option `key=value` for every solver that accepts it (repeatable).
     #[arg(long = "option", short = 'o')]
     options: Vec<String>,
@@ -59,6 +64,43 @@ struct TableArgs {
     /// process, killed at the limit).
     #[arg(long, default_value_t = 300.0)]
     timeout: f64,
+}
+
+/// One column of the table: a solver and its own options.
+#[derive(Debug, Clone)]
+struct SolverSpec {
+    kind: SolverKind,
+    options: Vec<String>,
+}
+
+impl FromStr for SolverSpec {
+    type Err = dmoc::Error;
+    fn from_str(s: &str) -> Result<Self, dmoc::Error> {
+        let (kind, opts) = s.split_once(':').unwrap_or((s, ""));
+        let kind = SolverKind::from_str(kind.trim())?;
+        let options: Vec<String> = opts
+            .split(',')
+            .map(str::trim)
+            .filter(|o| !o.is_empty())
+            .map(String::from)
+            .collect();
+        // check the options now, not once per file in the children
+        let mut settings = dmoc::solver::SolverSettings::default();
+        for o in &options {
+            settings.set(kind, o)?;
+        }
+        Ok(SolverSpec { kind, options })
+    }
+}
+
+impl std::fmt::Display for SolverSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.kind.as_str())?;
+        for o in &self.options {
+            write!(f, " {o}")?;
+        }
+        Ok(())
+    }
 }
 
 /// What a child `dmoc solve --json` reported.
@@ -272,6 +314,9 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
     }
     writeln!(out, "{head}\n{rule}")?;
     let mut summary: HashMap<String, usize> = HashMap::new();
+    // files where the first column is optimal, and per column how many of those it solves
+    let mut first_optimal = 0usize;
+    let mut optimal_on_first = vec![0usize; a.solvers.len()];
     for f in &files {
         let name = f
             .file_stem()
@@ -291,17 +336,25 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
             Ok(p) => {
                 let (n, m) = (p.num_variables(), p.num_constraints());
                 write!(row, "| {name} | {n} | {m} |")?;
-                for (k, &s) in a.solvers.iter().enumerate() {
-                    if s != SolverKind::Ipopt && n > a.max_n_other {
+                let mut first_is_optimal = false;
+                for (k, s) in a.solvers.iter().enumerate() {
+                    if s.kind != SolverKind::Ipopt && n > a.max_n_other {
                         row.push_str(" (skipped: n too large) | | | |");
                         continue;
                     }
-                    match solve_child(&exe, f, s, &a.options, a.timeout)? {
+                    let options: Vec<String> =
+                        a.options.iter().chain(&s.options).cloned().collect();
+                    match solve_child(&exe, f, s.kind, &options, a.timeout)? {
                         Outcome::Solved(r) => {
                             *summary.entry(format!("{s} {}", r.status)).or_default() += 1;
                             if k == 0 {
                                 first_obj = Some(r.objective);
                                 first_ok = r.status == "optimal" || r.status == "acceptable";
+                                first_is_optimal = r.status == "optimal";
+                                first_optimal += usize::from(first_is_optimal);
+                            }
+                            if first_is_optimal && r.status == "optimal" {
+                                optimal_on_first[k] += 1;
                             }
                             let viol = if r.constraint_violation > 1e-6 {
                                 format!(" (viol {:.1e})", r.constraint_violation)
@@ -362,6 +415,20 @@ fn table(a: TableArgs) -> anyhow::Result<ExitCode> {
             .collect::<Vec<_>>()
             .join(", ")
     )?;
+    if a.solvers.len() > 1 {
+        let pct = |k: usize| 100.0 * k as f64 / first_optimal.max(1) as f64;
+        writeln!(
+            out,
+            "\nOn the {first_optimal} files where `{}` is optimal: {}.",
+            a.solvers[0],
+            a.solvers[1..]
+                .iter()
+                .zip(&optimal_on_first[1..])
+                .map(|(s, &k)| format!("`{s}` optimal on {k} ({:.1} %)", pct(k)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )?;
+    }
     match &a.out {
         Some(p) => std::fs::write(p, out)?,
         None => print!("{out}"),

@@ -13,7 +13,7 @@ use nalgebra::DMatrix;
 use super::bfgs::{DampedBfgs, QuasiNewton};
 use super::driver::{Backend, QpIn, QpOut};
 use super::eval::Evaluator;
-use super::hessian::{self, Regularization, Shift};
+use super::hessian::{self, FactorFailure, Regularization, Shift};
 use super::qp::{axpy, dot, QpProblem, QpSolver, QpStatus};
 use crate::error::Error;
 use crate::nlp::{Bounds, Nlp, Status};
@@ -170,11 +170,18 @@ fn add_outer(a: &mut DMatrix<f64>, v: &[f64]) {
     }
 }
 
-fn not_pd() -> (Status, String) {
-    (
-        Status::Failure,
-        "the QP Hessian could not be made positive definite".into(),
-    )
+/// How the solve ends when the QP Hessian has no factor.
+fn no_factor(e: FactorFailure) -> (Status, String) {
+    match e {
+        FactorFailure::NotPositiveDefinite => (
+            Status::Failure,
+            "the QP Hessian could not be made positive definite".into(),
+        ),
+        FactorFailure::TimeLimit => (
+            Status::MaxIterations,
+            "time limit (in the Hessian factorization)".into(),
+        ),
+    }
 }
 
 impl Backend for Dense {
@@ -231,6 +238,7 @@ impl Backend for Dense {
         ev: &mut Evaluator<'_, P>,
         x: &[f64],
         lam: &[f64],
+        deadline: Option<Instant>,
     ) -> Result<Option<(Status, String)>, Error> {
         let (n, m) = (self.n, self.m);
         if self.exact {
@@ -279,10 +287,10 @@ impl Backend for Dense {
         };
         match self
             .reg
-            .factor(&self.hmat, build, &mut self.aat, &mut self.factor)
+            .factor(&self.hmat, build, &mut self.aat, &mut self.factor, deadline)
         {
-            Some(s) => self.shift = s,
-            None => return Ok(Some(not_pd())),
+            Ok(s) => self.shift = s,
+            Err(e) => return Ok(Some(no_factor(e))),
         }
         // the expected active set of the augmentation, for the multiplier correction
         self.aug_active.clear();
@@ -291,7 +299,8 @@ impl Backend for Dense {
         Ok(None)
     }
 
-    fn qp(&mut self, inp: &QpIn<'_>, out: &mut QpOut<'_>, _deadline: Option<Instant>) -> bool {
+    fn qp(&mut self, inp: &QpIn<'_>, out: &mut QpOut<'_>, deadline: Option<Instant>) -> bool {
+        self.qp.deadline = deadline;
         let st = self.qp.solve(
             &QpProblem {
                 hessian_factor: &self.factor,
@@ -321,7 +330,7 @@ impl Backend for Dense {
         inp: &QpIn<'_>,
         nu: f64,
         out: &mut QpOut<'_>,
-        _deadline: Option<Instant>,
+        deadline: Option<Instant>,
     ) -> Result<(), (Status, String)> {
         let (n, m) = (self.n, self.m);
         // the augmentation is neutral only while the linearized constraints hold: the
@@ -331,14 +340,15 @@ impl Backend for Dense {
             if self.shift.rho() > 0.0 {
                 match self
                     .reg
-                    .factor(&self.hmat, None, &mut self.aat, &mut self.factor)
+                    .factor(&self.hmat, None, &mut self.aat, &mut self.factor, deadline)
                 {
-                    Some(s) => self.shift = s,
-                    None => return Err(not_pd()),
+                    Ok(s) => self.shift = s,
+                    Err(e) => return Err(no_factor(e)),
                 }
             }
         }
         let el = self.elastic.get_or_insert_with(|| Elastic::new(n, m));
+        el.qp.deadline = deadline;
         let st = el.solve(
             &self.factor,
             inp.grad,
@@ -349,6 +359,9 @@ impl Backend for Dense {
             inp.du,
             nu,
         );
+        if st == QpStatus::TimeLimit {
+            return Err((Status::MaxIterations, "time limit (in the QP)".into()));
+        }
         if st != QpStatus::Optimal {
             return Err((Status::Failure, format!("the elastic QP failed ({st:?})")));
         }
@@ -400,7 +413,8 @@ impl Backend for Dense {
         }
     }
 
-    fn soc(&mut self, inp: &QpIn<'_>, ds: &mut [f64], _deadline: Option<Instant>) -> bool {
+    fn soc(&mut self, inp: &QpIn<'_>, ds: &mut [f64], deadline: Option<Instant>) -> bool {
+        self.qp.deadline = deadline;
         let st = self.qp.solve(
             &QpProblem {
                 hessian_factor: &self.factor,

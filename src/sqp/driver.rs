@@ -55,12 +55,13 @@ pub trait Backend {
     /// `y += (∇g(x_trial) − ∇g(x))λ`.
     fn add_jacobian_change(&self, lam: &[f64], y: &mut [f64]);
     /// Build the QP Hessian at `(x, λ)` (exact and regularized, or BFGS); `Some` ends the
-    /// solve with that status.
+    /// solve with that status (e.g. the time limit, when `deadline` passes meanwhile).
     fn model<P: Nlp + ?Sized>(
         &mut self,
         ev: &mut Evaluator<'_, P>,
         x: &[f64],
         lam: &[f64],
+        deadline: Option<Instant>,
     ) -> Result<Option<(Status, String)>, Error>;
     /// Solve the QP; `true` when it found the minimizer.
     fn qp(&mut self, inp: &QpIn<'_>, out: &mut QpOut<'_>, deadline: Option<Instant>) -> bool;
@@ -663,7 +664,10 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
             if let Some(end) = self.limits() {
                 return Ok(end);
             }
-            if let Some(end) = self.backend.model(&mut self.ev, &self.x, &self.lam)? {
+            if let Some(end) = self
+                .backend
+                .model(&mut self.ev, &self.x, &self.lam, self.deadline)?
+            {
                 return Ok(end);
             }
             if let Some(end) = self.qp_step() {

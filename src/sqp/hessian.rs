@@ -31,6 +31,12 @@
 //! after full steps the floor decays by 4 per iteration and vanishes below `10⁻⁸·s`
 //! (Levenberg–Marquardt-style control of the step length when the quadratic model is poor
 //! far from the solution, e.g. along a curved constraint; exact Hessian only).
+//!
+//! **Time limit.** Every factorization checks a deadline once per column (`O(n·j)` work
+//! each) and ends with [`FactorFailure::TimeLimit`] past it: a dense `n = 5000` factor costs
+//! tens of seconds, so the SQP's `max_time_s` must reach inside it.
+
+use std::time::Instant;
 
 use nalgebra::DMatrix;
 
@@ -47,13 +53,30 @@ const COND_MAX: f64 = 1e10;
 /// Growth factor of `ρ` between attempts.
 const RHO_GROWTH: f64 = 1e2;
 
+/// Why a factorization gave no factor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FactorFailure {
+    /// No shift made the matrix positive definite (a non-finite matrix).
+    NotPositiveDefinite,
+    /// The deadline passed during the factorization.
+    TimeLimit,
+}
+
 /// In-place Cholesky of the symmetric `a` (lower triangle read and overwritten by `L`, upper
-/// triangle zeroed). `false` when a pivot falls below `min_pivot`. Left-looking and column
-/// oriented (contiguous in nalgebra's column-major storage).
-pub fn cholesky_in_place(a: &mut DMatrix<f64>, min_pivot: f64) -> bool {
+/// triangle zeroed). [`FactorFailure::NotPositiveDefinite`] when a pivot falls below
+/// `min_pivot`, [`FactorFailure::TimeLimit`] when `deadline` passes (checked per column).
+/// Left-looking and column oriented (contiguous in nalgebra's column-major storage).
+pub fn cholesky_in_place(
+    a: &mut DMatrix<f64>,
+    min_pivot: f64,
+    deadline: Option<Instant>,
+) -> Result<(), FactorFailure> {
     let n = a.nrows();
     let buf = a.as_mut_slice();
     for j in 0..n {
+        if deadline.is_some_and(|t| Instant::now() > t) {
+            return Err(FactorFailure::TimeLimit);
+        }
         let (left, right) = buf.split_at_mut(j * n);
         let colj = &mut right[..n];
         for k in 0..j {
@@ -67,7 +90,7 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>, min_pivot: f64) -> bool {
         }
         let djj = colj[j];
         if djj.is_nan() || djj <= min_pivot {
-            return false;
+            return Err(FactorFailure::NotPositiveDefinite);
         }
         let ljj = djj.sqrt();
         colj[j] = ljj;
@@ -76,7 +99,7 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>, min_pivot: f64) -> bool {
         }
         colj[..j].fill(0.0);
     }
-    true
+    Ok(())
 }
 
 /// Writes `A_𝒜A_𝒜ᵀ` into its argument; `false` when no constraint is expected active.
@@ -126,24 +149,26 @@ pub struct Regularization {
 impl Regularization {
     /// Factor `h` (modified as in the module docs) into `factor` (lower Cholesky factor);
     /// `build_aat` writes `A_𝒜A_𝒜ᵀ` into `aat` and is only called when `h` itself is not
-    /// positive definite (it returns `false` when there is no active constraint). `None` when
-    /// even `τ = 1e20·s` fails (a non-finite matrix).
+    /// positive definite (it returns `false` when there is no active constraint).
+    /// [`FactorFailure::NotPositiveDefinite`] when even `τ = 1e20·s` fails (a non-finite
+    /// matrix), [`FactorFailure::TimeLimit`] when `deadline` passes.
     pub fn factor(
         &mut self,
         h: &DMatrix<f64>,
         build_aat: Option<BuildAat<'_>>,
         aat: &mut DMatrix<f64>,
         factor: &mut DMatrix<f64>,
-    ) -> Option<Shift> {
+        deadline: Option<Instant>,
+    ) -> Result<Shift, FactorFailure> {
         let n = h.nrows();
         let s = (0..n).map(|i| h[(i, i)].abs()).fold(1.0, f64::max);
         let min_pivot = PIVOT_REL * s;
         if self.damping > 0.0 {
-            return self.identity_shift(h, None, factor, s, self.damping);
+            return self.identity_shift(h, None, factor, s, self.damping, deadline);
         }
         factor.copy_from(h);
-        if cholesky_in_place(factor, min_pivot) {
-            return Some(Shift::None);
+        if attempt(factor, min_pivot, deadline)? {
+            return Ok(Shift::None);
         }
         let mut rho_max = 0.0;
         if let Some(build) = build_aat {
@@ -157,8 +182,8 @@ impl Regularization {
                 for _ in 0..RHO_STEPS {
                     factor.copy_from(h);
                     factor.zip_apply(aat, |f, a| *f += rho * a);
-                    if cholesky_in_place(factor, min_pivot) {
-                        return Some(Shift::Augmented(rho));
+                    if attempt(factor, min_pivot, deadline)? {
+                        return Ok(Shift::Augmented(rho));
                     }
                     rho_max = rho;
                     rho *= RHO_GROWTH;
@@ -168,9 +193,9 @@ impl Regularization {
         if rho_max > 0.0 {
             // W is indefinite on the null space of A_𝒜: shift only as much as that needs,
             // keeping the augmentation off it (monotone in ρ, so the largest ρ suffices)
-            return self.identity_shift(h, Some((aat, rho_max)), factor, s, 0.0);
+            return self.identity_shift(h, Some((aat, rho_max)), factor, s, 0.0, deadline);
         }
-        self.identity_shift(h, None, factor, s, 0.0)
+        self.identity_shift(h, None, factor, s, 0.0, deadline)
     }
 
     /// `h + τI` with the smallest workable `τ ≥ floor` of the sequence in the module docs.
@@ -181,7 +206,8 @@ impl Regularization {
         factor: &mut DMatrix<f64>,
         s: f64,
         floor: f64,
-    ) -> Option<Shift> {
+        deadline: Option<Instant>,
+    ) -> Result<Shift, FactorFailure> {
         let n = h.nrows();
         let min_pivot = PIVOT_REL * s;
         let mut tau = (TAU_MIN * s).max(self.last_tau / 4.0).max(floor);
@@ -197,18 +223,32 @@ impl Regularization {
             for i in 0..n {
                 factor[(i, i)] += tau;
             }
-            if cholesky_in_place(factor, min_pivot) {
+            if attempt(factor, min_pivot, deadline)? {
                 self.last_tau = tau;
-                return Some(match aug {
+                return Ok(match aug {
                     Some(_) => Shift::AugmentedIdentity(rho, tau),
                     None => Shift::Identity(tau),
                 });
             }
             if tau > 1e20 * s {
-                return None;
+                return Err(FactorFailure::NotPositiveDefinite);
             }
             tau *= TAU_GROWTH;
         }
+    }
+}
+
+/// One factorization attempt: `Ok(true)` factored, `Ok(false)` not positive definite (try
+/// the next modification), `Err` past the deadline.
+fn attempt(
+    factor: &mut DMatrix<f64>,
+    min_pivot: f64,
+    deadline: Option<Instant>,
+) -> Result<bool, FactorFailure> {
+    match cholesky_in_place(factor, min_pivot, deadline) {
+        Ok(()) => Ok(true),
+        Err(FactorFailure::NotPositiveDefinite) => Ok(false),
+        Err(e) => Err(e),
     }
 }
 
@@ -221,9 +261,33 @@ mod tests {
         let m = DMatrix::from_fn(6, 6, |i, j| ((i * 7 + j * 3) % 5) as f64 - 2.0);
         let a = m.transpose() * &m + DMatrix::identity(6, 6);
         let mut l = a.clone();
-        assert!(cholesky_in_place(&mut l, 1e-12));
+        assert!(cholesky_in_place(&mut l, 1e-12, None).is_ok());
         let reference = a.clone().cholesky().unwrap().l();
         assert!((l - reference).norm() < 1e-12);
+    }
+
+    #[test]
+    fn factorization_stops_at_the_deadline() {
+        let h = DMatrix::from_fn(40, 40, |i, j| if i == j { 2.0 } else { 0.01 });
+        let past = Some(Instant::now() - std::time::Duration::from_millis(1));
+        let mut l = h.clone();
+        assert_eq!(
+            cholesky_in_place(&mut l, 1e-12, past),
+            Err(FactorFailure::TimeLimit)
+        );
+        let mut f = DMatrix::zeros(40, 40);
+        let mut reg = Regularization {
+            damping: 1e-3,
+            ..Default::default()
+        };
+        let r = reg.factor(&h, None, &mut DMatrix::zeros(40, 40), &mut f, past);
+        assert_eq!(r, Err(FactorFailure::TimeLimit));
+        // a far deadline changes nothing
+        let far = Some(Instant::now() + std::time::Duration::from_secs(3600));
+        let (mut l1, mut l2) = (h.clone(), h.clone());
+        assert!(cholesky_in_place(&mut l1, 1e-12, None).is_ok());
+        assert!(cholesky_in_place(&mut l2, 1e-12, far).is_ok());
+        assert_eq!(l1, l2);
     }
 
     #[test]
@@ -231,7 +295,7 @@ mod tests {
         let h = DMatrix::from_row_slice(2, 2, &[4.0, 2.0, 2.0, 3.0]);
         let mut f = DMatrix::zeros(2, 2);
         let shift = Regularization::default()
-            .factor(&h, None, &mut DMatrix::zeros(2, 2), &mut f)
+            .factor(&h, None, &mut DMatrix::zeros(2, 2), &mut f, None)
             .unwrap();
         assert_eq!(shift, Shift::None);
         let back = &f * f.transpose();
@@ -242,8 +306,8 @@ mod tests {
     fn indefinite_matrix_gets_a_shift() {
         let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -2.0]);
         let mut f = DMatrix::zeros(2, 2);
-        let Some(Shift::Identity(tau)) =
-            Regularization::default().factor(&h, None, &mut DMatrix::zeros(2, 2), &mut f)
+        let Ok(Shift::Identity(tau)) =
+            Regularization::default().factor(&h, None, &mut DMatrix::zeros(2, 2), &mut f, None)
         else {
             panic!("expected an identity shift")
         };
@@ -265,7 +329,7 @@ mod tests {
         let mut f = DMatrix::zeros(2, 2);
         let mut buf = DMatrix::zeros(2, 2);
         let shift = Regularization::default()
-            .factor(&h, Some(&mut build), &mut buf, &mut f)
+            .factor(&h, Some(&mut build), &mut buf, &mut f, None)
             .unwrap();
         let Shift::Augmented(rho) = shift else {
             panic!("{shift:?}")
@@ -276,7 +340,7 @@ mod tests {
         // has to fix the null space (τ ≈ 1 here, not the full-space eigenvalue)
         let h = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -100.0]);
         let shift = Regularization::default()
-            .factor(&h, Some(&mut build), &mut buf, &mut f)
+            .factor(&h, Some(&mut build), &mut buf, &mut f, None)
             .unwrap();
         let Shift::AugmentedIdentity(rho, tau) = shift else {
             panic!("{shift:?}")

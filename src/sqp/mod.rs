@@ -6,12 +6,13 @@
 //! algebra back ends, chosen automatically ([`SqpOptions::linear_algebra`] = `auto`) and
 //! named in the solution's message (`… [dense path]` / `… [sparse path]`):
 //! - *dense* (`dense.rs`): `n × n` Hessian and `n × m` Jacobian, the Goldfarb–Idnani QP
-//!   warm-started from the previous working set; for small problems
-//!   (`n ≤` [`SqpOptions::max_dense_variables`], `m ≤` [`SqpOptions::max_dense_constraints`])
-//!   and for damped BFGS (a dense matrix);
-//! - *sparse* (`sparse.rs`): the exact Hessian and the Jacobian in triplet form, every QP
-//!   solved by a primal-dual interior-point method ([`ipqp`]) on the sparse KKT matrix,
-//!   factored by faer's sparse LDLᵀ with an inertia check ([`kkt`]).
+//!   warm-started from the previous working set, with the exact Hessian or a dense damped
+//!   BFGS matrix; for small problems (`n ≤` [`SqpOptions::max_dense_variables`],
+//!   `m ≤` [`SqpOptions::max_dense_constraints`]);
+//! - *sparse* (`sparse.rs`): the exact Hessian (or limited-memory BFGS, [`lbfgs`]) and the
+//!   Jacobian in triplet form, every QP solved by a primal-dual interior-point method
+//!   ([`ipqp`]) on the sparse KKT matrix, factored by faer's sparse LDLᵀ with an inertia
+//!   check ([`kkt`]).
 //!
 //! **Memory.** Before any numeric work the solver estimates the memory of its matrices —
 //! dense: the `n²`, `n·m` and elastic `(n + 2m)²` matrices; sparse: the KKT factor size from
@@ -135,12 +136,10 @@ impl SqpSolver {
         let sparse = match o.linear_algebra {
             SqpLinearAlgebra::Dense => false,
             SqpLinearAlgebra::Sparse => true,
-            // quasi-Newton stays on the dense BFGS matrix while it fits the budget (the
-            // limited-memory model of the sparse path is the weaker one, see `lbfgs`)
-            SqpLinearAlgebra::Auto => {
-                (n > o.max_dense_variables || m > o.max_dense_constraints)
-                    && (!bfgs || dense_est > budget)
-            }
+            // the same size rule for the exact Hessian and BFGS: the dense BFGS model is the
+            // stronger one, but its O(n³) factor and QP per iteration lose to limited-memory
+            // BFGS already at n ≈ 200 (measured on CUTE files, see `SqpOptions::max_dense_variables`)
+            SqpLinearAlgebra::Auto => n > o.max_dense_variables || m > o.max_dense_constraints,
         };
         // the dense estimate needs no pattern: refuse a hopeless dense solve at once
         if !sparse {

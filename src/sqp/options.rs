@@ -9,8 +9,8 @@ use crate::error::Error;
 #[serde(rename_all = "kebab-case")]
 pub enum SqpLinearAlgebra {
     /// Dense for small problems (`max_dense_variables`, `max_dense_constraints`), sparse
-    /// otherwise; with a quasi-Newton model dense while the dense BFGS matrix fits
-    /// `memory_budget_mb`, sparse with limited-memory BFGS beyond.
+    /// otherwise, with the exact Hessian and with BFGS alike (dense BFGS matrix on the dense
+    /// path, limited-memory BFGS on the sparse one).
     #[default]
     Auto,
     /// Dense matrices, Goldfarb–Idnani QP.
@@ -59,7 +59,11 @@ pub struct SqpOptions {
     /// Dense or sparse linear algebra; `Auto` (default) chooses by size.
     pub linear_algebra: SqpLinearAlgebra,
     /// With `Auto`: the dense path for at most this many variables (and at most
-    /// `max_dense_constraints` constraints), the sparse path beyond. Default `150`.
+    /// `max_dense_constraints` constraints), the sparse path beyond. Default `150`, for the
+    /// exact Hessian and BFGS alike: with `hessian=bfgs` the sparse limited-memory path was
+    /// faster from n = 202 on (CUTE hvycrash 0.16 s vs 0.33 s, genrose n = 500 1.1 s vs a 30 s
+    /// time limit, gouldqp3 n = 699 0.12 s vs 4.6 s; the dense `O(n³)` factor and QP per
+    /// iteration dominate), on par at n ≈ 100.
     pub max_dense_variables: usize,
     /// With `Auto`: the dense path for at most this many constraints. Default `300`.
     pub max_dense_constraints: usize,

@@ -39,7 +39,13 @@
 //! **Multipliers** come out in Ipopt's convention for the QP's Lagrangian:
 //! `Gx + a + Aλ − z_L + z_U = 0`, `z_L, z_U ≥ 0`; `λᵢ ≥ 0` at an upper, `≤ 0` at a lower side.
 //!
+//! **Time limit.** [`QpSolver::deadline`] is checked once per column of `J₀ = L⁻ᵀ` and once
+//! per iteration (each at least `O(n)` work, most `O(n²)`); past it the solve ends with
+//! [`QpStatus::TimeLimit`] (with the last iterate, or `x = 0` before the first).
+//!
 //! All work arrays are allocated in [`QpSolver::new`]; [`QpSolver::solve`] does not allocate.
+
+use std::time::Instant;
 
 use nalgebra::DMatrix;
 
@@ -66,6 +72,8 @@ pub enum QpStatus {
     Infeasible,
     /// The iteration limit was hit (numerical cycling); the last iterate is kept.
     IterationLimit,
+    /// [`QpSolver::deadline`] passed (see the module docs for the iterate kept).
+    TimeLimit,
 }
 
 /// Workspace and results of the dual active-set QP solver for fixed dimensions.
@@ -97,6 +105,8 @@ pub struct QpSolver {
     pub feasibility_tol: f64,
     /// Iteration limit; `0` means `10·(n + m_c) + 100`.
     pub max_iter: usize,
+    /// Wall-clock deadline of each solve (`None`: no limit).
+    pub deadline: Option<Instant>,
 }
 
 /// Ids of the sides of the constraints: general lower, general upper, bound lower, bound upper.
@@ -134,6 +144,7 @@ impl QpSolver {
             iterations: 0,
             feasibility_tol: 1e-11,
             max_iter: 0,
+            deadline: None,
         }
     }
 
@@ -412,6 +423,10 @@ impl QpSolver {
         self.u[..q].copy_from_slice(&self.rv[..q]);
     }
 
+    fn time_is_up(&self) -> bool {
+        self.deadline.is_some_and(|t| Instant::now() > t)
+    }
+
     /// Solve `p`, trying the constraints of `warm` (ids as in [`QpSolver::active_set`]) as the
     /// initial working set. The results stay in the workspace.
     pub fn solve(&mut self, p: &QpProblem, warm: &[usize]) -> QpStatus {
@@ -452,6 +467,10 @@ impl QpSolver {
         let l = p.hessian_factor;
         self.j.fill(0.0);
         for c in 0..n {
+            if self.time_is_up() {
+                self.x.fill(0.0);
+                return QpStatus::TimeLimit;
+            }
             for i in (0..=c).rev() {
                 let mut s = if i == c { 1.0 } else { 0.0 };
                 for k in i + 1..=c {
@@ -491,12 +510,20 @@ impl QpSolver {
             if self.in_set[other] {
                 continue;
             }
+            if self.time_is_up() {
+                self.x.fill(0.0);
+                return QpStatus::TimeLimit;
+            }
             self.jt_normal(p, id);
             if !self.dependent() {
                 self.add(id, 0.0);
             }
         }
         loop {
+            if self.time_is_up() {
+                self.x.fill(0.0);
+                return QpStatus::TimeLimit;
+            }
             self.working_set_point(p);
             let mut worst = None;
             let mut umin = 0.0;
@@ -554,6 +581,10 @@ impl QpSolver {
                 if self.iterations > max_iter {
                     self.finish();
                     return QpStatus::IterationLimit;
+                }
+                if self.time_is_up() {
+                    self.finish();
+                    return QpStatus::TimeLimit;
                 }
                 self.jt_normal(p, ip);
                 let q = self.active.len();
@@ -751,6 +782,18 @@ mod tests {
         for (x, y) in a.iter().zip(b) {
             assert!((x - y).abs() <= tol, "{a:?} vs {b:?}");
         }
+    }
+
+    #[test]
+    fn deadline_ends_the_solve() {
+        let g = DMatrix::from_row_slice(2, 2, &[4.0, 1.0, 1.0, 3.0]);
+        let qp = Dense::new(g, &[1.0, 2.0]).row(&[1.0, 1.0], 1.0, INF);
+        let mut s = QpSolver::new(2, 1);
+        s.deadline = Some(Instant::now() - std::time::Duration::from_millis(1));
+        assert_eq!(qp.solve_warm(&mut s, &[]), QpStatus::TimeLimit);
+        s.deadline = Some(Instant::now() + std::time::Duration::from_secs(3600));
+        assert_eq!(qp.solve_warm(&mut s, &[]), QpStatus::Optimal);
+        assert!(qp.kkt_error(&s) < 1e-12);
     }
 
     #[test]

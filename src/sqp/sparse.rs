@@ -290,7 +290,10 @@ impl Backend for Sparse {
         ev: &mut Evaluator<'_, P>,
         x: &[f64],
         lam: &[f64],
+        _deadline: Option<Instant>,
     ) -> Result<Option<(Status, String)>, Error> {
+        // only an O(nnz) Hessian evaluation here: the factorizations are in the QP, which
+        // checks the deadline
         if let Some(q) = &self.qn {
             self.s_h = q.sigma().max(1.0);
             return Ok(None);
