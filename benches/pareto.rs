@@ -60,6 +60,15 @@ fn main() {
     let quick = std::env::args().any(|a| a == "quick");
     let pf = ProblemFile::builtin();
     if std::env::args().any(|a| a == "dmoc-n") {
+        println!("# DMOC robot arm vs N: Ipopt and the built-in SQP (exact Hessian and BFGS)\n");
+        println!(
+            "Made by `cargo bench --bench pareto -- dmoc-n{} > bench/results/sqp_dmoc_n.md` \
+             (`benches/pareto.rs`, `dmoc_vs_n`): problems/two_link.toml with `[ocp] intervals \
+             = N`, all solvers in one run. {} cores, shared; times are noisy. 'path' is the \
+             SQP's automatic choice.",
+            if quick { " quick" } else { "" },
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        );
         dmoc_vs_n(&pf, quick);
         return;
     }
@@ -201,12 +210,15 @@ fn main() {
 }
 
 /// The deterministic DMOC solve and its growth with N: Ipopt, SQP with the exact Hessian
-/// (automatic path: dense up to 150 variables, sparse beyond) and SQP with damped BFGS
-/// (dense, only up to N = 100), side by side in one run; prints a Markdown table.
+/// and SQP with damped BFGS (automatic path for both: dense up to 150 variables and 300
+/// constraints, sparse beyond, where BFGS is limited-memory), side by side in one run;
+/// prints a Markdown table (with `-- dmoc-n` a whole document: `cargo bench --bench pareto
+/// -- dmoc-n > bench/results/sqp_dmoc_n.md`). Median of 5 solves (3 from N = 200 on; a
+/// solve slower than 20 s is not repeated).
 fn dmoc_vs_n(pf: &ProblemFile, quick: bool) {
-    println!("\n== deterministic DMOC solve and its growth with N ==");
-    println!("| N | vars | solver | time [ms] | sqp/ipopt | iter | J1 | rel. J1 diff to ipopt | status |");
-    println!("|---:|---:|---|---:|---:|---:|---:|---:|---|");
+    println!("\n== deterministic DMOC solve and its growth with N ==\n");
+    println!("| N | variables | constraints | solver | median time [ms] | sqp/ipopt | runs | iterations | J1 | rel. diff J1 to Ipopt | status | path |");
+    println!("|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---|---|");
     let ns: &[usize] = if quick {
         &[19, 100]
     } else {
@@ -216,52 +228,73 @@ fn dmoc_vs_n(pf: &ProblemFile, quick: bool) {
     let exact = SolverSettings::default();
     let mut bfgs = SolverSettings::default();
     bfgs.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
-    bfgs.set(SolverKind::Sqp, "max_time_s=120").unwrap();
+    bfgs.set(SolverKind::Sqp, "max_time_s=60").unwrap();
+    let runs: [(&str, SolverKind, &SolverSettings); 3] = [
+        ("ipopt", SolverKind::Ipopt, &ipopt),
+        ("sqp exact", SolverKind::Sqp, &exact),
+        ("sqp bfgs", SolverKind::Sqp, &bfgs),
+    ];
     for &n in ns {
         let mut p = pf.clone();
         p.ocp.intervals = n;
-        let mut runs: Vec<(&str, SolverKind, &SolverSettings)> = vec![
-            ("ipopt", SolverKind::Ipopt, &ipopt),
-            ("sqp exact", SolverKind::Sqp, &exact),
-        ];
-        if n <= 100 {
-            runs.push(("sqp bfgs", SolverKind::Sqp, &bfgs));
-        }
         let mut t_ipopt = f64::NAN;
         let mut j_ipopt = f64::NAN;
-        for (name, kind, s) in runs {
-            let reps = if n <= 200 { 5 } else { 3 };
+        for &(name, kind, s) in &runs {
+            let reps = if n < 200 { 5 } else { 3 };
             let mut times = Vec::new();
             let mut last = None;
             for _ in 0..reps {
                 match solve_ocp(&p, kind, s, None) {
                     Ok(r) => {
                         times.push(r.time_s);
+                        let slow = r.time_s > 20.0;
                         last = Some(r);
+                        if slow {
+                            break;
+                        }
                     }
                     Err(e) => {
-                        println!("| {n} | {} | {name} | | | | | | error: {e} |", 4 * n + 2);
+                        println!("| {n} | | | {name} | | | | | | | error: {e} | |");
                         break;
                     }
                 }
             }
             if let Some(r) = last {
+                let runs = times.len();
                 let t = median(times);
                 if kind == SolverKind::Ipopt {
                     t_ipopt = t;
                     j_ipopt = r.j1;
                 }
                 println!(
-                    "| {n} | {} | {name} | {:.2} | {:.2} | {} | {:.10} | {:.1e} | {} |",
+                    "| {n} | {} | {} | {name} | {:.2} | {:.2} | {runs} | {} | {:.10} | {:.1e} | {} | {} |",
                     r.n_variables,
+                    r.n_constraints,
                     t * 1e3,
                     t / t_ipopt,
                     r.iterations,
                     r.j1,
                     ((r.j1 - j_ipopt) / j_ipopt).abs(),
-                    r.status
+                    r.status,
+                    sqp_path(&r.solution.message)
                 );
             }
         }
+    }
+}
+
+/// `dense` or `sparse` from an SQP message `… [dense path]` / `… [sparse path: …]`
+/// (with `, L-BFGS` when the model is limited-memory BFGS); empty for Ipopt.
+fn sqp_path(message: &str) -> String {
+    let Some(tail) = message.rsplit_once('[').map(|(_, t)| t) else {
+        return String::new();
+    };
+    let Some((path, _)) = tail.split_once(" path") else {
+        return String::new();
+    };
+    if tail.contains("limited-memory BFGS") {
+        format!("{path}, L-BFGS")
+    } else {
+        path.to_string()
     }
 }

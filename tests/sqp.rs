@@ -391,9 +391,17 @@ fn auto_takes_limited_memory_bfgs_above_the_dense_size() {
     assert!(s.message.contains("sparse path"), "{}", s.message);
     assert!(s.message.contains("limited-memory BFGS"), "{}", s.message);
     // the minimizer: all xⱼ equal, 2(x − 1) + 2x = 0, so xⱼ = 1/2
-    assert!(s.x.iter().all(|v| (v - 0.5).abs() < 1e-6), "{:?}", &s.x[..3]);
+    assert!(
+        s.x.iter().all(|v| (v - 0.5).abs() < 1e-6),
+        "{:?}",
+        &s.x[..3]
+    );
     let s = bfgs().solve(&mut DenseQuadratic(100)).unwrap();
     assert_eq!(s.status, Status::Optimal, "{}", s.message);
     assert!(s.message.contains("dense path"), "{}", s.message);
-    assert!(s.x.iter().all(|v| (v - 0.5).abs() < 1e-6), "{:?}", &s.x[..3]);
+    assert!(
+        s.x.iter().all(|v| (v - 0.5).abs() < 1e-6),
+        "{:?}",
+        &s.x[..3]
+    );
 }

@@ -664,9 +664,9 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
             if let Some(end) = self.limits() {
                 return Ok(end);
             }
-            if let Some(end) = self
-                .backend
-                .model(&mut self.ev, &self.x, &self.lam, self.deadline)?
+            if let Some(end) =
+                self.backend
+                    .model(&mut self.ev, &self.x, &self.lam, self.deadline)?
             {
                 return Ok(end);
             }
