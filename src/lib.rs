@@ -6,7 +6,9 @@
 #![deny(unsafe_code)]
 
 pub mod ad;
+pub mod app;
 pub mod compare;
+pub mod config;
 pub mod dmoc;
 pub mod error;
 pub mod hs;
@@ -19,6 +21,7 @@ pub mod problem_file;
 pub mod report;
 pub mod solver;
 pub mod sqp;
+pub mod symbolic;
 pub mod uncertainty;
 pub mod vi;
 

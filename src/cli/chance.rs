@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use dmoc::moo::chance::{chance_constrained_with, ChanceCaps};
+use dmoc::moo::chance::ChanceCaps;
 use dmoc::moo::RunControl;
 use dmoc::solver::SolverKind;
 
@@ -62,7 +62,7 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         .with_stop_flag(signals.flag.clone())
         .with_max_time(a.max_time);
     let mut progress = Progress::new(a.quiet || a.json);
-    let r = chance_constrained_with(
+    let r = dmoc::app::chance_with(
         &pf,
         kind,
         &settings,
@@ -93,7 +93,12 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         ];
         for (name, s) in stages {
             let Some(s) = s else {
-                println!("  {name:<19} skipped: the deterministic controls satisfy P~ <= alpha");
+                let why = if d[1] <= r.alpha {
+                    "the deterministic controls satisfy P~ <= alpha"
+                } else {
+                    "the guarded solve from the deterministic controls succeeded"
+                };
+                println!("  {name:<19} skipped: {why}");
                 continue;
             };
             println!(

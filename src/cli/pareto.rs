@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use dmoc::moo::{run_front, FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
+use dmoc::app::run_front;
+use dmoc::moo::{FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
 use dmoc::report;
 use dmoc::solver::SolverKind;
 
@@ -309,12 +310,9 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::FAILURE);
     }
-    let arm = pf.system.two_link().is_ok();
-    if !a.no_figures && !arm {
-        println!("figures: drawn for the two-link arm only");
-    }
-    if !a.no_figures && arm {
-        for f in report::figures::write_all(&pf, &state, &out)? {
+    if !a.no_figures {
+        let data = dmoc::app::figure_data(&pf, &state)?;
+        for f in report::figures::write_all(&state, &data, &out)? {
             println!("figure {}", f.display());
         }
     }

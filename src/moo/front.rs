@@ -743,6 +743,21 @@ mod tests {
         fn coefficients(&self) -> &[f64] {
             &[]
         }
+        fn last_stats(&self) -> crate::moo::SweepStats {
+            crate::moo::SweepStats::default()
+        }
+        /// The toy's one "sample" ends in the state `q = u` at rest.
+        fn check_samples(&mut self, u: &[f64]) -> Vec<crate::moo::objectives::SampleReport> {
+            vec![crate::moo::objectives::SampleReport {
+                sample: 0,
+                params: Vec::new(),
+                result: Ok(()),
+                continued: false,
+                stats: Default::default(),
+                q_final: u.to_vec(),
+                qdot_final: vec![0.0; u.len()],
+            }]
+        }
     }
 
     fn start() -> FrontState {
