@@ -350,7 +350,7 @@ fn one_and_three_dof_run_every_method_figures_and_study() {
                 std::env::temp_dir().join(format!("dmoc-sys-{name}-{m}-{}", std::process::id()));
             let _ = std::fs::remove_dir_all(&dir);
             let figures = *m == dmoc::moo::FrontMethod::ReferencePoint;
-            let mut args = vec!["pareto", &file, "--method", m.as_str(), "--points", "4"];
+            let mut args = vec!["pareto", &file, "--method", m.as_str(), "--points", "5"];
             args.extend(["--nsga2", "20,8", "--quiet", "--out", dir.to_str().unwrap()]);
             if !figures {
                 args.push("--no-figures");
@@ -362,7 +362,7 @@ fn one_and_three_dof_run_every_method_figures_and_study() {
                 String::from_utf8_lossy(&out.stderr)
             );
             let s = dmoc::report::read_front_json(&dir.join("front.json")).unwrap();
-            assert!(s.points.len() >= 3, "{name} {m}: {} points", s.points.len());
+            assert!(s.points.len() >= 4, "{name} {m}: {} points", s.points.len());
             let pts: Vec<[f64; 2]> = s.points.iter().map(|p| [p.j1, p.j2]).collect();
             assert_eq!(non_dominated(&pts).len(), pts.len(), "{name} {m}");
             if *m != dmoc::moo::FrontMethod::Nsga2 {
