@@ -202,7 +202,8 @@ pub struct ChanceResult {
     /// Stage 1: the conservative CVaR bound `CVaR_{1−α}(Y) ≤ τ²` (skipped when the
     /// deterministic controls already satisfy `P̃ ≤ α`).
     pub cvar_stage: Option<ChanceStage>,
-    /// Stage 2: `P̃ ≤ α` from the stage-1 solution (the answer).
+    /// Stage 2: `P̃ ≤ α` (the answer: the successful attempt, or the one with the smallest
+    /// `P̃`, then the lowest `J1`, with its solver's status).
     pub probability_stage: ChanceStage,
     /// When the answer is not a solution: why `α` could not be met.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -480,8 +481,28 @@ pub fn chance_constrained_with(
             }
         }
     }
-    let second = tried.pop().expect("one attempt");
+    // The answer: the successful attempt, or else the attempt with the smallest P̃ (then the
+    // lowest J1), with the status its solver reported.
+    let best = if tried.last().is_some_and(|s| s.status.is_success()) {
+        tried.len() - 1
+    } else {
+        (0..tried.len())
+            .min_by(|&a, &b| {
+                let key = |s: &ChanceStage| (s.probability.max(alpha), s.j1);
+                let (ka, kb) = (key(&tried[a]), key(&tried[b]));
+                ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+            })
+            .expect("one attempt")
+    };
+    let second = tried.swap_remove(best);
     let infeasible = (!second.status.is_success()).then(|| {
+        if second.probability <= alpha * (1.0 + 1e-3) {
+            return format!(
+                "the best attempt meets P~ <= {alpha} (P~ = {:.4}, J1 = {:.4}) but its solver \
+                 did not confirm a minimum ({}: {}); its controls are returned",
+                second.probability, second.j1, second.status, second.message
+            );
+        }
         let (p_min, j1_at) = tried
             .iter()
             .chain(std::iter::once(&second))
