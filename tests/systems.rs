@@ -55,12 +55,14 @@ fn the_symbolic_paper_arm_reproduces_the_built_in_arm() {
     assert_eq!(fa.points.len(), 36);
     assert_eq!(fb.points.len(), 36);
     assert!(rel(fb.deterministic.j2, fa.deterministic.j2) < 1e-8);
+    let mut worst = rel(b.j1, a.j1);
     for p in &fa.points {
         let q = fb
             .points
             .iter()
             .find(|q| q.along == p.along)
             .expect("the same walk");
+        worst = worst.max(rel(q.j1, p.j1)).max(rel(q.j2, p.j2));
         assert!(
             rel(q.j1, p.j1) < 1e-8 && rel(q.j2, p.j2) < 1e-8,
             "point {}: ({}, {}) vs ({}, {})",
@@ -71,6 +73,9 @@ fn the_symbolic_paper_arm_reproduces_the_built_in_arm() {
             p.j2
         );
     }
+    eprintln!(
+        "symbolic vs built-in arm: largest relative difference of J1 and the front {worst:.1e}"
+    );
 }
 
 #[test]
@@ -345,7 +350,7 @@ fn one_and_three_dof_run_every_method_figures_and_study() {
                 std::env::temp_dir().join(format!("dmoc-sys-{name}-{m}-{}", std::process::id()));
             let _ = std::fs::remove_dir_all(&dir);
             let figures = *m == dmoc::moo::FrontMethod::ReferencePoint;
-            let mut args = vec!["pareto", &file, "--method", m.as_str(), "--points", "4"];
+            let mut args = vec!["pareto", &file, "--method", m.as_str(), "--points", "5"];
             args.extend(["--nsga2", "20,8", "--quiet", "--out", dir.to_str().unwrap()]);
             if !figures {
                 args.push("--no-figures");
@@ -357,7 +362,7 @@ fn one_and_three_dof_run_every_method_figures_and_study() {
                 String::from_utf8_lossy(&out.stderr)
             );
             let s = dmoc::report::read_front_json(&dir.join("front.json")).unwrap();
-            assert!(s.points.len() >= 3, "{name} {m}: {} points", s.points.len());
+            assert!(s.points.len() >= 4, "{name} {m}: {} points", s.points.len());
             let pts: Vec<[f64; 2]> = s.points.iter().map(|p| [p.j1, p.j2]).collect();
             assert_eq!(non_dominated(&pts).len(), pts.len(), "{name} {m}");
             if *m != dmoc::moo::FrontMethod::Nsga2 {
