@@ -1,5 +1,5 @@
 //! URDF systems against Pinocchio: the mass matrix, the generalized gravity torque `∂V/∂q`
-//! and every link frame's position, for the three vendored robots (`tests/data/urdf/`) at
+//! and every link frame's position, for the vendored robots (`tests/data/urdf/`) at
 //! the 20 random configurations of `pinocchio_reference.json` (written by
 //! `scripts/pinocchio_reference.py` from Pinocchio's `crba`, `computeGeneralizedGravity` and
 //! `framesForwardKinematics`). Agreement is required to 1e-9 relative (to the largest entry
@@ -129,6 +129,11 @@ fn double_pendulum_matches_pinocchio() {
 #[test]
 fn ur5_matches_pinocchio() {
     check::<6>("ur5_robot.urdf");
+}
+
+#[test]
+fn ur5_with_fixed_wrists_matches_pinocchio() {
+    check::<3>("ur5_arm3.urdf");
 }
 
 #[test]

@@ -1,13 +1,17 @@
-//! `kind = "urdf"` problem files: the UR5 reach through `dmoc ocp` (optimal, the tool frame
-//! at the target at rest by a forward kinematics written here from the URDF, independent of
-//! the library's), the transcription's derivatives, and malformed files.
+//! `kind = "urdf"` problem files: the UR5 reaches (6 joints; 3 joints with fixed wrists)
+//! through `dmoc ocp` (optimal, the tool frame at the target at rest by a forward kinematics
+//! written here from the URDF, independent of the library's), a front with two uncertain URDF
+//! parameters (payload mass, upper-arm length), the transcription's derivatives, and
+//! malformed files.
 
 use std::path::PathBuf;
 use std::process::Command;
 
 use dmoc::app;
+use dmoc::moo::indicators::non_dominated;
 use dmoc::nlp::{check_derivatives, CheckOptions};
 use dmoc::problem_file::ProblemFile;
+use dmoc::solver::{SolverKind, SolverSettings};
 use dmoc::urdf::{rpy_matrix, JointType, Robot};
 
 fn root() -> PathBuf {
@@ -72,22 +76,23 @@ fn forward_kinematics(robot: &Robot, coords: &[String], q: &[f64], link: &str) -
     x.1
 }
 
-#[test]
-fn ur5_reach_solves_and_the_tool_is_at_the_target_at_rest() {
-    let file = root().join("problems/ur5_reach.toml");
+/// `dmoc ocp PROBLEM --json`: optimal, violation < 1e-9, `tool0` at the target (by
+/// [`forward_kinematics`] from the URDF) at rest.
+fn reaches_the_target_at_rest(problem: &str, urdf: &str) {
+    let file = root().join("problems").join(problem);
     let out = Command::new(env!("CARGO_BIN_EXE_dmoc"))
         .args(["ocp", file.to_str().unwrap(), "--json"])
         .output()
         .unwrap();
     assert!(
         out.status.success(),
-        "{}",
+        "{problem}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["status"], "optimal");
+    assert_eq!(v["status"], "optimal", "{problem}");
     let viol = v["max_violation"].as_f64().unwrap();
-    assert!(viol < 1e-9, "violation {viol}");
+    assert!(viol < 1e-9, "{problem}: violation {viol}");
     let floats = |k: &str| -> Vec<f64> {
         v[k].as_array()
             .unwrap()
@@ -102,17 +107,54 @@ fn ur5_reach_solves_and_the_tool_is_at_the_target_at_rest() {
         .map(|c| c.as_str().unwrap().to_string())
         .collect();
     let pf = ProblemFile::load(&file).unwrap();
-    let robot = Robot::load(&root().join("tests/data/urdf/ur5_robot.urdf")).unwrap();
+    let robot = Robot::load(&root().join("tests/data/urdf").join(urdf)).unwrap();
     let x = forward_kinematics(&robot, &coords, &floats("q_final"), "tool0");
     let target = pf.ocp.target.clone().unwrap();
     for i in 0..3 {
         assert!(
             (x[i] - target[i]).abs() < 1e-9,
-            "tool0 at {x:?}, target {target:?}"
+            "{problem}: tool0 at {x:?}, target {target:?}"
         );
     }
     let qdot = floats("qdot_final");
-    assert!(qdot.iter().all(|w| w.abs() < 1e-9), "not at rest: {qdot:?}");
+    assert!(
+        qdot.iter().all(|w| w.abs() < 1e-9),
+        "{problem}: not at rest: {qdot:?}"
+    );
+}
+
+#[test]
+fn ur5_reach_solves_and_the_tool_is_at_the_target_at_rest() {
+    reaches_the_target_at_rest("ur5_reach.toml", "ur5_robot.urdf");
+}
+
+#[test]
+fn ur5_arm_reach_solves_and_gives_a_front() {
+    reaches_the_target_at_rest("ur5_arm3_reach.toml", "ur5_arm3.urdf");
+    let pf = ProblemFile::load(&root().join("problems/ur5_arm3_reach.toml")).unwrap();
+    let s = app::pareto_front(
+        &pf,
+        SolverKind::Ipopt,
+        &SolverSettings::default(),
+        None,
+        |_, _| Ok(()),
+    )
+    .unwrap();
+    assert_eq!(s.points.len(), 5);
+    assert!(s.points.iter().all(|p| p.solved()));
+    let pts: Vec<[f64; 2]> = s.points.iter().map(|p| [p.j1, p.j2]).collect();
+    assert_eq!(
+        non_dominated(&pts).len(),
+        pts.len(),
+        "dominated points: {pts:?}"
+    );
+    let det = &s.deterministic;
+    assert!(
+        s.points.iter().all(|p| p.j1 < det.j1 && p.j2 < det.j2),
+        "the deterministic control ({}, {}) is not dominated: {pts:?}",
+        det.j1,
+        det.j2
+    );
 }
 
 #[test]
