@@ -26,6 +26,9 @@ enum Command {
     Check(cli::check::Args),
     /// Solve the deterministic optimal control problem (DMOC) of a problem file.
     Ocp(cli::ocp::Args),
+    /// Print a URDF robot's model at one configuration: joints, mass matrix, gravity torque,
+    /// frame position.
+    Model(cli::model::Args),
     /// Compute the Pareto front under uncertainty (reference-point method) and its figures.
     Pareto(cli::pareto::Args),
     /// Solve problems with each solver (Ipopt, SQP) and print a comparison table.
@@ -115,6 +118,7 @@ fn main() -> std::process::ExitCode {
         Command::Hs(a) => cli::hs::run(a),
         Command::Check(a) => cli::check::run(a),
         Command::Ocp(a) => cli::ocp::run(a),
+        Command::Model(a) => cli::model::run(a),
         Command::Pareto(a) => cli::pareto::run(a, signals.expect("installed")),
         Command::Compare(a) => cli::compare::run(a),
         Command::Solve(a) => cli::solve::run(a, signals.expect("installed")),

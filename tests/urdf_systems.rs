@@ -236,3 +236,109 @@ fn malformed_urdf_problem_files_get_errors_naming_the_key() {
         "{e}"
     );
 }
+
+fn dmoc_model(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_dmoc"))
+        .arg("model")
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn dmoc_model_prints_pinocchios_numbers() {
+    let text =
+        std::fs::read_to_string(root().join("tests/data/urdf/pinocchio_reference.json")).unwrap();
+    let reference: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let sample = &reference["robots"]["ur5_robot.urdf"]["samples"][3];
+    let q: Vec<String> = sample["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| format!("{:?}", x.as_f64().unwrap()))
+        .collect();
+    let q = q.join(",");
+    let out = dmoc_model(&[
+        "tests/data/urdf/ur5_robot.urdf",
+        "--q",
+        &q,
+        "--frame",
+        "tool0",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["dof"], 6);
+    assert_eq!(v["joints"], reference["robots"]["ur5_robot.urdf"]["joints"]);
+    let flat = |x: &serde_json::Value| -> Vec<f64> {
+        let mut out = Vec::new();
+        let mut stack = vec![x];
+        while let Some(x) = stack.pop() {
+            match x {
+                serde_json::Value::Array(a) => stack.extend(a.iter().rev()),
+                x => out.push(x.as_f64().unwrap()),
+            }
+        }
+        out
+    };
+    for (key, want) in [
+        ("mass_matrix", &sample["mass_matrix"]),
+        ("gravity", &sample["gravity"]),
+        ("frame_position", &sample["frames"]["tool0"]),
+    ] {
+        let (got, want) = (flat(&v[key]), flat(want));
+        assert_eq!(got.len(), want.len(), "{key}");
+        let scale = want.iter().fold(1e-12f64, |a, x| a.max(x.abs()));
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-9 * scale, "{key}: {g} vs {w}");
+        }
+    }
+    // the problem file's frame and a velocity: the frame moves
+    let out = dmoc_model(&[
+        "problems/ur5_arm3_reach.toml",
+        "--q",
+        "0.6,-1.0,0.9",
+        "--qdot",
+        "1,0,0",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["frame"], "tool0");
+    let pf = ProblemFile::load(&root().join("problems/ur5_arm3_reach.toml")).unwrap();
+    let x = flat(&v["frame_position"]);
+    let target = pf.ocp.target.unwrap();
+    for i in 0..3 {
+        assert!((x[i] - target[i]).abs() < 1e-12, "{x:?} vs {target:?}");
+    }
+    // rotating about the vertical pan axis: the frame velocity is ω ẑ × x
+    let xd = flat(&v["frame_velocity"]);
+    assert!((xd[0] + x[1]).abs() < 1e-12 && (xd[1] - x[0]).abs() < 1e-12 && xd[2].abs() < 1e-12);
+    // bad input: clear errors, exit 2
+    for (args, needle) in [
+        (
+            vec!["problems/ur5_arm3_reach.toml", "--q", "0.6,-1.0"],
+            "--q needs 3 values",
+        ),
+        (vec!["problems/three_link.toml"], "reads URDF systems"),
+        (
+            vec!["tests/data/urdf/ur5_robot.urdf", "--frame", "hand"],
+            "system.frame",
+        ),
+        (vec!["no/such.urdf"], "no/such.urdf"),
+    ] {
+        let out = dmoc_model(&args);
+        assert!(!out.status.success(), "{args:?}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}

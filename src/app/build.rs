@@ -8,7 +8,7 @@ use crate::error::Error;
 use crate::mechanics::cart_pole::{pole_tip, CartPole};
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
 use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
-use crate::mechanics::urdf::{FinalVelocity, FrameTask, UrdfOptions, UrdfSystem};
+use crate::mechanics::urdf::{FinalVelocity, FrameTask, ModelSummary, UrdfOptions, UrdfSystem};
 use crate::mechanics::{cholesky_check, ConfigurationTask, LagrangianSystem, Task};
 use crate::problem_file::{ProblemFile, Scalar, SystemSpec};
 
@@ -313,6 +313,95 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
     }
 }
 
+/// Read `file` (relative to `base`) and build its system; errors name the file.
+fn urdf_system(
+    base: Option<&std::path::Path>,
+    file: &str,
+    opts: &UrdfOptions,
+) -> Result<UrdfSystem, Error> {
+    let path = match base {
+        Some(dir) => dir.join(file),
+        None => std::path::PathBuf::from(file),
+    };
+    let named =
+        |e: String| Error::InvalidProblem(format!("system.file = \"{}\": {e}", path.display()));
+    let robot = crate::urdf::Robot::load(&path).map_err(|e| named(e.to_string()))?;
+    UrdfSystem::new(robot, opts).map_err(named)
+}
+
+/// The model of a URDF robot at `(q, q̇)` (default: zero), nominal parameters (`dmoc model`):
+/// from a URDF file (gravity `(0, 0, −9.81)`, no payload) or a problem file of kind `urdf`
+/// (its gravity, payload and frame); `frame` overrides the frame.
+pub fn urdf_summary(
+    source: &std::path::Path,
+    frame: Option<&str>,
+    q: Option<&[f64]>,
+    qdot: Option<&[f64]>,
+) -> Result<ModelSummary, Error> {
+    let is_toml = source.extension().is_some_and(|e| e == "toml");
+    let (sys, origin) = if is_toml {
+        let pf = ProblemFile::load(source)?;
+        let SystemSpec::Urdf {
+            file,
+            frame: f,
+            gravity,
+            actuated,
+            payload,
+        } = &pf.system
+        else {
+            return Err(Error::Parse {
+                path: source.display().to_string(),
+                message: format!(
+                    "dmoc model reads URDF systems; this file's system is `{}`",
+                    pf.system.kind_name()
+                ),
+            });
+        };
+        let opts = UrdfOptions {
+            frame: frame.map(str::to_string).or_else(|| f.clone()),
+            gravity: *gravity,
+            actuated: actuated.clone(),
+            payload: *payload,
+            parameters: Vec::new(),
+        };
+        let sys = urdf_system(pf.base_dir.as_deref(), file, &opts).map_err(|e| match e {
+            Error::InvalidProblem(message) => Error::Parse {
+                path: pf.origin.clone(),
+                message,
+            },
+            e => e,
+        })?;
+        (sys, pf.origin.clone())
+    } else {
+        let opts = UrdfOptions {
+            frame: frame.map(str::to_string),
+            ..UrdfOptions::default()
+        };
+        let file = source.display().to_string();
+        (urdf_system(None, &file, &opts)?, file)
+    };
+    let n = sys.dof();
+    for (key, v) in [("--q", q), ("--qdot", qdot)] {
+        if let Some(v) = v {
+            if v.len() != n {
+                return Err(Error::InvalidProblem(format!(
+                    "{origin}: {key} needs {n} values (one per movable joint: {:?}), found {}",
+                    sys.joint_names(),
+                    v.len()
+                )));
+            }
+            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                return Err(Error::InvalidProblem(format!(
+                    "{key}: {x} is not a finite number"
+                )));
+            }
+        }
+    }
+    let zero = vec![0.0; n];
+    let (q, qdot) = (q.unwrap_or(&zero), qdot.unwrap_or(&zero));
+    with_dof!(n, |N| Ok(sys.summary::<N>(&array(q), &array(qdot))))
+}
+
 /// The model of a `urdf` system: read the file, resolve the parameter names (`payload.mass`
 /// and the uncertain ones), check the sizes the schema could not (the dimension is the
 /// file's) and pick the task (`ocp.target` for the frame, else `ocp.q_final`).
@@ -325,12 +414,6 @@ fn urdf_model(
     payload: f64,
 ) -> Result<Box<dyn Model>, Error> {
     let o = &pf.ocp;
-    let path = match &pf.base_dir {
-        Some(dir) => dir.join(file),
-        None => std::path::PathBuf::from(file),
-    };
-    let robot = crate::urdf::Robot::load(&path)
-        .map_err(|e| Error::InvalidProblem(format!("system.file = \"{}\": {e}", path.display())))?;
     let opts = UrdfOptions {
         frame: frame.clone(),
         gravity,
@@ -342,8 +425,7 @@ fn urdf_model(
             .flat_map(|u| u.parameters.iter().map(|p| p.name.clone()))
             .collect(),
     };
-    let sys = UrdfSystem::new(robot, &opts)
-        .map_err(|e| Error::InvalidProblem(format!("system.file = \"{}\": {e}", path.display())))?;
+    let sys = urdf_system(pf.base_dir.as_deref(), file, &opts)?;
     let n = sys.dof();
     let sizes = [
         ("ocp.q0", Some(&o.q0)),

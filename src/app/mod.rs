@@ -21,7 +21,7 @@ mod build;
 mod model;
 mod pipeline;
 
-pub use build::{build, MAX_DOF};
+pub use build::{build, urdf_summary, MAX_DOF};
 pub use model::{EndEffector, ModelImpl, Motion, OcpResult};
 pub use pipeline::{
     chance, chance_with, check_samples, figure_data, front, pareto_front, pareto_front_with,

@@ -7,6 +7,7 @@ pub mod check;
 pub mod check_samples;
 pub mod compare;
 pub mod hs;
+pub mod model;
 pub mod ocp;
 pub mod pareto;
 pub mod progress;

@@ -34,7 +34,7 @@
 use std::sync::Arc;
 
 use super::{LagrangianSystem, Task};
-use crate::ad::Real;
+use crate::ad::{Dual, Real};
 use crate::urdf::{JointType, Mat3, Robot};
 
 /// What a parameter sets.
@@ -669,6 +669,54 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
     }
 }
 
+/// What `dmoc model` prints: the model at one state `(q, q̇)` and the nominal parameters.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ModelSummary {
+    pub robot: String,
+    pub dof: usize,
+    /// Movable joints in coordinate order.
+    pub joints: Vec<String>,
+    pub q: Vec<f64>,
+    pub qdot: Vec<f64>,
+    /// `M(q)`, `n × n` rows.
+    pub mass_matrix: Vec<Vec<f64>>,
+    /// `∂V/∂q`, the generalized gravity torque (N m or N).
+    pub gravity: Vec<f64>,
+    pub frame: String,
+    /// The frame origin in the world (m).
+    pub frame_position: [f64; 3],
+    /// Its velocity at `q̇` (m/s).
+    pub frame_velocity: [f64; 3],
+}
+
+impl UrdfSystem {
+    /// [`ModelSummary`] at `(q, q̇)` with the nominal parameters (`N` = [`Self::dof`]).
+    pub fn summary<const N: usize>(&self, q: &[f64; N], qdot: &[f64; N]) -> ModelSummary {
+        let p = self.nominal_params();
+        let m = LagrangianSystem::<N>::mass_matrix(self, q, p);
+        let gravity = (0..N)
+            .map(|k| {
+                let qd: [Dual<f64>; N] =
+                    std::array::from_fn(|i| Dual::new(q[i], if i == k { 1.0 } else { 0.0 }));
+                LagrangianSystem::<N>::potential(self, &qd, p).eps
+            })
+            .collect();
+        let (x, xd) = self.frame_motion(q, qdot, p);
+        ModelSummary {
+            robot: self.0.robot.name.clone(),
+            dof: N,
+            joints: self.joint_names(),
+            q: q.to_vec(),
+            qdot: qdot.to_vec(),
+            mass_matrix: m.iter().map(|r| r.to_vec()).collect(),
+            gravity,
+            frame: self.frame_name().to_string(),
+            frame_position: x,
+            frame_velocity: xd,
+        }
+    }
+}
+
 /// The velocity part of a [`FrameTask`].
 #[derive(Debug, Clone, PartialEq)]
 pub enum FinalVelocity {
@@ -729,7 +777,6 @@ impl<const N: usize> Task<N> for FrameTask {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ad::Dual;
     use crate::mechanics::derivatives_by_ad;
 
     /// A planar two-link arm in URDF: links of length `l` along x, rotating about y, masses
