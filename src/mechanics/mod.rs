@@ -58,6 +58,14 @@ pub trait LagrangianSystem<const N: usize>: Sync {
     fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
         LagDerivs::from_mech(&self.derivatives(c, p), v)
     }
+
+    /// `(L_q, L_v)` at `(c, v)` over any scalar type: the slots of the discrete Lagrangian
+    /// over nested duals (exact transcription Hessians) are built from it (default:
+    /// [`lagrangian_dq`] and [`mass_times`]; a system with a cheaper exact route, such as a
+    /// recursive one, overrides it).
+    fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
+        (lagrangian_dq(self, c, v, p), mass_times(self, c, v, p))
+    }
 }
 
 /// Derivatives of `M` and `V` at one configuration.

@@ -33,7 +33,7 @@
 
 use std::sync::Arc;
 
-use super::{LagrangianSystem, Task};
+use super::{LagDerivs, LagrangianSystem, Task};
 use crate::ad::{Dual, Real};
 use crate::urdf::{JointType, Mat3, Robot};
 
@@ -593,6 +593,83 @@ impl UrdfSystem {
     }
 }
 
+impl UrdfSystem {
+    /// `(L_q, L_v)` at `(c, v)` by one recursion over the bodies (module docs: body twists
+    /// outwards, momenta summed inwards), for the bodies placed by `pl`.
+    fn gradient_at<T: Real, const N: usize>(
+        &self,
+        pl: &Placed<N>,
+        c: &[T; N],
+        v: &[T; N],
+    ) -> ([T; N], [T; N]) {
+        let bodies = &self.0.bodies;
+        let ps = self.poses(pl, c);
+        let (mut first, inertia) = Self::world_inertias(pl, &ps);
+        let z = T::zero();
+        // twists V_b = V_parent + S_b v_b (angular, linear at the world origin)
+        let mut om = [[z; 3]; N];
+        let mut vel = [[z; 3]; N];
+        for b in 0..N {
+            let (mut o, mut l) = match bodies[b].parent {
+                Some(pb) => (om[pb], vel[pb]),
+                None => ([z; 3], [z; 3]),
+            };
+            for i in 0..3 {
+                o[i] += ps.w[b][i] * v[b];
+                l[i] += ps.v[b][i] * v[b];
+            }
+            om[b] = o;
+            vel[b] = l;
+        }
+        // momenta (angular about the origin, linear), then summed over subtrees
+        let mut ang = [[z; 3]; N];
+        let mut lin = [[z; 3]; N];
+        for b in 0..N {
+            let hxv = cross(&first[b], &vel[b]);
+            let wxh = cross(&om[b], &first[b]);
+            let (w, m) = (&om[b], pl.mass[b]);
+            for i in 0..3 {
+                let iw = inertia[b][i][0] * w[0] + inertia[b][i][1] * w[1] + inertia[b][i][2] * w[2];
+                ang[b][i] = hxv[i] + iw;
+                lin[b][i] = vel[b][i] * m + wxh[i];
+            }
+        }
+        let mut mass = pl.mass;
+        for b in (0..N).rev() {
+            if let Some(pb) = bodies[b].parent {
+                mass[pb] += mass[b];
+                for i in 0..3 {
+                    let (a, l, f) = (ang[b][i], lin[b][i], first[b][i]);
+                    ang[pb][i] += a;
+                    lin[pb][i] += l;
+                    first[pb][i] += f;
+                }
+            }
+        }
+        let g = self.0.gravity;
+        let mut lq = [z; N];
+        let mut lv = [z; N];
+        for j in 0..N {
+            let (sw, sv) = (&ps.w[j], &ps.v[j]);
+            lv[j] = dot(sw, &ang[j]) + dot(sv, &lin[j]);
+            // Ṡ_j = [V_j, S_j] = (ω × s_ω, ω × s_v − s_ω × v)
+            let dw = cross(&om[j], sw);
+            let a = cross(&om[j], sv);
+            let b = cross(sw, &vel[j]);
+            let dv = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+            let dkin = dot(&ang[j], &dw) + dot(&lin[j], &dv);
+            // ∂V/∂q_j = −g · (m_j s_v + s_ω × h_j) over the subtree of j
+            let wh = cross(sw, &first[j]);
+            let mut dpot = z;
+            for i in 0..3 {
+                dpot -= (sv[i] * mass[j] + wh[i]) * g[i];
+            }
+            lq[j] = dkin - dpot;
+        }
+        (lq, lv)
+    }
+}
+
 impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
     fn num_controls(&self) -> usize {
         self.0.inputs.len()
@@ -666,6 +743,49 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
         for (c, &body) in self.0.inputs.iter().enumerate() {
             b[body * m + c] = 1.0;
         }
+    }
+
+    /// The recursion of [`UrdfSystem::gradient_at`] (exact first derivatives of `L`).
+    fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
+        self.gradient_at(&self.placed::<N>(p), c, v)
+    }
+
+    /// `L_qq`, `L_qv` and `M = ∂L_v/∂v` by one dual pass of the recursion per coordinate
+    /// and per velocity (`2N` passes, the bodies placed once).
+    fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
+        let pl = self.placed::<N>(p);
+        let mut d = LagDerivs::zero();
+        let cst: [Dual<f64>; N] = std::array::from_fn(|i| Dual::cst(c[i]));
+        let vst: [Dual<f64>; N] = std::array::from_fn(|i| Dual::cst(v[i]));
+        for k in 0..N {
+            let mut cd = cst;
+            cd[k].eps = 1.0;
+            let (lq, lv) = self.gradient_at(&pl, &cd, &vst);
+            for i in 0..N {
+                d.lqq[i][k] = lq[i].eps;
+            }
+            if k == 0 {
+                d.lq = lq.map(|x| x.re);
+                d.lv = lv.map(|x| x.re);
+            }
+        }
+        for k in 0..N {
+            let mut vd = vst;
+            vd[k].eps = 1.0;
+            let (lq, lv) = self.gradient_at(&pl, &cst, &vd);
+            for i in 0..N {
+                d.lqv[i][k] = lq[i].eps;
+                d.m[i][k] = lv[i].eps;
+            }
+        }
+        // symmetric to rounding already; make it exactly so
+        for i in 0..N {
+            for k in 0..i {
+                let (a, b) = (0.5 * (d.lqq[i][k] + d.lqq[k][i]), 0.5 * (d.m[i][k] + d.m[k][i]));
+                (d.lqq[i][k], d.lqq[k][i], d.m[i][k], d.m[k][i]) = (a, a, b, b);
+            }
+        }
+        d
     }
 }
 

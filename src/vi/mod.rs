@@ -38,7 +38,7 @@ pub use integrator::{
 use nalgebra::{SMatrix, SVector};
 
 use crate::ad::Real;
-use crate::mechanics::{lagrangian_dq, mass_times, LagDerivs, LagrangianSystem};
+use crate::mechanics::{LagDerivs, LagrangianSystem};
 
 /// `D₁L_d`, `D₂L_d` and their four Jacobian blocks at one interval `(a, b)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,8 +109,7 @@ where
         c[i] = (a[i] + b[i]) * 0.5;
         v[i] = (b[i] - a[i]) / h;
     }
-    let lq = lagrangian_dq(sys, &c, &v, p);
-    let lv = mass_times(sys, &c, &v, p);
+    let (lq, lv) = sys.lagrangian_gradient(&c, &v, p);
     let mut d1 = [T::zero(); N];
     let mut d2 = [T::zero(); N];
     for i in 0..N {
