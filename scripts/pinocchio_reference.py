@@ -18,7 +18,7 @@ import pinocchio as pin
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "tests", "data", "urdf")
-ROBOTS = ["double_pendulum.urdf", "ur5_robot.urdf", "ur5_arm3.urdf", "panda.urdf"]
+ROBOTS = ["double_pendulum.urdf", "ur5_robot.urdf", "ur5_arm3.urdf", "panda.urdf", "panda_arm7.urdf"]
 CONFIGS = 20
 
 

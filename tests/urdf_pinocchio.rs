@@ -104,6 +104,15 @@ fn check<const N: usize>(file: &str) -> [f64; 3] {
             "{file}: gravity at q = {q:?}: relative error {e:e}"
         );
         worst[1] = worst[1].max(e);
+        // the recursive route of the integrator: M = ∂L_v/∂v and ∂V/∂q = −L_q at rest
+        let d = LagrangianSystem::<N>::lagrangian_derivatives(&base, &q, &[0.0; N], &p);
+        let e = rel(d.m.as_flattened(), &want);
+        assert!(e < TOL, "{file}: recursive M at q = {q:?}: relative error {e:e}");
+        worst[0] = worst[0].max(e);
+        let minus_lq: Vec<f64> = d.lq.iter().map(|x| -x).collect();
+        let e = rel(&minus_lq, &floats(&s["gravity"]));
+        assert!(e < TOL, "{file}: recursive gravity at q = {q:?}: relative error {e:e}");
+        worst[1] = worst[1].max(e);
         for (f, sys) in frames.iter().zip(&systems) {
             let x = sys.frame_position(&q, &p);
             let e = rel(&x, &floats(&s["frames"][f]));
@@ -139,4 +148,9 @@ fn ur5_with_fixed_wrists_matches_pinocchio() {
 #[test]
 fn panda_matches_pinocchio() {
     check::<9>("panda.urdf");
+}
+
+#[test]
+fn panda_with_fixed_fingers_matches_pinocchio() {
+    check::<7>("panda_arm7.urdf");
 }

@@ -1,5 +1,5 @@
-//! `kind = "urdf"` problem files: the UR5 reaches (6 joints; 3 joints with fixed wrists)
-//! through `dmoc ocp` (optimal, the tool frame at the target at rest by a forward kinematics
+//! `kind = "urdf"` problem files: the UR5 reaches (6 joints; 3 joints with fixed wrists) and
+//! the Panda reach (7 joints, fingers fixed) through `dmoc ocp` (optimal, the tool frame at the target at rest by a forward kinematics
 //! written here from the URDF, independent of the library's), a front with two uncertain URDF
 //! parameters (payload mass, upper-arm length), the transcription's derivatives, and
 //! malformed files.
@@ -76,9 +76,10 @@ fn forward_kinematics(robot: &Robot, coords: &[String], q: &[f64], link: &str) -
     x.1
 }
 
-/// `dmoc ocp PROBLEM --json`: optimal, violation < 1e-9, `tool0` at the target (by
-/// [`forward_kinematics`] from the URDF) at rest.
-fn reaches_the_target_at_rest(problem: &str, urdf: &str) {
+/// `dmoc ocp PROBLEM --json`: optimal, violation < 1e-9, `frame` at the target (by
+/// [`forward_kinematics`] from the URDF; the file's `ocp.target` unless `target` is given)
+/// at rest.
+fn reaches_the_target_at_rest(problem: &str, urdf: &str, frame: &str, target: Option<[f64; 3]>) {
     let file = root().join("problems").join(problem);
     let out = Command::new(env!("CARGO_BIN_EXE_dmoc"))
         .args(["ocp", file.to_str().unwrap(), "--json"])
@@ -108,12 +109,12 @@ fn reaches_the_target_at_rest(problem: &str, urdf: &str) {
         .collect();
     let pf = ProblemFile::load(&file).unwrap();
     let robot = Robot::load(&root().join("tests/data/urdf").join(urdf)).unwrap();
-    let x = forward_kinematics(&robot, &coords, &floats("q_final"), "tool0");
-    let target = pf.ocp.target.clone().unwrap();
+    let x = forward_kinematics(&robot, &coords, &floats("q_final"), frame);
+    let target = target.map_or_else(|| pf.ocp.target.clone().unwrap(), |t| t.to_vec());
     for i in 0..3 {
         assert!(
             (x[i] - target[i]).abs() < 1e-9,
-            "{problem}: tool0 at {x:?}, target {target:?}"
+            "{problem}: {frame} at {x:?}, target {target:?}"
         );
     }
     let qdot = floats("qdot_final");
@@ -125,12 +126,12 @@ fn reaches_the_target_at_rest(problem: &str, urdf: &str) {
 
 #[test]
 fn ur5_reach_solves_and_the_tool_is_at_the_target_at_rest() {
-    reaches_the_target_at_rest("ur5_reach.toml", "ur5_robot.urdf");
+    reaches_the_target_at_rest("ur5_reach.toml", "ur5_robot.urdf", "tool0", None);
 }
 
 #[test]
 fn ur5_arm_reach_solves_and_gives_a_front() {
-    reaches_the_target_at_rest("ur5_arm3_reach.toml", "ur5_arm3.urdf");
+    reaches_the_target_at_rest("ur5_arm3_reach.toml", "ur5_arm3.urdf", "tool0", None);
     let pf = ProblemFile::load(&root().join("problems/ur5_arm3_reach.toml")).unwrap();
     let s = app::pareto_front(
         &pf,
@@ -157,16 +158,47 @@ fn ur5_arm_reach_solves_and_gives_a_front() {
     );
 }
 
+/// The Panda with fixed fingers reaches its goal posture at rest; the tool centre point is
+/// where Pinocchio 4.1's `framesForwardKinematics` puts it at that posture.
+#[test]
+fn panda_reach_solves_and_the_tool_is_at_the_target_at_rest() {
+    let tcp = [0.3162363690857414, 0.364264441024671, 0.5267368708703123];
+    reaches_the_target_at_rest("panda_reach.toml", "panda_arm7.urdf", "panda_hand_tcp", Some(tcp));
+}
+
 #[test]
 fn ur5_transcription_passes_the_derivative_checker() {
-    let pf = ProblemFile::load(&root().join("problems/ur5_reach.toml")).unwrap();
-    let model = app::build(&pf).unwrap();
-    assert_eq!(model.dof(), 6);
-    assert_eq!(
-        model.param_names(),
-        ["payload.mass", "wrist_1_joint.origin_z"]
+    transcription_passes_the_derivative_checker(
+        "ur5_reach.toml",
+        6,
+        &["payload.mass", "wrist_1_joint.origin_z"],
+        &[0.5, 0.39225],
     );
-    assert_eq!(model.nominal_params(), [0.5, 0.39225]);
+}
+
+#[test]
+fn panda_transcription_passes_the_derivative_checker() {
+    transcription_passes_the_derivative_checker(
+        "panda_reach.toml",
+        7,
+        &["payload.mass", "panda_joint5.origin_y"],
+        &[0.5, 0.384],
+    );
+}
+
+/// The DMOC Jacobian and Hessian (through the URDF system's recursive derivatives) against
+/// finite differences, away from the initial guess.
+fn transcription_passes_the_derivative_checker(
+    problem: &str,
+    dof: usize,
+    names: &[&str],
+    nominal: &[f64],
+) {
+    let pf = ProblemFile::load(&root().join("problems").join(problem)).unwrap();
+    let model = app::build(&pf).unwrap();
+    assert_eq!(model.dof(), dof);
+    assert_eq!(model.param_names(), names);
+    assert_eq!(model.nominal_params(), nominal);
     let mut nlp = model.transcription().unwrap();
     let mut x = vec![0.0; nlp.num_variables()];
     nlp.initial_point(&mut x);
@@ -175,7 +207,7 @@ fn ur5_transcription_passes_the_derivative_checker() {
         *v += 0.1 * ((i as f64) * 0.7).sin();
     }
     let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
-    assert!(r.passed(), "{r}");
+    assert!(r.passed(), "{problem}: {r}");
     assert!(r.jacobian.is_some() && r.hessian.is_some());
 }
 
