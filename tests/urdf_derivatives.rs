@@ -9,9 +9,7 @@ use std::path::Path;
 
 use dmoc::ad::{Dual2, Real};
 use dmoc::mechanics::urdf::{UrdfOptions, UrdfSystem};
-use dmoc::mechanics::{
-    derivatives_by_ad, lagrangian_dq, mass_times, LagDerivs, LagrangianSystem,
-};
+use dmoc::mechanics::{derivatives_by_ad, lagrangian_dq, mass_times, LagDerivs, LagrangianSystem};
 use dmoc::urdf::Robot;
 use dmoc::vi::ld_blocks;
 
@@ -110,7 +108,11 @@ fn check<const N: usize>(file: &str, frame: &str, params: &[&str], seed: u64) ->
             let gm = LagrangianSystem::<N>::lagrangian_gradient(&sys, &cm, &v, &p);
             let hp = LagrangianSystem::<N>::lagrangian_gradient(&sys, &c, &vp, &p);
             let hm = LagrangianSystem::<N>::lagrangian_gradient(&sys, &c, &vm, &p);
-            let scale = fast.lq.iter().chain(&fast.lv).fold(1.0f64, |a, x| a.max(x.abs()));
+            let scale = fast
+                .lq
+                .iter()
+                .chain(&fast.lv)
+                .fold(1.0f64, |a, x| a.max(x.abs()));
             let mut e = ((dl_c - fast.lq[k]).abs()).max((dl_v - fast.lv[k]).abs()) / scale;
             for i in 0..N {
                 let s2 = fast
@@ -124,7 +126,10 @@ fn check<const N: usize>(file: &str, frame: &str, params: &[&str], seed: u64) ->
                 e = e.max((((hp.0[i] - hm.0[i]) / (2.0 * h)) - fast.lqv[i][k]).abs() / s2);
                 e = e.max((((hp.1[i] - hm.1[i]) / (2.0 * h)) - fast.m[i][k]).abs() / s2);
             }
-            assert!(e < 1e-6, "{file}: finite differences in direction {k}: {e:e}");
+            assert!(
+                e < 1e-6,
+                "{file}: finite differences in direction {k}: {e:e}"
+            );
             worst_fd = worst_fd.max(e);
         }
         // over second-order duals (what the transcription Hessian evaluates): the recursion
@@ -137,7 +142,10 @@ fn check<const N: usize>(file: &str, frame: &str, params: &[&str], seed: u64) ->
             Dual2::seed(v[a], 0.5 * (a == j) as u8 as f64, (a == i) as u8 as f64)
         });
         let (lq, lv) = LagrangianSystem::<N>::lagrangian_gradient(&sys, &cd, &vd, &p);
-        let (lq0, lv0) = (lagrangian_dq(&sys, &cd, &vd, &p), mass_times(&sys, &cd, &vd, &p));
+        let (lq0, lv0) = (
+            lagrangian_dq(&sys, &cd, &vd, &p),
+            mass_times(&sys, &cd, &vd, &p),
+        );
         let parts = |x: &[Dual2; N]| -> Vec<f64> {
             x.iter()
                 .flat_map(|d| {
@@ -147,7 +155,10 @@ fn check<const N: usize>(file: &str, frame: &str, params: &[&str], seed: u64) ->
                 .collect()
         };
         let e = rel(&parts(&lq), &parts(&lq0)).max(rel(&parts(&lv), &parts(&lv0)));
-        assert!(e < 1e-11, "{file}: over Dual2 the recursion differs by {e:e}");
+        assert!(
+            e < 1e-11,
+            "{file}: over Dual2 the recursion differs by {e:e}"
+        );
         worst_ad = worst_ad.max(e);
         // the integrator's blocks are finite
         let a: [f64; N] = std::array::from_fn(|k| c[k] - 0.01 * v[k]);
@@ -163,7 +174,12 @@ fn recursive_derivatives_agree_with_ad_and_finite_differences() {
     let cases: [(&str, (f64, f64)); 4] = [
         (
             "double_pendulum.urdf",
-            check::<2>("double_pendulum.urdf", "link2", &["link2.mass", "joint2.origin_z"], 1),
+            check::<2>(
+                "double_pendulum.urdf",
+                "link2",
+                &["link2.mass", "joint2.origin_z"],
+                1,
+            ),
         ),
         (
             "ur5_arm3.urdf",
@@ -179,7 +195,11 @@ fn recursive_derivatives_agree_with_ad_and_finite_differences() {
             check::<6>(
                 "ur5_robot.urdf",
                 "tool0",
-                &["wrist_1_joint.origin_z", "upper_arm_link.mass", "wrist_2_link.com_x"],
+                &[
+                    "wrist_1_joint.origin_z",
+                    "upper_arm_link.mass",
+                    "wrist_2_link.com_x",
+                ],
                 3,
             ),
         ),
@@ -188,7 +208,11 @@ fn recursive_derivatives_agree_with_ad_and_finite_differences() {
             check::<9>(
                 "panda.urdf",
                 "panda_hand_tcp",
-                &["panda_link4.mass", "panda_joint5.origin_z", "panda_hand.com_z"],
+                &[
+                    "panda_link4.mass",
+                    "panda_joint5.origin_z",
+                    "panda_hand.com_z",
+                ],
                 4,
             ),
         ),

@@ -107,11 +107,17 @@ fn check<const N: usize>(file: &str) -> [f64; 3] {
         // the recursive route of the integrator: M = ∂L_v/∂v and ∂V/∂q = −L_q at rest
         let d = LagrangianSystem::<N>::lagrangian_derivatives(&base, &q, &[0.0; N], &p);
         let e = rel(d.m.as_flattened(), &want);
-        assert!(e < TOL, "{file}: recursive M at q = {q:?}: relative error {e:e}");
+        assert!(
+            e < TOL,
+            "{file}: recursive M at q = {q:?}: relative error {e:e}"
+        );
         worst[0] = worst[0].max(e);
         let minus_lq: Vec<f64> = d.lq.iter().map(|x| -x).collect();
         let e = rel(&minus_lq, &floats(&s["gravity"]));
-        assert!(e < TOL, "{file}: recursive gravity at q = {q:?}: relative error {e:e}");
+        assert!(
+            e < TOL,
+            "{file}: recursive gravity at q = {q:?}: relative error {e:e}"
+        );
         worst[1] = worst[1].max(e);
         for (f, sys) in frames.iter().zip(&systems) {
             let x = sys.frame_position(&q, &p);

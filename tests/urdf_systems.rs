@@ -163,7 +163,12 @@ fn ur5_arm_reach_solves_and_gives_a_front() {
 #[test]
 fn panda_reach_solves_and_the_tool_is_at_the_target_at_rest() {
     let tcp = [0.3162363690857414, 0.364264441024671, 0.5267368708703123];
-    reaches_the_target_at_rest("panda_reach.toml", "panda_arm7.urdf", "panda_hand_tcp", Some(tcp));
+    reaches_the_target_at_rest(
+        "panda_reach.toml",
+        "panda_arm7.urdf",
+        "panda_hand_tcp",
+        Some(tcp),
+    );
 }
 
 #[test]
@@ -173,6 +178,7 @@ fn ur5_transcription_passes_the_derivative_checker() {
         6,
         &["payload.mass", "wrist_1_joint.origin_z"],
         &[0.5, 0.39225],
+        0.1,
     );
 }
 
@@ -183,16 +189,19 @@ fn panda_transcription_passes_the_derivative_checker() {
         7,
         &["payload.mass", "panda_joint5.origin_y"],
         &[0.5, 0.384],
+        // 50 intervals: the same node-to-node velocities as 0.1 at the UR5's 20
+        0.04,
     );
 }
 
 /// The DMOC Jacobian and Hessian (through the URDF system's recursive derivatives) against
-/// finite differences, away from the initial guess.
+/// finite differences, away from the initial guess (by up to `amplitude`).
 fn transcription_passes_the_derivative_checker(
     problem: &str,
     dof: usize,
     names: &[&str],
     nominal: &[f64],
+    amplitude: f64,
 ) {
     let pf = ProblemFile::load(&root().join("problems").join(problem)).unwrap();
     let model = app::build(&pf).unwrap();
@@ -204,9 +213,10 @@ fn transcription_passes_the_derivative_checker(
     nlp.initial_point(&mut x);
     // away from the straight-line guess
     for (i, v) in x.iter_mut().enumerate() {
-        *v += 0.1 * ((i as f64) * 0.7).sin();
+        *v += amplitude * ((i as f64) * 0.7).sin();
     }
     let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
+    eprintln!("{problem}: {r}");
     assert!(r.passed(), "{problem}: {r}");
     assert!(r.jacobian.is_some() && r.hessian.is_some());
 }

@@ -14,8 +14,9 @@
 //! derivatives for speed (the robot arm does), or override
 //! [`LagrangianSystem::lagrangian_derivatives`] directly (the symbolic systems of problem
 //! files do, with compiled symbolic derivatives: [`symbolic`]). Higher derivatives (for exact
-//! Hessians of the transcription) come from evaluating the generic `M` and `V` with nested
-//! dual numbers.
+//! Hessians of the transcription) come from evaluating [`LagrangianSystem::lagrangian_gradient`]
+//! with nested dual numbers: by default the generic `M` and `V` (the URDF systems override it
+//! with a recursion: [`urdf`]).
 //!
 //! A [`Task`] is the terminal requirement `r(q(t_f), q̇(t_f); p) = 0` (for the robot arm: tip at
 //! the goal, at rest); it is also the residual of the performance measure `Y = |r|²`.

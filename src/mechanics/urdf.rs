@@ -21,10 +21,25 @@
 //!   V(q) = −g · Σ_b h_b(q)                                      (all links and the payload)
 //! ```
 //!
-//! equal to `Σ_links (J_vᵀ m J_v + J_ωᵀ R I Rᵀ J_ω)`. Everything is written over [`Real`],
-//! so the derivatives the integrator and the transcription need come from
-//! [`super::derivatives_by_ad`] (exact, no finite differences). The input map is `B = I`
-//! restricted to the actuated joints (default: all).
+//! equal to `Σ_links (J_vᵀ m J_v + J_ωᵀ R I Rᵀ J_ω)`. Everything is written over [`Real`].
+//!
+//! The derivatives the integrator and the transcription need are exact and recursive
+//! ([`LagrangianSystem::lagrangian_gradient`]). With body twists `V_b = V_parent + S_b v_b`,
+//! body momenta `h_b = I_b V_b` (`(L, p)` as above), their subtree sums `H_j = Σ_{b ⪰ j} h_b`,
+//! the subtree mass `m_j` and first moment `c_j`, and the axis rate `Ṡ_j = [V_j, S_j] =
+//! (ω × s_ω, ω × s_v − s_ω × v)` (`(ω, v) = V_j`),
+//!
+//! ```text
+//!   L_v,j = S_j · H_j           (the generalized momentum M v)
+//!   L_q,j = Ṡ_j · H_j + g · (m_j s_v + s_ω × c_j)
+//! ```
+//!
+//! (`a · b = a_ω·b_L + a_v·b_p`), one pass out and one pass in, `O(N)`. The second
+//! derivatives `L_qq`, `L_qv` and `M = ∂L_v/∂v` of one integrator step are `2N` dual-number
+//! passes of it ([`LagrangianSystem::lagrangian_derivatives`]); the transcription's Hessian
+//! evaluates it over second-order duals. [`super::derivatives_by_ad`] of the CRBA gives the
+//! same numbers (tests) and is what this replaced. The input map is `B = I` restricted to the
+//! actuated joints (default: all).
 //!
 //! Parameters (all `f64`, nominal values from the URDF): `payload.mass` (a point mass at the
 //! origin of the system's frame, always present, nominal `[system] payload`, default 0) and
@@ -629,7 +644,8 @@ impl UrdfSystem {
             let wxh = cross(&om[b], &first[b]);
             let (w, m) = (&om[b], pl.mass[b]);
             for i in 0..3 {
-                let iw = inertia[b][i][0] * w[0] + inertia[b][i][1] * w[1] + inertia[b][i][2] * w[2];
+                let iw =
+                    inertia[b][i][0] * w[0] + inertia[b][i][1] * w[1] + inertia[b][i][2] * w[2];
                 ang[b][i] = hxv[i] + iw;
                 lin[b][i] = vel[b][i] * m + wxh[i];
             }
@@ -781,7 +797,10 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
         // symmetric to rounding already; make it exactly so
         for i in 0..N {
             for k in 0..i {
-                let (a, b) = (0.5 * (d.lqq[i][k] + d.lqq[k][i]), 0.5 * (d.m[i][k] + d.m[k][i]));
+                let (a, b) = (
+                    0.5 * (d.lqq[i][k] + d.lqq[k][i]),
+                    0.5 * (d.m[i][k] + d.m[k][i]),
+                );
                 (d.lqq[i][k], d.lqq[k][i], d.m[i][k], d.m[k][i]) = (a, a, b, b);
             }
         }
