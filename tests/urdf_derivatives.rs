@@ -3,13 +3,16 @@
 //! matrix and the potential (`derivatives_by_ad`, `lagrangian_dq`, `mass_times`), and central
 //! finite differences of `L = ½vᵀM(c)v − V(c)`. On every vendored robot, with parameters moved
 //! away from their URDF values, at seeded random states. Over `Dual2` the comparison covers
-//! the third derivatives the DMOC Hessian uses.
+//! the third derivatives the DMOC Hessian uses; the Panda's whole DMOC Jacobian and Hessian are
+//! compared with the AD route's too.
 
 use std::path::Path;
 
 use dmoc::ad::{Dual2, Real};
-use dmoc::mechanics::urdf::{UrdfOptions, UrdfSystem};
+use dmoc::dmoc::{DmocProblem, OcpSpec};
+use dmoc::mechanics::urdf::{FinalVelocity, FrameTask, UrdfOptions, UrdfSystem};
 use dmoc::mechanics::{derivatives_by_ad, lagrangian_dq, mass_times, LagDerivs, LagrangianSystem};
+use dmoc::nlp::Nlp;
 use dmoc::urdf::Robot;
 use dmoc::vi::ld_blocks;
 
@@ -220,4 +223,69 @@ fn recursive_derivatives_agree_with_ad_and_finite_differences() {
     for (file, (ad, fd)) in cases {
         println!("{file}: recursion vs AD {ad:.1e}, vs finite differences {fd:.1e}");
     }
+}
+
+/// The URDF system through the generic route only: `M` and `V` by the CRBA, every derivative
+/// by the default AD methods (what `UrdfSystem` overrides).
+struct GenericRoute(UrdfSystem);
+
+impl<const N: usize> LagrangianSystem<N> for GenericRoute {
+    fn num_controls(&self) -> usize {
+        LagrangianSystem::<N>::num_controls(&self.0)
+    }
+    fn param_names(&self) -> Vec<String> {
+        LagrangianSystem::<N>::param_names(&self.0)
+    }
+    fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[f64]) -> [[T; N]; N] {
+        LagrangianSystem::<N>::mass_matrix(&self.0, q, p)
+    }
+    fn potential<T: Real>(&self, q: &[T; N], p: &[f64]) -> T {
+        LagrangianSystem::<N>::potential(&self.0, q, p)
+    }
+    fn input_matrix(&self, p: &[f64], b: &mut [f64]) {
+        LagrangianSystem::<N>::input_matrix(&self.0, p, b)
+    }
+}
+
+/// The Panda's DMOC Jacobian and Hessian (frame task at rest, so the terminal block chains
+/// `q̇ = M⁻¹p` too) equal those of the generic AD route entry by entry.
+#[test]
+fn panda_transcription_derivatives_equal_the_ad_route() {
+    const N: usize = 7;
+    let sys = system(
+        "panda_arm7.urdf",
+        "panda_hand_tcp",
+        &["panda_joint5.origin_y"],
+    );
+    let generic = GenericRoute(sys.clone());
+    let task = FrameTask {
+        sys: sys.clone(),
+        target: [0.3, 0.35, 0.5],
+        velocity: FinalVelocity::Joints(vec![0.0; N]),
+    };
+    let q0 = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    let goal = [0.6, -0.3, 0.2, -1.9, 0.1, 1.7, 0.785];
+    let spec = OcpSpec::from_rest(q0, goal, 0.5, 6, sys.nominal_params().to_vec());
+    let mut fast = DmocProblem::new(&sys, &task, spec.clone()).unwrap();
+    let mut slow = DmocProblem::new(&generic, &task, spec).unwrap();
+    let mut x = vec![0.0; fast.num_variables()];
+    fast.initial_point(&mut x);
+    let mut rng = Lcg(5);
+    for v in x.iter_mut() {
+        *v += 0.1 * rng.next();
+    }
+    let lambda: Vec<f64> = (0..fast.num_constraints()).map(|_| rng.next()).collect();
+    let nj = fast.jacobian_structure().rows.len();
+    let (mut ja, mut jb) = (vec![0.0; nj], vec![0.0; nj]);
+    fast.jacobian_values(&x, &mut ja).unwrap();
+    slow.jacobian_values(&x, &mut jb).unwrap();
+    let e = rel(&ja, &jb);
+    assert!(e < 1e-12, "Jacobian differs from the AD route by {e:e}");
+    let nh = fast.hessian_structure().unwrap().rows.len();
+    let (mut ha, mut hb) = (vec![0.0; nh], vec![0.0; nh]);
+    fast.hessian_values(&x, 0.7, &lambda, &mut ha).unwrap();
+    slow.hessian_values(&x, 0.7, &lambda, &mut hb).unwrap();
+    let e = rel(&ha, &hb);
+    assert!(e < 1e-11, "Hessian differs from the AD route by {e:e}");
+    println!("Panda DMOC Hessian: recursion vs AD route {e:.1e}");
 }

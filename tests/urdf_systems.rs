@@ -132,7 +132,17 @@ fn ur5_reach_solves_and_the_tool_is_at_the_target_at_rest() {
 #[test]
 fn ur5_arm_reach_solves_and_gives_a_front() {
     reaches_the_target_at_rest("ur5_arm3_reach.toml", "ur5_arm3.urdf", "tool0", None);
-    let pf = ProblemFile::load(&root().join("problems/ur5_arm3_reach.toml")).unwrap();
+    front_dominates_the_deterministic_point("ur5_arm3_reach.toml", None);
+}
+
+/// The file's front (with `points` points if given): every point solved, mutually
+/// non-dominated, each dominating the deterministic control.
+fn front_dominates_the_deterministic_point(problem: &str, points: Option<usize>) {
+    let mut pf = ProblemFile::load(&root().join("problems").join(problem)).unwrap();
+    if let (Some(n), Some(p)) = (points, pf.pareto.as_mut()) {
+        p.points = n;
+    }
+    let want = pf.pareto.as_ref().map_or(0, |p| p.points);
     let s = app::pareto_front(
         &pf,
         SolverKind::Ipopt,
@@ -141,27 +151,28 @@ fn ur5_arm_reach_solves_and_gives_a_front() {
         |_, _| Ok(()),
     )
     .unwrap();
-    assert_eq!(s.points.len(), 5);
-    assert!(s.points.iter().all(|p| p.solved()));
+    assert_eq!(s.points.len(), want, "{problem}");
+    assert!(s.points.iter().all(|p| p.solved()), "{problem}");
     let pts: Vec<[f64; 2]> = s.points.iter().map(|p| [p.j1, p.j2]).collect();
     assert_eq!(
         non_dominated(&pts).len(),
         pts.len(),
-        "dominated points: {pts:?}"
+        "{problem}: dominated points: {pts:?}"
     );
     let det = &s.deterministic;
     assert!(
         s.points.iter().all(|p| p.j1 < det.j1 && p.j2 < det.j2),
-        "the deterministic control ({}, {}) is not dominated: {pts:?}",
+        "{problem}: the deterministic control ({}, {}) is not dominated: {pts:?}",
         det.j1,
         det.j2
     );
 }
 
-/// The Panda with fixed fingers reaches its goal posture at rest; the tool centre point is
-/// where Pinocchio 4.1's `framesForwardKinematics` puts it at that posture.
+/// The Panda with fixed fingers reaches its goal posture at rest (the tool centre point where
+/// Pinocchio 4.1's `framesForwardKinematics` puts it at that posture), and a 3-point front with
+/// the uncertain payload mass and forearm length.
 #[test]
-fn panda_reach_solves_and_the_tool_is_at_the_target_at_rest() {
+fn panda_reach_solves_and_gives_a_front() {
     let tcp = [0.3162363690857414, 0.364264441024671, 0.5267368708703123];
     reaches_the_target_at_rest(
         "panda_reach.toml",
@@ -169,6 +180,7 @@ fn panda_reach_solves_and_the_tool_is_at_the_target_at_rest() {
         "panda_hand_tcp",
         Some(tcp),
     );
+    front_dominates_the_deterministic_point("panda_reach.toml", Some(3));
 }
 
 #[test]
@@ -189,8 +201,8 @@ fn panda_transcription_passes_the_derivative_checker() {
         7,
         &["payload.mass", "panda_joint5.origin_y"],
         &[0.5, 0.384],
-        // 50 intervals: the same node-to-node velocities as 0.1 at the UR5's 20
-        0.04,
+        // h = 0.02 s: node-to-node velocities below those of 0.1 at the UR5's h = 0.05 s
+        0.02,
     );
 }
 
