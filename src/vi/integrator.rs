@@ -166,6 +166,16 @@ impl<const N: usize> Trajectory<N> {
 /// near its predictor.
 const MIN_DAMPING: f64 = 1.0 / 64.0;
 
+/// The rounding floor of a step's residual `R = p_k + D₁L_d + f`:
+/// `16 ε (|p_k| + |L_v| + (h/2)|L_q| + |f|)`, with `D₁L_d = (h/2)L_q − L_v` and
+/// `D₂L_d = (h/2)L_q + L_v` giving the two terms' magnitudes by their sum and difference.
+#[inline]
+fn rounding_floor<const N: usize>(blk: &LdBlocks<N>, pk: &SVector<f64, N>, f_abs: f64) -> f64 {
+    let lq_half = 0.5 * (blk.d1 + blk.d2).amax();
+    let lv = 0.5 * (blk.d2 - blk.d1).amax();
+    16.0 * f64::EPSILON * (pk.amax() + lv + lq_half + f_abs)
+}
+
 /// How one step's Newton iteration ended.
 #[derive(Debug, Clone, Copy)]
 struct StepInfo {
@@ -301,11 +311,7 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
             if !residual.is_finite() {
                 return Err(SimError::NonFinite { step: k });
             }
-            // D₁L_d = (h/2)L_q − L_v, D₂L_d = (h/2)L_q + L_v: their sum and difference
-            // give the magnitudes of the two terms R is summed from.
-            let lq_half = 0.5 * (blk.d1 + blk.d2).amax();
-            let lv = 0.5 * (blk.d2 - blk.d1).amax();
-            let floor = 16.0 * eps * (pk.amax() + lv + lq_half + f_abs);
+            let floor = rounding_floor(&blk, pk, f_abs);
             let info = |at_floor: bool| StepInfo {
                 iterations: evals - 1,
                 residual,
@@ -348,7 +354,17 @@ impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N>
                 let blk_t = ld_blocks(self.sys, qk, &trial, h, params);
                 let r_t = pk + blk_t.d1 + f;
                 evals += 1;
-                let d_t = if r_t.amax().is_finite() {
+                let res_t = r_t.amax();
+                if res_t <= tol || res_t <= rounding_floor(&blk_t, pk, f_abs) {
+                    // converged at the trial: the step is accepted and the loop returns at
+                    // once (the next correction, which the monotonicity test would compute,
+                    // is not needed)
+                    *b = trial;
+                    blk = blk_t;
+                    r = r_t;
+                    break;
+                }
+                let d_t = if res_t.is_finite() {
                     super::solve(&blk_t.d12, &r_t).filter(|x| x.amax().is_finite())
                 } else {
                     None
