@@ -14,8 +14,9 @@
 //! derivatives for speed (the robot arm does), or override
 //! [`LagrangianSystem::lagrangian_derivatives`] directly (the symbolic systems of problem
 //! files do, with compiled symbolic derivatives: [`symbolic`]). Higher derivatives (for exact
-//! Hessians of the transcription) come from evaluating the generic `M` and `V` with nested
-//! dual numbers.
+//! Hessians of the transcription) come from evaluating [`LagrangianSystem::lagrangian_gradient`]
+//! with nested dual numbers: by default the generic `M` and `V` (the URDF systems override it
+//! with a recursion: [`urdf`]).
 //!
 //! A [`Task`] is the terminal requirement `r(q(t_f), q̇(t_f); p) = 0` (for the robot arm: tip at
 //! the goal, at rest); it is also the residual of the performance measure `Y = |r|²`.
@@ -57,6 +58,14 @@ pub trait LagrangianSystem<const N: usize>: Sync {
     /// compiled symbolic derivatives, overrides it).
     fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
         LagDerivs::from_mech(&self.derivatives(c, p), v)
+    }
+
+    /// `(L_q, L_v)` at `(c, v)` over any scalar type: the slots of the discrete Lagrangian
+    /// over nested duals (exact transcription Hessians) are built from it (default:
+    /// [`lagrangian_dq`] and [`mass_times`]; a system with a cheaper exact route, such as a
+    /// recursive one, overrides it).
+    fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
+        (lagrangian_dq(self, c, v, p), mass_times(self, c, v, p))
     }
 }
 
