@@ -894,11 +894,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
 }
 
 /// Two distinct terms' coefficients, mutably (`i < j`).
-fn two_terms<const N: usize>(
-    terms: &mut [Term<N>],
-    i: usize,
-    j: usize,
-) -> [&mut Vec<[f64; N]>; 2] {
+fn two_terms<const N: usize>(terms: &mut [Term<N>], i: usize, j: usize) -> [&mut Vec<[f64; N]>; 2] {
     let (lo, hi) = terms.split_at_mut(j);
     [&mut lo[i].coef, &mut hi[0].coef]
 }
