@@ -3,13 +3,15 @@
 # (scripts/deps.sh).
 
 OUT ?= out/robot-arm
+# MPI (distributed sample sweeps, src/distributed/): OpenMPI from Debian via scripts/deps.sh
+FEATURES ?= --features mpi
 
 .PHONY: deps run test build test-pyomo
 deps:
 	@bash scripts/deps.sh
 
 build: deps
-	cargo build --release
+	cargo build --release $(FEATURES)
 
 run: build
 	./target/release/dmoc ocp
@@ -19,11 +21,11 @@ run: build
 test: deps
 	cargo fmt --all --check
 	@echo "make test: cargo fmt --check passed"
-	cargo clippy --all-targets --release -- -D warnings
+	cargo clippy --all-targets --release $(FEATURES) -- -D warnings
 	@echo "make test: cargo clippy (warnings denied) passed"
-	RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps
+	RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps $(FEATURES)
 	@echo "make test: cargo doc (warnings denied) passed"
-	cargo test --release
+	cargo test --release $(FEATURES)
 	bash scripts/pyomo_e2e.sh
 	@bash scripts/corpus_note.sh
 

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Install what dmoc needs on Debian 12 when it is missing (idempotent): the Debian packages
 # for Ipopt and for building ipopt-sys (cmake, libclang for bindgen, pkg-config, a C++
-# compiler), and a Rust toolchain check.
+# compiler), OpenMPI for the distributed sweeps (the `mpi` feature: its bindings are made by
+# bindgen with libclang too), and a Rust toolchain check.
 set -euo pipefail
-packages=(coinor-libipopt-dev cmake libclang-dev pkg-config g++ python3-venv)
+packages=(coinor-libipopt-dev cmake libclang-dev pkg-config g++ python3-venv libopenmpi-dev openmpi-bin)
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

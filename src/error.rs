@@ -80,6 +80,10 @@ pub enum Error {
     /// A simulation (integrator) failed.
     #[error("simulation failed: {0}")]
     Simulation(String),
+
+    /// A distributed (MPI) run could not start or a rank reported a failure.
+    #[error("distributed run: {0}")]
+    Distributed(String),
 }
 
 /// Library result type.

@@ -9,6 +9,7 @@ pub mod ad;
 pub mod app;
 pub mod compare;
 pub mod config;
+pub mod distributed;
 pub mod dmoc;
 pub mod error;
 pub mod hs;

@@ -14,6 +14,10 @@ mod cli;
     about = "Discrete mechanics and optimal control under uncertainty"
 )]
 struct Cli {
+    /// Run distributed over MPI even without a launcher's environment (pareto, chance, ocp,
+    /// study, check-samples; started by `mpirun`/`srun` they are distributed anyway).
+    #[arg(long, global = true)]
+    mpi: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -100,6 +104,28 @@ fn main() -> std::process::ExitCode {
         return cli::ampl::print_version();
     }
     let cli = Cli::parse();
+    // MPI: only for the commands that evaluate samples, only under a launcher or --mpi;
+    // ranks 1 … R−1 serve rank 0's evaluations and print nothing
+    let sweeps = matches!(
+        cli.command,
+        Command::Pareto(_)
+            | Command::Chance(_)
+            | Command::Ocp(_)
+            | Command::Study(_)
+            | Command::CheckSamples(_)
+            | Command::Bench(_)
+    );
+    let distributed =
+        sweeps && (cli.mpi || (dmoc::distributed::AVAILABLE && dmoc::distributed::launched()));
+    if distributed {
+        if let Err(e) = dmoc::distributed::init() {
+            eprintln!("error: {e}");
+            return std::process::ExitCode::from(2);
+        }
+        if dmoc::distributed::rank() != 0 {
+            return cli::worker::run();
+        }
+    }
     let long = matches!(
         cli.command,
         Command::Pareto(_) | Command::Chance(_) | Command::Solve(_)
@@ -127,6 +153,7 @@ fn main() -> std::process::ExitCode {
         Command::Study(a) => cli::study::run(a),
         Command::CheckSamples(a) => cli::check_samples::run(a),
     };
+    dmoc::distributed::finish();
     match result {
         Ok(code) => code,
         Err(e) => {

@@ -199,8 +199,9 @@ pub fn front(
     } = *run;
     pareto.validate()?;
     method_settings.validate()?;
-    let mut sampled = model.objectives(samples);
+    let mut sampled = crate::distributed::wrap(model.objectives(samples), samples)?;
     sampled.set_measure(pareto.measure);
+    let observer = &mut Distributed(observer);
     let nu = sampled.num_controls();
     let mut objectives = Counted::new(sampled.as_mut(), control.passes.clone());
     let mut point_settings = settings.clone();
@@ -252,7 +253,38 @@ pub fn front(
         return Ok(state);
     }
     methods.run(method, &mut state, observer)?;
+    Distributed::record(&mut state);
     Ok(state)
+}
+
+/// An observer that records the ranks and the communication time of a distributed run in
+/// every state it saves.
+struct Distributed<'o>(&'o mut dyn Observer);
+
+impl Distributed<'_> {
+    fn record(state: &mut FrontState) {
+        let t = crate::distributed::timing();
+        state.ranks = crate::distributed::ranks();
+        state.timing.distributed_evaluations = t.evaluations;
+        state.timing.communication_per_evaluation_s = t.per_evaluation_s();
+    }
+}
+
+impl Observer for Distributed<'_> {
+    fn begin(&mut self, stage: &Stage) {
+        self.0.begin(stage)
+    }
+    fn tick(&mut self, iteration: usize, evaluations: usize) {
+        self.0.tick(iteration, evaluations)
+    }
+    fn end(&mut self, line: &str) {
+        self.0.end(line)
+    }
+    fn save(&mut self, state: &FrontState) -> Result<(), Error> {
+        let mut s = state.clone();
+        Self::record(&mut s);
+        self.0.save(&s)
+    }
 }
 
 /// Whether a saved run fits what is asked now (method, points, method settings).
@@ -346,7 +378,7 @@ pub fn chance_with(
         "deterministic DMOC solution: {} iter, {:.2} s",
         det.iterations, det.time_s
     ));
-    let mut obj = model.objectives(&samples);
+    let mut obj = crate::distributed::wrap(model.objectives(&samples), &samples)?;
     let start = ChanceStart {
         controls: det.controls_flat(),
         bounds: all_bounds(model.as_ref()),
@@ -413,7 +445,7 @@ pub fn check_samples(
             got: u.len(),
         });
     }
-    let mut obj = model.objectives(&samples);
+    let mut obj = crate::distributed::wrap(model.objectives(&samples), &samples)?;
     let reports = obj.check_samples(&u);
     let mut stats = SweepStats::default();
     let rows: Vec<CheckRow> = reports
@@ -521,7 +553,7 @@ pub fn figure_data(pf: &ProblemFile, state: &FrontState) -> Result<FigureData, E
             }
         }
     };
-    let mut obj = model.objectives(&samples);
+    let mut obj = crate::distributed::wrap(model.objectives(&samples), &samples)?;
     let mut cloud = |u: &[f64]| -> Result<Cloud, Error> {
         let finals = obj
             .final_states(u)

@@ -32,6 +32,9 @@ enum What {
     Nl(NlArgs),
     /// Solve all .nl files of a folder and write a Markdown table.
     Table(TableArgs),
+    /// Time one evaluation of the uncertain objectives (F, ∇F, Gauss–Newton) here, one
+    /// process or distributed (bench/mpi.sh).
+    Eval(super::bench_eval::EvalArgs),
 }
 
 #[derive(clap::Args)]
@@ -191,6 +194,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     match a.what {
         What::Nl(a) => bench_nl(a),
         What::Table(a) => table(a),
+        What::Eval(a) => super::bench_eval::run(a),
     }
 }
 

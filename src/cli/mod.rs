@@ -2,6 +2,7 @@
 
 pub mod ampl;
 pub mod bench;
+pub mod bench_eval;
 pub mod chance;
 pub mod check;
 pub mod check_samples;
@@ -14,3 +15,4 @@ pub mod progress;
 pub mod signals;
 pub mod solve;
 pub mod study;
+pub mod worker;

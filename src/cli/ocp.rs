@@ -27,10 +27,13 @@ pub struct Args {
 
 /// Load the problem file named on the command line, or the built-in one.
 pub fn load(file: &Option<PathBuf>) -> anyhow::Result<ProblemFile> {
-    Ok(match file {
+    let pf = match file {
         Some(p) => ProblemFile::load(p)?,
         None => ProblemFile::builtin(),
-    })
+    };
+    // what the other ranks of a distributed run build their model from
+    dmoc::distributed::set_problem(&pf);
+    Ok(pf)
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {

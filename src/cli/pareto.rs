@@ -246,6 +246,7 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     let control = RunControl::new()
         .with_stop_flag(signals.flag.clone())
         .with_max_time(a.max_time);
+    dmoc::distributed::set_problem(&pf);
     let result = run_front(&pf, method, kind, &settings, resume, control, &mut progress);
     progress.clear();
     let state = result?;

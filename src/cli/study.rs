@@ -42,7 +42,7 @@ fn j2_and_gradient(
     samples: &Samples,
     u: &[f64],
 ) -> anyhow::Result<(f64, Vec<f64>, f64)> {
-    let mut obj = model.objectives(samples);
+    let mut obj = dmoc::distributed::wrap(model.objectives(samples), samples)?;
     let mut ev = Evaluation::new(obj.num_controls());
     obj.evaluate(u, Level::Gradient, &mut ev)?;
     // time: repeat for at least 50 ms

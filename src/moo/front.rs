@@ -143,6 +143,10 @@ pub(crate) fn error_point(e: &Error, start: &[f64], time_s: f64) -> ParetoPoint 
     ParetoPoint::failed(status, e.to_string(), start, time_s)
 }
 
+fn one_rank() -> usize {
+    1
+}
+
 /// Timing of a front computation.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
@@ -152,6 +156,12 @@ pub struct Timing {
     pub deterministic_s: f64,
     /// Mean time per reference point.
     pub per_point_s: f64,
+    /// Distributed runs (MPI): evaluations of the latest session, and their mean wall time
+    /// beyond the slowest rank's own sweep (broadcasts, reductions, waiting), in s.
+    #[serde(default)]
+    pub distributed_evaluations: usize,
+    #[serde(default)]
+    pub communication_per_evaluation_s: f64,
 }
 
 /// Everything a front computation produced so far (the content of `front.json`).
@@ -180,6 +190,9 @@ pub struct FrontState {
     /// Whether the walk towards more (`[0]`) and less (`[1]`) effort is finished.
     pub directions_done: [bool; 2],
     pub timing: Timing,
+    /// MPI ranks of the latest session (1: one process).
+    #[serde(default = "one_rank")]
+    pub ranks: usize,
     /// Passes over all samples of the whole run (values / + gradients / + Gauss–Newton
     /// Hessians), all sessions of a resumed run.
     #[serde(default)]
@@ -236,6 +249,7 @@ impl FrontState {
                 total_s: deterministic_s,
                 ..Default::default()
             },
+            ranks: 1,
             sample_passes: [0; 3],
             complete: false,
             stop: None,

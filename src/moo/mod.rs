@@ -15,6 +15,7 @@ pub mod measures;
 pub mod methods;
 pub mod nsga2;
 pub mod objectives;
+pub mod partial;
 pub mod refpoint;
 pub mod scalarize;
 pub mod settings;

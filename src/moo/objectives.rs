@@ -45,11 +45,15 @@
 
 use std::sync::Mutex;
 
-use nalgebra::{DMatrix, DMatrixViewMut};
+use std::ops::Range;
+use std::time::Instant;
+
+use nalgebra::{DMatrix, DMatrixView};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::measures::Measure;
+use super::partial::{self, Part};
 use crate::mechanics::{LagrangianSystem, Task};
 use crate::uncertainty::Samples;
 use crate::vi::{
@@ -156,6 +160,11 @@ pub trait UncertainObjectives: Send {
     /// Simulate every sample under `u` and report each one (status, Newton statistics, final
     /// state), in sample order.
     fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport>;
+    /// The sweep over a range of groups, for evaluations split over processes
+    /// (`crate::distributed`); `None` if these objectives cannot be split.
+    fn partial(&mut self) -> Option<&mut dyn PartialObjectives> {
+        None
+    }
     /// Final states `(q_K, q̇_K)` of every sample under `u`; the first failed sample is an
     /// error.
     fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState>, SampleError> {
@@ -169,12 +178,40 @@ pub trait UncertainObjectives: Send {
                         sample: r.sample,
                         params: r.params,
                         error,
+                        rank: None,
                     })
                 }
             }
         }
         Ok(out)
     }
+}
+
+/// One evaluation split into sweeps over ranges of groups (the pieces of
+/// [`UncertainObjectives::evaluate`] a process of a distributed run does; see
+/// [`super::partial`] for how the pieces are put together).
+pub trait PartialObjectives {
+    /// Number of sample groups.
+    fn groups(&self) -> usize;
+    /// The predictor runs at `u`, then the groups `range`: their tree nodes into `part`
+    /// (the `Yⱼ` of the range for a non-mean measure without `weights`).
+    fn sweep(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: Option<&[f64]>,
+        range: Range<usize>,
+        part: &mut Part,
+    );
+    /// After a gradient sweep with a non-mean measure: `Σ cⱼ∇Yⱼ` over the swept groups, with
+    /// `coef` the `cⱼ` of the swept samples.
+    fn gradient_sweep(&mut self, coef: &[f64], part: &mut Part);
+    /// Newton statistics of the predictor runs of the last sweep.
+    fn predictor_stats(&self) -> SweepStats;
+    /// `(name, value)` of every system parameter of sample `j`.
+    fn sample_params(&self, j: usize) -> Vec<(String, f64)>;
+    /// [`UncertainObjectives::check_samples`] for the samples `range` only.
+    fn check_range(&mut self, u: &[f64], range: Range<usize>) -> Vec<SampleReport>;
 }
 
 /// Final configuration and velocity `(q_K, q̇_K)` of one sample.
@@ -196,9 +233,6 @@ pub struct SampleReport {
 
 /// Samples per group (the unit of parallel work and of the fixed summation order).
 pub const GROUP: usize = 32;
-
-/// Columns per tile of the Gauss–Newton product `A Aᵀ`.
-const TILE: usize = 16;
 
 /// Per-sample scratch of one running group.
 struct SampleWs<const N: usize> {
@@ -259,6 +293,8 @@ impl SweepStats {
 struct GroupOut {
     miss: f64,
     grad: Vec<f64>,
+    /// The group's Gauss–Newton block `L_g R_gᵀ` (`nu × nu`, at [`Level::GaussNewton`]).
+    gn: DMatrix<f64>,
     stats: SweepStats,
     error: Option<(usize, SimError)>,
 }
@@ -302,6 +338,14 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     grads: Vec<f64>,
     coef: Vec<f64>,
     stats: SweepStats,
+    /// Leaves of the reduction tree of the last sweep (see [`super::partial`]).
+    leaves: Vec<f64>,
+    /// The groups and the level of the last sweep (for the gradient pass of a non-mean
+    /// measure).
+    swept: (Range<usize>, Level),
+    /// Newton statistics of the predictor runs of the last sweep.
+    predictor_stats: SweepStats,
+    part: Part,
 }
 
 /// A sample whose simulation failed, with its parameter values.
@@ -311,6 +355,8 @@ pub struct SampleError {
     /// `(name, value)` of every system parameter of the sample.
     pub params: Vec<(String, f64)>,
     pub error: SimError,
+    /// The MPI rank that simulated the sample (distributed runs only).
+    pub rank: Option<usize>,
 }
 
 impl std::fmt::Display for SampleError {
@@ -320,9 +366,13 @@ impl std::fmt::Display for SampleError {
             .iter()
             .map(|(k, v)| format!("{k} = {v}"))
             .collect();
+        let on = self
+            .rank
+            .map(|r| format!(" on rank {r}"))
+            .unwrap_or_default();
         write!(
             f,
-            "sample {} ({}): {}",
+            "sample {} ({}){on}: {}",
             self.sample,
             p.join(", "),
             self.error
@@ -394,6 +444,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 GroupOut {
                     miss: 0.0,
                     grad: vec![0.0; nu],
+                    gn: DMatrix::zeros(0, 0),
                     stats: SweepStats::default(),
                     error: None,
                 };
@@ -406,6 +457,10 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             grads: Vec::new(),
             coef: Vec::new(),
             stats: SweepStats::default(),
+            leaves: Vec::new(),
+            swept: (0..0, Level::Value),
+            predictor_stats: SweepStats::default(),
+            part: Part::default(),
         }
     }
 
@@ -532,42 +587,46 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         Ok(true)
     }
 
-    fn evaluate_impl(
+    /// Sweep the groups `range` at `u` (after the predictor runs): every group's sums, reduced
+    /// to the tree nodes of the range into `part` (see [`super::partial`]), and the `Yⱼ` of
+    /// the range for a non-mean measure.
+    fn sweep_impl(
         &mut self,
         u: &[f64],
         level: Level,
         weights: Option<&[f64]>,
-        out: &mut Evaluation,
-    ) -> Result<(), SampleError> {
+        range: Range<usize>,
+        part: &mut Part,
+    ) {
+        let started = Instant::now();
         let nu = self.num_controls();
         assert_eq!(u.len(), nu, "control vector length");
         let ns = self.samples.len();
         let dim = self.task.dim();
-        let h = self.integ.h;
         let per_sample = self.measure != Measure::Mean && weights.is_none();
         let level = if per_sample {
             level.min(Level::Gradient)
         } else {
             level
         };
-        out.level = level;
-        out.effort = 0.5 * h * u.iter().map(|v| v * v).sum::<f64>();
-        for (g, v) in out.grad_effort.iter_mut().zip(u) {
-            *g = h * v;
-        }
-        let mut stats = self.update_predictor(u);
+        self.predictor_stats = self.update_predictor(u);
         let gn = level == Level::GaussNewton;
-        if gn && self.rows.ncols() != ns * dim {
-            self.rows = DMatrix::zeros(nu, ns * dim);
+        let ng = self.groups.len();
+        let range = range.start.min(ng)..range.end.min(ng);
+        let (s0, s1) = (range.start * GROUP, (range.end * GROUP).min(ns));
+        let local = s1 - s0;
+        if gn && self.rows.ncols() != local * dim {
+            self.rows = DMatrix::zeros(nu, local * dim);
             if self.any_negative {
-                self.signed_rows = DMatrix::zeros(nu, ns * dim);
+                self.signed_rows = DMatrix::zeros(nu, local * dim);
             }
         }
         let want_grads = per_sample && level >= Level::Gradient;
-        if want_grads && self.grads.len() != ns * nu {
-            self.grads = vec![0.0; ns * nu];
+        if want_grads && self.grads.len() != local * nu {
+            self.grads = vec![0.0; local * nu];
         }
-        let ng = self.groups.len();
+        let nr = range.len();
+        let g0 = range.start;
         let SampledObjectives {
             integ,
             task,
@@ -590,15 +649,15 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         let pool: &Mutex<_> = pool;
         let x0 = (&*q0, &*qdot0);
         let any_negative = *any_negative;
-        let rows_g = split_groups(rows.as_mut_slice(), GROUP * dim * nu, gn, ng);
+        let rows_g = split_groups(rows.as_mut_slice(), GROUP * dim * nu, gn, nr);
         let signed_g = split_groups(
             signed_rows.as_mut_slice(),
             GROUP * dim * nu,
             gn && any_negative,
-            ng,
+            nr,
         );
-        let ys_g = split_groups(all_y.as_mut_slice(), GROUP, true, ng);
-        let grads_g = split_groups(grads.as_mut_slice(), GROUP * nu, want_grads, ng);
+        let ys_g = split_groups(&mut all_y[s0..s1], GROUP, true, nr);
+        let grads_g = split_groups(grads.as_mut_slice(), GROUP * nu, want_grads, nr);
         let intervals = *intervals;
         let new_ws = || SampleWs {
             traj: Trajectory::new(intervals, integ.m),
@@ -608,14 +667,15 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             row: vec![0.0; nu],
             params: vec![0.0; pr.centre.len()],
         };
-        groups
+        groups[range.clone()]
             .par_iter_mut()
             .zip(rows_g)
             .zip(signed_g)
             .zip(ys_g)
             .zip(grads_g)
             .enumerate()
-            .for_each(|(gi, ((((go, rows_g), signed_g), ys_g), grads_g))| {
+            .for_each(|(i, ((((go, rows_g), signed_g), ys_g), grads_g))| {
+                let gi = g0 + i;
                 let mut ws = pool
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
@@ -724,60 +784,154 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     }
                 }
                 pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
+                if gn && go.error.is_none() {
+                    group_gauss_newton(
+                        if any_negative { &*signed_g } else { &*rows_g },
+                        rows_g,
+                        nu,
+                        &mut go.gn,
+                    );
+                }
             });
-        for go in self.groups.iter() {
-            stats.merge(&go.stats);
+        let groups = &self.groups[range.clone()];
+        part.groups = range.clone();
+        part.level = Some(level);
+        part.stats = SweepStats::default();
+        for go in groups {
+            part.stats.merge(&go.stats);
         }
+        part.error = groups.iter().find_map(|g| g.error.clone());
+        part.y.clear();
+        if per_sample {
+            part.y.extend_from_slice(&self.all_y[s0..s1]);
+        }
+        part.nodes = partial::cover(range.clone(), ng);
+        part.sums.clear();
+        part.width = 0;
+        if !per_sample && part.error.is_none() {
+            let grad = if level >= Level::Gradient { nu } else { 0 };
+            let width = 1 + grad + if gn { nu * nu } else { 0 };
+            self.leaves.resize(nr * width, 0.0);
+            for (leaf, go) in self.leaves.chunks_mut(width).zip(groups) {
+                leaf[0] = go.miss;
+                leaf[1..1 + grad].copy_from_slice(&go.grad[..grad]);
+                if gn {
+                    leaf[1 + grad..].copy_from_slice(go.gn.as_slice());
+                }
+            }
+            partial::reduce_in_place(&mut self.leaves, width, range.clone(), ng);
+            partial::node_sums(&self.leaves, width, range.clone(), ng, &mut part.sums);
+            part.width = width;
+        }
+        self.swept = (range, level);
+        part.compute_s = started.elapsed().as_secs_f64();
+    }
+
+    /// The gradient pass of a non-mean measure over the groups of the last sweep:
+    /// `Σ_{j∈g} cⱼ ∇Yⱼ` per group with `coef` the `cⱼ = ∂M/∂Yⱼ` of the range's samples,
+    /// reduced to the range's tree nodes into `part`.
+    fn gradient_sweep_impl(&mut self, coef: &[f64], part: &mut Part) {
+        let started = Instant::now();
+        let (range, level) = self.swept.clone();
+        let nu = self.num_controls();
+        let ns = self.samples.len();
+        let ng = self.groups.len();
+        let (s0, s1) = (range.start * GROUP, (range.end * GROUP).min(ns));
+        assert_eq!(coef.len(), s1 - s0, "coefficients of the swept samples");
+        assert!(
+            level >= Level::Gradient && self.grads.len() == (s1 - s0) * nu,
+            "the gradient pass follows a gradient sweep"
+        );
+        self.leaves.resize(range.len() * nu, 0.0);
+        let grads = &self.grads;
+        self.leaves
+            .par_chunks_mut(nu)
+            .zip(grads.par_chunks(GROUP * nu))
+            .zip(coef.par_chunks(GROUP))
+            .for_each(|((leaf, rows), cs)| {
+                leaf.fill(0.0);
+                for (row, &c) in rows.chunks(nu).zip(cs) {
+                    for (g, v) in leaf.iter_mut().zip(row) {
+                        *g += c * v;
+                    }
+                }
+            });
+        partial::reduce_in_place(&mut self.leaves, nu, range.clone(), ng);
+        part.groups = range.clone();
+        part.level = Some(level);
+        part.nodes = partial::cover(range.clone(), ng);
+        part.sums.clear();
+        partial::node_sums(&self.leaves, nu, range, ng, &mut part.sums);
+        part.width = nu;
+        part.y.clear();
+        part.stats = SweepStats::default();
+        part.error = None;
+        part.compute_s = started.elapsed().as_secs_f64();
+    }
+
+    fn evaluate_impl(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: Option<&[f64]>,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        let ng = self.groups.len();
+        let mut part = std::mem::take(&mut self.part);
+        self.sweep_impl(u, level, weights, 0..ng, &mut part);
+        let mut stats = self.predictor_stats;
+        stats.merge(&part.stats);
         self.stats = stats;
-        if let Some((sample, error)) = self.groups.iter().find_map(|g| g.error.clone()) {
+        let result = self.finish_local(u, &mut part, out);
+        self.part = part;
+        result
+    }
+
+    /// [`Self::evaluate_impl`] after the sweep over every group.
+    fn finish_local(
+        &mut self,
+        u: &[f64],
+        part: &mut Part,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        let level = part.level.expect("swept");
+        partial::effort(self.integ.h, u, out);
+        out.level = level;
+        if let Some((sample, error)) = part.error.clone() {
             return Err(SampleError {
                 sample,
                 params: self.named_params(sample),
                 error,
+                rank: None,
             });
         }
-        if per_sample {
+        let ng = self.groups.len();
+        if part.width == 0 {
+            // a non-mean measure: M(Y₁ … Y_n), then Σⱼ cⱼ∇Yⱼ by the tree
             let coef = (level >= Level::Gradient).then_some(self.coef.as_mut_slice());
             out.miss = self
                 .measure
                 .evaluate(&self.all_y, &self.samples.weights, coef);
             if level >= Level::Gradient {
-                out.grad_miss.fill(0.0);
-                for (j, row) in self.grads.chunks(nu).enumerate() {
-                    let c = self.coef[j];
-                    for (g, v) in out.grad_miss.iter_mut().zip(row) {
-                        *g += c * v;
-                    }
-                }
+                let coef = std::mem::take(&mut self.coef);
+                self.gradient_sweep_impl(&coef, part);
+                self.coef = coef;
+                partial::combine(ng, part.width, &part.node_slices(), &mut out.grad_miss)
+                    .expect("one process covers every group");
             }
             return Ok(());
         }
-        out.miss = self.groups.iter().map(|g| g.miss).sum();
-        if level >= Level::Gradient {
-            out.grad_miss.fill(0.0);
-            for go in &self.groups {
-                for (g, v) in out.grad_miss.iter_mut().zip(&go.grad) {
-                    *g += v;
-                }
-            }
-        }
-        if gn {
-            let left = if self.any_negative {
-                &self.signed_rows
-            } else {
-                &self.rows
-            };
-            gauss_newton_product(left, &self.rows, &mut out.gn_miss);
-        }
+        partial::finish_sums(ng, &[&*part], out).expect("one process covers every group");
         Ok(())
     }
 
-    fn reports(&mut self, u: &[f64]) -> Vec<SampleReport> {
+    fn reports(&mut self, u: &[f64], range: Range<usize>) -> Vec<SampleReport> {
         assert_eq!(u.len(), self.num_controls(), "control vector length");
         self.update_predictor(u);
         let this = &*self;
         let x0 = (&this.q0, &this.qdot0);
-        let out: Vec<SampleReport> = (0..this.samples.len())
+        let range = range.start.min(this.samples.len())..range.end.min(this.samples.len());
+        let out: Vec<SampleReport> = range
             .into_par_iter()
             .map_init(
                 || this.take_ws(),
@@ -812,31 +966,16 @@ fn split_groups(sl: &mut [f64], width: usize, on: bool, ng: usize) -> Vec<&mut [
     }
 }
 
-/// `G = L Rᵀ` for `nu × M` matrices `L` and `R` with a symmetric product (`L = R`, or `L`
-/// the row-signed `R`), computed over fixed column tiles (lower part, then mirrored):
-/// the same bits for any number of threads.
-fn gauss_newton_product(left: &DMatrix<f64>, right: &DMatrix<f64>, g: &mut DMatrix<f64>) {
-    let nu = right.nrows();
-    g.as_mut_slice()
-        .par_chunks_mut(TILE * nu)
-        .enumerate()
-        .for_each(|(t, cols)| {
-            let c0 = t * TILE;
-            let width = cols.len() / nu;
-            let mut block = DMatrixViewMut::from_slice(cols, nu, width);
-            let mut lower = block.rows_mut(c0, nu - c0);
-            lower.gemm(
-                1.0,
-                &left.rows(c0, nu - c0),
-                &right.rows(c0, width).transpose(),
-                0.0,
-            );
-        });
-    for j in 0..nu {
-        for i in 0..j {
-            g[(i, j)] = g[(j, i)];
-        }
+/// A group's Gauss–Newton block `G = L Rᵀ` from its stacked rows (`nu × cols` column-major
+/// slices; `L = R`, or `L` the row-signed `R`).
+fn group_gauss_newton(left: &[f64], right: &[f64], nu: usize, g: &mut DMatrix<f64>) {
+    let cols = right.len() / nu;
+    if g.nrows() != nu {
+        *g = DMatrix::zeros(nu, nu);
     }
+    let l = DMatrixView::from_slice(left, nu, cols);
+    let r = DMatrixView::from_slice(right, nu, cols);
+    g.gemm(1.0, &l, &r.transpose(), 0.0);
 }
 
 impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
@@ -898,6 +1037,45 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
     }
 
     fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport> {
-        self.reports(u)
+        self.reports(u, 0..self.samples.len())
+    }
+
+    fn partial(&mut self) -> Option<&mut dyn PartialObjectives> {
+        Some(self)
+    }
+}
+
+impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> PartialObjectives
+    for SampledObjectives<'_, S, Tk, N>
+{
+    fn groups(&self) -> usize {
+        self.groups.len()
+    }
+
+    fn sweep(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: Option<&[f64]>,
+        range: Range<usize>,
+        part: &mut Part,
+    ) {
+        self.sweep_impl(u, level, weights, range, part)
+    }
+
+    fn gradient_sweep(&mut self, coef: &[f64], part: &mut Part) {
+        self.gradient_sweep_impl(coef, part)
+    }
+
+    fn predictor_stats(&self) -> SweepStats {
+        self.predictor_stats
+    }
+
+    fn sample_params(&self, j: usize) -> Vec<(String, f64)> {
+        self.named_params(j)
+    }
+
+    fn check_range(&mut self, u: &[f64], range: Range<usize>) -> Vec<SampleReport> {
+        self.reports(u, range)
     }
 }

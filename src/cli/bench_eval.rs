@@ -1,0 +1,120 @@
+//! `dmoc bench eval [FILE] [--grid N | --nodes A,B,…] [--evals K] [--json]`: the time of one
+//! evaluation of `F`, `∇F` and the Gauss–Newton matrix over the samples at the deterministic
+//! controls, in this process's configuration (threads from `RAYON_NUM_THREADS`, ranks from
+//! the MPI launcher), with the communication time per evaluation of a distributed run.
+//! `bench/mpi.sh` runs it in several configurations for `bench/results/mpi.md`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use dmoc::moo::{Evaluation, Level};
+use dmoc::uncertainty::SampleRule;
+use serde::Serialize;
+
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Problem file (default: the built-in robot arm).
+    file: Option<PathBuf>,
+    /// Replace the file's sample rule by the equidistant tensor grid with N nodes per
+    /// uncertain parameter.
+    #[arg(long, value_name = "N", conflicts_with = "nodes")]
+    grid: Option<usize>,
+    /// The same with nodes per parameter, in the file's order (`A,B,…`).
+    #[arg(long, value_name = "A,B,…", value_delimiter = ',')]
+    nodes: Vec<usize>,
+    /// Timed evaluations (after one untimed).
+    #[arg(long, default_value_t = 10)]
+    evals: usize,
+    /// Print one JSON line.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One configuration's figures.
+#[derive(Debug, Serialize)]
+struct EvalTime {
+    problem: String,
+    samples: usize,
+    ranks: usize,
+    threads: usize,
+    evals: usize,
+    /// Median wall time of one evaluation (s).
+    eval_s: f64,
+    /// Fastest one (s).
+    min_s: f64,
+    /// Mean time beyond the slowest rank's own sweep per evaluation (s).
+    comm_s: f64,
+}
+
+pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
+    let mut pf = super::ocp::load(&a.file)?;
+    if a.grid.is_some() || !a.nodes.is_empty() {
+        let u = pf
+            .uncertainty
+            .as_mut()
+            .context("the problem file has no [uncertainty] to put a grid on")?;
+        if !a.nodes.is_empty() && a.nodes.len() != u.parameters.len() {
+            anyhow::bail!(
+                "--nodes gives {} counts for {} uncertain parameters",
+                a.nodes.len(),
+                u.parameters.len()
+            );
+        }
+        u.rule = SampleRule::Grid;
+        u.level = None;
+        u.count = None;
+        for (i, p) in u.parameters.iter_mut().enumerate() {
+            p.nodes = a.grid.unwrap_or_else(|| a.nodes[i]);
+        }
+    }
+    if a.evals == 0 {
+        anyhow::bail!("--evals must be at least 1");
+    }
+    dmoc::distributed::set_problem(&pf);
+    let model = dmoc::app::build(&pf)?;
+    let samples = dmoc::app::samples(&pf, model.as_ref())?;
+    let det = model.solve_ocp(pf.solver.name, &pf.solver.settings(pf.solver.name)?, None)?;
+    let u = det.controls_flat();
+    let mut obj = dmoc::distributed::wrap(model.objectives(&samples), &samples)?;
+    let mut ev = Evaluation::new(obj.num_controls());
+    obj.evaluate(&u, Level::GaussNewton, &mut ev)?;
+    let before = dmoc::distributed::timing();
+    let mut times = Vec::with_capacity(a.evals);
+    for _ in 0..a.evals {
+        let t = Instant::now();
+        obj.evaluate(&u, Level::GaussNewton, &mut ev)?;
+        times.push(t.elapsed().as_secs_f64());
+    }
+    let after = dmoc::distributed::timing();
+    times.sort_by(f64::total_cmp);
+    let r = EvalTime {
+        problem: pf.name.clone(),
+        samples: samples.len(),
+        ranks: dmoc::distributed::ranks(),
+        threads: rayon::current_num_threads(),
+        evals: a.evals,
+        eval_s: times[times.len() / 2],
+        min_s: times[0],
+        comm_s: (after.communication_s - before.communication_s) / a.evals as f64,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "{}: {} samples, {} rank(s) x {} thread(s): {:.4} s per evaluation (median of {}, \
+             fastest {:.4} s), communication {:.2e} s ({:.1} %)",
+            r.problem,
+            r.samples,
+            r.ranks,
+            r.threads,
+            r.eval_s,
+            r.evals,
+            r.min_s,
+            r.comm_s,
+            100.0 * r.comm_s / r.eval_s
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,33 @@
+//! A serving rank of a distributed run (`mpirun -n R dmoc pareto …`, ranks 1 … R−1): build
+//! the objectives of every setup rank 0 sends (from its problem file) and evaluate this
+//! rank's block of the samples until rank 0 ends the run. Nothing is printed or written here.
+
+use std::process::ExitCode;
+
+use dmoc::distributed::{self, Setup};
+use dmoc::moo::UncertainObjectives;
+
+pub fn run() -> ExitCode {
+    // SIGINT / SIGTERM reach every rank: rank 0 stops the run and then these ranks
+    let _signals = super::signals::Signals::cooperative();
+    let mut setup = |s: &Setup, serve: &mut dyn FnMut(&mut dyn UncertainObjectives)| {
+        let pf = s
+            .problem
+            .as_ref()
+            .ok_or("rank 0 sent no problem file")?
+            .problem_file();
+        let model = dmoc::app::build(&pf).map_err(|e| e.to_string())?;
+        let mut obj = model.objectives(&s.samples);
+        serve(obj.as_mut());
+        Ok(())
+    };
+    let r = distributed::serve(&mut setup);
+    distributed::finish();
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: rank {}: {e}", distributed::rank());
+            ExitCode::from(2)
+        }
+    }
+}

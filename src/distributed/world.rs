@@ -1,0 +1,706 @@
+//! The MPI side (feature `mpi`, OpenMPI through the `mpi` crate): start and end, the
+//! commands rank 0 broadcasts, the parts the ranks send back, rank 0's [`Distributed`]
+//! objectives and the serving ranks' loop.
+//!
+//! Every message is a length (one `u64` broadcast or sent first) and its bytes: a small JSON
+//! header (commands, part headers; exact numbers thanks to serde_json's float round trip) and
+//! a raw `f64` payload (controls, weights, coefficients, node sums, `Yⱼ`). Only the main thread
+//! calls MPI (`MPI_THREAD_FUNNELED`; rayon's threads work inside a rank's block).
+
+use std::ops::Range;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use mpi::environment::Universe;
+use mpi::topology::SimpleCommunicator;
+use mpi::traits::*;
+use mpi::Threading;
+use serde::{Deserialize, Serialize};
+
+use super::{add_timing, problem, Setup};
+use crate::error::Error;
+use crate::moo::objectives::{
+    Evaluation, Level, SampleError, SampleReport, SweepStats, UncertainObjectives, GROUP,
+};
+use crate::moo::partial::{self, Node, Part};
+use crate::moo::Measure;
+use crate::uncertainty::Samples;
+use crate::vi::SimError;
+
+static UNIVERSE: Mutex<Option<Universe>> = Mutex::new(None);
+static SHAPE: Mutex<(usize, usize)> = Mutex::new((0, 1));
+
+fn world() -> SimpleCommunicator {
+    SimpleCommunicator::world()
+}
+
+/// Start MPI (once; later calls do nothing).
+pub fn init() -> Result<(), Error> {
+    let mut u = UNIVERSE.lock().unwrap_or_else(|e| e.into_inner());
+    if u.is_some() {
+        return Ok(());
+    }
+    let (universe, _) = mpi::initialize_with_threading(Threading::Funneled).ok_or_else(|| {
+        Error::Distributed("MPI could not be initialized (was it initialized before?)".into())
+    })?;
+    let w = universe.world();
+    *SHAPE.lock().unwrap_or_else(|e| e.into_inner()) = (w.rank() as usize, w.size() as usize);
+    *u = Some(universe);
+    Ok(())
+}
+
+fn running() -> bool {
+    UNIVERSE.lock().unwrap_or_else(|e| e.into_inner()).is_some()
+}
+
+/// Number of ranks of the run (1 when MPI was not started).
+pub fn ranks() -> usize {
+    SHAPE.lock().unwrap_or_else(|e| e.into_inner()).1
+}
+
+/// This process's rank (0 when MPI was not started).
+pub fn rank() -> usize {
+    SHAPE.lock().unwrap_or_else(|e| e.into_inner()).0
+}
+
+/// End the run: rank 0 tells the serving ranks to stop, then MPI is finalized.
+pub fn finish() {
+    if !running() {
+        return;
+    }
+    if rank() == 0 && ranks() > 1 {
+        broadcast(&Command::Stop, &mut Vec::new());
+    }
+    // dropping the universe finalizes MPI
+    UNIVERSE.lock().unwrap_or_else(|e| e.into_inner()).take();
+}
+
+/// A protocol error: say it and end every rank (`MPI_Abort`).
+fn abort(what: &str) -> ! {
+    eprintln!("error: distributed run, rank {}: {what}", rank());
+    world().abort(3)
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+enum Command {
+    /// Build the objectives (the [`Setup`] in the header).
+    Setup(Box<Setup>),
+    /// Sweep your block at the controls in the payload (then the weights, if `weighted`).
+    Evaluate {
+        level: u8,
+        weighted: bool,
+        measure: Measure,
+    },
+    /// The gradient pass of a non-mean measure, `cⱼ` of all samples in the payload.
+    Gradient,
+    /// Check your block's samples at the controls in the payload.
+    Check,
+    /// Drop the objectives.
+    Release,
+    /// End the run.
+    Stop,
+}
+
+fn level_code(l: Level) -> u8 {
+    match l {
+        Level::Value => 0,
+        Level::Gradient => 1,
+        Level::GaussNewton => 2,
+    }
+}
+
+fn level_of(c: u8) -> Level {
+    match c {
+        0 => Level::Value,
+        1 => Level::Gradient,
+        _ => Level::GaussNewton,
+    }
+}
+
+fn bcast_len(n: usize) -> usize {
+    let mut n = n as u64;
+    world().process_at_rank(0).broadcast_into(&mut n);
+    n as usize
+}
+
+/// Rank 0: broadcast a command and its payload.
+fn broadcast(cmd: &Command, payload: &mut Vec<f64>) {
+    let w = world();
+    let root = w.process_at_rank(0);
+    let mut head = serde_json::to_vec(cmd).expect("commands serialize");
+    bcast_len(head.len());
+    root.broadcast_into(&mut head[..]);
+    bcast_len(payload.len());
+    root.broadcast_into(&mut payload[..]);
+}
+
+/// A serving rank: the next command and its payload.
+fn receive_command() -> (Command, Vec<f64>) {
+    let w = world();
+    let root = w.process_at_rank(0);
+    let mut head = vec![0u8; bcast_len(0)];
+    root.broadcast_into(&mut head[..]);
+    let mut payload = vec![0.0; bcast_len(0)];
+    root.broadcast_into(&mut payload[..]);
+    match serde_json::from_slice(&head) {
+        Ok(c) => (c, payload),
+        Err(e) => abort(&format!("unreadable command from rank 0: {e}")),
+    }
+}
+
+/// A part's header on the wire (integers only: every float, which may be NaN or ∞, goes in
+/// the raw payload `[stats (8), error (5), compute_s, sums…, Y…]`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct PartHeader {
+    groups: (usize, usize),
+    level: Option<u8>,
+    width: usize,
+    nodes: Vec<Node>,
+    error_sample: Option<usize>,
+    sums: usize,
+}
+
+const STATS: usize = 8;
+const ERROR: usize = 5;
+
+fn put_stats(s: &SweepStats, out: &mut Vec<f64>) {
+    let n = &s.newton;
+    out.extend_from_slice(&[
+        s.simulations as f64,
+        s.steps as f64,
+        s.continued as f64,
+        n.iterations as f64,
+        n.max_iterations as f64,
+        n.max_residual,
+        n.max_floor,
+        n.floor_steps as f64,
+    ]);
+}
+
+fn get_stats(v: &[f64]) -> SweepStats {
+    let mut s = SweepStats {
+        simulations: v[0] as usize,
+        steps: v[1] as usize,
+        continued: v[2] as usize,
+        ..Default::default()
+    };
+    s.newton.iterations = v[3] as usize;
+    s.newton.max_iterations = v[4] as usize;
+    s.newton.max_residual = v[5];
+    s.newton.max_floor = v[6];
+    s.newton.floor_steps = v[7] as usize;
+    s
+}
+
+fn put_error(e: Option<&SimError>, out: &mut Vec<f64>) {
+    out.extend_from_slice(&match e {
+        None => [-1.0, 0.0, 0.0, 0.0, 0.0],
+        Some(SimError::NewtonFailed {
+            step,
+            iterations,
+            residual,
+        }) => [0.0, *step as f64, *iterations as f64, *residual, 0.0],
+        Some(SimError::NoContinuation {
+            step,
+            iterations,
+            contraction,
+            residual,
+        }) => [
+            1.0,
+            *step as f64,
+            *iterations as f64,
+            *contraction,
+            *residual,
+        ],
+        Some(SimError::Singular { step }) => [2.0, *step as f64, 0.0, 0.0, 0.0],
+        Some(SimError::NonFinite { step }) => [3.0, *step as f64, 0.0, 0.0, 0.0],
+    });
+}
+
+fn get_error(v: &[f64]) -> Option<SimError> {
+    let step = v[1] as usize;
+    match v[0] as i64 {
+        0 => Some(SimError::NewtonFailed {
+            step,
+            iterations: v[2] as usize,
+            residual: v[3],
+        }),
+        1 => Some(SimError::NoContinuation {
+            step,
+            iterations: v[2] as usize,
+            contraction: v[3],
+            residual: v[4],
+        }),
+        2 => Some(SimError::Singular { step }),
+        3 => Some(SimError::NonFinite { step }),
+        _ => None,
+    }
+}
+
+fn send_to_root(head: &[u8], payload: &[f64]) {
+    let w = world();
+    let root = w.process_at_rank(0);
+    root.send(head);
+    root.send(payload);
+}
+
+fn send_part(part: &Part) {
+    let head = PartHeader {
+        groups: (part.groups.start, part.groups.end),
+        level: part.level.map(level_code),
+        width: part.width,
+        nodes: part.nodes.clone(),
+        error_sample: part.error.as_ref().map(|e| e.0),
+        sums: part.sums.len(),
+    };
+    let mut payload = Vec::with_capacity(STATS + ERROR + 1 + part.sums.len() + part.y.len());
+    put_stats(&part.stats, &mut payload);
+    put_error(part.error.as_ref().map(|e| &e.1), &mut payload);
+    payload.push(part.compute_s);
+    payload.extend_from_slice(&part.sums);
+    payload.extend_from_slice(&part.y);
+    send_to_root(
+        &serde_json::to_vec(&head).expect("parts serialize"),
+        &payload,
+    );
+}
+
+fn receive_from(r: usize) -> (Vec<u8>, Vec<f64>) {
+    let w = world();
+    let p = w.process_at_rank(r as i32);
+    let (head, _) = p.receive_vec::<u8>();
+    let (payload, _) = p.receive_vec::<f64>();
+    (head, payload)
+}
+
+fn receive_part(r: usize, part: &mut Part) -> Result<(), Error> {
+    let (head, payload) = receive_from(r);
+    let h: PartHeader = serde_json::from_slice(&head)
+        .map_err(|e| Error::Distributed(format!("unreadable part from rank {r}: {e}")))?;
+    let at = STATS + ERROR + 1;
+    if at + h.sums > payload.len() {
+        return Err(Error::Distributed(format!("short part from rank {r}")));
+    }
+    part.groups = h.groups.0..h.groups.1;
+    part.level = h.level.map(level_of);
+    part.width = h.width;
+    part.nodes = h.nodes;
+    part.stats = get_stats(&payload[..STATS]);
+    part.error = match (h.error_sample, get_error(&payload[STATS..STATS + ERROR])) {
+        (Some(j), Some(e)) => Some((j, e)),
+        _ => None,
+    };
+    part.compute_s = payload[STATS + ERROR];
+    part.sums.clear();
+    part.sums.extend_from_slice(&payload[at..at + h.sums]);
+    part.y.clear();
+    part.y.extend_from_slice(&payload[at + h.sums..]);
+    Ok(())
+}
+
+/// The samples of the groups `range`.
+fn sample_range(range: &Range<usize>, ns: usize) -> Range<usize> {
+    (range.start * GROUP).min(ns)..(range.end * GROUP).min(ns)
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+enum Reply {
+    Ready,
+    Failed(String),
+}
+
+/// Rank 0's objectives of a distributed run: each evaluation is swept block by block by
+/// every rank and put together here (see the module docs of [`super`]).
+pub struct Distributed<'a> {
+    inner: Box<dyn UncertainObjectives + 'a>,
+    samples: &'a Samples,
+    ranks: usize,
+    groups: usize,
+    measure: Measure,
+    parts: Vec<Part>,
+    all_y: Vec<f64>,
+    coef: Vec<f64>,
+    stats: SweepStats,
+}
+
+/// Rank 0 of a run of several ranks: the objectives evaluated by every rank (each rank builds
+/// them from the problem file given to [`super::set_problem`] and `samples`). Anywhere else:
+/// `inner` unchanged.
+pub fn wrap<'a>(
+    mut inner: Box<dyn UncertainObjectives + 'a>,
+    samples: &'a Samples,
+) -> Result<Box<dyn UncertainObjectives + 'a>, Error> {
+    if !running() || ranks() <= 1 || rank() != 0 {
+        return Ok(inner);
+    }
+    let Some(groups) = inner.partial().map(|p| p.groups()) else {
+        return Ok(inner);
+    };
+    let setup = Setup {
+        problem: problem(),
+        samples: samples.clone(),
+    };
+    broadcast(&Command::Setup(Box::new(setup)), &mut Vec::new());
+    let mut failed = Vec::new();
+    for r in 1..ranks() {
+        let (head, _) = receive_from(r);
+        match serde_json::from_slice::<Reply>(&head) {
+            Ok(Reply::Ready) => {}
+            Ok(Reply::Failed(m)) => failed.push(format!("rank {r}: {m}")),
+            Err(e) => failed.push(format!("rank {r}: unreadable reply: {e}")),
+        }
+    }
+    if !failed.is_empty() {
+        broadcast(&Command::Release, &mut Vec::new());
+        return Err(Error::Distributed(format!(
+            "the serving ranks could not set up the objectives: {}",
+            failed.join("; ")
+        )));
+    }
+    let ranks = ranks();
+    let measure = inner.measure();
+    Ok(Box::new(Distributed {
+        inner,
+        samples,
+        ranks,
+        groups,
+        measure,
+        parts: vec![Part::default(); ranks],
+        all_y: Vec::new(),
+        coef: Vec::new(),
+        stats: SweepStats::default(),
+    }))
+}
+
+impl Distributed<'_> {
+    /// Sweep rank 0's block and collect every other rank's part.
+    fn gather(&mut self, local: impl FnOnce(&mut Self, &mut Part)) -> Result<f64, Error> {
+        let mut own = std::mem::take(&mut self.parts[0]);
+        local(self, &mut own);
+        self.parts[0] = own;
+        let mut slowest = self.parts[0].compute_s;
+        for r in 1..self.ranks {
+            receive_part(r, &mut self.parts[r])?;
+            slowest = slowest.max(self.parts[r].compute_s);
+        }
+        Ok(slowest)
+    }
+
+    fn run(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: Option<&[f64]>,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        let started = Instant::now();
+        let nu = self.inner.num_controls();
+        assert_eq!(u.len(), nu, "control vector length");
+        let mut payload = u.to_vec();
+        if let Some(w) = weights {
+            payload.extend_from_slice(w);
+        }
+        broadcast(
+            &Command::Evaluate {
+                level: level_code(level),
+                weighted: weights.is_some(),
+                measure: self.measure,
+            },
+            &mut payload,
+        );
+        let block = partial::block(self.groups, 0, self.ranks);
+        let mut compute = self
+            .gather(|s, part| {
+                s.inner.partial().expect("checked by wrap").sweep(
+                    u,
+                    level,
+                    weights,
+                    block.clone(),
+                    part,
+                )
+            })
+            .unwrap_or_else(|e| abort(&e.to_string()));
+        let mut stats = self.inner.partial().expect("wrap").predictor_stats();
+        for p in &self.parts {
+            stats.merge(&p.stats);
+        }
+        self.stats = stats;
+        let level = self.parts[0].level.expect("swept");
+        partial::effort(self.inner.step(), u, out);
+        out.level = level;
+        // the first failed sample, as one process would report it
+        if let Some((r, (sample, error))) = self
+            .parts
+            .iter()
+            .enumerate()
+            .filter_map(|(r, p)| p.error.clone().map(|e| (r, e)))
+            .min_by_key(|(_, (j, _))| *j)
+        {
+            add_timing(started.elapsed().as_secs_f64(), compute);
+            return Err(SampleError {
+                sample,
+                params: self.inner.partial().expect("wrap").sample_params(sample),
+                error,
+                rank: Some(r),
+            });
+        }
+        if self.parts[0].width == 0 {
+            // a non-mean measure: M(Y₁ … Y_n) here, then Σ cⱼ∇Yⱼ by every rank
+            self.all_y.clear();
+            for p in &self.parts {
+                self.all_y.extend_from_slice(&p.y);
+            }
+            let ns = self.samples.len();
+            if self.all_y.len() != ns {
+                abort(&format!(
+                    "{} of {ns} sample values came back",
+                    self.all_y.len()
+                ));
+            }
+            self.coef.resize(ns, 0.0);
+            let grad = level >= Level::Gradient;
+            let coef = grad.then_some(self.coef.as_mut_slice());
+            out.miss = self
+                .measure
+                .evaluate(&self.all_y, &self.samples.weights, coef);
+            if grad {
+                let mut c = self.coef.clone();
+                broadcast(&Command::Gradient, &mut c);
+                let own = sample_range(&block, ns);
+                compute += self
+                    .gather(|s, part| {
+                        s.inner
+                            .partial()
+                            .expect("wrap")
+                            .gradient_sweep(&c[own], part)
+                    })
+                    .unwrap_or_else(|e| abort(&e.to_string()));
+                let nodes: Vec<(Node, &[f64])> =
+                    self.parts.iter().flat_map(|p| p.node_slices()).collect();
+                partial::combine(self.groups, nu, &nodes, &mut out.grad_miss)
+                    .unwrap_or_else(|e| abort(&e.to_string()));
+            }
+        } else {
+            let parts: Vec<&Part> = self.parts.iter().collect();
+            partial::finish_sums(self.groups, &parts, out)
+                .unwrap_or_else(|e| abort(&e.to_string()));
+        }
+        add_timing(started.elapsed().as_secs_f64(), compute);
+        Ok(())
+    }
+}
+
+impl Drop for Distributed<'_> {
+    fn drop(&mut self) {
+        if running() {
+            broadcast(&Command::Release, &mut Vec::new());
+        }
+    }
+}
+
+impl UncertainObjectives for Distributed<'_> {
+    fn num_controls(&self) -> usize {
+        self.inner.num_controls()
+    }
+
+    fn num_samples(&self) -> usize {
+        self.inner.num_samples()
+    }
+
+    fn step(&self) -> f64 {
+        self.inner.step()
+    }
+
+    fn measure(&self) -> Measure {
+        self.measure
+    }
+
+    fn set_measure(&mut self, measure: Measure) {
+        self.measure = measure;
+        self.inner.set_measure(measure);
+    }
+
+    fn evaluate(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        self.run(u, level, None, out)
+    }
+
+    fn evaluate_weighted(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: &[f64],
+        out: &mut Evaluation,
+    ) -> Result<(), SampleError> {
+        assert_eq!(weights.len(), self.samples.len());
+        assert!(
+            weights.iter().all(|w| *w >= 0.0),
+            "weighted evaluation needs cⱼ ≥ 0"
+        );
+        self.run(u, level, Some(weights), out)
+    }
+
+    fn coefficients(&self) -> &[f64] {
+        if self.measure == Measure::Mean {
+            &[]
+        } else {
+            &self.coef
+        }
+    }
+
+    fn last_stats(&self) -> SweepStats {
+        self.stats
+    }
+
+    fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport> {
+        let mut payload = u.to_vec();
+        broadcast(&Command::Check, &mut payload);
+        let ns = self.samples.len();
+        let own = sample_range(&partial::block(self.groups, 0, self.ranks), ns);
+        let mut all = self.inner.partial().expect("wrap").check_range(u, own);
+        for r in 1..self.ranks {
+            let (head, payload) = receive_from(r);
+            let heads: Vec<(usize, bool, usize)> =
+                serde_json::from_slice(&head).unwrap_or_else(|e| {
+                    abort(&format!("unreadable sample reports from rank {r}: {e}"))
+                });
+            let mut at = 0;
+            let p = self.inner.partial().expect("wrap");
+            for (sample, continued, n) in heads {
+                let v = payload
+                    .get(at..at + STATS + ERROR + 2 * n)
+                    .unwrap_or_else(|| abort(&format!("short sample reports from rank {r}")));
+                at += STATS + ERROR + 2 * n;
+                let tail = &v[STATS + ERROR..];
+                all.push(SampleReport {
+                    sample,
+                    params: p.sample_params(sample),
+                    result: get_error(&v[STATS..STATS + ERROR]).map_or(Ok(()), Err),
+                    continued,
+                    stats: get_stats(&v[..STATS]),
+                    q_final: tail[..n].to_vec(),
+                    qdot_final: tail[n..].to_vec(),
+                });
+            }
+        }
+        all
+    }
+}
+
+/// A serving rank (not rank 0): build the objectives of every [`Setup`] rank 0 sends through
+/// `setup` (which calls its second argument with them) and evaluate its block of them until
+/// rank 0 ends the run.
+pub fn serve(
+    setup: &mut dyn FnMut(
+        &Setup,
+        &mut dyn FnMut(&mut dyn UncertainObjectives),
+    ) -> Result<(), String>,
+) -> Result<(), Error> {
+    if !running() {
+        init()?;
+    }
+    loop {
+        match receive_command() {
+            (Command::Setup(s), _) => {
+                let mut stop = false;
+                let mut served = false;
+                let r = setup(&s, &mut |obj| {
+                    served = true;
+                    stop = service(obj, &s.samples);
+                });
+                if let Err(m) = r {
+                    if !served {
+                        reply(&Reply::Failed(m));
+                    }
+                }
+                if stop {
+                    return Ok(());
+                }
+            }
+            (Command::Stop, _) => return Ok(()),
+            // after a failed setup
+            (Command::Release, _) => {}
+            (c, _) => abort(&format!("command {c:?} without objectives")),
+        }
+    }
+}
+
+fn reply(r: &Reply) {
+    send_to_root(&serde_json::to_vec(r).expect("replies serialize"), &[]);
+}
+
+/// Serve one set of objectives; `true` when rank 0 ended the run.
+fn service(obj: &mut dyn UncertainObjectives, samples: &Samples) -> bool {
+    let Some(groups) = obj.partial().map(|p| p.groups()) else {
+        reply(&Reply::Failed("these objectives cannot be split".into()));
+        return false;
+    };
+    if obj.num_samples() != samples.len() {
+        reply(&Reply::Failed("sample count differs from rank 0's".into()));
+        return false;
+    }
+    reply(&Reply::Ready);
+    let block = partial::block(groups, rank(), ranks());
+    let own = sample_range(&block, samples.len());
+    let nu = obj.num_controls();
+    let mut part = Part::default();
+    loop {
+        let (cmd, payload) = receive_command();
+        match cmd {
+            Command::Evaluate {
+                level,
+                weighted,
+                measure,
+            } => {
+                if obj.measure() != measure {
+                    obj.set_measure(measure);
+                }
+                if payload.len() < nu {
+                    abort("short evaluation command");
+                }
+                let (u, w) = payload.split_at(nu);
+                let w = weighted.then_some(w);
+                let p = obj.partial().expect("checked");
+                p.sweep(u, level_of(level), w, block.clone(), &mut part);
+                send_part(&part);
+            }
+            Command::Gradient => {
+                if payload.len() != samples.len() {
+                    abort("gradient pass with the wrong number of coefficients");
+                }
+                let p = obj.partial().expect("checked");
+                p.gradient_sweep(&payload[own.clone()], &mut part);
+                send_part(&part);
+            }
+            Command::Check => {
+                if payload.len() != nu {
+                    abort("check command with the wrong number of controls");
+                }
+                let p = obj.partial().expect("checked");
+                let reports = p.check_range(&payload, own.clone());
+                let heads: Vec<(usize, bool, usize)> = reports
+                    .iter()
+                    .map(|r| (r.sample, r.continued, r.q_final.len()))
+                    .collect();
+                let mut out = Vec::new();
+                for r in &reports {
+                    put_stats(&r.stats, &mut out);
+                    put_error(r.result.as_ref().err(), &mut out);
+                    out.extend_from_slice(&r.q_final);
+                    out.extend_from_slice(&r.qdot_final);
+                }
+                send_to_root(
+                    &serde_json::to_vec(&heads).expect("reports serialize"),
+                    &out,
+                );
+            }
+            Command::Release => return false,
+            Command::Stop => return true,
+            Command::Setup(_) => abort("a second setup before the release of the first"),
+        }
+    }
+}

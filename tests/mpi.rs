@@ -1,0 +1,274 @@
+//! Distributed runs (issue 13): `mpirun -n 2 dmoc pareto …` gives the front of one process,
+//! for the mean and for a measure that needs every sample's value (CVaR), and a rank killed
+//! mid-run ends the run with an error naming it, front.json intact and resumable under
+//! another number of ranks. Needs the `mpi` feature (`make test` enables it) and OpenMPI's
+//! `mpirun`; without either every test says so and returns.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const DMOC: &str = env!("CARGO_BIN_EXE_dmoc");
+
+/// Why these tests cannot run here, if they cannot.
+fn unavailable() -> Option<String> {
+    if !dmoc::distributed::AVAILABLE {
+        return Some("dmoc was built without the `mpi` feature (make test enables it)".into());
+    }
+    match Command::new("mpirun").arg("--version").output() {
+        Ok(o) if o.status.success() => None,
+        _ => Some("no mpirun on PATH (install openmpi-bin: scripts/deps.sh)".into()),
+    }
+}
+
+macro_rules! require_mpi {
+    () => {
+        if let Some(why) = unavailable() {
+            eprintln!("note: skipping the MPI test: {why}");
+            return;
+        }
+    };
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dmoc-mpi-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn mpirun(ranks: usize) -> Command {
+    let mut c = Command::new("mpirun");
+    c.args([
+        "--allow-run-as-root",
+        "--oversubscribe",
+        "--bind-to",
+        "none",
+        "-n",
+    ])
+    .arg(ranks.to_string())
+    .arg(DMOC);
+    c
+}
+
+/// `dmoc pareto ARGS --out DIR` on `ranks` ranks (1: a plain process, no launcher), one
+/// thread each.
+fn pareto(ranks: usize, args: &[&str], dir: &Path) -> Output {
+    let mut c = if ranks == 1 {
+        Command::new(DMOC)
+    } else {
+        mpirun(ranks)
+    };
+    c.current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("RAYON_NUM_THREADS", "1")
+        .args(["pareto", "--no-figures", "--quiet", "--out"])
+        .arg(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn front(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("front.json")).unwrap()).unwrap()
+}
+
+/// The deterministic point and the Pareto points without their times.
+fn points(v: &serde_json::Value) -> (serde_json::Value, Vec<serde_json::Value>) {
+    let strip = |p: &serde_json::Value| {
+        let mut p = p.clone();
+        if let Some(o) = p.as_object_mut() {
+            o.retain(|k, _| !k.contains("time") && k != "elapsed_s");
+        }
+        p
+    };
+    (
+        strip(&v["deterministic"]),
+        v["points"].as_array().unwrap().iter().map(strip).collect(),
+    )
+}
+
+/// Largest relative difference of the numbers of two JSON values of the same shape.
+fn max_rel_diff(a: &serde_json::Value, b: &serde_json::Value) -> f64 {
+    use serde_json::Value::*;
+    match (a, b) {
+        (Number(x), Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            (x - y).abs() / x.abs().max(y.abs()).max(1e-300)
+        }
+        (Array(x), Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .map(|(x, y)| max_rel_diff(x, y))
+            .fold(0.0, f64::max),
+        (Object(x), Object(y)) if x.len() == y.len() => x
+            .iter()
+            .map(|(k, v)| y.get(k).map_or(f64::INFINITY, |w| max_rel_diff(v, w)))
+            .fold(0.0, f64::max),
+        _ if a == b => 0.0,
+        _ => f64::INFINITY,
+    }
+}
+
+fn same_front_on_one_and_two_ranks(name: &str, args: &[&str]) {
+    let (d1, d2) = (out_dir(&format!("{name}-1")), out_dir(&format!("{name}-2")));
+    let one = pareto(1, args, &d1);
+    assert!(
+        one.status.success(),
+        "{}",
+        String::from_utf8_lossy(&one.stderr)
+    );
+    let two = pareto(2, args, &d2);
+    assert!(
+        two.status.success(),
+        "{}",
+        String::from_utf8_lossy(&two.stderr)
+    );
+    let (f1, f2) = (front(&d1), front(&d2));
+    assert_eq!(f1["ranks"], 1);
+    assert_eq!(f2["ranks"], 2);
+    let t = &f2["timing"];
+    assert!(t["distributed_evaluations"].as_u64().unwrap() > 0, "{t}");
+    assert!(
+        t["communication_per_evaluation_s"].as_f64().unwrap() > 0.0,
+        "{t}"
+    );
+    let (p1, p2) = (points(&f1), points(&f2));
+    assert!(!p1.1.is_empty(), "{name}: no points");
+    let a = serde_json::to_value(&p1).unwrap();
+    let b = serde_json::to_value(&p2).unwrap();
+    let rel = max_rel_diff(&a, &b);
+    assert!(
+        rel <= 1e-12,
+        "{name}: the fronts differ by {rel:e} (relative)"
+    );
+    // the sums run in one fixed tree for any number of ranks: the very same numbers
+    assert_eq!(a, b, "{name}: two ranks differ from one in the last bits");
+    let _ = std::fs::remove_dir_all(&d1);
+    let _ = std::fs::remove_dir_all(&d2);
+}
+
+#[test]
+fn the_arm_front_on_two_ranks_is_the_front_of_one_process() {
+    require_mpi!();
+    same_front_on_one_and_two_ranks("arm", &["--points", "4"]);
+}
+
+#[test]
+fn a_cvar_front_on_two_ranks_is_the_front_of_one_process() {
+    require_mpi!();
+    let text = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("problems/two_link.toml"),
+    )
+    .unwrap();
+    assert!(text.contains("[pareto]\n"));
+    let text = text.replace(
+        "[pareto]\n",
+        "[pareto]\nmeasure = { kind = \"cvar\", beta = 0.8, smoothing = 0.0005 }\n",
+    );
+    let file = std::env::temp_dir().join(format!("dmoc-mpi-cvar-{}.toml", std::process::id()));
+    std::fs::write(&file, text).unwrap();
+    same_front_on_one_and_two_ranks("cvar", &[file.to_str().unwrap(), "--points", "2"]);
+    let _ = std::fs::remove_file(&file);
+}
+
+/// The pid of rank `rank` of the run writing into `dir` (its command line names `dir`).
+fn rank_pid(rank: usize, dir: &Path) -> Option<u32> {
+    let want = format!("OMPI_COMM_WORLD_RANK={rank}");
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+        if !String::from_utf8_lossy(&cmd).contains(dir.to_str()?) {
+            continue;
+        }
+        let env = std::fs::read(e.path().join("environ")).unwrap_or_default();
+        if env.split(|b| *b == 0).any(|v| v == want.as_bytes()) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+fn wait_with_deadline(child: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
+    let t0 = Instant::now();
+    while t0.elapsed() < limit {
+        if let Some(s) = child.try_wait().unwrap() {
+            return Some(s);
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    None
+}
+
+#[test]
+fn a_killed_rank_ends_the_run_with_an_error_and_front_json_intact() {
+    require_mpi!();
+    let dir = out_dir("kill");
+    let mut child = mpirun(2)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("RAYON_NUM_THREADS", "1")
+        .args([
+            "pareto",
+            "--no-figures",
+            "--quiet",
+            "--points",
+            "30",
+            "--out",
+        ])
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // wait for the first saved point
+    let json = dir.join("front.json");
+    let t0 = Instant::now();
+    while !json.exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no front.json after 2 minutes"
+        );
+        if let Some(s) = child.try_wait().unwrap() {
+            panic!("the run ended ({s}) before its first point");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = rank_pid(1, &dir).expect("rank 1 runs");
+    let killed = Instant::now();
+    let status = Command::new("kill").args(["-9", &pid.to_string()]).status();
+    assert!(status.unwrap().success());
+    let Some(status) = wait_with_deadline(&mut child, Duration::from_secs(30)) else {
+        let _ = child.kill();
+        panic!("the run did not end within 30 s of killing rank 1");
+    };
+    let took = killed.elapsed();
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(!status.success(), "a run with a killed rank succeeded");
+    assert!(
+        err.contains("rank 1") && err.contains("signal 9"),
+        "the error does not say which rank died: {err}"
+    );
+    eprintln!("killed rank 1: the run ended after {took:?}");
+    // every finished point is intact, and the run resumes on one process
+    let saved = front(&dir);
+    let n = saved["points"].as_array().unwrap().len();
+    assert!(n >= 1);
+    let out = Command::new(DMOC)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["pareto", "--no-figures", "--quiet", "--resume"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "resume: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let done = front(&dir);
+    assert_eq!(done["complete"], true);
+    assert_eq!(done["ranks"], 1);
+    let pts = done["points"].as_array().unwrap();
+    assert!(pts.len() >= n);
+    let _ = std::fs::remove_dir_all(&dir);
+}
