@@ -103,6 +103,11 @@ pub struct Setup {
     pub samples: Samples,
 }
 
+/// How a serving rank builds the objectives of a [`Setup`]: it calls its second argument with
+/// them (and returns why it could not).
+pub type SetupFn<'s> = dyn FnMut(&Setup, &mut dyn FnMut(&mut dyn crate::moo::UncertainObjectives)) -> Result<(), String>
+    + 's;
+
 /// A problem file with the fields its serialized form leaves out.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct WireProblem {
@@ -176,12 +181,7 @@ mod local {
     }
 
     /// A serving rank's loop: there are none without MPI.
-    pub fn serve(
-        _setup: &mut dyn FnMut(
-            &Setup,
-            &mut dyn FnMut(&mut dyn UncertainObjectives),
-        ) -> Result<(), String>,
-    ) -> Result<(), Error> {
+    pub fn serve(_setup: &mut SetupFn<'_>) -> Result<(), Error> {
         init()
     }
 }

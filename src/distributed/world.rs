@@ -17,7 +17,7 @@ use mpi::traits::*;
 use mpi::Threading;
 use serde::{Deserialize, Serialize};
 
-use super::{add_timing, problem, Setup};
+use super::{add_timing, problem, Setup, SetupFn};
 use crate::error::Error;
 use crate::moo::objectives::{
     Evaluation, Level, SampleError, SampleReport, SweepStats, UncertainObjectives, GROUP,
@@ -124,7 +124,7 @@ fn bcast_len(n: usize) -> usize {
 }
 
 /// Rank 0: broadcast a command and its payload.
-fn broadcast(cmd: &Command, payload: &mut Vec<f64>) {
+fn broadcast(cmd: &Command, payload: &mut [f64]) {
     let w = world();
     let root = w.process_at_rank(0);
     let mut head = serde_json::to_vec(cmd).expect("commands serialize");
@@ -594,12 +594,7 @@ impl UncertainObjectives for Distributed<'_> {
 /// A serving rank (not rank 0): build the objectives of every [`Setup`] rank 0 sends through
 /// `setup` (which calls its second argument with them) and evaluate its block of them until
 /// rank 0 ends the run.
-pub fn serve(
-    setup: &mut dyn FnMut(
-        &Setup,
-        &mut dyn FnMut(&mut dyn UncertainObjectives),
-    ) -> Result<(), String>,
-) -> Result<(), Error> {
+pub fn serve(setup: &mut SetupFn<'_>) -> Result<(), Error> {
     if !running() {
         init()?;
     }

@@ -191,7 +191,7 @@ pub fn finish_sums(ng: usize, parts: &[&Part], out: &mut Evaluation) -> Result<(
     let mut root = vec![0.0; width];
     combine(ng, width, &nodes, &mut root)?;
     out.miss = root[0];
-    if width >= 1 + nu {
+    if width > nu {
         out.grad_miss.copy_from_slice(&root[1..1 + nu]);
     }
     if width == 1 + nu + nu * nu {
