@@ -13,10 +13,11 @@ cd "$(dirname "$0")/.."
 BIN=${BIN:-target/release/dmoc}
 OUT=${OUT:-bench/results/mpi.md}
 EVALS=${EVALS:-20}
-ROUNDS=${ROUNDS:-2}
+ROUNDS=${ROUNDS:-3}
 FILE=problems/two_link_masses.toml
 MPIRUN=(mpirun --allow-run-as-root --oversubscribe --bind-to none)
 command -v mpirun >/dev/null || { echo "bench/mpi.sh: mpirun not found (scripts/deps.sh)" >&2; exit 1; }
+load_before=$(cut -d' ' -f1-3 /proc/loadavg)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
@@ -42,9 +43,9 @@ for r in $(seq "$ROUNDS"); do
   run w4 4 1 8 8 8 8
 done
 
-python3 - "$tmp" "$OUT" "$EVALS" "$ROUNDS" <<'PY'
-import json, math, os, sys, platform, subprocess
-tmp, out, evals, rounds = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
+python3 - "$tmp" "$OUT" "$EVALS" "$ROUNDS" "$load_before" "$(cut -d' ' -f1-3 /proc/loadavg)" <<'PY'
+import json, math, os, sys, platform
+tmp, out, evals, rounds, load0, load1 = sys.argv[1:7]
 def best(name):
     rows = [json.loads(l) for l in open(os.path.join(tmp, name)) if l.strip()]
     return min(rows, key=lambda r: r["eval_s"])
@@ -63,12 +64,13 @@ L.append(f"Made by `bash bench/mpi.sh` (EVALS={evals}, ROUNDS={rounds}: each fig
          "OpenMPI 4.1 (`mpirun --bind-to none`), one machine. One evaluation = F, ∇F and the "
          "Gauss–Newton matrix over every sample at the deterministic controls "
          "(`dmoc bench eval`). Communication = wall time on rank 0 beyond the slowest rank's "
-         "own sweep (broadcasts, reductions, waiting).\n")
+         "own sweep (broadcasts, reductions, waiting). Load average (1, 5, 15 min) before the "
+         f"run {load0}, after it {load1}: above 0 means other work shared the cores.\n")
 L.append(f"## Four-parameter arm, 8^4 = {S} samples (`{a['problem']}`)\n")
-L.append("| configuration | s per evaluation | speed-up vs 1 × 1 | communication per evaluation | share |")
-L.append("|---|---|---|---|---|")
+L.append("| configuration | s per evaluation | speed-up vs 1 × 1 | slowest rank's sweep | communication per evaluation | share |")
+L.append("|---|---|---|---|---|---|")
 for name, r in (("1 rank × 1 thread", a), ("2 ranks × 1 thread", b), ("1 rank × 2 threads", c)):
-    L.append(f"| {name} | {r['eval_s']:.4f} | {a['eval_s'] / r['eval_s']:.2f} | "
+    L.append(f"| {name} | {r['eval_s']:.4f} | {a['eval_s'] / r['eval_s']:.2f} | {r['sweep_s']:.4f} s | "
              f"{r['comm_s'] * 1e3:.3f} ms | {100 * r['comm_s'] / r['eval_s']:.2f} % |")
 L.append("")
 L.append(f"Target for 2 ranks: speed-up ≥ 1.7; measured {a['eval_s'] / b['eval_s']:.2f}.\n")

@@ -46,6 +46,9 @@ struct EvalTime {
     min_s: f64,
     /// Mean time beyond the slowest rank's own sweep per evaluation (s).
     comm_s: f64,
+    /// Mean time of the slowest rank's own sweep per evaluation (s; one process: the
+    /// evaluation's mean).
+    sweep_s: f64,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
@@ -98,13 +101,18 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         eval_s: times[times.len() / 2],
         min_s: times[0],
         comm_s: (after.communication_s - before.communication_s) / a.evals as f64,
+        sweep_s: if after.evaluations > before.evaluations {
+            (after.compute_s - before.compute_s) / a.evals as f64
+        } else {
+            times.iter().sum::<f64>() / a.evals as f64
+        },
     };
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
             "{}: {} samples, {} rank(s) x {} thread(s): {:.4} s per evaluation (median of {}, \
-             fastest {:.4} s), communication {:.2e} s ({:.1} %)",
+             fastest {:.4} s), slowest rank's sweep {:.4} s, communication {:.2e} s ({:.1} %)",
             r.problem,
             r.samples,
             r.ranks,
@@ -112,6 +120,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             r.eval_s,
             r.evals,
             r.min_s,
+            r.sweep_s,
             r.comm_s,
             100.0 * r.comm_s / r.eval_s
         );

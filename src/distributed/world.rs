@@ -8,6 +8,7 @@
 //! calls MPI (`MPI_THREAD_FUNNELED`; rayon's threads work inside a rank's block).
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -123,11 +124,18 @@ fn bcast_len(n: usize) -> usize {
     n as usize
 }
 
+/// The number of the latest command (rank 0: sent, other ranks: received). Every reply
+/// carries the number of the command it answers, so a reply that rank 0 did not collect
+/// (a panic in its own sweep, caught by the solver's callback guard) is recognized as stale
+/// and dropped instead of being taken for the next evaluation's.
+static SEQ: AtomicU64 = AtomicU64::new(0);
+
 /// Rank 0: broadcast a command and its payload.
 fn broadcast(cmd: &Command, payload: &mut [f64]) {
     let w = world();
     let root = w.process_at_rank(0);
-    let mut head = serde_json::to_vec(cmd).expect("commands serialize");
+    let seq = SEQ.fetch_add(1, Ordering::Relaxed) + 1;
+    let mut head = serde_json::to_vec(&(seq, cmd)).expect("commands serialize");
     bcast_len(head.len());
     root.broadcast_into(&mut head[..]);
     bcast_len(payload.len());
@@ -142,8 +150,11 @@ fn receive_command() -> (Command, Vec<f64>) {
     root.broadcast_into(&mut head[..]);
     let mut payload = vec![0.0; bcast_len(0)];
     root.broadcast_into(&mut payload[..]);
-    match serde_json::from_slice(&head) {
-        Ok(c) => (c, payload),
+    match serde_json::from_slice::<(u64, Command)>(&head) {
+        Ok((seq, c)) => {
+            SEQ.store(seq, Ordering::Relaxed);
+            (c, payload)
+        }
         Err(e) => abort(&format!("unreadable command from rank 0: {e}")),
     }
 }
@@ -237,10 +248,12 @@ fn get_error(v: &[f64]) -> Option<SimError> {
     }
 }
 
-fn send_to_root(head: &[u8], payload: &[f64]) {
+/// A serving rank: a reply `(number of the command, body)` and its payload to rank 0.
+fn send_to_root(body: &impl Serialize, payload: &[f64]) {
+    let head = serde_json::to_vec(&(SEQ.load(Ordering::Relaxed), body)).expect("replies serialize");
     let w = world();
     let root = w.process_at_rank(0);
-    root.send(head);
+    root.send(&head[..]);
     root.send(payload);
 }
 
@@ -259,24 +272,36 @@ fn send_part(part: &Part) {
     payload.push(part.compute_s);
     payload.extend_from_slice(&part.sums);
     payload.extend_from_slice(&part.y);
-    send_to_root(
-        &serde_json::to_vec(&head).expect("parts serialize"),
-        &payload,
-    );
+    send_to_root(&head, &payload);
 }
 
-fn receive_from(r: usize) -> (Vec<u8>, Vec<f64>) {
+/// Rank 0: rank `r`'s reply to the latest command (older replies are dropped).
+fn receive_from<T: serde::de::DeserializeOwned>(r: usize) -> Result<(T, Vec<f64>), Error> {
     let w = world();
     let p = w.process_at_rank(r as i32);
-    let (head, _) = p.receive_vec::<u8>();
-    let (payload, _) = p.receive_vec::<f64>();
-    (head, payload)
+    let want = SEQ.load(Ordering::Relaxed);
+    loop {
+        let (head, _) = p.receive_vec::<u8>();
+        let (payload, _) = p.receive_vec::<f64>();
+        let bad = |e: serde_json::Error| {
+            Error::Distributed(format!("unreadable reply from rank {r}: {e}"))
+        };
+        let (seq, _): (u64, serde::de::IgnoredAny) = serde_json::from_slice(&head).map_err(bad)?;
+        if seq < want {
+            continue;
+        }
+        if seq > want {
+            return Err(Error::Distributed(format!(
+                "rank {r} answered command {seq}, the latest is {want}"
+            )));
+        }
+        let (_, body): (u64, T) = serde_json::from_slice(&head).map_err(bad)?;
+        return Ok((body, payload));
+    }
 }
 
 fn receive_part(r: usize, part: &mut Part) -> Result<(), Error> {
-    let (head, payload) = receive_from(r);
-    let h: PartHeader = serde_json::from_slice(&head)
-        .map_err(|e| Error::Distributed(format!("unreadable part from rank {r}: {e}")))?;
+    let (h, payload): (PartHeader, _) = receive_from(r)?;
     let at = STATS + ERROR + 1;
     if at + h.sums > payload.len() {
         return Err(Error::Distributed(format!("short part from rank {r}")));
@@ -343,11 +368,10 @@ pub fn wrap<'a>(
     broadcast(&Command::Setup(Box::new(setup)), &mut Vec::new());
     let mut failed = Vec::new();
     for r in 1..ranks() {
-        let (head, _) = receive_from(r);
-        match serde_json::from_slice::<Reply>(&head) {
-            Ok(Reply::Ready) => {}
-            Ok(Reply::Failed(m)) => failed.push(format!("rank {r}: {m}")),
-            Err(e) => failed.push(format!("rank {r}: unreadable reply: {e}")),
+        match receive_from::<Reply>(r) {
+            Ok((Reply::Ready, _)) => {}
+            Ok((Reply::Failed(m), _)) => failed.push(format!("rank {r}: {m}")),
+            Err(e) => failed.push(format!("rank {r}: {e}")),
         }
     }
     if !failed.is_empty() {
@@ -563,11 +587,8 @@ impl UncertainObjectives for Distributed<'_> {
         let own = sample_range(&partial::block(self.groups, 0, self.ranks), ns);
         let mut all = self.inner.partial().expect("wrap").check_range(u, own);
         for r in 1..self.ranks {
-            let (head, payload) = receive_from(r);
-            let heads: Vec<(usize, bool, usize)> =
-                serde_json::from_slice(&head).unwrap_or_else(|e| {
-                    abort(&format!("unreadable sample reports from rank {r}: {e}"))
-                });
+            let (heads, payload): (Vec<(usize, bool, usize)>, _) =
+                receive_from(r).unwrap_or_else(|e| abort(&e.to_string()));
             let mut at = 0;
             let p = self.inner.partial().expect("wrap");
             for (sample, continued, n) in heads {
@@ -625,7 +646,7 @@ pub fn serve(setup: &mut SetupFn<'_>) -> Result<(), Error> {
 }
 
 fn reply(r: &Reply) {
-    send_to_root(&serde_json::to_vec(r).expect("replies serialize"), &[]);
+    send_to_root(r, &[]);
 }
 
 /// Serve one set of objectives; `true` when rank 0 ended the run.
@@ -688,10 +709,7 @@ fn service(obj: &mut dyn UncertainObjectives, samples: &Samples) -> bool {
                     out.extend_from_slice(&r.q_final);
                     out.extend_from_slice(&r.qdot_final);
                 }
-                send_to_root(
-                    &serde_json::to_vec(&heads).expect("reports serialize"),
-                    &out,
-                );
+                send_to_root(&heads, &out);
             }
             Command::Release => return false,
             Command::Stop => return true,
