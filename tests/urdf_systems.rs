@@ -125,8 +125,9 @@ fn reaches_the_target_at_rest(problem: &str, urdf: &str, frame: &str, target: Op
 }
 
 #[test]
-fn ur5_reach_solves_and_the_tool_is_at_the_target_at_rest() {
+fn ur5_reach_solves_and_gives_a_front() {
     reaches_the_target_at_rest("ur5_reach.toml", "ur5_robot.urdf", "tool0", None);
+    front_dominates_the_deterministic_point("ur5_reach.toml", None);
 }
 
 #[test]
@@ -190,7 +191,7 @@ fn ur5_transcription_passes_the_derivative_checker() {
         6,
         &["payload.mass", "wrist_1_joint.origin_z"],
         &[0.5, 0.39225],
-        0.1,
+        0.02,
     );
 }
 
@@ -201,7 +202,6 @@ fn panda_transcription_passes_the_derivative_checker() {
         7,
         &["payload.mass", "panda_joint5.origin_y"],
         &[0.5, 0.384],
-        // h = 0.02 s: node-to-node velocities below those of 0.1 at the UR5's h = 0.05 s
         0.02,
     );
 }
