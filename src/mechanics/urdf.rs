@@ -159,6 +159,28 @@ struct Poses<T, const N: usize> {
     v: [[T; 3]; N],
 }
 
+/// What the recursion of [`UrdfSystem::gradient_at`] needs of a configuration: the joint
+/// twists (as in [`Poses`]), each body's world first moment and inertia about the origin.
+struct Kinematics<T, const N: usize> {
+    w: [[T; 3]; N],
+    v: [[T; 3]; N],
+    first: [[T; 3]; N],
+    inertia: [[[T; 3]; 3]; N],
+}
+
+impl<const N: usize> Kinematics<f64, N> {
+    /// As constants of the dual numbers.
+    fn lift(&self) -> Kinematics<Dual<f64>, N> {
+        let l3 = |a: &[[f64; 3]; N]| a.map(|x| x.map(Dual::cst));
+        Kinematics {
+            w: l3(&self.w),
+            v: l3(&self.v),
+            first: l3(&self.first),
+            inertia: self.inertia.map(|m| m.map(|r| r.map(Dual::cst))),
+        }
+    }
+}
+
 fn cross<T: Real>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -617,9 +639,31 @@ impl UrdfSystem {
         c: &[T; N],
         v: &[T; N],
     ) -> ([T; N], [T; N]) {
-        let bodies = &self.0.bodies;
+        self.gradient_with(pl, &self.kinematics(pl, c), v)
+    }
+
+    /// The configuration-dependent part of [`Self::gradient_at`].
+    fn kinematics<T: Real, const N: usize>(&self, pl: &Placed<N>, c: &[T; N]) -> Kinematics<T, N> {
         let ps = self.poses(pl, c);
-        let (mut first, inertia) = Self::world_inertias(pl, &ps);
+        let (first, inertia) = Self::world_inertias(pl, &ps);
+        Kinematics {
+            w: ps.w,
+            v: ps.v,
+            first,
+            inertia,
+        }
+    }
+
+    /// [`Self::gradient_at`] from the kinematics at `c`.
+    fn gradient_with<T: Real, const N: usize>(
+        &self,
+        pl: &Placed<N>,
+        kin: &Kinematics<T, N>,
+        v: &[T; N],
+    ) -> ([T; N], [T; N]) {
+        let bodies = &self.0.bodies;
+        let ps = kin;
+        let (mut first, inertia) = (kin.first, &kin.inertia);
         let z = T::zero();
         // twists V_b = V_parent + S_b v_b (angular, linear at the world origin)
         let mut om = [[z; 3]; N];
@@ -767,7 +811,8 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
     }
 
     /// `L_qq`, `L_qv` and `M = ∂L_v/∂v` by one dual pass of the recursion per coordinate
-    /// and per velocity (`2N` passes, the bodies placed once).
+    /// and per velocity (`2N` passes, the bodies placed once, the velocity passes on the
+    /// kinematics at `c`).
     fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
         let pl = self.placed::<N>(p);
         let mut d = LagDerivs::zero();
@@ -785,10 +830,12 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
                 d.lv = lv.map(|x| x.re);
             }
         }
+        // the velocity passes share the kinematics at c
+        let kin = self.kinematics(&pl, c).lift();
         for k in 0..N {
             let mut vd = vst;
             vd[k].eps = 1.0;
-            let (lq, lv) = self.gradient_at(&pl, &cst, &vd);
+            let (lq, lv) = self.gradient_with(&pl, &kin, &vd);
             for i in 0..N {
                 d.lqv[i][k] = lq[i].eps;
                 d.m[i][k] = lv[i].eps;
