@@ -805,7 +805,7 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
         }
     }
 
-    /// The recursion of [`UrdfSystem::gradient_at`] (exact first derivatives of `L`).
+    /// The recursion of the module docs (exact first derivatives of `L`, `O(N)`).
     fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
         self.gradient_at(&self.placed::<N>(p), c, v)
     }
