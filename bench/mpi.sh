@@ -65,22 +65,27 @@ L.append(f"Made by `bash bench/mpi.sh` (EVALS={evals}, ROUNDS={rounds}: each fig
          "Gauss–Newton matrix over every sample at the deterministic controls "
          "(`dmoc bench eval`). Communication = wall time on rank 0 beyond the slowest rank's "
          "own sweep (broadcasts, reductions, waiting). Load average (1, 5, 15 min) before the "
-         f"run {load0}, after it {load1}: above 0 means other work shared the cores.\n")
+         f"run {load0}, after it {load1}: above 0 means other work shared the cores; the last "
+         "column says how much of its runnable time rank 0 spent waiting for a core "
+         "(`/proc/self/task/*/schedstat`).\n")
 L.append(f"## Four-parameter arm, 8^4 = {S} samples (`{a['problem']}`)\n")
-L.append("| configuration | s per evaluation | speed-up vs 1 × 1 | slowest rank's sweep | communication per evaluation | share |")
-L.append("|---|---|---|---|---|---|")
+def wait(r):
+    w = r.get("cpu_wait_share")
+    return "?" if w is None else f"{100 * w:.0f} %"
+L.append("| configuration | s per evaluation | speed-up vs 1 × 1 | slowest rank's sweep | communication per evaluation | share | rank 0 waiting for a core |")
+L.append("|---|---|---|---|---|---|---|")
 for name, r in (("1 rank × 1 thread", a), ("2 ranks × 1 thread", b), ("1 rank × 2 threads", c)):
     L.append(f"| {name} | {r['eval_s']:.4f} | {a['eval_s'] / r['eval_s']:.2f} | {r['sweep_s']:.4f} s | "
-             f"{r['comm_s'] * 1e3:.3f} ms | {100 * r['comm_s'] / r['eval_s']:.2f} % |")
+             f"{r['comm_s'] * 1e3:.3f} ms | {100 * r['comm_s'] / r['eval_s']:.2f} % | {wait(r)} |")
 L.append("")
 L.append(f"Target for 2 ranks: speed-up ≥ 1.7; measured {a['eval_s'] / b['eval_s']:.2f}.\n")
 L.append("## Weak scaling, 1024 samples per rank, 1 thread per rank\n")
-L.append("| ranks | samples | s per evaluation | efficiency T(1)/T(R) | communication | note |")
-L.append("|---|---|---|---|---|---|")
+L.append("| ranks | samples | s per evaluation | efficiency T(1)/T(R) | communication | rank 0 waiting for a core | note |")
+L.append("|---|---|---|---|---|---|---|")
 for r in w:
     note = "oversubscribed: more ranks than cores" if r["ranks"] > cores else ""
     L.append(f"| {r['ranks']} | {r['samples']} | {r['eval_s']:.4f} | {w[0]['eval_s'] / r['eval_s']:.2f} | "
-             f"{r['comm_s'] * 1e3:.3f} ms | {note} |")
+             f"{r['comm_s'] * 1e3:.3f} ms | {wait(r)} | {note} |")
 L.append("")
 L.append("## Cost model\n")
 L.append("`T(S, R, t) = S · c / (R · t) + λ · log2 R` (S samples, R ranks, t threads per rank).\n")

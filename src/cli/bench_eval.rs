@@ -49,6 +49,22 @@ struct EvalTime {
     /// Mean time of the slowest rank's own sweep per evaluation (s; one process: the
     /// evaluation's mean).
     sweep_s: f64,
+    /// Of the time this process's threads were ready to run during the timed evaluations,
+    /// the share they waited for a core (Linux `schedstat`; a loaded machine shows here).
+    cpu_wait_share: Option<f64>,
+}
+
+/// `(time on a core, time waiting for one)` of this process's threads so far, in ns (Linux
+/// `/proc/self/task/*/schedstat`).
+fn sched_times() -> Option<(u64, u64)> {
+    let mut total = (0, 0);
+    for t in std::fs::read_dir("/proc/self/task").ok()?.flatten() {
+        let text = std::fs::read_to_string(t.path().join("schedstat")).ok()?;
+        let mut f = text.split_whitespace().map(|v| v.parse::<u64>().ok());
+        total.0 += f.next()??;
+        total.1 += f.next()??;
+    }
+    Some(total)
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
@@ -84,6 +100,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
     let mut ev = Evaluation::new(obj.num_controls());
     obj.evaluate(&u, Level::GaussNewton, &mut ev)?;
     let before = dmoc::distributed::timing();
+    let sched0 = sched_times();
     let mut times = Vec::with_capacity(a.evals);
     for _ in 0..a.evals {
         let t = Instant::now();
@@ -91,6 +108,12 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         times.push(t.elapsed().as_secs_f64());
     }
     let after = dmoc::distributed::timing();
+    let cpu_wait_share = match (sched0, sched_times()) {
+        (Some((r0, w0)), Some((r1, w1))) if r1 + w1 > r0 + w0 => {
+            Some((w1 - w0) as f64 / ((r1 - r0) + (w1 - w0)) as f64)
+        }
+        _ => None,
+    };
     times.sort_by(f64::total_cmp);
     let r = EvalTime {
         problem: pf.name.clone(),
@@ -106,13 +129,15 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         } else {
             times.iter().sum::<f64>() / a.evals as f64
         },
+        cpu_wait_share,
     };
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
             "{}: {} samples, {} rank(s) x {} thread(s): {:.4} s per evaluation (median of {}, \
-             fastest {:.4} s), slowest rank's sweep {:.4} s, communication {:.2e} s ({:.1} %)",
+             fastest {:.4} s), slowest rank's sweep {:.4} s, communication {:.2e} s ({:.1} %), \
+             waiting for a core {}",
             r.problem,
             r.samples,
             r.ranks,
@@ -122,7 +147,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             r.min_s,
             r.sweep_s,
             r.comm_s,
-            100.0 * r.comm_s / r.eval_s
+            100.0 * r.comm_s / r.eval_s,
+            r.cpu_wait_share
+                .map_or("(unknown)".into(), |w| format!("{:.0} %", 100.0 * w))
         );
     }
     Ok(ExitCode::SUCCESS)
