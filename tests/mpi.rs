@@ -51,8 +51,10 @@ fn mpirun(ranks: usize) -> Command {
 }
 
 /// `dmoc pareto ARGS --out DIR` on `ranks` ranks (1: a plain process, no launcher), one
-/// thread each.
+/// thread each (`--no-figures` unless ARGS has `--figures`, which is not passed on).
 fn pareto(ranks: usize, args: &[&str], dir: &Path) -> Output {
+    let figures = args.contains(&"--figures");
+    let args: Vec<&str> = args.iter().copied().filter(|a| *a != "--figures").collect();
     let mut c = if ranks == 1 {
         Command::new(DMOC)
     } else {
@@ -60,8 +62,13 @@ fn pareto(ranks: usize, args: &[&str], dir: &Path) -> Output {
     };
     c.current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("RAYON_NUM_THREADS", "1")
-        .args(["pareto", "--no-figures", "--quiet", "--out"])
+        .args(["pareto", "--quiet", "--out"])
         .arg(dir)
+        .args(if figures {
+            &[][..]
+        } else {
+            &["--no-figures"][..]
+        })
         .args(args)
         .output()
         .unwrap()
@@ -142,6 +149,25 @@ fn same_front_on_one_and_two_ranks(name: &str, args: &[&str]) {
     );
     // the sums run in one fixed tree for any number of ranks: the very same numbers
     assert_eq!(a, b, "{name}: two ranks differ from one in the last bits");
+    // figures: the final-state clouds come from every rank's samples
+    let mut svgs = 0;
+    for e in std::fs::read_dir(&d1).unwrap().flatten() {
+        let name_svg = e.file_name();
+        if name_svg.to_string_lossy().ends_with(".svg") {
+            svgs += 1;
+            let other = std::fs::read(d2.join(&name_svg)).unwrap_or_default();
+            assert!(
+                std::fs::read(e.path()).unwrap() == other,
+                "{name}: {} differs on two ranks",
+                name_svg.to_string_lossy()
+            );
+        }
+    }
+    assert_eq!(
+        svgs >= 5,
+        args.contains(&"--figures"),
+        "{name}: {svgs} figures"
+    );
     let _ = std::fs::remove_dir_all(&d1);
     let _ = std::fs::remove_dir_all(&d2);
 }
@@ -149,7 +175,7 @@ fn same_front_on_one_and_two_ranks(name: &str, args: &[&str]) {
 #[test]
 fn the_arm_front_on_two_ranks_is_the_front_of_one_process() {
     require_mpi!();
-    same_front_on_one_and_two_ranks("arm", &["--points", "4"]);
+    same_front_on_one_and_two_ranks("arm", &["--points", "4", "--figures"]);
 }
 
 #[test]
