@@ -13,6 +13,7 @@ pub mod dmoc;
 pub mod error;
 pub mod hs;
 pub mod ipopt;
+pub mod lanes;
 pub mod mechanics;
 pub mod moo;
 pub mod nl;

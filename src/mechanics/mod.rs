@@ -27,6 +27,7 @@ pub mod symbolic;
 pub mod urdf;
 
 use crate::ad::{Dual, Dual2, Real};
+use crate::lanes::{L4, LANES};
 
 /// A Lagrangian system `L = ½ q̇ᵀM(q;p)q̇ − V(q;p)` with `N` degrees of freedom.
 ///
@@ -66,6 +67,66 @@ pub trait LagrangianSystem<const N: usize>: Sync {
     /// recursive one, overrides it).
     fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
         (lagrangian_dq(self, c, v, p), mass_times(self, c, v, p))
+    }
+
+    /// Whether [`Self::lagrangian_derivatives_lanes`] is a vectorized kernel: the sampled
+    /// objectives then sweep their samples in lanes ([`crate::vi::lanes`]); otherwise one by
+    /// one (default).
+    fn has_lanes(&self) -> bool {
+        false
+    }
+
+    /// [`Self::lagrangian_derivatives`] at [`LANES`] points at once, lane `l` with parameters
+    /// `p[l]` (default: lane by lane).
+    fn lagrangian_derivatives_lanes(
+        &self,
+        c: &[L4; N],
+        v: &[L4; N],
+        p: [&[f64]; LANES],
+    ) -> LagDerivLanes<N> {
+        let mut out = LagDerivLanes::zero();
+        for l in 0..LANES {
+            let cl: [f64; N] = std::array::from_fn(|i| c[i][l]);
+            let vl: [f64; N] = std::array::from_fn(|i| v[i][l]);
+            out.set_lane(l, &self.lagrangian_derivatives(&cl, &vl, p[l]));
+        }
+        out
+    }
+}
+
+/// [`LagDerivs`] of [`LANES`] points, structure of arrays (`lq[i][l]` is `(L_q)ᵢ` of lane
+/// `l`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagDerivLanes<const N: usize> {
+    pub lq: [L4; N],
+    pub lv: [L4; N],
+    pub lqq: [[L4; N]; N],
+    pub lqv: [[L4; N]; N],
+    pub m: [[L4; N]; N],
+}
+
+impl<const N: usize> LagDerivLanes<N> {
+    pub fn zero() -> Self {
+        LagDerivLanes {
+            lq: [[0.0; LANES]; N],
+            lv: [[0.0; LANES]; N],
+            lqq: [[[0.0; LANES]; N]; N],
+            lqv: [[[0.0; LANES]; N]; N],
+            m: [[[0.0; LANES]; N]; N],
+        }
+    }
+
+    /// Write lane `l`.
+    pub fn set_lane(&mut self, l: usize, d: &LagDerivs<N>) {
+        for i in 0..N {
+            self.lq[i][l] = d.lq[i];
+            self.lv[i][l] = d.lv[i];
+            for j in 0..N {
+                self.lqq[i][j][l] = d.lqq[i][j];
+                self.lqv[i][j][l] = d.lqv[i][j];
+                self.m[i][j][l] = d.m[i][j];
+            }
+        }
     }
 }
 

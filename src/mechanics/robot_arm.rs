@@ -15,8 +15,9 @@
 //! torque enters both equations.) Parameters, in order: `p = (L₁, L₂, m₁, m₂)`.
 //! The tip is `(L₁cos θ₁ + L₂cos θ₂, L₁sin θ₁ + L₂sin θ₂)`, its velocity the time derivative.
 
-use super::{LagDerivs, LagrangianSystem, MechDerivs, Task};
+use super::{LagDerivLanes, LagDerivs, LagrangianSystem, MechDerivs, Task};
 use crate::ad::Real;
+use crate::lanes::{self, L4, LANES};
 
 /// Gravity in m/s².
 pub const G: f64 = 9.81;
@@ -125,6 +126,57 @@ impl LagrangianSystem<2> for TwoLinkArm {
             lqv: [[d[0] * v[1], d[0] * v[0]], [d[1] * v[1], d[1] * v[0]]],
             m,
         }
+    }
+
+    fn has_lanes(&self) -> bool {
+        true
+    }
+
+    /// [`Self::lagrangian_derivatives`] lane by lane with the lanes' polynomial `sin`/`cos`
+    /// ([`crate::lanes::sin_cos`]); the same formulas in the same order of operations.
+    fn lagrangian_derivatives_lanes(
+        &self,
+        q: &[L4; 2],
+        v: &[L4; 2],
+        p: [&[f64]; LANES],
+    ) -> LagDerivLanes<2> {
+        let (s1, c1) = lanes::sin_cos(q[0]);
+        let (s2, c2) = lanes::sin_cos(q[1]);
+        let mut d = LagDerivLanes::zero();
+        for l in 0..LANES {
+            let (l1, l2, m1, m2) = (p[l][0], p[l][1], p[l][2], p[l][3]);
+            let (s1, c1, s2, c2) = (s1[l], c1[l], s2[l], c2[l]);
+            let (s, c) = (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2);
+            let k = 0.5 * m2 * l1 * l2;
+            let m = [
+                [(m1 / 3.0 + m2) * l1 * l1, k * c],
+                [k * c, m2 * l2 * l2 / 3.0],
+            ];
+            let dd = [-k * s, k * s];
+            let a1 = (0.5 * m1 + m2) * l1 * self.g;
+            let a2 = 0.5 * m2 * l2 * self.g;
+            let (v0, v1) = (v[0][l], v[1][l]);
+            let vv = v0 * v1;
+            let e = -k * c * vv;
+            d.lq[0][l] = vv * dd[0] - a1 * c1;
+            d.lq[1][l] = vv * dd[1] - a2 * c2;
+            d.lv[0][l] = m[0][0] * v0 + m[0][1] * v1;
+            d.lv[1][l] = m[1][0] * v0 + m[1][1] * v1;
+            d.lqq[0][0][l] = e + a1 * s1;
+            d.lqq[0][1][l] = -e;
+            d.lqq[1][0][l] = -e;
+            d.lqq[1][1][l] = e + a2 * s2;
+            d.lqv[0][0][l] = dd[0] * v1;
+            d.lqv[0][1][l] = dd[0] * v0;
+            d.lqv[1][0][l] = dd[1] * v1;
+            d.lqv[1][1][l] = dd[1] * v0;
+            for i in 0..2 {
+                for j in 0..2 {
+                    d.m[i][j][l] = m[i][j];
+                }
+            }
+        }
+        d
     }
 }
 

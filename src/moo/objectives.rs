@@ -47,7 +47,16 @@
 //! rayon); each group sums its values and gradients in sample order and the groups are summed
 //! in group order. The Gauss–Newton matrix is formed from the stacked rows
 //! `A = [√(2|wⱼ|) ∂rᵢ/∂u]` as `A Aᵀ` over fixed column tiles. So `F`, `∇F` and the
-//! Gauss–Newton matrix are bitwise the same for any number of threads. Workspaces are
+//! Gauss–Newton matrix are bitwise the same for any number of threads.
+//!
+//! For a system with a vectorized kernel ([`LagrangianSystem::has_lanes`], the robot arm)
+//! a group runs its samples in chunks of [`LANES`] consecutive samples through
+//! [`crate::vi::lanes`] (forward Newton iterations, terminal Jacobians, then one adjoint
+//! sweep of the chunk for all seeds) and adds every sample's contributions in sample order,
+//! as the scalar loop does. A chunk in which a lane leaves the lane sweep (damping, a
+//! non-finite number, a singular matrix) and everything after it in the group go through
+//! the scalar loop (with its continuation fallback and error reports). Which chunk that is
+//! depends on the group's samples alone, so the thread count still changes no bit. Workspaces are
 //! allocated once (one per concurrently running group, kept in a pool): an evaluation
 //! allocates nothing after the first.
 
@@ -58,8 +67,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::measures::Measure;
+use crate::lanes::LANES;
 use crate::mechanics::{LagrangianSystem, Task};
 use crate::uncertainty::Samples;
+use crate::vi::lanes::{backward_lanes, simulate_lanes, LaneOutcome, MAX_SEEDS};
 use crate::vi::{
     Adjoint, Guess, NewtonStats, SimError, TerminalJacobian, Trajectory, VariationalIntegrator,
 };
@@ -219,6 +230,8 @@ struct SampleWs<const N: usize> {
     params: Vec<f64>,
     /// The predictor model's monomials `xₐ x_b` of this sample.
     mono: Vec<f64>,
+    /// Adjoint rows of a lane chunk (`seeds × LANES × nu`).
+    lane_rows: Vec<f64>,
 }
 
 /// Newton statistics of one evaluation, over all samples (see [`NewtonStats`]).
@@ -556,6 +569,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             row: vec![0.0; self.intervals * self.integ.m],
             params: vec![0.0; self.predictor.centre.len()],
             mono: vec![0.0; self.predictor.terms.len()],
+            lane_rows: vec![0.0; self.task.dim().max(1) * LANES * self.intervals * self.integ.m],
         })
     }
 
@@ -576,21 +590,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             stats.add(&ws.traj.stats, steps);
             return r.map(|_| false);
         }
-        for (m, t) in ws.mono.iter_mut().zip(&pr.terms) {
-            let x = |d: usize| {
-                let i = pr.dirs[d].0;
-                xi[i] - pr.centre[i]
-            };
-            *m = x(t.a) * t.b.map_or(1.0, x);
-        }
-        for (k, p) in ws.path.iter_mut().enumerate() {
-            *p = pr.nominal.q[k];
-            for (t, &m) in pr.terms.iter().zip(&ws.mono) {
-                for l in 0..N {
-                    p[l] += t.coef[k][l] * m;
-                }
-            }
-        }
+        fill_path(pr, xi, ws);
         let first = integ.simulate_with(q0, qdot0, u, xi, &mut ws.traj, Guess::Follow(&ws.path));
         stats.add(&ws.traj.stats, steps);
         let Err(first_error) = first else {
@@ -697,6 +697,20 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             row: vec![0.0; nu],
             params: vec![0.0; pr.centre.len()],
             mono: vec![0.0; pr.terms.len()],
+            lane_rows: vec![0.0; dim.max(1) * LANES * nu],
+        };
+        let lanes_on = integ.sys.has_lanes() && pr.valid && dim <= MAX_SEEDS;
+        let sweep = LaneSweep {
+            integ,
+            task,
+            pr,
+            samples,
+            x0,
+            u,
+            weights,
+            level,
+            per_sample,
+            any_negative,
         };
         groups
             .par_iter_mut()
@@ -706,11 +720,10 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             .zip(grads_g)
             .enumerate()
             .for_each(|(gi, ((((go, rows_g), signed_g), ys_g), grads_g))| {
-                let mut ws = pool
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .pop()
-                    .unwrap_or_else(new_ws);
+                let mut lws: [SampleWs<N>; LANES] = {
+                    let mut p = pool.lock().unwrap_or_else(|e| e.into_inner());
+                    std::array::from_fn(|_| p.pop().unwrap_or_else(new_ws))
+                };
                 go.miss = 0.0;
                 go.error = None;
                 go.stats = SweepStats::default();
@@ -719,13 +732,23 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 }
                 let start = gi * GROUP;
                 let end = (start + GROUP).min(ns);
-                for j in start..end {
+                let first = if lanes_on {
+                    let out = GroupSlices {
+                        rows: &mut *rows_g,
+                        signed: &mut *signed_g,
+                        ys: &mut *ys_g,
+                        grads: &mut *grads_g,
+                    };
+                    sweep.run(start, end, &mut lws, go, out)
+                } else {
+                    start
+                };
+                let ws = &mut lws[0];
+                for j in first..end {
                     let local = j - start;
                     let xi = &samples.params[j];
                     let w = weights.map_or(samples.weights[j], |ws| ws[j]);
-                    if let Err(e) =
-                        Self::simulate_sample(integ, pr, x0, u, xi, &mut ws, &mut go.stats)
-                    {
+                    if let Err(e) = Self::simulate_sample(integ, pr, x0, u, xi, ws, &mut go.stats) {
                         go.error = Some((j, e));
                         break;
                     }
@@ -813,7 +836,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                         break;
                     }
                 }
-                pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
+                pool.lock().unwrap_or_else(|e| e.into_inner()).extend(lws);
             });
         for go in self.groups.iter() {
             stats.merge(&go.stats);
@@ -890,6 +913,185 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             )
             .collect();
         out
+    }
+}
+
+/// The predictor `Pⱼ` of the sample with parameters `xi` into `ws.path`.
+fn fill_path<const N: usize>(pr: &Predictor<N>, xi: &[f64], ws: &mut SampleWs<N>) {
+    for (m, t) in ws.mono.iter_mut().zip(&pr.terms) {
+        let x = |d: usize| {
+            let i = pr.dirs[d].0;
+            xi[i] - pr.centre[i]
+        };
+        *m = x(t.a) * t.b.map_or(1.0, x);
+    }
+    for (k, p) in ws.path.iter_mut().enumerate() {
+        *p = pr.nominal.q[k];
+        for (t, &m) in pr.terms.iter().zip(&ws.mono) {
+            for l in 0..N {
+                p[l] += t.coef[k][l] * m;
+            }
+        }
+    }
+}
+
+/// What a group's lane sweep reads (shared by the running groups).
+struct LaneSweep<'s, 'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
+    integ: &'s VariationalIntegrator<'a, S, N>,
+    task: &'s Tk,
+    pr: &'s Predictor<N>,
+    samples: &'s Samples,
+    x0: (&'s [f64; N], &'s [f64; N]),
+    u: &'s [f64],
+    weights: Option<&'s [f64]>,
+    level: Level,
+    per_sample: bool,
+    any_negative: bool,
+}
+
+/// A group's outputs (its pieces of the shared arrays).
+struct GroupSlices<'g> {
+    rows: &'g mut [f64],
+    signed: &'g mut [f64],
+    ys: &'g mut [f64],
+    grads: &'g mut [f64],
+}
+
+impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> LaneSweep<'_, '_, S, Tk, N> {
+    /// Samples `start..end` of a group in chunks of [`LANES`] (module docs); returns the first
+    /// sample it did not take (`end` if it took all), where the scalar loop goes on.
+    fn run(
+        &self,
+        start: usize,
+        end: usize,
+        lws: &mut [SampleWs<N>; LANES],
+        go: &mut GroupOut,
+        out: GroupSlices<'_>,
+    ) -> usize {
+        let (integ, task, samples) = (self.integ, self.task, self.samples);
+        let dim = task.dim();
+        let nu = self.u.len();
+        let steps = lws[0].traj.intervals();
+        let seeds_n = match self.level {
+            Level::Value => 0,
+            Level::Gradient => 1,
+            Level::GaussNewton if self.per_sample => 1,
+            Level::GaussNewton => dim,
+        };
+        let mut c0 = start;
+        while c0 < end {
+            let cnt = (end - c0).min(LANES);
+            // lanes beyond the group's end repeat its last sample (and are not used)
+            let idx = |l: usize| c0 + l.min(cnt - 1);
+            for (l, ws) in lws.iter_mut().enumerate() {
+                fill_path(self.pr, &samples.params[idx(l)], ws);
+            }
+            let params: [&[f64]; LANES] =
+                std::array::from_fn(|l| samples.params[idx(l)].as_slice());
+            let [w0, w1, w2, w3] = &mut *lws;
+            let outcome = simulate_lanes(
+                integ,
+                self.x0.0,
+                self.x0.1,
+                self.u,
+                params,
+                [&w0.path[..], &w1.path[..], &w2.path[..], &w3.path[..]],
+                [&mut w0.traj, &mut w1.traj, &mut w2.traj, &mut w3.traj],
+            );
+            if outcome[..cnt].iter().any(|o| *o != LaneOutcome::Done) {
+                return c0;
+            }
+            let mut ys = [0.0; LANES];
+            for l in 0..cnt {
+                let ws = &mut lws[l];
+                let (qf, pf) = (ws.traj.q_final(), ws.traj.p_final());
+                ws.tj.compute(integ.sys, task, &qf, &pf, params[l]);
+                let tj = &ws.tj;
+                if tj
+                    .r
+                    .iter()
+                    .chain(tj.dq.iter().flatten())
+                    .chain(tj.dp.iter().flatten())
+                    .any(|v| !v.is_finite())
+                {
+                    return c0;
+                }
+                ys[l] = tj.r.iter().map(|r| r * r).sum();
+            }
+            let mut buf = std::mem::take(&mut lws[0].lane_rows);
+            if seeds_n > 0 {
+                let mut seeds = [([[0.0; N]; LANES], [[0.0; N]; LANES]); MAX_SEEDS];
+                for l in 0..cnt {
+                    let tj = &lws[l].tj;
+                    if seeds_n == 1 {
+                        for i in 0..dim {
+                            for k in 0..N {
+                                seeds[0].0[l][k] += 2.0 * tj.r[i] * tj.dq[i][k];
+                                seeds[0].1[l][k] += 2.0 * tj.r[i] * tj.dp[i][k];
+                            }
+                        }
+                    } else {
+                        for i in 0..dim {
+                            seeds[i].0[l] = tj.dq[i];
+                            seeds[i].1[l] = tj.dp[i];
+                        }
+                    }
+                }
+                let trajs = std::array::from_fn(|l| &lws[l].traj);
+                let active = std::array::from_fn(|l| l < cnt);
+                if backward_lanes(integ, trajs, active, &seeds[..seeds_n], &mut buf).is_err() {
+                    lws[0].lane_rows = buf;
+                    return c0;
+                }
+            }
+            // every sample's contributions, in sample order
+            for l in 0..cnt {
+                let j = c0 + l;
+                let local = j - start;
+                let w = self.weights.map_or(samples.weights[j], |ws| ws[j]);
+                let tj = &lws[l].tj;
+                let row = |s: usize| &buf[(s * LANES + l) * nu..(s * LANES + l + 1) * nu];
+                go.stats.add(&lws[l].traj.stats, steps);
+                go.miss += w * ys[l];
+                if self.per_sample {
+                    out.ys[local] = ys[l];
+                    if self.level >= Level::Gradient {
+                        out.grads[local * nu..(local + 1) * nu].copy_from_slice(row(0));
+                    }
+                    continue;
+                }
+                match self.level {
+                    Level::Value => {}
+                    Level::Gradient => {
+                        for (g, v) in go.grad.iter_mut().zip(row(0)) {
+                            *g += w * v;
+                        }
+                    }
+                    Level::GaussNewton => {
+                        let scale = (2.0 * w.abs()).sqrt();
+                        for i in 0..dim {
+                            let two_wr = 2.0 * w * tj.r[i];
+                            for (g, rv) in go.grad.iter_mut().zip(row(i)) {
+                                *g += two_wr * rv;
+                            }
+                            let c = (local * dim + i) * nu;
+                            for (dst, rv) in out.rows[c..c + nu].iter_mut().zip(row(i)) {
+                                *dst = scale * rv;
+                            }
+                            if self.any_negative {
+                                let sg = w.signum() * scale;
+                                for (dst, rv) in out.signed[c..c + nu].iter_mut().zip(row(i)) {
+                                    *dst = sg * rv;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            lws[0].lane_rows = buf;
+            c0 += cnt;
+        }
+        end
     }
 }
 

@@ -29,6 +29,7 @@
 
 pub mod adjoint;
 pub mod integrator;
+pub mod lanes;
 
 pub use adjoint::{terminal_jacobian, Adjoint, TerminalJacobian};
 pub use integrator::{

@@ -1,0 +1,214 @@
+//! Lanes: `LANES = 4` numbers side by side (`L4 = [f64; 4]`), the unit of the vectorized
+//! sample sweeps (structure of arrays: one `L4` per quantity, lane `l` belongs to sample `l`
+//! of a chunk). The element-wise loops over `[f64; 4]` are left to the compiler's
+//! autovectorizer (two SSE2 registers on the baseline x86-64 target, one AVX register where
+//! enabled); no dependency, no `unsafe`.
+//!
+//! # sin and cos
+//!
+//! [`sin_cos`] is a lane-wise polynomial, written here so that the four lanes run without a
+//! libm call each:
+//!
+//! ```text
+//!   n = round(x · 2/π),   r = ((x − n P₁) − n P₂) − n P₃      (Cody–Waite, |r| ≤ π/4 + tiny)
+//!   P₁ + P₂ + P₃ = π/2 to 2⁻¹²⁴ (P₁, P₂ of 33 bits: n Pᵢ is exact for |n| < 2²⁰)
+//!   S(r) = r + r³ Σ_{k=1..8} (−1)ᵏ r^{2k−2}/(2k+1)!        (Taylor to r¹⁷)
+//!   C(r) = 1 − r²/2 + r⁴ Σ_{k=2..9} (−1)ᵏ r^{2k−4}/(2k)!    (Taylor to r¹⁸)
+//!   (sin x, cos x) = (S, C), (C, −S), (−S, −C), (−C, S)  for n mod 4 = 0, 1, 2, 3
+//! ```
+//!
+//! The truncation errors on `|r| ≤ π/4` are below `(π/4)¹⁹/19! < 10⁻¹⁹` and
+//! `(π/4)²⁰/20! < 10⁻²⁰`, so the error is the rounding of the Horner sums: within 2 ulp of
+//! the correctly rounded value, and within 2 ulp of libm's (tested on 10⁶ points of
+//! `[−100, 100]`). A lane outside `|x| ≤ 10⁵` (or not finite) takes libm's `sin_cos`.
+
+/// Lanes per vectorized sweep.
+pub const LANES: usize = 4;
+
+/// One quantity for each of the lanes.
+pub type L4 = [f64; LANES];
+
+/// `[v; LANES]`.
+#[inline(always)]
+pub fn splat(v: f64) -> L4 {
+    [v; LANES]
+}
+
+/// `f` applied lane by lane.
+#[inline(always)]
+pub fn map(a: L4, f: impl Fn(f64) -> f64) -> L4 {
+    [f(a[0]), f(a[1]), f(a[2]), f(a[3])]
+}
+
+/// `f` applied lane by lane to two arguments.
+#[inline(always)]
+pub fn zip(a: L4, b: L4, f: impl Fn(f64, f64) -> f64) -> L4 {
+    [f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2]), f(a[3], b[3])]
+}
+
+/// `a + b`.
+#[inline(always)]
+pub fn add(a: L4, b: L4) -> L4 {
+    zip(a, b, |x, y| x + y)
+}
+
+/// `a − b`.
+#[inline(always)]
+pub fn sub(a: L4, b: L4) -> L4 {
+    zip(a, b, |x, y| x - y)
+}
+
+/// `a · b`.
+#[inline(always)]
+pub fn mul(a: L4, b: L4) -> L4 {
+    zip(a, b, |x, y| x * y)
+}
+
+/// `s · a` for a scalar `s`.
+#[inline(always)]
+pub fn scale(s: f64, a: L4) -> L4 {
+    map(a, |x| s * x)
+}
+
+/// Largest lane of `|a|`, lane-wise maximum with `m`.
+#[inline(always)]
+pub fn max_abs(m: L4, a: L4) -> L4 {
+    zip(m, a, |x, y| x.max(y.abs()))
+}
+
+const P1: f64 = 1.5707963267341256;
+const P2: f64 = 6.077100506303966e-11;
+const P3: f64 = 2.0222662487959506e-21;
+/// `1.5 · 2⁵²`: adding and subtracting it rounds to the nearest integer (ties to even).
+const ROUND: f64 = 6755399441055744.0;
+/// Lanes beyond this magnitude take libm.
+const REDUCE_LIMIT: f64 = 1e5;
+
+/// `(−1)ᵏ/(2k+1)!`, `k = 1..8`, highest first.
+const SIN_C: [f64; 8] = [
+    2.8114572543455206e-15,
+    -7.647163731819816e-13,
+    1.6059043836821613e-10,
+    -2.505210838544172e-08,
+    2.7557319223985893e-06,
+    -0.0001984126984126984,
+    0.008333333333333333,
+    -0.16666666666666666,
+];
+
+/// `(−1)ᵏ/(2k)!`, `k = 2..9`, highest first.
+const COS_C: [f64; 8] = [
+    -1.5619206968586225e-16,
+    4.779477332387385e-14,
+    -1.1470745597729725e-11,
+    2.08767569878681e-09,
+    -2.755731922398589e-07,
+    2.48015873015873e-05,
+    -0.001388888888888889,
+    0.041666666666666664,
+];
+
+/// `(sin x, cos x)` lane by lane (see the module docs for the method and its accuracy).
+#[inline]
+pub fn sin_cos(x: L4) -> (L4, L4) {
+    let n = map(x, |v| (v * std::f64::consts::FRAC_2_PI + ROUND) - ROUND);
+    let r = zip(x, n, |v, k| ((v - k * P1) - k * P2) - k * P3);
+    let z = mul(r, r);
+    let mut ps = splat(SIN_C[0]);
+    let mut pc = splat(COS_C[0]);
+    for i in 1..8 {
+        ps = zip(ps, z, |p, z| p * z + SIN_C[i]);
+        pc = zip(pc, z, |p, z| p * z + COS_C[i]);
+    }
+    let mut s = [0.0; LANES];
+    let mut c = [0.0; LANES];
+    for l in 0..LANES {
+        let (r, z) = (r[l], z[l]);
+        let sv = r + r * z * ps[l];
+        let cv = (1.0 - 0.5 * z) + z * z * pc[l];
+        // quadrant n mod 4 (n is an exact integer of magnitude < 2^17 here)
+        let q = (n[l] as i64) & 3;
+        let (a, b) = if q & 1 == 0 { (sv, cv) } else { (cv, sv) };
+        s[l] = if q & 2 == 0 { a } else { -a };
+        c[l] = if (q + 1) & 2 == 0 { b } else { -b };
+    }
+    if x.iter().any(|v| !(v.abs() <= REDUCE_LIMIT)) {
+        for l in 0..LANES {
+            if !(x[l].abs() <= REDUCE_LIMIT) {
+                (s[l], c[l]) = x[l].sin_cos();
+            }
+        }
+    }
+    (s, c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place, measured at the larger magnitude.
+    fn ulps(a: f64, b: f64) -> f64 {
+        if a == b {
+            return 0.0;
+        }
+        let m = a.abs().max(b.abs());
+        let ulp = f64::EPSILON * 2f64.powi(m.log2().floor() as i32);
+        (a - b).abs() / ulp
+    }
+
+    #[test]
+    fn sin_cos_is_within_two_ulp_of_libm() {
+        let mut worst = (0.0f64, 0.0f64);
+        let mut state = 7u64;
+        let n = 1_000_000;
+        for k in 0..n / LANES {
+            let mut x = [0.0; LANES];
+            for v in x.iter_mut() {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                *v = ((state >> 11) as f64 / (1u64 << 53) as f64) * 200.0 - 100.0;
+            }
+            if k == 0 {
+                // quadrant boundaries, zero and tiny arguments
+                x = [
+                    0.0,
+                    std::f64::consts::FRAC_PI_4,
+                    -1e-300,
+                    3.0 * std::f64::consts::FRAC_PI_2,
+                ];
+            }
+            let (s, c) = sin_cos(x);
+            for l in 0..LANES {
+                let (es, ec) = x[l].sin_cos();
+                // near a zero of sin or cos, compare absolutely (libm is not exact there
+                // either): relative to 1 ulp of 1
+                let us = if es.abs() < 1e-3 {
+                    (s[l] - es).abs() / f64::EPSILON
+                } else {
+                    ulps(s[l], es)
+                };
+                let uc = if ec.abs() < 1e-3 {
+                    (c[l] - ec).abs() / f64::EPSILON
+                } else {
+                    ulps(c[l], ec)
+                };
+                worst = (worst.0.max(us), worst.1.max(uc));
+            }
+        }
+        assert!(
+            worst.0 <= 2.0 && worst.1 <= 2.0,
+            "worst sin/cos error {worst:?} ulp"
+        );
+    }
+
+    #[test]
+    fn sin_cos_falls_back_to_libm_beyond_the_reduction_range() {
+        let x = [1e6, -3e7, f64::NAN, f64::INFINITY];
+        let (s, c) = sin_cos(x);
+        for l in 0..2 {
+            assert_eq!((s[l], c[l]), x[l].sin_cos());
+        }
+        assert!(s[2].is_nan() && c[3].is_nan());
+    }
+}

@@ -1,0 +1,572 @@
+//! The integrator and its adjoint for [`LANES`] samples at once (structure of arrays), for
+//! systems with a vectorized [`LagrangianSystem::lagrangian_derivatives_lanes`] (the robot
+//! arm).
+//!
+//! # Forward: one Newton iteration for all lanes
+//!
+//! Every lane solves its own step equation `R(b) = p_k + D₁L_d(q_k, b) + f_k⁻ = 0` from its
+//! own predictor (always [`Guess::Follow`], the sampled objectives' model) with the
+//! iteration of [`super::integrator`]: the lanes evaluate `L_d`'s blocks together
+//! ([`lane_blocks`], the slot formulas of [`super`]), and each lane runs until its own
+//! criterion holds (masked convergence):
+//!
+//! ```text
+//!   converged:  |R|∞ ≤ tol·max(1, |p_k|∞)  or  |R|∞ ≤ 16ε(|p_k| + |L_v| + (h/2)|L_q| + |f|)
+//!               or |δ|∞ ≤ 4ε max(|b|∞, |b − q_k|∞)                          (δ = D₁₂⁻¹R)
+//!   full step:  b ← b − δ, accepted when the next correction satisfies |δ'| ≤ Θ̄|δ| (or is
+//!               at the rounding level 64ε max(|b|∞, |b − q_k|∞)) or |R(b − δ)| converged
+//! ```
+//!
+//! exactly the criteria and the acceptance test of the scalar Newton step with `λ = 1`.
+//! A lane whose full step is rejected (it would need damping), whose matrix is singular,
+//! which meets a non-finite number or runs out of iterations leaves the lane sweep: its
+//! sample is simulated again by the scalar integrator ([`LaneOutcome::Scalar`]), which damps,
+//! continues or reports the error. So every lane's trajectory satisfies the same convergence
+//! criterion as a scalar run of that sample from the same predictor; the two differ by
+//! rounding only (the lanes' polynomial `sin`/`cos`, the order of a few operations), i.e. by
+//! less than the Newton tolerance, not bitwise.
+//!
+//! # Backward: the adjoint of all lanes and several seeds
+//!
+//! [`backward_lanes`] runs the sweep of [`super::adjoint`] for `R` seeds `(∂Φᵣ/∂q_K,
+//! ∂Φᵣ/∂p_K)` of every lane at once, with `D₁₂⁻ᵀ` inverted once per lane and step
+//! (`N = 2`: `D⁻¹ = adj(D)/det D`; other `N`: per lane and seed by pivoted elimination) and
+//! applied to all seeds:
+//!
+//! ```text
+//!   g = λ_q + D₂₂ᵀλ_p,  μ = D₁₂⁻ᵀ g,  ∂Φ/∂u_k = (h/2)Bᵀ(λ_p − μ),  λ_p ← −μ,  λ_q ← −D₁₁ᵀμ + D₂₁ᵀλ_p
+//! ```
+//!
+//! The rows are written, not added (every entry of a row is one step's `∂Φ/∂u_k`).
+
+use nalgebra::{SMatrix, SVector};
+
+use super::integrator::{NewtonStats, Trajectory, VariationalIntegrator};
+use super::{half_force, LdBlocks};
+use crate::lanes::{self, L4, LANES};
+use crate::mechanics::{mass_times, solve_small, LagrangianSystem};
+
+/// [`LdBlocks`] of the lanes.
+#[derive(Debug, Clone, Copy)]
+pub struct LaneBlocks<const N: usize> {
+    pub d1: [L4; N],
+    pub d2: [L4; N],
+    pub d11: [[L4; N]; N],
+    pub d12: [[L4; N]; N],
+    pub d22: [[L4; N]; N],
+}
+
+impl<const N: usize> LaneBlocks<N> {
+    /// Lane `l` as [`LdBlocks`] (`D₂₁ = D₁₂ᵀ`).
+    fn lane(&self, l: usize) -> LdBlocks<N> {
+        let d12 = SMatrix::<f64, N, N>::from_fn(|i, j| self.d12[i][j][l]);
+        LdBlocks {
+            d1: SVector::from_fn(|i, _| self.d1[i][l]),
+            d2: SVector::from_fn(|i, _| self.d2[i][l]),
+            d11: SMatrix::from_fn(|i, j| self.d11[i][j][l]),
+            d12,
+            d21: d12.transpose(),
+            d22: SMatrix::from_fn(|i, j| self.d22[i][j][l]),
+        }
+    }
+
+    /// Copy lane `from` of `o` into lane `l`.
+    fn set_lane(&mut self, l: usize, o: &Self, from: usize) {
+        for i in 0..N {
+            self.d1[i][l] = o.d1[i][from];
+            self.d2[i][l] = o.d2[i][from];
+            for j in 0..N {
+                self.d11[i][j][l] = o.d11[i][j][from];
+                self.d12[i][j][l] = o.d12[i][j][from];
+                self.d22[i][j][l] = o.d22[i][j][from];
+            }
+        }
+    }
+}
+
+/// The slot blocks of `L_d(a, b)` for the lanes (the formulas of [`super`]).
+#[inline]
+pub fn lane_blocks<S, const N: usize>(
+    sys: &S,
+    a: &[L4; N],
+    b: &[L4; N],
+    h: f64,
+    p: [&[f64]; LANES],
+) -> LaneBlocks<N>
+where
+    S: LagrangianSystem<N> + ?Sized,
+{
+    let mut c = [[0.0; LANES]; N];
+    let mut v = [[0.0; LANES]; N];
+    for i in 0..N {
+        c[i] = lanes::zip(a[i], b[i], |x, y| 0.5 * (x + y));
+        v[i] = lanes::zip(a[i], b[i], |x, y| (y - x) / h);
+    }
+    let d = sys.lagrangian_derivatives_lanes(&c, &v, p);
+    let mut out = LaneBlocks {
+        d1: [[0.0; LANES]; N],
+        d2: [[0.0; LANES]; N],
+        d11: [[[0.0; LANES]; N]; N],
+        d12: [[[0.0; LANES]; N]; N],
+        d22: [[[0.0; LANES]; N]; N],
+    };
+    for i in 0..N {
+        out.d1[i] = lanes::zip(d.lq[i], d.lv[i], |q, v| q * (h / 2.0) - v);
+        out.d2[i] = lanes::zip(d.lq[i], d.lv[i], |q, v| q * (h / 2.0) + v);
+        for j in 0..N {
+            for l in 0..LANES {
+                let q4 = d.lqq[i][j][l] * (h / 4.0);
+                let mh = d.m[i][j][l] / h;
+                let (qv, vq) = (d.lqv[i][j][l], d.lqv[j][i][l]);
+                out.d11[i][j][l] = q4 - (qv + vq) * 0.5 + mh;
+                out.d12[i][j][l] = q4 + (qv - vq) * 0.5 - mh;
+                out.d22[i][j][l] = q4 + (qv + vq) * 0.5 + mh;
+            }
+        }
+    }
+    out
+}
+
+/// `x = A⁻¹ y` of lane `l` (`transpose`: `A⁻ᵀ y`); `None` if singular.
+#[inline]
+fn lane_solve<const N: usize>(
+    a: &[[L4; N]; N],
+    y: &[f64; N],
+    l: usize,
+    transpose: bool,
+) -> Option<[f64; N]> {
+    let at = |i: usize, j: usize| if transpose { a[j][i][l] } else { a[i][j][l] };
+    if N == 2 {
+        let det = at(0, 0) * at(1, 1) - at(0, 1) * at(1, 0);
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let mut x = [0.0; N];
+        x[0] = (at(1, 1) * y[0] - at(0, 1) * y[1]) / det;
+        x[1] = (at(0, 0) * y[1] - at(1, 0) * y[0]) / det;
+        return Some(x);
+    }
+    solve_small(
+        std::array::from_fn(|i| std::array::from_fn(|j| at(i, j))),
+        *y,
+    )
+}
+
+/// How a lane's simulation ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LaneOutcome {
+    /// Converged in every step within the lane sweep.
+    Done,
+    /// Left the lane sweep (see the module docs): simulate this sample with the scalar
+    /// integrator.
+    Scalar,
+}
+
+#[inline]
+fn amax<const N: usize>(x: &[f64; N]) -> f64 {
+    x.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
+}
+
+/// Simulate the lanes' samples: lane `l` from `(q0, q̇0)` under `u` with parameters
+/// `params[l]`, following `paths[l]`, into `trajs[l]`. A lane that ends
+/// [`LaneOutcome::Scalar`] leaves its trajectory unspecified.
+pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
+    integ: &VariationalIntegrator<'_, S, N>,
+    q0: &[f64; N],
+    qdot0: &[f64; N],
+    u: &[f64],
+    params: [&[f64]; LANES],
+    paths: [&[[f64; N]]; LANES],
+    mut trajs: [&mut Trajectory<N>; LANES],
+) -> [LaneOutcome; LANES] {
+    let eps = f64::EPSILON;
+    let h = integ.h;
+    let m = integ.m;
+    let k_int = trajs[0].intervals();
+    let max_evals = integ.newton.max_iter + 1;
+    let theta_max = integ.newton.max_contraction;
+    let mut out = [LaneOutcome::Done; LANES];
+    for l in 0..LANES {
+        let t = &mut trajs[l];
+        integ.sys.input_matrix(params[l], &mut t.b);
+        t.q[0] = *q0;
+        t.p[0] = mass_times(integ.sys, q0, qdot0, params[l]);
+        t.stats = NewtonStats::default();
+    }
+    for k in 0..k_int {
+        let uk = &u[k * m..(k + 1) * m];
+        let mut qk = [[0.0; LANES]; N];
+        let mut b = [[0.0; LANES]; N];
+        let mut f = [[0.0; N]; LANES];
+        let mut pk = [[0.0; N]; LANES];
+        let mut tol = [0.0; LANES];
+        let mut f_abs = [0.0; LANES];
+        for l in 0..LANES {
+            let t = &trajs[l];
+            f[l] = half_force::<N>(&t.b, uk, h).into();
+            pk[l] = t.p[k];
+            tol[l] = integ.newton.tol * amax(&pk[l]).max(1.0);
+            f_abs[l] = amax(&f[l]);
+            let path = paths[l];
+            for i in 0..N {
+                qk[i][l] = t.q[k][i];
+                b[i][l] = if k == 0 {
+                    t.q[k][i] + (path[1][i] - path[0][i])
+                } else {
+                    let accel = (path[k + 1][i] - path[k][i]) - (path[k][i] - path[k - 1][i]);
+                    t.q[k][i] + (t.q[k][i] - t.q[k - 1][i]) + accel
+                };
+            }
+        }
+        let mut blk = lane_blocks(integ.sys, &qk, &b, h, params);
+        // per lane: R, the pending correction, evaluations, done
+        let mut r = [[0.0; N]; LANES];
+        let residual_of = |blk: &LaneBlocks<N>, l: usize, r: &mut [f64; N]| {
+            for i in 0..N {
+                r[i] = pk[l][i] + blk.d1[i][l] + f[l][i];
+            }
+        };
+        let floor_of = |blk: &LaneBlocks<N>, l: usize| {
+            let (mut lq, mut lv) = (0.0f64, 0.0f64);
+            for i in 0..N {
+                lq = lq.max((0.5 * (blk.d1[i][l] + blk.d2[i][l])).abs());
+                lv = lv.max((0.5 * (blk.d2[i][l] - blk.d1[i][l])).abs());
+            }
+            16.0 * eps * (amax(&pk[l]) + lv + lq + f_abs[l])
+        };
+        for l in 0..LANES {
+            residual_of(&blk, l, &mut r[l]);
+        }
+        let mut delta: [Option<[f64; N]>; LANES] = [None; LANES];
+        let mut evals = [1usize; LANES];
+        let mut active = out.map(|o| o == LaneOutcome::Done);
+        let mut info = [(0usize, 0.0f64, 0.0f64, false); LANES];
+        loop {
+            let mut step = [0.0; LANES];
+            let mut scale_l = [0.0; LANES];
+            let mut d = [[0.0; N]; LANES];
+            for l in 0..LANES {
+                if !active[l] {
+                    continue;
+                }
+                let residual = amax(&r[l]);
+                if !residual.is_finite() {
+                    (active[l], out[l]) = (false, LaneOutcome::Scalar);
+                    continue;
+                }
+                let floor = floor_of(&blk, l);
+                let finish = |at_floor| (evals[l] - 1, residual, floor, at_floor);
+                if residual <= tol[l] || residual <= floor {
+                    (active[l], info[l]) = (false, finish(residual > tol[l]));
+                    continue;
+                }
+                let dl = match delta[l].take() {
+                    Some(x) => x,
+                    None => match lane_solve(&blk.d12, &r[l], l, false) {
+                        Some(x) => x,
+                        None => {
+                            (active[l], out[l]) = (false, LaneOutcome::Scalar);
+                            continue;
+                        }
+                    },
+                };
+                let s = amax(&dl);
+                if !s.is_finite() {
+                    (active[l], out[l]) = (false, LaneOutcome::Scalar);
+                    continue;
+                }
+                let mut bl = [0.0; N];
+                let mut dq = [0.0; N];
+                for i in 0..N {
+                    bl[i] = b[i][l];
+                    dq[i] = b[i][l] - qk[i][l];
+                }
+                let sc = amax(&bl).max(amax(&dq));
+                if s <= 4.0 * eps * sc {
+                    (active[l], info[l]) = (false, finish(true));
+                    continue;
+                }
+                if evals[l] >= max_evals {
+                    (active[l], out[l]) = (false, LaneOutcome::Scalar);
+                    continue;
+                }
+                (step[l], scale_l[l], d[l]) = (s, sc, dl);
+            }
+            if !active.iter().any(|a| *a) {
+                break;
+            }
+            // the full step b − δ of every active lane
+            let mut trial = b;
+            for l in 0..LANES {
+                if active[l] {
+                    for i in 0..N {
+                        trial[i][l] -= d[l][i];
+                    }
+                }
+            }
+            let blk_t = lane_blocks(integ.sys, &qk, &trial, h, params);
+            for l in 0..LANES {
+                if !active[l] {
+                    continue;
+                }
+                evals[l] += 1;
+                let mut r_t = [0.0; N];
+                residual_of(&blk_t, l, &mut r_t);
+                let res_t = amax(&r_t);
+                let converged = res_t <= tol[l] || res_t <= floor_of(&blk_t, l);
+                let d_t = if converged || !res_t.is_finite() {
+                    None
+                } else {
+                    lane_solve(&blk_t.d12, &r_t, l, false).filter(|x| amax(x).is_finite())
+                };
+                let accept = converged
+                    || d_t.is_some_and(|x| {
+                        let a = amax(&x);
+                        a / step[l] <= theta_max || a <= 64.0 * eps * scale_l[l]
+                    });
+                if !accept {
+                    // would need damping: the scalar integrator takes this sample
+                    (active[l], out[l]) = (false, LaneOutcome::Scalar);
+                    continue;
+                }
+                for i in 0..N {
+                    b[i][l] = trial[i][l];
+                }
+                blk.set_lane(l, &blk_t, l);
+                r[l] = r_t;
+                delta[l] = d_t;
+            }
+        }
+        for l in 0..LANES {
+            if out[l] != LaneOutcome::Done {
+                continue;
+            }
+            let t = &mut trajs[l];
+            let (iterations, residual, floor, at_floor) = info[l];
+            let st = &mut t.stats;
+            st.iterations += iterations;
+            st.max_iterations = st.max_iterations.max(iterations);
+            st.max_residual = st.max_residual.max(residual);
+            st.max_floor = st.max_floor.max(floor);
+            st.floor_steps += at_floor as usize;
+            let lb = blk.lane(l);
+            t.q[k + 1] = std::array::from_fn(|i| b[i][l]);
+            t.p[k + 1] = std::array::from_fn(|i| lb.d2[i] + f[l][i]);
+            t.blocks[k] = lb;
+        }
+        if out.iter().all(|o| *o == LaneOutcome::Scalar) {
+            break;
+        }
+    }
+    out
+}
+
+/// The adjoint sweep of every lane for `seeds.len()` seeds: seed `s` of lane `l` is
+/// `(seeds[s].0[l], seeds[s].1[l])` (`∂Φ/∂q_K`, `∂Φ/∂p_K`), and its gradient `∂Φ/∂u` (`K × m`)
+/// is written to `rows[(s·LANES + l)·nu ..][..nu]`. Lanes not in `active` are skipped.
+/// `Err(l)`: the first active lane whose `D₁₂` is singular (its rows are unspecified).
+pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
+    integ: &VariationalIntegrator<'_, S, N>,
+    trajs: [&Trajectory<N>; LANES],
+    active: [bool; LANES],
+    seeds: &[([[f64; N]; LANES], [[f64; N]; LANES])],
+    rows: &mut [f64],
+) -> Result<(), usize> {
+    let m = integ.m;
+    let hh = 0.5 * integ.h;
+    let k_int = trajs[0].intervals();
+    let nu = k_int * m;
+    let ns = seeds.len();
+    debug_assert!(rows.len() >= ns * LANES * nu);
+    debug_assert!(ns <= MAX_SEEDS);
+    let mut lq = [[[0.0; N]; LANES]; MAX_SEEDS];
+    let mut lp = [[[0.0; N]; LANES]; MAX_SEEDS];
+    for (s, (dq, dp)) in seeds.iter().enumerate() {
+        lq[s] = *dq;
+        lp[s] = *dp;
+    }
+    for k in (0..k_int).rev() {
+        for l in 0..LANES {
+            if !active[l] {
+                continue;
+            }
+            let t = trajs[l];
+            let blk = &t.blocks[k];
+            // D₁₂ᵀ of this lane, inverted once for all seeds
+            let a = blk.d12;
+            let inv = if N == 2 {
+                let det = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)];
+                if det == 0.0 || !det.is_finite() {
+                    return Err(l);
+                }
+                Some(det)
+            } else {
+                None
+            };
+            for s in 0..ns {
+                let (q, p) = (&lq[s][l], &lp[s][l]);
+                let mut g = [0.0; N];
+                for i in 0..N {
+                    let mut v = q[i];
+                    for j in 0..N {
+                        v += blk.d22[(j, i)] * p[j];
+                    }
+                    g[i] = v;
+                }
+                // μ = D₁₂⁻ᵀ g
+                let mu = match inv {
+                    Some(det) => {
+                        let mut x = [0.0; N];
+                        // (D₁₂ᵀ)⁻¹ = adj(D₁₂ᵀ)/det, D₁₂ᵀ = [[a00, a10], [a01, a11]]
+                        x[0] = (a[(1, 1)] * g[0] - a[(1, 0)] * g[1]) / det;
+                        x[1] = (a[(0, 0)] * g[1] - a[(0, 1)] * g[0]) / det;
+                        x
+                    }
+                    None => {
+                        let at: [[f64; N]; N] =
+                            std::array::from_fn(|i| std::array::from_fn(|j| a[(j, i)]));
+                        solve_small(at, g).ok_or(l)?
+                    }
+                };
+                let row = &mut rows[(s * LANES + l) * nu..(s * LANES + l + 1) * nu];
+                for j in 0..m {
+                    let mut acc = 0.0;
+                    for i in 0..N {
+                        acc += t.b[i * m + j] * (p[i] - mu[i]);
+                    }
+                    row[k * m + j] = hh * acc;
+                }
+                let mut q_new = [0.0; N];
+                for i in 0..N {
+                    let mut v = 0.0;
+                    for j in 0..N {
+                        v += -blk.d11[(j, i)] * mu[j] + blk.d21[(j, i)] * p[j];
+                    }
+                    q_new[i] = v;
+                }
+                lq[s][l] = q_new;
+                lp[s][l] = mu.map(|x| -x);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Most seeds of one [`backward_lanes`] call.
+pub const MAX_SEEDS: usize = 8;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::NewtonSettings;
+    use crate::mechanics::robot_arm::TwoLinkArm;
+    use crate::vi::{Adjoint, Guess};
+
+    fn setup() -> (TwoLinkArm, Vec<f64>, [Vec<f64>; LANES]) {
+        let arm = TwoLinkArm::default();
+        let k = 19;
+        let u: Vec<f64> = (0..2 * k)
+            .map(|i| 6.0 * ((i as f64) * 0.37).sin() + if i % 2 == 0 { 8.0 } else { -2.0 })
+            .collect();
+        let params = [
+            vec![1.0, 1.0, 1.0, 1.0],
+            vec![0.995, 1.004, 1.0, 1.0],
+            vec![1.003, 0.996, 1.0, 1.0],
+            vec![1.005, 1.005, 1.0, 1.0],
+        ];
+        (arm, u, params)
+    }
+
+    /// Lanes end where scalar runs of the same samples end (within the Newton tolerance), and
+    /// their adjoint rows are the scalar adjoint's.
+    #[test]
+    fn lanes_match_scalar_simulations_and_adjoints() {
+        let (arm, u, params) = setup();
+        let integ = VariationalIntegrator::new(&arm, 1.0 / 19.0, NewtonSettings::default());
+        let (q0, qd0) = ([-1.5, -1.6], [0.0, 0.0]);
+        let mut nominal = Trajectory::new(19, 2);
+        integ
+            .simulate(&q0, &qd0, &u, &params[0], &mut nominal)
+            .unwrap();
+        let mut trajs: [Trajectory<2>; LANES] = std::array::from_fn(|_| Trajectory::new(19, 2));
+        let p = std::array::from_fn(|l| params[l].as_slice());
+        let paths = [nominal.q.as_slice(); LANES];
+        let out = simulate_lanes(&integ, &q0, &qd0, &u, p, paths, trajs.each_mut());
+        assert_eq!(out, [LaneOutcome::Done; LANES]);
+        let mut rows = vec![0.0; 2 * LANES * 38];
+        let mut seeds = [([[0.0; 2]; LANES], [[0.0; 2]; LANES]); 2];
+        for l in 0..LANES {
+            seeds[0].0[l] = [1.0, 0.5];
+            seeds[1].1[l] = [-0.3, 2.0];
+        }
+        let tr = std::array::from_fn(|l| &trajs[l]);
+        backward_lanes(&integ, tr, [true; LANES], &seeds, &mut rows).unwrap();
+        for l in 0..LANES {
+            let mut scalar = Trajectory::new(19, 2);
+            integ
+                .simulate_with(
+                    &q0,
+                    &qd0,
+                    &u,
+                    &params[l],
+                    &mut scalar,
+                    Guess::Follow(&nominal.q),
+                )
+                .unwrap();
+            for k in 0..=19 {
+                for i in 0..2 {
+                    let (a, b) = (trajs[l].q[k][i], scalar.q[k][i]);
+                    assert!((a - b).abs() < 1e-11, "lane {l} node {k}: {a} vs {b}");
+                }
+            }
+            for (s, seed) in seeds.iter().enumerate() {
+                let mut g = vec![0.0; 38];
+                Adjoint::backward(&integ, &scalar, &seed.0[l], &seed.1[l], 1.0, &mut g).unwrap();
+                let row = &rows[(s * LANES + l) * 38..(s * LANES + l + 1) * 38];
+                let gmax = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                for (a, b) in row.iter().zip(&g) {
+                    assert!((a - b).abs() < 1e-9 * gmax, "lane {l} seed {s}: {a} vs {b}");
+                }
+            }
+        }
+    }
+
+    /// A lane whose Newton step would need damping leaves the sweep for the scalar
+    /// integrator; the others are not affected.
+    #[test]
+    fn a_lane_that_needs_damping_is_handed_to_the_scalar_integrator() {
+        let (arm, u, params) = setup();
+        let integ = VariationalIntegrator::new(&arm, 1.0 / 19.0, NewtonSettings::default());
+        let (q0, qd0) = ([-1.5, -1.6], [0.0, 0.0]);
+        let mut nominal = Trajectory::new(19, 2);
+        integ
+            .simulate(&q0, &qd0, &u, &params[0], &mut nominal)
+            .unwrap();
+        // a far-off predictor for lane 2
+        let mut bad = nominal.q.clone();
+        for (k, q) in bad.iter_mut().enumerate() {
+            q[0] += 3.0 * (k as f64);
+        }
+        let mut trajs: [Trajectory<2>; LANES] = std::array::from_fn(|_| Trajectory::new(19, 2));
+        let p = std::array::from_fn(|l| params[l].as_slice());
+        let mut paths = [nominal.q.as_slice(); LANES];
+        paths[2] = &bad;
+        let out = simulate_lanes(&integ, &q0, &qd0, &u, p, paths, trajs.each_mut());
+        assert_eq!(out[2], LaneOutcome::Scalar);
+        for l in [0, 1, 3] {
+            assert_eq!(out[l], LaneOutcome::Done);
+            let mut scalar = Trajectory::new(19, 2);
+            integ
+                .simulate_with(
+                    &q0,
+                    &qd0,
+                    &u,
+                    &params[l],
+                    &mut scalar,
+                    Guess::Follow(&nominal.q),
+                )
+                .unwrap();
+            assert!((trajs[l].q[19][0] - scalar.q[19][0]).abs() < 1e-11);
+        }
+    }
+}
