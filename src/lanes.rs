@@ -109,9 +109,13 @@ const COS_C: [f64; 8] = [
 ];
 
 /// `(sin x, cos x)` lane by lane (see the module docs for the method and its accuracy).
-#[inline]
+/// Branch-free apart from the libm fallback: the quadrant is read from the low bits of
+/// `x·2/π + 1.5·2⁵²` (whose mantissa holds `n` in two's complement), and the swap and the
+/// signs are bit masks.
+#[inline(always)]
 pub fn sin_cos(x: L4) -> (L4, L4) {
-    let n = map(x, |v| (v * std::f64::consts::FRAC_2_PI + ROUND) - ROUND);
+    let t = map(x, |v| v * std::f64::consts::FRAC_2_PI + ROUND);
+    let n = map(t, |t| t - ROUND);
     let r = zip(x, n, |v, k| ((v - k * P1) - k * P2) - k * P3);
     let z = mul(r, r);
     let mut ps = splat(SIN_C[0]);
@@ -124,13 +128,14 @@ pub fn sin_cos(x: L4) -> (L4, L4) {
     let mut c = [0.0; LANES];
     for l in 0..LANES {
         let (r, z) = (r[l], z[l]);
-        let sv = r + r * z * ps[l];
-        let cv = (1.0 - 0.5 * z) + z * z * pc[l];
-        // quadrant n mod 4 (n is an exact integer of magnitude < 2^17 here)
-        let q = (n[l] as i64) & 3;
-        let (a, b) = if q & 1 == 0 { (sv, cv) } else { (cv, sv) };
-        s[l] = if q & 2 == 0 { a } else { -a };
-        c[l] = if (q + 1) & 2 == 0 { b } else { -b };
+        let sv = (r + r * z * ps[l]).to_bits();
+        let cv = ((1.0 - 0.5 * z) + z * z * pc[l]).to_bits();
+        let q = t[l].to_bits();
+        let swap = (q & 1).wrapping_neg();
+        let (a, b) = ((sv & !swap) | (cv & swap), (cv & !swap) | (sv & swap));
+        // sin negated in quadrants 2, 3; cos in quadrants 1, 2
+        s[l] = f64::from_bits(a ^ ((q & 2) << 62));
+        c[l] = f64::from_bits(b ^ (((q + 1) & 2) << 62));
     }
     if x.iter().any(|v| !(v.abs() <= REDUCE_LIMIT)) {
         for l in 0..LANES {

@@ -142,39 +142,40 @@ impl LagrangianSystem<2> for TwoLinkArm {
     ) -> LagDerivLanes<2> {
         let (s1, c1) = lanes::sin_cos(q[0]);
         let (s2, c2) = lanes::sin_cos(q[1]);
+        let par = |i: usize| -> L4 { std::array::from_fn(|l| p[l][i]) };
+        let (l1, l2, m1, m2) = (par(0), par(1), par(2), par(3));
+        let g = self.g;
         let mut d = LagDerivLanes::zero();
         for l in 0..LANES {
-            let (l1, l2, m1, m2) = (p[l][0], p[l][1], p[l][2], p[l][3]);
+            let (l1, l2, m1, m2) = (l1[l], l2[l], m1[l], m2[l]);
             let (s1, c1, s2, c2) = (s1[l], c1[l], s2[l], c2[l]);
             let (s, c) = (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2);
             let k = 0.5 * m2 * l1 * l2;
-            let m = [
-                [(m1 / 3.0 + m2) * l1 * l1, k * c],
-                [k * c, m2 * l2 * l2 / 3.0],
-            ];
-            let dd = [-k * s, k * s];
-            let a1 = (0.5 * m1 + m2) * l1 * self.g;
-            let a2 = 0.5 * m2 * l2 * self.g;
+            let m00 = (m1 / 3.0 + m2) * l1 * l1;
+            let m01 = k * c;
+            let m11 = m2 * l2 * l2 / 3.0;
+            let (dd0, dd1) = (-k * s, k * s);
+            let a1 = (0.5 * m1 + m2) * l1 * g;
+            let a2 = 0.5 * m2 * l2 * g;
             let (v0, v1) = (v[0][l], v[1][l]);
             let vv = v0 * v1;
             let e = -k * c * vv;
-            d.lq[0][l] = vv * dd[0] - a1 * c1;
-            d.lq[1][l] = vv * dd[1] - a2 * c2;
-            d.lv[0][l] = m[0][0] * v0 + m[0][1] * v1;
-            d.lv[1][l] = m[1][0] * v0 + m[1][1] * v1;
+            d.lq[0][l] = vv * dd0 - a1 * c1;
+            d.lq[1][l] = vv * dd1 - a2 * c2;
+            d.lv[0][l] = m00 * v0 + m01 * v1;
+            d.lv[1][l] = m01 * v0 + m11 * v1;
             d.lqq[0][0][l] = e + a1 * s1;
             d.lqq[0][1][l] = -e;
             d.lqq[1][0][l] = -e;
             d.lqq[1][1][l] = e + a2 * s2;
-            d.lqv[0][0][l] = dd[0] * v1;
-            d.lqv[0][1][l] = dd[0] * v0;
-            d.lqv[1][0][l] = dd[1] * v1;
-            d.lqv[1][1][l] = dd[1] * v0;
-            for i in 0..2 {
-                for j in 0..2 {
-                    d.m[i][j][l] = m[i][j];
-                }
-            }
+            d.lqv[0][0][l] = dd0 * v1;
+            d.lqv[0][1][l] = dd0 * v0;
+            d.lqv[1][0][l] = dd1 * v1;
+            d.lqv[1][1][l] = dd1 * v0;
+            d.m[0][0][l] = m00;
+            d.m[0][1][l] = m01;
+            d.m[1][0][l] = m01;
+            d.m[1][1][l] = m11;
         }
         d
     }

@@ -925,11 +925,11 @@ fn fill_path<const N: usize>(pr: &Predictor<N>, xi: &[f64], ws: &mut SampleWs<N>
         };
         *m = x(t.a) * t.b.map_or(1.0, x);
     }
-    for (k, p) in ws.path.iter_mut().enumerate() {
-        *p = pr.nominal.q[k];
-        for (t, &m) in pr.terms.iter().zip(&ws.mono) {
+    ws.path.copy_from_slice(&pr.nominal.q);
+    for (t, &m) in pr.terms.iter().zip(&ws.mono) {
+        for (p, c) in ws.path.iter_mut().zip(&t.coef) {
             for l in 0..N {
-                p[l] += t.coef[k][l] * m;
+                p[l] += c[l] * m;
             }
         }
     }
