@@ -8,6 +8,11 @@
 //! - the deterministic DMOC solve and how it grows with the number of intervals: Ipopt,
 //!   SQP (exact Hessian) and SQP (BFGS) side by side (`-- dmoc-n` runs only this part;
 //!   committed as `bench/results/sqp_dmoc_n.md`).
+//!
+//! `-- front` runs only issue 18's figures on 2 threads: one evaluation (F, F + ∇F,
+//! F + ∇F + Gauss–Newton, median of 50) and the paper's 36-point front (median of 3 runs),
+//! and compares that front with `bench/results/front_before_issue18.csv` (main before the
+//! issue); committed as `bench/results/pareto_speed.md`.
 
 use std::time::Instant;
 
@@ -53,6 +58,10 @@ fn main() {
     if std::env::args().any(|a| a == "symbolic") {
         let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
         symbolic_vs_hand_coded(&det.controls_flat(), if quick { 10 } else { 50 });
+        return;
+    }
+    if std::env::args().any(|a| a == "front") {
+        front_speed(&pf);
         return;
     }
     if std::env::args().any(|a| a == "dmoc-n") {
@@ -332,5 +341,88 @@ fn symbolic_vs_hand_coded(u: &[f64], reps: usize) {
         med(1, 0) / med(0, 0),
         med(1, 1) / med(0, 1),
         med(1, 2) / med(0, 2)
+    );
+}
+
+/// Issue 18's figures on 2 threads: one evaluation and the 36-point front, the front
+/// compared with the one of main before the issue (`bench/results/front_before_issue18.csv`).
+fn front_speed(pf: &ProblemFile) {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let settings = SolverSettings::default();
+    let det = solve_ocp(pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let u = det.controls_flat();
+    let samples = app::samples_of(pf).unwrap().len();
+    println!(
+        "machine: {cores} cores (shared); robot arm, {samples} samples, {} controls, 2 threads\n",
+        u.len()
+    );
+    let pool = pool(2);
+    let t = pool.install(|| eval_times(pf, &u, 50));
+    println!("one evaluation at the deterministic controls (median of 50):");
+    println!(
+        "  F {:.3} ms, F+gradF {:.3} ms, F+gradF+GN {:.3} ms",
+        t[0] * 1e3,
+        t[1] * 1e3,
+        t[2] * 1e3
+    );
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..3 {
+        let t0 = Instant::now();
+        let state = pool
+            .install(|| pareto_front(pf, SolverKind::Ipopt, &settings, None, |_, _| Ok(())))
+            .unwrap();
+        times.push(t0.elapsed().as_secs_f64());
+        last = Some(state);
+    }
+    let state = last.unwrap();
+    let iters: usize = state.points.iter().map(|q| q.iterations).sum();
+    let passes: usize = state
+        .points
+        .iter()
+        .map(|q| q.sample_passes.iter().sum::<usize>())
+        .sum();
+    println!(
+        "\n36-point front (dmoc pareto's run: deterministic solve + reference points), 3 runs: \
+         median {:.3} s (runs {:?} s); {} points, {} Ipopt iterations, {} passes over the samples",
+        median(times.clone()),
+        times
+            .iter()
+            .map(|t| (t * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        state.points.len(),
+        iters,
+        passes
+    );
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("bench/results/front_before_issue18.csv");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        println!("(no {} to compare with)", path.display());
+        return;
+    };
+    let mut worst = (0.0f64, 0i32);
+    let mut matched = 0;
+    for line in text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("along"))
+    {
+        let f: Vec<&str> = line.split(',').collect();
+        let (along, j1, j2): (i32, f64, f64) = (
+            f[0].parse().unwrap(),
+            f[1].parse().unwrap(),
+            f[2].parse().unwrap(),
+        );
+        if let Some(p) = state.points.iter().find(|p| p.along == along) {
+            matched += 1;
+            let d = ((p.j1 - j1) / j1).abs().max(((p.j2 - j2) / j2).abs());
+            if d > worst.0 {
+                worst = (d, along);
+            }
+        }
+    }
+    println!(
+        "front against main before issue 18 ({matched} points matched by position along the \
+         walk): largest relative difference of J1/J2 {:.1e} (at along {:+})",
+        worst.0, worst.1
     );
 }
