@@ -369,7 +369,7 @@ pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
     trajs: [&Trajectory<N>; LANES],
     active: [bool; LANES],
-    seeds: &[([[f64; N]; LANES], [[f64; N]; LANES])],
+    seeds: &[LaneSeed<N>],
     rows: &mut [f64],
 ) -> Result<(), usize> {
     let m = integ.m;
@@ -451,6 +451,9 @@ pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
     }
     Ok(())
 }
+
+/// One adjoint seed of every lane: `(∂Φ/∂q_K, ∂Φ/∂p_K)` by lane.
+pub type LaneSeed<const N: usize> = ([[f64; N]; LANES], [[f64; N]; LANES]);
 
 /// Most seeds of one [`backward_lanes`] call.
 pub const MAX_SEEDS: usize = 8;
