@@ -15,8 +15,9 @@
 //! torque enters both equations.) Parameters, in order: `p = (L₁, L₂, m₁, m₂)`.
 //! The tip is `(L₁cos θ₁ + L₂cos θ₂, L₁sin θ₁ + L₂sin θ₂)`, its velocity the time derivative.
 
-use super::{LagDerivs, LagrangianSystem, MechDerivs, Task};
+use super::{LagDerivLanes, LagDerivs, LagrangianSystem, MechDerivs, Task};
 use crate::ad::Real;
+use crate::lanes::{self, L4, LANES};
 
 /// Gravity in m/s².
 pub const G: f64 = 9.81;
@@ -125,6 +126,58 @@ impl LagrangianSystem<2> for TwoLinkArm {
             lqv: [[d[0] * v[1], d[0] * v[0]], [d[1] * v[1], d[1] * v[0]]],
             m,
         }
+    }
+
+    fn has_lanes(&self) -> bool {
+        true
+    }
+
+    /// [`Self::lagrangian_derivatives`] lane by lane with the lanes' polynomial `sin`/`cos`
+    /// ([`crate::lanes::sin_cos`]); the same formulas in the same order of operations.
+    fn lagrangian_derivatives_lanes(
+        &self,
+        q: &[L4; 2],
+        v: &[L4; 2],
+        p: [&[f64]; LANES],
+    ) -> LagDerivLanes<2> {
+        let (s1, c1) = lanes::sin_cos(q[0]);
+        let (s2, c2) = lanes::sin_cos(q[1]);
+        let par = |i: usize| -> L4 { std::array::from_fn(|l| p[l][i]) };
+        let (l1, l2, m1, m2) = (par(0), par(1), par(2), par(3));
+        let g = self.g;
+        let mut d = LagDerivLanes::zero();
+        for l in 0..LANES {
+            let (l1, l2, m1, m2) = (l1[l], l2[l], m1[l], m2[l]);
+            let (s1, c1, s2, c2) = (s1[l], c1[l], s2[l], c2[l]);
+            let (s, c) = (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2);
+            let k = 0.5 * m2 * l1 * l2;
+            let m00 = (m1 / 3.0 + m2) * l1 * l1;
+            let m01 = k * c;
+            let m11 = m2 * l2 * l2 / 3.0;
+            let (dd0, dd1) = (-k * s, k * s);
+            let a1 = (0.5 * m1 + m2) * l1 * g;
+            let a2 = 0.5 * m2 * l2 * g;
+            let (v0, v1) = (v[0][l], v[1][l]);
+            let vv = v0 * v1;
+            let e = -k * c * vv;
+            d.lq[0][l] = vv * dd0 - a1 * c1;
+            d.lq[1][l] = vv * dd1 - a2 * c2;
+            d.lv[0][l] = m00 * v0 + m01 * v1;
+            d.lv[1][l] = m01 * v0 + m11 * v1;
+            d.lqq[0][0][l] = e + a1 * s1;
+            d.lqq[0][1][l] = -e;
+            d.lqq[1][0][l] = -e;
+            d.lqq[1][1][l] = e + a2 * s2;
+            d.lqv[0][0][l] = dd0 * v1;
+            d.lqv[0][1][l] = dd0 * v0;
+            d.lqv[1][0][l] = dd1 * v1;
+            d.lqv[1][1][l] = dd1 * v0;
+            d.m[0][0][l] = m00;
+            d.m[0][1][l] = m01;
+            d.m[1][0][l] = m01;
+            d.m[1][1][l] = m11;
+        }
+        d
     }
 }
 
