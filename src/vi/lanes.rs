@@ -5,7 +5,7 @@
 //! # Forward: one Newton iteration for all lanes
 //!
 //! Every lane solves its own step equation `R(b) = p_k + D₁L_d(q_k, b) + f_k⁻ = 0` from its
-//! own predictor (always [`Guess::Follow`], the sampled objectives' model) with the
+//! own predictor (always [`super::Guess::Follow`], the sampled objectives' model) with the
 //! iteration of [`super::integrator`]: the lanes evaluate `L_d`'s blocks together
 //! ([`lane_blocks`], the slot formulas of [`super`]), and each lane runs until its own
 //! criterion holds (masked convergence):
