@@ -14,24 +14,29 @@
 //! 4. The walk goes both ways from `P₀` (increasing effort first, then decreasing) until the
 //!    requested number of points, or until a step no longer moves along the front (its end).
 //!    Every solve is warm-started from its neighbours' controls (a secant predictor
-//!    `2uᵢ − u_{i−1}` once two points exist in that direction).
+//!    `2uᵢ − u_{i−1}` once two points exist in that direction). Where that start is further
+//!    from the new target than `uᵢ` itself (`φ(2uᵢ − u_{i−1}) > φ(uᵢ)`; the path of the
+//!    solutions bends towards the high-effort end), the solve starts from the sensitivity
+//!    predictor instead: one Gauss–Newton step of the new problem from `uᵢ`,
+//!    `uᵢ − H⁻¹∇φ(uᵢ; T_{i+1})`, from the evaluation at `uᵢ` the last solve left.
 //!
 //! After every accepted point the caller's hook runs (the CLI rewrites `front.json`
 //! atomically there), and a run can resume from a saved [`FrontState`].
 
 use std::time::Instant;
 
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::control::{
     capped_solve, is_point_error, Caps, Observer, RunControl, Solved, Stage, StageKind, StopReason,
 };
 use super::methods::{FrontMethod, MethodProgress, MethodSettings};
-use super::objectives::{Objective, PAPER_OBJECTIVES};
-use super::refpoint::{Normalization, ReferencePointProblem};
+use super::objectives::{Evaluation, Level, Objective, PAPER_OBJECTIVES};
+use super::refpoint::{Model, Normalization, ReferencePointProblem};
 use super::{ParetoSettings, UncertainObjectives};
 use crate::error::Error;
-use crate::nlp::{Status, WarmStart};
+use crate::nlp::{Nlp, Status, WarmStart};
 use crate::solver::{SolverKind, SolverSettings};
 
 /// A point of the objective plane with its controls.
@@ -331,6 +336,9 @@ pub struct FrontDriver<'o> {
     /// End the walk towards more (less) effort once a point has `s₁` above `[1]` (below
     /// `[0]`): a guide front covering a region (see [`super::methods`]).
     pub until: Option<[f64; 2]>,
+    /// The evaluation (value, gradient, Gauss–Newton) at the last solution, for the
+    /// sensitivity predictor ([`FrontDriver::newton_start`]).
+    last_solution: Option<(Vec<f64>, Evaluation)>,
 }
 
 impl<'o> FrontDriver<'o> {
@@ -347,6 +355,7 @@ impl<'o> FrontDriver<'o> {
             control_bounds: None,
             control: RunControl::new(),
             until: None,
+            last_solution: None,
         }
     }
 
@@ -375,6 +384,47 @@ impl<'o> FrontDriver<'o> {
         }
     }
 
+    /// The sensitivity predictor for a new target `T'` (normalized) from the last solution
+    /// `uᵢ`, if that is `at` and its Gauss–Newton model is known: one Gauss–Newton step of the
+    /// new problem from `uᵢ`, `d = −H⁻¹∇φ(uᵢ; T')` (`H` positive definite; first order in
+    /// `T' − Tᵢ`, since `∇φ(uᵢ; Tᵢ) ≈ 0`: `d ≈ H⁻¹ 2Σₖ∇sₖ(T'ₖ − Tᵢₖ)`). Returned as
+    /// `(uᵢ + d, φ(uᵢ; T'))`: the start, and the value the solve would start from at `uᵢ`
+    /// itself (known without a pass over the samples).
+    fn newton_start(
+        &self,
+        at: &[f64],
+        norm: Normalization,
+        target: [f64; 2],
+    ) -> Option<(Vec<f64>, f64)> {
+        let (u, eval) = self.last_solution.as_ref()?;
+        if u.as_slice() != at || eval.level != Level::GaussNewton {
+            return None;
+        }
+        let model = Model {
+            eval,
+            functions: &self.functions,
+            norm,
+            step: self.objectives.step(),
+        };
+        let nu = u.len();
+        let mut g = vec![0.0; nu];
+        model.gradient(target, &mut g);
+        let mut lower = vec![0.0; nu * (nu + 1) / 2];
+        model.hessian_lower(target, 1.0, &mut lower);
+        let mut h = DMatrix::zeros(nu, nu);
+        let mut k = 0;
+        for r in 0..nu {
+            for c in 0..=r {
+                (h[(r, c)], h[(c, r)]) = (lower[k], lower[k]);
+                k += 1;
+            }
+        }
+        let d = h.cholesky()?.solve(&DVector::from_column_slice(&g));
+        let start: Vec<f64> = u.iter().zip(d.iter()).map(|(a, b)| a - b).collect();
+        let here = model.value(target);
+        (start.iter().all(|v| v.is_finite()) && here.is_finite()).then_some((start, here))
+    }
+
     /// Solve one reference-point problem from `start` (capped; errors of this solve make a
     /// failed point).
     pub(crate) fn solve_target(
@@ -382,6 +432,21 @@ impl<'o> FrontDriver<'o> {
         state: &FrontState,
         target_n: [f64; 2],
         start: &[f64],
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
+        self.solve_target_from(state, target_n, start, None, observer)
+    }
+
+    /// [`FrontDriver::solve_target`] with a second candidate start and a bar for the first
+    /// (from [`FrontDriver::newton_start`]: `φ` at the last solution): `φ` is evaluated at
+    /// `start` first (the solver's first pass, so not an extra one), and if it is above the
+    /// bar the solve starts from the alternative instead (one extra pass).
+    fn solve_target_from(
+        &mut self,
+        state: &FrontState,
+        target_n: [f64; 2],
+        start: &[f64],
+        alternative: Option<(Vec<f64>, f64)>,
         observer: &mut dyn Observer,
     ) -> Result<Attempt, Error> {
         let t0 = Instant::now();
@@ -395,7 +460,19 @@ impl<'o> FrontDriver<'o> {
             state.settings.hessian,
         );
         prob.bounds = self.control_bounds.clone();
-        let warm = WarmStart::primal(start.to_vec());
+        if let Some((alt, bar)) = alternative {
+            let inside = self.control_bounds.as_ref().is_none_or(|(lo, up)| {
+                alt.iter()
+                    .zip(lo.iter().zip(up))
+                    .all(|(v, (l, h))| l <= v && v <= h)
+            });
+            // a start whose simulation fails is worse than any promise
+            let at_start = prob.objective(start).unwrap_or(f64::INFINITY);
+            if at_start > bar && inside {
+                prob.start = alt;
+            }
+        }
+        let warm = WarmStart::primal(prob.start.clone());
         let solved = capped_solve(
             self.solver,
             &self.solver_settings,
@@ -426,6 +503,10 @@ impl<'o> FrontDriver<'o> {
                 return Ok(Attempt::Point(p, [f64::NAN; 2]));
             }
         };
+        self.last_solution = prob
+            .last_evaluation()
+            .filter(|(u, _)| *u == sol.x.as_slice())
+            .map(|(u, e)| (u.to_vec(), e.clone()));
         let s = norm.apply(f);
         let point = ParetoPoint {
             j1: f[0],
@@ -452,12 +533,15 @@ impl<'o> FrontDriver<'o> {
         mut target_n: [f64; 2],
         normal: [f64; 2],
         start: &[f64],
+        mut alternative: Option<(Vec<f64>, f64)>,
         observer: &mut dyn Observer,
     ) -> Result<Attempt, Error> {
         let h2 = state.settings.step_away;
         let t0 = Instant::now();
         for pushes in 0..8 {
-            let (mut p, s) = match self.solve_target(state, target_n, start, observer)? {
+            // the alternative start is for the first target only
+            let alt = alternative.take();
+            let (mut p, s) = match self.solve_target_from(state, target_n, start, alt, observer)? {
                 Attempt::Point(p, s) => (p, s),
                 abandoned => return Ok(abandoned),
             };
@@ -481,13 +565,16 @@ impl<'o> FrontDriver<'o> {
         target_n: [f64; 2],
         normal: [f64; 2],
         start: &[f64],
+        alternative: Option<(Vec<f64>, f64)>,
         fallback: &[f64],
         observer: &mut dyn Observer,
     ) -> Result<Attempt, Error> {
-        let first = self.solve_unreachable(state, target_n, normal, start, observer)?;
+        let first =
+            self.solve_unreachable(state, target_n, normal, start, alternative, observer)?;
         match &first {
             Attempt::Point(p, _) if !p.solved() && start != fallback => {
-                let second = self.solve_unreachable(state, target_n, normal, fallback, observer)?;
+                let second =
+                    self.solve_unreachable(state, target_n, normal, fallback, None, observer)?;
                 match second {
                     Attempt::Point(mut q, s) if !q.solved() => {
                         q.note = Some(format!(
@@ -557,7 +644,7 @@ impl<'o> FrontDriver<'o> {
             ];
             let start = state.deterministic.controls.clone();
             observer.begin(&stage(state, "first point".into()));
-            let p = match self.solve_unreachable(state, t0, diag, &start, observer)? {
+            let p = match self.solve_unreachable(state, t0, diag, &start, None, observer)? {
                 Attempt::Point(p, _) => p,
                 Attempt::Abandoned(r) => {
                     state.stop = Some(r);
@@ -616,16 +703,22 @@ impl<'o> FrontDriver<'o> {
                     s_prev[1] + settings.step_along * t[1] - settings.step_away * n[1],
                 ];
                 // Secant predictor along the front: with evenly spaced points,
-                // u_{i+1} ≈ 2u_i − u_{i−1} starts the solve much closer than u_i.
-                let start = match state.points.iter().find(|q| q.along == prev.along - dir) {
-                    Some(before) => prev
-                        .controls
-                        .iter()
-                        .zip(&before.controls)
-                        .map(|(a, b)| 2.0 * a - b)
-                        .collect(),
-                    None => prev.controls.clone(),
-                };
+                // u_{i+1} ≈ 2u_i − u_{i−1} starts the solve much closer than u_i. Where the
+                // path of the solutions bends (towards the high-effort end) it can start
+                // further from the target than u_i itself: then the solve starts from the
+                // sensitivity predictor (a Gauss–Newton step from u_i) instead.
+                let (start, alternative) =
+                    match state.points.iter().find(|q| q.along == prev.along - dir) {
+                        Some(before) => (
+                            prev.controls
+                                .iter()
+                                .zip(&before.controls)
+                                .map(|(a, b)| 2.0 * a - b)
+                                .collect(),
+                            self.newton_start(&prev.controls, norm, target),
+                        ),
+                        None => (prev.controls.clone(), None),
+                    };
                 let label = format!(
                     "along {:+}, target ({:.4}, {:.4})",
                     prev.along + dir,
@@ -633,8 +726,15 @@ impl<'o> FrontDriver<'o> {
                     target[1]
                 );
                 observer.begin(&stage(state, label));
-                let attempt =
-                    self.solve_with_retry(state, target, n, &start, &prev.controls, observer)?;
+                let attempt = self.solve_with_retry(
+                    state,
+                    target,
+                    n,
+                    &start,
+                    alternative,
+                    &prev.controls,
+                    observer,
+                )?;
                 let (mut p, s) = match attempt {
                     Attempt::Point(p, s) => (p, s),
                     Attempt::Abandoned(r) => {

@@ -120,13 +120,20 @@ impl<'o> ReferencePointProblem<'o> {
         self.hessian == HessianChoice::GaussNewton && self.objectives.measure().has_gauss_newton()
     }
 
-    /// Normalized objective values at the last evaluation.
-    fn s(&self) -> [f64; 2] {
-        let f = [
-            self.cache.value(&self.functions[0]),
-            self.cache.value(&self.functions[1]),
-        ];
-        self.norm.apply(f)
+    /// The last evaluation and its controls, if any.
+    pub fn last_evaluation(&self) -> Option<(&[f64], &Evaluation)> {
+        self.cache_valid
+            .then_some((self.cache_u.as_slice(), &self.cache))
+    }
+
+    /// The Gauss–Newton model of `φ` at the last evaluation.
+    fn model(&self) -> Model<'_> {
+        Model {
+            eval: &self.cache,
+            functions: &self.functions,
+            norm: self.norm,
+            step: self.objectives.step(),
+        }
     }
 
     /// Objective values `F(u)` (unnormalized).
@@ -135,10 +142,73 @@ impl<'o> ReferencePointProblem<'o> {
         let e = self.eval(u, Level::Value)?;
         Ok([e.value(&fs[0]), e.value(&fs[1])])
     }
+}
 
+/// `φ`, `∇φ` and the Gauss–Newton `∇²φ` (the module's formulas) from one evaluation, for any
+/// target: what the solver is given, and the front driver's sensitivity predictor.
+pub(crate) struct Model<'e> {
+    pub eval: &'e Evaluation,
+    pub functions: &'e [Objective; 2],
+    pub norm: Normalization,
+    /// The time step `h` (`∇²E = hI`).
+    pub step: f64,
+}
+
+impl Model<'_> {
+    /// Normalized objective values `s`.
+    pub fn s(&self) -> [f64; 2] {
+        let f = [
+            self.eval.value(&self.functions[0]),
+            self.eval.value(&self.functions[1]),
+        ];
+        self.norm.apply(f)
+    }
+
+    /// `φ = |s − T|²`.
+    pub fn value(&self, target: [f64; 2]) -> f64 {
+        let s = self.s();
+        (s[0] - target[0]).powi(2) + (s[1] - target[1]).powi(2)
+    }
+
+    /// `∂Fᵢ/∂u_j`.
     fn grad_f(&self, i: usize, j: usize) -> f64 {
         let o = &self.functions[i];
-        o.effort * self.cache.grad_effort[j] + o.miss * self.cache.grad_miss[j]
+        o.effort * self.eval.grad_effort[j] + o.miss * self.eval.grad_miss[j]
+    }
+
+    /// `∇φ` into `grad`.
+    pub fn gradient(&self, target: [f64; 2], grad: &mut [f64]) {
+        let s = self.s();
+        let c = [
+            2.0 * (s[0] - target[0]) / self.norm.scale[0],
+            2.0 * (s[1] - target[1]) / self.norm.scale[1],
+        ];
+        for (j, g) in grad.iter_mut().enumerate() {
+            *g = c[0] * self.grad_f(0, j) + c[1] * self.grad_f(1, j);
+        }
+    }
+
+    /// `σ ∇²φ` (Gauss–Newton), the lower triangle row by row into `values`.
+    pub fn hessian_lower(&self, target: [f64; 2], sigma: f64, values: &mut [f64]) {
+        let s = self.s();
+        let nu = self.eval.grad_effort.len();
+        let h = self.step;
+        let mut k = 0;
+        for r in 0..nu {
+            for c in 0..=r {
+                let mut v = 0.0;
+                for i in 0..2 {
+                    let ci = self.norm.scale[i];
+                    let o = &self.functions[i];
+                    let curv = o.effort * if r == c { h } else { 0.0 }
+                        + o.miss * self.eval.gn_miss[(r, c)];
+                    v += self.grad_f(i, r) * self.grad_f(i, c) / (ci * ci)
+                        + (s[i] - target[i]) * curv / ci;
+                }
+                values[k] = 2.0 * sigma * v;
+                k += 1;
+            }
+        }
     }
 }
 
@@ -163,19 +233,11 @@ impl Nlp for ReferencePointProblem<'_> {
     }
     fn objective(&mut self, u: &[f64]) -> EvalResult<f64> {
         self.eval(u, Level::Value)?;
-        let s = self.s();
-        Ok((s[0] - self.target[0]).powi(2) + (s[1] - self.target[1]).powi(2))
+        Ok(self.model().value(self.target))
     }
     fn gradient(&mut self, u: &[f64], grad: &mut [f64]) -> EvalResult {
         self.eval(u, Level::Gradient)?;
-        let s = self.s();
-        let c = [
-            2.0 * (s[0] - self.target[0]) / self.norm.scale[0],
-            2.0 * (s[1] - self.target[1]) / self.norm.scale[1],
-        ];
-        for (j, g) in grad.iter_mut().enumerate() {
-            *g = c[0] * self.grad_f(0, j) + c[1] * self.grad_f(1, j);
-        }
+        self.model().gradient(self.target, grad);
         Ok(())
     }
     fn hessian_structure(&self) -> Option<Pattern> {
@@ -190,25 +252,7 @@ impl Nlp for ReferencePointProblem<'_> {
         values: &mut [f64],
     ) -> EvalResult {
         self.eval(u, Level::GaussNewton)?;
-        let s = self.s();
-        let nu = self.start.len();
-        let h = self.objectives.step();
-        let mut k = 0;
-        for r in 0..nu {
-            for c in 0..=r {
-                let mut v = 0.0;
-                for i in 0..2 {
-                    let ci = self.norm.scale[i];
-                    let o = &self.functions[i];
-                    let curv = o.effort * if r == c { h } else { 0.0 }
-                        + o.miss * self.cache.gn_miss[(r, c)];
-                    v += self.grad_f(i, r) * self.grad_f(i, c) / (ci * ci)
-                        + (s[i] - self.target[i]) * curv / ci;
-                }
-                values[k] = 2.0 * sigma * v;
-                k += 1;
-            }
-        }
+        self.model().hessian_lower(self.target, sigma, values);
         Ok(())
     }
 }
