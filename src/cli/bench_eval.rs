@@ -52,6 +52,9 @@ struct EvalTime {
     /// Of the time this process's threads were ready to run during the timed evaluations,
     /// the share they waited for a core (Linux `schedstat`; a loaded machine shows here).
     cpu_wait_share: Option<f64>,
+    /// Newton iterations per integrator step of the last evaluation (mean over all
+    /// simulations, predictor probes included).
+    newton_per_step: f64,
 }
 
 /// `(time on a core, time waiting for one)` of this process's threads so far, in ns (Linux
@@ -130,6 +133,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             times.iter().sum::<f64>() / a.evals as f64
         },
         cpu_wait_share,
+        newton_per_step: obj.last_stats().mean_iterations(),
     };
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
@@ -137,7 +141,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         println!(
             "{}: {} samples, {} rank(s) x {} thread(s): {:.4} s per evaluation (median of {}, \
              fastest {:.4} s), slowest rank's sweep {:.4} s, communication {:.2e} s ({:.1} %), \
-             waiting for a core {}",
+             waiting for a core {}, {:.3} Newton iterations per step",
             r.problem,
             r.samples,
             r.ranks,
@@ -149,7 +153,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             r.comm_s,
             100.0 * r.comm_s / r.eval_s,
             r.cpu_wait_share
-                .map_or("(unknown)".into(), |w| format!("{:.0} %", 100.0 * w))
+                .map_or("(unknown)".into(), |w| format!("{:.0} %", 100.0 * w)),
+            r.newton_per_step
         );
     }
     Ok(ExitCode::SUCCESS)

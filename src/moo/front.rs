@@ -13,11 +13,12 @@
 //!    pushed further away (`T ← T − h₂ αᵢ/|αᵢ|`) and solved again.
 //! 4. The walk goes both ways from `P₀` (increasing effort first, then decreasing) until the
 //!    requested number of points, or until a step no longer moves along the front (its end).
-//!    Every solve is warm-started from its neighbours' controls (a secant predictor
-//!    `2uᵢ − u_{i−1}` once two points exist in that direction). Where that start is further
-//!    from the new target than `uᵢ` itself (`φ(2uᵢ − u_{i−1}) > φ(uᵢ)`; the path of the
-//!    solutions bends towards the high-effort end), the solve starts from the sensitivity
-//!    predictor instead: one Gauss–Newton step of the new problem from `uᵢ`,
+//!    Every solve is warm-started from its neighbours' controls: the polynomial through the
+//!    controls of the last `p + 1 ≤ 4` points in that direction, one step further
+//!    (`2uᵢ − u_{i−1}` for two points, `4uᵢ − 6u_{i−1} + 4u_{i−2} − u_{i−3}` for four). Where
+//!    that start is further from the new target than `uᵢ` itself (`φ(start) > φ(uᵢ)`; the
+//!    path of the solutions bends towards the high-effort end), the solve starts from the
+//!    sensitivity predictor instead: one Gauss–Newton step of the new problem from `uᵢ`,
 //!    `uᵢ − H⁻¹∇φ(uᵢ; T_{i+1})`, from the evaluation at `uᵢ` the last solve left.
 //!
 //! After every accepted point the caller's hook runs (the CLI rewrites `front.json`
@@ -38,6 +39,12 @@ use super::{ParetoSettings, UncertainObjectives};
 use crate::error::Error;
 use crate::nlp::{Nlp, Status, WarmStart};
 use crate::solver::{SolverKind, SolverSettings};
+
+/// Highest order of the extrapolation predictor along the front
+/// ([`FrontDriver::extrapolate`]). On the paper's front, passes over the samples for 36
+/// points by order: 1 (the secant) 342, 2: 310, 3: 264, 4: 249, 5: 243; higher orders
+/// amplify the solves' own inexactness (`Σ|coefficients| = 2^{p+1} − 1`), so 3.
+const MAX_ORDER: usize = 3;
 
 /// A point of the objective plane with its controls.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -384,6 +391,42 @@ impl<'o> FrontDriver<'o> {
         }
     }
 
+    /// The extrapolation predictor for the point after `prev` in direction `dir`: the
+    /// polynomial through the controls of the last `p + 1` points of the walk (evenly spaced
+    /// along the front), evaluated one step further, with the highest order `p ≤ MAX_ORDER`
+    /// the walk has points for (`None` before the second point):
+    /// `p = 1: 2uᵢ − uᵢ₋₁`, `p = 2: 3uᵢ − 3uᵢ₋₁ + uᵢ₋₂`, `p = 3: 4uᵢ − 6uᵢ₋₁ + 4uᵢ₋₂ − uᵢ₋₃`
+    /// (`Σₖ (−1)ᵏ C(p+1, k+1) uᵢ₋ₖ`).
+    fn extrapolate(&self, state: &FrontState, prev: &ParetoPoint, dir: i32) -> Option<Vec<f64>> {
+        let mut back: Vec<&[f64]> = vec![&prev.controls];
+        for k in 1..=MAX_ORDER as i32 {
+            match state
+                .points
+                .iter()
+                .find(|q| q.along == prev.along - k * dir)
+            {
+                Some(q) => back.push(&q.controls),
+                None => break,
+            }
+        }
+        let p = back.len() - 1;
+        if p == 0 {
+            return None;
+        }
+        // (−1)ᵏ C(p+1, k+1)
+        let mut coef = Vec::with_capacity(p + 1);
+        let mut binom = (p + 1) as f64; // C(p+1, 1)
+        for k in 0..=p {
+            coef.push(if k % 2 == 0 { binom } else { -binom });
+            binom = binom * (p - k) as f64 / (k + 2) as f64;
+        }
+        Some(
+            (0..prev.controls.len())
+                .map(|j| back.iter().zip(&coef).map(|(u, c)| c * u[j]).sum())
+                .collect(),
+        )
+    }
+
     /// The sensitivity predictor for a new target `T'` (normalized) from the last solution
     /// `uᵢ`, if that is `at` and its Gauss–Newton model is known: one Gauss–Newton step of the
     /// new problem from `uᵢ`, `d = −H⁻¹∇φ(uᵢ; T')` (`H` positive definite; first order in
@@ -578,7 +621,7 @@ impl<'o> FrontDriver<'o> {
                 match second {
                     Attempt::Point(mut q, s) if !q.solved() => {
                         q.note = Some(format!(
-                            "{}; from the secant predictor: {}",
+                            "{}; from the extrapolated start: {}",
                             q.outcome(),
                             p.outcome()
                         ));
@@ -702,23 +745,15 @@ impl<'o> FrontDriver<'o> {
                     s_prev[0] + settings.step_along * t[0] - settings.step_away * n[0],
                     s_prev[1] + settings.step_along * t[1] - settings.step_away * n[1],
                 ];
-                // Secant predictor along the front: with evenly spaced points,
-                // u_{i+1} ≈ 2u_i − u_{i−1} starts the solve much closer than u_i. Where the
+                // Extrapolation along the front: with evenly spaced points, the polynomial
+                // through the last controls starts the solve much closer than u_i. Where the
                 // path of the solutions bends (towards the high-effort end) it can start
                 // further from the target than u_i itself: then the solve starts from the
                 // sensitivity predictor (a Gauss–Newton step from u_i) instead.
-                let (start, alternative) =
-                    match state.points.iter().find(|q| q.along == prev.along - dir) {
-                        Some(before) => (
-                            prev.controls
-                                .iter()
-                                .zip(&before.controls)
-                                .map(|(a, b)| 2.0 * a - b)
-                                .collect(),
-                            self.newton_start(&prev.controls, norm, target),
-                        ),
-                        None => (prev.controls.clone(), None),
-                    };
+                let (start, alternative) = match self.extrapolate(state, &prev, dir) {
+                    Some(start) => (start, self.newton_start(&prev.controls, norm, target)),
+                    None => (prev.controls.clone(), None),
+                };
                 let label = format!(
                     "along {:+}, target ({:.4}, {:.4})",
                     prev.along + dir,
