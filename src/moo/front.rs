@@ -325,6 +325,13 @@ impl FrontState {
     }
 }
 
+/// Where a solve of the walk starts: `u`, or `alternative.0` where `φ(u)` is above the bar
+/// `alternative.1` (see [`FrontDriver::newton_start`]).
+struct WalkStart {
+    u: Vec<f64>,
+    alternative: Option<(Vec<f64>, f64)>,
+}
+
 /// A solve that ended with a point (solved or failed) or was abandoned.
 pub(crate) enum Attempt {
     Point(ParetoPoint, [f64; 2]),
@@ -607,15 +614,14 @@ impl<'o> FrontDriver<'o> {
         state: &FrontState,
         target_n: [f64; 2],
         normal: [f64; 2],
-        start: &[f64],
-        alternative: Option<(Vec<f64>, f64)>,
+        start: WalkStart,
         fallback: &[f64],
         observer: &mut dyn Observer,
     ) -> Result<Attempt, Error> {
-        let first =
-            self.solve_unreachable(state, target_n, normal, start, alternative, observer)?;
+        let WalkStart { u, alternative } = start;
+        let first = self.solve_unreachable(state, target_n, normal, &u, alternative, observer)?;
         match &first {
-            Attempt::Point(p, _) if !p.solved() && start != fallback => {
+            Attempt::Point(p, _) if !p.solved() && u != fallback => {
                 let second =
                     self.solve_unreachable(state, target_n, normal, fallback, None, observer)?;
                 match second {
@@ -750,9 +756,15 @@ impl<'o> FrontDriver<'o> {
                 // path of the solutions bends (towards the high-effort end) it can start
                 // further from the target than u_i itself: then the solve starts from the
                 // sensitivity predictor (a Gauss–Newton step from u_i) instead.
-                let (start, alternative) = match self.extrapolate(state, &prev, dir) {
-                    Some(start) => (start, self.newton_start(&prev.controls, norm, target)),
-                    None => (prev.controls.clone(), None),
+                let start = match self.extrapolate(state, &prev, dir) {
+                    Some(u) => WalkStart {
+                        u,
+                        alternative: self.newton_start(&prev.controls, norm, target),
+                    },
+                    None => WalkStart {
+                        u: prev.controls.clone(),
+                        alternative: None,
+                    },
                 };
                 let label = format!(
                     "along {:+}, target ({:.4}, {:.4})",
@@ -761,15 +773,8 @@ impl<'o> FrontDriver<'o> {
                     target[1]
                 );
                 observer.begin(&stage(state, label));
-                let attempt = self.solve_with_retry(
-                    state,
-                    target,
-                    n,
-                    &start,
-                    alternative,
-                    &prev.controls,
-                    observer,
-                )?;
+                let attempt =
+                    self.solve_with_retry(state, target, n, start, &prev.controls, observer)?;
                 let (mut p, s) = match attempt {
                     Attempt::Point(p, s) => (p, s),
                     Attempt::Abandoned(r) => {
