@@ -402,6 +402,7 @@ fn front_speed(pf: &ProblemFile) {
     };
     let mut worst = (0.0f64, 0i32);
     let mut matched = 0;
+    let mut before = Vec::new();
     for line in text
         .lines()
         .filter(|l| !l.starts_with('#') && !l.starts_with("along"))
@@ -412,6 +413,7 @@ fn front_speed(pf: &ProblemFile) {
             f[1].parse().unwrap(),
             f[2].parse().unwrap(),
         );
+        before.push((along, j1, j2));
         if let Some(p) = state.points.iter().find(|p| p.along == along) {
             matched += 1;
             let d = ((p.j1 - j1) / j1).abs().max(((p.j2 - j2) / j2).abs());
@@ -424,5 +426,33 @@ fn front_speed(pf: &ProblemFile) {
         "front against main before issue 18 ({matched} points matched by position along the \
          walk): largest relative difference of J1/J2 {:.1e} (at along {:+})",
         worst.0, worst.1
+    );
+    // The targets follow the points, so a walk can slide along the front; the distance of
+    // each point to the earlier front (the polyline through its points, relative: in units of
+    // the point's own J1, J2) is what "the same front" means.
+    before.sort_by_key(|b| b.0);
+    let far = state
+        .points
+        .iter()
+        .map(|p| {
+            before
+                .windows(2)
+                .map(|w| {
+                    let (a, b) = (
+                        [w[0].1 / p.j1, w[0].2 / p.j2],
+                        [w[1].1 / p.j1, w[1].2 / p.j2],
+                    );
+                    let d = [b[0] - a[0], b[1] - a[1]];
+                    let t = (((1.0 - a[0]) * d[0] + (1.0 - a[1]) * d[1])
+                        / (d[0] * d[0] + d[1] * d[1]))
+                        .clamp(0.0, 1.0);
+                    (a[0] + t * d[0] - 1.0).hypot(a[1] + t * d[1] - 1.0)
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    println!(
+        "largest relative distance of a point to the front before issue 18 (the polyline \
+         through its points): {far:.1e}"
     );
 }
