@@ -74,7 +74,7 @@ use super::partial::{self, Part};
 use crate::lanes::LANES;
 use crate::mechanics::{LagrangianSystem, Task};
 use crate::uncertainty::Samples;
-use crate::vi::lanes::{backward_lanes, simulate_lanes, LaneOutcome, MAX_SEEDS};
+use crate::vi::lanes::{backward_lanes, simulate_lanes, LaneBlocks, LaneOutcome, MAX_SEEDS};
 use crate::vi::{
     Adjoint, Guess, NewtonStats, SimError, TerminalJacobian, Trajectory, VariationalIntegrator,
 };
@@ -266,6 +266,8 @@ struct SampleWs<const N: usize> {
     mono: Vec<f64>,
     /// Adjoint rows of a lane chunk (`seeds × LANES × nu`).
     lane_rows: Vec<f64>,
+    /// The lanes' slot blocks of every step ([`simulate_lanes`]).
+    lane_store: Vec<LaneBlocks<N>>,
 }
 
 /// Newton statistics of one evaluation, over all samples (see [`NewtonStats`]).
@@ -625,6 +627,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             params: vec![0.0; self.predictor.centre.len()],
             mono: vec![0.0; self.predictor.terms.len()],
             lane_rows: vec![0.0; self.task.dim().max(1) * LANES * self.intervals * self.integ.m],
+            lane_store: Vec::with_capacity(self.intervals),
         })
     }
 
@@ -757,6 +760,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             params: vec![0.0; pr.centre.len()],
             mono: vec![0.0; pr.terms.len()],
             lane_rows: vec![0.0; dim.max(1) * LANES * nu],
+            lane_store: Vec::with_capacity(intervals),
         };
         let lanes_on = integ.sys.has_lanes() && pr.valid && dim <= MAX_SEEDS;
         let sweep = LaneSweep {
@@ -1145,12 +1149,12 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> LaneSweep<'_, '_, S, T
             let [w0, w1, w2, w3] = &mut *lws;
             let outcome = simulate_lanes(
                 integ,
-                self.x0.0,
-                self.x0.1,
+                self.x0,
                 self.u,
                 params,
                 [&w0.path[..], &w1.path[..], &w2.path[..], &w3.path[..]],
                 [&mut w0.traj, &mut w1.traj, &mut w2.traj, &mut w3.traj],
+                &mut w0.lane_store,
             );
             if outcome[..cnt].iter().any(|o| *o != LaneOutcome::Done) {
                 return c0;
@@ -1193,7 +1197,9 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> LaneSweep<'_, '_, S, T
                 }
                 let trajs = std::array::from_fn(|l| &lws[l].traj);
                 let active = std::array::from_fn(|l| l < cnt);
-                if backward_lanes(integ, trajs, active, &seeds[..seeds_n], &mut buf).is_err() {
+                let store = &lws[0].lane_store;
+                if backward_lanes(integ, trajs, store, active, &seeds[..seeds_n], &mut buf).is_err()
+                {
                     lws[0].lane_rows = buf;
                     return c0;
                 }

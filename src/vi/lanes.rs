@@ -39,10 +39,8 @@
 //!
 //! The rows are written, not added (every entry of a row is one step's `∂Φ/∂u_k`).
 
-use nalgebra::{SMatrix, SVector};
-
+use super::half_force;
 use super::integrator::{NewtonStats, Trajectory, VariationalIntegrator};
-use super::{half_force, LdBlocks};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{mass_times, solve_small, LagrangianSystem};
 
@@ -57,19 +55,6 @@ pub struct LaneBlocks<const N: usize> {
 }
 
 impl<const N: usize> LaneBlocks<N> {
-    /// Lane `l` as [`LdBlocks`] (`D₂₁ = D₁₂ᵀ`).
-    fn lane(&self, l: usize) -> LdBlocks<N> {
-        let d12 = SMatrix::<f64, N, N>::from_fn(|i, j| self.d12[i][j][l]);
-        LdBlocks {
-            d1: SVector::from_fn(|i, _| self.d1[i][l]),
-            d2: SVector::from_fn(|i, _| self.d2[i][l]),
-            d11: SMatrix::from_fn(|i, j| self.d11[i][j][l]),
-            d12,
-            d21: d12.transpose(),
-            d22: SMatrix::from_fn(|i, j| self.d22[i][j][l]),
-        }
-    }
-
     /// Copy lane `from` of `o` into lane `l`.
     fn set_lane(&mut self, l: usize, o: &Self, from: usize) {
         for i in 0..N {
@@ -167,17 +152,19 @@ fn amax<const N: usize>(x: &[f64; N]) -> f64 {
     x.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
 }
 
-/// Simulate the lanes' samples: lane `l` from `(q0, q̇0)` under `u` with parameters
-/// `params[l]`, following `paths[l]`, into `trajs[l]`. A lane that ends
-/// [`LaneOutcome::Scalar`] leaves its trajectory unspecified.
+/// Simulate the lanes' samples: lane `l` from `x0 = (q0, q̇0)` under `u` with parameters
+/// `params[l]`, following `paths[l]`, into `trajs[l]` (nodes, momenta, input map and
+/// statistics; the slot blocks of every step go to `store`, all lanes together, for
+/// [`backward_lanes`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
+/// its part of `store` unspecified.
 pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
-    q0: &[f64; N],
-    qdot0: &[f64; N],
+    (q0, qdot0): (&[f64; N], &[f64; N]),
     u: &[f64],
     params: [&[f64]; LANES],
     paths: [&[[f64; N]]; LANES],
     mut trajs: [&mut Trajectory<N>; LANES],
+    store: &mut Vec<LaneBlocks<N>>,
 ) -> [LaneOutcome; LANES] {
     let eps = f64::EPSILON;
     let h = integ.h;
@@ -186,6 +173,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     let max_evals = integ.newton.max_iter + 1;
     let theta_max = integ.newton.max_contraction;
     let mut out = [LaneOutcome::Done; LANES];
+    store.clear();
     for l in 0..LANES {
         let t = &mut trajs[l];
         integ.sys.input_matrix(params[l], &mut t.b);
@@ -349,11 +337,10 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
             st.max_residual = st.max_residual.max(residual);
             st.max_floor = st.max_floor.max(floor);
             st.floor_steps += at_floor as usize;
-            let lb = blk.lane(l);
             t.q[k + 1] = std::array::from_fn(|i| b[i][l]);
-            t.p[k + 1] = std::array::from_fn(|i| lb.d2[i] + f[l][i]);
-            t.blocks[k] = lb;
+            t.p[k + 1] = std::array::from_fn(|i| blk.d2[i][l] + f[l][i]);
         }
+        store.push(blk);
         if out.iter().all(|o| *o == LaneOutcome::Scalar) {
             break;
         }
@@ -363,89 +350,120 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
 
 /// The adjoint sweep of every lane for `seeds.len()` seeds: seed `s` of lane `l` is
 /// `(seeds[s].0[l], seeds[s].1[l])` (`∂Φ/∂q_K`, `∂Φ/∂p_K`), and its gradient `∂Φ/∂u` (`K × m`)
-/// is written to `rows[(s·LANES + l)·nu ..][..nu]`. Lanes not in `active` are skipped.
+/// is written to `rows[(s·LANES + l)·nu ..][..nu]`. `store` holds the forward sweep's slot
+/// blocks ([`simulate_lanes`]), `trajs` the lanes' input maps. The lanes run together (every
+/// operation on [`L4`]); for `N = 2`, `D₁₂⁻ᵀ` by the adjugate. Lanes not in `active` are
+/// computed but their rows are not written.
 /// `Err(l)`: the first active lane whose `D₁₂` is singular (its rows are unspecified).
 pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
     trajs: [&Trajectory<N>; LANES],
+    store: &[LaneBlocks<N>],
     active: [bool; LANES],
     seeds: &[LaneSeed<N>],
     rows: &mut [f64],
 ) -> Result<(), usize> {
     let m = integ.m;
     let hh = 0.5 * integ.h;
-    let k_int = trajs[0].intervals();
+    let k_int = store.len();
     let nu = k_int * m;
     let ns = seeds.len();
     debug_assert!(rows.len() >= ns * LANES * nu);
     debug_assert!(ns <= MAX_SEEDS);
-    let mut lq = [[[0.0; N]; LANES]; MAX_SEEDS];
-    let mut lp = [[[0.0; N]; LANES]; MAX_SEEDS];
+    // λ_q, λ_p of every seed, lane-wise: [seed][i] is an L4
+    let mut lq = [[[0.0; LANES]; N]; MAX_SEEDS];
+    let mut lp = [[[0.0; LANES]; N]; MAX_SEEDS];
     for (s, (dq, dp)) in seeds.iter().enumerate() {
-        lq[s] = *dq;
-        lp[s] = *dp;
+        for i in 0..N {
+            lq[s][i] = std::array::from_fn(|l| dq[l][i]);
+            lp[s][i] = std::array::from_fn(|l| dp[l][i]);
+        }
+    }
+    // (h/2) Bᵀ of every lane: [j][i] is an L4
+    let mut bt = vec![[[0.0; LANES]; N]; m];
+    for (j, btj) in bt.iter_mut().enumerate() {
+        for (i, v) in btj.iter_mut().enumerate() {
+            *v = std::array::from_fn(|l| hh * trajs[l].b[i * m + j]);
+        }
     }
     for k in (0..k_int).rev() {
-        for l in 0..LANES {
-            if !active[l] {
-                continue;
+        let blk = &store[k];
+        let a = &blk.d12;
+        // D₁₂⁻ᵀ of every lane (N = 2: adj(D₁₂ᵀ)/det), once for all seeds
+        let det = if N == 2 {
+            let det = lanes::sub(lanes::mul(a[0][0], a[1][1]), lanes::mul(a[0][1], a[1][0]));
+            if let Some(l) =
+                (0..LANES).find(|&l| active[l] && !(det[l] != 0.0 && det[l].is_finite()))
+            {
+                return Err(l);
             }
-            let t = trajs[l];
-            let blk = &t.blocks[k];
-            // D₁₂ᵀ of this lane, inverted once for all seeds
-            let a = blk.d12;
-            let inv = if N == 2 {
-                let det = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)];
-                if det == 0.0 || !det.is_finite() {
-                    return Err(l);
+            det
+        } else {
+            lanes::splat(1.0)
+        };
+        for s in 0..ns {
+            // g = λ_q + D₂₂ᵀλ_p
+            let mut g = lq[s];
+            for i in 0..N {
+                for j in 0..N {
+                    g[i] = lanes::add(g[i], lanes::mul(blk.d22[j][i], lp[s][j]));
                 }
-                Some(det)
+            }
+            // μ = D₁₂⁻ᵀ g
+            let mut mu = [[0.0; LANES]; N];
+            if N == 2 {
+                // D₁₂ᵀ = [[a00, a10], [a01, a11]]
+                mu[0] = lanes::zip(
+                    lanes::sub(lanes::mul(a[1][1], g[0]), lanes::mul(a[1][0], g[1])),
+                    det,
+                    |x, d| x / d,
+                );
+                mu[1] = lanes::zip(
+                    lanes::sub(lanes::mul(a[0][0], g[1]), lanes::mul(a[0][1], g[0])),
+                    det,
+                    |x, d| x / d,
+                );
             } else {
-                None
-            };
-            for s in 0..ns {
-                let (q, p) = (&lq[s][l], &lp[s][l]);
-                let mut g = [0.0; N];
+                for l in 0..LANES {
+                    let at: [[f64; N]; N] =
+                        std::array::from_fn(|i| std::array::from_fn(|j| a[j][i][l]));
+                    let gl: [f64; N] = std::array::from_fn(|i| g[i][l]);
+                    match solve_small(at, gl) {
+                        Some(x) => (0..N).for_each(|i| mu[i][l] = x[i]),
+                        None if active[l] => return Err(l),
+                        None => {}
+                    }
+                }
+            }
+            // ∂Φ/∂u_k = (h/2) Bᵀ(λ_p − μ)
+            let mut diff = [[0.0; LANES]; N];
+            for i in 0..N {
+                diff[i] = lanes::sub(lp[s][i], mu[i]);
+            }
+            for (j, btj) in bt.iter().enumerate() {
+                let mut acc = lanes::splat(0.0);
                 for i in 0..N {
-                    let mut v = q[i];
-                    for j in 0..N {
-                        v += blk.d22[(j, i)] * p[j];
-                    }
-                    g[i] = v;
+                    acc = lanes::add(acc, lanes::mul(btj[i], diff[i]));
                 }
-                // μ = D₁₂⁻ᵀ g
-                let mu = match inv {
-                    Some(det) => {
-                        let mut x = [0.0; N];
-                        // (D₁₂ᵀ)⁻¹ = adj(D₁₂ᵀ)/det, D₁₂ᵀ = [[a00, a10], [a01, a11]]
-                        x[0] = (a[(1, 1)] * g[0] - a[(1, 0)] * g[1]) / det;
-                        x[1] = (a[(0, 0)] * g[1] - a[(0, 1)] * g[0]) / det;
-                        x
+                for l in 0..LANES {
+                    if active[l] {
+                        rows[(s * LANES + l) * nu + k * m + j] = acc[l];
                     }
-                    None => {
-                        let at: [[f64; N]; N] =
-                            std::array::from_fn(|i| std::array::from_fn(|j| a[(j, i)]));
-                        solve_small(at, g).ok_or(l)?
-                    }
-                };
-                let row = &mut rows[(s * LANES + l) * nu..(s * LANES + l + 1) * nu];
-                for j in 0..m {
-                    let mut acc = 0.0;
-                    for i in 0..N {
-                        acc += t.b[i * m + j] * (p[i] - mu[i]);
-                    }
-                    row[k * m + j] = hh * acc;
                 }
-                let mut q_new = [0.0; N];
-                for i in 0..N {
-                    let mut v = 0.0;
-                    for j in 0..N {
-                        v += -blk.d11[(j, i)] * mu[j] + blk.d21[(j, i)] * p[j];
-                    }
-                    q_new[i] = v;
+            }
+            // λ_q ← −D₁₁ᵀμ + D₂₁ᵀλ_p (D₂₁ = D₁₂ᵀ), λ_p ← −μ
+            let mut q_new = [[0.0; LANES]; N];
+            for i in 0..N {
+                let mut v = lanes::splat(0.0);
+                for j in 0..N {
+                    v = lanes::sub(v, lanes::mul(blk.d11[j][i], mu[j]));
+                    v = lanes::add(v, lanes::mul(blk.d12[i][j], lp[s][j]));
                 }
-                lq[s][l] = q_new;
-                lp[s][l] = mu.map(|x| -x);
+                q_new[i] = v;
+            }
+            lq[s] = q_new;
+            for i in 0..N {
+                lp[s][i] = lanes::scale(-1.0, mu[i]);
             }
         }
     }
@@ -494,7 +512,16 @@ mod tests {
         let mut trajs: [Trajectory<2>; LANES] = std::array::from_fn(|_| Trajectory::new(19, 2));
         let p = std::array::from_fn(|l| params[l].as_slice());
         let paths = [nominal.q.as_slice(); LANES];
-        let out = simulate_lanes(&integ, &q0, &qd0, &u, p, paths, trajs.each_mut());
+        let mut store = Vec::new();
+        let out = simulate_lanes(
+            &integ,
+            (&q0, &qd0),
+            &u,
+            p,
+            paths,
+            trajs.each_mut(),
+            &mut store,
+        );
         assert_eq!(out, [LaneOutcome::Done; LANES]);
         let mut rows = vec![0.0; 2 * LANES * 38];
         let mut seeds = [([[0.0; 2]; LANES], [[0.0; 2]; LANES]); 2];
@@ -503,7 +530,7 @@ mod tests {
             seeds[1].1[l] = [-0.3, 2.0];
         }
         let tr = std::array::from_fn(|l| &trajs[l]);
-        backward_lanes(&integ, tr, [true; LANES], &seeds, &mut rows).unwrap();
+        backward_lanes(&integ, tr, &store, [true; LANES], &seeds, &mut rows).unwrap();
         for l in 0..LANES {
             let mut scalar = Trajectory::new(19, 2);
             integ
@@ -554,7 +581,16 @@ mod tests {
         let p = std::array::from_fn(|l| params[l].as_slice());
         let mut paths = [nominal.q.as_slice(); LANES];
         paths[2] = &bad;
-        let out = simulate_lanes(&integ, &q0, &qd0, &u, p, paths, trajs.each_mut());
+        let mut store = Vec::new();
+        let out = simulate_lanes(
+            &integ,
+            (&q0, &qd0),
+            &u,
+            p,
+            paths,
+            trajs.each_mut(),
+            &mut store,
+        );
         assert_eq!(out[2], LaneOutcome::Scalar);
         for l in [0, 1, 3] {
             assert_eq!(out[l], LaneOutcome::Done);
