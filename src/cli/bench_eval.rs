@@ -1,6 +1,6 @@
-//! `dmoc bench eval [FILE] [--grid N | --nodes A,B,…] [--evals K] [--json]`: the time of one
-//! evaluation of `F`, `∇F` and the Gauss–Newton matrix over the samples at the deterministic
-//! controls, in this process's configuration (threads from `RAYON_NUM_THREADS`, ranks from
+//! `dmoc bench eval [FILE] [--grid N | --nodes A,B,…] [--evals K] [--level L] [--json]`: the
+//! time of one evaluation of `F`, `∇F` and the Gauss–Newton matrix (or less: `--level`) over
+//! the samples at the deterministic controls, in this process's configuration (threads from `RAYON_NUM_THREADS`, ranks from
 //! the MPI launcher), with the communication time per evaluation of a distributed run.
 //! `bench/mpi.sh` runs it in several configurations for `bench/results/mpi.md`.
 
@@ -27,9 +27,32 @@ pub struct EvalArgs {
     /// Timed evaluations (after one untimed).
     #[arg(long, default_value_t = 10)]
     evals: usize,
+    /// What one evaluation computes: `value` (F), `gradient` (F + ∇F) or `gauss-newton`
+    /// (F + ∇F + the Gauss–Newton matrix, what the Pareto front's solves ask for).
+    #[arg(long, value_enum, default_value_t = EvalLevel::GaussNewton)]
+    level: EvalLevel,
     /// Print one JSON line.
     #[arg(long)]
     json: bool,
+}
+
+/// `--level`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+enum EvalLevel {
+    Value,
+    Gradient,
+    GaussNewton,
+}
+
+impl From<EvalLevel> for Level {
+    fn from(l: EvalLevel) -> Level {
+        match l {
+            EvalLevel::Value => Level::Value,
+            EvalLevel::Gradient => Level::Gradient,
+            EvalLevel::GaussNewton => Level::GaussNewton,
+        }
+    }
 }
 
 /// One configuration's figures.
@@ -40,6 +63,7 @@ struct EvalTime {
     ranks: usize,
     threads: usize,
     evals: usize,
+    level: EvalLevel,
     /// Median wall time of one evaluation (s).
     eval_s: f64,
     /// Fastest one (s).
@@ -101,13 +125,14 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
     let u = det.controls_flat();
     let mut obj = dmoc::distributed::wrap(model.objectives(&samples), &samples)?;
     let mut ev = Evaluation::new(obj.num_controls());
-    obj.evaluate(&u, Level::GaussNewton, &mut ev)?;
+    let level = Level::from(a.level);
+    obj.evaluate(&u, level, &mut ev)?;
     let before = dmoc::distributed::timing();
     let sched0 = sched_times();
     let mut times = Vec::with_capacity(a.evals);
     for _ in 0..a.evals {
         let t = Instant::now();
-        obj.evaluate(&u, Level::GaussNewton, &mut ev)?;
+        obj.evaluate(&u, level, &mut ev)?;
         times.push(t.elapsed().as_secs_f64());
     }
     let after = dmoc::distributed::timing();
@@ -124,6 +149,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         ranks: dmoc::distributed::ranks(),
         threads: rayon::current_num_threads(),
         evals: a.evals,
+        level: a.level,
         eval_s: times[times.len() / 2],
         min_s: times[0],
         comm_s: (after.communication_s - before.communication_s) / a.evals as f64,
