@@ -186,9 +186,13 @@ fn a_cvar_front_on_two_ranks_is_the_front_of_one_process() {
     )
     .unwrap();
     assert!(text.contains("[pareto]\n"));
+    // Smoothing 0.002: at 0.0005 the first reference-point solve (Ipopt's L-BFGS on a nearly
+    // nonsmooth CVaR, about 2000 passes) succeeds or ends in a failed restoration depending on
+    // the last bits of the gradients (it flipped with a change of the adjoint's operation
+    // order); this test is about one and two ranks giving the same front, not about that solve.
     let text = text.replace(
         "[pareto]\n",
-        "[pareto]\nmeasure = { kind = \"cvar\", beta = 0.8, smoothing = 0.0005 }\n",
+        "[pareto]\nmeasure = { kind = \"cvar\", beta = 0.8, smoothing = 0.002 }\n",
     );
     let file = std::env::temp_dir().join(format!("dmoc-mpi-cvar-{}.toml", std::process::id()));
     std::fs::write(&file, text).unwrap();
