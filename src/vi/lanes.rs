@@ -44,7 +44,7 @@ use super::integrator::{NewtonStats, Trajectory, VariationalIntegrator};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{mass_times, solve_small, LagrangianSystem};
 
-/// [`LdBlocks`] of the lanes.
+/// [`LdBlocks`](super::LdBlocks) of the lanes.
 #[derive(Debug, Clone, Copy)]
 pub struct LaneBlocks<const N: usize> {
     pub d1: [L4; N],
