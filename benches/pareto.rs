@@ -17,13 +17,24 @@
 use std::time::Instant;
 
 use dmoc::app::{self, pareto_front, solve_ocp};
-use dmoc::moo::{Evaluation, HessianChoice, Level};
+use dmoc::moo::{Evaluation, FrontState, HessianChoice, Level};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     v[v.len() / 2]
+}
+
+/// Solver iterations and passes over the samples of a front, over all its points.
+fn totals(state: &FrontState) -> (usize, usize) {
+    let iters = state.points.iter().map(|q| q.iterations).sum();
+    let passes = state
+        .points
+        .iter()
+        .map(|q| q.sample_passes.iter().sum::<usize>())
+        .sum();
+    (iters, passes)
 }
 
 fn pool(threads: usize) -> rayon::ThreadPool {
@@ -175,12 +186,7 @@ fn main() {
             .unwrap();
         let total = t.elapsed().as_secs_f64();
         let np = state.points.len() as f64;
-        let iters: usize = state.points.iter().map(|q| q.iterations).sum();
-        let passes: usize = state
-            .points
-            .iter()
-            .map(|q| q.sample_passes.iter().sum::<usize>())
-            .sum();
+        let (iters, passes) = totals(&state);
         println!(
             "{:<7} {:<14} {:>7} {:>7} {:>10.2} {:>13.3} {:>10.1} {:>16.1}",
             kind.as_str(),
@@ -376,12 +382,7 @@ fn front_speed(pf: &ProblemFile) {
         last = Some(state);
     }
     let state = last.unwrap();
-    let iters: usize = state.points.iter().map(|q| q.iterations).sum();
-    let passes: usize = state
-        .points
-        .iter()
-        .map(|q| q.sample_passes.iter().sum::<usize>())
-        .sum();
+    let (iters, passes) = totals(&state);
     println!(
         "\n36-point front (dmoc pareto's run: deterministic solve + reference points), 3 runs: \
          median {:.3} s (runs {:?} s); {} points, {} Ipopt iterations, {} passes over the samples",

@@ -26,7 +26,7 @@
 
 use std::time::Instant;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
 use super::control::{
@@ -456,21 +456,14 @@ impl<'o> FrontDriver<'o> {
             norm,
             step: self.objectives.step(),
         };
-        let nu = u.len();
-        let mut g = vec![0.0; nu];
+        let mut g = vec![0.0; u.len()];
         model.gradient(target, &mut g);
-        let mut lower = vec![0.0; nu * (nu + 1) / 2];
-        model.hessian_lower(target, 1.0, &mut lower);
-        let mut h = DMatrix::zeros(nu, nu);
-        let mut k = 0;
-        for r in 0..nu {
-            for c in 0..=r {
-                (h[(r, c)], h[(c, r)]) = (lower[k], lower[k]);
-                k += 1;
-            }
-        }
-        let d = h.cholesky()?.solve(&DVector::from_column_slice(&g));
-        let start: Vec<f64> = u.iter().zip(d.iter()).map(|(a, b)| a - b).collect();
+        // −d = H⁻¹∇φ
+        let minus_d = model
+            .hessian(target)
+            .cholesky()?
+            .solve(&DVector::from_column_slice(&g));
+        let start: Vec<f64> = u.iter().zip(minus_d.iter()).map(|(a, b)| a - b).collect();
         let here = model.value(target);
         (start.iter().all(|v| v.is_finite()) && here.is_finite()).then_some((start, here))
     }

@@ -819,13 +819,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     let (qf, pf) = (ws.traj.q_final(), ws.traj.p_final());
                     ws.tj.compute(integ.sys, task, &qf, &pf, xi);
                     let tj = &ws.tj;
-                    if tj
-                        .r
-                        .iter()
-                        .chain(tj.dq.iter().flatten())
-                        .chain(tj.dp.iter().flatten())
-                        .any(|v| !v.is_finite())
-                    {
+                    if !tj.is_finite() {
                         go.error = Some((j, SimError::NonFinite { step: intervals }));
                         break;
                     }
@@ -1165,13 +1159,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> LaneSweep<'_, '_, S, T
                 let (qf, pf) = (ws.traj.q_final(), ws.traj.p_final());
                 ws.tj.compute(integ.sys, task, &qf, &pf, params[l]);
                 let tj = &ws.tj;
-                if tj
-                    .r
-                    .iter()
-                    .chain(tj.dq.iter().flatten())
-                    .chain(tj.dp.iter().flatten())
-                    .any(|v| !v.is_finite())
-                {
+                if !tj.is_finite() {
                     return c0;
                 }
                 ys[l] = tj.r.iter().map(|r| r * r).sum();

@@ -16,6 +16,7 @@
 //! quasi-Newton approximation ([`ReferencePointProblem::uses_gauss_newton`]). A sample whose simulation fails makes the evaluation fail
 //! ([`EvalError`]), and the solver backs off.
 
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use super::objectives::{Evaluation, Level, Objective, UncertainObjectives};
@@ -186,6 +187,22 @@ impl Model<'_> {
         for (j, g) in grad.iter_mut().enumerate() {
             *g = c[0] * self.grad_f(0, j) + c[1] * self.grad_f(1, j);
         }
+    }
+
+    /// `∇²φ` (Gauss–Newton) as a dense symmetric matrix.
+    pub fn hessian(&self, target: [f64; 2]) -> DMatrix<f64> {
+        let nu = self.eval.grad_effort.len();
+        let mut lower = vec![0.0; nu * (nu + 1) / 2];
+        self.hessian_lower(target, 1.0, &mut lower);
+        let mut h = DMatrix::zeros(nu, nu);
+        let mut k = 0;
+        for r in 0..nu {
+            for c in 0..=r {
+                (h[(r, c)], h[(c, r)]) = (lower[k], lower[k]);
+                k += 1;
+            }
+        }
+        h
     }
 
     /// `σ ∇²φ` (Gauss–Newton), the lower triangle row by row into `values`.

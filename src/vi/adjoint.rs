@@ -81,6 +81,15 @@ pub struct TerminalJacobian<const N: usize> {
 }
 
 impl<const N: usize> TerminalJacobian<N> {
+    /// Whether `r` and both Jacobians are finite.
+    pub fn is_finite(&self) -> bool {
+        self.r
+            .iter()
+            .chain(self.dq.iter().flatten())
+            .chain(self.dp.iter().flatten())
+            .all(|v| v.is_finite())
+    }
+
     pub fn new(dim: usize) -> Self {
         TerminalJacobian {
             dim,

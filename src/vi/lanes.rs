@@ -379,13 +379,8 @@ pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
             lp[s][i] = std::array::from_fn(|l| dp[l][i]);
         }
     }
-    // (h/2) Bᵀ of every lane: [j][i] is an L4
-    let mut bt = vec![[[0.0; LANES]; N]; m];
-    for (j, btj) in bt.iter_mut().enumerate() {
-        for (i, v) in btj.iter_mut().enumerate() {
-            *v = std::array::from_fn(|l| hh * trajs[l].b[i * m + j]);
-        }
-    }
+    // (h/2) B_ij of every lane
+    let hb = |i: usize, j: usize| -> L4 { std::array::from_fn(|l| hh * trajs[l].b[i * m + j]) };
     for k in (0..k_int).rev() {
         let blk = &store[k];
         let a = &blk.d12;
@@ -440,10 +435,10 @@ pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
             for i in 0..N {
                 diff[i] = lanes::sub(lp[s][i], mu[i]);
             }
-            for (j, btj) in bt.iter().enumerate() {
+            for j in 0..m {
                 let mut acc = lanes::splat(0.0);
                 for i in 0..N {
-                    acc = lanes::add(acc, lanes::mul(btj[i], diff[i]));
+                    acc = lanes::add(acc, lanes::mul(hb(i, j), diff[i]));
                 }
                 for l in 0..LANES {
                     if active[l] {
@@ -498,6 +493,25 @@ mod tests {
         (arm, u, params)
     }
 
+    /// [`simulate_lanes`] of the four samples `params` into new trajectories and block store.
+    fn run_lanes(
+        integ: &VariationalIntegrator<'_, TwoLinkArm, 2>,
+        x0: (&[f64; 2], &[f64; 2]),
+        u: &[f64],
+        params: &[Vec<f64>; LANES],
+        paths: [&[[f64; 2]]; LANES],
+    ) -> (
+        [LaneOutcome; LANES],
+        [Trajectory<2>; LANES],
+        Vec<LaneBlocks<2>>,
+    ) {
+        let mut trajs: [Trajectory<2>; LANES] = std::array::from_fn(|_| Trajectory::new(19, 2));
+        let p = std::array::from_fn(|l| params[l].as_slice());
+        let mut store = Vec::new();
+        let out = simulate_lanes(integ, x0, u, p, paths, trajs.each_mut(), &mut store);
+        (out, trajs, store)
+    }
+
     /// Lanes end where scalar runs of the same samples end (within the Newton tolerance), and
     /// their adjoint rows are the scalar adjoint's.
     #[test]
@@ -509,19 +523,8 @@ mod tests {
         integ
             .simulate(&q0, &qd0, &u, &params[0], &mut nominal)
             .unwrap();
-        let mut trajs: [Trajectory<2>; LANES] = std::array::from_fn(|_| Trajectory::new(19, 2));
-        let p = std::array::from_fn(|l| params[l].as_slice());
         let paths = [nominal.q.as_slice(); LANES];
-        let mut store = Vec::new();
-        let out = simulate_lanes(
-            &integ,
-            (&q0, &qd0),
-            &u,
-            p,
-            paths,
-            trajs.each_mut(),
-            &mut store,
-        );
+        let (out, trajs, store) = run_lanes(&integ, (&q0, &qd0), &u, &params, paths);
         assert_eq!(out, [LaneOutcome::Done; LANES]);
         let mut rows = vec![0.0; 2 * LANES * 38];
         let mut seeds = [([[0.0; 2]; LANES], [[0.0; 2]; LANES]); 2];
@@ -577,20 +580,9 @@ mod tests {
         for (k, q) in bad.iter_mut().enumerate() {
             q[0] += 3.0 * (k as f64);
         }
-        let mut trajs: [Trajectory<2>; LANES] = std::array::from_fn(|_| Trajectory::new(19, 2));
-        let p = std::array::from_fn(|l| params[l].as_slice());
         let mut paths = [nominal.q.as_slice(); LANES];
         paths[2] = &bad;
-        let mut store = Vec::new();
-        let out = simulate_lanes(
-            &integ,
-            (&q0, &qd0),
-            &u,
-            p,
-            paths,
-            trajs.each_mut(),
-            &mut store,
-        );
+        let (out, trajs, _) = run_lanes(&integ, (&q0, &qd0), &u, &params, paths);
         assert_eq!(out[2], LaneOutcome::Scalar);
         for l in [0, 1, 3] {
             assert_eq!(out[l], LaneOutcome::Done);
