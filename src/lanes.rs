@@ -21,6 +21,17 @@
 //! `(π/4)²⁰/20! < 10⁻²⁰`, so the error is the rounding of the Horner sums: within 2 ulp of
 //! the correctly rounded value, and within 2 ulp of libm's (tested on 10⁶ points of
 //! `[−100, 100]`). A lane outside `|x| ≤ 10⁵` (or not finite) takes libm's `sin_cos`.
+//!
+//! Near a point where they are known (a Newton correction away), [`sin_cos_near`] takes them
+//! by the angle-addition formulas instead, with `d = x − x₀`, `|d| ≤ 2⁻⁶`:
+//!
+//! ```text
+//!   sin x = s₀ + (s₀ (cos d − 1) + c₀ sin d),   cos x = c₀ + (c₀ (cos d − 1) − s₀ sin d)
+//!   sin d = d − d³/3! + d⁵/5! − d⁷/7!,   cos d − 1 = −d²/2! + d⁴/4! − d⁶/6!
+//! ```
+//!
+//! (truncation below `2⁻⁵⁴/9! < 2·10⁻²²` and `2⁻⁴⁸/8! < 10⁻¹⁹`): about a third of the
+//! arithmetic of [`sin_cos`], within a few ulp of libm after a few such steps (tested).
 
 /// Lanes per vectorized sweep.
 pub const LANES: usize = 4;
@@ -147,6 +158,57 @@ pub fn sin_cos(x: L4) -> (L4, L4) {
     (s, c)
 }
 
+/// Largest `|x − x₀|` that [`sin_cos_near`] takes by the angle-addition formulas.
+const NEAR: f64 = 1.0 / 64.0;
+
+/// `sin` and `cos` of some lane angles `x`, kept for [`sin_cos_near`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SinCos {
+    pub x: L4,
+    pub s: L4,
+    pub c: L4,
+}
+
+impl SinCos {
+    /// Nothing known yet (every lane is far from a NaN).
+    pub const EMPTY: SinCos = SinCos {
+        x: [f64::NAN; LANES],
+        s: [f64::NAN; LANES],
+        c: [f64::NAN; LANES],
+    };
+}
+
+/// `(sin x, cos x)` lane by lane, from `at` by the angle-addition formulas (module docs) in
+/// the lanes with `|x − at.x| ≤ 2⁻⁶`, by [`sin_cos`] in the others; `at` then holds `x`. A
+/// lane's result depends on its own `x` and `at` alone.
+#[inline(always)]
+pub fn sin_cos_near(x: L4, at: &mut SinCos) -> (L4, L4) {
+    let d = sub(x, at.x);
+    let near = d.map(|d| d.abs() <= NEAR);
+    let (s, c) = if near == [false; LANES] {
+        sin_cos(x)
+    } else {
+        let z = mul(d, d);
+        let sd = zip(d, z, |d, z| {
+            d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 - z * (1.0 / 5040.0)))
+        });
+        let cm1 = map(z, |z| z * (-0.5 + z * (1.0 / 24.0 - z * (1.0 / 720.0))));
+        let mut s: L4 = std::array::from_fn(|l| at.s[l] + (at.s[l] * cm1[l] + at.c[l] * sd[l]));
+        let mut c: L4 = std::array::from_fn(|l| at.c[l] + (at.c[l] * cm1[l] - at.s[l] * sd[l]));
+        if near != [true; LANES] {
+            let (fs, fc) = sin_cos(x);
+            for l in 0..LANES {
+                if !near[l] {
+                    (s[l], c[l]) = (fs[l], fc[l]);
+                }
+            }
+        }
+        (s, c)
+    };
+    *at = SinCos { x, s, c };
+    (s, c)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -205,6 +267,47 @@ mod tests {
             worst.0 <= 2.0 && worst.1 <= 2.0,
             "worst sin/cos error {worst:?} ulp"
         );
+    }
+
+    #[test]
+    fn sin_cos_near_stays_within_a_few_ulp_of_libm_over_chained_corrections() {
+        let mut worst = 0.0f64;
+        let mut state = 11u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..100_000 {
+            let mut x: L4 = std::array::from_fn(|_| uniform() * 20.0 - 10.0);
+            let mut at = SinCos::EMPTY;
+            sin_cos_near(x, &mut at);
+            // three Newton-like corrections of shrinking size (the last lanes: at the limit
+            // and beyond it, taking sin_cos)
+            for size in [NEAR, 1e-4, 1e-9] {
+                for (l, v) in x.iter_mut().enumerate() {
+                    let scale = if l == 3 { 3.0 } else { 1.0 };
+                    *v += scale * size * (2.0 * uniform() - 1.0);
+                }
+                let (s, c) = sin_cos_near(x, &mut at);
+                for l in 0..LANES {
+                    let (es, ec) = x[l].sin_cos();
+                    // relative to 1 ulp of 1 (absolute near the zeros, as above)
+                    let us = (s[l] - es).abs() / (f64::EPSILON * es.abs().max(0.5));
+                    let uc = (c[l] - ec).abs() / (f64::EPSILON * ec.abs().max(0.5));
+                    worst = worst.max(us).max(uc);
+                }
+                assert_eq!(at.x, x);
+            }
+        }
+        assert!(worst <= 4.0, "worst error {worst} ulp");
+        // a lane that does not move keeps its values bitwise
+        let x = [0.3, -1.2, 2.0, 1e-7];
+        let mut at = SinCos::EMPTY;
+        let first = sin_cos_near(x, &mut at);
+        assert_eq!(sin_cos_near(x, &mut at), first);
+        assert_eq!(first, sin_cos(x));
     }
 
     #[test]

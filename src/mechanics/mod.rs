@@ -27,7 +27,7 @@ pub mod symbolic;
 pub mod urdf;
 
 use crate::ad::{Dual, Dual2, Real};
-use crate::lanes::{L4, LANES};
+use crate::lanes::{SinCos, L4, LANES};
 
 /// A Lagrangian system `L = ½ q̇ᵀM(q;p)q̇ − V(q;p)` with `N` degrees of freedom.
 ///
@@ -77,13 +77,18 @@ pub trait LagrangianSystem<const N: usize>: Sync {
     }
 
     /// [`Self::lagrangian_derivatives`] at [`LANES`] points at once, lane `l` with parameters
-    /// `p[l]` (default: lane by lane).
+    /// `p[l]` (default: lane by lane). `trig` is the kernel's own scratch across the calls of
+    /// one simulation: a kernel that takes `sin`/`cos` of the coordinates `cᵢ` may take them
+    /// by [`crate::lanes::sin_cos_near`] from `trig[i]` (the previous call's, a Newton
+    /// correction away within a step); the default ignores it.
     fn lagrangian_derivatives_lanes(
         &self,
         c: &[L4; N],
         v: &[L4; N],
         p: [&[f64]; LANES],
+        trig: &mut [SinCos; N],
     ) -> LagDerivLanes<N> {
+        let _ = trig;
         let mut out = LagDerivLanes::zero();
         for l in 0..LANES {
             let cl: [f64; N] = std::array::from_fn(|i| c[i][l]);

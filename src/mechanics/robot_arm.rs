@@ -17,7 +17,7 @@
 
 use super::{LagDerivLanes, LagDerivs, LagrangianSystem, MechDerivs, Task};
 use crate::ad::Real;
-use crate::lanes::{self, L4, LANES};
+use crate::lanes::{self, SinCos, L4, LANES};
 
 /// Gravity in m/s².
 pub const G: f64 = 9.81;
@@ -133,15 +133,17 @@ impl LagrangianSystem<2> for TwoLinkArm {
     }
 
     /// [`Self::lagrangian_derivatives`] lane by lane with the lanes' polynomial `sin`/`cos`
-    /// ([`crate::lanes::sin_cos`]); the same formulas in the same order of operations.
+    /// ([`crate::lanes::sin_cos`], or from the previous call's by the angle-addition formulas,
+    /// [`crate::lanes::sin_cos_near`]); the same formulas in the same order of operations.
     fn lagrangian_derivatives_lanes(
         &self,
         q: &[L4; 2],
         v: &[L4; 2],
         p: [&[f64]; LANES],
+        trig: &mut [SinCos; 2],
     ) -> LagDerivLanes<2> {
-        let (s1, c1) = lanes::sin_cos(q[0]);
-        let (s2, c2) = lanes::sin_cos(q[1]);
+        let (s1, c1) = lanes::sin_cos_near(q[0], &mut trig[0]);
+        let (s2, c2) = lanes::sin_cos_near(q[1], &mut trig[1]);
         let par = |i: usize| -> L4 { std::array::from_fn(|l| p[l][i]) };
         let (l1, l2, m1, m2) = (par(0), par(1), par(2), par(3));
         let g = self.g;

@@ -23,8 +23,10 @@
 //! sample is simulated again by the scalar integrator ([`LaneOutcome::Scalar`]), which damps,
 //! continues or reports the error. So every lane's trajectory satisfies the same convergence
 //! criterion as a scalar run of that sample from the same predictor; the two differ by
-//! rounding only (the lanes' polynomial `sin`/`cos`, the order of a few operations), i.e. by
-//! less than the Newton tolerance, not bitwise.
+//! rounding only (the lanes' polynomial `sin`/`cos`, taken by the angle-addition formulas
+//! from the previous evaluation in the Newton trials, [`crate::lanes::sin_cos_near`]; the
+//! order of a few operations), i.e. by less than the Newton tolerance, not bitwise. A lane's
+//! numbers depend on its own sample alone, not on the other lanes of its chunk.
 //!
 //! # Backward: the adjoint of all lanes and several seeds
 //!
@@ -41,7 +43,7 @@
 
 use super::half_force;
 use super::integrator::{NewtonStats, Trajectory, VariationalIntegrator};
-use crate::lanes::{self, L4, LANES};
+use crate::lanes::{self, SinCos, L4, LANES};
 use crate::mechanics::{mass_times, solve_small, LagrangianSystem};
 
 /// [`LdBlocks`](super::LdBlocks) of the lanes.
@@ -69,7 +71,8 @@ impl<const N: usize> LaneBlocks<N> {
     }
 }
 
-/// The slot blocks of `L_d(a, b)` for the lanes (the formulas of [`super`]).
+/// The slot blocks of `L_d(a, b)` for the lanes (the formulas of [`super`]; `trig` the
+/// kernel's scratch, see [`LagrangianSystem::lagrangian_derivatives_lanes`]).
 #[inline]
 pub fn lane_blocks<S, const N: usize>(
     sys: &S,
@@ -77,6 +80,7 @@ pub fn lane_blocks<S, const N: usize>(
     b: &[L4; N],
     h: f64,
     p: [&[f64]; LANES],
+    trig: &mut [SinCos; N],
 ) -> LaneBlocks<N>
 where
     S: LagrangianSystem<N> + ?Sized,
@@ -87,7 +91,7 @@ where
         c[i] = lanes::zip(a[i], b[i], |x, y| 0.5 * (x + y));
         v[i] = lanes::zip(a[i], b[i], |x, y| (y - x) / h);
     }
-    let d = sys.lagrangian_derivatives_lanes(&c, &v, p);
+    let d = sys.lagrangian_derivatives_lanes(&c, &v, p, trig);
     let mut out = LaneBlocks {
         d1: [[0.0; LANES]; N],
         d2: [[0.0; LANES]; N],
@@ -173,6 +177,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     let max_evals = integ.newton.max_iter + 1;
     let theta_max = integ.newton.max_contraction;
     let mut out = [LaneOutcome::Done; LANES];
+    let mut trig = [SinCos::EMPTY; N];
     store.clear();
     for l in 0..LANES {
         let t = &mut trajs[l];
@@ -206,7 +211,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                 };
             }
         }
-        let mut blk = lane_blocks(integ.sys, &qk, &b, h, params);
+        let mut blk = lane_blocks(integ.sys, &qk, &b, h, params, &mut trig);
         // per lane: R, the pending correction, evaluations, done
         let mut r = [[0.0; N]; LANES];
         let residual_of = |blk: &LaneBlocks<N>, l: usize, r: &mut [f64; N]| {
@@ -292,7 +297,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                     }
                 }
             }
-            let blk_t = lane_blocks(integ.sys, &qk, &trial, h, params);
+            let blk_t = lane_blocks(integ.sys, &qk, &trial, h, params, &mut trig);
             for l in 0..LANES {
                 if !active[l] {
                     continue;
@@ -562,6 +567,33 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A sample's lane trajectory is bitwise the same whichever samples share its chunk and
+    /// in which lane it runs (the angle-addition `sin`/`cos` keep per-lane state).
+    #[test]
+    fn a_lanes_numbers_do_not_depend_on_its_neighbours() {
+        let (arm, u, params) = setup();
+        let integ = VariationalIntegrator::new(&arm, 1.0 / 19.0, NewtonSettings::default());
+        let (q0, qd0) = ([-1.5, -1.6], [0.0, 0.0]);
+        let mut nominal = Trajectory::new(19, 2);
+        integ
+            .simulate(&q0, &qd0, &u, &params[0], &mut nominal)
+            .unwrap();
+        let paths = [nominal.q.as_slice(); LANES];
+        let (_, alone, _) = run_lanes(&integ, (&q0, &qd0), &u, &params, paths);
+        // sample 3 in lane 0 beside other samples (which take other numbers of corrections)
+        let others = [
+            params[3].clone(),
+            vec![0.995, 0.995, 1.0, 1.0],
+            vec![1.001, 1.0, 1.0, 1.0],
+            vec![1.0, 1.0, 1.0, 1.0],
+        ];
+        let (out, moved, _) = run_lanes(&integ, (&q0, &qd0), &u, &others, paths);
+        assert_eq!(out, [LaneOutcome::Done; LANES]);
+        assert_eq!(moved[0].q, alone[3].q);
+        assert_eq!(moved[0].p, alone[3].p);
+        assert_eq!(moved[3].q, alone[0].q);
     }
 
     /// A lane whose Newton step would need damping leaves the sweep for the scalar
