@@ -177,7 +177,6 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     let max_evals = integ.newton.max_iter + 1;
     let theta_max = integ.newton.max_contraction;
     let mut out = [LaneOutcome::Done; LANES];
-    let mut trig = [SinCos::EMPTY; N];
     store.clear();
     for l in 0..LANES {
         let t = &mut trajs[l];
@@ -211,6 +210,9 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                 };
             }
         }
+        // afresh at every step's predictor, then from the previous trial: the angle
+        // additions chain over one step's corrections only
+        let mut trig = [SinCos::EMPTY; N];
         let mut blk = lane_blocks(integ.sys, &qk, &b, h, params, &mut trig);
         // per lane: R, the pending correction, evaluations, done
         let mut r = [[0.0; N]; LANES];
