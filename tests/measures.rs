@@ -129,6 +129,45 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
     for w in pts.windows(2) {
         assert!(w[1].j2 < w[0].j2, "CVaR falls as effort rises");
     }
+    // the CVaR's Gauss–Newton-like Hessian against the solver's quasi-Newton one (at a wider
+    // smoothing, where the quasi-Newton solves succeed): the same front to the solves'
+    // tolerance, in fewer passes over the samples
+    let passes = |f: &dmoc::moo::FrontState| -> usize {
+        f.points
+            .iter()
+            .map(|p| p.sample_passes.iter().sum::<usize>())
+            .sum()
+    };
+    let mut gn = pf.clone();
+    if let Some(p) = gn.pareto.as_mut() {
+        p.points = 3;
+        p.measure = Measure::Cvar {
+            beta: 0.8,
+            smoothing: 0.1 * ey,
+        };
+    }
+    let mut qn = gn.clone();
+    if let Some(p) = qn.pareto.as_mut() {
+        p.hessian = dmoc::moo::HessianChoice::QuasiNewton;
+    }
+    let front_gn = pareto_front(&gn, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+    let front_qn = pareto_front(&qn, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+    assert_eq!((front_gn.points.len(), front_qn.points.len()), (3, 3));
+    for (a, b) in front_gn.points.iter().zip(&front_qn.points) {
+        let rel = |x: f64, y: f64| (x - y).abs() / y.abs();
+        assert!(
+            rel(a.j1, b.j1) < 1e-5 && rel(a.j2, b.j2) < 1e-5,
+            "Gauss–Newton-like {:?} vs quasi-Newton {:?}",
+            (a.j1, a.j2),
+            (b.j1, b.j2)
+        );
+    }
+    assert!(
+        passes(&front_gn) < passes(&front_qn),
+        "passes: Gauss–Newton-like {} vs quasi-Newton {}",
+        passes(&front_gn),
+        passes(&front_qn)
+    );
 
     // chance constraint on a 5 × 5 Gauss rule: failure is |r| > 0.3, P̃ ≤ 0.1
     let text = dmoc::problem_file::TWO_LINK_TOML

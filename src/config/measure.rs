@@ -39,9 +39,11 @@ impl Measure {
         }
     }
 
-    /// Whether the Gauss–Newton Hessian applies (only to the mean).
+    /// Whether a Gauss–Newton Hessian applies: the mean's, or the Gauss–Newton-like
+    /// `2 Σ cⱼ RⱼᵀRⱼ` (`cⱼ = ∂M/∂Yⱼ ≥ 0`) of a measure nondecreasing in every miss (CVaR, the
+    /// failure probability); not the variance, whose `cⱼ` take both signs.
     pub fn has_gauss_newton(&self) -> bool {
-        matches!(self, Measure::Mean)
+        !matches!(self, Measure::Variance)
     }
 
     /// Short name for tables.

@@ -10,17 +10,21 @@
 //! over the controls only (single shooting: the states are simulated for every sample). The
 //! offsets `o` and scales `c` normalize the objectives (see [`Normalization`]). Evaluations are
 //! cached by `u`, and each pass computes value, gradient and (if used) Hessian together, so
-//! the solver's calls at one point share one pass over the samples. The Gauss–Newton Hessian
-//! exists only when the second objective's measure is the mean ([`crate::moo::Measure`]);
-//! with any other measure `HessianChoice::GaussNewton` falls back to the solver's
-//! quasi-Newton approximation ([`ReferencePointProblem::uses_gauss_newton`]). A sample whose simulation fails makes the evaluation fail
-//! ([`EvalError`]), and the solver backs off.
+//! the solver's calls at one point share one pass over the samples. With the mean of the miss
+//! as the second objective ([`crate::moo::Measure`]) `∇²Ŷ` is the Gauss–Newton matrix of the
+//! pass. A measure `M(Y₁, …, Y_n)` that is nondecreasing in every miss (CVaR, the smoothed
+//! failure probability) gets the Gauss–Newton-like `∇²M ≈ 2 Σⱼ cⱼ RⱼᵀRⱼ`, `cⱼ = ∂M/∂Yⱼ ≥ 0`,
+//! which drops the curvature of `M` in the `Yⱼ`: a second, weighted pass at the same `u`
+//! ([`UncertainObjectives::evaluate_weighted`]). The variance (`cⱼ` of both signs) falls back
+//! to the solver's quasi-Newton approximation ([`ReferencePointProblem::uses_gauss_newton`]).
+//! A sample whose simulation fails makes the evaluation fail ([`EvalError`]), and the solver
+//! backs off.
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use super::objectives::{Evaluation, Level, Objective, UncertainObjectives};
-use super::HessianChoice;
+use super::{HessianChoice, Measure};
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
 
 /// Affine normalization `s = (F − offset) / scale` of the two objectives.
@@ -57,6 +61,9 @@ pub struct ReferencePointProblem<'o> {
     pub hessian: HessianChoice,
     cache_u: Vec<f64>,
     cache: Evaluation,
+    /// The `cⱼ` and the weighted pass of a non-mean measure's Gauss–Newton-like Hessian.
+    weights: Vec<f64>,
+    weighted: Evaluation,
     cache_valid: bool,
     /// Number of passes over all samples, by level.
     pub passes: [usize; 3],
@@ -82,6 +89,8 @@ impl<'o> ReferencePointProblem<'o> {
             hessian,
             cache_u: vec![f64::NAN; nu],
             cache: Evaluation::new(nu),
+            weights: Vec::new(),
+            weighted: Evaluation::new(nu),
             cache_valid: false,
             passes: [0; 3],
         }
@@ -105,10 +114,27 @@ impl<'o> ReferencePointProblem<'o> {
         let same = self.cache_valid && self.cache_u.as_slice() == u;
         if !(same && self.cache.level >= level) {
             self.cache_valid = false;
+            let weighted =
+                level == Level::GaussNewton && self.objectives.measure() != Measure::Mean;
+            let first = if weighted { Level::Gradient } else { level };
             self.objectives
-                .evaluate(u, level, &mut self.cache)
+                .evaluate(u, first, &mut self.cache)
                 .map_err(|e| EvalError(e.to_string()))?;
-            self.passes[level as usize] += 1;
+            self.passes[first as usize] += 1;
+            if weighted {
+                // the Gauss–Newton-like Hessian of the measure, 2 Σ cⱼ RⱼᵀRⱼ with
+                // cⱼ = ∂M/∂Yⱼ (≥ 0 for a nondecreasing measure; a negative quadrature weight's
+                // term is dropped, which keeps the matrix positive semidefinite)
+                self.weights.clear();
+                let c = self.objectives.coefficients().iter().map(|c| c.max(0.0));
+                self.weights.extend(c);
+                self.objectives
+                    .evaluate_weighted(u, Level::GaussNewton, &self.weights, &mut self.weighted)
+                    .map_err(|e| EvalError(e.to_string()))?;
+                self.passes[Level::GaussNewton as usize] += 1;
+                self.cache.gn_miss.copy_from(&self.weighted.gn_miss);
+                self.cache.level = Level::GaussNewton;
+            }
             self.cache_u.copy_from_slice(u);
             self.cache_valid = true;
         }
@@ -116,7 +142,7 @@ impl<'o> ReferencePointProblem<'o> {
     }
 
     /// Whether the Gauss–Newton Hessian is given to the solver: requested, and available for
-    /// the measure in use (only the mean of the miss has one).
+    /// the measure in use (all but the variance, see the module docs).
     pub fn uses_gauss_newton(&self) -> bool {
         self.hessian == HessianChoice::GaussNewton && self.objectives.measure().has_gauss_newton()
     }
