@@ -500,6 +500,23 @@ mod tests {
         (arm, u, params)
     }
 
+    /// The tests' integrator (19 steps), initial state, and the trajectory of parameters `p`.
+    fn nominal_run<'a>(
+        arm: &'a TwoLinkArm,
+        u: &[f64],
+        p: &[f64],
+    ) -> (
+        VariationalIntegrator<'a, TwoLinkArm, 2>,
+        ([f64; 2], [f64; 2]),
+        Trajectory<2>,
+    ) {
+        let integ = VariationalIntegrator::new(arm, 1.0 / 19.0, NewtonSettings::default());
+        let (q0, qd0) = ([-1.5, -1.6], [0.0, 0.0]);
+        let mut nominal = Trajectory::new(19, 2);
+        integ.simulate(&q0, &qd0, u, p, &mut nominal).unwrap();
+        (integ, (q0, qd0), nominal)
+    }
+
     /// [`simulate_lanes`] of the four samples `params` into new trajectories and block store.
     fn run_lanes(
         integ: &VariationalIntegrator<'_, TwoLinkArm, 2>,
@@ -524,12 +541,7 @@ mod tests {
     #[test]
     fn lanes_match_scalar_simulations_and_adjoints() {
         let (arm, u, params) = setup();
-        let integ = VariationalIntegrator::new(&arm, 1.0 / 19.0, NewtonSettings::default());
-        let (q0, qd0) = ([-1.5, -1.6], [0.0, 0.0]);
-        let mut nominal = Trajectory::new(19, 2);
-        integ
-            .simulate(&q0, &qd0, &u, &params[0], &mut nominal)
-            .unwrap();
+        let (integ, (q0, qd0), nominal) = nominal_run(&arm, &u, &params[0]);
         let paths = [nominal.q.as_slice(); LANES];
         let (out, trajs, store) = run_lanes(&integ, (&q0, &qd0), &u, &params, paths);
         assert_eq!(out, [LaneOutcome::Done; LANES]);
@@ -576,12 +588,7 @@ mod tests {
     #[test]
     fn a_lanes_numbers_do_not_depend_on_its_neighbours() {
         let (arm, u, params) = setup();
-        let integ = VariationalIntegrator::new(&arm, 1.0 / 19.0, NewtonSettings::default());
-        let (q0, qd0) = ([-1.5, -1.6], [0.0, 0.0]);
-        let mut nominal = Trajectory::new(19, 2);
-        integ
-            .simulate(&q0, &qd0, &u, &params[0], &mut nominal)
-            .unwrap();
+        let (integ, (q0, qd0), nominal) = nominal_run(&arm, &u, &params[0]);
         let paths = [nominal.q.as_slice(); LANES];
         let (_, alone, _) = run_lanes(&integ, (&q0, &qd0), &u, &params, paths);
         // sample 3 in lane 0 beside other samples (which take other numbers of corrections)
@@ -603,12 +610,7 @@ mod tests {
     #[test]
     fn a_lane_that_needs_damping_is_handed_to_the_scalar_integrator() {
         let (arm, u, params) = setup();
-        let integ = VariationalIntegrator::new(&arm, 1.0 / 19.0, NewtonSettings::default());
-        let (q0, qd0) = ([-1.5, -1.6], [0.0, 0.0]);
-        let mut nominal = Trajectory::new(19, 2);
-        integ
-            .simulate(&q0, &qd0, &u, &params[0], &mut nominal)
-            .unwrap();
+        let (integ, (q0, qd0), nominal) = nominal_run(&arm, &u, &params[0]);
         // a far-off predictor for lane 2
         let mut bad = nominal.q.clone();
         for (k, q) in bad.iter_mut().enumerate() {
