@@ -189,10 +189,11 @@ pub fn sin_cos_near(x: L4, at: &mut SinCos) -> (L4, L4) {
         sin_cos(x)
     } else {
         let z = mul(d, d);
+        // the lowest terms of the same Taylor series (SIN_C, COS_C are highest first)
         let sd = zip(d, z, |d, z| {
-            d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 - z * (1.0 / 5040.0)))
+            d + d * z * (SIN_C[7] + z * (SIN_C[6] + z * SIN_C[5]))
         });
-        let cm1 = map(z, |z| z * (-0.5 + z * (1.0 / 24.0 - z * (1.0 / 720.0))));
+        let cm1 = map(z, |z| z * (-0.5 + z * (COS_C[7] + z * COS_C[6])));
         let mut s: L4 = std::array::from_fn(|l| at.s[l] + (at.s[l] * cm1[l] + at.c[l] * sd[l]));
         let mut c: L4 = std::array::from_fn(|l| at.c[l] + (at.c[l] * cm1[l] - at.s[l] * sd[l]));
         if near != [true; LANES] {

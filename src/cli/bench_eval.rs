@@ -1,7 +1,8 @@
 //! `dmoc bench eval [FILE] [--grid N | --nodes A,B,…] [--evals K] [--level L] [--json]`: the
 //! time of one evaluation of `F`, `∇F` and the Gauss–Newton matrix (or less: `--level`) over
-//! the samples at the deterministic controls, in this process's configuration (threads from `RAYON_NUM_THREADS`, ranks from
-//! the MPI launcher), with the communication time per evaluation of a distributed run.
+//! the samples at the deterministic controls, in this process's configuration (threads from
+//! `RAYON_NUM_THREADS`, ranks from the MPI launcher), with the communication time per
+//! evaluation of a distributed run.
 //! `bench/mpi.sh` runs it in several configurations for `bench/results/mpi.md`.
 
 use std::path::PathBuf;
