@@ -7,6 +7,11 @@
 //! Code written once against the [`Real`] trait (a mass matrix, a potential, an objective)
 //! is evaluated with `f64` for values and with duals for exact derivatives.
 //!
+//! [`DualBlock<N, M>`] carries `M·N` directional derivatives at once (`f(a + Σ bᵣ εᵣ) = f(a) +
+//! f'(a) Σ bᵣ εᵣ`, `εᵣεₛ = 0`): one pass gives a whole Jacobian block, with every elementary
+//! function evaluated once instead of once per direction; each derivative takes exactly the
+//! operations of a [`Dual<f64>`] seeded in its direction.
+//!
 //! All types are `Copy` and allocation-free.
 
 use std::fmt::Debug;
@@ -351,6 +356,243 @@ impl<T: Real> Real for Dual<T> {
     }
 }
 
+/// A value with an `M × N` block of directional derivatives: `re + Σᵢⱼ eps[i][j] εᵢⱼ` with all
+/// products `εε = 0` (vector-mode forward differentiation, e.g. `M = 2` blocks of `N`
+/// directions: `∂/∂q` and `∂/∂p` of a terminal residual in one pass).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DualBlock<const N: usize, const M: usize> {
+    pub re: f64,
+    pub eps: [[f64; N]; M],
+}
+
+impl<const N: usize, const M: usize> DualBlock<N, M> {
+    /// `re` seeded with derivative 1 in direction `(block, i)` and 0 in the others.
+    pub fn var(re: f64, block: usize, i: usize) -> Self {
+        let mut x = Self::cst(re);
+        x.eps[block][i] = 1.0;
+        x
+    }
+    #[inline]
+    fn map_eps(self, f: impl Fn(f64) -> f64) -> [[f64; N]; M] {
+        self.eps.map(|row| row.map(&f))
+    }
+    #[inline]
+    fn zip_eps(self, o: Self, f: impl Fn(f64, f64) -> f64) -> [[f64; N]; M] {
+        std::array::from_fn(|i| std::array::from_fn(|j| f(self.eps[i][j], o.eps[i][j])))
+    }
+    /// Chain rule: `f(re) + f'(re)·eps`.
+    #[inline]
+    fn chain(self, f: f64, df: f64) -> Self {
+        DualBlock {
+            re: f,
+            eps: self.map_eps(|e| df * e),
+        }
+    }
+}
+
+impl<const N: usize, const M: usize> PartialOrd for DualBlock<N, M> {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        self.re.partial_cmp(&other.re)
+    }
+}
+
+impl<const N: usize, const M: usize> Add for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn add(self, o: Self) -> Self {
+        DualBlock {
+            re: self.re + o.re,
+            eps: self.zip_eps(o, |a, b| a + b),
+        }
+    }
+}
+impl<const N: usize, const M: usize> Sub for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn sub(self, o: Self) -> Self {
+        DualBlock {
+            re: self.re - o.re,
+            eps: self.zip_eps(o, |a, b| a - b),
+        }
+    }
+}
+impl<const N: usize, const M: usize> Mul for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn mul(self, o: Self) -> Self {
+        DualBlock {
+            re: self.re * o.re,
+            eps: self.zip_eps(o, |a, b| self.re * b + a * o.re),
+        }
+    }
+}
+impl<const N: usize, const M: usize> Div for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn div(self, o: Self) -> Self {
+        let inv = 1.0 / o.re;
+        let re = self.re * inv;
+        DualBlock {
+            re,
+            eps: self.zip_eps(o, |a, b| (a - re * b) * inv),
+        }
+    }
+}
+impl<const N: usize, const M: usize> Neg for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn neg(self) -> Self {
+        DualBlock {
+            re: -self.re,
+            eps: self.map_eps(|e| -e),
+        }
+    }
+}
+impl<const N: usize, const M: usize> Add<f64> for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn add(self, o: f64) -> Self {
+        DualBlock {
+            re: self.re + o,
+            eps: self.eps,
+        }
+    }
+}
+impl<const N: usize, const M: usize> Sub<f64> for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn sub(self, o: f64) -> Self {
+        DualBlock {
+            re: self.re - o,
+            eps: self.eps,
+        }
+    }
+}
+impl<const N: usize, const M: usize> Mul<f64> for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn mul(self, o: f64) -> Self {
+        DualBlock {
+            re: self.re * o,
+            eps: self.map_eps(|e| e * o),
+        }
+    }
+}
+impl<const N: usize, const M: usize> Div<f64> for DualBlock<N, M> {
+    type Output = Self;
+    #[inline]
+    fn div(self, o: f64) -> Self {
+        DualBlock {
+            re: self.re / o,
+            eps: self.map_eps(|e| e / o),
+        }
+    }
+}
+impl<const N: usize, const M: usize> Add<DualBlock<N, M>> for f64 {
+    type Output = DualBlock<N, M>;
+    fn add(self, o: DualBlock<N, M>) -> DualBlock<N, M> {
+        o + self
+    }
+}
+impl<const N: usize, const M: usize> Sub<DualBlock<N, M>> for f64 {
+    type Output = DualBlock<N, M>;
+    fn sub(self, o: DualBlock<N, M>) -> DualBlock<N, M> {
+        -o + self
+    }
+}
+impl<const N: usize, const M: usize> Mul<DualBlock<N, M>> for f64 {
+    type Output = DualBlock<N, M>;
+    fn mul(self, o: DualBlock<N, M>) -> DualBlock<N, M> {
+        o * self
+    }
+}
+impl<const N: usize, const M: usize> Div<DualBlock<N, M>> for f64 {
+    type Output = DualBlock<N, M>;
+    fn div(self, o: DualBlock<N, M>) -> DualBlock<N, M> {
+        DualBlock::cst(self) / o
+    }
+}
+
+macro_rules! assign_ops_block {
+    ($($tr:ident $m:ident $op:tt),*) => {$(
+        impl<const N: usize, const M: usize> $tr for DualBlock<N, M> {
+            #[inline]
+            fn $m(&mut self, o: Self) {
+                *self = *self $op o;
+            }
+        }
+    )*};
+}
+assign_ops_block!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *, DivAssign div_assign /);
+
+/// The same formulas as [`Dual`]'s, with `f64` values.
+impl<const N: usize, const M: usize> Real for DualBlock<N, M> {
+    fn cst(v: f64) -> Self {
+        DualBlock {
+            re: v,
+            eps: [[0.0; N]; M],
+        }
+    }
+    fn value(&self) -> f64 {
+        self.re
+    }
+    fn sin(self) -> Self {
+        self.chain(self.re.sin(), self.re.cos())
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.re.sin_cos();
+        (self.chain(s, c), self.chain(c, -s))
+    }
+    fn cos(self) -> Self {
+        self.chain(self.re.cos(), -self.re.sin())
+    }
+    fn tan(self) -> Self {
+        let t = self.re.tan();
+        self.chain(t, t * t + 1.0)
+    }
+    fn exp(self) -> Self {
+        let e = self.re.exp();
+        self.chain(e, e)
+    }
+    fn ln(self) -> Self {
+        self.chain(self.re.ln(), 1.0 / self.re)
+    }
+    fn sqrt(self) -> Self {
+        let s = self.re.sqrt();
+        self.chain(s, 1.0 / (s * 2.0))
+    }
+    fn powi(self, n: i32) -> Self {
+        if n == 0 {
+            return Self::one();
+        }
+        self.chain(self.re.powi(n), self.re.powi(n - 1) * n as f64)
+    }
+    fn powf(self, p: f64) -> Self {
+        self.chain(self.re.powf(p), self.re.powf(p - 1.0) * p)
+    }
+    fn atan(self) -> Self {
+        self.chain(self.re.atan(), 1.0 / (self.re * self.re + 1.0))
+    }
+    fn asin(self) -> Self {
+        let d = 1.0 / (-(self.re * self.re) + 1.0).sqrt();
+        self.chain(self.re.asin(), d)
+    }
+    fn acos(self) -> Self {
+        let d = -(1.0 / (-(self.re * self.re) + 1.0).sqrt());
+        self.chain(self.re.acos(), d)
+    }
+    fn sinh(self) -> Self {
+        self.chain(self.re.sinh(), self.re.cosh())
+    }
+    fn cosh(self) -> Self {
+        self.chain(self.re.cosh(), self.re.sinh())
+    }
+    fn tanh(self) -> Self {
+        let t = self.re.tanh();
+        self.chain(t, -(t * t) + 1.0)
+    }
+}
+
 /// Gradient of a scalar function by `n` forward passes (for small `n`, outside hot loops).
 pub fn gradient<F>(f: F, x: &[f64], grad: &mut [f64])
 where
@@ -425,6 +667,53 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Every direction of a block equals a scalar dual seeded in it, bit for bit, through all
+    /// elementary functions and both operand orders.
+    #[test]
+    fn a_dual_block_is_its_directions_scalar_duals() {
+        fn g<T: Real>(x: &[T; 3]) -> T {
+            let (s, c) = x[0].sin_cos();
+            let a = (x[1] * s + 2.0) / (x[2] * x[2] + c.exp()) - x[0].powi(-2) * 1.5;
+            let b = (x[0].tan() + x[1].atan() + (x[2] * 0.3).asin() + (x[2] * 0.2).acos()).sqrt();
+            let d = x[1].sinh() * x[2].cosh() - x[0].tanh() + (x[0] * x[1]).ln().powi(3);
+            let e = (-x[2] + 3.0) * (x[0].powf(1.7) - 0.5) + x[1].abs().pow(x[0]);
+            let mut r = a * b + d / e;
+            r += x[0];
+            r -= x[1] * 0.25;
+            r *= x[2] + 1.0;
+            r /= c + 2.0;
+            r
+        }
+        let x = [0.7, 1.3, 0.4];
+        let blk: [DualBlock<3, 2>; 3] = std::array::from_fn(|i| {
+            let mut v = DualBlock::var(x[i], 0, i);
+            v.eps[1][i] = 2.0;
+            v
+        });
+        let y = g(&blk);
+        // the operators with an f64 on the left
+        let lhs = |v: DualBlock<3, 2>| (1.5 / v + 2.0) * (3.0 - v) * (0.5 * v) + (1.0 + v);
+        let lhs_d = |v: Dual<f64>| (1.5 / v + 2.0) * (3.0 - v) * (0.5 * v) + (1.0 + v);
+        let (z, zd) = (lhs(blk[0]), lhs_d(Dual::new(x[0], 1.0)));
+        assert_eq!((z.re, z.eps[0][0]), (zd.re, zd.eps));
+        for (b, scale) in [(0, 1.0), (1, 2.0)] {
+            for dir in 0..3 {
+                let xd: [Dual<f64>; 3] =
+                    std::array::from_fn(|i| Dual::new(x[i], if i == dir { scale } else { 0.0 }));
+                let yd = g(&xd);
+                assert_eq!(y.re, yd.re);
+                assert_eq!(y.eps[b][dir], yd.eps, "block {b} direction {dir}");
+            }
+        }
+        // and the derivative is right
+        let step = 1e-6;
+        let (mut xp, mut xm) = (x, x);
+        xp[1] += step;
+        xm[1] -= step;
+        let fd = (g(&xp) - g(&xm)) / (2.0 * step);
+        assert!((y.eps[0][1] - fd).abs() < 1e-7 * fd.abs().max(1.0));
     }
 
     #[test]

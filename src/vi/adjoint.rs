@@ -23,7 +23,7 @@
 use nalgebra::SVector;
 
 use super::integrator::{Trajectory, VariationalIntegrator};
-use crate::ad::{Dual, Real};
+use crate::ad::{DualBlock, Real};
 use crate::mechanics::{solve_small, LagrangianSystem, Task};
 
 /// Backward sweeps over a stored trajectory.
@@ -77,7 +77,7 @@ pub struct TerminalJacobian<const N: usize> {
     pub dq: Vec<[f64; N]>,
     /// `∂rᵢ/∂p_K`.
     pub dp: Vec<[f64; N]>,
-    scratch: Vec<Dual<f64>>,
+    scratch: Vec<DualBlock<N, 2>>,
 }
 
 impl<const N: usize> TerminalJacobian<N> {
@@ -96,11 +96,12 @@ impl<const N: usize> TerminalJacobian<N> {
             r: vec![0.0; dim],
             dq: vec![[0.0; N]; dim],
             dp: vec![[0.0; N]; dim],
-            scratch: vec![Dual::cst(0.0); dim],
+            scratch: vec![DualBlock::cst(0.0); dim],
         }
     }
 
-    /// The task residual `r(q, M(q)⁻¹p)` and its derivatives in `(q, p)` (`2N` dual passes).
+    /// The task residual `r(q, M(q)⁻¹p)` and its derivatives in `(q, p)` (one pass of
+    /// [`DualBlock<N, 2>`]: block 0 the `q` directions, block 1 the `p` directions).
     /// A singular mass matrix gives NaN entries (callers check finiteness).
     pub fn compute<S, Tk>(&mut self, sys: &S, task: &Tk, q: &[f64; N], p: &[f64; N], params: &[f64])
     where
@@ -108,25 +109,16 @@ impl<const N: usize> TerminalJacobian<N> {
         Tk: Task<N> + ?Sized,
     {
         debug_assert_eq!(task.dim(), self.dim);
-        for dir in 0..2 * N {
-            let mut qd = [Dual::<f64>::cst(0.0); N];
-            let mut pd = [Dual::<f64>::cst(0.0); N];
-            for i in 0..N {
-                qd[i] = Dual::new(q[i], if dir == i { 1.0 } else { 0.0 });
-                pd[i] = Dual::new(p[i], if dir == N + i { 1.0 } else { 0.0 });
-            }
-            let mass = sys.mass_matrix(&qd, params);
-            let qdot = solve_small(mass, pd).unwrap_or([Dual::cst(f64::NAN); N]);
-            task.residual(&qd, &qdot, params, &mut self.scratch);
-            for i in 0..self.dim {
-                let v = self.scratch[i];
-                self.r[i] = v.re;
-                if dir < N {
-                    self.dq[i][dir] = v.eps;
-                } else {
-                    self.dp[i][dir - N] = v.eps;
-                }
-            }
+        let qd: [DualBlock<N, 2>; N] = std::array::from_fn(|i| DualBlock::var(q[i], 0, i));
+        let pd: [DualBlock<N, 2>; N] = std::array::from_fn(|i| DualBlock::var(p[i], 1, i));
+        let mass = sys.mass_matrix(&qd, params);
+        let qdot = solve_small(mass, pd).unwrap_or([DualBlock::cst(f64::NAN); N]);
+        task.residual(&qd, &qdot, params, &mut self.scratch);
+        for i in 0..self.dim {
+            let v = self.scratch[i];
+            self.r[i] = v.re;
+            self.dq[i] = v.eps[0];
+            self.dp[i] = v.eps[1];
         }
     }
 }
