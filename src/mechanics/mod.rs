@@ -76,8 +76,8 @@ pub trait LagrangianSystem<const N: usize>: Sync {
         false
     }
 
-    /// [`Self::lagrangian_derivatives`] at [`LANES`] points at once, lane `l` with parameters
-    /// `p[l]` (default: lane by lane). `trig` is the kernel's own scratch across the calls of
+    /// [`Self::lagrangian_derivatives`] at [`LANES`] points at once into `out` (every entry
+    /// written), lane `l` with parameters `p[l]` (default: lane by lane). `trig` is the kernel's own scratch across the calls of
     /// one integrator step (reset at the step's predictor): a kernel that takes `sin`/`cos` of
     /// the coordinates `cᵢ` may take them by [`crate::lanes::sin_cos_near`] from `trig[i]`
     /// (the previous call's, a Newton correction away); the default ignores it.
@@ -87,15 +87,14 @@ pub trait LagrangianSystem<const N: usize>: Sync {
         v: &[L4; N],
         p: [&[f64]; LANES],
         trig: &mut [SinCos; N],
-    ) -> LagDerivLanes<N> {
+        out: &mut LagDerivLanes<N>,
+    ) {
         let _ = trig;
-        let mut out = LagDerivLanes::zero();
         for l in 0..LANES {
             let cl: [f64; N] = std::array::from_fn(|i| c[i][l]);
             let vl: [f64; N] = std::array::from_fn(|i| v[i][l]);
             out.set_lane(l, &self.lagrangian_derivatives(&cl, &vl, p[l]));
         }
-        out
     }
 }
 

@@ -141,13 +141,13 @@ impl LagrangianSystem<2> for TwoLinkArm {
         v: &[L4; 2],
         p: [&[f64]; LANES],
         trig: &mut [SinCos; 2],
-    ) -> LagDerivLanes<2> {
+        d: &mut LagDerivLanes<2>,
+    ) {
         let (s1, c1) = lanes::sin_cos_near(q[0], &mut trig[0]);
         let (s2, c2) = lanes::sin_cos_near(q[1], &mut trig[1]);
         let par = |i: usize| -> L4 { std::array::from_fn(|l| p[l][i]) };
         let (l1, l2, m1, m2) = (par(0), par(1), par(2), par(3));
         let g = self.g;
-        let mut d = LagDerivLanes::zero();
         for l in 0..LANES {
             let (l1, l2, m1, m2) = (l1[l], l2[l], m1[l], m2[l]);
             let (s1, c1, s2, c2) = (s1[l], c1[l], s2[l], c2[l]);
@@ -179,7 +179,6 @@ impl LagrangianSystem<2> for TwoLinkArm {
             d.m[1][0][l] = m01;
             d.m[1][1][l] = m11;
         }
-        d
     }
 }
 

@@ -72,9 +72,9 @@ use serde::{Deserialize, Serialize};
 use super::measures::Measure;
 use super::partial::{self, Part};
 use crate::lanes::LANES;
-use crate::mechanics::{LagrangianSystem, Task};
+use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
 use crate::uncertainty::Samples;
-use crate::vi::lanes::{backward_lanes, simulate_lanes, LaneBlocks, LaneOutcome, MAX_SEEDS};
+use crate::vi::lanes::{backward_lanes, simulate_lanes, LaneOutcome, MAX_SEEDS};
 use crate::vi::{
     Adjoint, Guess, NewtonStats, SimError, TerminalJacobian, Trajectory, VariationalIntegrator,
 };
@@ -266,8 +266,8 @@ struct SampleWs<const N: usize> {
     mono: Vec<f64>,
     /// Adjoint rows of a lane chunk (`seeds × LANES × nu`).
     lane_rows: Vec<f64>,
-    /// The lanes' slot blocks of every step ([`simulate_lanes`]).
-    lane_store: Vec<LaneBlocks<N>>,
+    /// The lanes' derivatives of `L` at every step's midpoints ([`simulate_lanes`]).
+    lane_store: Vec<LagDerivLanes<N>>,
 }
 
 /// Newton statistics of one evaluation, over all samples (see [`NewtonStats`]).

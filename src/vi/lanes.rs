@@ -7,7 +7,7 @@
 //! Every lane solves its own step equation `R(b) = p_k + D₁L_d(q_k, b) + f_k⁻ = 0` from its
 //! own predictor (always [`super::Guess::Follow`], the sampled objectives' model) with the
 //! iteration of [`super::integrator`]: the lanes evaluate `L_d`'s blocks together
-//! ([`lane_blocks`], the slot formulas of [`super`]), and each lane runs until its own
+//! ([`lane_trial`], the slot formulas of [`super`]), and each lane runs until its own
 //! criterion holds (masked convergence):
 //!
 //! ```text
@@ -44,7 +44,7 @@
 use super::half_force;
 use super::integrator::{NewtonStats, Trajectory, VariationalIntegrator};
 use crate::lanes::{self, SinCos, L4, LANES};
-use crate::mechanics::{mass_times, solve_small, LagrangianSystem};
+use crate::mechanics::{mass_times, solve_small, LagDerivLanes, LagrangianSystem};
 
 /// [`LdBlocks`](super::LdBlocks) of the lanes.
 #[derive(Debug, Clone, Copy)]
@@ -57,32 +57,101 @@ pub struct LaneBlocks<const N: usize> {
 }
 
 impl<const N: usize> LaneBlocks<N> {
+    /// The slot blocks (the formulas of [`super`]) from the derivatives `d` of `L` at the
+    /// midpoints, step `h`.
+    #[inline]
+    pub fn from_derivs(d: &LagDerivLanes<N>, h: f64) -> Self {
+        let mut out = LaneBlocks {
+            d1: [[0.0; LANES]; N],
+            d2: [[0.0; LANES]; N],
+            d11: [[[0.0; LANES]; N]; N],
+            d12: [[[0.0; LANES]; N]; N],
+            d22: [[[0.0; LANES]; N]; N],
+        };
+        (out.d1, out.d2) = first_blocks(d, h);
+        for i in 0..N {
+            for j in 0..N {
+                for l in 0..LANES {
+                    let (d11, d12, d22) = second_blocks(d, h, i, j, l);
+                    out.d11[i][j][l] = d11;
+                    out.d12[i][j][l] = d12;
+                    out.d22[i][j][l] = d22;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// `(D₁L_d, D₂L_d) = ((h/2)L_q − L_v, (h/2)L_q + L_v)` of the lanes.
+#[inline]
+fn first_blocks<const N: usize>(d: &LagDerivLanes<N>, h: f64) -> ([L4; N], [L4; N]) {
+    (
+        std::array::from_fn(|i| lanes::zip(d.lq[i], d.lv[i], |q, v| q * (h / 2.0) - v)),
+        std::array::from_fn(|i| lanes::zip(d.lq[i], d.lv[i], |q, v| q * (h / 2.0) + v)),
+    )
+}
+
+/// Entry `(i, j)` of lane `l` of `(D₁₁L_d, D₁₂L_d, D₂₂L_d)`:
+/// `(h/4)L_qq ∓ (L_qv ± L_vq)/2 ± M/h`.
+#[inline]
+fn second_blocks<const N: usize>(
+    d: &LagDerivLanes<N>,
+    h: f64,
+    i: usize,
+    j: usize,
+    l: usize,
+) -> (f64, f64, f64) {
+    let q4 = d.lqq[i][j][l] * (h / 4.0);
+    let mh = d.m[i][j][l] / h;
+    let (qv, vq) = (d.lqv[i][j][l], d.lqv[j][i][l]);
+    (
+        q4 - (qv + vq) * 0.5 + mh,
+        q4 + (qv - vq) * 0.5 - mh,
+        q4 + (qv + vq) * 0.5 + mh,
+    )
+}
+
+/// What a Newton trial needs of `L_d(a, b)` for the lanes: `D₁L_d`, `D₂L_d`, `D₁₂L_d` (the
+/// formulas of [`LaneBlocks::from_derivs`]), and the derivatives `d` of `L` they come from
+/// (kept for the adjoint's other blocks, formed once per step).
+#[derive(Debug, Clone, Copy)]
+pub struct LaneTrial<const N: usize> {
+    pub d: LagDerivLanes<N>,
+    pub d1: [L4; N],
+    pub d2: [L4; N],
+    pub d12: [[L4; N]; N],
+}
+
+impl<const N: usize> LaneTrial<N> {
     /// Copy lane `from` of `o` into lane `l`.
     fn set_lane(&mut self, l: usize, o: &Self, from: usize) {
         for i in 0..N {
             self.d1[i][l] = o.d1[i][from];
             self.d2[i][l] = o.d2[i][from];
+            self.d.lq[i][l] = o.d.lq[i][from];
+            self.d.lv[i][l] = o.d.lv[i][from];
             for j in 0..N {
-                self.d11[i][j][l] = o.d11[i][j][from];
                 self.d12[i][j][l] = o.d12[i][j][from];
-                self.d22[i][j][l] = o.d22[i][j][from];
+                self.d.lqq[i][j][l] = o.d.lqq[i][j][from];
+                self.d.lqv[i][j][l] = o.d.lqv[i][j][from];
+                self.d.m[i][j][l] = o.d.m[i][j][from];
             }
         }
     }
 }
 
-/// The slot blocks of `L_d(a, b)` for the lanes (the formulas of [`super`]; `trig` the
-/// kernel's scratch, see [`LagrangianSystem::lagrangian_derivatives_lanes`]).
+/// [`LaneTrial`] of `L_d(a, b)` for the lanes into `out` (`trig` the kernel's scratch, see
+/// [`LagrangianSystem::lagrangian_derivatives_lanes`]).
 #[inline]
-pub fn lane_blocks<S, const N: usize>(
+pub fn lane_trial<S, const N: usize>(
     sys: &S,
-    a: &[L4; N],
-    b: &[L4; N],
+    (a, b): (&[L4; N], &[L4; N]),
     h: f64,
     p: [&[f64]; LANES],
     trig: &mut [SinCos; N],
-) -> LaneBlocks<N>
-where
+    out: &mut LaneTrial<N>,
+) where
     S: LagrangianSystem<N> + ?Sized,
 {
     let mut c = [[0.0; LANES]; N];
@@ -91,29 +160,27 @@ where
         c[i] = lanes::zip(a[i], b[i], |x, y| 0.5 * (x + y));
         v[i] = lanes::zip(a[i], b[i], |x, y| (y - x) / h);
     }
-    let d = sys.lagrangian_derivatives_lanes(&c, &v, p, trig);
-    let mut out = LaneBlocks {
-        d1: [[0.0; LANES]; N],
-        d2: [[0.0; LANES]; N],
-        d11: [[[0.0; LANES]; N]; N],
-        d12: [[[0.0; LANES]; N]; N],
-        d22: [[[0.0; LANES]; N]; N],
-    };
+    sys.lagrangian_derivatives_lanes(&c, &v, p, trig, &mut out.d);
+    let d = &out.d;
+    (out.d1, out.d2) = first_blocks(d, h);
     for i in 0..N {
-        out.d1[i] = lanes::zip(d.lq[i], d.lv[i], |q, v| q * (h / 2.0) - v);
-        out.d2[i] = lanes::zip(d.lq[i], d.lv[i], |q, v| q * (h / 2.0) + v);
         for j in 0..N {
             for l in 0..LANES {
-                let q4 = d.lqq[i][j][l] * (h / 4.0);
-                let mh = d.m[i][j][l] / h;
-                let (qv, vq) = (d.lqv[i][j][l], d.lqv[j][i][l]);
-                out.d11[i][j][l] = q4 - (qv + vq) * 0.5 + mh;
-                out.d12[i][j][l] = q4 + (qv - vq) * 0.5 - mh;
-                out.d22[i][j][l] = q4 + (qv + vq) * 0.5 + mh;
+                out.d12[i][j][l] = second_blocks(d, h, i, j, l).1;
             }
         }
     }
-    out
+}
+
+impl<const N: usize> LaneTrial<N> {
+    fn zero() -> Self {
+        LaneTrial {
+            d: LagDerivLanes::zero(),
+            d1: [[0.0; LANES]; N],
+            d2: [[0.0; LANES]; N],
+            d12: [[[0.0; LANES]; N]; N],
+        }
+    }
 }
 
 /// `x = A⁻¹ y` of lane `l` (`transpose`: `A⁻ᵀ y`); `None` if singular.
@@ -158,8 +225,8 @@ fn amax<const N: usize>(x: &[f64; N]) -> f64 {
 
 /// Simulate the lanes' samples: lane `l` from `x0 = (q0, q̇0)` under `u` with parameters
 /// `params[l]`, following `paths[l]`, into `trajs[l]` (nodes, momenta, input map and
-/// statistics; the slot blocks of every step go to `store`, all lanes together, for
-/// [`backward_lanes`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
+/// statistics; the derivatives of `L` at every step's midpoints go to `store`, all lanes
+/// together, for [`backward_lanes`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
 /// its part of `store` unspecified.
 pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
@@ -168,7 +235,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     params: [&[f64]; LANES],
     paths: [&[[f64; N]]; LANES],
     mut trajs: [&mut Trajectory<N>; LANES],
-    store: &mut Vec<LaneBlocks<N>>,
+    store: &mut Vec<LagDerivLanes<N>>,
 ) -> [LaneOutcome; LANES] {
     let eps = f64::EPSILON;
     let h = integ.h;
@@ -185,6 +252,8 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
         t.p[0] = mass_times(integ.sys, q0, qdot0, params[l]);
         t.stats = NewtonStats::default();
     }
+    // every step overwrites both before reading them
+    let (mut blk, mut blk_t) = (LaneTrial::zero(), LaneTrial::zero());
     for k in 0..k_int {
         let uk = &u[k * m..(k + 1) * m];
         let mut qk = [[0.0; LANES]; N];
@@ -213,15 +282,15 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
         // afresh at every step's predictor, then from the previous trial: the angle
         // additions chain over one step's corrections only
         let mut trig = [SinCos::EMPTY; N];
-        let mut blk = lane_blocks(integ.sys, &qk, &b, h, params, &mut trig);
+        lane_trial(integ.sys, (&qk, &b), h, params, &mut trig, &mut blk);
         // per lane: R, the pending correction, evaluations, done
         let mut r = [[0.0; N]; LANES];
-        let residual_of = |blk: &LaneBlocks<N>, l: usize, r: &mut [f64; N]| {
+        let residual_of = |blk: &LaneTrial<N>, l: usize, r: &mut [f64; N]| {
             for i in 0..N {
                 r[i] = pk[l][i] + blk.d1[i][l] + f[l][i];
             }
         };
-        let floor_of = |blk: &LaneBlocks<N>, l: usize| {
+        let floor_of = |blk: &LaneTrial<N>, l: usize| {
             let (mut lq, mut lv) = (0.0f64, 0.0f64);
             for i in 0..N {
                 lq = lq.max((0.5 * (blk.d1[i][l] + blk.d2[i][l])).abs());
@@ -299,7 +368,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                     }
                 }
             }
-            let blk_t = lane_blocks(integ.sys, &qk, &trial, h, params, &mut trig);
+            lane_trial(integ.sys, (&qk, &trial), h, params, &mut trig, &mut blk_t);
             for l in 0..LANES {
                 if !active[l] {
                     continue;
@@ -347,7 +416,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
             t.q[k + 1] = std::array::from_fn(|i| b[i][l]);
             t.p[k + 1] = std::array::from_fn(|i| blk.d2[i][l] + f[l][i]);
         }
-        store.push(blk);
+        store.push(blk.d);
         if out.iter().all(|o| *o == LaneOutcome::Scalar) {
             break;
         }
@@ -357,15 +426,15 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
 
 /// The adjoint sweep of every lane for `seeds.len()` seeds: seed `s` of lane `l` is
 /// `(seeds[s].0[l], seeds[s].1[l])` (`∂Φ/∂q_K`, `∂Φ/∂p_K`), and its gradient `∂Φ/∂u` (`K × m`)
-/// is written to `rows[(s·LANES + l)·nu ..][..nu]`. `store` holds the forward sweep's slot
-/// blocks ([`simulate_lanes`]), `trajs` the lanes' input maps. The lanes run together (every
+/// is written to `rows[(s·LANES + l)·nu ..][..nu]`. `store` holds the forward sweep's
+/// derivatives of `L` ([`simulate_lanes`]; the slot blocks are formed once per step here), `trajs` the lanes' input maps. The lanes run together (every
 /// operation on [`L4`]); for `N = 2`, `D₁₂⁻ᵀ` by the adjugate. Lanes not in `active` are
 /// computed but their rows are not written.
 /// `Err(l)`: the first active lane whose `D₁₂` is singular (its rows are unspecified).
 pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
     trajs: [&Trajectory<N>; LANES],
-    store: &[LaneBlocks<N>],
+    store: &[LagDerivLanes<N>],
     active: [bool; LANES],
     seeds: &[LaneSeed<N>],
     rows: &mut [f64],
@@ -389,7 +458,7 @@ pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
     // (h/2) B_ij of every lane
     let hb = |i: usize, j: usize| -> L4 { std::array::from_fn(|l| hh * trajs[l].b[i * m + j]) };
     for k in (0..k_int).rev() {
-        let blk = &store[k];
+        let blk = &LaneBlocks::from_derivs(&store[k], integ.h);
         let a = &blk.d12;
         // D₁₂⁻ᵀ of every lane (N = 2: adj(D₁₂ᵀ)/det), once for all seeds
         let det = if N == 2 {
