@@ -419,6 +419,7 @@ impl<const N: usize, const M: usize> Sub for DualBlock<N, M> {
 impl<const N: usize, const M: usize> Mul for DualBlock<N, M> {
     type Output = Self;
     #[inline]
+    #[allow(clippy::suspicious_arithmetic_impl)] // the product rule
     fn mul(self, o: Self) -> Self {
         DualBlock {
             re: self.re * o.re,

@@ -71,7 +71,7 @@ use serde::{Deserialize, Serialize};
 
 use super::measures::Measure;
 use super::partial::{self, Part};
-use crate::lanes::LANES;
+use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
 use crate::uncertainty::Samples;
 use crate::vi::lanes::{backward_lanes, simulate_lanes, LaneOutcome, MAX_SEEDS};
@@ -264,6 +264,8 @@ struct SampleWs<const N: usize> {
     params: Vec<f64>,
     /// The predictor model's monomials `xₐ x_b` of this sample.
     mono: Vec<f64>,
+    /// The monomials of a lane chunk by term (in lane 0's workspace).
+    lane_mono: Vec<L4>,
     /// Adjoint rows of a lane chunk (`seeds × LANES × nu`).
     lane_rows: Vec<f64>,
     /// The lanes' derivatives of `L` at every step's midpoints ([`simulate_lanes`]).
@@ -333,6 +335,10 @@ struct Predictor<const N: usize> {
     /// The model's terms, in a fixed order: `Dₐ` for every direction, then `½Dₐₐ`, then
     /// `Dₐ_b` (zero where a probe failed).
     terms: Vec<Term<N>>,
+    /// The increments `g_k` ([`crate::vi::lanes::path_increments`]) of `Q̄`, then of every
+    /// term's coefficients: the lanes' predictor `g_k = g_k(Q̄) + Σ_t m_t g_k(coef_t)` (the
+    /// model's, up to rounding).
+    incs: Vec<Vec<[f64; N]>>,
     /// `Qₐ+` per direction and whether it simulated.
     plus: Vec<Trajectory<N>>,
     plus_ok: Vec<bool>,
@@ -486,6 +492,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             param_names: integ.sys.param_names(),
             predictor: Predictor {
                 terms: model_terms(dirs.len(), intervals + 1),
+                incs: vec![vec![[0.0; N]; intervals]; model_terms::<N>(dirs.len(), 0).len() + 1],
                 plus: (0..dirs.len())
                     .map(|_| Trajectory::new(intervals, m))
                     .collect(),
@@ -613,6 +620,18 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 }
             }
         }
+        let paths = std::iter::once(&pr.nominal.q).chain(pr.terms.iter().map(|t| &t.coef));
+        for (inc, path) in pr.incs.iter_mut().zip(paths) {
+            for (k, g) in inc.iter_mut().enumerate() {
+                for l in 0..N {
+                    g[l] = if k == 0 {
+                        path[1][l] - path[0][l]
+                    } else {
+                        (path[k + 1][l] - path[k][l]) - (path[k][l] - path[k - 1][l])
+                    };
+                }
+            }
+        }
         stats
     }
 
@@ -626,6 +645,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             row: vec![0.0; self.intervals * self.integ.m],
             params: vec![0.0; self.predictor.centre.len()],
             mono: vec![0.0; self.predictor.terms.len()],
+            lane_mono: vec![[0.0; LANES]; self.predictor.terms.len()],
             lane_rows: vec![0.0; self.task.dim().max(1) * LANES * self.intervals * self.integ.m],
             lane_store: Vec::with_capacity(self.intervals),
         })
@@ -759,6 +779,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             row: vec![0.0; nu],
             params: vec![0.0; pr.centre.len()],
             mono: vec![0.0; pr.terms.len()],
+            lane_mono: vec![[0.0; LANES]; pr.terms.len()],
             lane_rows: vec![0.0; dim.max(1) * LANES * nu],
             lane_store: Vec::with_capacity(intervals),
         };
@@ -1070,20 +1091,25 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
 
 /// The predictor `Pⱼ` of the sample with parameters `xi` into `ws.path`.
 fn fill_path<const N: usize>(pr: &Predictor<N>, xi: &[f64], ws: &mut SampleWs<N>) {
-    for (m, t) in ws.mono.iter_mut().zip(&pr.terms) {
+    monomials(pr, xi, &mut ws.mono);
+    // flat, so that the sums vectorize (the same operations in the same order per entry)
+    let path = ws.path.as_flattened_mut();
+    path.copy_from_slice(pr.nominal.q.as_flattened());
+    for (t, &m) in pr.terms.iter().zip(&ws.mono) {
+        for (p, c) in path.iter_mut().zip(t.coef.as_flattened()) {
+            *p += c * m;
+        }
+    }
+}
+
+/// The model's monomials `m_t = xₐ x_b` (or `xₐ`) of the sample with parameters `xi`.
+fn monomials<const N: usize>(pr: &Predictor<N>, xi: &[f64], mono: &mut [f64]) {
+    for (m, t) in mono.iter_mut().zip(&pr.terms) {
         let x = |d: usize| {
             let i = pr.dirs[d].0;
             xi[i] - pr.centre[i]
         };
         *m = x(t.a) * t.b.map_or(1.0, x);
-    }
-    ws.path.copy_from_slice(&pr.nominal.q);
-    for (t, &m) in pr.terms.iter().zip(&ws.mono) {
-        for (p, c) in ws.path.iter_mut().zip(&t.coef) {
-            for l in 0..N {
-                p[l] += c[l] * m;
-            }
-        }
     }
 }
 
@@ -1136,17 +1162,33 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> LaneSweep<'_, '_, S, T
             // lanes beyond the group's end repeat its last sample (and are not used)
             let idx = |l: usize| c0 + l.min(cnt - 1);
             for (l, ws) in lws.iter_mut().enumerate() {
-                fill_path(self.pr, &samples.params[idx(l)], ws);
+                monomials(self.pr, &samples.params[idx(l)], &mut ws.mono);
             }
             let params: [&[f64]; LANES] =
                 std::array::from_fn(|l| samples.params[idx(l)].as_slice());
             let [w0, w1, w2, w3] = &mut *lws;
+            // the monomials by term, lane-wise
+            for (t, m) in w0.lane_mono.iter_mut().enumerate() {
+                *m = [w0.mono[t], w1.mono[t], w2.mono[t], w3.mono[t]];
+            }
+            let m4 = &w0.lane_mono;
+            let (nominal, terms) = self.pr.incs.split_first().expect("the centre's increments");
+            let guide = |k: usize| -> [L4; N] {
+                let mut g = nominal[k].map(lanes::splat);
+                for (inc, &m) in terms.iter().zip(m4) {
+                    let c = &inc[k];
+                    for i in 0..N {
+                        g[i] = lanes::add(g[i], lanes::scale(c[i], m));
+                    }
+                }
+                g
+            };
             let outcome = simulate_lanes(
                 integ,
                 self.x0,
                 self.u,
                 params,
-                [&w0.path[..], &w1.path[..], &w2.path[..], &w3.path[..]],
+                guide,
                 [&mut w0.traj, &mut w1.traj, &mut w2.traj, &mut w3.traj],
                 &mut w0.lane_store,
             );

@@ -223,8 +223,30 @@ fn amax<const N: usize>(x: &[f64; N]) -> f64 {
     x.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
 }
 
+/// The predictor increments `g_k` of [`simulate_lanes`] from every lane's path `P` (the
+/// increments of [`super::Guess::Follow`]): `g_0 = P_1 − P_0`, `g_k = (P_{k+1} − P_k) − (P_k −
+/// P_{k−1})`.
+pub fn path_increments<const N: usize>(
+    paths: [&[[f64; N]]; LANES],
+) -> impl Fn(usize) -> [L4; N] + '_ {
+    move |k| {
+        std::array::from_fn(|i| {
+            std::array::from_fn(|l| {
+                let path = paths[l];
+                if k == 0 {
+                    path[1][i] - path[0][i]
+                } else {
+                    (path[k + 1][i] - path[k][i]) - (path[k][i] - path[k - 1][i])
+                }
+            })
+        })
+    }
+}
+
 /// Simulate the lanes' samples: lane `l` from `x0 = (q0, q̇0)` under `u` with parameters
-/// `params[l]`, following `paths[l]`, into `trajs[l]` (nodes, momenta, input map and
+/// `params[l]`, following its path, into `trajs[l]`: the step-`k` predictor is `b = q_0 + g_0`,
+/// `b = q_k + (q_k − q_{k−1}) + g_k` with `guide(k)` the lanes' increments `g_k` (the path's
+/// second differences, [`path_increments`]) (nodes, momenta, input map and
 /// statistics; the derivatives of `L` at every step's midpoints go to `store`, all lanes
 /// together, for [`backward_lanes`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
 /// its part of `store` unspecified.
@@ -233,7 +255,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     (q0, qdot0): (&[f64; N], &[f64; N]),
     u: &[f64],
     params: [&[f64]; LANES],
-    paths: [&[[f64; N]]; LANES],
+    guide: impl Fn(usize) -> [L4; N],
     mut trajs: [&mut Trajectory<N>; LANES],
     store: &mut Vec<LagDerivLanes<N>>,
 ) -> [LaneOutcome; LANES] {
@@ -261,21 +283,27 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
         let mut f = [[0.0; N]; LANES];
         let mut pk = [[0.0; N]; LANES];
         let mut tol = [0.0; LANES];
+        let mut pk_abs = [0.0; LANES];
         let mut f_abs = [0.0; LANES];
         for l in 0..LANES {
             let t = &trajs[l];
             f[l] = half_force::<N>(&t.b, uk, h).into();
             pk[l] = t.p[k];
-            tol[l] = integ.newton.tol * amax(&pk[l]).max(1.0);
+            pk_abs[l] = amax(&pk[l]);
+            tol[l] = integ.newton.tol * pk_abs[l].max(1.0);
             f_abs[l] = amax(&f[l]);
-            let path = paths[l];
             for i in 0..N {
                 qk[i][l] = t.q[k][i];
+            }
+        }
+        let g = guide(k);
+        for l in 0..LANES {
+            let t = &trajs[l];
+            for i in 0..N {
                 b[i][l] = if k == 0 {
-                    t.q[k][i] + (path[1][i] - path[0][i])
+                    t.q[k][i] + g[i][l]
                 } else {
-                    let accel = (path[k + 1][i] - path[k][i]) - (path[k][i] - path[k - 1][i]);
-                    t.q[k][i] + (t.q[k][i] - t.q[k - 1][i]) + accel
+                    t.q[k][i] + (t.q[k][i] - t.q[k - 1][i]) + g[i][l]
                 };
             }
         }
@@ -296,7 +324,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                 lq = lq.max((0.5 * (blk.d1[i][l] + blk.d2[i][l])).abs());
                 lv = lv.max((0.5 * (blk.d2[i][l] - blk.d1[i][l])).abs());
             }
-            16.0 * eps * (amax(&pk[l]) + lv + lq + f_abs[l])
+            16.0 * eps * (pk_abs[l] + lv + lq + f_abs[l])
         };
         for l in 0..LANES {
             residual_of(&blk, l, &mut r[l]);
@@ -377,17 +405,26 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                 let mut r_t = [0.0; N];
                 residual_of(&blk_t, l, &mut r_t);
                 let res_t = amax(&r_t);
-                let converged = res_t <= tol[l] || res_t <= floor_of(&blk_t, l);
-                let d_t = if converged || !res_t.is_finite() {
-                    None
-                } else {
+                let floor_t = floor_of(&blk_t, l);
+                if res_t <= tol[l] || res_t <= floor_t {
+                    // converged at the trial: done (what the next round's test would find)
+                    for i in 0..N {
+                        b[i][l] = trial[i][l];
+                    }
+                    blk.set_lane(l, &blk_t, l);
+                    let at_floor = res_t > tol[l];
+                    (active[l], info[l]) = (false, (evals[l] - 1, res_t, floor_t, at_floor));
+                    continue;
+                }
+                let d_t = if res_t.is_finite() {
                     lane_solve(&blk_t.d12, &r_t, l, false).filter(|x| amax(x).is_finite())
+                } else {
+                    None
                 };
-                let accept = converged
-                    || d_t.is_some_and(|x| {
-                        let a = amax(&x);
-                        a / step[l] <= theta_max || a <= 64.0 * eps * scale_l[l]
-                    });
+                let accept = d_t.is_some_and(|x| {
+                    let a = amax(&x);
+                    a / step[l] <= theta_max || a <= 64.0 * eps * scale_l[l]
+                });
                 if !accept {
                     // would need damping: the scalar integrator takes this sample
                     (active[l], out[l]) = (false, LaneOutcome::Scalar);
@@ -596,12 +633,13 @@ mod tests {
     ) -> (
         [LaneOutcome; LANES],
         [Trajectory<2>; LANES],
-        Vec<LaneBlocks<2>>,
+        Vec<LagDerivLanes<2>>,
     ) {
         let mut trajs: [Trajectory<2>; LANES] = std::array::from_fn(|_| Trajectory::new(19, 2));
         let p = std::array::from_fn(|l| params[l].as_slice());
         let mut store = Vec::new();
-        let out = simulate_lanes(integ, x0, u, p, paths, trajs.each_mut(), &mut store);
+        let guide = path_increments(paths);
+        let out = simulate_lanes(integ, x0, u, p, guide, trajs.each_mut(), &mut store);
         (out, trajs, store)
     }
 
