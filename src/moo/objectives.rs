@@ -53,7 +53,10 @@
 //! a group runs its samples in chunks of [`LANES`] consecutive samples through
 //! [`crate::vi::lanes`] (forward Newton iterations, terminal Jacobians, then one adjoint
 //! sweep of the chunk for all seeds) and adds every sample's contributions in sample order,
-//! as the scalar loop does. A chunk in which a lane leaves the lane sweep (damping, a
+//! as the scalar loop does. The lanes take the model's predictor in increment form, step by
+//! step: `Δ²Pⱼ,ₖ = Δ²Q̄ₖ + Σ_t m_t(x) Δ²C_t,ₖ` with the second differences `Δ²` of the centre
+//! and of every term's coefficients `C_t` formed once per evaluation (the same predictor as
+//! the scalar loop's `Pⱼ`, up to rounding). A chunk in which a lane leaves the lane sweep (damping, a
 //! non-finite number, a singular matrix) and everything after it in the group go through
 //! the scalar loop (with its continuation fallback and error reports). Which chunk that is
 //! depends on the group's samples alone, so the thread count still changes no bit. Workspaces are

@@ -244,11 +244,11 @@ pub fn path_increments<const N: usize>(
 }
 
 /// Simulate the lanes' samples: lane `l` from `x0 = (q0, q̇0)` under `u` with parameters
-/// `params[l]`, following its path, into `trajs[l]`: the step-`k` predictor is `b = q_0 + g_0`,
-/// `b = q_k + (q_k − q_{k−1}) + g_k` with `guide(k)` the lanes' increments `g_k` (the path's
-/// second differences, [`path_increments`]) (nodes, momenta, input map and
-/// statistics; the derivatives of `L` at every step's midpoints go to `store`, all lanes
-/// together, for [`backward_lanes`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
+/// `params[l]` into `trajs[l]` (nodes, momenta, input map and statistics; the derivatives of
+/// `L` at every step's midpoints go to `store`, all lanes together, for [`backward_lanes`]).
+/// Step `k`'s predictor is `b = q_0 + g_0` (`k = 0`), `b = q_k + (q_k − q_{k−1}) + g_k` with
+/// `guide(k)` the lanes' increments `g_k` (a path's second differences,
+/// [`path_increments`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
 /// its part of `store` unspecified.
 pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
