@@ -129,9 +129,12 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
     for w in pts.windows(2) {
         assert!(w[1].j2 < w[0].j2, "CVaR falls as effort rises");
     }
-    // the CVaR's Gauss–Newton-like Hessian against the solver's quasi-Newton one (at a wider
-    // smoothing, where the quasi-Newton solves succeed): the same front to the solves'
-    // tolerance, in fewer passes over the samples
+    // the CVaR's Gauss–Newton-like Hessian against the solver's quasi-Newton one: the same
+    // front to the solves' tolerance, in fewer passes over the samples. At a wider smoothing:
+    // at 0.1·ey the quasi-Newton (L-BFGS) solves end in a failed restoration or not with the
+    // last bits of the rounding (a wild early step where a sample cannot be simulated; seen
+    // on two builds at 0.1·ey·(1 ± 1e-7)); at 0.5·ey all of 8 perturbations of the smoothing
+    // (1e-6 to 3e-2) succeeded on both builds, and the Gauss–Newton-like solves at every width
     let passes = |f: &dmoc::moo::FrontState| -> usize {
         f.points
             .iter()
@@ -143,7 +146,7 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
         p.points = 3;
         p.measure = Measure::Cvar {
             beta: 0.8,
-            smoothing: 0.1 * ey,
+            smoothing: 0.5 * ey,
         };
     }
     let mut qn = gn.clone();
