@@ -292,6 +292,71 @@ macro_rules! assign_ops {
 }
 assign_ops!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *, DivAssign div_assign /);
 
+/// The chain rules of the elementary functions in an `impl Real` of a dual type with a
+/// value `re: $re` and `chain(f(re), f'(re))` ([`Dual`], [`DualBlock`]).
+macro_rules! elementary_chain_rules {
+    ($re:ty) => {
+        fn sin(self) -> Self {
+            self.chain(self.re.sin(), self.re.cos())
+        }
+        fn sin_cos(self) -> (Self, Self) {
+            let (s, c) = self.re.sin_cos();
+            (self.chain(s, c), self.chain(c, -s))
+        }
+        fn cos(self) -> Self {
+            self.chain(self.re.cos(), -self.re.sin())
+        }
+        fn tan(self) -> Self {
+            let t = self.re.tan();
+            self.chain(t, t * t + 1.0)
+        }
+        fn exp(self) -> Self {
+            let e = self.re.exp();
+            self.chain(e, e)
+        }
+        fn ln(self) -> Self {
+            self.chain(self.re.ln(), <$re as Real>::one() / self.re)
+        }
+        fn sqrt(self) -> Self {
+            let s = self.re.sqrt();
+            self.chain(s, <$re as Real>::one() / (s * 2.0))
+        }
+        fn powi(self, n: i32) -> Self {
+            if n == 0 {
+                return Self::one();
+            }
+            self.chain(self.re.powi(n), self.re.powi(n - 1) * n as f64)
+        }
+        fn powf(self, p: f64) -> Self {
+            self.chain(self.re.powf(p), self.re.powf(p - 1.0) * p)
+        }
+        fn atan(self) -> Self {
+            self.chain(
+                self.re.atan(),
+                <$re as Real>::one() / (self.re * self.re + 1.0),
+            )
+        }
+        fn asin(self) -> Self {
+            let d = <$re as Real>::one() / (-(self.re * self.re) + 1.0).sqrt();
+            self.chain(self.re.asin(), d)
+        }
+        fn acos(self) -> Self {
+            let d = -(<$re as Real>::one() / (-(self.re * self.re) + 1.0).sqrt());
+            self.chain(self.re.acos(), d)
+        }
+        fn sinh(self) -> Self {
+            self.chain(self.re.sinh(), self.re.cosh())
+        }
+        fn cosh(self) -> Self {
+            self.chain(self.re.cosh(), self.re.sinh())
+        }
+        fn tanh(self) -> Self {
+            let t = self.re.tanh();
+            self.chain(t, -(t * t) + 1.0)
+        }
+    };
+}
+
 impl<T: Real> Real for Dual<T> {
     fn cst(v: f64) -> Self {
         Dual::new(T::cst(v), T::zero())
@@ -299,61 +364,7 @@ impl<T: Real> Real for Dual<T> {
     fn value(&self) -> f64 {
         self.re.value()
     }
-    fn sin(self) -> Self {
-        self.chain(self.re.sin(), self.re.cos())
-    }
-    fn sin_cos(self) -> (Self, Self) {
-        let (s, c) = self.re.sin_cos();
-        (self.chain(s, c), self.chain(c, -s))
-    }
-    fn cos(self) -> Self {
-        self.chain(self.re.cos(), -self.re.sin())
-    }
-    fn tan(self) -> Self {
-        let t = self.re.tan();
-        self.chain(t, t * t + 1.0)
-    }
-    fn exp(self) -> Self {
-        let e = self.re.exp();
-        self.chain(e, e)
-    }
-    fn ln(self) -> Self {
-        self.chain(self.re.ln(), T::one() / self.re)
-    }
-    fn sqrt(self) -> Self {
-        let s = self.re.sqrt();
-        self.chain(s, T::one() / (s * 2.0))
-    }
-    fn powi(self, n: i32) -> Self {
-        if n == 0 {
-            return Self::one();
-        }
-        self.chain(self.re.powi(n), self.re.powi(n - 1) * n as f64)
-    }
-    fn powf(self, p: f64) -> Self {
-        self.chain(self.re.powf(p), self.re.powf(p - 1.0) * p)
-    }
-    fn atan(self) -> Self {
-        self.chain(self.re.atan(), T::one() / (self.re * self.re + 1.0))
-    }
-    fn asin(self) -> Self {
-        let d = T::one() / (-(self.re * self.re) + 1.0).sqrt();
-        self.chain(self.re.asin(), d)
-    }
-    fn acos(self) -> Self {
-        let d = -(T::one() / (-(self.re * self.re) + 1.0).sqrt());
-        self.chain(self.re.acos(), d)
-    }
-    fn sinh(self) -> Self {
-        self.chain(self.re.sinh(), self.re.cosh())
-    }
-    fn cosh(self) -> Self {
-        self.chain(self.re.cosh(), self.re.sinh())
-    }
-    fn tanh(self) -> Self {
-        let t = self.re.tanh();
-        self.chain(t, -(t * t) + 1.0)
-    }
+    elementary_chain_rules!(T);
 }
 
 /// A value with an `M × N` block of directional derivatives: `re + Σᵢⱼ eps[i][j] εᵢⱼ` with all
@@ -537,61 +548,7 @@ impl<const N: usize, const M: usize> Real for DualBlock<N, M> {
     fn value(&self) -> f64 {
         self.re
     }
-    fn sin(self) -> Self {
-        self.chain(self.re.sin(), self.re.cos())
-    }
-    fn sin_cos(self) -> (Self, Self) {
-        let (s, c) = self.re.sin_cos();
-        (self.chain(s, c), self.chain(c, -s))
-    }
-    fn cos(self) -> Self {
-        self.chain(self.re.cos(), -self.re.sin())
-    }
-    fn tan(self) -> Self {
-        let t = self.re.tan();
-        self.chain(t, t * t + 1.0)
-    }
-    fn exp(self) -> Self {
-        let e = self.re.exp();
-        self.chain(e, e)
-    }
-    fn ln(self) -> Self {
-        self.chain(self.re.ln(), 1.0 / self.re)
-    }
-    fn sqrt(self) -> Self {
-        let s = self.re.sqrt();
-        self.chain(s, 1.0 / (s * 2.0))
-    }
-    fn powi(self, n: i32) -> Self {
-        if n == 0 {
-            return Self::one();
-        }
-        self.chain(self.re.powi(n), self.re.powi(n - 1) * n as f64)
-    }
-    fn powf(self, p: f64) -> Self {
-        self.chain(self.re.powf(p), self.re.powf(p - 1.0) * p)
-    }
-    fn atan(self) -> Self {
-        self.chain(self.re.atan(), 1.0 / (self.re * self.re + 1.0))
-    }
-    fn asin(self) -> Self {
-        let d = 1.0 / (-(self.re * self.re) + 1.0).sqrt();
-        self.chain(self.re.asin(), d)
-    }
-    fn acos(self) -> Self {
-        let d = -(1.0 / (-(self.re * self.re) + 1.0).sqrt());
-        self.chain(self.re.acos(), d)
-    }
-    fn sinh(self) -> Self {
-        self.chain(self.re.sinh(), self.re.cosh())
-    }
-    fn cosh(self) -> Self {
-        self.chain(self.re.cosh(), self.re.sinh())
-    }
-    fn tanh(self) -> Self {
-        let t = self.re.tanh();
-        self.chain(t, -(t * t) + 1.0)
-    }
+    elementary_chain_rules!(f64);
 }
 
 /// Gradient of a scalar function by `n` forward passes (for small `n`, outside hot loops).
