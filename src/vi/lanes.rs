@@ -46,29 +46,25 @@ use super::integrator::{NewtonStats, Trajectory, VariationalIntegrator};
 use crate::lanes::{self, SinCos, L4, LANES};
 use crate::mechanics::{mass_times, solve_small, LagDerivLanes, LagrangianSystem};
 
-/// [`LdBlocks`](super::LdBlocks) of the lanes.
+/// The second slot derivatives `D₁₁L_d`, `D₁₂L_d`, `D₂₂L_d` of the lanes (of
+/// [`LdBlocks`](super::LdBlocks): what the adjoint needs).
 #[derive(Debug, Clone, Copy)]
 pub struct LaneBlocks<const N: usize> {
-    pub d1: [L4; N],
-    pub d2: [L4; N],
     pub d11: [[L4; N]; N],
     pub d12: [[L4; N]; N],
     pub d22: [[L4; N]; N],
 }
 
 impl<const N: usize> LaneBlocks<N> {
-    /// The slot blocks (the formulas of [`super`]) from the derivatives `d` of `L` at the
+    /// The blocks (the formulas of [`super`]) from the derivatives `d` of `L` at the
     /// midpoints, step `h`.
     #[inline]
     pub fn from_derivs(d: &LagDerivLanes<N>, h: f64) -> Self {
         let mut out = LaneBlocks {
-            d1: [[0.0; LANES]; N],
-            d2: [[0.0; LANES]; N],
             d11: [[[0.0; LANES]; N]; N],
             d12: [[[0.0; LANES]; N]; N],
             d22: [[[0.0; LANES]; N]; N],
         };
-        (out.d1, out.d2) = first_blocks(d, h);
         for i in 0..N {
             for j in 0..N {
                 for l in 0..LANES {
@@ -333,6 +329,8 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
         let mut evals = [1usize; LANES];
         let mut active = out.map(|o| o == LaneOutcome::Done);
         let mut info = [(0usize, 0.0f64, 0.0f64, false); LANES];
+        // per lane: |R| and the rounding floor at the accepted trial
+        let mut res_floor = [(0.0f64, 0.0f64); LANES];
         loop {
             let mut step = [0.0; LANES];
             let mut scale_l = [0.0; LANES];
@@ -341,27 +339,32 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                 if !active[l] {
                     continue;
                 }
-                let residual = amax(&r[l]);
-                if !residual.is_finite() {
-                    (active[l], out[l]) = (false, LaneOutcome::Scalar);
-                    continue;
-                }
-                let floor = floor_of(&blk, l);
-                let finish = |at_floor| (evals[l] - 1, residual, floor, at_floor);
-                if residual <= tol[l] || residual <= floor {
-                    (active[l], info[l]) = (false, finish(residual > tol[l]));
-                    continue;
-                }
-                let dl = match delta[l].take() {
-                    Some(x) => x,
-                    None => match lane_solve(&blk.d12, &r[l], l, false) {
-                        Some(x) => x,
-                        None => {
+                let (residual, floor, dl) = match delta[l].take() {
+                    // from an accepted trial: finite, not converged, its correction known
+                    Some(x) => (res_floor[l].0, res_floor[l].1, x),
+                    // at the predictor
+                    None => {
+                        let residual = amax(&r[l]);
+                        if !residual.is_finite() {
                             (active[l], out[l]) = (false, LaneOutcome::Scalar);
                             continue;
                         }
-                    },
+                        let floor = floor_of(&blk, l);
+                        if residual <= tol[l] || residual <= floor {
+                            let at_floor = residual > tol[l];
+                            (active[l], info[l]) = (false, (0, residual, floor, at_floor));
+                            continue;
+                        }
+                        match lane_solve(&blk.d12, &r[l], l, false) {
+                            Some(x) => (residual, floor, x),
+                            None => {
+                                (active[l], out[l]) = (false, LaneOutcome::Scalar);
+                                continue;
+                            }
+                        }
+                    }
                 };
+                let finish = |at_floor| (evals[l] - 1, residual, floor, at_floor);
                 let s = amax(&dl);
                 if !s.is_finite() {
                     (active[l], out[l]) = (false, LaneOutcome::Scalar);
@@ -434,7 +437,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                     b[i][l] = trial[i][l];
                 }
                 blk.set_lane(l, &blk_t, l);
-                r[l] = r_t;
+                res_floor[l] = (res_t, floor_t);
                 delta[l] = d_t;
             }
         }
