@@ -77,10 +77,11 @@ pub trait LagrangianSystem<const N: usize>: Sync {
     }
 
     /// [`Self::lagrangian_derivatives`] at [`LANES`] points at once into `out` (every entry
-    /// written), lane `l` with parameters `p[l]` (default: lane by lane). `trig` is the kernel's own scratch across the calls of
-    /// one integrator step (reset at the step's predictor): a kernel that takes `sin`/`cos` of
-    /// the coordinates `cᵢ` may take them by [`crate::lanes::sin_cos_near`] from `trig[i]`
-    /// (the previous call's, a Newton correction away); the default ignores it.
+    /// written), lane `l` with parameters `p[l]` (default: lane by lane). `trig` is the
+    /// kernel's own scratch across the calls of one integrator step (reset at the step's
+    /// predictor): a kernel that takes `sin`/`cos` of the coordinates `cᵢ` may take them by
+    /// [`crate::lanes::sin_cos_near`] from `trig[i]` (the previous call's, a Newton correction
+    /// away); the default ignores it.
     fn lagrangian_derivatives_lanes(
         &self,
         c: &[L4; N],

@@ -56,12 +56,12 @@
 //! as the scalar loop does. The lanes take the model's predictor in increment form, step by
 //! step: `Δ²Pⱼ,ₖ = Δ²Q̄ₖ + Σ_t m_t(x) Δ²C_t,ₖ` with the second differences `Δ²` of the centre
 //! and of every term's coefficients `C_t` formed once per evaluation (the same predictor as
-//! the scalar loop's `Pⱼ`, up to rounding). A chunk in which a lane leaves the lane sweep (damping, a
-//! non-finite number, a singular matrix) and everything after it in the group go through
-//! the scalar loop (with its continuation fallback and error reports). Which chunk that is
-//! depends on the group's samples alone, so the thread count still changes no bit. Workspaces are
-//! allocated once (one per concurrently running group, kept in a pool): an evaluation
-//! allocates nothing after the first.
+//! the scalar loop's `Pⱼ`, up to rounding). A chunk in which a lane leaves the lane sweep
+//! (damping, a non-finite number, a singular matrix) and everything after it in the group go
+//! through the scalar loop (with its continuation fallback and error reports). Which chunk
+//! that is depends on the group's samples alone, so the thread count still changes no bit.
+//! Workspaces are allocated once (one per concurrently running group, kept in a pool): an
+//! evaluation allocates nothing after the first.
 
 use std::sync::Mutex;
 

@@ -109,8 +109,8 @@ fn second_blocks<const N: usize>(
 }
 
 /// What a Newton trial needs of `L_d(a, b)` for the lanes: `D₁L_d`, `D₂L_d`, `D₁₂L_d` (the
-/// formulas of [`LaneBlocks::from_derivs`]), and the derivatives `d` of `L` they come from
-/// (kept for the adjoint's other blocks, formed once per step).
+/// slot formulas of [`super`]), and the derivatives `d` of `L` they come from (kept for the
+/// adjoint's blocks, [`LaneBlocks::from_derivs`], formed once per step).
 #[derive(Debug, Clone, Copy)]
 pub struct LaneTrial<const N: usize> {
     pub d: LagDerivLanes<N>,
@@ -120,6 +120,15 @@ pub struct LaneTrial<const N: usize> {
 }
 
 impl<const N: usize> LaneTrial<N> {
+    fn zero() -> Self {
+        LaneTrial {
+            d: LagDerivLanes::zero(),
+            d1: [[0.0; LANES]; N],
+            d2: [[0.0; LANES]; N],
+            d12: [[[0.0; LANES]; N]; N],
+        }
+    }
+
     /// Copy lane `from` of `o` into lane `l`.
     fn set_lane(&mut self, l: usize, o: &Self, from: usize) {
         for i in 0..N {
@@ -164,17 +173,6 @@ pub fn lane_trial<S, const N: usize>(
             for l in 0..LANES {
                 out.d12[i][j][l] = second_blocks(d, h, i, j, l).1;
             }
-        }
-    }
-}
-
-impl<const N: usize> LaneTrial<N> {
-    fn zero() -> Self {
-        LaneTrial {
-            d: LagDerivLanes::zero(),
-            d1: [[0.0; LANES]; N],
-            d2: [[0.0; LANES]; N],
-            d12: [[[0.0; LANES]; N]; N],
         }
     }
 }
@@ -467,9 +465,10 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
 /// The adjoint sweep of every lane for `seeds.len()` seeds: seed `s` of lane `l` is
 /// `(seeds[s].0[l], seeds[s].1[l])` (`∂Φ/∂q_K`, `∂Φ/∂p_K`), and its gradient `∂Φ/∂u` (`K × m`)
 /// is written to `rows[(s·LANES + l)·nu ..][..nu]`. `store` holds the forward sweep's
-/// derivatives of `L` ([`simulate_lanes`]; the slot blocks are formed once per step here), `trajs` the lanes' input maps. The lanes run together (every
-/// operation on [`L4`]); for `N = 2`, `D₁₂⁻ᵀ` by the adjugate. Lanes not in `active` are
-/// computed but their rows are not written.
+/// derivatives of `L` ([`simulate_lanes`]; the slot blocks are formed here, once per step),
+/// `trajs` the lanes' input maps. The lanes run together (every operation on [`L4`]); for
+/// `N = 2`, `D₁₂⁻ᵀ` by the adjugate. Lanes not in `active` are computed but their rows are
+/// not written.
 /// `Err(l)`: the first active lane whose `D₁₂` is singular (its rows are unspecified).
 pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
