@@ -280,17 +280,24 @@ impl<T: Real> Div<Dual<T>> for f64 {
     }
 }
 
+/// `a ∘= b` as `a = a ∘ b` for the four operators of a dual type (`[generics] Type`).
 macro_rules! assign_ops {
-    ($($tr:ident $m:ident $op:tt),*) => {$(
-        impl<T: Real> $tr for Dual<T> {
+    ([$($g:tt)*] $ty:ty) => {
+        assign_ops!(@one [$($g)*] $ty, AddAssign add_assign +);
+        assign_ops!(@one [$($g)*] $ty, SubAssign sub_assign -);
+        assign_ops!(@one [$($g)*] $ty, MulAssign mul_assign *);
+        assign_ops!(@one [$($g)*] $ty, DivAssign div_assign /);
+    };
+    (@one [$($g:tt)*] $ty:ty, $tr:ident $m:ident $op:tt) => {
+        impl<$($g)*> $tr for $ty {
             #[inline]
             fn $m(&mut self, o: Self) {
                 *self = *self $op o;
             }
         }
-    )*};
+    };
 }
-assign_ops!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *, DivAssign div_assign /);
+assign_ops!([T: Real] Dual<T>);
 
 /// The chain rules of the elementary functions in an `impl Real` of a dual type with a
 /// value `re: $re` and `chain(f(re), f'(re))` ([`Dual`], [`DualBlock`]).
@@ -525,17 +532,7 @@ impl<const N: usize, const M: usize> Div<DualBlock<N, M>> for f64 {
     }
 }
 
-macro_rules! assign_ops_block {
-    ($($tr:ident $m:ident $op:tt),*) => {$(
-        impl<const N: usize, const M: usize> $tr for DualBlock<N, M> {
-            #[inline]
-            fn $m(&mut self, o: Self) {
-                *self = *self $op o;
-            }
-        }
-    )*};
-}
-assign_ops_block!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *, DivAssign div_assign /);
+assign_ops!([const N: usize, const M: usize] DualBlock<N, M>);
 
 /// The same formulas as [`Dual`]'s, with `f64` values.
 impl<const N: usize, const M: usize> Real for DualBlock<N, M> {
@@ -635,7 +632,9 @@ mod tests {
             let (s, c) = x[0].sin_cos();
             let a = (x[1] * s + 2.0) / (x[2] * x[2] + c.exp()) - x[0].powi(-2) * 1.5;
             let b = (x[0].tan() + x[1].atan() + (x[2] * 0.3).asin() + (x[2] * 0.2).acos()).sqrt();
-            let d = x[1].sinh() * x[2].cosh() - x[0].tanh() + (x[0] * x[1]).ln().powi(3);
+            let d = x[1].sinh() * x[2].cosh() - x[0].tanh()
+                + (x[0] * x[1]).ln().powi(3)
+                + x[2].sin() * x[1].cos();
             let e = (-x[2] + 3.0) * (x[0].powf(1.7) - 0.5) + x[1].abs().pow(x[0]);
             let mut r = a * b + d / e;
             r += x[0];

@@ -77,7 +77,7 @@ use super::partial::{self, Part};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
 use crate::uncertainty::Samples;
-use crate::vi::lanes::{backward_lanes, simulate_lanes, LaneOutcome, MAX_SEEDS};
+use crate::vi::lanes::{backward_lanes, path_increment, simulate_lanes, LaneOutcome, MAX_SEEDS};
 use crate::vi::{
     Adjoint, Guess, NewtonStats, SimError, TerminalJacobian, Trajectory, VariationalIntegrator,
 };
@@ -338,7 +338,7 @@ struct Predictor<const N: usize> {
     /// The model's terms, in a fixed order: `Dₐ` for every direction, then `½Dₐₐ`, then
     /// `Dₐ_b` (zero where a probe failed).
     terms: Vec<Term<N>>,
-    /// The increments `g_k` ([`crate::vi::lanes::path_increments`]) of `Q̄`, then of every
+    /// The increments `g_k` ([`crate::vi::lanes::path_increment`]) of `Q̄`, then of every
     /// term's coefficients: the lanes' predictor `g_k = g_k(Q̄) + Σ_t m_t g_k(coef_t)` (the
     /// model's, up to rounding).
     incs: Vec<Vec<[f64; N]>>,
@@ -491,11 +491,12 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         let nu = intervals * m;
         let any_negative = samples.weights.iter().any(|w| *w < 0.0);
         let groups = ns.div_ceil(GROUP);
+        let terms = model_terms(dirs.len(), intervals + 1);
         SampledObjectives {
             param_names: integ.sys.param_names(),
             predictor: Predictor {
-                terms: model_terms(dirs.len(), intervals + 1),
-                incs: vec![vec![[0.0; N]; intervals]; model_terms::<N>(dirs.len(), 0).len() + 1],
+                incs: vec![vec![[0.0; N]; intervals]; terms.len() + 1],
+                terms,
                 plus: (0..dirs.len())
                     .map(|_| Trajectory::new(intervals, m))
                     .collect(),
@@ -626,13 +627,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         let paths = std::iter::once(&pr.nominal.q).chain(pr.terms.iter().map(|t| &t.coef));
         for (inc, path) in pr.incs.iter_mut().zip(paths) {
             for (k, g) in inc.iter_mut().enumerate() {
-                for l in 0..N {
-                    g[l] = if k == 0 {
-                        path[1][l] - path[0][l]
-                    } else {
-                        (path[k + 1][l] - path[k][l]) - (path[k][l] - path[k - 1][l])
-                    };
-                }
+                *g = path_increment(path, k);
             }
         }
         stats

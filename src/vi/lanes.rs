@@ -217,23 +217,27 @@ fn amax<const N: usize>(x: &[f64; N]) -> f64 {
     x.iter().fold(0.0, |a: f64, v| a.max(v.abs()))
 }
 
-/// The predictor increments `g_k` of [`simulate_lanes`] from every lane's path `P` (the
-/// increments of [`super::Guess::Follow`]): `g_0 = P_1 − P_0`, `g_k = (P_{k+1} − P_k) − (P_k −
-/// P_{k−1})`.
+/// The predictor increment `g_k` of a path `P` (the increment of [`super::Guess::Follow`]):
+/// `g_0 = P_1 − P_0`, `g_k = (P_{k+1} − P_k) − (P_k − P_{k−1})`.
+#[inline]
+pub fn path_increment<const N: usize>(path: &[[f64; N]], k: usize) -> [f64; N] {
+    std::array::from_fn(|i| {
+        if k == 0 {
+            path[1][i] - path[0][i]
+        } else {
+            (path[k + 1][i] - path[k][i]) - (path[k][i] - path[k - 1][i])
+        }
+    })
+}
+
+/// The predictor increments `g_k` of [`simulate_lanes`] from every lane's path
+/// ([`path_increment`]).
 pub fn path_increments<const N: usize>(
     paths: [&[[f64; N]]; LANES],
 ) -> impl Fn(usize) -> [L4; N] + '_ {
     move |k| {
-        std::array::from_fn(|i| {
-            std::array::from_fn(|l| {
-                let path = paths[l];
-                if k == 0 {
-                    path[1][i] - path[0][i]
-                } else {
-                    (path[k + 1][i] - path[k][i]) - (path[k][i] - path[k - 1][i])
-                }
-            })
-        })
+        let g = paths.map(|path| path_increment(path, k));
+        std::array::from_fn(|i| std::array::from_fn(|l| g[l][i]))
     }
 }
 
