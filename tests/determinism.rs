@@ -165,7 +165,7 @@ fn front_points(file: &str, extra: &[&str], threads: usize) -> String {
 
 #[test]
 fn fronts_are_bitwise_identical_for_1_2_3_and_4_threads() {
-    // a measure other than the mean: the variance of the miss, on the cart double pendulum
+    // a measure other than the mean: the CVaR of the miss, on the cart double pendulum
     let text = std::fs::read_to_string(
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("problems/cart_double_pendulum.toml"),
     )
@@ -175,23 +175,28 @@ fn fronts_are_bitwise_identical_for_1_2_3_and_4_threads() {
         "[pareto]\n",
         "[pareto]\nmeasure = { kind = \"cvar\", beta = 0.8, smoothing = 0.0005 }\n",
     );
-    let variance = std::env::temp_dir().join(format!("dmoc-det-cvar-{}.toml", std::process::id()));
-    std::fs::write(&variance, text).unwrap();
-    let variance = variance.to_str().unwrap().to_string();
+    let cvar_path = std::env::temp_dir().join(format!("dmoc-det-cvar-{}.toml", std::process::id()));
+    std::fs::write(&cvar_path, text).unwrap();
+    let cvar = cvar_path.to_str().unwrap().to_string();
     let cases: [(&str, &[&str]); 3] = [
         ("problems/two_link.toml", &[]),
         ("problems/three_link.toml", &["--points", "8"]),
-        (&variance, &["--points", "4"]),
+        (&cvar, &["--points", "4"]),
     ];
+    let mut differing = Vec::new();
     for (file, extra) in cases {
         let one = front_points(file, extra, 1);
         for threads in [2, 3, 4] {
-            assert!(
-                front_points(file, extra, threads) == one,
-                "{file}: the front with {threads} threads differs from the one with 1"
-            );
+            if front_points(file, extra, threads) != one {
+                differing.push(format!("{file} with {threads} threads"));
+            }
         }
     }
+    let _ = std::fs::remove_file(&cvar_path);
+    assert!(
+        differing.is_empty(),
+        "fronts that differ from the one with 1 thread: {differing:?}"
+    );
 }
 
 /// The four-parameter arm (lengths and masses) on an 8^4 = 4096-sample tensor grid.
