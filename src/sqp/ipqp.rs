@@ -30,6 +30,10 @@
 //! **Safeguard**: when the corrector step would raise `μ` (the second-order term can throw
 //! the iterate from one bound to the opposite one and back, a cycle), the plain Newton step
 //! with `σ ≥ 0.5` is taken instead, its `α` halved until `μ(α) ≤ (1 − 0.1α(1 − σ))μ`.
+//! **Recentring**: a step `α < 0.01` while `μ` is below a tenth of the relative residuals
+//! means that some pair `wₖzₖ` fell to zero on a bound the iterate must leave; the pure
+//! centring step (`σ = 1`, target `μ`) is taken instead. A direction with a non-finite
+//! component (a distance that rounded to zero) ends the solve like a failed factorization.
 //!
 //! **Ends**: [`IpStatus::Optimal`] when the primal residual, dual residual and `μ` are below
 //! `1e-10` relative to the data (`1e-7` after a stall, or when the factorization breaks down
@@ -38,7 +42,12 @@
 //! sign of inconsistent constraints; [`IpStatus::IterationLimit`] after 200 iterations, at
 //! the deadline or on a step `α < 1e-12`; [`IpStatus::Numerical`] on a non-finite iterate.
 //! The active-set polish corrects its active set up to 4 times (a violated bound or row
-//! made active, an active one with the wrong multiplier sign dropped).
+//! made active, an active one with the wrong multiplier sign dropped; a violated row that
+//! is already active ends it). A wrong inertia at a point within the stall tolerance
+//! (`1e-7`) is handed to the polish: as `μ → 0` the pivots `z/w` make the inertia count
+//! unreliable, while the polish's active-set matrix has the inertia of a minimizer only if
+//! `H + τI` is positive definite on the null space of the active constraints; the solve is
+//! [`IpStatus::Optimal`] if the polish accepts.
 //!
 //! **Low-rank Hessian terms** (the limited-memory BFGS of [`super::lbfgs`]): `H` may carry a
 //! term `G E Gᵀ` (`G` with `r` columns, `E = diag(±1)`) that is not in the sparse matrix.
@@ -49,8 +58,17 @@
 //! variables are removed from `U` as they are from `K₀`. With `H ≻ 0` (BFGS) the inertia of
 //! `K₀` with `H₀ = τI` is the one required, so its check stands for that of `K`.
 //!
+//! **Row equilibration**: outside elastic mode each row is solved as `rᵢaᵢᵀd` with bounds
+//! `rᵢl_A, rᵢu_A`, where `rᵢ` is the power of two with `rᵢ max_j |aᵢⱼ| ∈ [1, 2)` (exact in
+//! floating point), and its multiplier is returned as `rᵢλᵢ`. A row of small norm otherwise
+//! has a multiplier `1/‖aᵢ‖` times larger than the others, and the KKT solve's backward error
+//! (relative to the largest entries) leaves its residual where `δ_c` puts it, so that the
+//! iterates stall short of feasibility. In elastic mode the rows keep their scale: the
+//! penalty `ν Σ(pᵢ + qᵢ)` is measured in the rows' own units.
+//!
 //! Multipliers are returned in Ipopt's convention for the QP (`(H + τI)d + c + Aᵀλ − z_L +
-//! z_U = 0`, so `λ = −y`). All work arrays are allocated in [`IpQp::new`].
+//! z_U = 0`, so `λ = −y`). All work arrays are allocated in [`IpQp::new`], except the scaled
+//! copy of `A`'s values, sized on the first solve.
 
 use std::time::Instant;
 
@@ -121,6 +139,9 @@ const DELTA_C: f64 = 1e-10;
 const MAX_ITER: usize = 200;
 /// Centring `σ` of the fallback step when the corrector does not reduce `μ`.
 const CENTRING: f64 = 0.5;
+/// A step shorter than this, with `μ` far below the residuals, is replaced by the pure
+/// centring step.
+const SHORT_STEP: f64 = 1e-2;
 /// Refinement steps of the polish solve (a row of small norm converges slowly against
 /// the static regularization `δ_c`).
 const POLISH_REFINE: usize = 20;
@@ -205,6 +226,11 @@ pub struct IpQp {
     dfix: Vec<f64>,
     factorizations: usize,
     woodbury: Woodbury,
+    // row equilibration: rᵢ, and the scaled values of A and of the row bounds
+    row_scale: Vec<f64>,
+    scaled_j_vals: Vec<f64>,
+    scaled_lower: Vec<f64>,
+    scaled_upper: Vec<f64>,
 }
 
 impl IpQp {
@@ -284,6 +310,10 @@ impl IpQp {
             dfix: vn(),
             factorizations: 0,
             woodbury: Woodbury::new(n, m, max_rank),
+            row_scale: vm(),
+            scaled_j_vals: Vec::new(),
+            scaled_lower: vm(),
+            scaled_upper: vm(),
         }
     }
 
@@ -317,8 +347,70 @@ impl IpQp {
         self.total_iterations
     }
 
-    /// Solve the QP (see the module docs).
+    /// Solve the QP (see the module docs): the rows equilibrated outside elastic mode.
     pub fn solve(
+        &mut self,
+        mat: &QpMatrices,
+        v: &QpVectors,
+        kkt: &mut SparseLdlt,
+        deadline: Option<Instant>,
+    ) -> IpStatus {
+        if v.elastic.is_some() {
+            return self.solve_rows_as_given(mat, v, kkt, deadline);
+        }
+        debug_assert_eq!(mat.m, self.m);
+        // rᵢ = 2⁻ᵉ with 2ᵉ ≤ max_j |aᵢⱼ| < 2ᵉ⁺¹ (a power of two scales without rounding)
+        let mut scale = std::mem::take(&mut self.row_scale);
+        let mut vals = std::mem::take(&mut self.scaled_j_vals);
+        let mut lower = std::mem::take(&mut self.scaled_lower);
+        let mut upper = std::mem::take(&mut self.scaled_upper);
+        scale.fill(0.0);
+        for (&i, a) in mat.j_rows.iter().zip(mat.j_vals) {
+            scale[i] = scale[i].max(a.abs());
+        }
+        for r in scale.iter_mut() {
+            *r = if r.is_normal() && *r < f64::MAX {
+                2f64.powi(-(r.log2().floor() as i32))
+            } else {
+                1.0
+            };
+        }
+        vals.clear();
+        vals.extend(
+            mat.j_rows
+                .iter()
+                .zip(mat.j_vals)
+                .map(|(&i, a)| a * scale[i]),
+        );
+        for i in 0..self.m {
+            lower[i] = v.row_lower[i] * scale[i];
+            upper[i] = v.row_upper[i] * scale[i];
+        }
+        let st = self.solve_rows_as_given(
+            &QpMatrices {
+                j_vals: &vals,
+                ..*mat
+            },
+            &QpVectors {
+                row_lower: &lower,
+                row_upper: &upper,
+                ..*v
+            },
+            kkt,
+            deadline,
+        );
+        for (l, r) in self.lambda.iter_mut().zip(&scale) {
+            *l *= r;
+        }
+        self.row_scale = scale;
+        self.scaled_j_vals = vals;
+        self.scaled_lower = lower;
+        self.scaled_upper = upper;
+        st
+    }
+
+    /// [`IpQp::solve`] with the rows as given (no equilibration).
+    fn solve_rows_as_given(
         &mut self,
         mat: &QpMatrices,
         v: &QpVectors,
@@ -408,6 +500,7 @@ impl IpQp {
             }
         }
         let mut best_err = f64::INFINITY;
+        let mut last_err = f64::INFINITY;
         let mut stall = 0usize;
         let mut status = IpStatus::IterationLimit;
         for iter in 0..MAX_ITER {
@@ -519,6 +612,7 @@ impl IpQp {
                 status = IpStatus::Numerical;
                 break;
             }
+            last_err = err;
             if err <= 1e-10 {
                 status = IpStatus::Optimal;
                 break;
@@ -642,7 +736,8 @@ impl IpQp {
             }
             // ---- predictor (σ = 0), then corrector ----
             self.direction(v, kkt, 0.0, false);
-            if !self.woodbury.solved() {
+            // a distance that rounded to zero as μ → 0 gives a non-finite direction
+            if !self.woodbury.solved() || !self.direction_is_finite() {
                 status = if err <= 1e-7 {
                     IpStatus::Optimal
                 } else {
@@ -690,7 +785,17 @@ impl IpQp {
                     alpha *= 0.5;
                 }
             }
-            if !self.woodbury.solved() {
+            // recentring: a short step while μ ran far ahead of the residuals means that a
+            // pair wₖzₖ → 0 blocks the way (the iterate sits on a bound it must leave); the
+            // pure centring step (σ = 1) moves the pairs back towards μ
+            if count > 0
+                && alpha < SHORT_STEP
+                && mu / du_scale < 0.1 * (pr / pr_scale).max(du / du_scale)
+            {
+                self.direction(v, kkt, mu, false);
+                alpha = self.step_length(v);
+            }
+            if !self.woodbury.solved() || !self.direction_is_finite() {
                 status = if err <= 1e-7 {
                     IpStatus::Optimal
                 } else {
@@ -743,8 +848,16 @@ impl IpQp {
                 self.z_upper[j] = self.zu[j];
             }
         }
-        if status == IpStatus::Optimal && !elastic {
-            self.polish(mat, v, kkt);
+        // A wrong inertia at a point already within the stall tolerance is roundoff in
+        // pivots of z/w → ∞ as often as it is a saddle: the polish decides, since its
+        // active-set KKT matrix (no barrier terms) has the inertia of a minimizer only if
+        // H + τI is positive definite on the null space of the active constraints.
+        let late_inertia = status == IpStatus::WrongInertia && last_err <= 1e-7;
+        if (status == IpStatus::Optimal || late_inertia) && !elastic {
+            let accepted = self.polish(mat, v, kkt);
+            if late_inertia && accepted {
+                status = IpStatus::Optimal;
+            }
         }
         status
     }
@@ -754,8 +867,8 @@ impl IpQp {
     /// dropped, one KKT solve gives the exact minimizer on that active set; it replaces the
     /// interior-point solution when it is feasible and its multipliers have the right signs
     /// (to `1e-9` relative). Gives exact complementarity and zero multipliers off the
-    /// active set.
-    fn polish(&mut self, mat: &QpMatrices, v: &QpVectors, kkt: &mut SparseLdlt) {
+    /// active set. Returns whether the polished point replaced the interior-point one.
+    fn polish(&mut self, mat: &QpMatrices, v: &QpVectors, kkt: &mut SparseLdlt) -> bool {
         let (n, m) = (self.n, self.m);
         // classification: 0 inactive, 1 lower, 2 upper, 3 fixed / equality
         for j in 0..n {
@@ -789,10 +902,12 @@ impl IpQp {
         }
         for _ in 0..POLISH_ROUNDS {
             match self.polish_round(mat, v, kkt) {
-                Polish::Accepted | Polish::Failed => return,
+                Polish::Accepted => return true,
+                Polish::Failed => return false,
                 Polish::Changed => {}
             }
         }
+        false
     }
 
     /// One polish solve on the current active set. A candidate that is infeasible or has a
@@ -895,10 +1010,18 @@ impl IpQp {
             if self.free_row[i] {
                 continue;
             }
+            // a violated row that is already active on that side (or an equality): the
+            // active-set solve itself is inaccurate (nearly dependent rows), give up
             if r < v.row_lower[i] - tol {
+                if matches!(self.act_row[i], 1 | 3) {
+                    return Polish::Failed;
+                }
                 ok = false;
                 self.act_row[i] = 1;
             } else if r > v.row_upper[i] + tol {
+                if matches!(self.act_row[i], 2 | 3) {
+                    return Polish::Failed;
+                }
                 ok = false;
                 self.act_row[i] = 2;
             }
@@ -1094,6 +1217,16 @@ impl IpQp {
                 self.dzq[i] = (rq - self.zq[i] * dq) / self.q[i];
             }
         }
+    }
+
+    /// Whether every component of the current direction is finite.
+    fn direction_is_finite(&self) -> bool {
+        [
+            &self.dd, &self.ds, &self.dp, &self.dq, &self.dy, &self.dzl, &self.dzu, &self.dwl,
+            &self.dwu, &self.dzp, &self.dzq,
+        ]
+        .iter()
+        .all(|v| v.iter().all(|x| x.is_finite()))
     }
 
     /// Largest `α ≤ 1` keeping every distance and multiplier above `(1 − 0.995)` of its value.
