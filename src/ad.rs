@@ -643,7 +643,9 @@ mod tests {
             r /= c + 2.0;
             r
         }
-        let x = [0.7, 1.3, 0.4];
+        // opaque to the optimizer: constant folding (e.g. of `powi`, folded as `pow`, which
+        // rounds differently) must not reach one side and not the other
+        let x = std::hint::black_box([0.7, 1.3, 0.4]);
         let blk: [DualBlock<3, 2>; 3] = std::array::from_fn(|i| {
             let mut v = DualBlock::var(x[i], 0, i);
             v.eps[1][i] = 2.0;
