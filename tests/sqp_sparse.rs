@@ -496,3 +496,57 @@ fn sparse_qp_matches_dense_qp_on_a_fixed_sweep() {
     }
     assert!(compared > 1000, "{compared}");
 }
+
+/// A long study, not run by `make test`: `cargo test --release --features mpi --test
+/// sqp_sparse -- --ignored --nocapture` solves `DMOC_QP_SWEEP` (default 10⁶) random QPs of
+/// the proptest's sizes both ways and prints every disagreement. On 2026-12-21 the sweep of
+/// 10⁶ gave 51 disagreements before row equilibration, the recentring and the late-inertia
+/// polish, and 10 after (7 multipliers off by 1e-5 to 1e-3, one `x` off by 7e-6 against a
+/// bound of 5e-6, two `Numerical`). The bound below (2e-5 of the QPs) guards that count.
+#[test]
+#[ignore]
+fn sparse_qp_random_sweep() {
+    let count: u64 = std::env::var("DMOC_QP_SWEEP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1_000_000);
+    let run = |lo: u64, hi: u64| {
+        let mut bad = Vec::new();
+        for k in lo..hi {
+            let seed = k.wrapping_mul(2654435761) % 1_000_000;
+            let (n, m) = (2 + (k % 12) as usize, ((k / 12) % 10) as usize);
+            let q = random_qp(seed, n, m);
+            let (sd, xd, ld) = dense_solve(&q);
+            if sd != QpStatus::Optimal {
+                continue;
+            }
+            let (ss, xs, ls) = sparse_solve(&q);
+            let check = if ss == IpStatus::Optimal {
+                agrees_with_dense(&q, (&xd, &ld), (&xs, &ls))
+            } else {
+                Err(format!("{ss:?}"))
+            };
+            if let Err(e) = check {
+                bad.push(format!("seed {seed}, n {n}, m {m}: {e}"));
+            }
+        }
+        bad
+    };
+    let mut bad = std::thread::scope(|s| {
+        let first = s.spawn(|| run(0, count / 2));
+        let second = run(count / 2, count);
+        let mut bad = first.join().expect("sweep thread");
+        bad.extend(second);
+        bad
+    });
+    bad.sort();
+    for b in &bad {
+        eprintln!("{b}");
+    }
+    eprintln!("{} of {count} random QPs disagree", bad.len());
+    assert!(
+        bad.len() as u64 * 50_000 <= count.max(50_000),
+        "{} disagree",
+        bad.len()
+    );
+}
