@@ -251,10 +251,10 @@ fn agrees_with_dense(
     }
     // the multipliers are unique where the active gradients are independent (LICQ), here
     // with a margin: the smallest singular value at least 1e-3
+    let rd = &q.a * nalgebra::DVector::from_column_slice(xd);
     let act_rows: Vec<usize> = (0..q.m)
         .filter(|&i| {
-            let rd: f64 = (0..q.n).map(|j| q.a[(i, j)] * xd[j]).sum();
-            ld[i] != 0.0 || (rd - q.rl[i]).abs() <= 1e-9 || (rd - q.ru[i]).abs() <= 1e-9
+            ld[i] != 0.0 || (rd[i] - q.rl[i]).abs() <= 1e-9 || (rd[i] - q.ru[i]).abs() <= 1e-9
         })
         .collect();
     let act_vars: Vec<usize> = (0..q.n)
@@ -279,6 +279,22 @@ fn agrees_with_dense(
     Ok(())
 }
 
+/// Both solves of `random_qp(seed, n, m)`: `None` when the dense solve is not optimal (no
+/// reference), else whether the sparse solve is optimal and [`agrees_with_dense`].
+fn sparse_against_dense(seed: u64, n: usize, m: usize) -> Option<Result<(), String>> {
+    let q = random_qp(seed, n, m);
+    let (sd, xd, ld) = dense_solve(&q);
+    if sd != QpStatus::Optimal {
+        return None;
+    }
+    let (ss, xs, ls) = sparse_solve(&q);
+    Some(if ss == IpStatus::Optimal {
+        agrees_with_dense(&q, (&xd, &ld), (&xs, &ls))
+    } else {
+        Err(format!("sparse solve {ss:?}"))
+    })
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(60))]
     /// The interior-point QP on the sparse KKT system finds the unique minimizer the dense
@@ -286,12 +302,9 @@ proptest! {
     /// of [`agrees_with_dense`]).
     #[test]
     fn sparse_qp_matches_dense_qp(seed in 0u64..1_000_000, n in 2usize..14, m in 0usize..10) {
-        let q = random_qp(seed, n, m);
-        let (sd, xd, ld) = dense_solve(&q);
-        prop_assume!(sd == QpStatus::Optimal);
-        let (ss, xs, ls) = sparse_solve(&q);
-        prop_assert_eq!(ss, IpStatus::Optimal);
-        if let Err(e) = agrees_with_dense(&q, (&xd, &ld), (&xs, &ls)) {
+        let outcome = sparse_against_dense(seed, n, m);
+        prop_assume!(outcome.is_some());
+        if let Some(Err(e)) = outcome {
             return Err(TestCaseError::fail(e));
         }
     }
@@ -482,17 +495,11 @@ fn sparse_qp_matches_dense_qp_on_a_fixed_sweep() {
     }
     let mut compared = 0;
     for (seed, n, m) in cases {
-        let q = random_qp(seed, n, m);
-        let (sd, xd, ld) = dense_solve(&q);
-        if sd != QpStatus::Optimal {
-            continue;
+        match sparse_against_dense(seed, n, m) {
+            None => continue,
+            Some(Err(e)) => panic!("seed {seed}, n {n}, m {m}: {e}"),
+            Some(Ok(())) => compared += 1,
         }
-        let (ss, xs, ls) = sparse_solve(&q);
-        assert_eq!(ss, IpStatus::Optimal, "seed {seed}, n {n}, m {m}");
-        if let Err(e) = agrees_with_dense(&q, (&xd, &ld), (&xs, &ls)) {
-            panic!("seed {seed}, n {n}, m {m}: {e}");
-        }
-        compared += 1;
     }
     assert!(compared > 1000, "{compared}");
 }
@@ -513,20 +520,12 @@ fn sparse_qp_random_sweep() {
     let run = |lo: u64, hi: u64| {
         let mut bad = Vec::new();
         for k in lo..hi {
+            if k > lo && (k - lo).is_multiple_of(100_000) {
+                eprintln!("sweep: {} of {} done in [{lo}, {hi})", k - lo, hi - lo);
+            }
             let seed = k.wrapping_mul(2654435761) % 1_000_000;
             let (n, m) = (2 + (k % 12) as usize, ((k / 12) % 10) as usize);
-            let q = random_qp(seed, n, m);
-            let (sd, xd, ld) = dense_solve(&q);
-            if sd != QpStatus::Optimal {
-                continue;
-            }
-            let (ss, xs, ls) = sparse_solve(&q);
-            let check = if ss == IpStatus::Optimal {
-                agrees_with_dense(&q, (&xd, &ld), (&xs, &ls))
-            } else {
-                Err(format!("{ss:?}"))
-            };
-            if let Err(e) = check {
+            if let Some(Err(e)) = sparse_against_dense(seed, n, m) {
                 bad.push(format!("seed {seed}, n {n}, m {m}: {e}"));
             }
         }

@@ -226,11 +226,16 @@ pub struct IpQp {
     dfix: Vec<f64>,
     factorizations: usize,
     woodbury: Woodbury,
-    // row equilibration: rᵢ, and the scaled values of A and of the row bounds
-    row_scale: Vec<f64>,
-    scaled_j_vals: Vec<f64>,
-    scaled_lower: Vec<f64>,
-    scaled_upper: Vec<f64>,
+    rows: RowScaling,
+}
+
+/// Row equilibration: `rᵢ`, and the scaled values of `A` and of the row bounds.
+#[derive(Default)]
+struct RowScaling {
+    scale: Vec<f64>,
+    j_vals: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
 }
 
 impl IpQp {
@@ -310,10 +315,12 @@ impl IpQp {
             dfix: vn(),
             factorizations: 0,
             woodbury: Woodbury::new(n, m, max_rank),
-            row_scale: vm(),
-            scaled_j_vals: Vec::new(),
-            scaled_lower: vm(),
-            scaled_upper: vm(),
+            rows: RowScaling {
+                scale: vm(),
+                j_vals: Vec::new(),
+                lower: vm(),
+                upper: vm(),
+            },
         }
     }
 
@@ -360,52 +367,47 @@ impl IpQp {
         }
         debug_assert_eq!(mat.m, self.m);
         // rᵢ = 2⁻ᵉ with 2ᵉ ≤ max_j |aᵢⱼ| < 2ᵉ⁺¹ (a power of two scales without rounding)
-        let mut scale = std::mem::take(&mut self.row_scale);
-        let mut vals = std::mem::take(&mut self.scaled_j_vals);
-        let mut lower = std::mem::take(&mut self.scaled_lower);
-        let mut upper = std::mem::take(&mut self.scaled_upper);
+        let mut rows = std::mem::take(&mut self.rows);
+        let scale = &mut rows.scale;
         scale.fill(0.0);
         for (&i, a) in mat.j_rows.iter().zip(mat.j_vals) {
             scale[i] = scale[i].max(a.abs());
         }
         for r in scale.iter_mut() {
-            *r = if r.is_normal() && *r < f64::MAX {
+            *r = if r.is_normal() {
                 2f64.powi(-(r.log2().floor() as i32))
             } else {
                 1.0
             };
         }
-        vals.clear();
-        vals.extend(
+        rows.j_vals.clear();
+        rows.j_vals.extend(
             mat.j_rows
                 .iter()
                 .zip(mat.j_vals)
-                .map(|(&i, a)| a * scale[i]),
+                .map(|(&i, a)| a * rows.scale[i]),
         );
         for i in 0..self.m {
-            lower[i] = v.row_lower[i] * scale[i];
-            upper[i] = v.row_upper[i] * scale[i];
+            rows.lower[i] = v.row_lower[i] * rows.scale[i];
+            rows.upper[i] = v.row_upper[i] * rows.scale[i];
         }
         let st = self.solve_rows_as_given(
             &QpMatrices {
-                j_vals: &vals,
+                j_vals: &rows.j_vals,
                 ..*mat
             },
             &QpVectors {
-                row_lower: &lower,
-                row_upper: &upper,
+                row_lower: &rows.lower,
+                row_upper: &rows.upper,
                 ..*v
             },
             kkt,
             deadline,
         );
-        for (l, r) in self.lambda.iter_mut().zip(&scale) {
+        for (l, r) in self.lambda.iter_mut().zip(&rows.scale) {
             *l *= r;
         }
-        self.row_scale = scale;
-        self.scaled_j_vals = vals;
-        self.scaled_lower = lower;
-        self.scaled_upper = upper;
+        self.rows = rows;
         st
     }
 
