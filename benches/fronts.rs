@@ -11,7 +11,9 @@
 use std::fmt::Write;
 use std::time::Instant;
 
-use dmoc::app::pareto_front_with;
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::front_of;
 use dmoc::moo::indicators::{coverage, hypervolume, non_dominated, spacing, spread};
 use dmoc::moo::methods::normalized_points;
 use dmoc::moo::{FrontMethod, FrontState};
@@ -38,8 +40,8 @@ fn compare(pf: &ProblemFile, title: &str, md: &mut String) -> Vec<Run> {
     let mut runs: Vec<Run> = Vec::new();
     for &m in FrontMethod::ALL {
         let t0 = Instant::now();
-        let s = pareto_front_with(pf, m, SolverKind::Ipopt, &settings, None, |_, _| Ok(()))
-            .unwrap_or_else(|e| panic!("{m}: {e}"));
+        let s =
+            front_of(pf, m, SolverKind::Ipopt, &settings).unwrap_or_else(|e| panic!("{m}: {e}"));
         let wall = t0.elapsed().as_secs_f64();
         let pts = normalized_points(&s);
         eprintln!("{title} {m}: {} points in {wall:.2} s", pts.len());
@@ -139,7 +141,7 @@ fn compare(pf: &ProblemFile, title: &str, md: &mut String) -> Vec<Run> {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "quick");
-    let mut pf = ProblemFile::builtin();
+    let mut pf = ProblemFile::builtin().unwrap();
     if quick {
         for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
             p.nodes = 6;

@@ -16,8 +16,13 @@
 
 use std::time::Instant;
 
-use dmoc::app::{self, pareto_front, solve_ocp};
-use dmoc::moo::{Evaluation, FrontState, HessianChoice, Level};
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{front_of, ocp_of, samples_of};
+use dmoc::app;
+use dmoc::moo::FrontMethod;
+use dmoc::moo::{FrontState, HessianChoice};
+use dmoc::objectives::{Evaluation, Level};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 
@@ -46,7 +51,7 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 
 fn eval_times(pf: &ProblemFile, u: &[f64], reps: usize) -> [f64; 3] {
     let model = app::build(pf).unwrap();
-    let samples = app::samples_of(pf).unwrap();
+    let samples = samples_of(pf).unwrap();
     let mut obj = model.objectives(&samples);
     let mut out = Evaluation::new(obj.num_controls());
     [Level::Value, Level::Gradient, Level::GaussNewton].map(|level| {
@@ -65,9 +70,9 @@ fn eval_times(pf: &ProblemFile, u: &[f64], reps: usize) -> [f64; 3] {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "quick");
-    let pf = ProblemFile::builtin();
+    let pf = ProblemFile::builtin().unwrap();
     if std::env::args().any(|a| a == "symbolic") {
-        let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+        let det = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
         symbolic_vs_hand_coded(&det.controls_flat(), if quick { 10 } else { 50 });
         return;
     }
@@ -89,9 +94,9 @@ fn main() {
         return;
     }
     let settings = SolverSettings::default();
-    let det = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let det = ocp_of(&pf, SolverKind::Ipopt, &settings, None).unwrap();
     let u = det.controls_flat();
-    let samples = app::samples_of(&pf).unwrap().len();
+    let samples = samples_of(&pf).unwrap().len();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!(
         "machine: {cores} cores; robot arm, {samples} samples, {} controls",
@@ -182,7 +187,7 @@ fn main() {
         p.pareto = Some(ps);
         let t = Instant::now();
         let state = pool(threads)
-            .install(|| pareto_front(&p, kind, s, None, |_, _| Ok(())))
+            .install(|| front_of(&p, FrontMethod::ReferencePoint, kind, s))
             .unwrap();
         let total = t.elapsed().as_secs_f64();
         let np = state.points.len() as f64;
@@ -257,7 +262,7 @@ fn dmoc_vs_n(pf: &ProblemFile, quick: bool) {
             let mut times = Vec::new();
             let mut last = None;
             for _ in 0..reps {
-                match solve_ocp(&p, kind, s, None) {
+                match ocp_of(&p, kind, s, None) {
                     Ok(r) => {
                         times.push(r.time_s);
                         let slow = r.time_s > 20.0;
@@ -317,7 +322,7 @@ fn sqp_path(message: &str) -> String {
 /// the 1156 samples, interleaved in one run (2 threads).
 fn symbolic_vs_hand_coded(u: &[f64], reps: usize) {
     println!("\n== the paper's arm: symbolic problem file vs hand-coded system (2 threads) ==");
-    let built_in = ProblemFile::builtin();
+    let built_in = ProblemFile::builtin().unwrap();
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/two_link_symbolic.toml");
     let symbolic = ProblemFile::load(&path).unwrap();
@@ -355,9 +360,9 @@ fn symbolic_vs_hand_coded(u: &[f64], reps: usize) {
 fn front_speed(pf: &ProblemFile) {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let settings = SolverSettings::default();
-    let det = solve_ocp(pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let det = ocp_of(pf, SolverKind::Ipopt, &settings, None).unwrap();
     let u = det.controls_flat();
-    let samples = app::samples_of(pf).unwrap().len();
+    let samples = samples_of(pf).unwrap().len();
     println!(
         "machine: {cores} cores (shared); robot arm, {samples} samples, {} controls, 2 threads\n",
         u.len()
@@ -376,7 +381,14 @@ fn front_speed(pf: &ProblemFile) {
     for _ in 0..3 {
         let t0 = Instant::now();
         let state = pool
-            .install(|| pareto_front(pf, SolverKind::Ipopt, &settings, None, |_, _| Ok(())))
+            .install(|| {
+                front_of(
+                    pf,
+                    FrontMethod::ReferencePoint,
+                    SolverKind::Ipopt,
+                    &settings,
+                )
+            })
             .unwrap();
         times.push(t0.elapsed().as_secs_f64());
         last = Some(state);

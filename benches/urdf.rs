@@ -18,10 +18,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::Instant;
 
-use dmoc::app::{self, solve_ocp};
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{ocp_of, samples_of};
+use dmoc::app;
 use dmoc::mechanics::urdf::{UrdfOptions, UrdfSystem};
 use dmoc::mechanics::{derivatives_by_ad, LagDerivs, LagrangianSystem};
-use dmoc::moo::{Evaluation, Level};
+use dmoc::objectives::{Evaluation, Level};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 use dmoc::urdf::Robot;
@@ -252,10 +255,10 @@ fn pin_empty(pin: &mut Result<Pinocchio, String>, reps: usize, s: &([f64; N], [f
 fn front_evaluation(quick: bool) {
     let file = root().join("problems/panda_reach.toml");
     let pf = ProblemFile::load(&file).unwrap();
-    let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let det = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     let u = det.controls_flat();
     let model = app::build(&pf).unwrap();
-    let samples = app::samples_of(&pf).unwrap();
+    let samples = samples_of(&pf).unwrap();
     let reps = if quick { 5 } else { 21 };
     println!(
         "## Panda front: one F + ∇F per sample\n\n`problems/panda_reach.toml`: {} samples, {} intervals, {} controls; \

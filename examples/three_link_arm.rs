@@ -5,12 +5,13 @@
 //! (`problems/three_link.toml` builds the same system from expressions instead.)
 //! Run: `cargo run --release --example three_link_arm`.
 use dmoc::ad::Real;
-use dmoc::app::{self, FrontRun, Model, ModelImpl};
+use dmoc::app::ModelImpl;
 use dmoc::dmoc::OcpSpec;
 use dmoc::error::Error;
 use dmoc::mechanics::{ConfigurationTask, LagrangianSystem};
-use dmoc::moo::{control::Silent, RunControl};
+use dmoc::moo::{FrontMethod, ParetoSettings};
 use dmoc::uncertainty::{Distribution, SampleRule, UncertainParameter, UncertaintySpec};
+use dmoc::Problem;
 
 /// `(m_i/2 + Σ_{k>i} m_k)` and `(m_i/3 + Σ_{k>i} m_k)` for unit masses.
 const HALF: [f64; 3] = [2.5, 1.5, 0.5];
@@ -51,8 +52,8 @@ fn main() -> Result<(), Error> {
         q: [up; 3],
         qdot: [0.0; 3],
     };
-    let model = ModelImpl::new("three_link_rust", Arm3, task, spec);
-    let det = model.solve_ocp(Default::default(), &Default::default(), None)?;
+    let problem = Problem::from_model(ModelImpl::new("three_link_rust", Arm3, task, spec));
+    let det = problem.ocp()?;
     println!(
         "DMOC: {}, J1 = {:.4}, {} iterations",
         det.status, det.j1, det.iterations
@@ -68,11 +69,12 @@ fn main() -> Result<(), Error> {
         nodes: 2,
     });
     let spec = UncertaintySpec::new(SampleRule::Gauss, parameters.to_vec());
-    let samples = spec.samples(&["L1", "L2", "L3"], model.nominal_params());
-    let samples = samples.map_err(Error::InvalidProblem)?;
-    let mut run = FrontRun::default();
-    run.pareto.points = 8;
-    let front = app::front(&model, &samples, &run, None, RunControl::new(), &mut Silent)?;
+    let pareto = ParetoSettings {
+        points: 8,
+        ..Default::default()
+    };
+    let problem = problem.with_uncertainty(&spec)?.with_pareto(pareto)?;
+    let front = problem.front(FrontMethod::ReferencePoint)?;
     let d = &front.deterministic;
     println!(
         "deterministic controls: J1 = {:.4}, J2 = {:.4e}",

@@ -9,7 +9,6 @@ pub mod ad;
 pub mod app;
 pub mod compare;
 pub mod config;
-pub mod distributed;
 pub mod dmoc;
 pub mod error;
 pub mod hs;
@@ -19,8 +18,10 @@ pub mod mechanics;
 pub mod moo;
 pub mod nl;
 pub mod nlp;
+pub mod objectives;
 pub mod problem_file;
 pub mod report;
+pub mod sampling;
 pub mod solver;
 pub mod sqp;
 pub mod symbolic;
@@ -28,6 +29,7 @@ pub mod uncertainty;
 pub mod urdf;
 pub mod vi;
 
+pub use app::Problem;
 pub use error::{Error, Result};
 
 /// Version of the Ipopt library dmoc was built against (read from `IpoptConfig.h`).

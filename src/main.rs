@@ -116,13 +116,13 @@ fn main() -> std::process::ExitCode {
             | Command::Bench(_)
     );
     let distributed =
-        sweeps && (cli.mpi || (dmoc::distributed::AVAILABLE && dmoc::distributed::launched()));
+        sweeps && (cli.mpi || (dmoc::sampling::AVAILABLE && dmoc::sampling::launched()));
     if distributed {
-        if let Err(e) = dmoc::distributed::init() {
+        if let Err(e) = dmoc::sampling::init() {
             eprintln!("error: {e}");
             return std::process::ExitCode::from(2);
         }
-        if dmoc::distributed::rank() != 0 {
+        if dmoc::sampling::rank() != 0 {
             return cli::worker::run();
         }
     }
@@ -153,7 +153,7 @@ fn main() -> std::process::ExitCode {
         Command::Study(a) => cli::study::run(a),
         Command::CheckSamples(a) => cli::check_samples::run(a),
     };
-    dmoc::distributed::finish();
+    dmoc::sampling::finish();
     match result {
         Ok(code) => code,
         Err(e) => {

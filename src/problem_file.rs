@@ -270,10 +270,10 @@ impl ProblemFile {
         Ok(pf)
     }
 
-    /// The embedded robot-arm problem.
-    pub fn builtin() -> Self {
+    /// The embedded robot-arm problem (`problems/two_link.toml`; `tests/systems.rs` checks
+    /// that it parses).
+    pub fn builtin() -> Result<Self, Error> {
         Self::parse(TWO_LINK_TOML, "problems/two_link.toml (built in)")
-            .expect("the built-in problem file is valid")
     }
 
     /// Check every number and size that can be checked without building the system (the

@@ -3,8 +3,7 @@
 //! [`Solver`] is what Ipopt ([`IpoptSolver`]) and the built-in SQP ([`SqpSolver`]) have in
 //! common: solve an [`Nlp`] from its start or a [`WarmStart`], with an optional
 //! per-iteration callback, ending in a [`Solution`] whose [`crate::nlp::Status`] says how it
-//! ended, or in a typed [`Error`] when no meaningful solve happened. Both keep the
-//! [`Nlp::new_x`] contract, check the problem ([`crate::nlp::validate`]) and their settings
+//! ended, or in a typed [`Error`] when no meaningful solve happened. Both check the problem ([`crate::nlp::validate`]) and their settings
 //! before evaluating anything, and turn callback panics and NaN/∞ outputs into errors.
 //! Settings are built and checked with [`IpoptOptions::builder`] / [`SqpOptions::builder`]
 //! ([`settings`]).
@@ -19,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::ipopt::{IpoptOptions, IpoptSolver};
-use crate::nlp::{IterCallback, NewPointTracker, Nlp, Solution, WarmStart};
+use crate::nlp::{IterCallback, Nlp, Solution, WarmStart};
 use crate::sqp::{SqpOptions, SqpSolver};
 pub use settings::{IpoptOptionsBuilder, SqpOptionsBuilder};
 
@@ -53,7 +52,6 @@ impl Solver for IpoptSolver {
         SolverKind::Ipopt
     }
 
-    /// Ipopt passes its own `new_x` flag on to the problem.
     fn solve_with<'a>(
         &self,
         nlp: &'a mut dyn Nlp,
@@ -69,15 +67,13 @@ impl Solver for SqpSolver {
         SolverKind::Sqp
     }
 
-    /// The problem is wrapped in a [`NewPointTracker`], which calls `new_x` for the SQP.
     fn solve_with<'a>(
         &self,
         nlp: &'a mut dyn Nlp,
         warm: Option<&'a WarmStart>,
         callback: Option<IterCallback<'a>>,
     ) -> Result<Solution, Error> {
-        let mut tracked = NewPointTracker::new(nlp);
-        SqpSolver::solve_with(self, &mut tracked, warm, callback)
+        SqpSolver::solve_with(self, nlp, warm, callback)
     }
 }
 

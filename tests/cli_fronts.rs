@@ -43,7 +43,7 @@ fn text(o: &Output) -> String {
     )
 }
 
-fn front(dir: &Path) -> FrontState {
+fn front_of(dir: &Path) -> FrontState {
     dmoc::report::read_front_json(&dir.join("front.json")).unwrap()
 }
 
@@ -88,7 +88,7 @@ fn every_method_on_both_problem_files_finishes_within_its_caps_and_reports_progr
                 FrontMethod::Nsga2 => assert!(stdout.contains("generation   4/4"), "{log}"),
                 _ => assert!(stdout.contains("point   5/5") || stdout.contains("point 5/5")),
             }
-            let s = front(&out);
+            let s = front_of(&out);
             assert_eq!(s.method, m);
             assert!(s.complete && s.stop.is_none(), "{name} {m}");
             // scalarizations: every one of the 5 is a point or a failed / dropped attempt
@@ -164,7 +164,7 @@ fn interrupt(args: &[&str], file: &Path, out: &Path, after: usize, signal: &str)
     assert_eq!(o.status.code(), Some(expected), "{}", text(&o));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(stderr.contains("--resume"), "{stderr}");
-    let s = front(out);
+    let s = front_of(out);
     assert_eq!(s.stop, Some(StopReason::Interrupted));
     assert!(!s.complete);
     s
@@ -198,7 +198,7 @@ fn sigint_stops_the_reference_point_walk_cleanly_and_resume_finishes_it_identica
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    let resumed = front(&dir.join("run"));
+    let resumed = front_of(&dir.join("run"));
     assert!(resumed.complete && resumed.stop.is_none());
     let o = dmoc()
         .arg("pareto")
@@ -209,7 +209,7 @@ fn sigint_stops_the_reference_point_walk_cleanly_and_resume_finishes_it_identica
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    same_points(&resumed, &front(&dir.join("whole")));
+    same_points(&resumed, &front_of(&dir.join("whole")));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -234,7 +234,7 @@ fn sigterm_stops_each_scalarization_cleanly_and_resume_finishes_it_identically()
             .output()
             .unwrap();
         assert!(o.status.success(), "{m}: {}", text(&o));
-        let resumed = front(&run);
+        let resumed = front_of(&run);
         assert!(resumed.complete && resumed.method == m, "{m}");
         let whole = dir.join(format!("{m}-whole"));
         let o = dmoc()
@@ -246,7 +246,7 @@ fn sigterm_stops_each_scalarization_cleanly_and_resume_finishes_it_identically()
             .output()
             .unwrap();
         assert!(o.status.success(), "{m}: {}", text(&o));
-        same_points(&resumed, &front(&whole));
+        same_points(&resumed, &front_of(&whole));
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -269,7 +269,7 @@ fn quasi_newton_solves_only_follow_failed_gauss_newton_solves() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    let s = front(&out);
+    let s = front_of(&out);
     let gauss_newton_failed = s
         .points
         .iter()

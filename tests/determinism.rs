@@ -3,11 +3,14 @@
 //! sums run in fixed groups in a fixed order, so `F`, `∇F`, the Gauss–Newton matrix and
 //! whole fronts are bitwise identical for any thread count.
 
+mod common;
+use common::{front_of, samples_of};
+use dmoc::moo::FrontMethod;
 use std::path::PathBuf;
 use std::process::Command;
 
 use dmoc::app;
-use dmoc::moo::{Evaluation, Level, Measure};
+use dmoc::objectives::{Evaluation, Level, Measure};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 
@@ -35,7 +38,7 @@ fn evaluations(
     threads: usize,
 ) -> Vec<Result<Vec<u64>, String>> {
     let model = app::build(pf).unwrap();
-    let samples = app::samples(pf, model.as_ref()).unwrap();
+    let samples = samples_of(pf).unwrap();
     let det = model
         .solve_ocp(SolverKind::Ipopt, &SolverSettings::default(), None)
         .unwrap();
@@ -210,12 +213,11 @@ fn the_four_parameter_arm_computes_its_front_on_an_8_to_the_4_grid() {
         p.nodes = 8;
     }
     pf.pareto.as_mut().unwrap().points = 6;
-    let s = app::pareto_front(
+    let s = front_of(
         &pf,
+        FrontMethod::ReferencePoint,
         SolverKind::Ipopt,
         &SolverSettings::default(),
-        None,
-        |_, _| Ok(()),
     )
     .unwrap();
     assert_eq!(s.samples, 4096);

@@ -1,6 +1,8 @@
 //! The DMOC transcription of the robot arm: derivatives, Ipopt solve, replay.
 
-use dmoc::app::{self, solve_ocp};
+mod common;
+use common::ocp_of;
+use dmoc::app;
 use dmoc::nlp::{check_derivatives, CheckOptions, Status};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
@@ -12,7 +14,7 @@ const J1_OPTIMAL: f64 = 50.753314558228;
 
 #[test]
 fn paper_dimensions() {
-    let pf = ProblemFile::builtin();
+    let pf = ProblemFile::builtin().unwrap();
     let model = app::build(&pf).unwrap();
     let nlp = model.transcription().unwrap();
     assert_eq!(nlp.num_variables(), 78);
@@ -21,7 +23,7 @@ fn paper_dimensions() {
 
 #[test]
 fn derivatives_pass_the_checker_at_random_points() {
-    let pf = ProblemFile::builtin();
+    let pf = ProblemFile::builtin().unwrap();
     let model = app::build(&pf).unwrap();
     let mut nlp = model.transcription().unwrap();
     let n = nlp.num_variables();
@@ -51,10 +53,10 @@ fn derivatives_pass_the_checker_at_random_points() {
 
 #[test]
 fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
-    let pf = ProblemFile::builtin();
+    let pf = ProblemFile::builtin().unwrap();
     let mut settings = SolverSettings::default();
     settings.set(SolverKind::Ipopt, "tol=1e-10").unwrap();
-    let r = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let r = ocp_of(&pf, SolverKind::Ipopt, &settings, None).unwrap();
     assert_eq!(r.status, Status::Optimal);
     assert!(r.max_violation < 1e-9, "violation {}", r.max_violation);
     let tip = r.tip_final.unwrap();
@@ -81,11 +83,11 @@ fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
 
 #[test]
 fn sqp_with_bfgs_reaches_the_ipopt_optimum() {
-    let pf = ProblemFile::builtin();
-    let ipopt = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let pf = ProblemFile::builtin().unwrap();
+    let ipopt = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     let mut settings = SolverSettings::default();
     settings.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
-    let sqp = solve_ocp(&pf, SolverKind::Sqp, &settings, None).unwrap();
+    let sqp = ocp_of(&pf, SolverKind::Sqp, &settings, None).unwrap();
     assert!(sqp.status.is_success(), "{}", sqp.status);
     assert!(sqp.max_violation < 1e-8, "violation {}", sqp.max_violation);
     assert!(

@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use dmoc::app::{self, pareto_front};
+mod common;
+use common::{front_of, problem_of, samples_of};
+use dmoc::moo::FrontMethod;
 use dmoc::moo::FrontState;
 use dmoc::problem_file::ProblemFile;
 use dmoc::report::figures::{self, marked_points};
@@ -10,7 +12,7 @@ use dmoc::solver::SolverKind;
 
 /// The robot arm on a `nodes × nodes` grid with a front of (up to) `points` points.
 fn small_front(nodes: usize, points: usize) -> (ProblemFile, FrontState) {
-    let mut pf = ProblemFile::builtin();
+    let mut pf = ProblemFile::builtin().unwrap();
     for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
         p.nodes = nodes;
     }
@@ -19,7 +21,7 @@ fn small_front(nodes: usize, points: usize) -> (ProblemFile, FrontState) {
     pf.pareto = Some(pareto);
     let kind = SolverKind::Ipopt;
     let settings = pf.solver.settings(kind).unwrap();
-    let state = pareto_front(&pf, kind, &settings, None, |_, _| Ok(())).unwrap();
+    let state = front_of(&pf, FrontMethod::ReferencePoint, kind, &settings).unwrap();
     (pf, state)
 }
 
@@ -32,7 +34,7 @@ fn scratch_dir(name: &str) -> PathBuf {
 #[test]
 fn a_short_front_gives_all_figures_with_their_labels() {
     let (pf, state) = small_front(5, 4);
-    assert_eq!(state.samples, app::samples_of(&pf).unwrap().len());
+    assert_eq!(state.samples, samples_of(&pf).unwrap().len());
     assert!(state.points.len() >= 3, "{} points", state.points.len());
 
     let [pp1, pp2, pp3] = marked_points(&state).unwrap();
@@ -46,7 +48,7 @@ fn a_short_front_gives_all_figures_with_their_labels() {
     assert!(state.points.iter().all(|p| p.j1 <= effort(pp3)));
 
     let out = scratch_dir("figures");
-    let data = app::figure_data(&pf, &state).unwrap();
+    let data = problem_of(&pf).figure_data(&state).unwrap();
     let files = figures::write_all(&state, &data, &out).unwrap();
     let names: Vec<String> = files
         .iter()
@@ -106,8 +108,8 @@ fn a_short_front_gives_all_figures_with_their_labels() {
 
 #[test]
 fn figures_refuse_a_front_of_another_sample_set() {
-    let pf = ProblemFile::builtin();
+    let pf = ProblemFile::builtin().unwrap();
     let (_, state) = small_front(3, 1);
-    let err = app::figure_data(&pf, &state).unwrap_err();
+    let err = problem_of(&pf).figure_data(&state).unwrap_err();
     assert!(err.to_string().contains("samples"), "{err}");
 }

@@ -3,11 +3,16 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use dmoc::app::{self, pareto_front_with, solve_ocp};
+mod common;
+use common::{front_of, ocp_of, samples_of};
+use dmoc::app;
 use dmoc::moo::indicators::{dominates, non_dominated};
 use dmoc::moo::scalarize::{Scalarization, ScalarizedProblem};
-use dmoc::moo::{FrontMethod, FrontState, HessianChoice, Normalization, Origin, PAPER_OBJECTIVES};
+use dmoc::moo::{
+    FrontMethod, FrontState, HessianChoice, Normalization, Origin, ReferencePointProblem,
+};
 use dmoc::nlp::{check_derivatives, CheckOptions};
+use dmoc::objectives::PAPER_OBJECTIVES;
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 
@@ -18,7 +23,7 @@ fn cart_pole() -> ProblemFile {
 }
 
 fn coarse_arm(nodes: usize, points: usize) -> ProblemFile {
-    let mut pf = ProblemFile::builtin();
+    let mut pf = ProblemFile::builtin().unwrap();
     for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
         p.nodes = nodes;
     }
@@ -72,9 +77,9 @@ fn cart_pole_transcription_passes_the_derivative_checker() {
 fn scalarized_problems_pass_the_derivative_checker_on_the_cart_pole() {
     let pf = cart_pole();
     let model = app::build(&pf).unwrap();
-    let samples = app::samples_of(&pf).unwrap();
+    let samples = samples_of(&pf).unwrap();
     assert_eq!(samples.len(), 11);
-    let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let det = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     let mut obj = model.objectives(&samples);
     let norm = Normalization {
         offset: [0.0; 2],
@@ -94,16 +99,15 @@ fn scalarized_problems_pass_the_derivative_checker_on_the_cart_pole() {
             normal: [-0.5, -0.7],
         },
     ] {
-        let mut p = ScalarizedProblem::new(
+        let eval = ReferencePointProblem::new(
             obj.as_mut(),
             PAPER_OBJECTIVES,
             norm,
-            kind,
+            [0.0; 2],
             u.clone(),
-            None,
             HessianChoice::GaussNewton,
-        )
-        .unwrap();
+        );
+        let mut p = ScalarizedProblem::new(eval, kind).unwrap();
         let mut x = p.start.clone();
         if let Scalarization::Nbi { .. } = kind {
             *x.last_mut().unwrap() += 0.3;
@@ -211,8 +215,7 @@ fn every_method_returns_non_dominated_points_and_nbi_agrees_with_the_reference_p
     let mut fronts = Vec::new();
     let mut other_class = 0;
     for &m in FrontMethod::ALL {
-        let s =
-            pareto_front_with(&pf, m, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+        let s = front_of(&pf, m, SolverKind::Ipopt, &settings).unwrap();
         let pts: Vec<[f64; 2]> = s
             .points
             .iter()

@@ -2,8 +2,11 @@
 //! smoothed failure probability against central differences; a front with CVaR as the second
 //! objective; the chance-constrained problem.
 
-use dmoc::app::{self, pareto_front, solve_ocp};
-use dmoc::moo::{Evaluation, Level, Measure};
+mod common;
+use common::{front_of, ocp_of, problem_of, samples_of};
+use dmoc::app;
+use dmoc::moo::FrontMethod;
+use dmoc::objectives::{Evaluation, Level, Measure};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 
@@ -26,10 +29,10 @@ fn lcg(state: &mut u64) -> f64 {
 fn adjoint_gradients_of_the_new_measures_match_central_differences() {
     let pf = gauss3();
     let model = app::build(&pf).unwrap();
-    let samples = app::samples_of(&pf).unwrap();
+    let samples = samples_of(&pf).unwrap();
     assert_eq!(samples.len(), 9);
     let mut obj = model.objectives(&samples);
-    let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let det = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     let nu = obj.num_controls();
     let mut out = Evaluation::new(nu);
     let mut state = 7u64;
@@ -95,7 +98,7 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
     // CVaR_0.8 of the miss as second objective, a short front
     let mut pareto = pf.pareto.clone().unwrap();
     pareto.points = 5;
-    let det = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let det = ocp_of(&pf, SolverKind::Ipopt, &settings, None).unwrap();
     // scale of the smoothing: the mean miss of the deterministic control (about 1e-5 here)
     let mut mean_pf = pf.clone();
     mean_pf.pareto = Some(dmoc::moo::ParetoSettings {
@@ -104,7 +107,7 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
     });
     let ey = {
         let model = app::build(&pf).unwrap();
-        let samples = app::samples_of(&pf).unwrap();
+        let samples = samples_of(&pf).unwrap();
         let mut obj = model.objectives(&samples);
         let mut out = Evaluation::new(obj.num_controls());
         obj.evaluate(&det.controls_flat(), Level::Value, &mut out)
@@ -116,7 +119,13 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
         smoothing: 0.01 * ey,
     };
     pf.pareto = Some(pareto);
-    let front = pareto_front(&pf, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+    let front = front_of(
+        &pf,
+        FrontMethod::ReferencePoint,
+        SolverKind::Ipopt,
+        &settings,
+    )
+    .unwrap();
     assert_eq!(front.points.len(), 5);
     // the CVaR of the deterministic control exceeds its mean miss, and the front improves on it
     assert!(front.deterministic.j2 > ey);
@@ -153,8 +162,20 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
     if let Some(p) = qn.pareto.as_mut() {
         p.hessian = dmoc::moo::HessianChoice::QuasiNewton;
     }
-    let front_gn = pareto_front(&gn, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
-    let front_qn = pareto_front(&qn, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+    let front_gn = front_of(
+        &gn,
+        FrontMethod::ReferencePoint,
+        SolverKind::Ipopt,
+        &settings,
+    )
+    .unwrap();
+    let front_qn = front_of(
+        &qn,
+        FrontMethod::ReferencePoint,
+        SolverKind::Ipopt,
+        &settings,
+    )
+    .unwrap();
     assert_eq!((front_gn.points.len(), front_qn.points.len()), (3, 3));
     for (a, b) in front_gn.points.iter().zip(&front_qn.points) {
         let rel = |x: f64, y: f64| (x - y).abs() / y.abs();
@@ -178,7 +199,21 @@ fn cvar_front_and_chance_constraint_on_a_gauss_rule() {
         .replace("nodes = 34", "nodes = 5");
     let pf = ProblemFile::parse(&text, "gauss5").unwrap();
     let (tol, alpha) = (0.3, 0.1);
-    let r = app::chance(&pf, SolverKind::Ipopt, &settings, tol, 0.2 * tol, alpha).unwrap();
+    let spec = dmoc::app::ChanceSpec {
+        tolerance: tol,
+        width: 0.2 * tol,
+        alpha,
+    };
+    let r = problem_of(&pf)
+        .chance(
+            spec,
+            SolverKind::Ipopt,
+            &settings,
+            Default::default(),
+            &dmoc::moo::RunControl::new(),
+            &mut dmoc::moo::control::Silent,
+        )
+        .unwrap();
     let st = &r.probability_stage;
     assert!(st.status.is_success(), "{:?}", st.status);
     // active constraint (the unconstrained optimum is u = 0 with P = 1)

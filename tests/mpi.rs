@@ -12,7 +12,7 @@ const DMOC: &str = env!("CARGO_BIN_EXE_dmoc");
 
 /// Why these tests cannot run here, if they cannot.
 fn unavailable() -> Option<String> {
-    if !dmoc::distributed::AVAILABLE {
+    if !dmoc::sampling::AVAILABLE {
         return Some("dmoc was built without the `mpi` feature (make test enables it)".into());
     }
     match Command::new("mpirun").arg("--version").output() {
@@ -74,7 +74,7 @@ fn pareto(ranks: usize, args: &[&str], dir: &Path) -> Output {
         .unwrap()
 }
 
-fn front(dir: &Path) -> serde_json::Value {
+fn front_of(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("front.json")).unwrap()).unwrap()
 }
 
@@ -129,7 +129,7 @@ fn same_front_on_one_and_two_ranks(name: &str, args: &[&str]) {
         "{}",
         String::from_utf8_lossy(&two.stderr)
     );
-    let (f1, f2) = (front(&d1), front(&d2));
+    let (f1, f2) = (front_of(&d1), front_of(&d2));
     assert_eq!(f1["ranks"], 1);
     assert_eq!(f2["ranks"], 2);
     let t = &f2["timing"];
@@ -281,7 +281,7 @@ fn a_killed_rank_ends_the_run_with_an_error_and_front_json_intact() {
     );
     eprintln!("killed rank 1: the run ended after {took:?}");
     // every finished point is intact, and the run resumes on one process
-    let saved = front(&dir);
+    let saved = front_of(&dir);
     let n = saved["points"].as_array().unwrap().len();
     assert!(n >= 1);
     let out = Command::new(DMOC)
@@ -295,7 +295,7 @@ fn a_killed_rank_ends_the_run_with_an_error_and_front_json_intact() {
         "resume: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let done = front(&dir);
+    let done = front_of(&dir);
     assert_eq!(done["complete"], true);
     assert_eq!(done["ranks"], 1);
     let pts = done["points"].as_array().unwrap();

@@ -4,15 +4,18 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use dmoc::app::{self, pareto_front, solve_ocp};
-use dmoc::moo::{Evaluation, Level, UncertainObjectives};
+mod common;
+use common::{front_of, ocp_of, samples_of};
+use dmoc::app;
+use dmoc::moo::FrontMethod;
+use dmoc::objectives::{Evaluation, Level, UncertainObjectives};
 use dmoc::problem_file::ProblemFile;
 use dmoc::report;
 use dmoc::solver::{SolverKind, SolverSettings};
 use dmoc::vi::NewtonSettings;
 
 fn coarse(nodes: usize) -> ProblemFile {
-    let mut pf = ProblemFile::builtin();
+    let mut pf = ProblemFile::builtin().unwrap();
     for p in &mut pf.uncertainty.as_mut().unwrap().parameters {
         p.nodes = nodes;
     }
@@ -30,10 +33,10 @@ fn lcg(state: &mut u64) -> f64 {
 fn adjoint_gradient_of_the_expected_miss_matches_central_differences() {
     let pf = coarse(6);
     let model = app::build(&pf).unwrap();
-    let samples = app::samples_of(&pf).unwrap();
+    let samples = samples_of(&pf).unwrap();
     assert_eq!(samples.len(), 36);
     let mut obj = model.objectives(&samples);
-    let det = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let det = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     let nu = obj.num_controls();
     let mut out = Evaluation::new(nu);
     let mut state = 2024u64;
@@ -86,7 +89,7 @@ fn failing_samples_fail_the_evaluation_cleanly() {
         ..Default::default()
     };
     let model = app::build(&pf).unwrap();
-    let samples = app::samples_of(&pf).unwrap();
+    let samples = samples_of(&pf).unwrap();
     let mut obj = model.objectives(&samples);
     let mut out = Evaluation::new(obj.num_controls());
     let u = vec![80.0; obj.num_controls()];
@@ -97,16 +100,15 @@ fn failing_samples_fail_the_evaluation_cleanly() {
 
 #[test]
 fn front_reproduces_the_papers_qualitative_results() {
-    let mut pf = ProblemFile::builtin(); // the paper's 1156 samples
+    let mut pf = ProblemFile::builtin().unwrap(); // the paper's 1156 samples
     let mut ps = pf.pareto.clone().unwrap();
     ps.points = 9;
     pf.pareto = Some(ps);
-    let state = pareto_front(
+    let state = front_of(
         &pf,
+        FrontMethod::ReferencePoint,
         SolverKind::Ipopt,
         &SolverSettings::default(),
-        None,
-        |_, _| Ok(()),
     )
     .unwrap();
     assert_eq!(state.samples, 1156);
@@ -146,7 +148,7 @@ fn front_reproduces_the_papers_qualitative_results() {
     assert!(hi < 2.0 * lo, "uneven spacing {gaps:?}");
     // The cloud of final states contracts along the front (towards more effort).
     let model = app::build(&pf).unwrap();
-    let samples = app::samples_of(&pf).unwrap();
+    let samples = samples_of(&pf).unwrap();
     let mut obj = model.objectives(&samples);
     let spread = |obj: &mut dyn UncertainObjectives, u: &[f64]| {
         let fs = obj.final_states(u).unwrap();
@@ -259,19 +261,24 @@ fn ipopt_and_sqp_produce_the_same_front() {
     let mut ps = pf.pareto.clone().unwrap();
     ps.points = 5;
     pf.pareto = Some(ps);
-    let ipopt = pareto_front(
+    let ipopt = front_of(
         &pf,
+        FrontMethod::ReferencePoint,
         SolverKind::Ipopt,
         &SolverSettings::default(),
-        None,
-        |_, _| Ok(()),
     )
     .unwrap();
     let mut sqp_settings = SolverSettings::default();
     // The built-in SQP with its damped BFGS Hessian (its exact-Hessian mode does not converge
     // on the DMOC problem from the default initial guess).
     sqp_settings.set(SolverKind::Sqp, "hessian=bfgs").unwrap();
-    let sqp = pareto_front(&pf, SolverKind::Sqp, &sqp_settings, None, |_, _| Ok(())).unwrap();
+    let sqp = front_of(
+        &pf,
+        FrontMethod::ReferencePoint,
+        SolverKind::Sqp,
+        &sqp_settings,
+    )
+    .unwrap();
     assert!((ipopt.deterministic.j1 - sqp.deterministic.j1).abs() < 1e-6 * ipopt.deterministic.j1);
     assert_eq!(ipopt.points.len(), sqp.points.len());
     for (a, b) in ipopt.points.iter().zip(&sqp.points) {

@@ -2,6 +2,8 @@
 //! computed independently (adaptive Simpson on the density), and the convergence rates of
 //! quasi-Monte Carlo and Monte Carlo on a smooth integrand.
 
+mod common;
+use common::samples_of;
 use dmoc::uncertainty::{Distribution, SampleRule, UncertainParameter, UncertaintySpec};
 
 /// Adaptive Simpson quadrature of `f` on `[a, b]` to absolute tolerance `tol`.
@@ -324,12 +326,12 @@ fn problem_file_sections_parse_and_are_checked() {
     let base = dmoc::problem_file::TWO_LINK_TOML;
     let sm = base.replace("rule = \"grid\"", "rule = \"smolyak\"\nlevel = 2");
     let pf = dmoc::problem_file::ProblemFile::parse(&sm, "t").unwrap();
-    let s = dmoc::app::samples_of(&pf).unwrap();
+    let s = samples_of(&pf).unwrap();
     // 2-D Smolyak level 2 of symmetric rules: 1 + 2·2 + 2·... distinct nodes, fewer than 34²
     assert!(s.len() < 20 && (s.weights.iter().sum::<f64>() - 1.0).abs() < 1e-14);
     let sob = base.replace("rule = \"grid\"", "rule = \"sobol\"\ncount = 64");
     let pf = dmoc::problem_file::ProblemFile::parse(&sob, "t").unwrap();
-    assert_eq!(dmoc::app::samples_of(&pf).unwrap().len(), 64);
+    assert_eq!(samples_of(&pf).unwrap().len(), 64);
     // missing count / misplaced level are refused
     let bad = base.replace("rule = \"grid\"", "rule = \"halton\"");
     assert!(dmoc::problem_file::ProblemFile::parse(&bad, "t").is_err());

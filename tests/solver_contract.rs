@@ -1,5 +1,5 @@
-//! The [`Solver`] contract, for Ipopt and the SQP alike: `new_x` reaches the problem before
-//! every evaluation at a new point, both solvers agree through `Box<dyn Solver>`, settings are
+//! The [`Solver`] contract, for Ipopt and the SQP alike: both solvers agree through
+//! `Box<dyn Solver>` and `solver::solve`, settings are
 //! checked before a solve, and a nested Ipopt solve from inside an Ipopt callback is a typed
 //! error, not a deadlock.
 
@@ -8,47 +8,22 @@ use std::time::Duration;
 
 use dmoc::hs;
 use dmoc::ipopt::{IpoptOptions, IpoptSolver};
-use dmoc::nlp::{DenseProblem, EvalError, EvalResult, Nlp, Pattern, Status};
+use dmoc::nlp::{DenseProblem, EvalResult, Nlp, Pattern, Status};
 use dmoc::solver::{self, Solver, SolverKind, SolverSettings};
 use dmoc::sqp::SqpOptions;
 use dmoc::Error;
 
-/// HS071 (the built-in one) that evaluates `f` and `g` in `new_x`, as a simulation-based
-/// problem would, and answers from that cache: an evaluation at a point `new_x` did not
-/// announce is an error, so a solver that drops `new_x` cannot solve it.
+/// HS071 (the built-in one) counting its evaluations.
 struct Cached {
     inner: DenseProblem,
-    /// Point of the last `new_x` and `(f, g)` computed there.
-    at: Option<(Vec<f64>, f64, Vec<f64>)>,
-    new_x_calls: usize,
     evaluations: usize,
-    /// Evaluations at a point `new_x` did not announce.
-    unannounced: usize,
 }
 
 impl Default for Cached {
     fn default() -> Self {
         Cached {
             inner: hs::by_name("hs071").unwrap(),
-            at: None,
-            new_x_calls: 0,
             evaluations: 0,
-            unannounced: 0,
-        }
-    }
-}
-
-impl Cached {
-    fn announced(&mut self, x: &[f64]) -> EvalResult<(f64, &[f64])> {
-        self.evaluations += 1;
-        match &self.at {
-            Some((p, f, g)) if p.as_slice() == x => Ok((*f, g)),
-            _ => {
-                self.unannounced += 1;
-                Err(EvalError(
-                    "evaluation at a point new_x did not announce".into(),
-                ))
-            }
         }
     }
 }
@@ -69,30 +44,23 @@ impl Nlp for Cached {
     fn initial_point(&self, x: &mut [f64]) {
         self.inner.initial_point(x)
     }
-    fn new_x(&mut self, x: &[f64]) -> EvalResult {
-        self.new_x_calls += 1;
-        let f = self.inner.objective(x)?;
-        let mut g = vec![0.0; self.inner.num_constraints()];
-        self.inner.constraints(x, &mut g)?;
-        self.at = Some((x.to_vec(), f, g));
-        Ok(())
-    }
     fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
-        Ok(self.announced(x)?.0)
+        self.evaluations += 1;
+        self.inner.objective(x)
     }
     fn gradient(&mut self, x: &[f64], grad: &mut [f64]) -> EvalResult {
-        self.announced(x)?;
+        self.evaluations += 1;
         self.inner.gradient(x, grad)
     }
     fn constraints(&mut self, x: &[f64], g: &mut [f64]) -> EvalResult {
-        g.copy_from_slice(self.announced(x)?.1);
-        Ok(())
+        self.evaluations += 1;
+        self.inner.constraints(x, g)
     }
     fn jacobian_structure(&self) -> Pattern {
         self.inner.jacobian_structure()
     }
     fn jacobian_values(&mut self, x: &[f64], values: &mut [f64]) -> EvalResult {
-        self.announced(x)?;
+        self.evaluations += 1;
         self.inner.jacobian_values(x, values)
     }
     fn hessian_structure(&self) -> Option<Pattern> {
@@ -105,7 +73,7 @@ impl Nlp for Cached {
         lambda: &[f64],
         values: &mut [f64],
     ) -> EvalResult {
-        self.announced(x)?;
+        self.evaluations += 1;
         self.inner.hessian_values(x, obj_factor, lambda, values)
     }
 }
@@ -121,41 +89,22 @@ fn solvers() -> Vec<Box<dyn Solver>> {
 }
 
 #[test]
-fn new_x_reaches_the_problem_before_every_new_point() {
+fn both_solvers_solve_hs071_through_the_trait_object_and_solver_solve() {
     for s in solvers() {
         let mut p = Cached::default();
         let sol = s.solve(&mut p).unwrap();
-        println!(
-            "{}: {} new_x calls for {} evaluations, {:?}",
-            s.kind(),
-            p.new_x_calls,
-            p.evaluations,
-            sol.status
-        );
-        assert_eq!(p.unannounced, 0, "{}", s.kind());
         assert_eq!(sol.status, Status::Optimal, "{}", s.kind());
         assert!((sol.objective - HS071).abs() < 1e-6, "{}", s.kind());
-        // Several evaluations share a point: new_x is not simply called every time.
-        assert!(
-            p.new_x_calls > 1 && p.new_x_calls < p.evaluations,
-            "{}: {} new_x calls, {} evaluations",
-            s.kind(),
-            p.new_x_calls,
-            p.evaluations
-        );
+        assert!(p.evaluations > 0);
     }
-}
-
-#[test]
-fn solver_solve_and_the_derivative_checker_keep_the_new_x_contract() {
     for &kind in SolverKind::ALL {
         let mut p = Cached::default();
         let sol = solver::solve(kind, &SolverSettings::default(), &mut p, None, None).unwrap();
-        assert_eq!((p.unannounced, sol.status), (0, Status::Optimal), "{kind}");
+        assert_eq!(sol.status, Status::Optimal, "{kind}");
+        assert!((sol.objective - HS071).abs() < 1e-6, "{kind}");
     }
     let mut p = Cached::default();
     let r = dmoc::nlp::check_derivatives(&mut p, None, &Default::default()).unwrap();
-    assert_eq!(p.unannounced, 0);
     assert!(r.passed(), "{r}");
 }
 

@@ -1,7 +1,8 @@
 //! Regression: the dense SQP with the exact Hessian solves the DMOC robot arm (the reduced
 //! Hessian is indefinite after the first step; the convexification must not blow up).
 
-use dmoc::app::solve_ocp;
+mod common;
+use common::ocp_of;
 use dmoc::nlp::Status;
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
@@ -11,8 +12,8 @@ const J1_IPOPT: f64 = 50.7533145582;
 
 #[test]
 fn exact_hessian_sqp_reaches_the_ipopt_optimum() {
-    let pf = ProblemFile::builtin();
-    let r = solve_ocp(&pf, SolverKind::Sqp, &SolverSettings::default(), None).unwrap();
+    let pf = ProblemFile::builtin().unwrap();
+    let r = ocp_of(&pf, SolverKind::Sqp, &SolverSettings::default(), None).unwrap();
     assert!(
         matches!(r.status, Status::Optimal | Status::Acceptable),
         "status {:?}",
@@ -26,6 +27,6 @@ fn exact_hessian_sqp_reaches_the_ipopt_optimum() {
         r.j1
     );
     // and the same as a fresh Ipopt run
-    let ip = solve_ocp(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    let ip = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
     assert!((r.j1 - ip.j1).abs() < 1e-6 * ip.j1, "{} vs {}", r.j1, ip.j1);
 }

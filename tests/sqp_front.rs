@@ -12,7 +12,9 @@
 //! apart (on this rule as on the 1156-sample grid); at 3e-8 they are within 7e-7 of it and
 //! 2.3e-7 apart. So the comparison runs at 3e-8 (`dmoc pareto -o tol=3e-8`).
 
-use dmoc::app::pareto_front;
+mod common;
+use common::front_of;
+use dmoc::moo::FrontMethod;
 use dmoc::moo::FrontState;
 use dmoc::nlp::Status;
 use dmoc::problem_file::{ProblemFile, TWO_LINK_TOML};
@@ -28,9 +30,14 @@ fn gauss3(tol: f64) -> ProblemFile {
     pf
 }
 
-fn front(pf: &ProblemFile, kind: SolverKind) -> FrontState {
-    let state = pareto_front(pf, kind, &SolverSettings::default(), None, |_, _| Ok(()))
-        .unwrap_or_else(|e| panic!("{kind} front: {e}"));
+fn front_by(pf: &ProblemFile, kind: SolverKind) -> FrontState {
+    let state = front_of(
+        pf,
+        FrontMethod::ReferencePoint,
+        kind,
+        &SolverSettings::default(),
+    )
+    .unwrap_or_else(|e| panic!("{kind} front: {e}"));
     assert_eq!(state.samples, 9);
     state
 }
@@ -56,8 +63,8 @@ fn sqp_front_matches_ipopt_front_to_1e_6() {
     let pf = gauss3(3e-8);
     let points = pf.pareto.as_ref().unwrap().points;
     assert_eq!(points, 36);
-    let ipopt = front(&pf, SolverKind::Ipopt);
-    let sqp = front(&pf, SolverKind::Sqp);
+    let ipopt = front_by(&pf, SolverKind::Ipopt);
+    let sqp = front_by(&pf, SolverKind::Sqp);
     for (name, s) in [("ipopt", &ipopt), ("sqp", &sqp)] {
         assert_eq!(s.points.len(), points, "{name}: {} points", s.points.len());
         let bad: Vec<_> = s
@@ -90,7 +97,7 @@ fn sqp_front_matches_ipopt_front_to_1e_6() {
     assert!(dev <= 1e-6, "sqp front deviates from ipopt's by {dev:.2e}");
     // Both are within 1e-6 of the tightly converged front: the file's tolerance, not one
     // solver, sets the accuracy of the front.
-    let reference = front(&gauss3(1e-10), SolverKind::Ipopt);
+    let reference = front_by(&gauss3(1e-10), SolverKind::Ipopt);
     for (name, s) in [("ipopt", &ipopt), ("sqp", &sqp)] {
         let dev = deviation(&reference, s);
         eprintln!("largest relative deviation {name} vs converged front: {dev:.2e}");

@@ -2,7 +2,8 @@
 //! strictly convex QPs, the DMOC arm with more intervals against Ipopt, path selection and
 //! the memory budget.
 
-use dmoc::app::solve_ocp;
+mod common;
+use common::ocp_of;
 use dmoc::hs;
 use dmoc::nlp::Status;
 use dmoc::problem_file::ProblemFile;
@@ -397,11 +398,11 @@ fn low_rank_hessian_matches_the_same_hessian_as_triplets() {
 /// it reaches Ipopt's J1.
 #[test]
 fn dmoc_arm_200_intervals_sparse_matches_ipopt() {
-    let mut pf = ProblemFile::builtin();
+    let mut pf = ProblemFile::builtin().unwrap();
     pf.ocp.intervals = 200;
     let settings = SolverSettings::default();
-    let ip = solve_ocp(&pf, SolverKind::Ipopt, &settings, None).unwrap();
-    let sq = solve_ocp(&pf, SolverKind::Sqp, &settings, None).unwrap();
+    let ip = ocp_of(&pf, SolverKind::Ipopt, &settings, None).unwrap();
+    let sq = ocp_of(&pf, SolverKind::Sqp, &settings, None).unwrap();
     assert_eq!(sq.status, Status::Optimal, "{sq:?}");
     assert!(sq.max_violation < 1e-8);
     let rel = (sq.j1 - ip.j1).abs() / ip.j1;
@@ -438,13 +439,13 @@ fn forced_sparse_path_solves_the_builtin_set() {
 /// The memory budget refuses with the estimate and the budget in the message.
 #[test]
 fn memory_budget_refusal_names_estimate_and_budget() {
-    let mut pf = ProblemFile::builtin();
+    let mut pf = ProblemFile::builtin().unwrap();
     pf.ocp.intervals = 300;
     let mut settings = SolverSettings::default();
     settings
         .set(SolverKind::Sqp, "memory_budget_mb=0.01")
         .unwrap();
-    let e = solve_ocp(&pf, SolverKind::Sqp, &settings, None).unwrap_err();
+    let e = ocp_of(&pf, SolverKind::Sqp, &settings, None).unwrap_err();
     let msg = e.to_string();
     assert!(
         msg.contains("too large") && msg.contains("MiB") && msg.contains("memory_budget_mb = 0.01"),

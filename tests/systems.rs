@@ -3,13 +3,16 @@
 //! three-link arm and double pendulum on a cart, n = 3) through DMOC, the derivative checker,
 //! the adjoint and a front, and malformed problem files.
 
+use dmoc::moo::FrontMethod;
 use std::path::PathBuf;
 use std::process::Command;
 
-use dmoc::app::{self, pareto_front, solve_ocp};
+mod common;
+use common::{front_of, ocp_of, samples_of};
+use dmoc::app;
 use dmoc::moo::indicators::non_dominated;
-use dmoc::moo::{Evaluation, Level};
 use dmoc::nlp::{check_derivatives, CheckOptions, Status};
+use dmoc::objectives::{Evaluation, Level};
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 
@@ -42,16 +45,28 @@ fn rel(a: f64, b: f64) -> f64 {
 fn the_symbolic_paper_arm_reproduces_the_built_in_arm() {
     let mut tight = SolverSettings::default();
     tight.set(SolverKind::Ipopt, "tol=1e-12").unwrap();
-    let builtin = ProblemFile::builtin();
+    let builtin = ProblemFile::builtin().unwrap();
     let symbolic = problem("two_link_symbolic");
-    let a = solve_ocp(&builtin, SolverKind::Ipopt, &tight, None).unwrap();
-    let b = solve_ocp(&symbolic, SolverKind::Ipopt, &tight, None).unwrap();
+    let a = ocp_of(&builtin, SolverKind::Ipopt, &tight, None).unwrap();
+    let b = ocp_of(&symbolic, SolverKind::Ipopt, &tight, None).unwrap();
     assert_eq!(b.status, Status::Optimal);
     assert!(rel(b.j1, a.j1) < 1e-8, "J1 {} vs {}", b.j1, a.j1);
     // the whole 36-point front on the paper's 1156 samples
     let settings = SolverSettings::default();
-    let fa = pareto_front(&builtin, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
-    let fb = pareto_front(&symbolic, SolverKind::Ipopt, &settings, None, |_, _| Ok(())).unwrap();
+    let fa = front_of(
+        &builtin,
+        FrontMethod::ReferencePoint,
+        SolverKind::Ipopt,
+        &settings,
+    )
+    .unwrap();
+    let fb = front_of(
+        &symbolic,
+        FrontMethod::ReferencePoint,
+        SolverKind::Ipopt,
+        &settings,
+    )
+    .unwrap();
     assert_eq!(fa.points.len(), 36);
     assert_eq!(fb.points.len(), 36);
     assert!(rel(fb.deterministic.j2, fa.deterministic.j2) < 1e-8);
@@ -117,7 +132,7 @@ fn examples_solve_with_exact_derivatives() {
         let det = model
             .solve_ocp(SolverKind::Ipopt, &SolverSettings::default(), None)
             .unwrap();
-        let samples = app::samples(&pf, model.as_ref()).unwrap();
+        let samples = samples_of(&pf).unwrap();
         let mut obj = model.objectives(&samples);
         let u = det.controls_flat();
         let mut ev = Evaluation::new(u.len());
@@ -148,12 +163,11 @@ fn examples_give_non_dominated_fronts() {
     for name in ["pendulum", "three_link", "cart_double_pendulum"] {
         let mut pf = problem(name);
         pf.pareto.as_mut().unwrap().points = 6;
-        let s = pareto_front(
+        let s = front_of(
             &pf,
+            FrontMethod::ReferencePoint,
             SolverKind::Ipopt,
             &SolverSettings::default(),
-            None,
-            |_, _| Ok(()),
         )
         .unwrap();
         assert_eq!(s.points.len(), 6, "{name}");
@@ -317,7 +331,7 @@ fn malformed_problem_files_get_errors_naming_the_key() {
             .and_then(|pf| app::build(&pf).map(|_| ()).map_err(|e| e.to_string()))
             .and_then(|_| {
                 let pf = ProblemFile::parse(text, "case.toml").unwrap();
-                app::samples_of(&pf).map(|_| ()).map_err(|e| e.to_string())
+                samples_of(&pf).map(|_| ()).map_err(|e| e.to_string())
             });
         match err {
             Ok(()) => wrong.push(format!("accepted a malformed file (expected {expected:?})")),

@@ -4,6 +4,9 @@
 //! parameters (payload mass, upper-arm length), the transcription's derivatives, and
 //! malformed files.
 
+mod common;
+use common::front_of;
+use dmoc::moo::FrontMethod;
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -144,12 +147,11 @@ fn front_dominates_the_deterministic_point(problem: &str, points: Option<usize>)
         p.points = n;
     }
     let want = pf.pareto.as_ref().map_or(0, |p| p.points);
-    let s = app::pareto_front(
+    let s = front_of(
         &pf,
+        FrontMethod::ReferencePoint,
         SolverKind::Ipopt,
         &SolverSettings::default(),
-        None,
-        |_, _| Ok(()),
     )
     .unwrap();
     assert_eq!(s.points.len(), want, "{problem}");
@@ -240,11 +242,8 @@ fn error_of(text: &str) -> String {
         Err(e) => return e.to_string(),
     };
     pf.base_dir = Some(dir);
-    match app::build(&pf) {
-        Ok(m) => match app::samples(&pf, m.as_ref()) {
-            Ok(_) => panic!("accepted:\n{text}"),
-            Err(e) => e.to_string(),
-        },
+    match dmoc::Problem::from_problem_file(pf) {
+        Ok(_) => panic!("accepted:\n{text}"),
         Err(e) => e.to_string(),
     }
 }

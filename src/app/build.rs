@@ -1,8 +1,7 @@
 //! From a problem file to a [`Model`]: the system, its task and the OCP, with the dimension
 //! chosen at run time from a registry of `N = 1..=`[`MAX_DOF`].
 
-use super::model::{EndEffector, ModelImpl};
-use super::Model;
+use super::model::{EndEffector, Goal, Model, ModelImpl};
 use crate::dmoc::OcpSpec;
 use crate::error::Error;
 use crate::mechanics::cart_pole::{pole_tip, CartPole};
@@ -142,6 +141,18 @@ where
             spec.q0
         )));
     }
+    let o = &pf.ocp;
+    let goal = Goal {
+        configuration: task.goal().or_else(|| {
+            let q = o.q_final.clone()?;
+            let v = o.qdot_final.clone().unwrap_or(vec![0.0; q.len()]);
+            Some((q, v))
+        }),
+        end_effector: match (&o.target, &o.target_velocity) {
+            (Some(t), Some(v)) if t.len() == 2 && v.len() == 2 => Some([t[0], t[1], v[0], v[1]]),
+            _ => None,
+        },
+    };
     Ok(Box::new(ModelImpl {
         name: pf.name.clone(),
         sys,
@@ -150,6 +161,7 @@ where
         newton: pf.ocp.newton,
         coordinates,
         end_effector,
+        goal,
     }))
 }
 

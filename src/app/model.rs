@@ -1,19 +1,76 @@
-//! [`Model`] for a system `S`, a task `Tk` and a dimension `N`.
+//! [`Model`]: a system, its task and its deterministic OCP behind an object-safe trait, and
+//! [`ModelImpl`], the model of a system `S`, a task `Tk` and a dimension `N`.
 
 use serde::Serialize;
 
-use super::Model;
 use crate::dmoc::{DmocProblem, OcpSpec};
 use crate::error::Error;
 use crate::mechanics::{LagrangianSystem, Task};
-use crate::moo::{SampledObjectives, UncertainObjectives};
 use crate::nlp::{Nlp, Solution, Status, WarmStart};
+use crate::sampling::groups::SampledObjectives;
+use crate::sampling::SplitObjectives;
 use crate::solver::{self, SolverKind, SolverSettings};
 use crate::uncertainty::Samples;
 use crate::vi::{NewtonSettings, Trajectory, VariationalIntegrator};
 
 /// End effector `(x, y, vx, vy)` from `(q, q̇, p)`.
 pub type EndEffector = fn(&[f64], &[f64], &[f64]) -> [f64; 4];
+
+/// What a task asks for, where the figures can draw it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Goal {
+    /// The final configuration and velocity, when the task is a configuration.
+    pub configuration: Option<(Vec<f64>, Vec<f64>)>,
+    /// The end effector's final position and velocity `(x, y, vx, vy)`, when the task is a
+    /// point (the arm's tip).
+    pub end_effector: Option<[f64; 4]>,
+}
+
+/// A system, its task and its deterministic optimal control problem, built once, with the
+/// dimension hidden (see the module docs of [`super`]).
+pub trait Model: Send + Sync {
+    /// The problem's name (recorded in front.json).
+    fn name(&self) -> &str;
+    /// Degrees of freedom `n`.
+    fn dof(&self) -> usize;
+    /// Controls `m` per interval.
+    fn num_controls(&self) -> usize;
+    /// Intervals `K`.
+    fn intervals(&self) -> usize;
+    /// Final time `t_f` (s).
+    fn t_final(&self) -> f64;
+    /// Names of the coordinates.
+    fn coordinate_names(&self) -> Vec<String>;
+    /// Names of the terminal residual components.
+    fn residual_names(&self) -> Vec<String>;
+    /// Names of the system parameters, in order.
+    fn param_names(&self) -> Vec<String>;
+    /// Nominal parameter values.
+    fn nominal_params(&self) -> &[f64];
+    /// Bounds of one interval's controls (`m` entries each), if any.
+    fn control_bounds(&self) -> Option<(Vec<f64>, Vec<f64>)>;
+    /// The DMOC transcription of the deterministic problem.
+    fn transcription(&self) -> Result<Box<dyn Nlp + '_>, Error>;
+    /// Solve the deterministic problem.
+    fn solve_ocp(
+        &self,
+        kind: SolverKind,
+        settings: &SolverSettings,
+        warm: Option<&WarmStart>,
+    ) -> Result<OcpResult, Error>;
+    /// The expectation objectives over `samples` (full parameter vectors), evaluated in this
+    /// process in fixed sample groups (split over MPI ranks by [`super::Problem::objectives`]).
+    fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn SplitObjectives + 'a>;
+    /// Simulate the system under controls `u` with parameters `params`.
+    fn simulate(&self, u: &[f64], params: &[f64]) -> Result<Motion, Error>;
+    /// The terminal residual `r(q, q̇; p)`.
+    fn terminal_residual(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Vec<f64>;
+    /// An end effector's position and velocity `(x, y, vx, vy)` for systems that have one
+    /// (the arm's tip, the cart-pole's pole tip).
+    fn end_effector(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Option<[f64; 4]>;
+    /// What the task asks for, where it can be drawn in the figures.
+    fn goal(&self) -> Goal;
+}
 
 /// A model instance (see [`super::build`]).
 pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
@@ -24,6 +81,7 @@ pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     pub newton: NewtonSettings,
     pub coordinates: Vec<String>,
     pub end_effector: Option<EndEffector>,
+    pub goal: Goal,
 }
 
 /// Outcome of a deterministic DMOC solve.
@@ -84,6 +142,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
     /// [`super::build`]): default Newton settings, coordinates named `q1 … qN`, no end
     /// effector.
     pub fn new(name: &str, sys: S, task: Tk, spec: OcpSpec<N>) -> Self {
+        let configuration = task.goal();
         ModelImpl {
             name: name.to_string(),
             sys,
@@ -92,6 +151,10 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
             newton: NewtonSettings::default(),
             coordinates: (1..=N).map(|i| format!("q{i}")).collect(),
             end_effector: None,
+            goal: Goal {
+                configuration,
+                end_effector: None,
+            },
         }
     }
 
@@ -204,7 +267,7 @@ where
         })
     }
 
-    fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn UncertainObjectives + 'a> {
+    fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn SplitObjectives + 'a> {
         Box::new(SampledObjectives::new(
             self.integrator(),
             &self.task,
@@ -244,5 +307,9 @@ where
 
     fn end_effector(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Option<[f64; 4]> {
         self.end_effector.map(|f| f(q, qdot, params))
+    }
+
+    fn goal(&self) -> Goal {
+        self.goal.clone()
     }
 }

@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use dmoc::moo::{Evaluation, Level};
+use dmoc::objectives::{Evaluation, Level};
 use dmoc::uncertainty::SampleRule;
 use serde::Serialize;
 
@@ -119,16 +119,14 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
     if a.evals == 0 {
         anyhow::bail!("--evals must be at least 1");
     }
-    dmoc::distributed::set_problem(&pf);
-    let model = dmoc::app::build(&pf)?;
-    let samples = dmoc::app::samples(&pf, model.as_ref())?;
-    let det = model.solve_ocp(pf.solver.name, &pf.solver.settings(pf.solver.name)?, None)?;
+    let problem = dmoc::Problem::from_problem_file(pf)?;
+    let det = problem.ocp()?;
     let u = det.controls_flat();
-    let mut obj = dmoc::distributed::wrap(model.objectives(&samples), &samples)?;
+    let mut obj = problem.objectives()?;
     let mut ev = Evaluation::new(obj.num_controls());
     let level = Level::from(a.level);
     obj.evaluate(&u, level, &mut ev)?;
-    let before = dmoc::distributed::timing();
+    let before = problem.communication();
     let sched0 = sched_times();
     let mut times = Vec::with_capacity(a.evals);
     for _ in 0..a.evals {
@@ -136,7 +134,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         obj.evaluate(&u, level, &mut ev)?;
         times.push(t.elapsed().as_secs_f64());
     }
-    let after = dmoc::distributed::timing();
+    let after = problem.communication();
     let cpu_wait_share = match (sched0, sched_times()) {
         (Some((r0, w0)), Some((r1, w1))) if r1 + w1 > r0 + w0 => {
             Some((w1 - w0) as f64 / ((r1 - r0) + (w1 - w0)) as f64)
@@ -145,9 +143,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
     };
     times.sort_by(f64::total_cmp);
     let r = EvalTime {
-        problem: pf.name.clone(),
-        samples: samples.len(),
-        ranks: dmoc::distributed::ranks(),
+        problem: problem.name().to_string(),
+        samples: problem.samples().len(),
+        ranks: dmoc::sampling::ranks(),
         threads: rayon::current_num_threads(),
         evals: a.evals,
         level: a.level,

@@ -62,17 +62,14 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         .with_stop_flag(signals.flag.clone())
         .with_max_time(a.max_time);
     let mut progress = Progress::new(a.quiet || a.json);
-    let r = dmoc::app::chance_with(
-        &pf,
-        kind,
-        &settings,
-        a.tolerance,
-        a.width * a.tolerance,
-        a.alpha,
-        caps,
-        &control,
-        &mut progress,
-    );
+    let name = pf.name.clone();
+    let spec = dmoc::app::ChanceSpec {
+        tolerance: a.tolerance,
+        width: a.width * a.tolerance,
+        alpha: a.alpha,
+    };
+    let r = dmoc::Problem::from_problem_file(pf)
+        .and_then(|p| p.chance(spec, kind, &settings, caps, &control, &mut progress));
     progress.clear();
     let r = r?;
     if a.json {
@@ -80,7 +77,7 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     } else {
         println!(
             "dmoc chance: {} with {} samples, failure |r| > {}, alpha {}",
-            pf.name, r.samples, r.tolerance, r.alpha
+            name, r.samples, r.tolerance, r.alpha
         );
         let d = r.deterministic;
         println!(

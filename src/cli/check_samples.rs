@@ -55,9 +55,22 @@ fn read_controls(spec: &str) -> anyhow::Result<Vec<f64>> {
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let pf = super::ocp::load(&a.file)?;
     let controls = a.controls.as_deref().map(read_controls).transpose()?;
-    let kind = pf.solver.name;
-    let settings = pf.solver.settings(kind)?;
-    let r = dmoc::app::check_samples(&pf, controls, kind, &settings)?;
+    let problem = dmoc::Problem::from_problem_file(pf)?;
+    let u = match controls {
+        Some(u) => u,
+        None => {
+            let det = problem.ocp()?;
+            if !det.status.is_success() {
+                anyhow::bail!(
+                    "the deterministic problem did not solve ({}): {}; pass --controls",
+                    det.status,
+                    det.solution.message
+                );
+            }
+            det.controls_flat()
+        }
+    };
+    let r = problem.check_samples(&u)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {

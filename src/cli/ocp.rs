@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use dmoc::app::solve_ocp;
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::SolverKind;
+use dmoc::Problem;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -27,13 +27,10 @@ pub struct Args {
 
 /// Load the problem file named on the command line, or the built-in one.
 pub fn load(file: &Option<PathBuf>) -> anyhow::Result<ProblemFile> {
-    let pf = match file {
+    Ok(match file {
         Some(p) => ProblemFile::load(p)?,
-        None => ProblemFile::builtin(),
-    };
-    // what the other ranks of a distributed run build their model from
-    dmoc::distributed::set_problem(&pf);
-    Ok(pf)
+        None => ProblemFile::builtin()?,
+    })
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
@@ -44,7 +41,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     for o in &a.options {
         settings.set(kind, o)?;
     }
-    let r = solve_ocp(&pf, kind, &settings, None)?;
+    let r = Problem::from_problem_file(pf)?.ocp_with(kind, &settings, None)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {

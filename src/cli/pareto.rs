@@ -12,10 +12,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use dmoc::app::run_front;
+use dmoc::app::FrontRun;
 use dmoc::moo::{FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
 use dmoc::report;
 use dmoc::solver::SolverKind;
+use dmoc::Problem;
 
 use super::progress::Progress;
 use super::signals::Signals;
@@ -246,8 +247,15 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     let control = RunControl::new()
         .with_stop_flag(signals.flag.clone())
         .with_max_time(a.max_time);
-    dmoc::distributed::set_problem(&pf);
-    let result = run_front(&pf, method, kind, &settings, resume, control, &mut progress);
+    let problem = Problem::from_problem_file(pf)?;
+    let run = FrontRun {
+        method,
+        solver: kind,
+        settings,
+        pareto: problem.pareto_settings().clone(),
+        methods: problem.method_settings().clone(),
+    };
+    let result = problem.front_with(&run, resume, control, &mut progress);
     progress.clear();
     let state = result?;
     let file_arg = a
@@ -312,7 +320,7 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::FAILURE);
     }
     if !a.no_figures {
-        let data = dmoc::app::figure_data(&pf, &state)?;
+        let data = problem.figure_data(&state)?;
         for f in report::figures::write_all(&state, &data, &out)? {
             println!("figure {}", f.display());
         }

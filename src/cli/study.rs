@@ -13,9 +13,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use dmoc::app::{self, pareto_front, samples_of, solve_ocp, Model};
-use dmoc::moo::{Evaluation, FrontState, Level};
-use dmoc::uncertainty::{SampleRule, Samples, UncertaintySpec};
+use dmoc::moo::{FrontMethod, FrontState};
+use dmoc::objectives::{Evaluation, Level};
+use dmoc::uncertainty::{SampleRule, UncertaintySpec};
+use dmoc::Problem;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -36,13 +37,10 @@ pub struct Args {
     reference_gauss: Option<usize>,
 }
 
-/// `(J₂, ∇J₂)` of controls `u` over `samples`, and the time of one evaluation.
-fn j2_and_gradient(
-    model: &dyn Model,
-    samples: &Samples,
-    u: &[f64],
-) -> anyhow::Result<(f64, Vec<f64>, f64)> {
-    let mut obj = dmoc::distributed::wrap(model.objectives(samples), samples)?;
+/// `(J₂, ∇J₂)` of controls `u` over the samples of `problem`, and the time of one
+/// evaluation.
+fn j2_and_gradient(problem: &Problem, u: &[f64]) -> anyhow::Result<(f64, Vec<f64>, f64)> {
+    let mut obj = problem.objectives()?;
     let mut ev = Evaluation::new(obj.num_controls());
     obj.evaluate(u, Level::Gradient, &mut ev)?;
     // time: repeat for at least 50 ms
@@ -186,21 +184,21 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         p.points = n;
         pf.pareto = Some(p);
     }
-    let model = app::build(&pf)?;
-    let ref_samples = samples_of(&pf)?;
+    let name = pf.name.clone();
+    let problem = Problem::from_problem_file(pf)?;
     println!(
         "dmoc study: {} with {} reference samples ({:?})",
-        pf.name,
-        ref_samples.len(),
+        name,
+        problem.samples().len(),
         reference.rule
     );
 
     // reference front and the controls to compare at
     let t0 = Instant::now();
-    let ref_front = pareto_front(&pf, kind, &settings, None, |_, _| Ok(()))?;
+    let ref_front = problem.front(FrontMethod::ReferencePoint)?;
     let ref_front_s = t0.elapsed().as_secs_f64();
     let ref_curve = front_curve(&ref_front);
-    let det = solve_ocp(&pf, kind, &settings, None)?;
+    let det = problem.ocp_with(kind, &settings, None)?;
     let mut controls = vec![("deterministic".to_string(), det.controls_flat())];
     let mut pts = ref_front.points.clone();
     pts.sort_by_key(|p| p.along);
@@ -216,7 +214,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut ref_vals = Vec::new();
     let mut ref_eval_s = 0.0;
     for (_, u) in &controls {
-        let (j, g, t) = j2_and_gradient(model.as_ref(), &ref_samples, u)?;
+        let (j, g, t) = j2_and_gradient(&problem, u)?;
         ref_eval_s = t;
         ref_vals.push((j, g));
     }
@@ -229,14 +227,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 
     let mut rows = Vec::new();
     for (label, spec) in rules(&reference, a.quick) {
-        let mut rpf = pf.clone();
-        rpf.uncertainty = Some(spec);
-        let samples = match rpf
-            .validate()
-            .map_err(anyhow::Error::msg)
-            .and_then(|_| Ok(samples_of(&rpf)?))
-        {
-            Ok(s) => s,
+        let rule = match problem.with_uncertainty(&spec) {
+            Ok(p) => p,
             Err(e) => {
                 println!("{label}: skipped ({e})");
                 continue;
@@ -247,7 +239,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let mut eval_s = 0.0;
         let mut failed = None;
         for ((_, u), (jr, gr)) in controls.iter().zip(&ref_vals) {
-            let (j, g, t) = match j2_and_gradient(model.as_ref(), &samples, u) {
+            let (j, g, t) = match j2_and_gradient(&rule, u) {
                 Ok(v) => v,
                 Err(e) => {
                     failed = Some(e);
@@ -264,11 +256,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             continue;
         }
         let t1 = Instant::now();
-        let front = pareto_front(&rpf, kind, &settings, None, |_, _| Ok(()));
+        let front = rule.front(FrontMethod::ReferencePoint);
         let front_s = t1.elapsed().as_secs_f64();
         let mut row = Row {
             label: label.clone(),
-            samples: samples.len(),
+            samples: rule.samples().len(),
             j2_err,
             grad_err,
             eval_ms: 1e3 * eval_s,
@@ -289,7 +281,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 }
                 let mut self_err: Option<f64> = Some(0.0);
                 for p in &f.points {
-                    match j2_and_gradient(model.as_ref(), &ref_samples, &p.controls) {
+                    match j2_and_gradient(&problem, &p.controls) {
                         Ok((jr, _, _)) => {
                             self_err = self_err.map(|e| e.max((p.j2 - jr).abs() / jr))
                         }
@@ -338,7 +330,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         a.reference_gauss
             .map_or(String::new(), |n| format!(" --reference-gauss {n}")),
         a.out.display(),
-        pf.name,
+        name,
         rayon::current_num_threads()
     )?;
     writeln!(
@@ -350,7 +342,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
          front at the same `J1` (common `J1` range); *self J2 err.* the largest relative error of \
          the rule's `J2` at its own front points against the reference samples.\n",
         reference.rule,
-        ref_samples.len(),
+        problem.samples().len(),
         ref_front.points.len(),
         ref_front_s,
         1e3 * ref_eval_s

@@ -4,13 +4,13 @@
 
 use std::process::ExitCode;
 
-use dmoc::distributed::{self, Setup};
-use dmoc::moo::UncertainObjectives;
+use dmoc::sampling::SplitObjectives;
+use dmoc::sampling::{self, Setup};
 
 pub fn run() -> ExitCode {
     // SIGINT / SIGTERM reach every rank: rank 0 stops the run and then these ranks
     let _signals = super::signals::Signals::cooperative();
-    let mut setup = |s: &Setup, serve: &mut dyn FnMut(&mut dyn UncertainObjectives)| {
+    let mut setup = |s: &Setup, serve: &mut dyn FnMut(&mut dyn SplitObjectives)| {
         let pf = s
             .problem
             .as_ref()
@@ -21,12 +21,12 @@ pub fn run() -> ExitCode {
         serve(obj.as_mut());
         Ok(())
     };
-    let r = distributed::serve(&mut setup);
-    distributed::finish();
+    let r = sampling::serve(&mut setup);
+    sampling::finish();
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: rank {}: {e}", distributed::rank());
+            eprintln!("error: rank {}: {e}", sampling::rank());
             ExitCode::from(2)
         }
     }

@@ -1,5 +1,5 @@
 //! The second objective's measure of the miss `Y = |r|²` as data (the `measure` key of
-//! `[pareto]`); the formulas and their gradients are [`crate::moo::measures`].
+//! `[pareto]`); the formulas and their gradients are [`crate::objectives::measures`].
 
 use serde::{Deserialize, Serialize};
 

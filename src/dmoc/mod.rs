@@ -28,6 +28,7 @@
 use std::collections::BTreeMap;
 
 use crate::ad::{Dual, Dual2, Real};
+use crate::error::Error;
 use crate::mechanics::{mass_times, solve_small, LagrangianSystem, Task};
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
 use crate::vi::{half_force, ld_blocks, ld_slots_generic, terminal_jacobian, LdBlocks};
@@ -52,8 +53,9 @@ pub struct OcpSpec<const N: usize> {
 }
 
 impl<const N: usize> OcpSpec<N> {
-    /// Start at rest in `q0`, `intervals` steps to `t_final` (s), nominal parameters `params`,
-    /// unbounded controls, the initial guess interpolating towards `guess_final`.
+    /// Start at rest in `q0`, `intervals` steps to `t_final` (s), nominal parameters `params`
+    /// (in the system's order), unbounded controls, the initial guess interpolating towards
+    /// `guess_final`. [`OcpSpec::builder`] names every number instead.
     pub fn from_rest(
         q0: [f64; N],
         guess_final: [f64; N],
@@ -70,6 +72,167 @@ impl<const N: usize> OcpSpec<N> {
             control_bounds: None,
             guess_final,
         }
+    }
+
+    /// A builder with named fields and parameters given by name:
+    ///
+    /// ```
+    /// # use dmoc::mechanics::cart_pole::CartPole;
+    /// let spec = dmoc::dmoc::OcpSpec::<2>::builder()
+    ///     .t_final(2.0)
+    ///     .intervals(40)
+    ///     .q0([0.0, 0.0])
+    ///     .guess_final([0.0, std::f64::consts::PI])
+    ///     .param("m_cart", 1.0)
+    ///     .param("m_pole", 0.1)
+    ///     .param("l_pole", 0.5)
+    ///     .build(&CartPole { g: 9.81 })
+    ///     .unwrap();
+    /// assert_eq!(spec.params, vec![1.0, 0.1, 0.5]);
+    /// ```
+    pub fn builder() -> OcpBuilder<N> {
+        OcpBuilder::default()
+    }
+}
+
+/// Builds an [`OcpSpec`] field by field (see [`OcpSpec::builder`]); [`OcpBuilder::build`]
+/// checks every number and resolves the parameters by the system's names.
+#[derive(Debug, Clone, Default)]
+pub struct OcpBuilder<const N: usize> {
+    t_final: Option<f64>,
+    intervals: Option<usize>,
+    q0: Option<[f64; N]>,
+    qdot0: Option<[f64; N]>,
+    guess_final: Option<[f64; N]>,
+    control_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    params: Vec<(String, f64)>,
+}
+
+impl<const N: usize> OcpBuilder<N> {
+    /// Final time `t_f` (s), required.
+    pub fn t_final(mut self, seconds: f64) -> Self {
+        self.t_final = Some(seconds);
+        self
+    }
+    /// Number of intervals `K`, required.
+    pub fn intervals(mut self, k: usize) -> Self {
+        self.intervals = Some(k);
+        self
+    }
+    /// Initial configuration, required.
+    pub fn q0(mut self, q: [f64; N]) -> Self {
+        self.q0 = Some(q);
+        self
+    }
+    /// Initial velocity (default: at rest).
+    pub fn qdot0(mut self, v: [f64; N]) -> Self {
+        self.qdot0 = Some(v);
+        self
+    }
+    /// The configuration the initial guess interpolates towards (default: `q0`).
+    pub fn guess_final(mut self, q: [f64; N]) -> Self {
+        self.guess_final = Some(q);
+        self
+    }
+    /// Bounds of every control component (`m` entries each; default: none).
+    pub fn control_bounds(mut self, lower: Vec<f64>, upper: Vec<f64>) -> Self {
+        self.control_bounds = Some((lower, upper));
+        self
+    }
+    /// The nominal value of the system parameter `name` (every parameter of the system needs
+    /// one).
+    pub fn param(mut self, name: &str, value: f64) -> Self {
+        self.params.push((name.to_string(), value));
+        self
+    }
+
+    /// The spec for `sys`: every required field set, every number finite, `t_f > 0`,
+    /// `K ≥ 1`, each of the system's parameters given exactly once (in any order), control
+    /// bounds of `m` entries with `lower ≤ upper`.
+    pub fn build<S: LagrangianSystem<N>>(self, sys: &S) -> Result<OcpSpec<N>, Error> {
+        let bad = |m: String| Error::InvalidProblem(format!("OcpSpec: {m}"));
+        let t_final = self
+            .t_final
+            .ok_or_else(|| bad("t_final is not set".into()))?;
+        let intervals = self
+            .intervals
+            .ok_or_else(|| bad("intervals is not set".into()))?;
+        let q0 = self.q0.ok_or_else(|| bad("q0 is not set".into()))?;
+        if !(t_final > 0.0 && t_final.is_finite()) {
+            return Err(bad(format!(
+                "t_final = {t_final} must be positive and finite"
+            )));
+        }
+        if intervals == 0 {
+            return Err(bad("intervals must be at least 1".into()));
+        }
+        let qdot0 = self.qdot0.unwrap_or([0.0; N]);
+        let guess_final = self.guess_final.unwrap_or(q0);
+        for (key, v) in [
+            ("q0", &q0),
+            ("qdot0", &qdot0),
+            ("guess_final", &guess_final),
+        ] {
+            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                return Err(bad(format!("{key} has the non-finite entry {x}")));
+            }
+        }
+        let names = sys.param_names();
+        let mut params = vec![f64::NAN; names.len()];
+        for (name, value) in &self.params {
+            let Some(i) = names.iter().position(|n| n == name) else {
+                return Err(bad(format!(
+                    "the system has no parameter `{name}` (its parameters: {})",
+                    names.join(", ")
+                )));
+            };
+            if !params[i].is_nan() {
+                return Err(bad(format!("the parameter `{name}` is given twice")));
+            }
+            if !value.is_finite() {
+                return Err(bad(format!(
+                    "the parameter `{name}` = {value} is not finite"
+                )));
+            }
+            params[i] = *value;
+        }
+        let missing: Vec<&str> = names
+            .iter()
+            .zip(&params)
+            .filter(|(_, v)| v.is_nan())
+            .map(|(n, _)| n.as_str())
+            .collect();
+        if !missing.is_empty() {
+            return Err(bad(format!(
+                "no value for the parameters {}",
+                missing.join(", ")
+            )));
+        }
+        if let Some((lo, up)) = &self.control_bounds {
+            let m = sys.num_controls();
+            if lo.len() != m || up.len() != m {
+                return Err(bad(format!(
+                    "control bounds need {m} entries each (one per control), found {} and {}",
+                    lo.len(),
+                    up.len()
+                )));
+            }
+            if let Some(i) = (0..m).find(|&i| !(lo[i] <= up[i]) || lo[i].is_nan()) {
+                return Err(bad(format!(
+                    "control bound {i}: lower {} is not below upper {}",
+                    lo[i], up[i]
+                )));
+            }
+        }
+        Ok(OcpSpec {
+            q0,
+            qdot0,
+            t_final,
+            intervals,
+            params,
+            control_bounds: self.control_bounds,
+            guess_final,
+        })
     }
 }
 

@@ -10,7 +10,6 @@
 //!   [`c_index`]) before the solve, so the structure arrays written here are in range;
 //! - every slice built from a C pointer has the length Ipopt announced, checked against the
 //!   sizes this problem reported;
-//! - Ipopt's `new_x` flag is passed on to [`Nlp::new_x`] before the evaluation it comes with.
 
 use std::ffi::CString;
 use std::os::raw::c_void;
@@ -75,9 +74,6 @@ pub(super) struct Context<'a, P: Nlp + ?Sized> {
     pub warm: Option<&'a WarmStart>,
     pub jac: IndexPattern,
     pub hess: Option<IndexPattern>,
-    /// `nlp.new_x` succeeded at the current point (false before the first point and after
-    /// a failed `new_x`, which is then retried with the next evaluation).
-    pub announced: bool,
     pub counts: EvalCounts,
     /// First panic or non-finite value from user code; stops the solve.
     pub fatal: Option<Error>,
@@ -151,18 +147,6 @@ fn length(callback: &'static str, expected: usize, got: Index) -> Result<usize, 
 
 fn eval_err(e: crate::nlp::EvalError) -> Guarded {
     Guarded::Eval(e.0)
-}
-
-impl<P: Nlp + ?Sized> Context<'_, P> {
-    /// Pass Ipopt's `new_x` flag on to the problem before an evaluation at `x`.
-    fn at_point(&mut self, new_x: sys::CNLP_Bool, x: &[f64]) -> Result<(), Guarded> {
-        if new_x != 0 || !self.announced {
-            self.announced = false;
-            self.nlp.new_x(x).map_err(eval_err)?;
-            self.announced = true;
-        }
-        Ok(())
-    }
 }
 
 /// A slice over `len` values at `p`; empty when `len == 0` (C may pass null then).
@@ -307,7 +291,7 @@ unsafe extern "C" fn bounds<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_f<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    new_x: sys::CNLP_Bool,
+    _new_x: sys::CNLP_Bool,
     obj: *mut sys::CNLP_Number,
     user_data: sys::CNLP_UserDataPtr,
 ) -> sys::CNLP_Bool {
@@ -317,7 +301,6 @@ unsafe extern "C" fn eval_f<P: Nlp + ?Sized>(
         let n = length("objective", c.n, n)?;
         // SAFETY: x has n entries; obj is a valid out-pointer.
         let x = unsafe { slice(x, n) };
-        c.at_point(new_x, x)?;
         c.counts.objective += 1;
         let f = c.nlp.objective(x).map_err(eval_err)?;
         finite("objective", &[f])?;
@@ -329,7 +312,7 @@ unsafe extern "C" fn eval_f<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_grad_f<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    new_x: sys::CNLP_Bool,
+    _new_x: sys::CNLP_Bool,
     grad: *mut sys::CNLP_Number,
     user_data: sys::CNLP_UserDataPtr,
 ) -> sys::CNLP_Bool {
@@ -339,7 +322,6 @@ unsafe extern "C" fn eval_grad_f<P: Nlp + ?Sized>(
         let n = length("gradient", c.n, n)?;
         // SAFETY: x and grad have n entries.
         let (x, grad) = unsafe { (slice(x, n), slice_mut(grad, n)) };
-        c.at_point(new_x, x)?;
         c.counts.gradient += 1;
         c.nlp.gradient(x, grad).map_err(eval_err)?;
         finite("gradient", grad)
@@ -349,7 +331,7 @@ unsafe extern "C" fn eval_grad_f<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_g<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    new_x: sys::CNLP_Bool,
+    _new_x: sys::CNLP_Bool,
     m: sys::CNLP_Index,
     g: *mut sys::CNLP_Number,
     user_data: sys::CNLP_UserDataPtr,
@@ -361,7 +343,6 @@ unsafe extern "C" fn eval_g<P: Nlp + ?Sized>(
         let m = length("constraints", c.m, m)?;
         // SAFETY: x has n entries, g has m entries.
         let (x, g) = unsafe { (slice(x, n), slice_mut(g, m)) };
-        c.at_point(new_x, x)?;
         c.counts.constraints += 1;
         c.nlp.constraints(x, g).map_err(eval_err)?;
         finite("constraints", g)
@@ -382,7 +363,7 @@ unsafe fn write_structure(p: &IndexPattern, rows: *mut Index, cols: *mut Index) 
 unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    new_x: sys::CNLP_Bool,
+    _new_x: sys::CNLP_Bool,
     _m: sys::CNLP_Index,
     nele: sys::CNLP_Index,
     rows: *mut sys::CNLP_Index,
@@ -402,7 +383,6 @@ unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
         let n = length("jacobian", c.n, n)?;
         // SAFETY: x has n entries, values has nnz entries.
         let (x, v) = unsafe { (slice(x, n), slice_mut(values, nnz)) };
-        c.at_point(new_x, x)?;
         c.counts.jacobian += 1;
         c.nlp.jacobian_values(x, v).map_err(eval_err)?;
         finite("jacobian", v)
@@ -412,7 +392,7 @@ unsafe extern "C" fn eval_jac_g<P: Nlp + ?Sized>(
 unsafe extern "C" fn eval_h<P: Nlp + ?Sized>(
     n: sys::CNLP_Index,
     x: *const sys::CNLP_Number,
-    new_x: sys::CNLP_Bool,
+    _new_x: sys::CNLP_Bool,
     obj_factor: sys::CNLP_Number,
     m: sys::CNLP_Index,
     lambda: *const sys::CNLP_Number,
@@ -441,7 +421,6 @@ unsafe extern "C" fn eval_h<P: Nlp + ?Sized>(
         let m = length("hessian", c.m, m)?;
         // SAFETY: x has n entries, lambda m, values nnz.
         let (x, lambda, v) = unsafe { (slice(x, n), slice(lambda, m), slice_mut(values, nnz)) };
-        c.at_point(new_x, x)?;
         c.counts.hessian += 1;
         c.nlp
             .hessian_values(x, obj_factor, lambda, v)

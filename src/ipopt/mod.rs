@@ -9,7 +9,7 @@
 //! [`Error::NonFinite`] naming the callback; an [`crate::nlp::EvalError`] makes Ipopt back
 //! off. Sparsity patterns and dimensions are checked before any C call.
 //!
-//! Ipopt's `new_x` flag is passed on to [`Nlp::new_x`]. Options are checked in Rust before
+//! Options are checked in Rust before
 //! any C call ([`IpoptOptions::validate`]; [`IpoptOptions::builder`] builds checked options),
 //! and every size and index is converted to Ipopt's 32-bit index with a check.
 //!
@@ -332,7 +332,6 @@ impl IpoptSolver {
             warm,
             jac,
             hess,
-            announced: false,
             counts: EvalCounts::default(),
             fatal: None,
             last_eval_error: None,

@@ -69,19 +69,23 @@ pub trait LagrangianSystem<const N: usize>: Sync {
         (lagrangian_dq(self, c, v, p), mass_times(self, c, v, p))
     }
 
-    /// Whether [`Self::lagrangian_derivatives_lanes`] is a vectorized kernel: the sampled
-    /// objectives then sweep their samples in lanes ([`crate::vi::lanes`]); otherwise one by
-    /// one (default).
-    fn has_lanes(&self) -> bool {
-        false
+    /// The system's vectorized kernel, if it has one: the sampled objectives then sweep their
+    /// samples in lanes of [`LANES`] ([`crate::vi::lanes`]); otherwise one by one (default).
+    /// A system with a kernel returns `Some(self)`.
+    fn lanes(&self) -> Option<&dyn LaneKernel<N>> {
+        None
     }
+}
 
-    /// [`Self::lagrangian_derivatives`] at [`LANES`] points at once into `out` (every entry
-    /// written), lane `l` with parameters `p[l]` (default: lane by lane). `trig` is the
-    /// kernel's own scratch across the calls of one integrator step (reset at the step's
-    /// predictor): a kernel that takes `sin`/`cos` of the coordinates `cᵢ` may take them by
-    /// [`crate::lanes::sin_cos_near`] from `trig[i]` (the previous call's, a Newton correction
-    /// away); the default ignores it.
+/// A vectorized kernel of a [`LagrangianSystem`] (opt-in, through
+/// [`LagrangianSystem::lanes`]): [`LagrangianSystem::lagrangian_derivatives`] at [`LANES`]
+/// points at once.
+pub trait LaneKernel<const N: usize>: Sync {
+    /// `L_q`, `L_v`, `L_qq`, `L_qv` and `M` at the lanes' `(c, v)` into `out` (every entry
+    /// written), lane `l` with parameters `p[l]`. `trig` is the kernel's own scratch across
+    /// the calls of one integrator step (reset at the step's predictor): a kernel that takes
+    /// `sin`/`cos` of the coordinates `cᵢ` may take them by [`crate::lanes::sin_cos_near`]
+    /// from `trig[i]` (the previous call's, a Newton correction away), or ignore it.
     fn lagrangian_derivatives_lanes(
         &self,
         c: &[L4; N],
@@ -89,14 +93,7 @@ pub trait LagrangianSystem<const N: usize>: Sync {
         p: [&[f64]; LANES],
         trig: &mut [SinCos; N],
         out: &mut LagDerivLanes<N>,
-    ) {
-        let _ = trig;
-        for l in 0..LANES {
-            let cl: [f64; N] = std::array::from_fn(|i| c[i][l]);
-            let vl: [f64; N] = std::array::from_fn(|i| v[i][l]);
-            out.set_lane(l, &self.lagrangian_derivatives(&cl, &vl, p[l]));
-        }
-    }
+    );
 }
 
 /// [`LagDerivs`] of [`LANES`] points, structure of arrays (`lq[i][l]` is `(L_q)ᵢ` of lane
@@ -359,6 +356,11 @@ pub trait Task<const N: usize>: Sync {
     fn component_names(&self) -> Vec<String>;
     /// Write `r(q, q̇; p)` into `out` (length `dim`).
     fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]);
+    /// The final configuration and velocity the task asks for, when it is one (for figures;
+    /// default: none).
+    fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        None
+    }
 }
 
 /// Task: reach the configuration `q` with velocity `qdot`; `r = (q − q_f, q̇ − q̇_f)`,
@@ -384,5 +386,8 @@ impl<const N: usize> Task<N> for ConfigurationTask<N> {
             out[i] = q[i] - self.q[i];
             out[N + i] = qdot[i] - self.qdot[i];
         }
+    }
+    fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        Some((self.q.to_vec(), self.qdot.to_vec()))
     }
 }

@@ -15,7 +15,7 @@
 //! torque enters both equations.) Parameters, in order: `p = (L₁, L₂, m₁, m₂)`.
 //! The tip is `(L₁cos θ₁ + L₂cos θ₂, L₁sin θ₁ + L₂sin θ₂)`, its velocity the time derivative.
 
-use super::{LagDerivLanes, LagDerivs, LagrangianSystem, MechDerivs, Task};
+use super::{LagDerivLanes, LagDerivs, LagrangianSystem, LaneKernel, MechDerivs, Task};
 use crate::ad::Real;
 use crate::lanes::{self, SinCos, L4, LANES};
 
@@ -128,11 +128,13 @@ impl LagrangianSystem<2> for TwoLinkArm {
         }
     }
 
-    fn has_lanes(&self) -> bool {
-        true
+    fn lanes(&self) -> Option<&dyn LaneKernel<2>> {
+        Some(self)
     }
+}
 
-    /// [`Self::lagrangian_derivatives`] lane by lane with the lanes' polynomial `sin`/`cos`
+impl LaneKernel<2> for TwoLinkArm {
+    /// [`LagrangianSystem::lagrangian_derivatives`] lane by lane with the lanes' polynomial `sin`/`cos`
     /// ([`crate::lanes::sin_cos`], or from the previous call's by the angle-addition formulas,
     /// [`crate::lanes::sin_cos_near`]); the same formulas in the same order of operations.
     fn lagrangian_derivatives_lanes(

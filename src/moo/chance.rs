@@ -19,11 +19,13 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use std::sync::Arc;
+
 use super::control::{capped_solve, Caps, Observer, RunControl, Silent, Solved, Stage, StageKind};
-use super::measures::Measure;
-use super::objectives::{Evaluation, Level, UncertainObjectives};
 use crate::error::Error;
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern, Status, WarmStart};
+use crate::objectives::cache::{EvalCache, Passes};
+use crate::objectives::{Evaluation, Level, Measure, UncertainObjectives};
 use crate::solver::{SolverKind, SolverSettings};
 
 /// `min E(u)` s.t. `M(u) ≤ limit` as an [`Nlp`], the constraint passed as `M/limit ≤ 1`.
@@ -32,49 +34,39 @@ pub struct ChanceProblem<'o> {
     pub limit: f64,
     pub start: Vec<f64>,
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
-    cache_u: Vec<f64>,
-    cache: Evaluation,
-    cache_valid: bool,
-    /// `∂M/∂Yⱼ` at the cached point and the weighted Gauss–Newton evaluation.
-    coef: Vec<f64>,
-    gn: Evaluation,
-    /// Passes over the samples.
-    pub passes: usize,
+    cache: EvalCache,
 }
 
 impl<'o> ChanceProblem<'o> {
     /// The constrained measure is the one `objectives` uses.
-    pub fn new(objectives: &'o mut dyn UncertainObjectives, limit: f64, start: Vec<f64>) -> Self {
+    /// Passes over the samples are counted in `passes` too (the run's count).
+    pub fn new(
+        objectives: &'o mut dyn UncertainObjectives,
+        limit: f64,
+        start: Vec<f64>,
+        passes: Option<Arc<Passes>>,
+    ) -> Self {
         assert!(limit > 0.0);
         let nu = objectives.num_controls();
-        let ns = objectives.num_samples();
         ChanceProblem {
             objectives,
             limit,
             start,
             bounds: None,
-            cache_u: vec![f64::NAN; nu],
-            cache: Evaluation::new(nu),
-            cache_valid: false,
-            coef: vec![0.0; ns],
-            gn: Evaluation::new(nu),
-            passes: 0,
+            cache: EvalCache::new(nu).counting(passes),
         }
     }
 
-    /// Effort and smoothed failure probability at `u` (with gradients).
-    pub fn eval(&mut self, u: &[f64]) -> EvalResult<&Evaluation> {
-        if !(self.cache_valid && self.cache_u.as_slice() == u) {
-            self.cache_valid = false;
-            self.objectives
-                .evaluate(u, Level::Gradient, &mut self.cache)
-                .map_err(|e| EvalError(e.to_string()))?;
-            self.passes += 1;
-            self.coef.copy_from_slice(self.objectives.coefficients());
-            self.cache_u.copy_from_slice(u);
-            self.cache_valid = true;
-        }
-        Ok(&self.cache)
+    /// Effort and measure at `u` up to `level` (at least the gradients).
+    pub fn eval(&mut self, u: &[f64], level: Level) -> EvalResult<&Evaluation> {
+        self.cache
+            .get(self.objectives, u, level.max(Level::Gradient))
+            .map_err(|e| EvalError(e.to_string()))
+    }
+
+    /// Passes over the samples of this problem so far.
+    pub fn passes(&self) -> usize {
+        self.cache.passes().iter().sum()
     }
 }
 
@@ -117,7 +109,7 @@ impl Nlp for ChanceProblem<'_> {
         Ok(())
     }
     fn constraints(&mut self, u: &[f64], g: &mut [f64]) -> EvalResult {
-        g[0] = self.eval(u)?.miss / self.limit;
+        g[0] = self.eval(u, Level::Gradient)?.miss / self.limit;
         Ok(())
     }
     fn jacobian_structure(&self) -> Pattern {
@@ -125,7 +117,7 @@ impl Nlp for ChanceProblem<'_> {
     }
     fn jacobian_values(&mut self, u: &[f64], values: &mut [f64]) -> EvalResult {
         let limit = self.limit;
-        let e = self.eval(u)?;
+        let e = self.eval(u, Level::Gradient)?;
         for (v, g) in values.iter_mut().zip(&e.grad_miss) {
             *v = g / limit;
         }
@@ -136,7 +128,7 @@ impl Nlp for ChanceProblem<'_> {
     }
     /// `σ h I + (λ/limit) 2 Σⱼ cⱼ RⱼᵀRⱼ`: the effort's exact Hessian and the Gauss–Newton-like
     /// Hessian of the constraint (`cⱼ = ∂M/∂Yⱼ ≥ 0`; the curvature of `M` in the `Yⱼ` is
-    /// dropped), one extra pass over the samples.
+    /// dropped), one extra (cached) pass over the samples where `λ ≠ 0`.
     fn hessian_values(
         &mut self,
         u: &[f64],
@@ -144,22 +136,21 @@ impl Nlp for ChanceProblem<'_> {
         lambda: &[f64],
         values: &mut [f64],
     ) -> EvalResult {
-        self.eval(u)?;
         let lam = lambda[0] / self.limit;
-        if lam != 0.0 {
-            self.objectives
-                .evaluate_weighted(u, Level::GaussNewton, &self.coef, &mut self.gn)
-                .map_err(|e| EvalError(e.to_string()))?;
-            self.passes += 1;
-        }
+        let level = if lam != 0.0 {
+            Level::GaussNewton
+        } else {
+            Level::Gradient
+        };
         let h = self.objectives.step();
         let n = self.start.len();
+        let gn = &self.eval(u, level)?.gn_miss;
         let mut k = 0;
         for r in 0..n {
             for c in 0..=r {
                 let mut v = if r == c { sigma * h } else { 0.0 };
                 if lam != 0.0 {
-                    v += lam * self.gn.gn_miss[(r, c)];
+                    v += lam * gn[(r, c)];
                 }
                 values[k] = v;
                 k += 1;
@@ -320,7 +311,7 @@ pub fn chance_constrained_with(
         smoothing: 0.01 * t2,
     };
     let samples = objectives.num_samples();
-    let mut obj = super::control::Counted::new(objectives, control.passes.clone());
+    let obj = objectives;
     let begin = |observer: &mut dyn Observer, k: usize, label: &str| {
         observer.begin(&Stage {
             kind: StageKind::Chance,
@@ -337,21 +328,22 @@ pub fn chance_constrained_with(
         bounds,
     } = start;
     let nu = obj.num_controls();
-    let mut ev = Evaluation::new(nu);
+    let mut values = EvalCache::new(nu).counting(Some(control.passes.clone()));
     // (effort, smoothed P, sharp P, mean miss) at a point
     let mut measure_at =
         |obj: &mut dyn UncertainObjectives, u: &[f64]| -> Result<[f64; 4], Error> {
             let mut out = [0.0; 4];
             for (k, m) in [prob_measure, sharp, Measure::Mean].into_iter().enumerate() {
                 obj.set_measure(m);
-                obj.evaluate(u, Level::Value, &mut ev)
+                let ev = values
+                    .get(obj, u, Level::Value)
                     .map_err(|e| Error::Simulation(e.to_string()))?;
                 out[0] = ev.effort;
                 out[k + 1] = ev.miss;
             }
             Ok(out)
         };
-    let at_det = measure_at(&mut obj, &u_det)?;
+    let at_det = measure_at(obj, &u_det)?;
     observer.end(&format!(
         "deterministic: J1 {:.4}, P~ {:.4}, P {:.4}",
         at_det[0], at_det[1], at_det[2]
@@ -369,7 +361,7 @@ pub fn chance_constrained_with(
      -> Result<ChanceStage, Error> {
         let t0 = Instant::now();
         obj.set_measure(measure);
-        let mut prob = ChanceProblem::new(obj, limit, start.clone());
+        let mut prob = ChanceProblem::new(obj, limit, start.clone(), Some(control.passes.clone()));
         prob.bounds = bounds.clone();
         let warm = WarmStart::primal(start);
         let sol = match capped_solve(
@@ -388,7 +380,7 @@ pub fn chance_constrained_with(
                 )))
             }
         };
-        let passes = prob.passes;
+        let passes = prob.passes();
         let at = measure_at(obj, &sol.x)?;
         Ok(ChanceStage {
             measure,
@@ -438,7 +430,7 @@ pub fn chance_constrained_with(
             if guarded {
                 s2.ipopt.extra.push(("theta_max_fact".into(), "1.0".into()));
             }
-            let st = stage(&mut obj, prob_measure, alpha, $start, &s2, observer)?;
+            let st = stage(obj, prob_measure, alpha, $start, &s2, observer)?;
             observer.end(&line($name, &st));
             let done = st.status.is_success();
             tried.push(st);
@@ -465,7 +457,7 @@ pub fn chance_constrained_with(
             let mut s1 = settings.clone();
             s1.ipopt.max_iter = s1.ipopt.max_iter.min(CVAR_ITERATIONS);
             s1.sqp.max_iter = s1.sqp.max_iter.min(CVAR_ITERATIONS);
-            let s = stage(&mut obj, cvar, t2, u_det.clone(), &s1, observer)?;
+            let s = stage(obj, cvar, t2, u_det.clone(), &s1, observer)?;
             observer.end(&line("CVaR stage", &s));
             first = Some(s);
         }

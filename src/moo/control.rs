@@ -19,21 +19,20 @@
 //!
 //! Progress goes to an [`Observer`]: a stage begins ([`Stage`]: which solve, unit `k` of the
 //! run's `n`), solver iterations tick (with the run's number of passes over the samples,
-//! counted by [`Counted`]), a stage ends with a one-line summary, and the front's state is
+//! counted by the run's evaluation caches), a stage ends with a one-line summary, and the front's state is
 //! handed over for saving after every finished point.
 
 use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 use super::front::FrontState;
-use super::measures::Measure;
-use super::objectives::{Evaluation, Level, SampleError, UncertainObjectives};
 use crate::error::Error;
 use crate::nlp::{IterCallback, IterInfo, Nlp, Solution, Status, WarmStart};
+use crate::objectives::cache::Passes;
 use crate::solver::{self, SolverKind, SolverSettings};
 
 /// Why a run stopped before its end.
@@ -62,24 +61,9 @@ pub struct RunControl {
     pub stop: Option<Arc<AtomicBool>>,
     /// The whole run ends at this instant (`--max-time`).
     pub deadline: Option<Instant>,
-    /// Passes over the samples so far (counted by [`Counted`]).
+    /// Passes over the samples so far (counted by the evaluation caches of the run,
+    /// [`crate::objectives::cache::EvalCache::counting`]).
     pub passes: Arc<Passes>,
-}
-
-/// Passes over all samples by level (values / + gradients / + Gauss–Newton Hessians).
-#[derive(Debug, Default)]
-pub struct Passes([AtomicUsize; 3]);
-
-impl Passes {
-    pub fn add(&self, level: Level) {
-        self.0[level as usize].fetch_add(1, Ordering::Relaxed);
-    }
-    pub fn get(&self) -> [usize; 3] {
-        [0, 1, 2].map(|i| self.0[i].load(Ordering::Relaxed))
-    }
-    pub fn total(&self) -> usize {
-        self.get().iter().sum()
-    }
 }
 
 impl RunControl {
@@ -226,66 +210,6 @@ pub struct OnSave<F>(pub F);
 impl<F: FnMut(&FrontState) -> Result<(), Error>> Observer for OnSave<F> {
     fn save(&mut self, state: &FrontState) -> Result<(), Error> {
         (self.0)(state)
-    }
-}
-
-/// [`UncertainObjectives`] that counts the passes over the samples in a shared counter (read
-/// by the progress report while a solve runs).
-pub struct Counted<'o> {
-    pub inner: &'o mut dyn UncertainObjectives,
-    pub passes: Arc<Passes>,
-}
-
-impl<'o> Counted<'o> {
-    pub fn new(inner: &'o mut dyn UncertainObjectives, passes: Arc<Passes>) -> Self {
-        Counted { inner, passes }
-    }
-}
-
-impl UncertainObjectives for Counted<'_> {
-    fn num_controls(&self) -> usize {
-        self.inner.num_controls()
-    }
-    fn num_samples(&self) -> usize {
-        self.inner.num_samples()
-    }
-    fn step(&self) -> f64 {
-        self.inner.step()
-    }
-    fn measure(&self) -> Measure {
-        self.inner.measure()
-    }
-    fn set_measure(&mut self, measure: Measure) {
-        self.inner.set_measure(measure)
-    }
-    fn evaluate(
-        &mut self,
-        u: &[f64],
-        level: Level,
-        out: &mut Evaluation,
-    ) -> Result<(), SampleError> {
-        self.passes.add(level);
-        self.inner.evaluate(u, level, out)
-    }
-    fn evaluate_weighted(
-        &mut self,
-        u: &[f64],
-        level: Level,
-        weights: &[f64],
-        out: &mut Evaluation,
-    ) -> Result<(), SampleError> {
-        self.passes.add(level);
-        self.inner.evaluate_weighted(u, level, weights, out)
-    }
-    fn coefficients(&self) -> &[f64] {
-        self.inner.coefficients()
-    }
-    fn last_stats(&self) -> super::SweepStats {
-        self.inner.last_stats()
-    }
-    fn check_samples(&mut self, u: &[f64]) -> Vec<super::objectives::SampleReport> {
-        self.passes.add(Level::Value);
-        self.inner.check_samples(u)
     }
 }
 

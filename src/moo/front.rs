@@ -33,11 +33,12 @@ use super::control::{
     capped_solve, is_point_error, Caps, Observer, RunControl, Solved, Stage, StageKind, StopReason,
 };
 use super::methods::{FrontMethod, MethodProgress, MethodSettings};
-use super::objectives::{Evaluation, Level, Objective, PAPER_OBJECTIVES};
 use super::refpoint::{Model, Normalization, ReferencePointProblem};
-use super::{ParetoSettings, UncertainObjectives};
+use super::ParetoSettings;
 use crate::error::Error;
 use crate::nlp::{Nlp, Status, WarmStart};
+use crate::objectives::UncertainObjectives;
+use crate::objectives::{Evaluation, Level, Objective, PAPER_OBJECTIVES};
 use crate::solver::{SolverKind, SolverSettings};
 
 /// Highest order of the extrapolation predictor along the front
@@ -386,7 +387,8 @@ impl<'o> FrontDriver<'o> {
             [0.0; 2],
             u.to_vec(),
             Default::default(),
-        );
+        )
+        .counting(self.control.passes.clone());
         p.values(u).map_err(|e| Error::Simulation(e.0))
     }
 
@@ -501,7 +503,8 @@ impl<'o> FrontDriver<'o> {
             target_n,
             start.to_vec(),
             state.settings.hessian,
-        );
+        )
+        .counting(self.control.passes.clone());
         prob.bounds = self.control_bounds.clone();
         if let Some((alt, bar)) = alternative {
             let inside = self.control_bounds.as_ref().is_none_or(|(lo, up)| {
@@ -562,7 +565,7 @@ impl<'o> FrontDriver<'o> {
             origin: Origin::Solved,
             note: (!sol.status.is_success()).then(|| sol.message.clone()),
             iterations: sol.iterations,
-            sample_passes: prob.passes,
+            sample_passes: prob.passes(),
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
         };
@@ -835,8 +838,8 @@ impl<'o> FrontDriver<'o> {
 mod tests {
     use super::*;
     use crate::moo::control::Silent;
-    use crate::moo::objectives::{Evaluation, Level, SampleError};
-    use crate::moo::Measure;
+    use crate::objectives::Measure;
+    use crate::objectives::{Evaluation, Level, SampleError};
 
     /// Two controls, `E = ½|u|²`, `Y = |u − (2, 2)|²`: the front is `u = t (2, 2)`. Beyond
     /// `E > 3` the "simulation" returns NaN (as a diverging integrator would), which the
@@ -890,12 +893,12 @@ mod tests {
         fn coefficients(&self) -> &[f64] {
             &[]
         }
-        fn last_stats(&self) -> crate::moo::SweepStats {
-            crate::moo::SweepStats::default()
+        fn last_stats(&self) -> crate::objectives::SweepStats {
+            crate::objectives::SweepStats::default()
         }
         /// The toy's one "sample" ends in the state `q = u` at rest.
-        fn check_samples(&mut self, u: &[f64]) -> Vec<crate::moo::objectives::SampleReport> {
-            vec![crate::moo::objectives::SampleReport {
+        fn check_samples(&mut self, u: &[f64]) -> Vec<crate::objectives::SampleReport> {
+            vec![crate::objectives::SampleReport {
                 sample: 0,
                 params: Vec::new(),
                 result: Ok(()),

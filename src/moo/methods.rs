@@ -44,12 +44,14 @@ use super::control::{capped_solve, is_point_error, Observer, Solved, Stage, Stag
 use super::front::{error_point, Attempt, FrontState, Origin};
 use super::indicators::{default_reference_point, non_dominated, FrontIndicators};
 use super::nsga2::{thin, Nsga2, Nsga2Checkpoint};
-use super::objectives::Level;
 use super::scalarize::{Scalarization, ScalarizedProblem};
-use super::{FrontDriver, HessianChoice, ParetoPoint, UncertainObjectives};
+use super::{FrontDriver, HessianChoice, ParetoPoint, ReferencePointProblem};
 pub use crate::config::MethodSettings;
 use crate::error::Error;
 use crate::nlp::WarmStart;
+use crate::objectives::cache::EvalCache;
+use crate::objectives::Level;
+use crate::objectives::UncertainObjectives;
 
 /// The front methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -319,15 +321,17 @@ impl<'o> MethodDriver<'o> {
             (p.target, p.target_normalized) = (target, target_n);
             Ok(Attempt::Point(p, [f64::NAN; 2]))
         };
-        let mut prob = match ScalarizedProblem::new(
+        let mut eval = ReferencePointProblem::new(
             self.front.objectives,
             functions,
             norm,
-            kind,
+            [0.0; 2],
             start.to_vec(),
-            bounds,
             hessian,
-        ) {
+        )
+        .counting(self.front.control.passes.clone());
+        eval.bounds = bounds;
+        let mut prob = match ScalarizedProblem::new(eval, kind) {
             Ok(p) => p,
             Err(e) => {
                 return failed(
@@ -372,7 +376,7 @@ impl<'o> MethodDriver<'o> {
             origin: Origin::Solved,
             note: (!sol.status.is_success()).then(|| sol.message.clone()),
             iterations: sol.iterations,
-            sample_passes: prob.eval.passes,
+            sample_passes: prob.eval.passes(),
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
         };
@@ -383,9 +387,9 @@ impl<'o> MethodDriver<'o> {
     fn tradeoff(&mut self, state: &FrontState, u: &[f64]) -> Result<f64, Error> {
         let fs = self.front.functions;
         let norm = state.normalization;
-        let mut e = super::Evaluation::new(u.len());
-        self.objectives()
-            .evaluate(u, Level::Gradient, &mut e)
+        let mut cache = EvalCache::new(u.len()).counting(Some(self.front.control.passes.clone()));
+        let e = cache
+            .get(self.objectives(), u, Level::Gradient)
             .map_err(|e| Error::Simulation(e.to_string()))?;
         let g = |i: usize, j: usize| {
             (fs[i].effort * e.grad_effort[j] + fs[i].miss * e.grad_miss[j]) / norm.scale[i]
@@ -923,7 +927,7 @@ impl<'o> MethodDriver<'o> {
         let generations = settings.generations;
         let control = self.front.control.clone();
         let obj = &mut *self.front.objectives;
-        let mut e = super::Evaluation::new(nu);
+        let mut cache = EvalCache::new(nu).counting(Some(control.passes.clone()));
         let mut count = 0usize;
         let mut eval = |u: &[f64], observer: &mut dyn Observer| {
             if let Some(r) = control.stop_reason() {
@@ -931,10 +935,10 @@ impl<'o> MethodDriver<'o> {
             }
             count += 1;
             observer.tick(count, control.evaluations());
-            Ok(obj
-                .evaluate(u, Level::Value, &mut e)
+            Ok(cache
+                .get(obj, u, Level::Value)
                 .ok()
-                .map(|()| norm.apply([e.value(&fs[0]), e.value(&fs[1])])))
+                .map(|e| norm.apply([e.value(&fs[0]), e.value(&fs[1])])))
         };
         let stage = |g: usize| Stage {
             kind: StageKind::Generation,

@@ -11,11 +11,8 @@ pub mod chance;
 pub mod control;
 pub mod front;
 pub mod indicators;
-pub mod measures;
 pub mod methods;
 pub mod nsga2;
-pub mod objectives;
-pub mod partial;
 pub mod refpoint;
 pub mod scalarize;
 pub mod settings;
@@ -23,11 +20,6 @@ pub mod settings;
 pub use chance::{chance_constrained, ChanceProblem, ChanceResult, ChanceStage};
 pub use control::{Observer, RunControl, StopReason};
 pub use front::{FrontDriver, FrontState, ObjectivePoint, Origin, ParetoPoint};
-pub use measures::Measure;
 pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodProgress, MethodSettings};
-pub use objectives::{
-    Evaluation, FinalState, Level, Objective, SampleError, SampleReport, SampledObjectives,
-    SweepStats, UncertainObjectives, PAPER_OBJECTIVES,
-};
 pub use refpoint::{Normalization, ReferencePointProblem};
 pub use settings::{HessianChoice, ParetoSettings};

@@ -23,9 +23,12 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use super::objectives::{Evaluation, Level, Objective, UncertainObjectives};
-use super::{HessianChoice, Measure};
+use std::sync::Arc;
+
+use super::HessianChoice;
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
+use crate::objectives::cache::{EvalCache, Passes};
+use crate::objectives::{Evaluation, Level, Objective, UncertainObjectives};
 
 /// Affine normalization `s = (F − offset) / scale` of the two objectives.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -59,14 +62,7 @@ pub struct ReferencePointProblem<'o> {
     pub start: Vec<f64>,
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
     pub hessian: HessianChoice,
-    cache_u: Vec<f64>,
-    cache: Evaluation,
-    /// The `cⱼ` and the weighted pass of a non-mean measure's Gauss–Newton-like Hessian.
-    weights: Vec<f64>,
-    weighted: Evaluation,
-    cache_valid: bool,
-    /// Number of passes over all samples, by level.
-    pub passes: [usize; 3],
+    cache: EvalCache,
 }
 
 impl<'o> ReferencePointProblem<'o> {
@@ -87,13 +83,19 @@ impl<'o> ReferencePointProblem<'o> {
             start,
             bounds: None,
             hessian,
-            cache_u: vec![f64::NAN; nu],
-            cache: Evaluation::new(nu),
-            weights: Vec::new(),
-            weighted: Evaluation::new(nu),
-            cache_valid: false,
-            passes: [0; 3],
+            cache: EvalCache::new(nu),
         }
+    }
+
+    /// Count the passes over the samples in the run's `passes` too.
+    pub fn counting(mut self, passes: Arc<Passes>) -> Self {
+        self.cache = self.cache.counting(Some(passes));
+        self
+    }
+
+    /// Passes over all samples of this problem so far, by level.
+    pub fn passes(&self) -> [usize; 3] {
+        self.cache.passes()
     }
 
     /// Evaluate (cached) at `u` up to `level`. A pass over the samples is dominated by the
@@ -111,34 +113,9 @@ impl<'o> ReferencePointProblem<'o> {
         } else {
             level.min(Level::Gradient)
         };
-        let same = self.cache_valid && self.cache_u.as_slice() == u;
-        if !(same && self.cache.level >= level) {
-            self.cache_valid = false;
-            let weighted =
-                level == Level::GaussNewton && self.objectives.measure() != Measure::Mean;
-            let first = if weighted { Level::Gradient } else { level };
-            self.objectives
-                .evaluate(u, first, &mut self.cache)
-                .map_err(|e| EvalError(e.to_string()))?;
-            self.passes[first as usize] += 1;
-            if weighted {
-                // the Gauss–Newton-like Hessian of the measure, 2 Σ cⱼ RⱼᵀRⱼ with
-                // cⱼ = ∂M/∂Yⱼ (≥ 0 for a nondecreasing measure; a negative quadrature weight's
-                // term is dropped, which keeps the matrix positive semidefinite)
-                self.weights.clear();
-                let c = self.objectives.coefficients().iter().map(|c| c.max(0.0));
-                self.weights.extend(c);
-                self.objectives
-                    .evaluate_weighted(u, Level::GaussNewton, &self.weights, &mut self.weighted)
-                    .map_err(|e| EvalError(e.to_string()))?;
-                self.passes[Level::GaussNewton as usize] += 1;
-                self.cache.gn_miss.copy_from(&self.weighted.gn_miss);
-                self.cache.level = Level::GaussNewton;
-            }
-            self.cache_u.copy_from_slice(u);
-            self.cache_valid = true;
-        }
-        Ok(&self.cache)
+        self.cache
+            .get(self.objectives, u, level)
+            .map_err(|e| EvalError(e.to_string()))
     }
 
     /// Whether the Gauss–Newton Hessian is given to the solver: requested, and available for
@@ -149,14 +126,13 @@ impl<'o> ReferencePointProblem<'o> {
 
     /// The last evaluation and its controls, if any.
     pub fn last_evaluation(&self) -> Option<(&[f64], &Evaluation)> {
-        self.cache_valid
-            .then_some((self.cache_u.as_slice(), &self.cache))
+        self.cache.last()
     }
 
     /// The Gauss–Newton model of `φ` at the last evaluation.
     fn model(&self) -> Model<'_> {
         Model {
-            eval: &self.cache,
+            eval: self.cache.evaluation(),
             functions: &self.functions,
             norm: self.norm,
             step: self.objectives.step(),

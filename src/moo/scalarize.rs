@@ -19,10 +19,10 @@
 //! reach every Pareto point of their region (NBI may also return weakly or non-Pareto points
 //! on folds, which the front driver filters).
 
-use super::objectives::{Level, Objective, UncertainObjectives};
-use super::refpoint::{Normalization, ReferencePointProblem};
+use super::refpoint::ReferencePointProblem;
 use super::HessianChoice;
 use crate::nlp::{EvalResult, Nlp, Pattern};
+use crate::objectives::Level;
 
 /// One scalarization, in normalized objective coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,26 +45,12 @@ pub struct ScalarizedProblem<'o> {
 }
 
 impl<'o> ScalarizedProblem<'o> {
-    /// `start` holds the controls only; for NBI, `t` starts at `(s(u₀) − b)·n/|n|²`.
-    pub fn new(
-        objectives: &'o mut dyn UncertainObjectives,
-        functions: [Objective; 2],
-        norm: Normalization,
-        kind: Scalarization,
-        start: Vec<f64>,
-        bounds: Option<(Vec<f64>, Vec<f64>)>,
-        hessian: HessianChoice,
-    ) -> EvalResult<Self> {
-        let mut eval = ReferencePointProblem::new(
-            objectives,
-            functions,
-            norm,
-            [0.0; 2],
-            start.clone(),
-            hessian,
-        );
-        eval.bounds = bounds;
-        let mut start = start;
+    /// The scalarization `kind` of the objectives of `eval` (its functions, normalization,
+    /// start, bounds and Hessian choice; its target is not used). The start is `eval`'s
+    /// controls; for NBI, `t` starts at `(s(u₀) − b)·n/|n|²`.
+    pub fn new(mut eval: ReferencePointProblem<'o>, kind: Scalarization) -> EvalResult<Self> {
+        let norm = eval.norm;
+        let mut start = eval.start.clone();
         if let Scalarization::Nbi { base, normal } = kind {
             let f = eval.values(&start)?;
             let s = norm.apply(f);

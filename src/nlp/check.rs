@@ -11,7 +11,7 @@
 //! entries, relative for large ones. Entries the finite differences find but the pattern lacks
 //! show up with `analytic = 0`. The report names the worst entry of each part.
 
-use super::{NewPointTracker, Nlp, Pattern};
+use super::{Nlp, Pattern};
 use crate::error::Error;
 
 /// Settings of the derivative checker.
@@ -171,10 +171,6 @@ pub fn check_derivatives<P: Nlp + ?Sized>(
     if let Some(h) = &hess {
         h.validate("hessian", true)?;
     }
-    // The checker evaluates at many points: keep the `Nlp::new_x` contract.
-    let mut tracked = NewPointTracker::new(nlp);
-    let nlp = &mut tracked;
-
     let steps: Vec<f64> = x0.iter().map(|v| opts.step * v.abs().max(1.0)).collect();
     let mut wrong = 0usize;
     let tolerance = opts.tolerance;
@@ -239,20 +235,19 @@ pub fn check_derivatives<P: Nlp + ?Sized>(
         let cols = columns(&hp, true);
         let (mut lp, mut lm, mut col) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let mut w = WorstEntry::default();
-        let mut lagrangian_gradient =
-            |nlp: &mut NewPointTracker<'_, P>, x: &[f64], out: &mut [f64]| {
-                nlp.gradient(x, out)?;
-                for v in out.iter_mut() {
-                    *v *= sigma;
+        let mut lagrangian_gradient = |nlp: &mut P, x: &[f64], out: &mut [f64]| {
+            nlp.gradient(x, out)?;
+            for v in out.iter_mut() {
+                *v *= sigma;
+            }
+            if m > 0 {
+                nlp.jacobian_values(x, &mut jvals)?;
+                for ((&i, &j), &v) in jac.rows.iter().zip(&jac.cols).zip(&jvals) {
+                    out[j] += lambda[i] * v;
                 }
-                if m > 0 {
-                    nlp.jacobian_values(x, &mut jvals)?;
-                    for ((&i, &j), &v) in jac.rows.iter().zip(&jac.cols).zip(&jvals) {
-                        out[j] += lambda[i] * v;
-                    }
-                }
-                Ok::<(), Error>(())
-            };
+            }
+            Ok::<(), Error>(())
+        };
         for j in 0..n {
             xp[j] = x0[j] + steps[j];
             lagrangian_gradient(nlp, &xp, &mut lp)?;

@@ -23,14 +23,12 @@
 
 pub mod builder;
 pub mod check;
-pub mod new_point;
 pub mod solution;
 pub mod sparsity;
 pub mod validate;
 
 pub use builder::{DenseProblem, DenseProblemBuilder};
 pub use check::{check_derivatives, CheckOptions, DerivativeReport, WorstEntry};
-pub use new_point::NewPointTracker;
 pub use solution::{EvalCounts, IterCallback, IterInfo, Solution, Status, WarmStart};
 pub use sparsity::Pattern;
 
@@ -47,10 +45,8 @@ pub type EvalResult<T = ()> = Result<T, EvalError>;
 ///
 /// All slices passed in are sized by the solver: `x` has length `n`, constraint outputs `m`,
 /// Jacobian and Hessian values the number of entries of their patterns. Implementations may
-/// cache work between calls with the same `x` (the calls take `&mut self`): every solver run
-/// through [`crate::solver::Solver`] calls [`Nlp::new_x`] before the first evaluation at a
-/// point that differs from the previous evaluation's, so a cache keyed on the last `new_x`
-/// point needs no comparison of `x` in the evaluations.
+/// cache work between calls with the same `x` (the calls take `&mut self`; compare `x` with
+/// the cached point, as [`crate::objectives::cache::EvalCache`] does).
 pub trait Nlp {
     /// Number of variables `n`.
     fn num_variables(&self) -> usize;
@@ -73,16 +69,6 @@ pub trait Nlp {
 
     /// The starting point `x₀`.
     fn initial_point(&self, x: &mut [f64]);
-
-    /// Called before the evaluations at `x` when `x` differs from the point of the previous
-    /// evaluation call of this solve (Ipopt's `new_x` flag; the SQP solver compares points
-    /// itself, see [`NewPointTracker`]). The following objective, gradient, constraint,
-    /// Jacobian and Hessian calls are all at this `x` until the next `new_x`. Work shared by
-    /// these calls (a simulation, say) can be done or invalidated here. An error counts as a
-    /// failed evaluation at `x`. Default: nothing.
-    fn new_x(&mut self, _x: &[f64]) -> EvalResult {
-        Ok(())
-    }
 
     /// Objective value `f(x)`.
     fn objective(&mut self, x: &[f64]) -> EvalResult<f64>;
@@ -182,9 +168,6 @@ impl<P: Nlp + ?Sized> Nlp for &mut P {
     }
     fn initial_point(&self, x: &mut [f64]) {
         (**self).initial_point(x)
-    }
-    fn new_x(&mut self, x: &[f64]) -> EvalResult {
-        (**self).new_x(x)
     }
     fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
         (**self).objective(x)

@@ -114,6 +114,37 @@ pub struct UncertainParameter {
     pub nodes: usize,
 }
 
+impl UncertainParameter {
+    /// `name ~ N(mean, sigma²)` cut to `[lower, upper]`, with `nodes` nodes (grid, Gauss).
+    pub fn normal(
+        name: &str,
+        mean: f64,
+        sigma: f64,
+        (lower, upper): (f64, f64),
+        nodes: usize,
+    ) -> Self {
+        UncertainParameter {
+            name: name.to_string(),
+            distribution: Distribution::TruncatedNormal {
+                mean,
+                sigma,
+                lower,
+                upper,
+            },
+            nodes,
+        }
+    }
+
+    /// `name` uniform on `[lower, upper]`, with `nodes` nodes (grid, Gauss).
+    pub fn uniform(name: &str, (lower, upper): (f64, f64), nodes: usize) -> Self {
+        UncertainParameter {
+            name: name.to_string(),
+            distribution: Distribution::Uniform { lower, upper },
+            nodes,
+        }
+    }
+}
+
 /// The `[[uncertainty.parameters]]` table as written: every key known, unknown keys
 /// rejected (serde cannot reject unknown keys of a flattened enum, so the distribution is
 /// assembled here).

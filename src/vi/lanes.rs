@@ -1,5 +1,5 @@
 //! The integrator and its adjoint for [`LANES`] samples at once (structure of arrays), for
-//! systems with a vectorized [`LagrangianSystem::lagrangian_derivatives_lanes`] (the robot
+//! systems with a vectorized [`LaneKernel::lagrangian_derivatives_lanes`] (the robot
 //! arm).
 //!
 //! # Forward: one Newton iteration for all lanes
@@ -44,7 +44,7 @@
 use super::half_force;
 use super::integrator::{NewtonStats, Trajectory, VariationalIntegrator};
 use crate::lanes::{self, SinCos, L4, LANES};
-use crate::mechanics::{mass_times, solve_small, LagDerivLanes, LagrangianSystem};
+use crate::mechanics::{mass_times, solve_small, LagDerivLanes, LagrangianSystem, LaneKernel};
 
 /// The second slot derivatives `D₁₁L_d`, `D₁₂L_d`, `D₂₂L_d` of the lanes (of
 /// [`LdBlocks`](super::LdBlocks): what the adjoint needs).
@@ -147,17 +147,17 @@ impl<const N: usize> LaneTrial<N> {
 }
 
 /// [`LaneTrial`] of `L_d(a, b)` for the lanes into `out` (`trig` the kernel's scratch, see
-/// [`LagrangianSystem::lagrangian_derivatives_lanes`]).
+/// [`LaneKernel::lagrangian_derivatives_lanes`]).
 #[inline]
-pub fn lane_trial<S, const N: usize>(
-    sys: &S,
+pub fn lane_trial<K, const N: usize>(
+    kernel: &K,
     (a, b): (&[L4; N], &[L4; N]),
     h: f64,
     p: [&[f64]; LANES],
     trig: &mut [SinCos; N],
     out: &mut LaneTrial<N>,
 ) where
-    S: LagrangianSystem<N> + ?Sized,
+    K: LaneKernel<N> + ?Sized,
 {
     let mut c = [[0.0; LANES]; N];
     let mut v = [[0.0; LANES]; N];
@@ -165,7 +165,7 @@ pub fn lane_trial<S, const N: usize>(
         c[i] = lanes::zip(a[i], b[i], |x, y| 0.5 * (x + y));
         v[i] = lanes::zip(a[i], b[i], |x, y| (y - x) / h);
     }
-    sys.lagrangian_derivatives_lanes(&c, &v, p, trig, &mut out.d);
+    kernel.lagrangian_derivatives_lanes(&c, &v, p, trig, &mut out.d);
     let d = &out.d;
     (out.d1, out.d2) = first_blocks(d, h);
     for i in 0..N {
@@ -265,6 +265,9 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     let theta_max = integ.newton.max_contraction;
     let mut out = [LaneOutcome::Done; LANES];
     store.clear();
+    let Some(kernel) = integ.sys.lanes() else {
+        return [LaneOutcome::Scalar; LANES];
+    };
     for l in 0..LANES {
         let t = &mut trajs[l];
         integ.sys.input_matrix(params[l], &mut t.b);
@@ -308,7 +311,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
         // afresh at every step's predictor, then from the previous trial: the angle
         // additions chain over one step's corrections only
         let mut trig = [SinCos::EMPTY; N];
-        lane_trial(integ.sys, (&qk, &b), h, params, &mut trig, &mut blk);
+        lane_trial(kernel, (&qk, &b), h, params, &mut trig, &mut blk);
         // per lane: R, the pending correction, evaluations, done
         let mut r = [[0.0; N]; LANES];
         let residual_of = |blk: &LaneTrial<N>, l: usize, r: &mut [f64; N]| {
@@ -401,7 +404,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
                     }
                 }
             }
-            lane_trial(integ.sys, (&qk, &trial), h, params, &mut trig, &mut blk_t);
+            lane_trial(kernel, (&qk, &trial), h, params, &mut trig, &mut blk_t);
             for l in 0..LANES {
                 if !active[l] {
                     continue;

@@ -72,3 +72,49 @@ fn collect(dir: &Path, out: &mut Vec<PathBuf>) {
         }
     }
 }
+
+/// The problem of a problem file (built, its samples drawn).
+pub fn problem_of(pf: &dmoc::problem_file::ProblemFile) -> dmoc::Problem {
+    dmoc::Problem::from_problem_file(pf.clone()).expect("the problem file builds")
+}
+
+/// The deterministic DMOC solve of a problem file with `kind` and `settings`.
+pub fn ocp_of(
+    pf: &dmoc::problem_file::ProblemFile,
+    kind: dmoc::solver::SolverKind,
+    settings: &dmoc::solver::SolverSettings,
+    warm: Option<&dmoc::nlp::WarmStart>,
+) -> Result<dmoc::app::OcpResult, dmoc::Error> {
+    dmoc::Problem::from_problem_file(pf.clone())?.ocp_with(kind, settings, warm)
+}
+
+/// The samples of a problem file.
+pub fn samples_of(
+    pf: &dmoc::problem_file::ProblemFile,
+) -> Result<dmoc::uncertainty::Samples, dmoc::Error> {
+    Ok(dmoc::Problem::from_problem_file(pf.clone())?
+        .samples()
+        .clone())
+}
+
+/// The front of a problem file by `method` with `kind` and `settings` (the file's
+/// `[pareto]` and `[methods]`), without stop requests or progress.
+pub fn front_of(
+    pf: &dmoc::problem_file::ProblemFile,
+    method: dmoc::moo::FrontMethod,
+    kind: dmoc::solver::SolverKind,
+    settings: &dmoc::solver::SolverSettings,
+) -> Result<dmoc::moo::FrontState, dmoc::Error> {
+    let problem = dmoc::Problem::from_problem_file(pf.clone())?;
+    let run = dmoc::app::FrontRun {
+        solver: kind,
+        settings: settings.clone(),
+        ..problem.front_run(method)?
+    };
+    problem.front_with(
+        &run,
+        None,
+        dmoc::moo::RunControl::new(),
+        &mut dmoc::moo::control::Silent,
+    )
+}

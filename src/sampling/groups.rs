@@ -1,23 +1,6 @@
-//! Objectives as expectations over the samples, by single shooting over the controls.
-//!
-//! For controls `u` (`K × m`) and samples `ξⱼ` with weights `wⱼ` (the discretized density):
-//!
-//! ```text
-//!   effort   E(u)  = Σ_k h · ½ |u_k|²                      (Lagrange term, sample-independent)
-//!   miss     Y_j(u) = |r(q_K(ξⱼ), q̇_K(ξⱼ); ξⱼ)|²,  Ŷ(u) = Σⱼ wⱼ Yⱼ(u)   (Mayer term)
-//!   Fᵢ(u)   = aᵢ E(u) + bᵢ Ŷ(u)                              i = 1, 2
-//! ```
-//!
-//! with `(a, b) = (1, 0)` for `Ĵ₁` (control effort) and `(0, 1)` for `Ĵ₂` (mean squared
-//! terminal miss, the paper's eq. 11). Each sample's trajectory is simulated by the variational
-//! integrator; `∇Yⱼ` comes from one exact adjoint sweep seeded with `2 J_rᵀ r`, and the
-//! Gauss–Newton Hessian `∇²Ŷ ≈ 2 Σⱼ wⱼ Rⱼᵀ Rⱼ` (`Rⱼ = ∂r/∂u`) from one sweep per residual
-//! component. `∇²E = h I` exactly.
-//!
-//! Other measures of the miss than its mean ([`Measure`]: variance, CVaR, smoothed failure
-//! probability) replace `Ŷ` by `M(Y₁, …, Y_n)`; then every sample's `∇Yⱼ` is kept and
-//! `∇M = Σⱼ (∂M/∂Yⱼ) ∇Yⱼ` is formed after the pass. They have no Gauss–Newton Hessian (a
-//! [`Level::GaussNewton`] request computes the gradient only).
+//! Expectation objectives of one system and task over a sample set, evaluated in fixed
+//! groups of samples in this process (the formulas of `E`, `Yⱼ`, `Fᵢ` and the measures are in
+//! [`crate::objectives`]).
 //!
 //! # Predictors and determinism
 //!
@@ -49,7 +32,7 @@
 //! `A = [√(2|wⱼ|) ∂rᵢ/∂u]` as `A Aᵀ` over fixed column tiles. So `F`, `∇F` and the
 //! Gauss–Newton matrix are bitwise the same for any number of threads.
 //!
-//! For a system with a vectorized kernel ([`LagrangianSystem::has_lanes`], the robot arm)
+//! For a system with a vectorized kernel ([`LagrangianSystem::lanes`], the robot arm)
 //! a group runs its samples in chunks of [`LANES`] consecutive samples through
 //! [`crate::vi::lanes`] (forward Newton iterations, terminal Jacobians, then one adjoint
 //! sweep of the chunk for all seeds) and adds every sample's contributions in sample order,
@@ -70,188 +53,16 @@ use std::time::Instant;
 
 use nalgebra::{DMatrix, DMatrixView};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-use super::measures::Measure;
-use super::partial::{self, Part};
+use super::tree::{self, Part, SplitObjectives};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
+use crate::objectives::{
+    Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
+};
 use crate::uncertainty::Samples;
 use crate::vi::lanes::{backward_lanes, path_increment, simulate_lanes, LaneOutcome, MAX_SEEDS};
-use crate::vi::{
-    Adjoint, Guess, NewtonStats, SimError, TerminalJacobian, Trajectory, VariationalIntegrator,
-};
-
-/// Weights of the Lagrange term (control effort) and the Mayer term (mean squared miss) in one
-/// objective.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Objective {
-    pub effort: f64,
-    pub miss: f64,
-}
-
-/// `Ĵ₁ = E`, `Ĵ₂ = Ŷ`.
-pub const PAPER_OBJECTIVES: [Objective; 2] = [
-    Objective {
-        effort: 1.0,
-        miss: 0.0,
-    },
-    Objective {
-        effort: 0.0,
-        miss: 1.0,
-    },
-];
-
-/// How much to compute.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Level {
-    Value,
-    Gradient,
-    GaussNewton,
-}
-
-/// The effort and miss terms with derivatives, as computed at one `u`.
-#[derive(Debug, Clone)]
-pub struct Evaluation {
-    pub level: Level,
-    pub effort: f64,
-    /// The measure of the miss (`Ŷ = E[Y]` by default, see [`SampledObjectives::measure`]).
-    pub miss: f64,
-    pub grad_effort: Vec<f64>,
-    pub grad_miss: Vec<f64>,
-    /// Gauss–Newton Hessian of the miss (only at [`Level::GaussNewton`]).
-    pub gn_miss: DMatrix<f64>,
-}
-
-impl Evaluation {
-    pub fn new(nu: usize) -> Self {
-        Evaluation {
-            level: Level::Value,
-            effort: 0.0,
-            miss: 0.0,
-            grad_effort: vec![0.0; nu],
-            grad_miss: vec![0.0; nu],
-            gn_miss: DMatrix::zeros(nu, nu),
-        }
-    }
-
-    /// `Fᵢ` for an objective.
-    pub fn value(&self, o: &Objective) -> f64 {
-        o.effort * self.effort + o.miss * self.miss
-    }
-}
-
-/// The uncertain objectives as the optimizers above see them: controls in, control effort and
-/// the measure of the miss (with derivatives) out. Object safe, so the front methods, the
-/// reference-point and chance problems are written once for every system
-/// ([`SampledObjectives`] implements it for any system, task and dimension).
-pub trait UncertainObjectives: Send {
-    /// Number of control variables `K·m`.
-    fn num_controls(&self) -> usize;
-    /// Number of samples.
-    fn num_samples(&self) -> usize;
-    /// Time step `h` (s): `∇²E = h I`.
-    fn step(&self) -> f64;
-    /// The measure of the miss in use.
-    fn measure(&self) -> Measure;
-    /// Switch the measure of the miss (allocates the per-sample storage once).
-    fn set_measure(&mut self, measure: Measure);
-    /// Evaluate at `u` up to `level` into `out`.
-    fn evaluate(
-        &mut self,
-        u: &[f64],
-        level: Level,
-        out: &mut Evaluation,
-    ) -> Result<(), SampleError>;
-    /// The mean-measure evaluation with the sample weights replaced by `weights ≥ 0`: the value
-    /// `Σ cⱼYⱼ`, its gradient and its Gauss–Newton Hessian `2 Σ cⱼ RⱼᵀRⱼ` (for `cⱼ ≥ 0`
-    /// positive semidefinite). With `cⱼ = ∂M/∂Yⱼ` from [`Self::coefficients`] this is the
-    /// Gauss–Newton-like Hessian of a measure `M` that drops the curvature of `M` in the `Yⱼ`.
-    fn evaluate_weighted(
-        &mut self,
-        u: &[f64],
-        level: Level,
-        weights: &[f64],
-        out: &mut Evaluation,
-    ) -> Result<(), SampleError>;
-    /// `∂M/∂Yⱼ` of the last evaluation at [`Level::Gradient`] with a measure other than the
-    /// mean (empty otherwise).
-    fn coefficients(&self) -> &[f64];
-    /// Newton statistics of the last evaluation.
-    fn last_stats(&self) -> SweepStats;
-    /// Simulate every sample under `u` and report each one (status, Newton statistics, final
-    /// state), in sample order.
-    fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport>;
-    /// The sweep over a range of groups, for evaluations split over processes
-    /// (`crate::distributed`); `None` if these objectives cannot be split.
-    fn partial(&mut self) -> Option<&mut dyn PartialObjectives> {
-        None
-    }
-    /// Final states `(q_K, q̇_K)` of every sample under `u`; the first failed sample is an
-    /// error.
-    fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState>, SampleError> {
-        let reports = self.check_samples(u);
-        let mut out = Vec::with_capacity(reports.len());
-        for r in reports {
-            match r.result {
-                Ok(()) => out.push((r.q_final, r.qdot_final)),
-                Err(error) => {
-                    return Err(SampleError {
-                        sample: r.sample,
-                        params: r.params,
-                        error,
-                        rank: None,
-                    })
-                }
-            }
-        }
-        Ok(out)
-    }
-}
-
-/// One evaluation split into sweeps over ranges of groups (the pieces of
-/// [`UncertainObjectives::evaluate`] a process of a distributed run does; see
-/// [`super::partial`] for how the pieces are put together).
-pub trait PartialObjectives {
-    /// Number of sample groups.
-    fn groups(&self) -> usize;
-    /// The predictor runs at `u`, then the groups `range`: their tree nodes into `part`
-    /// (the `Yⱼ` of the range for a non-mean measure without `weights`).
-    fn sweep(
-        &mut self,
-        u: &[f64],
-        level: Level,
-        weights: Option<&[f64]>,
-        range: Range<usize>,
-        part: &mut Part,
-    );
-    /// After a gradient sweep with a non-mean measure: `Σ cⱼ∇Yⱼ` over the swept groups, with
-    /// `coef` the `cⱼ` of the swept samples.
-    fn gradient_sweep(&mut self, coef: &[f64], part: &mut Part);
-    /// Newton statistics of the predictor runs of the last sweep.
-    fn predictor_stats(&self) -> SweepStats;
-    /// `(name, value)` of every system parameter of sample `j`.
-    fn sample_params(&self, j: usize) -> Vec<(String, f64)>;
-    /// [`UncertainObjectives::check_samples`] for the samples `range` only.
-    fn check_range(&mut self, u: &[f64], range: Range<usize>) -> Vec<SampleReport>;
-}
-
-/// Final configuration and velocity `(q_K, q̇_K)` of one sample.
-pub type FinalState = (Vec<f64>, Vec<f64>);
-
-/// One sample's simulation under given controls ([`UncertainObjectives::check_samples`]).
-#[derive(Debug, Clone)]
-pub struct SampleReport {
-    pub sample: usize,
-    /// `(name, value)` of every system parameter of the sample.
-    pub params: Vec<(String, f64)>,
-    pub result: Result<(), SimError>,
-    /// Whether the continuation fallback was needed.
-    pub continued: bool,
-    pub stats: SweepStats,
-    pub q_final: Vec<f64>,
-    pub qdot_final: Vec<f64>,
-}
+use crate::vi::{Adjoint, Guess, SimError, TerminalJacobian, Trajectory, VariationalIntegrator};
 
 /// Samples per group (the unit of parallel work and of the fixed summation order).
 pub const GROUP: usize = 32;
@@ -273,49 +84,6 @@ struct SampleWs<const N: usize> {
     lane_rows: Vec<f64>,
     /// The lanes' derivatives of `L` at every step's midpoints ([`simulate_lanes`]).
     lane_store: Vec<LagDerivLanes<N>>,
-}
-
-/// Newton statistics of one evaluation, over all samples (see [`NewtonStats`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct SweepStats {
-    /// Simulations (samples and predictor runs).
-    pub simulations: usize,
-    /// Integrator steps over all simulations.
-    pub steps: usize,
-    pub newton: NewtonStats,
-    /// Samples that needed the continuation fallback.
-    pub continued: usize,
-}
-
-impl SweepStats {
-    fn add(&mut self, st: &NewtonStats, steps: usize) {
-        self.simulations += 1;
-        self.steps += steps;
-        let n = &mut self.newton;
-        n.iterations += st.iterations;
-        n.max_iterations = n.max_iterations.max(st.max_iterations);
-        n.max_residual = n.max_residual.max(st.max_residual);
-        n.max_floor = n.max_floor.max(st.max_floor);
-        n.floor_steps += st.floor_steps;
-    }
-
-    /// Add another sweep's statistics.
-    pub fn merge(&mut self, o: &SweepStats) {
-        self.simulations += o.simulations;
-        self.steps += o.steps;
-        self.continued += o.continued;
-        let n = &mut self.newton;
-        n.iterations += o.newton.iterations;
-        n.max_iterations = n.max_iterations.max(o.newton.max_iterations);
-        n.max_residual = n.max_residual.max(o.newton.max_residual);
-        n.max_floor = n.max_floor.max(o.newton.max_floor);
-        n.floor_steps += o.newton.floor_steps;
-    }
-
-    /// Mean Newton iterations per integrator step.
-    pub fn mean_iterations(&self) -> f64 {
-        self.newton.iterations as f64 / self.steps.max(1) as f64
-    }
 }
 
 /// Results of one group, summed in sample order.
@@ -408,7 +176,7 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     grads: Vec<f64>,
     coef: Vec<f64>,
     stats: SweepStats,
-    /// Leaves of the reduction tree of the last sweep (see [`super::partial`]).
+    /// Leaves of the reduction tree of the last sweep (see [`crate::sampling::tree`]).
     leaves: Vec<f64>,
     /// The groups and the level of the last sweep (for the gradient pass of a non-mean
     /// measure).
@@ -417,40 +185,6 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
     predictor_stats: SweepStats,
     part: Part,
 }
-
-/// A sample whose simulation failed, with its parameter values.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SampleError {
-    pub sample: usize,
-    /// `(name, value)` of every system parameter of the sample.
-    pub params: Vec<(String, f64)>,
-    pub error: SimError,
-    /// The MPI rank that simulated the sample (distributed runs only).
-    pub rank: Option<usize>,
-}
-
-impl std::fmt::Display for SampleError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let p: Vec<String> = self
-            .params
-            .iter()
-            .map(|(k, v)| format!("{k} = {v}"))
-            .collect();
-        let on = self
-            .rank
-            .map(|r| format!(" on rank {r}"))
-            .unwrap_or_default();
-        write!(
-            f,
-            "sample {} ({}){on}: {}",
-            self.sample,
-            p.join(", "),
-            self.error
-        )
-    }
-}
-
-impl std::error::Error for SampleError {}
 
 impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<'a, S, Tk, N> {
     /// Set up the objectives (the workspaces are sized here, once).
@@ -698,7 +432,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
     }
 
     /// Sweep the groups `range` at `u` (after the predictor runs): every group's sums, reduced
-    /// to the tree nodes of the range into `part` (see [`super::partial`]), and the `Yⱼ` of
+    /// to the tree nodes of the range into `part` (see [`crate::sampling::tree`]), and the `Yⱼ` of
     /// the range for a non-mean measure.
     fn sweep_impl(
         &mut self,
@@ -781,7 +515,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             lane_rows: vec![0.0; dim.max(1) * LANES * nu],
             lane_store: Vec::with_capacity(intervals),
         };
-        let lanes_on = integ.sys.has_lanes() && pr.valid && dim <= MAX_SEEDS;
+        let lanes_on = integ.sys.lanes().is_some() && pr.valid && dim <= MAX_SEEDS;
         let sweep = LaneSweep {
             integ,
             task,
@@ -935,7 +669,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         if per_sample {
             part.y.extend_from_slice(&self.all_y[s0..s1]);
         }
-        part.nodes = partial::cover(range.clone(), ng);
+        part.nodes = tree::cover(range.clone(), ng);
         part.sums.clear();
         part.width = 0;
         if !per_sample && part.error.is_none() {
@@ -949,8 +683,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     leaf[1 + grad..].copy_from_slice(go.gn.as_slice());
                 }
             }
-            partial::reduce_in_place(&mut self.leaves, width, range.clone(), ng);
-            partial::node_sums(&self.leaves, width, range.clone(), ng, &mut part.sums);
+            tree::reduce_in_place(&mut self.leaves, width, range.clone(), ng);
+            tree::node_sums(&self.leaves, width, range.clone(), ng, &mut part.sums);
             part.width = width;
         }
         self.swept = (range, level);
@@ -986,12 +720,12 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                     }
                 }
             });
-        partial::reduce_in_place(&mut self.leaves, nu, range.clone(), ng);
+        tree::reduce_in_place(&mut self.leaves, nu, range.clone(), ng);
         part.groups = range.clone();
         part.level = Some(level);
-        part.nodes = partial::cover(range.clone(), ng);
+        part.nodes = tree::cover(range.clone(), ng);
         part.sums.clear();
-        partial::node_sums(&self.leaves, nu, range, ng, &mut part.sums);
+        tree::node_sums(&self.leaves, nu, range, ng, &mut part.sums);
         part.width = nu;
         part.y.clear();
         part.stats = SweepStats::default();
@@ -1025,7 +759,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         out: &mut Evaluation,
     ) -> Result<(), SampleError> {
         let level = part.level.expect("swept");
-        partial::effort(self.integ.h, u, out);
+        tree::effort(self.integ.h, u, out);
         out.level = level;
         if let Some((sample, error)) = part.error.clone() {
             return Err(SampleError {
@@ -1046,12 +780,12 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
                 let coef = std::mem::take(&mut self.coef);
                 self.gradient_sweep_impl(&coef, part);
                 self.coef = coef;
-                partial::combine(ng, part.width, &part.node_slices(), &mut out.grad_miss)
+                tree::combine(ng, part.width, &part.node_slices(), &mut out.grad_miss)
                     .expect("one process covers every group");
             }
             return Ok(());
         }
-        partial::finish_sums(ng, &[&*part], out).expect("one process covers every group");
+        tree::finish_sums(ng, &[&*part], out).expect("one process covers every group");
         Ok(())
     }
 
@@ -1371,13 +1105,9 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
     fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport> {
         self.reports(u, 0..self.samples.len())
     }
-
-    fn partial(&mut self) -> Option<&mut dyn PartialObjectives> {
-        Some(self)
-    }
 }
 
-impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> PartialObjectives
+impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SplitObjectives
     for SampledObjectives<'_, S, Tk, N>
 {
     fn groups(&self) -> usize {

@@ -8,8 +8,7 @@
 //! calls MPI (`MPI_THREAD_FUNNELED`; rayon's threads work inside a rank's block).
 
 use std::ops::Range;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use mpi::environment::Universe;
@@ -18,18 +17,36 @@ use mpi::traits::*;
 use mpi::Threading;
 use serde::{Deserialize, Serialize};
 
-use super::{add_timing, problem, Setup, SetupFn};
+use super::groups::GROUP;
+use super::tree::SplitObjectives;
+use super::tree::{self, Node, Part};
+use super::wire::{CommLog, Setup, SetupFn, WireProblem};
 use crate::error::Error;
-use crate::moo::objectives::{
-    Evaluation, Level, SampleError, SampleReport, SweepStats, UncertainObjectives, GROUP,
+use crate::objectives::{
+    Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
 };
-use crate::moo::partial::{self, Node, Part};
-use crate::moo::Measure;
 use crate::uncertainty::Samples;
 use crate::vi::SimError;
 
-static UNIVERSE: Mutex<Option<Universe>> = Mutex::new(None);
-static SHAPE: Mutex<(usize, usize)> = Mutex::new((0, 1));
+/// This process's MPI state: the universe (MPI is initialized once per process and finalized
+/// by dropping it), the rank and the number of ranks, and the number of the latest command
+/// (rank 0: sent, other ranks: received). Every reply carries the number of the command it
+/// answers, so a reply that rank 0 did not collect (a panic in its own sweep, caught by the
+/// solver's callback guard) is recognized as stale and dropped instead of being taken for the
+/// next evaluation's. MPI is per process, so this is the one process-wide state of the
+/// distributed runs (the other is Ipopt's solve lock).
+struct World {
+    universe: Universe,
+    rank: usize,
+    size: usize,
+    seq: u64,
+}
+
+static WORLD: Mutex<Option<World>> = Mutex::new(None);
+
+fn with_world<T>(f: impl FnOnce(Option<&mut World>) -> T) -> T {
+    f(WORLD.lock().unwrap_or_else(|e| e.into_inner()).as_mut())
+}
 
 fn world() -> SimpleCommunicator {
     SimpleCommunicator::world()
@@ -37,31 +54,49 @@ fn world() -> SimpleCommunicator {
 
 /// Start MPI (once; later calls do nothing).
 pub fn init() -> Result<(), Error> {
-    let mut u = UNIVERSE.lock().unwrap_or_else(|e| e.into_inner());
-    if u.is_some() {
+    let mut w = WORLD.lock().unwrap_or_else(|e| e.into_inner());
+    if w.is_some() {
         return Ok(());
     }
     let (universe, _) = mpi::initialize_with_threading(Threading::Funneled).ok_or_else(|| {
         Error::Distributed("MPI could not be initialized (was it initialized before?)".into())
     })?;
-    let w = universe.world();
-    *SHAPE.lock().unwrap_or_else(|e| e.into_inner()) = (w.rank() as usize, w.size() as usize);
-    *u = Some(universe);
+    let c = universe.world();
+    let (rank, size) = (c.rank() as usize, c.size() as usize);
+    *w = Some(World {
+        universe,
+        rank,
+        size,
+        seq: 0,
+    });
     Ok(())
 }
 
 fn running() -> bool {
-    UNIVERSE.lock().unwrap_or_else(|e| e.into_inner()).is_some()
+    with_world(|w| w.is_some())
 }
 
 /// Number of ranks of the run (1 when MPI was not started).
 pub fn ranks() -> usize {
-    SHAPE.lock().unwrap_or_else(|e| e.into_inner()).1
+    with_world(|w| w.map_or(1, |w| w.size))
 }
 
 /// This process's rank (0 when MPI was not started).
 pub fn rank() -> usize {
-    SHAPE.lock().unwrap_or_else(|e| e.into_inner()).0
+    with_world(|w| w.map_or(0, |w| w.rank))
+}
+
+/// The number of the latest command.
+fn seq() -> u64 {
+    with_world(|w| w.map_or(0, |w| w.seq))
+}
+
+fn set_seq(seq: u64) {
+    with_world(|w| {
+        if let Some(w) = w {
+            w.seq = seq;
+        }
+    })
 }
 
 /// End the run: rank 0 tells the serving ranks to stop, then MPI is finalized.
@@ -73,7 +108,8 @@ pub fn finish() {
         broadcast(&Command::Stop, &mut Vec::new());
     }
     // dropping the universe finalizes MPI
-    UNIVERSE.lock().unwrap_or_else(|e| e.into_inner()).take();
+    let world = WORLD.lock().unwrap_or_else(|e| e.into_inner()).take();
+    drop(world.map(|w| w.universe));
 }
 
 /// A protocol error: say it and end every rank (`MPI_Abort`).
@@ -124,17 +160,12 @@ fn bcast_len(n: usize) -> usize {
     n as usize
 }
 
-/// The number of the latest command (rank 0: sent, other ranks: received). Every reply
-/// carries the number of the command it answers, so a reply that rank 0 did not collect
-/// (a panic in its own sweep, caught by the solver's callback guard) is recognized as stale
-/// and dropped instead of being taken for the next evaluation's.
-static SEQ: AtomicU64 = AtomicU64::new(0);
-
 /// Rank 0: broadcast a command and its payload.
 fn broadcast(cmd: &Command, payload: &mut [f64]) {
     let w = world();
     let root = w.process_at_rank(0);
-    let seq = SEQ.fetch_add(1, Ordering::Relaxed) + 1;
+    let seq = seq() + 1;
+    set_seq(seq);
     let mut head = serde_json::to_vec(&(seq, cmd)).expect("commands serialize");
     bcast_len(head.len());
     root.broadcast_into(&mut head[..]);
@@ -152,7 +183,7 @@ fn receive_command() -> (Command, Vec<f64>) {
     root.broadcast_into(&mut payload[..]);
     match serde_json::from_slice::<(u64, Command)>(&head) {
         Ok((seq, c)) => {
-            SEQ.store(seq, Ordering::Relaxed);
+            set_seq(seq);
             (c, payload)
         }
         Err(e) => abort(&format!("unreadable command from rank 0: {e}")),
@@ -250,7 +281,7 @@ fn get_error(v: &[f64]) -> Option<SimError> {
 
 /// A serving rank: a reply `(number of the command, body)` and its payload to rank 0.
 fn send_to_root(body: &impl Serialize, payload: &[f64]) {
-    let head = serde_json::to_vec(&(SEQ.load(Ordering::Relaxed), body)).expect("replies serialize");
+    let head = serde_json::to_vec(&(seq(), body)).expect("replies serialize");
     let w = world();
     let root = w.process_at_rank(0);
     root.send(&head[..]);
@@ -279,7 +310,7 @@ fn send_part(part: &Part) {
 fn receive_from<T: serde::de::DeserializeOwned>(r: usize) -> Result<(T, Vec<f64>), Error> {
     let w = world();
     let p = w.process_at_rank(r as i32);
-    let want = SEQ.load(Ordering::Relaxed);
+    let want = seq();
     loop {
         let (head, _) = p.receive_vec::<u8>();
         let (payload, _) = p.receive_vec::<f64>();
@@ -337,7 +368,8 @@ enum Reply {
 /// Rank 0's objectives of a distributed run: each evaluation is swept block by block by
 /// every rank and put together here (see the module docs of [`super`]).
 pub struct Distributed<'a> {
-    inner: Box<dyn UncertainObjectives + 'a>,
+    inner: Box<dyn SplitObjectives + 'a>,
+    log: Arc<CommLog>,
     samples: &'a Samples,
     ranks: usize,
     groups: usize,
@@ -349,20 +381,20 @@ pub struct Distributed<'a> {
 }
 
 /// Rank 0 of a run of several ranks: the objectives evaluated by every rank (each rank builds
-/// them from the problem file given to [`super::set_problem`] and `samples`). Anywhere else:
-/// `inner` unchanged.
+/// them from `problem`, the problem file of the run, and `samples`), their communication cost
+/// added to `log`. Anywhere else: `inner` unchanged.
 pub fn wrap<'a>(
-    mut inner: Box<dyn UncertainObjectives + 'a>,
+    inner: Box<dyn SplitObjectives + 'a>,
     samples: &'a Samples,
+    problem: Option<&WireProblem>,
+    log: Arc<CommLog>,
 ) -> Result<Box<dyn UncertainObjectives + 'a>, Error> {
     if !running() || ranks() <= 1 || rank() != 0 {
         return Ok(inner);
     }
-    let Some(groups) = inner.partial().map(|p| p.groups()) else {
-        return Ok(inner);
-    };
+    let groups = inner.groups();
     let setup = Setup {
-        problem: problem(),
+        problem: problem.cloned(),
         samples: samples.clone(),
     };
     broadcast(&Command::Setup(Box::new(setup)), &mut Vec::new());
@@ -385,6 +417,7 @@ pub fn wrap<'a>(
     let measure = inner.measure();
     Ok(Box::new(Distributed {
         inner,
+        log,
         samples,
         ranks,
         groups,
@@ -432,25 +465,17 @@ impl Distributed<'_> {
             },
             &mut payload,
         );
-        let block = partial::block(self.groups, 0, self.ranks);
+        let block = tree::block(self.groups, 0, self.ranks);
         let mut compute = self
-            .gather(|s, part| {
-                s.inner.partial().expect("checked by wrap").sweep(
-                    u,
-                    level,
-                    weights,
-                    block.clone(),
-                    part,
-                )
-            })
+            .gather(|s, part| s.inner.sweep(u, level, weights, block.clone(), part))
             .unwrap_or_else(|e| abort(&e.to_string()));
-        let mut stats = self.inner.partial().expect("wrap").predictor_stats();
+        let mut stats = self.inner.predictor_stats();
         for p in &self.parts {
             stats.merge(&p.stats);
         }
         self.stats = stats;
         let level = self.parts[0].level.expect("swept");
-        partial::effort(self.inner.step(), u, out);
+        tree::effort(self.inner.step(), u, out);
         out.level = level;
         // the first failed sample, as one process would report it
         if let Some((r, (sample, error))) = self
@@ -460,10 +485,10 @@ impl Distributed<'_> {
             .filter_map(|(r, p)| p.error.clone().map(|e| (r, e)))
             .min_by_key(|(_, (j, _))| *j)
         {
-            add_timing(started.elapsed().as_secs_f64(), compute);
+            self.log.add(started.elapsed().as_secs_f64(), compute);
             return Err(SampleError {
                 sample,
-                params: self.inner.partial().expect("wrap").sample_params(sample),
+                params: self.inner.sample_params(sample),
                 error,
                 rank: Some(r),
             });
@@ -492,24 +517,18 @@ impl Distributed<'_> {
                 broadcast(&Command::Gradient, &mut c);
                 let own = sample_range(&block, ns);
                 compute += self
-                    .gather(|s, part| {
-                        s.inner
-                            .partial()
-                            .expect("wrap")
-                            .gradient_sweep(&c[own], part)
-                    })
+                    .gather(|s, part| s.inner.gradient_sweep(&c[own], part))
                     .unwrap_or_else(|e| abort(&e.to_string()));
                 let nodes: Vec<(Node, &[f64])> =
                     self.parts.iter().flat_map(|p| p.node_slices()).collect();
-                partial::combine(self.groups, nu, &nodes, &mut out.grad_miss)
+                tree::combine(self.groups, nu, &nodes, &mut out.grad_miss)
                     .unwrap_or_else(|e| abort(&e.to_string()));
             }
         } else {
             let parts: Vec<&Part> = self.parts.iter().collect();
-            partial::finish_sums(self.groups, &parts, out)
-                .unwrap_or_else(|e| abort(&e.to_string()));
+            tree::finish_sums(self.groups, &parts, out).unwrap_or_else(|e| abort(&e.to_string()));
         }
-        add_timing(started.elapsed().as_secs_f64(), compute);
+        self.log.add(started.elapsed().as_secs_f64(), compute);
         Ok(())
     }
 }
@@ -584,13 +603,13 @@ impl UncertainObjectives for Distributed<'_> {
         let mut payload = u.to_vec();
         broadcast(&Command::Check, &mut payload);
         let ns = self.samples.len();
-        let own = sample_range(&partial::block(self.groups, 0, self.ranks), ns);
-        let mut all = self.inner.partial().expect("wrap").check_range(u, own);
+        let own = sample_range(&tree::block(self.groups, 0, self.ranks), ns);
+        let mut all = self.inner.check_range(u, own);
         for r in 1..self.ranks {
             let (heads, payload): (Vec<(usize, bool, usize)>, _) =
                 receive_from(r).unwrap_or_else(|e| abort(&e.to_string()));
             let mut at = 0;
-            let p = self.inner.partial().expect("wrap");
+            let p = &self.inner;
             for (sample, continued, n) in heads {
                 let v = payload
                     .get(at..at + STATS + ERROR + 2 * n)
@@ -650,17 +669,14 @@ fn reply(r: &Reply) {
 }
 
 /// Serve one set of objectives; `true` when rank 0 ended the run.
-fn service(obj: &mut dyn UncertainObjectives, samples: &Samples) -> bool {
-    let Some(groups) = obj.partial().map(|p| p.groups()) else {
-        reply(&Reply::Failed("these objectives cannot be split".into()));
-        return false;
-    };
+fn service(obj: &mut dyn SplitObjectives, samples: &Samples) -> bool {
+    let groups = obj.groups();
     if obj.num_samples() != samples.len() {
         reply(&Reply::Failed("sample count differs from rank 0's".into()));
         return false;
     }
     reply(&Reply::Ready);
-    let block = partial::block(groups, rank(), ranks());
+    let block = tree::block(groups, rank(), ranks());
     let own = sample_range(&block, samples.len());
     let nu = obj.num_controls();
     let mut part = Part::default();
@@ -680,24 +696,21 @@ fn service(obj: &mut dyn UncertainObjectives, samples: &Samples) -> bool {
                 }
                 let (u, w) = payload.split_at(nu);
                 let w = weighted.then_some(w);
-                let p = obj.partial().expect("checked");
-                p.sweep(u, level_of(level), w, block.clone(), &mut part);
+                obj.sweep(u, level_of(level), w, block.clone(), &mut part);
                 send_part(&part);
             }
             Command::Gradient => {
                 if payload.len() != samples.len() {
                     abort("gradient pass with the wrong number of coefficients");
                 }
-                let p = obj.partial().expect("checked");
-                p.gradient_sweep(&payload[own.clone()], &mut part);
+                obj.gradient_sweep(&payload[own.clone()], &mut part);
                 send_part(&part);
             }
             Command::Check => {
                 if payload.len() != nu {
                     abort("check command with the wrong number of controls");
                 }
-                let p = obj.partial().expect("checked");
-                let reports = p.check_range(&payload, own.clone());
+                let reports = obj.check_range(&payload, own.clone());
                 let heads: Vec<(usize, bool, usize)> = reports
                     .iter()
                     .map(|r| (r.sample, r.continued, r.q_final.len()))

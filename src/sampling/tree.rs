@@ -1,7 +1,7 @@
 //! Per-group partial sums and the fixed tree that reduces them, so that a sweep split over
 //! threads or processes gives the same bits as one sweep.
 //!
-//! The samples are cut into groups of [`super::objectives::GROUP`]; group `g` contributes a
+//! The samples are cut into groups of [`crate::sampling::groups::GROUP`]; group `g` contributes a
 //! leaf vector `ℓ_g` (its weighted miss `Σ_{j∈g} wⱼYⱼ`, the gradient of it, its Gauss–Newton
 //! block `2 Σ_{j∈g} wⱼ RⱼᵀRⱼ`, or for a non-mean measure `Σ_{j∈g} cⱼ∇Yⱼ`). The total is the
 //! root of a fixed binary tree over the group indices `0 … n_g − 1`:
@@ -23,8 +23,35 @@ use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
-use super::objectives::{Evaluation, Level, SweepStats};
+use crate::objectives::{Evaluation, Level, SampleReport, SweepStats, UncertainObjectives};
 use crate::vi::SimError;
+
+/// Objectives whose evaluation splits into sweeps over ranges of sample groups: the pieces of
+/// [`UncertainObjectives::evaluate`] a process of a distributed run does, put together by the
+/// tree of this module.
+pub trait SplitObjectives: UncertainObjectives {
+    /// Number of sample groups.
+    fn groups(&self) -> usize;
+    /// The predictor runs at `u`, then the groups `range`: their tree nodes into `part`
+    /// (the `Yⱼ` of the range for a non-mean measure without `weights`).
+    fn sweep(
+        &mut self,
+        u: &[f64],
+        level: Level,
+        weights: Option<&[f64]>,
+        range: Range<usize>,
+        part: &mut Part,
+    );
+    /// After a gradient sweep with a non-mean measure: `Σ cⱼ∇Yⱼ` over the swept groups, with
+    /// `coef` the `cⱼ` of the swept samples.
+    fn gradient_sweep(&mut self, coef: &[f64], part: &mut Part);
+    /// Newton statistics of the predictor runs of the last sweep.
+    fn predictor_stats(&self) -> SweepStats;
+    /// `(name, value)` of every system parameter of sample `j`.
+    fn sample_params(&self, j: usize) -> Vec<(String, f64)>;
+    /// [`UncertainObjectives::check_samples`] for the samples `range` only.
+    fn check_range(&mut self, u: &[f64], range: Range<usize>) -> Vec<SampleReport>;
+}
 
 /// A node of the reduction tree: groups `[index·2^level, (index+1)·2^level)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -1,0 +1,652 @@
+//! [`Problem`]: one optimal control problem under uncertainty, built once, and every step of
+//! the pipeline on it.
+//!
+//! ```text
+//!   Problem::from_file / from_toml / from_problem_file / from_model
+//!     ├─ ocp()            the deterministic DMOC solve            → OcpResult   (dmoc ocp)
+//!     ├─ front(method)    a Pareto front (J₁, J₂) over the samples → FrontState  (dmoc pareto)
+//!     ├─ chance(...)      min J₁ s.t. smoothed P(|r| > τ) ≤ α     → ChanceResult (dmoc chance)
+//!     ├─ check_samples(u) every sample's simulation under u       → CheckReport (dmoc check-samples)
+//!     └─ figure_data(front) what the figures of a front show       → FigureData  (report/)
+//! ```
+//!
+//! The problem owns its model (system, task, OCP; any dimension), its samples, the settings
+//! of its file (`[solver]`, `[pareto]`, `[methods]`), the setup the serving ranks of an MPI
+//! run build their model from, and the communication cost of its distributed evaluations.
+//! Every step builds the sampled objectives through [`Problem::objectives`], the one place
+//! that spreads them over MPI ranks when the process runs under a launcher.
+
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use super::model::{Model, OcpResult};
+use crate::error::Error;
+use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
+use crate::moo::control::{capped_settings, Caps, Observer, Silent, Stage, StageKind};
+use crate::moo::{
+    FrontDriver, FrontMethod, FrontState, MethodDriver, MethodSettings, ObjectivePoint,
+    ParetoSettings, RunControl,
+};
+use crate::nlp::WarmStart;
+use crate::objectives::{SweepStats, UncertainObjectives};
+use crate::problem_file::{ProblemFile, SolverSection};
+use crate::sampling::{CommLog, CommTiming, WireProblem};
+use crate::solver::{SolverKind, SolverSettings};
+use crate::uncertainty::{Samples, UncertaintySpec};
+
+/// An optimal control problem under uncertainty: a model (system, task, deterministic OCP),
+/// its samples and its settings. Built once; every method works on it (see the module docs).
+///
+/// ```no_run
+/// # fn main() -> Result<(), dmoc::Error> {
+/// let problem = dmoc::Problem::builtin()?; // the paper's robot arm
+/// let det = problem.ocp()?;
+/// println!("J1 = {:.4} ({})", det.j1, det.status);
+/// let front = problem.front(dmoc::moo::FrontMethod::ReferencePoint)?;
+/// println!("{} Pareto points", front.points.len());
+/// # Ok(())
+/// # }
+/// ```
+#[derive(Clone)]
+pub struct Problem {
+    model: Arc<dyn Model>,
+    samples: Samples,
+    solver: SolverSection,
+    pareto: ParetoSettings,
+    methods: MethodSettings,
+    /// The problem file it was built from (what the serving ranks of an MPI run rebuild).
+    file: Option<Arc<WireProblem>>,
+    comm: Arc<CommLog>,
+}
+
+impl std::fmt::Debug for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Problem")
+            .field("name", &self.model.name())
+            .field("dof", &self.model.dof())
+            .field("samples", &self.samples.len())
+            .finish_non_exhaustive()
+    }
+}
+
+/// What a front run computes: the method, the solver, its settings and the front's settings
+/// (the `[pareto]` and `[methods]` sections of a problem file). [`Problem::front_run`] gives
+/// the problem's own.
+#[derive(Debug, Clone, Default)]
+pub struct FrontRun {
+    /// The front method.
+    pub method: FrontMethod,
+    /// The solver of every inner problem.
+    pub solver: SolverKind,
+    /// Its settings (the inner solves run at `pareto.tol`).
+    pub settings: SolverSettings,
+    /// The front's settings.
+    pub pareto: ParetoSettings,
+    /// Settings of the methods other than the reference point.
+    pub methods: MethodSettings,
+}
+
+/// The chance constraint of [`Problem::chance`]: `P(|r| > tolerance) ≤ alpha`, the indicator
+/// smoothed over `width` (in the units of `|r|`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct ChanceSpec {
+    /// Tolerance `τ` on the terminal miss `|r|`.
+    pub tolerance: f64,
+    /// Width `ε` of the logistic step at `τ` (units of `|r|`).
+    pub width: f64,
+    /// Largest admissible probability `α ∈ (0, 1)`.
+    pub alpha: f64,
+}
+
+/// Every sample's simulation under one control sequence ([`Problem::check_samples`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckReport {
+    /// The problem's name.
+    pub problem: String,
+    /// Number of samples.
+    pub samples: usize,
+    /// Samples whose simulation failed.
+    pub failed: usize,
+    /// Samples that needed the continuation fallback.
+    pub continued: usize,
+    /// Over all samples.
+    pub stats: SweepStats,
+    /// One row per sample, in sample order.
+    pub rows: Vec<CheckRow>,
+}
+
+/// One sample of a [`CheckReport`].
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckRow {
+    /// Index of the sample.
+    pub sample: usize,
+    /// `(name, value)` of every system parameter of the sample.
+    pub params: Vec<(String, f64)>,
+    /// `ok`, or what failed.
+    pub status: String,
+    /// Whether the continuation fallback was needed.
+    pub continued: bool,
+    /// Newton iterations over all steps.
+    pub newton_iterations: usize,
+    /// Most Newton iterations of one step.
+    pub max_newton_iterations: usize,
+    /// Largest final residual of a step's Newton iteration.
+    pub max_residual: f64,
+    /// Steps that ended at the rounding floor.
+    pub floor_steps: usize,
+}
+
+impl Problem {
+    /// Read and build a problem file (TOML; paths inside it are relative to its folder).
+    pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Self, Error> {
+        Self::from_problem_file(ProblemFile::load(path.as_ref())?)
+    }
+
+    /// Build a problem from the text of a problem file (`origin` names it in errors; paths
+    /// inside it are relative to the working directory).
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, Error> {
+        Self::from_problem_file(ProblemFile::parse(text, origin)?)
+    }
+
+    /// The built-in problem: the paper's robot arm (`problems/two_link.toml`).
+    pub fn builtin() -> Result<Self, Error> {
+        Self::from_problem_file(ProblemFile::builtin()?)
+    }
+
+    /// Build the model and the samples of a problem file (every expression parsed and
+    /// checked, the dimension chosen).
+    pub fn from_problem_file(pf: ProblemFile) -> Result<Self, Error> {
+        let model: Arc<dyn Model> = Arc::from(super::build(&pf)?);
+        let samples = match &pf.uncertainty {
+            Some(u) => samples_of(model.as_ref(), u).map_err(|e| match e {
+                Error::InvalidProblem(message) if !pf.origin.is_empty() => Error::Parse {
+                    path: pf.origin.clone(),
+                    message,
+                },
+                e => e,
+            })?,
+            None => Samples::nominal(model.nominal_params()),
+        };
+        Ok(Problem {
+            model,
+            samples,
+            solver: pf.solver.clone(),
+            pareto: pf.pareto.clone().unwrap_or_default(),
+            methods: pf.methods.clone().unwrap_or_default(),
+            file: Some(Arc::new(WireProblem::new(&pf))),
+            comm: Arc::default(),
+        })
+    }
+
+    /// A problem of a model written in Rust (e.g. [`super::ModelImpl`] of a
+    /// [`crate::mechanics::LagrangianSystem`]), with the nominal parameters as its only sample
+    /// until [`Self::with_uncertainty`]. Under MPI its evaluations stay on rank 0 (the
+    /// serving ranks build models from problem files only; a program of its own can serve
+    /// its model with [`crate::sampling::serve`]).
+    pub fn from_model(model: impl Model + 'static) -> Self {
+        let model: Arc<dyn Model> = Arc::new(model);
+        let samples = Samples::nominal(model.nominal_params());
+        Problem {
+            model,
+            samples,
+            solver: SolverSection::default(),
+            pareto: ParetoSettings::default(),
+            methods: MethodSettings::default(),
+            file: None,
+            comm: Arc::default(),
+        }
+    }
+
+    /// The same problem with the uncertain parameters of `spec` (names of the model's
+    /// parameters, their distributions and the sample rule).
+    pub fn with_uncertainty(&self, spec: &UncertaintySpec) -> Result<Self, Error> {
+        let samples = samples_of(self.model.as_ref(), spec)?;
+        Ok(self.with_samples_unchecked(samples))
+    }
+
+    /// The same problem over other samples (full parameter vectors, in the model's order).
+    pub fn with_samples(&self, samples: Samples) -> Result<Self, Error> {
+        let np = self.model.param_names().len();
+        if let Some(p) = samples.params.iter().find(|p| p.len() != np) {
+            return Err(Error::Dimension {
+                what: "sample parameter vector".into(),
+                expected: np,
+                got: p.len(),
+            });
+        }
+        if samples.params.len() != samples.weights.len() || samples.is_empty() {
+            return Err(Error::InvalidProblem(format!(
+                "{} samples with {} weights (at least one sample, one weight each)",
+                samples.params.len(),
+                samples.weights.len()
+            )));
+        }
+        Ok(self.with_samples_unchecked(samples))
+    }
+
+    fn with_samples_unchecked(&self, samples: Samples) -> Self {
+        Problem {
+            samples,
+            comm: Arc::default(),
+            ..self.clone()
+        }
+    }
+
+    /// The same problem with other front settings (checked).
+    pub fn with_pareto(mut self, pareto: ParetoSettings) -> Result<Self, Error> {
+        pareto.validate()?;
+        self.pareto = pareto;
+        Ok(self)
+    }
+
+    /// The same problem with other settings of the front methods (checked).
+    pub fn with_methods(mut self, methods: MethodSettings) -> Result<Self, Error> {
+        methods.validate()?;
+        self.methods = methods;
+        Ok(self)
+    }
+
+    /// The same problem solved by `kind` with the `key=value` options `options` (checked).
+    pub fn with_solver(mut self, kind: SolverKind, options: &[String]) -> Result<Self, Error> {
+        let section = SolverSection {
+            name: kind,
+            options: options.to_vec(),
+        };
+        section.settings(kind)?;
+        self.solver = section;
+        Ok(self)
+    }
+
+    /// The problem's name.
+    pub fn name(&self) -> &str {
+        self.model.name()
+    }
+
+    /// The model: system, task and deterministic OCP.
+    pub fn model(&self) -> &dyn Model {
+        self.model.as_ref()
+    }
+
+    /// The samples of the uncertain parameters (one nominal sample without uncertainty).
+    pub fn samples(&self) -> &Samples {
+        &self.samples
+    }
+
+    /// The problem's solver (the file's `[solver] name`).
+    pub fn solver(&self) -> SolverKind {
+        self.solver.name
+    }
+
+    /// Settings of `kind`, with the problem's solver options when `kind` is its solver.
+    pub fn solver_settings(&self, kind: SolverKind) -> Result<SolverSettings, Error> {
+        self.solver.settings(kind)
+    }
+
+    /// The front's settings (the file's `[pareto]`).
+    pub fn pareto_settings(&self) -> &ParetoSettings {
+        &self.pareto
+    }
+
+    /// The settings of the front methods (the file's `[methods]`).
+    pub fn method_settings(&self) -> &MethodSettings {
+        &self.methods
+    }
+
+    /// The problem file this problem was built from, if any.
+    pub fn problem_file(&self) -> Option<ProblemFile> {
+        self.file.as_ref().map(|w| w.problem_file())
+    }
+
+    /// Communication cost of the distributed evaluations of this problem so far (zero in a
+    /// one-process run).
+    pub fn communication(&self) -> CommTiming {
+        self.comm.get()
+    }
+
+    /// The sampled objectives `(E, M(Y))` of this problem: over every rank of an MPI run on
+    /// rank 0 (when the process runs distributed), in this process otherwise.
+    pub fn objectives(&self) -> Result<Box<dyn UncertainObjectives + '_>, Error> {
+        crate::sampling::wrap(
+            self.model.objectives(&self.samples),
+            &self.samples,
+            self.file.as_deref(),
+            self.comm.clone(),
+        )
+    }
+
+    /// The deterministic DMOC solve with the problem's solver and settings.
+    pub fn ocp(&self) -> Result<OcpResult, Error> {
+        self.ocp_with(self.solver(), &self.solver_settings(self.solver())?, None)
+    }
+
+    /// The deterministic DMOC solve with `kind` and `settings`, from `warm` if given.
+    pub fn ocp_with(
+        &self,
+        kind: SolverKind,
+        settings: &SolverSettings,
+        warm: Option<&WarmStart>,
+    ) -> Result<OcpResult, Error> {
+        self.model.solve_ocp(kind, settings, warm)
+    }
+
+    /// The problem's own front run of `method`: its solver, settings, `[pareto]` and
+    /// `[methods]`.
+    pub fn front_run(&self, method: FrontMethod) -> Result<FrontRun, Error> {
+        Ok(FrontRun {
+            method,
+            solver: self.solver(),
+            settings: self.solver_settings(self.solver())?,
+            pareto: self.pareto.clone(),
+            methods: self.methods.clone(),
+        })
+    }
+
+    /// The front of `method` with the problem's own settings, without stop requests or
+    /// progress reports ([`Self::front_with`] has those).
+    pub fn front(&self, method: FrontMethod) -> Result<FrontState, Error> {
+        self.front_with(
+            &self.front_run(method)?,
+            None,
+            RunControl::new(),
+            &mut Silent,
+        )
+    }
+
+    /// Compute (or continue, from `resume`, which is checked against the problem first) the
+    /// front of `run.method`: the deterministic DMOC solution first (unless resumed), then the
+    /// method's points, each handed to `observer` for saving. When `control` stops the run,
+    /// the returned state has `stop` set and can be resumed.
+    pub fn front_with(
+        &self,
+        run: &FrontRun,
+        resume: Option<FrontState>,
+        control: RunControl,
+        observer: &mut dyn Observer,
+    ) -> Result<FrontState, Error> {
+        let FrontRun {
+            method,
+            solver: kind,
+            ref settings,
+            ref pareto,
+            methods: ref method_settings,
+        } = *run;
+        pareto.validate()?;
+        method_settings.validate()?;
+        let model = self.model.as_ref();
+        let samples = &self.samples;
+        let mut objectives = self.objectives()?;
+        objectives.set_measure(pareto.measure);
+        let observer = &mut Stamped {
+            inner: observer,
+            comm: &self.comm,
+        };
+        let nu = objectives.num_controls();
+        let mut point_settings = settings.clone();
+        point_settings.set_tolerance(pareto.tol);
+        let mut driver = FrontDriver::new(objectives.as_mut(), kind, point_settings);
+        driver.control = control.clone();
+        driver.control_bounds = all_bounds(model);
+        let mut state = match resume {
+            Some(mut s) => {
+                s.check_against(model.name(), samples.len(), nu)?;
+                check_resume(&s, method, method_settings, pareto.points)?;
+                if method == FrontMethod::ReferencePoint {
+                    s.settings.points = pareto.points;
+                    s.complete = false;
+                }
+                if method == FrontMethod::Nsga2 {
+                    s.complete = false;
+                }
+                s.stop = None;
+                s
+            }
+            None => {
+                let det = deterministic_stage(model, kind, settings, pareto.max_time_s, observer)?;
+                let u = det.controls_flat();
+                let f = driver.evaluate(&u)?;
+                observer.end(&format!(
+                    "deterministic DMOC solution: J1 {:.6} J2 {:.6e}, {} iter, {:.2} s",
+                    f[0], f[1], det.iterations, det.time_s
+                ));
+                let mut s = FrontState::new(
+                    model.name(),
+                    kind,
+                    samples.len(),
+                    pareto.clone(),
+                    ObjectivePoint {
+                        j1: f[0],
+                        j2: f[1],
+                        controls: u,
+                    },
+                    det.time_s,
+                )?;
+                s.method = method;
+                s
+            }
+        };
+        let mut methods = MethodDriver::new(driver, method_settings.clone());
+        if state.complete && method != FrontMethod::ReferencePoint && method != FrontMethod::Nsga2 {
+            observer.end("the saved run is complete: nothing to do");
+            return Ok(state);
+        }
+        methods.run(method, &mut state, observer)?;
+        stamp(&mut state, &self.comm);
+        Ok(state)
+    }
+
+    /// The chance-constrained problem: minimize the effort subject to the smoothed
+    /// `P(|r| > tolerance) ≤ alpha` (see [`chance_constrained_with`]), from the deterministic
+    /// solution, with caps on every stage, the run's `control` and progress to `observer`.
+    pub fn chance(
+        &self,
+        spec: ChanceSpec,
+        kind: SolverKind,
+        settings: &SolverSettings,
+        caps: ChanceCaps,
+        control: &RunControl,
+        observer: &mut dyn Observer,
+    ) -> Result<ChanceResult, Error> {
+        let model = self.model.as_ref();
+        let det = deterministic_stage(model, kind, settings, caps.max_time_s, observer)?;
+        observer.end(&format!(
+            "deterministic DMOC solution: {} iter, {:.2} s",
+            det.iterations, det.time_s
+        ));
+        let mut obj = self.objectives()?;
+        let start = ChanceStart {
+            controls: det.controls_flat(),
+            bounds: all_bounds(model),
+        };
+        chance_constrained_with(
+            obj.as_mut(),
+            start,
+            kind,
+            settings,
+            spec.tolerance,
+            spec.width,
+            spec.alpha,
+            caps,
+            control,
+            observer,
+        )
+    }
+
+    /// Simulate every sample under the controls `u` (`K·m`, interval by interval).
+    pub fn check_samples(&self, u: &[f64]) -> Result<CheckReport, Error> {
+        let nu = self.model.intervals() * self.model.num_controls();
+        if u.len() != nu {
+            return Err(Error::Dimension {
+                what: "controls".into(),
+                expected: nu,
+                got: u.len(),
+            });
+        }
+        let mut obj = self.objectives()?;
+        let reports = obj.check_samples(u);
+        let mut stats = SweepStats::default();
+        let rows: Vec<CheckRow> = reports
+            .into_iter()
+            .map(|r| {
+                stats.merge(&r.stats);
+                CheckRow {
+                    sample: r.sample,
+                    params: r.params,
+                    status: match &r.result {
+                        Ok(()) => "ok".into(),
+                        Err(e) => e.to_string(),
+                    },
+                    continued: r.continued,
+                    newton_iterations: r.stats.newton.iterations,
+                    max_newton_iterations: r.stats.newton.max_iterations,
+                    max_residual: r.stats.newton.max_residual,
+                    floor_steps: r.stats.newton.floor_steps,
+                }
+            })
+            .collect();
+        Ok(CheckReport {
+            problem: self.name().to_string(),
+            samples: self.samples.len(),
+            failed: rows.iter().filter(|r| r.status != "ok").count(),
+            continued: rows.iter().filter(|r| r.continued).count(),
+            stats,
+            rows,
+        })
+    }
+}
+
+/// The samples of `spec` over the model's parameters.
+fn samples_of(model: &dyn Model, spec: &UncertaintySpec) -> Result<Samples, Error> {
+    let names = model.param_names();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    spec.validate(&names)
+        .and_then(|_| spec.samples(&names, model.nominal_params()))
+        .map_err(|e| Error::InvalidProblem(format!("[uncertainty]: {e}")))
+}
+
+/// Solve the deterministic problem, with an error if it did not end successfully.
+fn deterministic(
+    model: &dyn Model,
+    kind: SolverKind,
+    settings: &SolverSettings,
+) -> Result<OcpResult, Error> {
+    let det = model.solve_ocp(kind, settings, None)?;
+    if !det.status.is_success() {
+        return Err(Error::InvalidProblem(format!(
+            "the deterministic problem did not solve ({}): {}",
+            det.status, det.solution.message
+        )));
+    }
+    Ok(det)
+}
+
+/// [`deterministic`] as the first stage of a run: reported to `observer`, capped at
+/// `max_time_s` seconds of wall time (no iteration cap beyond the solver's own).
+fn deterministic_stage(
+    model: &dyn Model,
+    kind: SolverKind,
+    settings: &SolverSettings,
+    max_time_s: f64,
+    observer: &mut dyn Observer,
+) -> Result<OcpResult, Error> {
+    observer.begin(&Stage {
+        kind: StageKind::Deterministic,
+        k: 1,
+        of: 1,
+        unit: 0,
+        units: 1,
+        label: "DMOC".into(),
+    });
+    let caps = Caps {
+        max_iter: usize::MAX,
+        max_time_s,
+    };
+    deterministic(model, kind, &capped_settings(settings, caps))
+}
+
+/// Bounds of every control variable (the per-interval bounds repeated).
+fn all_bounds(model: &dyn Model) -> Option<(Vec<f64>, Vec<f64>)> {
+    let k = model.intervals();
+    model
+        .control_bounds()
+        .map(|(lo, up)| (lo.repeat(k), up.repeat(k)))
+}
+
+/// Record the ranks and the communication cost of a distributed run in `state`.
+fn stamp(state: &mut FrontState, comm: &CommLog) {
+    let t = comm.get();
+    state.ranks = crate::sampling::ranks();
+    state.timing.distributed_evaluations = t.evaluations;
+    state.timing.communication_per_evaluation_s = t.per_evaluation_s();
+}
+
+/// An observer that [`stamp`]s every state it saves.
+struct Stamped<'o> {
+    inner: &'o mut dyn Observer,
+    comm: &'o CommLog,
+}
+
+impl Observer for Stamped<'_> {
+    fn begin(&mut self, stage: &Stage) {
+        self.inner.begin(stage)
+    }
+    fn tick(&mut self, iteration: usize, evaluations: usize) {
+        self.inner.tick(iteration, evaluations)
+    }
+    fn end(&mut self, line: &str) {
+        self.inner.end(line)
+    }
+    fn save(&mut self, state: &FrontState) -> Result<(), Error> {
+        let mut s = state.clone();
+        stamp(&mut s, self.comm);
+        self.inner.save(&s)
+    }
+}
+
+/// Whether a saved run fits what is asked now (method, points, method settings).
+fn check_resume(
+    saved: &FrontState,
+    method: FrontMethod,
+    ms: &MethodSettings,
+    points: usize,
+) -> Result<(), Error> {
+    let bad = |m: String| Err(Error::InvalidProblem(format!("cannot resume: {m}")));
+    if saved.method != method {
+        return bad(format!(
+            "the saved front was computed by {}, not {method} (pass --method {})",
+            saved.method, saved.method
+        ));
+    }
+    if let Some(old) = &saved.method_settings {
+        if method.is_scalarization() && old.region != ms.region {
+            return bad(format!(
+                "the saved run used the region {:?}, not {:?}",
+                old.region, ms.region
+            ));
+        }
+        if method == FrontMethod::Nsga2
+            && (old.nsga2.population != ms.nsga2.population
+                || old.nsga2.seed != ms.nsga2.seed
+                || old.box_halfwidth != ms.box_halfwidth)
+        {
+            return bad(format!(
+                "the saved NSGA-II run used population {} and seed {} (box {}), not {} and {} \
+                 (box {})",
+                old.nsga2.population,
+                old.nsga2.seed,
+                old.box_halfwidth,
+                ms.nsga2.population,
+                ms.nsga2.seed,
+                ms.box_halfwidth
+            ));
+        }
+    }
+    if method.is_scalarization() && saved.settings.points != points && !saved.complete {
+        return bad(format!(
+            "the saved {method} run places {} points; --points {points} would change every \
+             one of them (start a new run)",
+            saved.settings.points
+        ));
+    }
+    Ok(())
+}
