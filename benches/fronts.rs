@@ -15,7 +15,7 @@ use std::time::Instant;
 mod common;
 use common::front_of;
 use dmoc::moo::indicators::{coverage, hypervolume, non_dominated, spacing, spread};
-use dmoc::moo::methods::normalized_points;
+use dmoc::moo::state::normalized_points;
 use dmoc::moo::{FrontMethod, FrontState};
 use dmoc::problem_file::ProblemFile;
 use dmoc::report::compare_figure::{fronts_svg, Series};

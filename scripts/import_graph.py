@@ -2,7 +2,7 @@
 """File-level import graph of the Rust sources under src/, and its cycles ("circles").
 
 Usage: python3 scripts/import_graph.py [--src src] [--dot FILE] [--quiet] [--verbose]
-                                       [--relative] [--used-reexports] [--self-test]
+                                       [--loose] [--self-test]
 Exit status 1 if the graph has a cycle, else 0. Rules:
 - Nodes are the .rs files under SRC. `crate::a::b` is SRC/a/b.rs or SRC/a/b/mod.rs; SRC/lib.rs
   is the library root. SRC/main.rs and SRC/cli/** form the binary crate (root main.rs): there
@@ -17,7 +17,7 @@ Exit status 1 if the graph has a cycle, else 0. Rules:
   items, imports); a first segment not found there is an external crate.
 - Path expressions: paths in code starting with `crate::`, `super::`, `self::` (and `dmoc::`
   in the binary), e.g. `crate::moo::front::FrontState::new(..)`, `super::build(pf)`.
-  With --relative also paths starting with a module name in scope (`cli::hs::run(a)`).
+  Also paths starting with a module name in scope (`cli::hs::run(a)`; not with --loose).
 - An edge goes from the using file to the file that DEFINES the item. Each module's index
   holds its module-level items (struct, enum, trait, fn, type, const, static, union,
   macro_rules!, `mod` children; `#[macro_export]` macros also at the crate root), then its
@@ -27,8 +27,8 @@ Exit status 1 if the graph has a cycle, else 0. Rules:
   stop at the type's file; a glob goes to the globbed module's (or enum's) file. An unresolved
   name falls back to the deepest module file reached (listed by --verbose).
 - `mod x;` is not an edge. `pub use` / `pub(..) use` are re-exports (bookkeeping), not edges;
-  private `use` leaves and path expressions are edges. --used-reexports also makes a `pub use`
-  an edge when its name occurs in the file's code (outside `use`, not after `.`, `::` or an
+  private `use` leaves and path expressions are edges. A `pub use` is also an edge when its
+  name occurs in the file's code (not with --loose) (outside `use`, not after `.`, `::` or an
   item keyword): a rough test of "mod.rs also uses X" (local names can shadow it).
 - Edges to external crates (std, nalgebra, serde, ...) and self edges are ignored. A cycle is a
   strongly connected component of more than one file; for each edge inside it the `use`
@@ -330,15 +330,16 @@ def main():
     p.add_argument('--dot', metavar='FILE', help='write the graph in Graphviz format')
     p.add_argument('--quiet', action='store_true', help='print the summary line only')
     p.add_argument('--verbose', action='store_true', help='list fallbacks and all edge sources')
-    p.add_argument('--relative', action='store_true', help='also paths like cli::hs::run(a)')
-    p.add_argument('--used-reexports', action='store_true', help='see the rules')
+    p.add_argument('--loose', action='store_true',
+                   help='no relative paths (cli::hs::run(a)), no used re-exports as edges')
     p.add_argument('--self-test', action='store_true')
     args = p.parse_args()
     if args.self_test:
         return self_test()
     if not os.path.isdir(args.src):
         p.error('no such directory: %s' % args.src)
-    return report(Graph(args.src, args.relative, args.used_reexports), args)
+    strict = not args.loose
+    return report(Graph(args.src, strict, strict), args)
 
 
 if __name__ == '__main__':

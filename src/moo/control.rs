@@ -27,32 +27,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
-
-use super::front::FrontState;
+use super::state::{FrontState, StopReason};
 use crate::error::Error;
 use crate::nlp::{IterCallback, IterInfo, Nlp, Solution, Status, WarmStart};
 use crate::objectives::cache::Passes;
 use crate::solver::{self, SolverKind, SolverSettings};
-
-/// Why a run stopped before its end.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StopReason {
-    /// A stop was requested (SIGINT / SIGTERM).
-    Interrupted,
-    /// The run's deadline (`--max-time`) passed.
-    TimeLimit,
-}
-
-impl std::fmt::Display for StopReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            StopReason::Interrupted => "interrupted",
-            StopReason::TimeLimit => "time limit of the run reached",
-        })
-    }
-}
 
 /// What may stop a run from outside, and the run's count of passes over the samples.
 #[derive(Debug, Clone, Default)]

@@ -38,13 +38,14 @@
 
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
-
 use super::control::{capped_solve, is_point_error, Observer, Solved, Stage, StageKind};
-use super::front::{error_point, Attempt, FrontState, Origin};
-use super::indicators::{default_reference_point, non_dominated, FrontIndicators};
-use super::nsga2::{thin, Nsga2, Nsga2Checkpoint};
+use super::front::Attempt;
+use super::indicators::non_dominated;
+use super::nsga2::{thin, Nsga2};
 use super::scalarize::{Scalarization, ScalarizedProblem};
+use super::state::{
+    error_point, indicators_of, FrontMethod, FrontQuality, FrontState, MethodProgress, Origin,
+};
 use super::{FrontDriver, HessianChoice, ParetoPoint, ReferencePointProblem};
 pub use crate::config::MethodSettings;
 use crate::error::Error;
@@ -52,123 +53,6 @@ use crate::nlp::WarmStart;
 use crate::objectives::cache::EvalCache;
 use crate::objectives::Level;
 use crate::objectives::UncertainObjectives;
-
-/// The front methods.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum FrontMethod {
-    /// The paper's reference-point walk.
-    #[default]
-    ReferencePoint,
-    WeightedSum,
-    EpsilonConstraint,
-    /// Normal boundary intersection (Das–Dennis).
-    Nbi,
-    /// NSGA-II (derivative-free baseline).
-    Nsga2,
-}
-
-impl FrontMethod {
-    pub const ALL: &'static [FrontMethod] = &[
-        FrontMethod::ReferencePoint,
-        FrontMethod::WeightedSum,
-        FrontMethod::EpsilonConstraint,
-        FrontMethod::Nbi,
-        FrontMethod::Nsga2,
-    ];
-    pub fn as_str(self) -> &'static str {
-        match self {
-            FrontMethod::ReferencePoint => "reference-point",
-            FrontMethod::WeightedSum => "weighted-sum",
-            FrontMethod::EpsilonConstraint => "epsilon-constraint",
-            FrontMethod::Nbi => "nbi",
-            FrontMethod::Nsga2 => "nsga2",
-        }
-    }
-    /// Weighted sum, epsilon-constraint or NBI.
-    pub fn is_scalarization(self) -> bool {
-        matches!(
-            self,
-            FrontMethod::WeightedSum | FrontMethod::EpsilonConstraint | FrontMethod::Nbi
-        )
-    }
-}
-
-impl std::fmt::Display for FrontMethod {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl std::str::FromStr for FrontMethod {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self, Error> {
-        FrontMethod::ALL
-            .iter()
-            .copied()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| Error::InvalidOption {
-                name: "method".into(),
-                reason: format!(
-                    "unknown method `{s}` (known: reference-point, weighted-sum, \
-                     epsilon-constraint, nbi, nsga2)"
-                ),
-            })
-    }
-}
-
-/// Where a run of a method other than the reference point stands (saved in `front.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MethodProgress {
-    /// A scalarization: the anchors found so far (0, 1 or 2) and the number of scalarized
-    /// solves done (each is in `points` or `failed`, `along` = its index).
-    Scalarization {
-        /// The guide front: reference points covering the region.
-        #[serde(default)]
-        guide: Vec<ParetoPoint>,
-        anchors: Vec<ParetoPoint>,
-        attempts: usize,
-    },
-    /// NSGA-II after its last finished generation.
-    Nsga2(Nsga2Checkpoint),
-}
-
-/// What a method run cost and how good its front is (`front.json`'s `quality`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FrontQuality {
-    pub method: FrontMethod,
-    /// Indicators in normalized units `F / F(u_det)`.
-    pub indicators: FrontIndicators,
-    /// Passes over all samples (values, gradients, Gauss–Newton Hessians), anchors included.
-    pub sample_passes: [usize; 3],
-    /// Objective evaluations `F(u)` (one per pass).
-    pub evaluations: usize,
-    /// Points dropped because their solve failed or another point dominates them (each is in
-    /// `failed` with the reason).
-    pub discarded: usize,
-    /// The anchors of the scalarizations, normalized.
-    #[serde(default)]
-    pub anchors: Option<[[f64; 2]; 2]>,
-    /// Region of the scalarizations (units of `Ĵ₁(u_det)`).
-    #[serde(default)]
-    pub region: Option<[f64; 2]>,
-}
-
-/// Indicators of a finished front with the default reference point.
-pub fn indicators_of(state: &FrontState) -> FrontIndicators {
-    let pts = normalized_points(state);
-    FrontIndicators::of(&pts, default_reference_point(&pts), "normalized")
-}
-
-/// The front's points in normalized units.
-pub fn normalized_points(state: &FrontState) -> Vec<[f64; 2]> {
-    state
-        .points
-        .iter()
-        .map(|p| state.normalization.apply([p.j1, p.j2]))
-        .collect()
-}
 
 /// The scalarizations' geometry from the anchors `A`, `B` (normalized): utopia `U`, range
 /// `R` and, for the weighted sum, the weight angles at the anchors.

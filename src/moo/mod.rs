@@ -1,11 +1,15 @@
 //! Multiobjective optimal control under uncertainty (the paper's sections III–V).
 //!
-//! - [`objectives`]: `F(u) = (Ĵ₁, Ĵ₂)` over the samples by single shooting, with the exact
-//!   adjoint gradient and a Gauss–Newton Hessian, parallel over samples.
+//! Every optimizer here works on the object-safe [`crate::objectives::UncertainObjectives`]
+//! (`F(u) = (Ĵ₁, Ĵ₂)` over the samples with exact adjoint gradients and a Gauss–Newton
+//! Hessian, [`crate::sampling`] evaluates them):
+//!
 //! - [`refpoint`]: the reference-point NLP `min_u |s(F(u)) − T|²` (normalized objectives).
 //! - [`front`]: the Pareto-front driver that walks targets along the front.
 //! - [`scalarize`], [`methods`], [`nsga2`]: weighted sum, epsilon-constraint, NBI and NSGA-II
 //!   on the same objectives; [`indicators`]: hypervolume, spacing, spread, coverage.
+//! - [`state`]: what a front computation produced (the schema of `front.json`).
+//! - [`chance`]: the chance-constrained problem; [`control`]: caps, stops and progress.
 
 pub mod chance;
 pub mod control;
@@ -16,10 +20,16 @@ pub mod nsga2;
 pub mod refpoint;
 pub mod scalarize;
 pub mod settings;
+pub mod state;
 
+pub use crate::config::MethodSettings;
 pub use chance::{chance_constrained, ChanceProblem, ChanceResult, ChanceStage};
-pub use control::{Observer, RunControl, StopReason};
-pub use front::{FrontDriver, FrontState, ObjectivePoint, Origin, ParetoPoint};
-pub use methods::{FrontMethod, FrontQuality, MethodDriver, MethodProgress, MethodSettings};
+pub use control::{Observer, RunControl};
+pub use front::FrontDriver;
+pub use methods::MethodDriver;
 pub use refpoint::{Normalization, ReferencePointProblem};
 pub use settings::{HessianChoice, ParetoSettings};
+pub use state::{
+    FrontMethod, FrontQuality, FrontState, MethodProgress, ObjectivePoint, Origin, ParetoPoint,
+    StopReason, Timing,
+};

@@ -23,23 +23,16 @@
 
 pub mod builder;
 pub mod check;
+mod eval;
 pub mod solution;
 pub mod sparsity;
 pub mod validate;
 
 pub use builder::{DenseProblem, DenseProblemBuilder};
 pub use check::{check_derivatives, CheckOptions, DerivativeReport, WorstEntry};
+pub use eval::{EvalError, EvalResult};
 pub use solution::{EvalCounts, IterCallback, IterInfo, Solution, Status, WarmStart};
 pub use sparsity::Pattern;
-
-/// A point at which the problem cannot be evaluated. The solver treats it like a failed
-/// function evaluation (Ipopt cuts the step; SQP backs off along the line search).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("evaluation failed: {0}")]
-pub struct EvalError(pub String);
-
-/// Result of one evaluation callback.
-pub type EvalResult<T = ()> = Result<T, EvalError>;
 
 /// A nonlinear program with a sparse Jacobian and an optional sparse exact Hessian.
 ///

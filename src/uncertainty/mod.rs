@@ -26,79 +26,14 @@
 //! Smolyak weights can be negative (the expectation is still exact on its polynomial space,
 //! but measures that assume nonnegative weights, like CVaR, lose their convexity there).
 
+mod distribution;
 pub mod quadrature;
 pub mod sequences;
 pub mod sparse;
 
+pub use distribution::Distribution;
+
 use serde::{Deserialize, Serialize};
-
-/// Density of one uncertain component on its bounds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "distribution", rename_all = "snake_case")]
-pub enum Distribution {
-    /// `N(mean, sigma²)` cut to `[lower, upper]`.
-    TruncatedNormal {
-        mean: f64,
-        sigma: f64,
-        lower: f64,
-        upper: f64,
-    },
-    /// Uniform on `[lower, upper]`.
-    Uniform { lower: f64, upper: f64 },
-}
-
-impl Distribution {
-    pub fn bounds(&self) -> (f64, f64) {
-        match *self {
-            Distribution::TruncatedNormal { lower, upper, .. } => (lower, upper),
-            Distribution::Uniform { lower, upper } => (lower, upper),
-        }
-    }
-
-    /// Unnormalized density at `x` (zero outside the bounds).
-    pub fn density(&self, x: f64) -> f64 {
-        let (lo, up) = self.bounds();
-        if x < lo || x > up {
-            return 0.0;
-        }
-        match *self {
-            Distribution::TruncatedNormal { mean, sigma, .. } => {
-                let z = (x - mean) / sigma;
-                (-0.5 * z * z).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt())
-            }
-            Distribution::Uniform { lower, upper } => 1.0 / (upper - lower),
-        }
-    }
-
-    fn validate(&self) -> Result<(), String> {
-        let (lo, up) = self.bounds();
-        if !(lo < up) || !lo.is_finite() || !up.is_finite() {
-            return Err(format!(
-                "bounds [{lo}, {up}] must be finite with lower < upper"
-            ));
-        }
-        if let Distribution::TruncatedNormal { sigma, mean, .. } = *self {
-            if !(sigma > 0.0 && sigma.is_finite() && mean.is_finite()) {
-                return Err(format!(
-                    "sigma = {sigma} must be positive and finite and the mean = {mean} finite"
-                ));
-            }
-            // the density must not vanish on the whole box (weights 0/0)
-            let z = |x: f64| ((x - mean) / sigma).abs();
-            let nearest = if (lo..=up).contains(&mean) {
-                0.0
-            } else {
-                z(lo).min(z(up))
-            };
-            if nearest > 37.0 {
-                return Err(format!(
-                    "the density vanishes on the bounds [{lo}, {up}]: they lie more than 37 sigma (sigma = {sigma}) from the mean {mean}"
-                ));
-            }
-        }
-        Ok(())
-    }
-}
 
 /// One uncertain parameter of the system.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -29,7 +29,7 @@
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use super::Distribution;
+use super::distribution::Distribution;
 
 /// Gauss nodes and weights of a symmetric tridiagonal Jacobi matrix (Golub–Welsch).
 /// `alpha` has `n` entries, `beta` `n` entries with `beta[0]` the total mass.

@@ -21,8 +21,8 @@
 
 use std::collections::HashMap;
 
+use super::distribution::Distribution;
 use super::quadrature::gauss_rule;
-use super::Distribution;
 
 /// A rule in `d` dimensions: nodes (one vector per node) and weights.
 pub type Rule = (Vec<Vec<f64>>, Vec<f64>);

@@ -1,0 +1,435 @@
+//! The state of a front computation: what `front.json` holds (the schema), read back to
+//! resume a run.
+//!
+//! [`FrontState`] carries the problem's name and sample count, the method and its settings,
+//! the normalization `s = F / F(u_det)` (the deterministic DMOC solution at `(1, 1)`), the
+//! deterministic point, every Pareto point with the target it was solved for and how its
+//! solve ended ([`ParetoPoint`]), the failed attempts, timing and pass counts, where a method
+//! other than the reference point stands ([`MethodProgress`]), why a session stopped
+//! ([`StopReason`]) and the finished front's quality ([`FrontQuality`]). The types here only
+//! describe; the drivers that fill them are [`super::front`] and [`super::methods`].
+
+use serde::{Deserialize, Serialize};
+
+use super::indicators::{default_reference_point, FrontIndicators};
+use super::nsga2::Nsga2Checkpoint;
+use super::refpoint::Normalization;
+use crate::config::{MethodSettings, ParetoSettings};
+use crate::error::Error;
+use crate::nlp::Status;
+use crate::solver::SolverKind;
+
+/// Why a run stopped before its end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// A stop was requested (SIGINT / SIGTERM).
+    Interrupted,
+    /// The run's deadline (`--max-time`) passed.
+    TimeLimit,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StopReason::Interrupted => "interrupted",
+            StopReason::TimeLimit => "time limit of the run reached",
+        })
+    }
+}
+
+/// The front methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrontMethod {
+    /// The paper's reference-point walk.
+    #[default]
+    ReferencePoint,
+    WeightedSum,
+    EpsilonConstraint,
+    /// Normal boundary intersection (Das–Dennis).
+    Nbi,
+    /// NSGA-II (derivative-free baseline).
+    Nsga2,
+}
+
+impl FrontMethod {
+    pub const ALL: &'static [FrontMethod] = &[
+        FrontMethod::ReferencePoint,
+        FrontMethod::WeightedSum,
+        FrontMethod::EpsilonConstraint,
+        FrontMethod::Nbi,
+        FrontMethod::Nsga2,
+    ];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FrontMethod::ReferencePoint => "reference-point",
+            FrontMethod::WeightedSum => "weighted-sum",
+            FrontMethod::EpsilonConstraint => "epsilon-constraint",
+            FrontMethod::Nbi => "nbi",
+            FrontMethod::Nsga2 => "nsga2",
+        }
+    }
+    /// Weighted sum, epsilon-constraint or NBI.
+    pub fn is_scalarization(self) -> bool {
+        matches!(
+            self,
+            FrontMethod::WeightedSum | FrontMethod::EpsilonConstraint | FrontMethod::Nbi
+        )
+    }
+}
+
+impl std::fmt::Display for FrontMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for FrontMethod {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        FrontMethod::ALL
+            .iter()
+            .copied()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| Error::InvalidOption {
+                name: "method".into(),
+                reason: format!(
+                    "unknown method `{s}` (known: reference-point, weighted-sum, \
+                     epsilon-constraint, nbi, nsga2)"
+                ),
+            })
+    }
+}
+
+/// Where a run of a method other than the reference point stands (saved in `front.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MethodProgress {
+    /// A scalarization: the anchors found so far (0, 1 or 2) and the number of scalarized
+    /// solves done (each is in `points` or `failed`, `along` = its index).
+    Scalarization {
+        /// The guide front: reference points covering the region.
+        #[serde(default)]
+        guide: Vec<ParetoPoint>,
+        anchors: Vec<ParetoPoint>,
+        attempts: usize,
+    },
+    /// NSGA-II after its last finished generation.
+    Nsga2(Nsga2Checkpoint),
+}
+
+/// What a method run cost and how good its front is (`front.json`'s `quality`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrontQuality {
+    pub method: FrontMethod,
+    /// Indicators in normalized units `F / F(u_det)`.
+    pub indicators: FrontIndicators,
+    /// Passes over all samples (values, gradients, Gauss–Newton Hessians), anchors included.
+    pub sample_passes: [usize; 3],
+    /// Objective evaluations `F(u)` (one per pass).
+    pub evaluations: usize,
+    /// Points dropped because their solve failed or another point dominates them (each is in
+    /// `failed` with the reason).
+    pub discarded: usize,
+    /// The anchors of the scalarizations, normalized.
+    #[serde(default)]
+    pub anchors: Option<[[f64; 2]; 2]>,
+    /// Region of the scalarizations (units of `Ĵ₁(u_det)`).
+    #[serde(default)]
+    pub region: Option<[f64; 2]>,
+}
+
+/// Indicators of a finished front with the default reference point.
+pub fn indicators_of(state: &FrontState) -> FrontIndicators {
+    let pts = normalized_points(state);
+    FrontIndicators::of(&pts, default_reference_point(&pts), "normalized")
+}
+
+/// The front's points in normalized units.
+pub fn normalized_points(state: &FrontState) -> Vec<[f64; 2]> {
+    state
+        .points
+        .iter()
+        .map(|p| state.normalization.apply([p.j1, p.j2]))
+        .collect()
+}
+
+/// A point of the objective plane with its controls.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectivePoint {
+    #[serde(rename = "J1")]
+    pub j1: f64,
+    #[serde(rename = "J2")]
+    pub j2: f64,
+    pub controls: Vec<f64>,
+}
+
+/// Where a point comes from; separate from the solver's [`Status`], which only a solver sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Origin {
+    /// Solved by the solver as the method's own problem for this point (the status is that
+    /// solve's).
+    #[default]
+    Solved,
+    /// The method's own problem failed and the solution of another problem stands in for it
+    /// (e.g. an anchor taken from a reference-point solve; the status is that solve's, the
+    /// note says which).
+    Fallback,
+    /// A member of NSGA-II's final population: no solver ran (`status` is `None`).
+    Evolutionary,
+}
+
+/// A number, or `null` (JSON has no NaN: a failed attempt's objectives are written as
+/// `null`) read back as NaN.
+fn number_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// One Pareto point (or a failed attempt at one, with NaN objectives) and how it was found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParetoPoint {
+    #[serde(rename = "J1", deserialize_with = "number_or_nan")]
+    pub j1: f64,
+    #[serde(rename = "J2", deserialize_with = "number_or_nan")]
+    pub j2: f64,
+    /// Target `T` in objective units.
+    pub target: [f64; 2],
+    /// Target in normalized units.
+    pub target_normalized: [f64; 2],
+    /// Position along the walk: 0 for the first point, `+k` / `−k` for the k-th step towards
+    /// more / less control effort.
+    pub along: i32,
+    pub controls: Vec<f64>,
+    /// How the solve of this point's problem ended, as its solver said; `None` when no solver
+    /// ran (NSGA-II).
+    pub status: Option<Status>,
+    /// Where the point comes from.
+    #[serde(default)]
+    pub origin: Origin,
+    /// Why the attempt failed or the point was dropped, or what stands in for it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+    pub iterations: usize,
+    /// Passes over all samples (values, gradients, Gauss–Newton Hessians).
+    pub sample_passes: [usize; 3],
+    /// Targets that were reachable and had to be pushed further.
+    pub pushes: usize,
+    pub time_s: f64,
+}
+
+impl ParetoPoint {
+    /// A solver said this point's problem was solved (optimal or acceptable).
+    pub fn solved(&self) -> bool {
+        self.status.is_some_and(Status::is_success)
+    }
+
+    /// A failed attempt: no objective values, the start as controls.
+    pub fn failed(status: Status, note: String, start: &[f64], time_s: f64) -> Self {
+        ParetoPoint {
+            j1: f64::NAN,
+            j2: f64::NAN,
+            target: [0.0; 2],
+            target_normalized: [0.0; 2],
+            along: 0,
+            controls: start.to_vec(),
+            status: Some(status),
+            origin: Origin::Solved,
+            note: Some(note),
+            iterations: 0,
+            sample_passes: [0; 3],
+            pushes: 0,
+            time_s,
+        }
+    }
+
+    /// The status (or `none`) and the note, for messages.
+    pub fn outcome(&self) -> String {
+        let status = self.status.map_or("no solver status", Status::as_str);
+        match &self.note {
+            Some(n) => format!("{status} ({n})"),
+            None => status.to_string(),
+        }
+    }
+}
+
+/// A failed solve as a failed point: evaluation errors as [`Status::EvaluationError`], the
+/// rest as [`Status::Failure`], the error's text as the note.
+pub(crate) fn error_point(e: &Error, start: &[f64], time_s: f64) -> ParetoPoint {
+    let status = match e {
+        Error::Simulation(_) | Error::NonFinite { .. } | Error::Eval(_) => Status::EvaluationError,
+        _ => Status::Failure,
+    };
+    ParetoPoint::failed(status, e.to_string(), start, time_s)
+}
+
+fn one_rank() -> usize {
+    1
+}
+
+/// Timing of a front computation.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Wall time of the whole run so far (all sessions of a resumed run).
+    pub total_s: f64,
+    /// Deterministic DMOC solve.
+    pub deterministic_s: f64,
+    /// Mean time per reference point.
+    pub per_point_s: f64,
+    /// Distributed runs (MPI): evaluations of the latest session, and their mean wall time
+    /// beyond the slowest rank's own sweep (broadcasts, reductions, waiting), in s.
+    #[serde(default)]
+    pub distributed_evaluations: usize,
+    #[serde(default)]
+    pub communication_per_evaluation_s: f64,
+}
+
+/// Everything a front computation produced so far (the content of `front.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrontState {
+    pub problem: String,
+    /// The front method of this run.
+    #[serde(default)]
+    pub method: FrontMethod,
+    pub solver: SolverKind,
+    /// Number of uncertainty samples.
+    pub samples: usize,
+    pub settings: ParetoSettings,
+    /// Settings of the methods other than the reference point, as used by this run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method_settings: Option<MethodSettings>,
+    pub normalization: Normalization,
+    /// The deterministic DMOC solution evaluated under uncertainty.
+    pub deterministic: ObjectivePoint,
+    /// Pareto points, ordered by `along` (increasing `J1`).
+    pub points: Vec<ParetoPoint>,
+    /// Attempts that failed or points that were dropped, each with its status and a note
+    /// saying why (in the order they happened).
+    #[serde(default)]
+    pub failed: Vec<ParetoPoint>,
+    /// Whether the walk towards more (`[0]`) and less (`[1]`) effort is finished.
+    pub directions_done: [bool; 2],
+    pub timing: Timing,
+    /// MPI ranks of the latest session (1: one process).
+    #[serde(default = "one_rank")]
+    pub ranks: usize,
+    /// Passes over all samples of the whole run (values / + gradients / + Gauss–Newton
+    /// Hessians), all sessions of a resumed run.
+    #[serde(default)]
+    pub sample_passes: [usize; 3],
+    pub complete: bool,
+    /// Why the last session of the run stopped early (`None`: it ran to its end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<StopReason>,
+    /// Where a method other than the reference point stands (to resume it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub progress: Option<MethodProgress>,
+    /// Method, indicators and cost of the finished front (see [`super::methods`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quality: Option<FrontQuality>,
+}
+
+impl FrontState {
+    /// Start a front from the deterministic controls and their objective values.
+    pub fn new(
+        problem: &str,
+        solver: SolverKind,
+        samples: usize,
+        settings: ParetoSettings,
+        deterministic: ObjectivePoint,
+        deterministic_s: f64,
+    ) -> Result<Self, Error> {
+        if !(deterministic.j1 > 0.0
+            && deterministic.j2 > 0.0
+            && deterministic.j1.is_finite()
+            && deterministic.j2.is_finite())
+        {
+            return Err(Error::InvalidProblem(format!(
+                "cannot normalize by the deterministic point ({}, {})",
+                deterministic.j1, deterministic.j2
+            )));
+        }
+        Ok(FrontState {
+            problem: problem.to_string(),
+            method: FrontMethod::ReferencePoint,
+            solver,
+            samples,
+            normalization: Normalization {
+                offset: [0.0, 0.0],
+                scale: [deterministic.j1, deterministic.j2],
+            },
+            settings,
+            method_settings: None,
+            deterministic,
+            points: Vec::new(),
+            failed: Vec::new(),
+            directions_done: [false, false],
+            timing: Timing {
+                deterministic_s,
+                total_s: deterministic_s,
+                ..Default::default()
+            },
+            ranks: 1,
+            sample_passes: [0; 3],
+            complete: false,
+            stop: None,
+            progress: None,
+            quality: None,
+        })
+    }
+
+    /// Check a saved state against the problem it is resumed on: the problem's name, number
+    /// of samples and of controls, finite numbers everywhere a run reads them.
+    pub fn check_against(
+        &self,
+        problem: &str,
+        samples: usize,
+        controls: usize,
+    ) -> Result<(), Error> {
+        let bad = |m: String| Err(Error::InvalidProblem(format!("the saved front {m}")));
+        if self.problem != problem || self.samples != samples {
+            return bad(format!(
+                "is for `{}` with {} samples, not `{problem}` with {samples}",
+                self.problem, self.samples
+            ));
+        }
+        let n = |p: &[f64]| p.len() != controls || p.iter().any(|v| !v.is_finite());
+        if n(&self.deterministic.controls) {
+            return bad(format!(
+                "has deterministic controls of length {} (or non-finite ones); the problem has \
+                 {controls} controls (were `intervals` or the system changed?)",
+                self.deterministic.controls.len()
+            ));
+        }
+        let s = self.normalization.scale;
+        if !(s[0] > 0.0 && s[1] > 0.0 && s[0].is_finite() && s[1].is_finite()) {
+            return bad(format!("has an invalid normalization scale {s:?}"));
+        }
+        for p in &self.points {
+            if n(&p.controls) || !p.j1.is_finite() || !p.j2.is_finite() {
+                return bad(format!(
+                    "has a point (along {:+}) with {} controls or non-finite values; the problem \
+                     has {controls} controls",
+                    p.along,
+                    p.controls.len()
+                ));
+            }
+        }
+        if let Some(MethodProgress::Scalarization { anchors, .. }) = &self.progress {
+            if anchors.iter().any(|a| n(&a.controls)) {
+                return bad(format!("has an anchor without {controls} finite controls"));
+            }
+        }
+        self.settings.validate()
+    }
+
+    /// The point furthest along direction `dir` (+1 or −1), or the first point.
+    pub(crate) fn tip(&self, dir: i32) -> Option<&ParetoPoint> {
+        if dir > 0 {
+            self.points.iter().max_by_key(|p| p.along)
+        } else {
+            self.points.iter().min_by_key(|p| p.along)
+        }
+    }
+}
