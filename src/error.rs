@@ -44,6 +44,14 @@ pub enum Error {
         value: f64,
     },
 
+    /// An `[uncertainty]` specification is invalid.
+    #[error(transparent)]
+    Uncertainty(#[from] crate::uncertainty::UncertaintyError),
+
+    /// A setting is out of its range.
+    #[error(transparent)]
+    Setting(#[from] crate::config::SettingError),
+
     /// An option name or value was rejected.
     #[error("invalid option `{name}`: {reason}")]
     InvalidOption { name: String, reason: String },
@@ -77,9 +85,13 @@ pub enum Error {
     #[error(transparent)]
     Eval(#[from] crate::nlp::EvalError),
 
-    /// A simulation (integrator) failed.
+    /// The simulation of a motion (the integrator) failed.
     #[error("simulation failed: {0}")]
-    Simulation(String),
+    Simulation(#[source] crate::vi::SimError),
+
+    /// The simulation of a sample failed: which sample, its parameters, the MPI rank.
+    #[error("simulation failed: {0}")]
+    Sample(#[source] crate::objectives::SampleError),
 
     /// A distributed (MPI) run could not start or a rank reported a failure.
     #[error("distributed run: {0}")]

@@ -509,7 +509,7 @@ impl ProblemFile {
         if let Some(u) = &self.uncertainty {
             if let Some(names) = self.system.param_names() {
                 let names: Vec<&str> = names.iter().map(String::as_str).collect();
-                u.validate(&names)?;
+                u.validate(&names).map_err(|e| e.to_string())?;
             }
         }
         if let Some(p) = &self.pareto {

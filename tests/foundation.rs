@@ -42,7 +42,7 @@ impl Nlp for Hs071 {
     fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
         if let Some(t) = self.fail_above {
             if x[0] > t {
-                return Err(EvalError(format!("x0 = {} beyond {t}", x[0])));
+                return Err(EvalError::new(format!("x0 = {} beyond {t}", x[0])));
             }
         }
         Ok(x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2])

@@ -136,8 +136,8 @@ impl Nlp for Quad {
     fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
         match self.0 {
             Mode::PanicInObjective => panic!("objective exploded"),
-            Mode::EvalErrorRegion if x[0] > 5.0 => Err(EvalError("x₀ > 5".into())),
-            Mode::EvalErrorAlways => Err(EvalError("never".into())),
+            Mode::EvalErrorRegion if x[0] > 5.0 => Err(EvalError::new("x₀ > 5")),
+            Mode::EvalErrorAlways => Err(EvalError::new("never")),
             _ => Ok((x[0] - 3.0).powi(2) + (x[1] - 1.0).powi(2)),
         }
     }

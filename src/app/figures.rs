@@ -85,9 +85,7 @@ impl Problem {
         };
         let mut obj = self.objectives()?;
         let mut cloud = |u: &[f64]| -> Result<Cloud, Error> {
-            let finals = obj
-                .final_states(u)
-                .map_err(|e| Error::Simulation(e.to_string()))?;
+            let finals = obj.final_states(u).map_err(Error::Sample)?;
             let mut panels_pts: Vec<Vec<[f64; 2]>> =
                 vec![Vec::with_capacity(finals.len()); panels.len()];
             for ((q, v), p) in finals.iter().zip(&samples.params) {

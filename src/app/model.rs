@@ -284,7 +284,7 @@ where
         let mut traj = Trajectory::new(self.spec.intervals, self.sys.num_controls());
         integ
             .simulate(&self.spec.q0, &self.spec.qdot0, u, params, &mut traj)
-            .map_err(|e| Error::Simulation(e.to_string()))?;
+            .map_err(Error::Simulation)?;
         let h = self.step();
         Ok(Motion {
             t: (0..=self.spec.intervals).map(|k| k as f64 * h).collect(),

@@ -160,11 +160,11 @@ impl Problem {
         let model: Arc<dyn Model> = Arc::from(super::build(&pf)?);
         let samples = match &pf.uncertainty {
             Some(u) => samples_of(model.as_ref(), u).map_err(|e| match e {
-                Error::InvalidProblem(message) if !pf.origin.is_empty() => Error::Parse {
+                e if pf.origin.is_empty() => e,
+                e => Error::Parse {
                     path: pf.origin.clone(),
-                    message,
+                    message: format!("[uncertainty]: {e}"),
                 },
-                e => e,
             })?,
             None => Samples::nominal(model.nominal_params()),
         };
@@ -519,9 +519,7 @@ impl Problem {
 fn samples_of(model: &dyn Model, spec: &UncertaintySpec) -> Result<Samples, Error> {
     let names = model.param_names();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    spec.validate(&names)
-        .and_then(|_| spec.samples(&names, model.nominal_params()))
-        .map_err(|e| Error::InvalidProblem(format!("[uncertainty]: {e}")))
+    Ok(spec.samples(&names, model.nominal_params())?)
 }
 
 /// Solve the deterministic problem, with an error if it did not end successfully.

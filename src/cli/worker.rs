@@ -14,9 +14,9 @@ pub fn run() -> ExitCode {
         let pf = s
             .problem
             .as_ref()
-            .ok_or("rank 0 sent no problem file")?
+            .ok_or_else(|| dmoc::Error::Distributed("rank 0 sent no problem file".into()))?
             .problem_file();
-        let model = dmoc::app::build(&pf).map_err(|e| e.to_string())?;
+        let model = dmoc::app::build(&pf)?;
         let mut obj = model.objectives(&s.samples);
         serve(obj.as_mut());
         Ok(())

@@ -19,19 +19,21 @@ pub enum Measure {
 }
 
 impl Measure {
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the measure's parameters (the error's key is `measure`).
+    pub fn validate(&self) -> Result<(), super::SettingError> {
+        let bad = |reason: &str| Err(super::SettingError::new("measure", reason));
         match *self {
             Measure::Mean | Measure::Variance => Ok(()),
             Measure::Cvar { beta, smoothing } => {
                 if !(beta > 0.0 && beta < 1.0 && smoothing > 0.0 && smoothing.is_finite()) {
-                    Err("cvar needs 0 < beta < 1 and smoothing > 0".into())
+                    bad("cvar needs 0 < beta < 1 and smoothing > 0")
                 } else {
                     Ok(())
                 }
             }
             Measure::FailureProbability { tolerance, width } => {
                 if !(tolerance > 0.0 && tolerance.is_finite() && width > 0.0 && width.is_finite()) {
-                    Err("failure_probability needs tolerance > 0 and width > 0".into())
+                    bad("failure_probability needs tolerance > 0 and width > 0")
                 } else {
                     Ok(())
                 }

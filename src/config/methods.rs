@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::Error;
+use super::SettingError;
 
 /// Settings of the methods other than the reference point (the `[methods]` section). Their
 /// inner solves are capped by `[pareto] max_iter` and `max_time_s`.
@@ -30,13 +30,9 @@ impl Default for MethodSettings {
 
 impl MethodSettings {
     /// Check every setting; the error names the key (as in the `[methods]` section).
-    pub fn validate(&self) -> Result<(), Error> {
-        let bad = |name: &str, reason: String| {
-            Err(Error::InvalidOption {
-                name: format!("methods.{name}"),
-                reason,
-            })
-        };
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let bad =
+            |name: &str, reason: String| Err(SettingError::new(format!("methods.{name}"), reason));
         let [lo, hi] = self.region;
         if !(0.0 < lo && lo < hi && hi.is_finite()) {
             return bad(

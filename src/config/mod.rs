@@ -9,6 +9,27 @@ mod newton;
 mod pareto;
 
 pub use measure::Measure;
+
+/// A setting that is out of its range: the key (as in a problem file, e.g. `pareto.points`)
+/// and why.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid option `{key}`: {reason}")]
+pub struct SettingError {
+    /// The setting's key.
+    pub key: String,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+impl SettingError {
+    /// `key` is wrong because of `reason`.
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
+        SettingError {
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
 pub use methods::{MethodSettings, Nsga2Settings};
 pub use newton::NewtonSettings;
 pub use pareto::{HessianChoice, ParetoSettings};

@@ -30,21 +30,22 @@ impl Default for NewtonSettings {
 
 impl NewtonSettings {
     /// Check the values (a message naming the field).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), super::SettingError> {
+        let bad = |key: &str, reason: String| Err(super::SettingError::new(key, reason));
         if !(self.tol > 0.0 && self.tol < 1.0) {
-            return Err(format!("newton.tol = {} must be in (0, 1)", self.tol));
+            return bad("newton.tol", format!("{} must be in (0, 1)", self.tol));
         }
         if self.max_iter == 0 || self.max_iter > 10_000 {
-            return Err(format!(
-                "newton.max_iter = {} must be in 1..=10000",
-                self.max_iter
-            ));
+            return bad(
+                "newton.max_iter",
+                format!("{} must be in 1..=10000", self.max_iter),
+            );
         }
         if !(self.max_contraction > 0.0 && self.max_contraction < 1.0) {
-            return Err(format!(
-                "newton.max_contraction = {} must be in (0, 1)",
-                self.max_contraction
-            ));
+            return bad(
+                "newton.max_contraction",
+                format!("{} must be in (0, 1)", self.max_contraction),
+            );
         }
         Ok(())
     }

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::Error;
+use super::SettingError;
 
 /// Second-order information given to the solver of each reference-point problem.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -71,11 +71,8 @@ impl Default for ParetoSettings {
 
 impl ParetoSettings {
     /// Check every setting; the error names the key (as in the `[pareto]` section).
-    pub fn validate(&self) -> Result<(), Error> {
-        let bad = |name: &str, reason: String| Error::InvalidOption {
-            name: format!("pareto.{name}"),
-            reason,
-        };
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let bad = |name: &str, reason: String| SettingError::new(format!("pareto.{name}"), reason);
         if self.points < 1 {
             return Err(bad("points", "at least 1 point is needed (got 0)".into()));
         }
@@ -98,7 +95,7 @@ impl ParetoSettings {
         }
         self.measure
             .validate()
-            .map_err(|reason| bad("measure", reason))?;
+            .map_err(|e| bad("measure", e.reason))?;
         Ok(())
     }
 }

@@ -543,7 +543,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         let tj = terminal_jacobian(self.sys, self.task, &b, &pk, &self.spec.params);
         g[self.nq()..].copy_from_slice(&tj.r);
         if g.iter().any(|v| !v.is_finite()) {
-            return Err(EvalError("non-finite constraint value".into()));
+            return Err(EvalError::new("non-finite constraint value"));
         }
         Ok(())
     }

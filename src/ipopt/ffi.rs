@@ -146,7 +146,7 @@ fn length(callback: &'static str, expected: usize, got: Index) -> Result<usize, 
 }
 
 fn eval_err(e: crate::nlp::EvalError) -> Guarded {
-    Guarded::Eval(e.0)
+    Guarded::Eval(e.message().to_string())
 }
 
 /// A slice over `len` values at `p`; empty when `len == 0` (C may pass null then).

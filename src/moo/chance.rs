@@ -61,7 +61,7 @@ impl<'o> ChanceProblem<'o> {
     pub fn eval(&mut self, u: &[f64], level: Level) -> EvalResult<&Evaluation> {
         self.cache
             .get(self.objectives, u, level.max(Level::Gradient))
-            .map_err(|e| EvalError(e.to_string()))
+            .map_err(EvalError::caused_by)
     }
 
     /// Passes over the samples of this problem so far.
@@ -300,7 +300,7 @@ pub fn chance_constrained_with(
         return Err(Error::InvalidProblem("alpha must be in (0, 1)".into()));
     }
     let prob_measure = Measure::FailureProbability { tolerance, width };
-    prob_measure.validate().map_err(Error::InvalidProblem)?;
+    prob_measure.validate()?;
     let sharp = Measure::FailureProbability {
         tolerance,
         width: 1e-9 * tolerance,
@@ -335,9 +335,7 @@ pub fn chance_constrained_with(
             let mut out = [0.0; 4];
             for (k, m) in [prob_measure, sharp, Measure::Mean].into_iter().enumerate() {
                 obj.set_measure(m);
-                let ev = values
-                    .get(obj, u, Level::Value)
-                    .map_err(|e| Error::Simulation(e.to_string()))?;
+                let ev = values.get(obj, u, Level::Value).map_err(Error::Sample)?;
                 out[0] = ev.effort;
                 out[k + 1] = ev.miss;
             }

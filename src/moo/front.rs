@@ -109,7 +109,7 @@ impl<'o> FrontDriver<'o> {
             Default::default(),
         )
         .counting(self.control.passes.clone());
-        p.values(u).map_err(|e| Error::Simulation(e.0))
+        p.values(u).map_err(Error::Eval)
     }
 
     /// Caps of every inner solve.
@@ -262,8 +262,7 @@ impl<'o> FrontDriver<'o> {
         let f = match prob.values(&sol.x) {
             Ok(f) => f,
             Err(e) => {
-                let mut p =
-                    error_point(&Error::Simulation(e.0), &sol.x, t0.elapsed().as_secs_f64());
+                let mut p = error_point(&Error::Eval(e), &sol.x, t0.elapsed().as_secs_f64());
                 (p.target, p.target_normalized) = (target, target_n);
                 p.iterations = sol.iterations;
                 return Ok(Attempt::Point(p, [f64::NAN; 2]));

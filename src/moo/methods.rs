@@ -219,7 +219,7 @@ impl<'o> MethodDriver<'o> {
             Ok(p) => p,
             Err(e) => {
                 return failed(
-                    &Error::Simulation(format!("the start cannot be simulated: {}", e.0)),
+                    &Error::Eval(e.context("the start cannot be simulated")),
                     start,
                 )
             }
@@ -247,7 +247,7 @@ impl<'o> MethodDriver<'o> {
         let u = sol.x[..nu].to_vec();
         let f = match prob.eval.values(&u) {
             Ok(f) => f,
-            Err(e) => return failed(&Error::Simulation(e.0), &u),
+            Err(e) => return failed(&Error::Eval(e), &u),
         };
         let p = ParetoPoint {
             j1: f[0],
@@ -274,7 +274,7 @@ impl<'o> MethodDriver<'o> {
         let mut cache = EvalCache::new(u.len()).counting(Some(self.front.control.passes.clone()));
         let e = cache
             .get(self.objectives(), u, Level::Gradient)
-            .map_err(|e| Error::Simulation(e.to_string()))?;
+            .map_err(Error::Sample)?;
         let g = |i: usize, j: usize| {
             (fs[i].effort * e.grad_effort[j] + fs[i].miss * e.grad_miss[j]) / norm.scale[i]
         };
@@ -837,9 +837,7 @@ impl<'o> MethodDriver<'o> {
             },
         };
         let mut run = match state.progress.take() {
-            Some(MethodProgress::Nsga2(c)) => {
-                Nsga2::resume(&lo, &hi, &settings, &c).map_err(Error::InvalidProblem)?
-            }
+            Some(MethodProgress::Nsga2(c)) => Nsga2::resume(&lo, &hi, &settings, &c)?,
             Some(_) => {
                 return Err(Error::InvalidProblem(
                     "the saved front is a scalarization run, not NSGA-II".into(),

@@ -249,21 +249,21 @@ impl Nsga2 {
         hi: &[f64],
         settings: &Nsga2Settings,
         c: &Nsga2Checkpoint,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, crate::Error> {
         let mut r = Nsga2::empty(lo, hi, settings);
         if c.population.len() != r.np {
-            return Err(format!(
+            return Err(crate::Error::InvalidProblem(format!(
                 "the saved NSGA-II population has {} members, the settings ask for {}",
                 c.population.len(),
                 r.np
-            ));
+            )));
         }
         if let Some(m) = c.population.iter().find(|m| m.x.len() != lo.len()) {
-            return Err(format!(
+            return Err(crate::Error::InvalidProblem(format!(
                 "a saved NSGA-II member has {} controls, the problem has {}",
                 m.x.len(),
                 lo.len()
-            ));
+            )));
         }
         r.rng = Rng::new(c.rng);
         r.generation = c.generation;

@@ -115,7 +115,7 @@ impl<'o> ReferencePointProblem<'o> {
         };
         self.cache
             .get(self.objectives, u, level)
-            .map_err(|e| EvalError(e.to_string()))
+            .map_err(EvalError::caused_by)
     }
 
     /// Whether the Gauss–Newton Hessian is given to the solver: requested, and available for

@@ -258,7 +258,9 @@ impl ParetoPoint {
 /// rest as [`Status::Failure`], the error's text as the note.
 pub(crate) fn error_point(e: &Error, start: &[f64], time_s: f64) -> ParetoPoint {
     let status = match e {
-        Error::Simulation(_) | Error::NonFinite { .. } | Error::Eval(_) => Status::EvaluationError,
+        Error::Simulation(_) | Error::Sample(_) | Error::NonFinite { .. } | Error::Eval(_) => {
+            Status::EvaluationError
+        }
         _ => Status::Failure,
     };
     ParetoPoint::failed(status, e.to_string(), start, time_s)
@@ -421,7 +423,7 @@ impl FrontState {
                 return bad(format!("has an anchor without {controls} finite controls"));
             }
         }
-        self.settings.validate()
+        Ok(self.settings.validate()?)
     }
 
     /// The point furthest along direction `dir` (+1 or −1), or the first point.

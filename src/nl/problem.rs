@@ -278,7 +278,7 @@ impl NlProblem {
 }
 
 fn not_finite(what: &str, i: usize) -> EvalError {
-    EvalError(format!(
+    EvalError::new(format!(
         "{what} {i} is not finite at this point (e.g. log or sqrt of a negative number, division by zero)"
     ))
 }
@@ -370,7 +370,7 @@ impl Nlp for NlProblem {
         values: &mut [f64],
     ) -> EvalResult {
         if self.hess.is_none() {
-            return Err(EvalError("this problem has no exact Hessian".into()));
+            return Err(EvalError::new("this problem has no exact Hessian"));
         }
         values.fill(0.0);
         let nfun = 1 + self.cons.len();

@@ -102,7 +102,7 @@ pub trait Nlp {
         _lambda: &[f64],
         _values: &mut [f64],
     ) -> EvalResult {
-        Err(EvalError("this problem has no exact Hessian".into()))
+        Err(EvalError::new("this problem has no exact Hessian"))
     }
 }
 

@@ -649,7 +649,7 @@ pub fn serve(setup: &mut SetupFn<'_>) -> Result<(), Error> {
                 });
                 if let Err(m) = r {
                     if !served {
-                        reply(&Reply::Failed(m));
+                        reply(&Reply::Failed(m.to_string()));
                     }
                 }
                 if stop {

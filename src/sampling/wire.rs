@@ -66,7 +66,7 @@ pub struct Setup {
 /// How a serving rank builds the objectives of a [`Setup`]: it calls its second argument with
 /// them (and returns why it could not).
 pub type SetupFn<'s> =
-    dyn FnMut(&Setup, &mut dyn FnMut(&mut dyn SplitObjectives)) -> Result<(), String> + 's;
+    dyn FnMut(&Setup, &mut dyn FnMut(&mut dyn SplitObjectives)) -> Result<(), crate::Error> + 's;
 
 /// A problem file with the fields its serialized form leaves out.
 #[derive(Debug, Clone, Serialize, Deserialize)]

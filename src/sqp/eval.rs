@@ -61,7 +61,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
         match catch_unwind(AssertUnwindSafe(f)) {
             Ok(Ok(())) => Ok(true),
             Ok(Err(e)) => {
-                *last_error = Some(format!("{name}: {}", e.0));
+                *last_error = Some(format!("{name}: {}", e.message()));
                 Ok(false)
             }
             Err(payload) => Err(Error::CallbackPanic {

@@ -33,6 +33,36 @@ pub mod sparse;
 
 pub use distribution::Distribution;
 
+/// What is wrong with an `[uncertainty]` specification.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UncertaintyError {
+    /// No uncertain parameter is given.
+    #[error("uncertainty.parameters is empty")]
+    Empty,
+    /// A parameter is listed more than once.
+    #[error("uncertain parameter `{0}` is listed twice in uncertainty.parameters")]
+    Duplicate(String),
+    /// A parameter is not one of the system's.
+    #[error("uncertain parameter `{name}` is not a system parameter (known: {known:?})")]
+    Unknown {
+        /// The name given.
+        name: String,
+        /// The system's parameters.
+        known: Vec<String>,
+    },
+    /// A parameter's distribution or node count is invalid.
+    #[error("uncertain parameter `{name}`: {reason}")]
+    Parameter {
+        /// The parameter.
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The sample rule's settings are invalid, or its weights are not finite.
+    #[error("{0}")]
+    Rule(String),
+}
+
 use serde::{Deserialize, Serialize};
 
 /// One uncertain parameter of the system.
@@ -99,15 +129,18 @@ struct RawParameter {
 }
 
 impl TryFrom<RawParameter> for UncertainParameter {
-    type Error = String;
-    fn try_from(r: RawParameter) -> Result<Self, String> {
+    type Error = UncertaintyError;
+    fn try_from(r: RawParameter) -> Result<Self, UncertaintyError> {
+        let bad = |reason: &str| {
+            Err(UncertaintyError::Parameter {
+                name: r.name.clone(),
+                reason: reason.to_string(),
+            })
+        };
         let distribution = match r.distribution.as_str() {
             "truncated_normal" => {
                 let (Some(mean), Some(sigma)) = (r.mean, r.sigma) else {
-                    return Err(format!(
-                        "uncertain parameter `{}`: truncated_normal needs mean and sigma",
-                        r.name
-                    ));
+                    return bad("truncated_normal needs mean and sigma");
                 };
                 Distribution::TruncatedNormal {
                     mean,
@@ -118,10 +151,7 @@ impl TryFrom<RawParameter> for UncertainParameter {
             }
             "uniform" => {
                 if r.mean.is_some() || r.sigma.is_some() {
-                    return Err(format!(
-                        "uncertain parameter `{}`: a uniform distribution has no mean or sigma",
-                        r.name
-                    ));
+                    return bad("a uniform distribution has no mean or sigma");
                 }
                 Distribution::Uniform {
                     lower: r.lower,
@@ -129,9 +159,8 @@ impl TryFrom<RawParameter> for UncertainParameter {
                 }
             }
             other => {
-                return Err(format!(
-                    "uncertain parameter `{}`: unknown distribution `{other}` (known: truncated_normal, uniform)",
-                    r.name
+                return bad(&format!(
+                    "unknown distribution `{other}` (known: truncated_normal, uniform)"
                 ))
             }
         };
@@ -193,26 +222,27 @@ impl UncertaintySpec {
     }
 
     /// Check names against the system's parameter names and the settings for consistency.
-    pub fn validate(&self, param_names: &[&str]) -> Result<(), String> {
+    pub fn validate(&self, param_names: &[&str]) -> Result<(), UncertaintyError> {
+        let rule = |m: String| Err(UncertaintyError::Rule(m));
         if self.parameters.is_empty() {
-            return Err("uncertainty.parameters is empty".into());
+            return Err(UncertaintyError::Empty);
         }
         for (i, p) in self.parameters.iter().enumerate() {
             if self.parameters[..i].iter().any(|q| q.name == p.name) {
-                return Err(format!(
-                    "uncertain parameter `{}` is listed twice in uncertainty.parameters",
-                    p.name
-                ));
+                return Err(UncertaintyError::Duplicate(p.name.clone()));
             }
             if !param_names.contains(&p.name.as_str()) {
-                return Err(format!(
-                    "uncertain parameter `{}` is not a system parameter (known: {param_names:?})",
-                    p.name
-                ));
+                return Err(UncertaintyError::Unknown {
+                    name: p.name.clone(),
+                    known: param_names.iter().map(|n| n.to_string()).collect(),
+                });
             }
             p.distribution
                 .validate()
-                .map_err(|e| format!("uncertain parameter `{}`: {e}", p.name))?;
+                .map_err(|reason| UncertaintyError::Parameter {
+                    name: p.name.clone(),
+                    reason,
+                })?;
             let per_axis = matches!(self.rule, SampleRule::Grid | SampleRule::Gauss);
             let max = if self.rule == SampleRule::Gauss {
                 200
@@ -220,10 +250,10 @@ impl UncertaintySpec {
                 10_000
             };
             if per_axis && (p.nodes < 1 || p.nodes > max) {
-                return Err(format!(
-                    "uncertain parameter `{}`: nodes must be 1..={max} for rule {:?}",
-                    p.name, self.rule
-                ));
+                return Err(UncertaintyError::Parameter {
+                    name: p.name.clone(),
+                    reason: format!("nodes must be 1..={max} for rule {:?}", self.rule),
+                });
             }
         }
         let d = self.parameters.len();
@@ -231,19 +261,21 @@ impl UncertaintySpec {
             SampleRule::Grid | SampleRule::Gauss => {
                 let total: f64 = self.parameters.iter().map(|p| p.nodes as f64).product();
                 if total > 1e7 {
-                    return Err(format!("{total} samples is too many"));
+                    return rule(format!("{total} samples is too many"));
                 }
             }
             SampleRule::Smolyak => match self.level {
                 Some(l) if l <= 30 && (l as f64 + 1.0).powi(d as i32) <= 1e7 => {}
                 _ => {
-                    return Err("rule smolyak needs level = 0..=30 (and not too many nodes)".into())
+                    return rule(
+                        "rule smolyak needs level = 0..=30 (and not too many nodes)".into(),
+                    )
                 }
             },
             SampleRule::Halton | SampleRule::Sobol | SampleRule::MonteCarlo => {
                 match self.count {
                     Some(n) if (1..=10_000_000).contains(&n) => {}
-                    _ => return Err(format!("rule {:?} needs count = 1..=10000000", self.rule)),
+                    _ => return rule(format!("rule {:?} needs count = 1..=10000000", self.rule)),
                 }
                 let max = match self.rule {
                     SampleRule::Halton => sequences::HALTON_MAX_DIM,
@@ -251,7 +283,7 @@ impl UncertaintySpec {
                     _ => usize::MAX,
                 };
                 if d > max {
-                    return Err(format!(
+                    return rule(format!(
                         "rule {:?} supports at most {max} parameters",
                         self.rule
                     ));
@@ -259,10 +291,10 @@ impl UncertaintySpec {
             }
         }
         if self.level.is_some() && self.rule != SampleRule::Smolyak {
-            return Err("level is only used by rule smolyak".into());
+            return rule("level is only used by rule smolyak".into());
         }
         if self.seed.is_some() && self.rule != SampleRule::MonteCarlo {
-            return Err("seed is only used by rule monte_carlo".into());
+            return rule("seed is only used by rule monte_carlo".into());
         }
         Ok(())
     }
@@ -305,19 +337,33 @@ impl UncertaintySpec {
     }
 
     /// The samples: full parameter vectors (nominal values for the certain parameters) and
-    /// their weights (an error if the weights are not finite or sum to zero, e.g. a sigma far
-    /// below the node spacing).
-    pub fn samples(&self, param_names: &[&str], nominal: &[f64]) -> Result<Samples, String> {
-        let index: Vec<usize> = self
-            .parameters
-            .iter()
-            .map(|p| {
-                param_names
-                    .iter()
-                    .position(|n| *n == p.name)
-                    .expect("validated")
-            })
-            .collect();
+    /// their weights. The spec is checked first ([`Self::validate`]); the weights must be
+    /// finite with a positive sum (not, e.g., for a sigma far below the node spacing).
+    pub fn samples(
+        &self,
+        param_names: &[&str],
+        nominal: &[f64],
+    ) -> Result<Samples, UncertaintyError> {
+        self.validate(param_names)?;
+        if nominal.len() != param_names.len() {
+            return Err(UncertaintyError::Rule(format!(
+                "{} nominal values for {} parameters",
+                nominal.len(),
+                param_names.len()
+            )));
+        }
+        let mut index = Vec::with_capacity(self.parameters.len());
+        for p in &self.parameters {
+            match param_names.iter().position(|n| *n == p.name) {
+                Some(i) => index.push(i),
+                None => {
+                    return Err(UncertaintyError::Unknown {
+                        name: p.name.clone(),
+                        known: param_names.iter().map(|n| n.to_string()).collect(),
+                    })
+                }
+            }
+        }
         let (coords, weights) = self.rule_nodes();
         let params = coords
             .iter()
@@ -331,10 +377,10 @@ impl UncertaintySpec {
             .collect();
         let total: f64 = weights.iter().sum();
         if !(total.is_finite() && total > 0.0) || weights.iter().any(|w| !w.is_finite()) {
-            return Err(format!(
+            return Err(UncertaintyError::Rule(format!(
                 "the sample weights of rule {:?} are not finite (sum {total}): is a sigma far below the node spacing?",
                 self.rule
-            ));
+            )));
         }
         Ok(Samples {
             names: self.parameters.iter().map(|p| p.name.clone()).collect(),
@@ -477,6 +523,10 @@ mod tests {
     fn unknown_parameter_is_refused() {
         let mut u = paper();
         u.parameters[0].name = "L3".into();
-        assert!(u.validate(&["L1", "L2"]).unwrap_err().contains("L3"));
+        assert!(u
+            .validate(&["L1", "L2"])
+            .unwrap_err()
+            .to_string()
+            .contains("L3"));
     }
 }
