@@ -4,15 +4,11 @@ use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{front_of, ocp_of, samples_of};
+use common::front_of;
 use dmoc::app;
 use dmoc::moo::indicators::{dominates, non_dominated};
-use dmoc::moo::scalarize::{Scalarization, ScalarizedProblem};
-use dmoc::moo::{
-    FrontMethod, FrontState, HessianChoice, Normalization, Origin, ReferencePointProblem,
-};
+use dmoc::moo::{FrontMethod, FrontState, Origin};
 use dmoc::nlp::{check_derivatives, CheckOptions};
-use dmoc::objectives::PAPER_OBJECTIVES;
 use dmoc::problem_file::ProblemFile;
 use dmoc::solver::{SolverKind, SolverSettings};
 
@@ -70,55 +66,6 @@ fn cart_pole_transcription_passes_the_derivative_checker() {
         let r = check_derivatives(nlp.as_mut(), Some(&x), &opts).unwrap();
         assert!(r.passed(), "point {seed}: {r}");
         assert!(r.hessian.is_some() && r.jacobian.is_some());
-    }
-}
-
-#[test]
-fn scalarized_problems_pass_the_derivative_checker_on_the_cart_pole() {
-    let pf = cart_pole();
-    let model = app::build(&pf).unwrap();
-    let samples = samples_of(&pf).unwrap();
-    assert_eq!(samples.len(), 11);
-    let det = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
-    let mut obj = model.objectives(&samples);
-    let norm = Normalization {
-        offset: [0.0; 2],
-        scale: [50.0, 0.5],
-    };
-    let mut state = 11u64;
-    let u: Vec<f64> = det
-        .controls_flat()
-        .iter()
-        .map(|v| v + 0.5 * lcg(&mut state))
-        .collect();
-    for kind in [
-        Scalarization::WeightedSum { w: [0.3, 0.7] },
-        Scalarization::EpsilonConstraint { eps: 1.0 },
-        Scalarization::Nbi {
-            base: [0.8, 1.2],
-            normal: [-0.5, -0.7],
-        },
-    ] {
-        let eval = ReferencePointProblem::new(
-            obj.as_mut(),
-            PAPER_OBJECTIVES,
-            norm,
-            [0.0; 2],
-            u.clone(),
-            HessianChoice::GaussNewton,
-        );
-        let mut p = ScalarizedProblem::new(eval, kind).unwrap();
-        let mut x = p.start.clone();
-        if let Scalarization::Nbi { .. } = kind {
-            *x.last_mut().unwrap() += 0.3;
-        }
-        // Gradient and Jacobian are exact; the Hessian is Gauss-Newton (not checked).
-        let opts = CheckOptions {
-            hessian: false,
-            ..Default::default()
-        };
-        let r = check_derivatives(&mut p, Some(&x), &opts).unwrap();
-        assert!(r.passed(), "{kind:?}: {r}");
     }
 }
 

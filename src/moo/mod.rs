@@ -13,21 +13,23 @@
 
 pub mod chance;
 pub mod control;
-pub mod front;
+pub(crate) mod front;
 pub mod indicators;
-pub mod methods;
-pub mod nsga2;
-pub mod refpoint;
-pub mod scalarize;
-pub mod settings;
+pub(crate) mod methods;
+pub(crate) mod nsga2;
+pub(crate) mod refpoint;
+pub(crate) mod scalarize;
+mod settings;
 pub mod state;
 
-pub use crate::config::MethodSettings;
-pub use chance::{chance_constrained, ChanceProblem, ChanceResult, ChanceStage};
-pub use control::{Observer, RunControl};
-pub use front::FrontDriver;
-pub use methods::MethodDriver;
-pub use refpoint::{Normalization, ReferencePointProblem};
+pub use crate::config::{MethodSettings, Nsga2Settings};
+pub use chance::{ChanceCaps, ChanceResult, ChanceStage};
+pub use control::{Observer, RunControl, Silent, Stage, StageKind};
+pub(crate) use front::FrontDriver;
+pub(crate) use methods::MethodDriver;
+pub use nsga2::{Nsga2Checkpoint, SavedIndividual};
+pub use refpoint::Normalization;
+pub(crate) use refpoint::ReferencePointProblem;
 pub use settings::{HessianChoice, ParetoSettings};
 pub use state::{
     FrontMethod, FrontQuality, FrontState, MethodProgress, ObjectivePoint, Origin, ParetoPoint,

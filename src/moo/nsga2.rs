@@ -25,15 +25,6 @@ pub struct Individual {
     pub crowding: f64,
 }
 
-/// Result of a run: the final population's first front (sorted by `f₁`) and the number of
-/// objective evaluations.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Nsga2Result {
-    pub front: Vec<Individual>,
-    pub evaluations: usize,
-    pub failed_evaluations: usize,
-}
-
 /// SplitMix64: small, seedable, good enough for a baseline.
 #[derive(Debug, Clone)]
 pub struct Rng(pub u64);
@@ -413,27 +404,6 @@ pub fn thin(front: &mut Vec<Individual>, n: usize) {
     }
 }
 
-/// Run NSGA-II on `eval` over the box `[lo, hi]`, starting from `seeds` (completed by uniform
-/// random points in the box).
-pub fn nsga2(
-    lo: &[f64],
-    hi: &[f64],
-    seeds: &[Vec<f64>],
-    settings: &Nsga2Settings,
-    mut eval: impl FnMut(&[f64]) -> Option<[f64; 2]>,
-) -> Nsga2Result {
-    let ok = |f| Ok::<_, std::convert::Infallible>(f);
-    let Ok(mut r) = Nsga2::start(lo, hi, seeds, settings, |x| ok(eval(x)));
-    while !r.finished() {
-        let Ok(()) = r.step(|x| ok(eval(x)));
-    }
-    Nsga2Result {
-        front: r.front(),
-        evaluations: r.evaluations,
-        failed_evaluations: r.failed_evaluations,
-    }
-}
-
 /// Simulated binary crossover of two parents (bounded version of Deb & Agrawal).
 fn sbx(c1: &mut [f64], c2: &mut [f64], lo: &[f64], hi: &[f64], eta: f64, rng: &mut Rng) {
     for j in 0..c1.len() {
@@ -471,6 +441,38 @@ fn mutate(c: &mut [f64], lo: &[f64], hi: &[f64], eta: f64, pm: f64, rng: &mut Rn
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Result of a run: the final population's first front (sorted by `f₁`) and the number of
+    /// objective evaluations.
+    #[derive(Debug, Clone, PartialEq)]
+    struct Nsga2Result {
+        front: Vec<Individual>,
+        evaluations: usize,
+        failed_evaluations: usize,
+    }
+
+    /// Run NSGA-II on `eval` over the box `[lo, hi]`, starting from `seeds` (completed by uniform
+    /// random points in the box).
+    fn nsga2(
+        lo: &[f64],
+        hi: &[f64],
+        seeds: &[Vec<f64>],
+        settings: &Nsga2Settings,
+        mut eval: impl FnMut(&[f64]) -> Option<[f64; 2]>,
+    ) -> Nsga2Result {
+        let ok = |f| Ok::<_, std::convert::Infallible>(f);
+        let Ok(mut r) = Nsga2::start(lo, hi, seeds, settings, |x| ok(eval(x)));
+        while !r.finished() {
+            let Ok(()) = r.step(|x| ok(eval(x)));
+        }
+        Nsga2Result {
+            front: r.front(),
+            evaluations: r.evaluations,
+            failed_evaluations: r.failed_evaluations,
+        }
+    }
+
+
 
     /// ZDT1 on 6 variables: front f₂ = 1 − √f₁, f₁ ∈ [0, 1] (g = 1 when x₂.. = 0).
     fn zdt1(x: &[f64]) -> [f64; 2] {

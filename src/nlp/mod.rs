@@ -22,11 +22,11 @@
 //! evaluated (for example a simulation that does not converge); both solvers then back off.
 
 pub mod builder;
-pub mod check;
+mod check;
 mod eval;
-pub mod solution;
-pub mod sparsity;
-pub mod validate;
+mod solution;
+mod sparsity;
+pub(crate) mod validate;
 
 pub use builder::{DenseProblem, DenseProblemBuilder};
 pub use check::{check_derivatives, CheckOptions, DerivativeReport, WorstEntry};

@@ -274,12 +274,6 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         }
     }
 
-    /// Use `measure` of the miss in place of its mean (allocates the per-sample storage).
-    pub fn with_measure(mut self, measure: Measure) -> Self {
-        self.set_measure(measure);
-        self
-    }
-
     /// The parameters of sample `j` with their names (for messages).
     fn named_params(&self, j: usize) -> Vec<(String, f64)> {
         self.param_names

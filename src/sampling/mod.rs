@@ -33,7 +33,7 @@
 //! Without the `mpi` cargo feature, or in a process not started by a launcher (and without
 //! `--mpi`), [`ranks`] is 1 and [`wrap`] hands the objectives back unchanged.
 
-pub mod groups;
+pub(crate) mod groups;
 #[cfg(feature = "mpi")]
 mod mpi;
 pub mod tree;

@@ -27,9 +27,9 @@
 //! but measures that assume nonnegative weights, like CVaR, lose their convexity there).
 
 mod distribution;
-pub mod quadrature;
-pub mod sequences;
-pub mod sparse;
+pub(crate) mod quadrature;
+pub(crate) mod sequences;
+pub(crate) mod sparse;
 
 pub use distribution::Distribution;
 

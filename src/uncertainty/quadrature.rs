@@ -244,8 +244,9 @@ impl Quantile {
         Quantile { dist, gl, z, table }
     }
 
-    /// `F(x)`.
-    pub fn cdf(&self, x: f64) -> f64 {
+    /// `F(x)` (the tests' check of [`Self::quantile`]).
+    #[cfg(test)]
+    fn cdf(&self, x: f64) -> f64 {
         let (lo, up) = self.dist.bounds();
         if x <= lo {
             return 0.0;

@@ -231,8 +231,9 @@ pub fn path_increment<const N: usize>(path: &[[f64; N]], k: usize) -> [f64; N] {
 }
 
 /// The predictor increments `g_k` of [`simulate_lanes`] from every lane's path
-/// ([`path_increment`]).
-pub fn path_increments<const N: usize>(
+/// ([`path_increment`]; the tests' guide).
+#[cfg(test)]
+fn path_increments<const N: usize>(
     paths: [&[[f64; N]]; LANES],
 ) -> impl Fn(usize) -> [L4; N] + '_ {
     move |k| {
@@ -245,8 +246,8 @@ pub fn path_increments<const N: usize>(
 /// `params[l]` into `trajs[l]` (nodes, momenta, input map and statistics; the derivatives of
 /// `L` at every step's midpoints go to `store`, all lanes together, for [`backward_lanes`]).
 /// Step `k`'s predictor is `b = q_0 + g_0` (`k = 0`), `b = q_k + (q_k − q_{k−1}) + g_k` with
-/// `guide(k)` the lanes' increments `g_k` (a path's second differences,
-/// [`path_increments`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
+/// `guide(k)` the lanes' increments `g_k` (a path's second differences, see
+/// [`path_increment`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
 /// its part of `store` unspecified.
 pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,

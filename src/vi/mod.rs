@@ -27,11 +27,11 @@
 //!
 //! where `(L_q)_i = ½vᵀ∂ᵢM v − ∂ᵢV`, `(L_qq)_il = ½vᵀ∂ᵢ∂ₗM v − ∂ᵢ∂ₗV`, `(L_qv)_ij = Σₖ ∂ᵢM_jk v_k`.
 
-pub mod adjoint;
-pub mod integrator;
-pub mod lanes;
+pub(crate) mod adjoint;
+mod integrator;
+pub(crate) mod lanes;
 
-pub use adjoint::{terminal_jacobian, Adjoint, TerminalJacobian};
+pub(crate) use adjoint::{terminal_jacobian, Adjoint, TerminalJacobian};
 pub use integrator::{
     Guess, NewtonSettings, NewtonStats, SimError, Trajectory, VariationalIntegrator,
 };
@@ -144,7 +144,7 @@ pub fn half_force<const N: usize>(b: &[f64], u: &[f64], h: f64) -> SVector<f64, 
 }
 
 #[cfg(test)]
-mod tests {
+mod tests_slots {
     use super::*;
     use crate::ad::Dual;
     use crate::mechanics::robot_arm::TwoLinkArm;
@@ -175,3 +175,6 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

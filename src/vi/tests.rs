@@ -1,10 +1,10 @@
 //! Variational integrator: order, energy behaviour, momentum map, Newton failure, adjoint.
 
-use dmoc::mechanics::robot_arm::{TipTask, TwoLinkArm, NOMINAL};
-use dmoc::mechanics::LagrangianSystem;
-use dmoc::vi::{
+use super::{
     terminal_jacobian, Adjoint, NewtonSettings, SimError, Trajectory, VariationalIntegrator,
 };
+use crate::mechanics::robot_arm::{TipTask, TwoLinkArm, NOMINAL};
+use crate::mechanics::LagrangianSystem;
 
 fn free_run(
     arm: &TwoLinkArm,
