@@ -21,6 +21,8 @@ Comments (`//`, `///`, `//!`, `/* */`) and string literals are blanked first, so
 examples and strings are never counted.
 """
 import argparse, collections, os, re, sys
+import signal
+signal.signal(signal.SIGPIPE, signal.SIG_DFL)
 
 LEX = re.compile(r'''(//[^\n]*|/\*(?:/\*.*?\*/|.)*?\*/|b?r(#*)".*?"\2|b?"(?:\\.|[^"\\])*"'''
                  r"""|'(?:\\(?:x\w\w|u\{\w+\}|.)|[^\\'\n])')|'?[A-Za-z_]\w*""", re.S)

@@ -45,7 +45,7 @@ pub(super) struct IndexPattern {
 
 impl IndexPattern {
     /// Convert `p` (already validated: indices inside its shape) with checked conversions.
-    pub fn new(what: &str, p: &Pattern) -> Result<IndexPattern, Error> {
+    pub(super) fn new(what: &str, p: &Pattern) -> Result<IndexPattern, Error> {
         let convert = |v: &[usize]| -> Result<Vec<Index>, Error> {
             v.iter().map(|&i| c_index(what, i)).collect()
         };
@@ -503,7 +503,7 @@ pub(super) struct Handle {
 
 impl Handle {
     /// Create a problem whose callbacks expect a `Context<P>` as user data.
-    pub fn new<P: Nlp + ?Sized>() -> Result<Handle, Error> {
+    pub(super) fn new<P: Nlp + ?Sized>() -> Result<Handle, Error> {
         let mut ptr: sys::CNLP_ProblemPtr = std::ptr::null_mut();
         // SAFETY: all callbacks are valid `extern "C"` functions with the cnlp signatures;
         // `ptr` is a valid out-pointer. Index style 0 = C (zero-based).
@@ -534,7 +534,7 @@ impl Handle {
     }
 
     /// Set one option; `false` if Ipopt rejected the name or value.
-    pub fn set_option(&mut self, name: &str, value: &OptionValue) -> Result<bool, Error> {
+    pub(super) fn set_option(&mut self, name: &str, value: &OptionValue) -> Result<bool, Error> {
         let key = CString::new(name).map_err(|_| Error::InvalidOption {
             name: name.into(),
             reason: "contains a NUL byte".into(),
@@ -557,7 +557,7 @@ impl Handle {
     }
 
     /// Run Ipopt on `ctx`'s problem and copy the result out.
-    pub fn solve<P: Nlp + ?Sized>(&mut self, ctx: &mut Context<'_, P>) -> RawResult {
+    pub(super) fn solve<P: Nlp + ?Sized>(&mut self, ctx: &mut Context<'_, P>) -> RawResult {
         let user_data = ctx as *mut Context<'_, P> as *mut c_void;
         // SAFETY: `user_data` points to `ctx`, alive and exclusively borrowed for the whole
         // call. `cnlp_init_solution` sizes the solution buffers (n, m) and fills them with
@@ -590,22 +590,22 @@ impl Drop for Handle {
 /// Ipopt's return codes, re-exported for the status mapping.
 pub(super) mod code {
     use ipopt_sys as sys;
-    pub const SUCCEEDED: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_SOLVE_SUCCEEDED;
-    pub const ACCEPTABLE: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL;
-    pub const INFEASIBLE: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED;
-    pub const STEP_TOO_SMALL: i32 =
+    pub(crate) const SUCCEEDED: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_SOLVE_SUCCEEDED;
+    pub(crate) const ACCEPTABLE: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL;
+    pub(crate) const INFEASIBLE: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED;
+    pub(crate) const STEP_TOO_SMALL: i32 =
         sys::CNLP_ApplicationReturnStatus_CNLP_SEARCH_DIRECTION_BECOMES_TOO_SMALL;
-    pub const DIVERGING: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_DIVERGING_ITERATES;
-    pub const USER_STOP: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_USER_REQUESTED_STOP;
-    pub const FEASIBLE_POINT: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND;
-    pub const MAX_ITER: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED;
-    pub const RESTORATION_FAILED: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED;
-    pub const STEP_ERROR: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION;
-    pub const MAX_CPU: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_CPUTIME_EXCEEDED;
-    pub const TOO_FEW_DOF: i32 =
+    pub(crate) const DIVERGING: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_DIVERGING_ITERATES;
+    pub(crate) const USER_STOP: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_USER_REQUESTED_STOP;
+    pub(crate) const FEASIBLE_POINT: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND;
+    pub(crate) const MAX_ITER: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED;
+    pub(crate) const RESTORATION_FAILED: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED;
+    pub(crate) const STEP_ERROR: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION;
+    pub(crate) const MAX_CPU: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_CPUTIME_EXCEEDED;
+    pub(crate) const TOO_FEW_DOF: i32 =
         sys::CNLP_ApplicationReturnStatus_CNLP_NOT_ENOUGH_DEGREES_OF_FREEDOM;
-    pub const INVALID_PROBLEM: i32 =
+    pub(crate) const INVALID_PROBLEM: i32 =
         sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_PROBLEM_DEFINITION;
-    pub const INVALID_OPTION: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_OPTION;
-    pub const INVALID_NUMBER: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED;
+    pub(crate) const INVALID_OPTION: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_OPTION;
+    pub(crate) const INVALID_NUMBER: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED;
 }

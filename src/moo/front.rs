@@ -60,7 +60,7 @@ pub(crate) enum Attempt {
 }
 
 /// Runs the reference-point method over a sampled objective.
-pub struct FrontDriver<'o> {
+pub(crate) struct FrontDriver<'o> {
     pub objectives: &'o mut dyn UncertainObjectives,
     pub functions: [Objective; 2],
     pub solver: SolverKind,
@@ -77,7 +77,7 @@ pub struct FrontDriver<'o> {
 }
 
 impl<'o> FrontDriver<'o> {
-    pub fn new(
+    pub(crate) fn new(
         objectives: &'o mut dyn UncertainObjectives,
         solver: SolverKind,
         solver_settings: SolverSettings,
@@ -95,7 +95,7 @@ impl<'o> FrontDriver<'o> {
     }
 
     /// `(J₁, J₂)` at controls `u`.
-    pub fn evaluate(&mut self, u: &[f64]) -> Result<[f64; 2], Error> {
+    pub(crate) fn evaluate(&mut self, u: &[f64]) -> Result<[f64; 2], Error> {
         let norm = Normalization {
             offset: [0.0; 2],
             scale: [1.0; 2],
@@ -113,7 +113,7 @@ impl<'o> FrontDriver<'o> {
     }
 
     /// Caps of every inner solve.
-    pub fn caps(settings: &ParetoSettings) -> Caps {
+    pub(crate) fn caps(settings: &ParetoSettings) -> Caps {
         Caps {
             max_iter: settings.max_iter,
             max_time_s: settings.max_time_s,
@@ -359,7 +359,7 @@ impl<'o> FrontDriver<'o> {
     /// after every finished or failed point. Stops at `settings.points` points, the ends of
     /// the front in both directions, or a stop of the run's control (then `state.stop` says
     /// why and nothing of the abandoned solve is kept).
-    pub fn run(
+    pub(crate) fn run(
         &mut self,
         state: &mut FrontState,
         observer: &mut dyn Observer,

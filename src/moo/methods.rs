@@ -47,7 +47,7 @@ use super::state::{
     error_point, indicators_of, FrontMethod, FrontQuality, FrontState, MethodProgress, Origin,
 };
 use super::{FrontDriver, HessianChoice, ParetoPoint, ReferencePointProblem};
-pub use crate::config::MethodSettings;
+pub(crate) use crate::config::MethodSettings;
 use crate::error::Error;
 use crate::nlp::WarmStart;
 use crate::objectives::cache::EvalCache;
@@ -108,13 +108,13 @@ fn describe(kind: Scalarization) -> String {
 }
 
 /// Runs any [`FrontMethod`] over a sampled objective.
-pub struct MethodDriver<'o> {
+pub(crate) struct MethodDriver<'o> {
     pub front: FrontDriver<'o>,
     pub settings: MethodSettings,
 }
 
 impl<'o> MethodDriver<'o> {
-    pub fn new(front: FrontDriver<'o>, settings: MethodSettings) -> Self {
+    pub(crate) fn new(front: FrontDriver<'o>, settings: MethodSettings) -> Self {
         MethodDriver { front, settings }
     }
 
@@ -290,7 +290,7 @@ impl<'o> MethodDriver<'o> {
     /// deterministic point and, when resumed, what the saved run found). `observer` sees every
     /// stage and saves the state after each. On a stop of the run's control `state.stop`
     /// says why and the state can be resumed.
-    pub fn run(
+    pub(crate) fn run(
         &mut self,
         method: FrontMethod,
         state: &mut FrontState,

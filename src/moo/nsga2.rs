@@ -14,11 +14,11 @@
 
 use serde::{Deserialize, Serialize};
 
-pub use crate::config::Nsga2Settings;
+pub(crate) use crate::config::Nsga2Settings;
 
 /// One member of the population.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Individual {
+pub(crate) struct Individual {
     pub x: Vec<f64>,
     pub f: [f64; 2],
     pub rank: usize,
@@ -27,13 +27,13 @@ pub struct Individual {
 
 /// SplitMix64: small, seedable, good enough for a baseline.
 #[derive(Debug, Clone)]
-pub struct Rng(pub u64);
+pub(crate) struct Rng(pub u64);
 
 impl Rng {
-    pub fn new(seed: u64) -> Self {
+    pub(crate) fn new(seed: u64) -> Self {
         Rng(seed)
     }
-    pub fn next_u64(&mut self) -> u64 {
+    pub(crate) fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -41,10 +41,10 @@ impl Rng {
         z ^ (z >> 31)
     }
     /// Uniform in `[0, 1)`.
-    pub fn uniform(&mut self) -> f64 {
+    pub(crate) fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
-    pub fn below(&mut self, n: usize) -> usize {
+    pub(crate) fn below(&mut self, n: usize) -> usize {
         (self.next_u64() % n as u64) as usize
     }
 }
@@ -54,7 +54,7 @@ fn dominates(a: &[f64; 2], b: &[f64; 2]) -> bool {
 }
 
 /// Fast non-dominated sort: sets `rank` (0 = first front); returns the fronts as index lists.
-pub fn non_dominated_sort(pop: &mut [Individual]) -> Vec<Vec<usize>> {
+pub(crate) fn non_dominated_sort(pop: &mut [Individual]) -> Vec<Vec<usize>> {
     let n = pop.len();
     let mut dominated_by: Vec<Vec<usize>> = vec![Vec::new(); n];
     let mut count = vec![0usize; n];
@@ -92,7 +92,7 @@ pub fn non_dominated_sort(pop: &mut [Individual]) -> Vec<Vec<usize>> {
 }
 
 /// Crowding distances of the members `idx` of one front.
-pub fn crowding(pop: &mut [Individual], idx: &[usize]) {
+pub(crate) fn crowding(pop: &mut [Individual], idx: &[usize]) {
     for &i in idx {
         pop[i].crowding = 0.0;
     }
@@ -147,7 +147,7 @@ pub struct Nsga2Checkpoint {
 /// evaluations and resume from a [`Nsga2Checkpoint`] with the same result as an uninterrupted
 /// run.
 #[derive(Debug, Clone)]
-pub struct Nsga2 {
+pub(crate) struct Nsga2 {
     lo: Vec<f64>,
     hi: Vec<f64>,
     settings: Nsga2Settings,
@@ -206,7 +206,7 @@ impl Nsga2 {
 
     /// The initial population over the box `[lo, hi]`: `seeds` (clamped to the box), then
     /// uniform random points. `eval` returning `Err` stops the run (nothing is kept).
-    pub fn start<E>(
+    pub(crate) fn start<E>(
         lo: &[f64],
         hi: &[f64],
         seeds: &[Vec<f64>],
@@ -235,7 +235,7 @@ impl Nsga2 {
     }
 
     /// Continue from a checkpoint (same box and settings as the run that saved it).
-    pub fn resume(
+    pub(crate) fn resume(
         lo: &[f64],
         hi: &[f64],
         settings: &Nsga2Settings,
@@ -275,7 +275,7 @@ impl Nsga2 {
     }
 
     /// The state after the last finished generation.
-    pub fn checkpoint(&self) -> Nsga2Checkpoint {
+    pub(crate) fn checkpoint(&self) -> Nsga2Checkpoint {
         Nsga2Checkpoint {
             generation: self.generation,
             rng: self.rng.0,
@@ -293,14 +293,14 @@ impl Nsga2 {
     }
 
     /// Whether all generations of the settings are done.
-    pub fn finished(&self) -> bool {
+    pub(crate) fn finished(&self) -> bool {
         self.generation >= self.settings.generations
     }
 
     /// One generation: tournaments, crossover, mutation, evaluation of the offspring and
     /// elitist survival. On `Err` from `eval` the generation is dropped (the state stays at
     /// the previous one).
-    pub fn step<E>(
+    pub(crate) fn step<E>(
         &mut self,
         mut eval: impl FnMut(&[f64]) -> Result<Option<[f64; 2]>, E>,
     ) -> Result<(), E> {
@@ -373,7 +373,7 @@ impl Nsga2 {
     }
 
     /// The current first front, sorted by `f₁`, duplicates and failed members removed.
-    pub fn front(&self) -> Vec<Individual> {
+    pub(crate) fn front(&self) -> Vec<Individual> {
         let mut front: Vec<Individual> = self
             .pop
             .iter()
@@ -388,7 +388,7 @@ impl Nsga2 {
 
 /// At most `n` members of a front (sorted by `f₁`), thinned by crowding: while too many, drop
 /// the interior member with the smallest crowding distance (the end points stay).
-pub fn thin(front: &mut Vec<Individual>, n: usize) {
+pub(crate) fn thin(front: &mut Vec<Individual>, n: usize) {
     let n = n.max(2);
     while front.len() > n {
         let idx: Vec<usize> = (0..front.len()).collect();

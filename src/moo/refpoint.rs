@@ -53,7 +53,7 @@ impl Normalization {
 }
 
 /// `min |s(F(u)) − T|²` as an [`Nlp`] over the controls.
-pub struct ReferencePointProblem<'o> {
+pub(crate) struct ReferencePointProblem<'o> {
     pub objectives: &'o mut dyn UncertainObjectives,
     pub functions: [Objective; 2],
     pub norm: Normalization,
@@ -66,7 +66,7 @@ pub struct ReferencePointProblem<'o> {
 }
 
 impl<'o> ReferencePointProblem<'o> {
-    pub fn new(
+    pub(crate) fn new(
         objectives: &'o mut dyn UncertainObjectives,
         functions: [Objective; 2],
         norm: Normalization,
@@ -88,13 +88,13 @@ impl<'o> ReferencePointProblem<'o> {
     }
 
     /// Count the passes over the samples in the run's `passes` too.
-    pub fn counting(mut self, passes: Arc<Passes>) -> Self {
+    pub(crate) fn counting(mut self, passes: Arc<Passes>) -> Self {
         self.cache = self.cache.counting(Some(passes));
         self
     }
 
     /// Passes over all samples of this problem so far, by level.
-    pub fn passes(&self) -> [usize; 3] {
+    pub(crate) fn passes(&self) -> [usize; 3] {
         self.cache.passes()
     }
 
@@ -102,7 +102,7 @@ impl<'o> ReferencePointProblem<'o> {
     /// forward simulations, and the solver usually asks for the value, the gradient and the
     /// Hessian at the same point, so every pass computes all that the solver will need:
     /// the gradient always, the Gauss–Newton Hessian when that is the Hessian in use.
-    pub fn eval(&mut self, u: &[f64], level: Level) -> EvalResult<&Evaluation> {
+    pub(crate) fn eval(&mut self, u: &[f64], level: Level) -> EvalResult<&Evaluation> {
         let level = level.max(if self.uses_gauss_newton() {
             Level::GaussNewton
         } else {
@@ -120,12 +120,12 @@ impl<'o> ReferencePointProblem<'o> {
 
     /// Whether the Gauss–Newton Hessian is given to the solver: requested, and available for
     /// the measure in use (all but the variance, see the module docs).
-    pub fn uses_gauss_newton(&self) -> bool {
+    pub(crate) fn uses_gauss_newton(&self) -> bool {
         self.hessian == HessianChoice::GaussNewton && self.objectives.measure().has_gauss_newton()
     }
 
     /// The last evaluation and its controls, if any.
-    pub fn last_evaluation(&self) -> Option<(&[f64], &Evaluation)> {
+    pub(crate) fn last_evaluation(&self) -> Option<(&[f64], &Evaluation)> {
         self.cache.last()
     }
 
@@ -140,7 +140,7 @@ impl<'o> ReferencePointProblem<'o> {
     }
 
     /// Objective values `F(u)` (unnormalized).
-    pub fn values(&mut self, u: &[f64]) -> EvalResult<[f64; 2]> {
+    pub(crate) fn values(&mut self, u: &[f64]) -> EvalResult<[f64; 2]> {
         let fs = self.functions;
         let e = self.eval(u, Level::Value)?;
         Ok([e.value(&fs[0]), e.value(&fs[1])])
@@ -159,7 +159,7 @@ pub(crate) struct Model<'e> {
 
 impl Model<'_> {
     /// Normalized objective values `s`.
-    pub fn s(&self) -> [f64; 2] {
+    pub(crate) fn s(&self) -> [f64; 2] {
         let f = [
             self.eval.value(&self.functions[0]),
             self.eval.value(&self.functions[1]),
@@ -168,7 +168,7 @@ impl Model<'_> {
     }
 
     /// `φ = |s − T|²`.
-    pub fn value(&self, target: [f64; 2]) -> f64 {
+    pub(crate) fn value(&self, target: [f64; 2]) -> f64 {
         let s = self.s();
         (s[0] - target[0]).powi(2) + (s[1] - target[1]).powi(2)
     }
@@ -180,7 +180,7 @@ impl Model<'_> {
     }
 
     /// `∇φ` into `grad`.
-    pub fn gradient(&self, target: [f64; 2], grad: &mut [f64]) {
+    pub(crate) fn gradient(&self, target: [f64; 2], grad: &mut [f64]) {
         let s = self.s();
         let c = [
             2.0 * (s[0] - target[0]) / self.norm.scale[0],
@@ -192,7 +192,7 @@ impl Model<'_> {
     }
 
     /// `∇²φ` (Gauss–Newton) as a dense symmetric matrix.
-    pub fn hessian(&self, target: [f64; 2]) -> DMatrix<f64> {
+    pub(crate) fn hessian(&self, target: [f64; 2]) -> DMatrix<f64> {
         let nu = self.eval.grad_effort.len();
         let mut lower = vec![0.0; nu * (nu + 1) / 2];
         self.hessian_lower(target, 1.0, &mut lower);
@@ -208,7 +208,7 @@ impl Model<'_> {
     }
 
     /// `σ ∇²φ` (Gauss–Newton), the lower triangle row by row into `values`.
-    pub fn hessian_lower(&self, target: [f64; 2], sigma: f64, values: &mut [f64]) {
+    pub(crate) fn hessian_lower(&self, target: [f64; 2], sigma: f64, values: &mut [f64]) {
         let s = self.s();
         let nu = self.eval.grad_effort.len();
         let h = self.step;

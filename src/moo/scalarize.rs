@@ -26,7 +26,7 @@ use crate::objectives::Level;
 
 /// One scalarization, in normalized objective coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Scalarization {
+pub(crate) enum Scalarization {
     /// `min w·s`.
     WeightedSum { w: [f64; 2] },
     /// `min s₂ s.t. s₁ ≤ eps`.
@@ -37,7 +37,7 @@ pub enum Scalarization {
 
 /// A [`Scalarization`] as an [`Nlp`]. Evaluations are cached (one pass over the samples
 /// computes value, gradient and Gauss–Newton Hessian) through a [`ReferencePointProblem`].
-pub struct ScalarizedProblem<'o> {
+pub(crate) struct ScalarizedProblem<'o> {
     pub eval: ReferencePointProblem<'o>,
     pub kind: Scalarization,
     /// Starting point (controls, then `t` for NBI).
@@ -48,7 +48,7 @@ impl<'o> ScalarizedProblem<'o> {
     /// The scalarization `kind` of the objectives of `eval` (its functions, normalization,
     /// start, bounds and Hessian choice; its target is not used). The start is `eval`'s
     /// controls; for NBI, `t` starts at `(s(u₀) − b)·n/|n|²`.
-    pub fn new(mut eval: ReferencePointProblem<'o>, kind: Scalarization) -> EvalResult<Self> {
+    pub(crate) fn new(mut eval: ReferencePointProblem<'o>, kind: Scalarization) -> EvalResult<Self> {
         let norm = eval.norm;
         let mut start = eval.start.clone();
         if let Scalarization::Nbi { base, normal } = kind {
@@ -106,7 +106,7 @@ impl<'o> ScalarizedProblem<'o> {
     }
 
     /// Normalized objectives at controls `u`.
-    pub fn s(&mut self, u: &[f64]) -> EvalResult<[f64; 2]> {
+    pub(crate) fn s(&mut self, u: &[f64]) -> EvalResult<[f64; 2]> {
         let f = self.eval.values(u)?;
         Ok(self.eval.norm.apply(f))
     }

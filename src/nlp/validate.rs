@@ -6,7 +6,7 @@ use crate::error::Error;
 
 /// A problem's structure, checked.
 #[derive(Debug, Clone)]
-pub struct CheckedProblem {
+pub(crate) struct CheckedProblem {
     pub bounds: Bounds,
     pub jacobian: Pattern,
     /// The Hessian pattern, when asked for and provided.
@@ -37,7 +37,7 @@ fn check_shape(what: &str, p: &Pattern, nrows: usize, ncols: usize) -> Result<()
 }
 
 /// Check `nlp` (and a warm start) before a solve. `use_hessian` asks for the Hessian pattern.
-pub fn check_problem<P: Nlp + ?Sized>(
+pub(crate) fn check_problem<P: Nlp + ?Sized>(
     nlp: &P,
     use_hessian: bool,
     warm: Option<&WarmStart>,

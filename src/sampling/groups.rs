@@ -65,7 +65,7 @@ use crate::vi::lanes::{backward_lanes, path_increment, simulate_lanes, LaneOutco
 use crate::vi::{Adjoint, Guess, SimError, TerminalJacobian, Trajectory, VariationalIntegrator};
 
 /// Samples per group (the unit of parallel work and of the fixed summation order).
-pub const GROUP: usize = 32;
+pub(crate) const GROUP: usize = 32;
 
 /// Per-sample scratch of one running group.
 struct SampleWs<const N: usize> {
@@ -123,7 +123,7 @@ struct Predictor<const N: usize> {
 /// Mixed second-order terms of the predictor model are used up to this many uncertain
 /// parameters (`d(d−1)/2` more probe simulations per evaluation); beyond, the model keeps the
 /// pure terms only (`2d` probes).
-pub const MAX_CROSS_DIRS: usize = 4;
+pub(crate) const MAX_CROSS_DIRS: usize = 4;
 
 /// One term `coef · xₐ x_b` of the predictor model (`b = None`: `coef · xₐ`); `a`, `b` index
 /// the uncertain directions.
@@ -153,7 +153,7 @@ fn model_terms<const N: usize>(d: usize, nodes: usize) -> Vec<Term<N>> {
 }
 
 /// Expectation objectives of one system and task over a sample set.
-pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
+pub(crate) struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     pub integ: VariationalIntegrator<'a, S, N>,
     pub task: &'a Tk,
     pub q0: [f64; N],
@@ -188,7 +188,7 @@ pub struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: u
 
 impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<'a, S, Tk, N> {
     /// Set up the objectives (the workspaces are sized here, once).
-    pub fn new(
+    pub(crate) fn new(
         integ: VariationalIntegrator<'a, S, N>,
         task: &'a Tk,
         q0: [f64; N],

@@ -367,7 +367,7 @@ enum Reply {
 
 /// Rank 0's objectives of a distributed run: each evaluation is swept block by block by
 /// every rank and put together here (see the module docs of [`super`]).
-pub struct Distributed<'a> {
+pub(super) struct Distributed<'a> {
     inner: Box<dyn SplitObjectives + 'a>,
     log: Arc<CommLog>,
     samples: &'a Samples,

@@ -19,7 +19,7 @@ use crate::error::Error;
 use crate::nlp::{Bounds, Nlp, Status};
 
 /// Estimated bytes of the dense path (all matrices, elastic mode included).
-pub fn memory_bytes(n: usize, m: usize, bfgs: bool) -> f64 {
+pub(super) fn memory_bytes(n: usize, m: usize, bfgs: bool) -> f64 {
     let (n, m) = (n as f64, m as f64);
     let ne = n + 2.0 * m;
     let model = (4.0 + if bfgs { 1.0 } else { 0.0 }) * n * n + 2.0 * n * m;
@@ -110,7 +110,7 @@ impl Elastic {
 }
 
 /// The dense model and QP workspace.
-pub struct Dense {
+pub(super) struct Dense {
     n: usize,
     m: usize,
     exact: bool,
@@ -133,7 +133,7 @@ pub struct Dense {
 }
 
 impl Dense {
-    pub fn new(n: usize, m: usize, exact: bool, bounds: &Bounds) -> Self {
+    pub(super) fn new(n: usize, m: usize, exact: bool, bounds: &Bounds) -> Self {
         Dense {
             n,
             m,

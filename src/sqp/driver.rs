@@ -15,7 +15,7 @@ use crate::error::{panic_message, Error};
 use crate::nlp::{Bounds, IterCallback, IterInfo, Nlp, Status};
 
 /// Right-hand sides of one QP: `min ½dᵀHd + gradᵀd`, `cl ≤ ∇gᵀd ≤ cu`, `dl ≤ d ≤ du`.
-pub struct QpIn<'a> {
+pub(super) struct QpIn<'a> {
     pub grad: &'a [f64],
     pub cl: &'a [f64],
     pub cu: &'a [f64],
@@ -24,7 +24,7 @@ pub struct QpIn<'a> {
 }
 
 /// Where a QP writes its step and multipliers (Ipopt's convention).
-pub struct QpOut<'a> {
+pub(super) struct QpOut<'a> {
     pub d: &'a mut [f64],
     pub lam: &'a mut [f64],
     pub zl: &'a mut [f64],
@@ -32,7 +32,7 @@ pub struct QpOut<'a> {
 }
 
 /// The linear algebra of one path.
-pub trait Backend {
+pub(super) trait Backend {
     /// `"dense"` or `"sparse"` (recorded in the solution's message).
     fn path(&self) -> &'static str;
     /// Path details for the solution's message (e.g. factor size, QP iterations).
@@ -89,7 +89,7 @@ pub trait Backend {
 
 /// Scaled KKT residuals.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Kkt {
+pub(super) struct Kkt {
     pub primal: f64,
     pub dual: f64,
     pub compl: f64,
@@ -117,7 +117,7 @@ enum LineSearch {
 type End = (Status, String);
 
 /// The state of one SQP solve: iterate, trial point, QP results, penalty and counters.
-pub struct Driver<'a, 'o, P: Nlp + ?Sized, B: Backend> {
+pub(super) struct Driver<'a, 'o, P: Nlp + ?Sized, B: Backend> {
     o: &'o SqpOptions,
     start: Instant,
     deadline: Option<Instant>,
@@ -170,7 +170,7 @@ pub struct Driver<'a, 'o, P: Nlp + ?Sized, B: Backend> {
 
 impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
     #[allow(clippy::too_many_arguments)]
-    pub fn new(
+    pub(super) fn new(
         o: &'o SqpOptions,
         start: Instant,
         ev: Evaluator<'a, P>,
@@ -230,11 +230,11 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
         }
     }
 
-    pub fn print_level(&self) -> i32 {
+    pub(super) fn print_level(&self) -> i32 {
         self.o.print_level
     }
 
-    pub fn bounds(&self) -> &Bounds {
+    pub(super) fn bounds(&self) -> &Bounds {
         &self.bounds
     }
 
@@ -656,7 +656,7 @@ impl<'a, 'o, P: Nlp + ?Sized, B: Backend> Driver<'a, 'o, P, B> {
     }
 
     /// Run the iteration to its end.
-    pub fn run(&mut self, mut callback: Option<IterCallback<'a>>) -> Result<End, Error> {
+    pub(super) fn run(&mut self, mut callback: Option<IterCallback<'a>>) -> Result<End, Error> {
         if let Some(end) = self.start_point()? {
             return Ok(end);
         }

@@ -38,7 +38,7 @@ fn finite(callback: &'static str, v: &[f64]) -> Result<(), Error> {
 }
 
 impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
-    pub fn new(nlp: &'a mut P, jac: Pattern, hess: Option<Pattern>) -> Self {
+    pub(super) fn new(nlp: &'a mut P, jac: Pattern, hess: Option<Pattern>) -> Self {
         let jac_values = vec![0.0; jac.nnz()];
         let hess_values = vec![0.0; hess.as_ref().map_or(0, Pattern::nnz)];
         Evaluator {
@@ -72,7 +72,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
     }
 
     /// `f(x)`, `None` on a soft failure.
-    pub fn objective(&mut self, x: &[f64]) -> Result<Option<f64>, Error> {
+    pub(super) fn objective(&mut self, x: &[f64]) -> Result<Option<f64>, Error> {
         self.counts.objective += 1;
         let mut v = 0.0;
         let nlp = &mut *self.nlp;
@@ -87,7 +87,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
         Ok(Some(v))
     }
 
-    pub fn gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<bool, Error> {
+    pub(super) fn gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<bool, Error> {
         self.counts.gradient += 1;
         let nlp = &mut *self.nlp;
         let ok = Self::guard(&mut self.last_error, "gradient", || nlp.gradient(x, grad))?;
@@ -97,7 +97,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
         Ok(ok)
     }
 
-    pub fn constraints(&mut self, x: &[f64], g: &mut [f64]) -> Result<bool, Error> {
+    pub(super) fn constraints(&mut self, x: &[f64], g: &mut [f64]) -> Result<bool, Error> {
         if g.is_empty() {
             return Ok(true);
         }
@@ -113,7 +113,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
     }
 
     /// Jacobian values in pattern order into `vals`.
-    pub fn jacobian_values(&mut self, x: &[f64], vals: &mut [f64]) -> Result<bool, Error> {
+    pub(super) fn jacobian_values(&mut self, x: &[f64], vals: &mut [f64]) -> Result<bool, Error> {
         if self.jac.nrows == 0 {
             return Ok(true);
         }
@@ -130,7 +130,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
 
     /// Values of the lower triangle of `∇²L(x, 1, λ)` in pattern order into `vals`;
     /// `Ok(false)` also when the problem has no Hessian.
-    pub fn hessian_values(
+    pub(super) fn hessian_values(
         &mut self,
         x: &[f64],
         lambda: &[f64],
@@ -151,7 +151,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
     }
 
     /// Jacobian into `jt` (n × m, column `i` = ∇gᵢ).
-    pub fn jacobian(&mut self, x: &[f64], jt: &mut DMatrix<f64>) -> Result<bool, Error> {
+    pub(super) fn jacobian(&mut self, x: &[f64], jt: &mut DMatrix<f64>) -> Result<bool, Error> {
         if self.jac.nrows == 0 {
             return Ok(true);
         }
@@ -169,7 +169,7 @@ impl<'a, P: Nlp + ?Sized> Evaluator<'a, P> {
     }
 
     /// Dense symmetric `∇²L(x, 1, λ)` into `h` (n × n).
-    pub fn hessian(
+    pub(super) fn hessian(
         &mut self,
         x: &[f64],
         lambda: &[f64],

@@ -43,7 +43,7 @@ const TAU_MIN: f64 = 1e-8;
 const TAU_GROWTH: f64 = 4.0;
 
 /// The sparse model and QP workspace.
-pub struct Sparse {
+pub(super) struct Sparse {
     n: usize,
     m: usize,
     j_rows: Vec<usize>,
@@ -68,7 +68,7 @@ pub struct Sparse {
 impl Sparse {
     /// Symbolic analysis of the KKT pattern (no numeric allocation yet). Without `hess` the
     /// model is limited-memory BFGS with `lbfgs_memory` pairs.
-    pub fn analyze(
+    pub(super) fn analyze(
         n: usize,
         m: usize,
         jac: &Pattern,
@@ -111,7 +111,7 @@ impl Sparse {
     }
 
     /// Estimated bytes of the whole sparse path (factor from the symbolic analysis).
-    pub fn memory_bytes(&self) -> f64 {
+    pub(super) fn memory_bytes(&self) -> f64 {
         let (n, m) = (self.n as f64, self.m as f64);
         let nj = self.j_rows.len() as f64;
         let nh = self.h_rows.len() as f64;
@@ -124,12 +124,12 @@ impl Sparse {
     }
 
     /// Entries of the KKT factor and whether it is supernodal.
-    pub fn factor_info(&self) -> (usize, bool) {
+    pub(super) fn factor_info(&self) -> (usize, bool) {
         (self.kkt.factor_nnz(), self.kkt.is_supernodal())
     }
 
     /// Allocate the numeric work (after the memory check).
-    pub fn allocate(&mut self) -> Result<(), AnalyzeError> {
+    pub(super) fn allocate(&mut self) -> Result<(), AnalyzeError> {
         self.kkt.allocate()?;
         self.j_vals = vec![0.0; self.j_rows.len()];
         self.j_vals_t = vec![0.0; self.j_rows.len()];
@@ -140,7 +140,7 @@ impl Sparse {
     }
 
     /// Interior-point iterations and KKT factorizations so far.
-    pub fn qp_counts(&self) -> (usize, usize) {
+    pub(super) fn qp_counts(&self) -> (usize, usize) {
         (self.ip.total_iterations(), self.ip.factorizations())
     }
 

@@ -33,7 +33,7 @@ use super::distribution::Distribution;
 
 /// Gauss nodes and weights of a symmetric tridiagonal Jacobi matrix (Golub–Welsch).
 /// `alpha` has `n` entries, `beta` `n` entries with `beta[0]` the total mass.
-pub fn golub_welsch(alpha: &[f64], beta: &[f64]) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn golub_welsch(alpha: &[f64], beta: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let n = alpha.len();
     let mut j = DMatrix::<f64>::zeros(n, n);
     for k in 0..n {
@@ -56,7 +56,7 @@ pub fn golub_welsch(alpha: &[f64], beta: &[f64]) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// `n`-point Gauss–Legendre rule on `[−1, 1]` (weights sum to 2).
-pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     assert!(n >= 1);
     let alpha = vec![0.0; n];
     let beta: Vec<f64> = (0..n)
@@ -135,7 +135,7 @@ fn integral(d: &Distribution, gl: &(Vec<f64>, Vec<f64>), a: f64, b: f64) -> f64 
 
 /// Three-term recurrence coefficients `(α_k, β_k)`, `k < n`, of the density of `d` in the
 /// standardized variable `t = (x − c)/h` (discretized Stieltjes procedure; `β₀ = 1`).
-pub fn recurrence(d: &Distribution, n: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn recurrence(d: &Distribution, n: usize) -> (Vec<f64>, Vec<f64>) {
     let (lo, up) = d.bounds();
     let (c, h) = (0.5 * (lo + up), 0.5 * (up - lo));
     let (xs, mut ws) = discretize(d, lo, up);
@@ -172,7 +172,7 @@ pub fn recurrence(d: &Distribution, n: usize) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// The `n`-point Gauss rule of the density of `d` (nodes in `x`, weights summing to one).
-pub fn gauss_rule(d: &Distribution, n: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn gauss_rule(d: &Distribution, n: usize) -> (Vec<f64>, Vec<f64>) {
     assert!(n >= 1);
     let (lo, up) = d.bounds();
     let (c, h) = (0.5 * (lo + up), 0.5 * (up - lo));
@@ -209,7 +209,7 @@ pub fn gauss_rule(d: &Distribution, n: usize) -> (Vec<f64>, Vec<f64>) {
 
 /// Distribution function and quantiles of one component.
 #[derive(Debug, Clone)]
-pub struct Quantile {
+pub(crate) struct Quantile {
     dist: Distribution,
     gl: (Vec<f64>, Vec<f64>),
     /// Total mass `Z = ∫_a^b ρ` of the unnormalized density.
@@ -219,7 +219,7 @@ pub struct Quantile {
 }
 
 impl Quantile {
-    pub fn new(dist: Distribution) -> Self {
+    pub(crate) fn new(dist: Distribution) -> Self {
         let gl = gauss_legendre(PANEL_NODES);
         let (lo, up) = dist.bounds();
         let n = 256;
@@ -261,7 +261,7 @@ impl Quantile {
     }
 
     /// `F⁻¹(u)` for `u ∈ [0, 1]`.
-    pub fn quantile(&self, u: f64) -> f64 {
+    pub(crate) fn quantile(&self, u: f64) -> f64 {
         let (lo, up) = self.dist.bounds();
         if !(u > 0.0) {
             return lo;

@@ -19,10 +19,10 @@
 const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
 
 /// Largest dimension the Halton sequence supports here.
-pub const HALTON_MAX_DIM: usize = PRIMES.len();
+pub(crate) const HALTON_MAX_DIM: usize = PRIMES.len();
 
 /// Radical inverse of `i` in base `b`.
-pub fn radical_inverse(mut i: u64, b: u64) -> f64 {
+pub(crate) fn radical_inverse(mut i: u64, b: u64) -> f64 {
     let inv = 1.0 / b as f64;
     let mut f = inv;
     let mut x = 0.0;
@@ -35,7 +35,7 @@ pub fn radical_inverse(mut i: u64, b: u64) -> f64 {
 }
 
 /// The first `n` Halton points (from index 1) in `[0, 1)^dim`.
-pub fn halton(n: usize, dim: usize) -> Vec<Vec<f64>> {
+pub(crate) fn halton(n: usize, dim: usize) -> Vec<Vec<f64>> {
     assert!(
         dim <= HALTON_MAX_DIM,
         "Halton supports {HALTON_MAX_DIM} dimensions"
@@ -62,7 +62,7 @@ const SOBOL_POLY: [(u32, u32, [u32; 5]); 7] = [
 ];
 
 /// Largest dimension the Sobol sequence supports here.
-pub const SOBOL_MAX_DIM: usize = SOBOL_POLY.len() + 1;
+pub(crate) const SOBOL_MAX_DIM: usize = SOBOL_POLY.len() + 1;
 
 /// Direction numbers `v_{d,k}`, `k = 1..=32`, as 32-bit integers.
 fn sobol_directions(d: usize) -> [u32; 32] {
@@ -96,7 +96,7 @@ fn sobol_directions(d: usize) -> [u32; 32] {
 /// is skipped: mapped through the quantile functions it is the corner of all lower bounds,
 /// which carries weight `1/n` but (almost) no probability, an `O(1/n)` bias with a large
 /// constant.
-pub fn sobol(n: usize, dim: usize) -> Vec<Vec<f64>> {
+pub(crate) fn sobol(n: usize, dim: usize) -> Vec<Vec<f64>> {
     assert!(
         dim <= SOBOL_MAX_DIM,
         "Sobol supports {SOBOL_MAX_DIM} dimensions"
@@ -126,12 +126,12 @@ pub fn sobol(n: usize, dim: usize) -> Vec<Vec<f64>> {
 
 /// xoshiro256** (Blackman & Vigna), seeded by splitmix64.
 #[derive(Debug, Clone)]
-pub struct Rng {
+pub(crate) struct Rng {
     s: [u64; 4],
 }
 
 impl Rng {
-    pub fn new(seed: u64) -> Self {
+    pub(crate) fn new(seed: u64) -> Self {
         let mut z = seed;
         let mut next = || {
             z = z.wrapping_add(0x9E3779B97F4A7C15);
@@ -145,7 +145,7 @@ impl Rng {
         }
     }
 
-    pub fn next_u64(&mut self) -> u64 {
+    pub(crate) fn next_u64(&mut self) -> u64 {
         let s = &mut self.s;
         let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
         let t = s[1] << 17;
@@ -159,13 +159,13 @@ impl Rng {
     }
 
     /// Uniform in `[0, 1)`.
-    pub fn uniform(&mut self) -> f64 {
+    pub(crate) fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 }
 
 /// `n` independent uniform points in `[0, 1)^dim`.
-pub fn monte_carlo(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
+pub(crate) fn monte_carlo(n: usize, dim: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = Rng::new(seed);
     (0..n)
         .map(|_| (0..dim).map(|_| rng.uniform()).collect())

@@ -25,10 +25,10 @@ use super::distribution::Distribution;
 use super::quadrature::gauss_rule;
 
 /// A rule in `d` dimensions: nodes (one vector per node) and weights.
-pub type Rule = (Vec<Vec<f64>>, Vec<f64>);
+pub(crate) type Rule = (Vec<Vec<f64>>, Vec<f64>);
 
 /// Tensor product of 1-D rules (last component fastest).
-pub fn tensor(rules: &[(Vec<f64>, Vec<f64>)]) -> Rule {
+pub(crate) fn tensor(rules: &[(Vec<f64>, Vec<f64>)]) -> Rule {
     let total: usize = rules.iter().map(|r| r.0.len()).product();
     let mut coords = Vec::with_capacity(total);
     let mut weights = Vec::with_capacity(total);
@@ -81,7 +81,7 @@ fn multi_indices(d: usize, lo: usize, hi: usize) -> Vec<Vec<usize>> {
 }
 
 /// The Smolyak rule of level `ℓ` for independent components with densities `dists`.
-pub fn smolyak(dists: &[Distribution], level: usize) -> Rule {
+pub(crate) fn smolyak(dists: &[Distribution], level: usize) -> Rule {
     let d = dists.len();
     assert!(d >= 1);
     // 1-D Gauss rules with 1..=ℓ+1 points, per component

@@ -27,12 +27,12 @@ use crate::ad::{DualBlock, Real};
 use crate::mechanics::{solve_small, LagrangianSystem, Task};
 
 /// Backward sweeps over a stored trajectory.
-pub struct Adjoint;
+pub(crate) struct Adjoint;
 
 impl Adjoint {
     /// Add `weight · ∂Φ/∂u` to `grad_u` (`K × m`, row per interval), given
     /// `∂Φ/∂q_K = dq` and `∂Φ/∂p_K = dp`.
-    pub fn backward<S: LagrangianSystem<N>, const N: usize>(
+    pub(crate) fn backward<S: LagrangianSystem<N>, const N: usize>(
         integ: &VariationalIntegrator<'_, S, N>,
         traj: &Trajectory<N>,
         dq: &[f64; N],
@@ -69,7 +69,7 @@ impl Adjoint {
 /// A task residual and its Jacobian at the final node (a workspace: allocate once with
 /// [`TerminalJacobian::new`], refill with [`TerminalJacobian::compute`]).
 #[derive(Debug, Clone)]
-pub struct TerminalJacobian<const N: usize> {
+pub(crate) struct TerminalJacobian<const N: usize> {
     pub dim: usize,
     /// `r(q_K, q̇_K)`.
     pub r: Vec<f64>,
@@ -82,7 +82,7 @@ pub struct TerminalJacobian<const N: usize> {
 
 impl<const N: usize> TerminalJacobian<N> {
     /// Whether `r` and both Jacobians are finite.
-    pub fn is_finite(&self) -> bool {
+    pub(crate) fn is_finite(&self) -> bool {
         self.r
             .iter()
             .chain(self.dq.iter().flatten())
@@ -90,7 +90,7 @@ impl<const N: usize> TerminalJacobian<N> {
             .all(|v| v.is_finite())
     }
 
-    pub fn new(dim: usize) -> Self {
+    pub(crate) fn new(dim: usize) -> Self {
         TerminalJacobian {
             dim,
             r: vec![0.0; dim],
@@ -103,7 +103,7 @@ impl<const N: usize> TerminalJacobian<N> {
     /// The task residual `r(q, M(q)⁻¹p)` and its derivatives in `(q, p)` (one pass of
     /// [`DualBlock<N, 2>`]: block 0 the `q` directions, block 1 the `p` directions).
     /// A singular mass matrix gives NaN entries (callers check finiteness).
-    pub fn compute<S, Tk>(&mut self, sys: &S, task: &Tk, q: &[f64; N], p: &[f64; N], params: &[f64])
+    pub(crate) fn compute<S, Tk>(&mut self, sys: &S, task: &Tk, q: &[f64; N], p: &[f64; N], params: &[f64])
     where
         S: LagrangianSystem<N> + ?Sized,
         Tk: Task<N> + ?Sized,
@@ -124,7 +124,7 @@ impl<const N: usize> TerminalJacobian<N> {
 }
 
 /// [`TerminalJacobian::compute`] into a new workspace (for one-off uses).
-pub fn terminal_jacobian<S, Tk, const N: usize>(
+pub(crate) fn terminal_jacobian<S, Tk, const N: usize>(
     sys: &S,
     task: &Tk,
     q: &[f64; N],

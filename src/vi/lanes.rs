@@ -49,7 +49,7 @@ use crate::mechanics::{mass_times, solve_small, LagDerivLanes, LagrangianSystem,
 /// The second slot derivatives `D₁₁L_d`, `D₁₂L_d`, `D₂₂L_d` of the lanes (of
 /// [`LdBlocks`](super::LdBlocks): what the adjoint needs).
 #[derive(Debug, Clone, Copy)]
-pub struct LaneBlocks<const N: usize> {
+pub(crate) struct LaneBlocks<const N: usize> {
     pub d11: [[L4; N]; N],
     pub d12: [[L4; N]; N],
     pub d22: [[L4; N]; N],
@@ -59,7 +59,7 @@ impl<const N: usize> LaneBlocks<N> {
     /// The blocks (the formulas of [`super`]) from the derivatives `d` of `L` at the
     /// midpoints, step `h`.
     #[inline]
-    pub fn from_derivs(d: &LagDerivLanes<N>, h: f64) -> Self {
+    pub(crate) fn from_derivs(d: &LagDerivLanes<N>, h: f64) -> Self {
         let mut out = LaneBlocks {
             d11: [[[0.0; LANES]; N]; N],
             d12: [[[0.0; LANES]; N]; N],
@@ -112,7 +112,7 @@ fn second_blocks<const N: usize>(
 /// slot formulas of [`super`]), and the derivatives `d` of `L` they come from (kept for the
 /// adjoint's blocks, [`LaneBlocks::from_derivs`], formed once per step).
 #[derive(Debug, Clone, Copy)]
-pub struct LaneTrial<const N: usize> {
+pub(crate) struct LaneTrial<const N: usize> {
     pub d: LagDerivLanes<N>,
     pub d1: [L4; N],
     pub d2: [L4; N],
@@ -149,7 +149,7 @@ impl<const N: usize> LaneTrial<N> {
 /// [`LaneTrial`] of `L_d(a, b)` for the lanes into `out` (`trig` the kernel's scratch, see
 /// [`LaneKernel::lagrangian_derivatives_lanes`]).
 #[inline]
-pub fn lane_trial<K, const N: usize>(
+pub(crate) fn lane_trial<K, const N: usize>(
     kernel: &K,
     (a, b): (&[L4; N], &[L4; N]),
     h: f64,
@@ -204,7 +204,7 @@ fn lane_solve<const N: usize>(
 
 /// How a lane's simulation ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LaneOutcome {
+pub(crate) enum LaneOutcome {
     /// Converged in every step within the lane sweep.
     Done,
     /// Left the lane sweep (see the module docs): simulate this sample with the scalar
@@ -220,7 +220,7 @@ fn amax<const N: usize>(x: &[f64; N]) -> f64 {
 /// The predictor increment `g_k` of a path `P` (the increment of [`super::Guess::Follow`]):
 /// `g_0 = P_1 − P_0`, `g_k = (P_{k+1} − P_k) − (P_k − P_{k−1})`.
 #[inline]
-pub fn path_increment<const N: usize>(path: &[[f64; N]], k: usize) -> [f64; N] {
+pub(crate) fn path_increment<const N: usize>(path: &[[f64; N]], k: usize) -> [f64; N] {
     std::array::from_fn(|i| {
         if k == 0 {
             path[1][i] - path[0][i]
@@ -249,7 +249,7 @@ fn path_increments<const N: usize>(
 /// `guide(k)` the lanes' increments `g_k` (a path's second differences, see
 /// [`path_increment`]). A lane that ends [`LaneOutcome::Scalar`] leaves its trajectory and
 /// its part of `store` unspecified.
-pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
+pub(crate) fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
     (q0, qdot0): (&[f64; N], &[f64; N]),
     u: &[f64],
@@ -478,7 +478,7 @@ pub fn simulate_lanes<S: LagrangianSystem<N>, const N: usize>(
 /// `N = 2`, `D₁₂⁻ᵀ` by the adjugate. Lanes not in `active` are computed but their rows are
 /// not written.
 /// `Err(l)`: the first active lane whose `D₁₂` is singular (its rows are unspecified).
-pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
+pub(crate) fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
     integ: &VariationalIntegrator<'_, S, N>,
     trajs: [&Trajectory<N>; LANES],
     store: &[LagDerivLanes<N>],
@@ -589,10 +589,10 @@ pub fn backward_lanes<S: LagrangianSystem<N>, const N: usize>(
 }
 
 /// One adjoint seed of every lane: `(∂Φ/∂q_K, ∂Φ/∂p_K)` by lane.
-pub type LaneSeed<const N: usize> = ([[f64; N]; LANES], [[f64; N]; LANES]);
+pub(crate) type LaneSeed<const N: usize> = ([[f64; N]; LANES], [[f64; N]; LANES]);
 
 /// Most seeds of one [`backward_lanes`] call.
-pub const MAX_SEEDS: usize = 8;
+pub(crate) const MAX_SEEDS: usize = 8;
 
 #[cfg(test)]
 mod tests {
