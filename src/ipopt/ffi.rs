@@ -591,21 +591,28 @@ impl Drop for Handle {
 pub(super) mod code {
     use ipopt_sys as sys;
     pub(crate) const SUCCEEDED: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_SOLVE_SUCCEEDED;
-    pub(crate) const ACCEPTABLE: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL;
-    pub(crate) const INFEASIBLE: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED;
+    pub(crate) const ACCEPTABLE: i32 =
+        sys::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL;
+    pub(crate) const INFEASIBLE: i32 =
+        sys::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED;
     pub(crate) const STEP_TOO_SMALL: i32 =
         sys::CNLP_ApplicationReturnStatus_CNLP_SEARCH_DIRECTION_BECOMES_TOO_SMALL;
     pub(crate) const DIVERGING: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_DIVERGING_ITERATES;
     pub(crate) const USER_STOP: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_USER_REQUESTED_STOP;
-    pub(crate) const FEASIBLE_POINT: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND;
-    pub(crate) const MAX_ITER: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED;
-    pub(crate) const RESTORATION_FAILED: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED;
-    pub(crate) const STEP_ERROR: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION;
+    pub(crate) const FEASIBLE_POINT: i32 =
+        sys::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND;
+    pub(crate) const MAX_ITER: i32 =
+        sys::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED;
+    pub(crate) const RESTORATION_FAILED: i32 =
+        sys::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED;
+    pub(crate) const STEP_ERROR: i32 =
+        sys::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION;
     pub(crate) const MAX_CPU: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_CPUTIME_EXCEEDED;
     pub(crate) const TOO_FEW_DOF: i32 =
         sys::CNLP_ApplicationReturnStatus_CNLP_NOT_ENOUGH_DEGREES_OF_FREEDOM;
     pub(crate) const INVALID_PROBLEM: i32 =
         sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_PROBLEM_DEFINITION;
     pub(crate) const INVALID_OPTION: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_OPTION;
-    pub(crate) const INVALID_NUMBER: i32 = sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED;
+    pub(crate) const INVALID_NUMBER: i32 =
+        sys::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED;
 }

@@ -472,8 +472,6 @@ mod tests {
         }
     }
 
-
-
     /// ZDT1 on 6 variables: front f₂ = 1 − √f₁, f₁ ∈ [0, 1] (g = 1 when x₂.. = 0).
     fn zdt1(x: &[f64]) -> [f64; 2] {
         let g = 1.0 + 9.0 * x[1..].iter().sum::<f64>() / (x.len() - 1) as f64;

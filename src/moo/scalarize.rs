@@ -48,7 +48,10 @@ impl<'o> ScalarizedProblem<'o> {
     /// The scalarization `kind` of the objectives of `eval` (its functions, normalization,
     /// start, bounds and Hessian choice; its target is not used). The start is `eval`'s
     /// controls; for NBI, `t` starts at `(s(u₀) − b)·n/|n|²`.
-    pub(crate) fn new(mut eval: ReferencePointProblem<'o>, kind: Scalarization) -> EvalResult<Self> {
+    pub(crate) fn new(
+        mut eval: ReferencePointProblem<'o>,
+        kind: Scalarization,
+    ) -> EvalResult<Self> {
         let norm = eval.norm;
         let mut start = eval.start.clone();
         if let Scalarization::Nbi { base, normal } = kind {

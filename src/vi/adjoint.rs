@@ -103,8 +103,14 @@ impl<const N: usize> TerminalJacobian<N> {
     /// The task residual `r(q, M(q)⁻¹p)` and its derivatives in `(q, p)` (one pass of
     /// [`DualBlock<N, 2>`]: block 0 the `q` directions, block 1 the `p` directions).
     /// A singular mass matrix gives NaN entries (callers check finiteness).
-    pub(crate) fn compute<S, Tk>(&mut self, sys: &S, task: &Tk, q: &[f64; N], p: &[f64; N], params: &[f64])
-    where
+    pub(crate) fn compute<S, Tk>(
+        &mut self,
+        sys: &S,
+        task: &Tk,
+        q: &[f64; N],
+        p: &[f64; N],
+        params: &[f64],
+    ) where
         S: LagrangianSystem<N> + ?Sized,
         Tk: Task<N> + ?Sized,
     {

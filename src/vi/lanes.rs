@@ -233,9 +233,7 @@ pub(crate) fn path_increment<const N: usize>(path: &[[f64; N]], k: usize) -> [f6
 /// The predictor increments `g_k` of [`simulate_lanes`] from every lane's path
 /// ([`path_increment`]; the tests' guide).
 #[cfg(test)]
-fn path_increments<const N: usize>(
-    paths: [&[[f64; N]]; LANES],
-) -> impl Fn(usize) -> [L4; N] + '_ {
+fn path_increments<const N: usize>(paths: [&[[f64; N]]; LANES]) -> impl Fn(usize) -> [L4; N] + '_ {
     move |k| {
         let g = paths.map(|path| path_increment(path, k));
         std::array::from_fn(|i| std::array::from_fn(|l| g[l][i]))

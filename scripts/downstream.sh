@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# A new cargo project outside the checkout that depends on dmoc by path, built with plain
+# `cargo build --release` (no environment variable, no .cargo/config.toml), runs the code of
+# the README's Library section (examples/crane.rs) and must print a front.
+#
+# It shares this checkout's target folder (CARGO_TARGET_DIR), so the dependencies built for
+# the tests are reused; DMOC_DOWNSTREAM_TARGET=fresh builds everything in a new folder (what
+# a user's first build does, about 5 minutes on 2 cores).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/dmoc-downstream.XXXXXX")
+trap 'rm -rf "$tmp"' EXIT
+if [ "${DMOC_DOWNSTREAM_TARGET:-}" = fresh ]; then
+  target="$tmp/target"
+else
+  target="$root/target"
+fi
+mkdir -p "$tmp/crane/src"
+cat > "$tmp/crane/Cargo.toml" <<TOML
+[package]
+name = "crane"
+version = "0.1.0"
+edition = "2021"
+
+[dependencies]
+dmoc = { path = "$root" }
+TOML
+# the README's Library section is this file
+cp "$root/examples/crane.rs" "$tmp/crane/src/main.rs"
+cd "$tmp/crane"
+echo "downstream: cargo build --release in $tmp/crane (target $target)"
+env -u IPOPT_NO_PKG_CONFIG -u RUSTFLAGS CARGO_TARGET_DIR="$target" cargo build --release --quiet
+out=$("$target/release/crane")
+echo "$out"
+grep -q "^DMOC: optimal" <<<"$out" || { echo "downstream: the DMOC solve did not end optimal" >&2; exit 1; }
+n=$(grep -c "^J1 = " <<<"$out" || true)
+[ "$n" -ge 1 ] || { echo "downstream: no Pareto point printed" >&2; exit 1; }
+echo "downstream: built outside the checkout and ran ($n Pareto points)"
