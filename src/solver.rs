@@ -3,7 +3,7 @@
 //! [`Solver`] is what Ipopt ([`IpoptSolver`]) and the built-in SQP ([`SqpSolver`]) have in
 //! common: solve an [`Nlp`] from its start or a [`WarmStart`], with an optional
 //! per-iteration callback, ending in a [`Solution`] whose [`crate::nlp::Status`] says how it
-//! ended, or in a typed [`Error`] when no meaningful solve happened. Both check the problem ([`crate::nlp::validate`]) and their settings
+//! ended, or in a typed [`Error`] when no meaningful solve happened. Both check the problem (`nlp/validate.rs`) and their settings
 //! before evaluating anything, and turn callback panics and NaN/∞ outputs into errors.
 //! Settings are built and checked with [`IpoptOptions::builder`] / [`SqpOptions::builder`]
 //! ([`settings`]).

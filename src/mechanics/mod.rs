@@ -70,7 +70,7 @@ pub trait LagrangianSystem<const N: usize>: Sync {
     }
 
     /// The system's vectorized kernel, if it has one: the sampled objectives then sweep their
-    /// samples in lanes of [`LANES`] ([`crate::vi::lanes`]); otherwise one by one (default).
+    /// samples in lanes of [`LANES`] (`vi/lanes.rs`); otherwise one by one (default).
     /// A system with a kernel returns `Some(self)`.
     fn lanes(&self) -> Option<&dyn LaneKernel<N>> {
         None

@@ -4,9 +4,9 @@
 //! (`F(u) = (Ĵ₁, Ĵ₂)` over the samples with exact adjoint gradients and a Gauss–Newton
 //! Hessian, [`crate::sampling`] evaluates them):
 //!
-//! - [`refpoint`]: the reference-point NLP `min_u |s(F(u)) − T|²` (normalized objectives).
-//! - [`front`]: the Pareto-front driver that walks targets along the front.
-//! - [`scalarize`], [`methods`], [`nsga2`]: weighted sum, epsilon-constraint, NBI and NSGA-II
+//! - `refpoint`: the reference-point NLP `min_u |s(F(u)) − T|²` (normalized objectives).
+//! - `front`: the Pareto-front driver that walks targets along the front.
+//! - `scalarize`, `methods`, `nsga2`: weighted sum, epsilon-constraint, NBI and NSGA-II
 //!   on the same objectives; [`indicators`]: hypervolume, spacing, spread, coverage.
 //! - [`state`]: what a front computation produced (the schema of `front.json`).
 //! - [`chance`]: the chance-constrained problem; [`control`]: caps, stops and progress.

@@ -7,7 +7,7 @@
 //! solve ended ([`ParetoPoint`]), the failed attempts, timing and pass counts, where a method
 //! other than the reference point stands ([`MethodProgress`]), why a session stopped
 //! ([`StopReason`]) and the finished front's quality ([`FrontQuality`]). The types here only
-//! describe; the drivers that fill them are [`super::front`] and [`super::methods`].
+//! describe; the drivers that fill them are `moo/front.rs` and `moo/methods.rs`.
 
 use serde::{Deserialize, Serialize};
 
@@ -327,7 +327,7 @@ pub struct FrontState {
     /// Where a method other than the reference point stands (to resume it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub progress: Option<MethodProgress>,
-    /// Method, indicators and cost of the finished front (see [`super::methods`]).
+    /// Method, indicators and cost of the finished front (see `moo/methods.rs`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quality: Option<FrontQuality>,
 }

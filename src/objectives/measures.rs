@@ -35,7 +35,7 @@
 //! curvature of `S` dominates), and a Gauss–Newton-like `Σ cⱼ 2RⱼᵀRⱼ` would ignore exactly
 //! that; with them the reference-point problem uses the solver's quasi-Newton Hessian
 //! (`HessianChoice::GaussNewton` falls back to quasi-Newton, see
-//! [`super::ReferencePointProblem`]).
+//! `moo/refpoint.rs`).
 //!
 //! With negative weights (Smolyak rules) the variance can come out negative and the CVaR
 //! inner problem may lose convexity; use nonnegative rules (grid, Gauss, QMC, MC) with them.

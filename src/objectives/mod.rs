@@ -69,7 +69,7 @@ pub enum Level {
 pub struct Evaluation {
     pub level: Level,
     pub effort: f64,
-    /// The measure of the miss (`Ŷ = E[Y]` by default, see [`SampledObjectives::measure`]).
+    /// The measure of the miss (`Ŷ = E[Y]` by default, see `SampledObjectives::measure` (`sampling/groups.rs`)).
     pub miss: f64,
     pub grad_effort: Vec<f64>,
     pub grad_miss: Vec<f64>,
@@ -98,7 +98,7 @@ impl Evaluation {
 /// The uncertain objectives as the optimizers above see them: controls in, control effort and
 /// the measure of the miss (with derivatives) out. Object safe, so the front methods, the
 /// reference-point and chance problems are written once for every system
-/// ([`SampledObjectives`] implements it for any system, task and dimension).
+/// (`SampledObjectives` in `sampling/groups.rs` implements it for any system, task and dimension).
 pub trait UncertainObjectives: Send {
     /// Number of control variables `K·m`.
     fn num_controls(&self) -> usize;

@@ -22,7 +22,7 @@
 //! own terms: the clouds show the terminal residual components in pairs `(r₀, r₁), (r₂, r₃),
 //! …` with the goal at the origin, and figure 3 right shows every coordinate over time (one
 //! panel per coordinate). The figures draw what they are given ([`FigureData`], computed by
-//! [`crate::app::figure_data`]); nothing is simulated here.
+//! [`crate::Problem::figure_data`]); nothing is simulated here.
 //!
 //! PP1–PP3 are chosen by [`marked_points`]:
 //! - **PP1**: among the front points that dominate the deterministic point (no worse in both

@@ -1,8 +1,8 @@
 //! How the uncertain objectives ([`crate::objectives`]) are evaluated over the samples, one
 //! implementation beside the other:
 //!
-//! - [`groups`]: in this process, in fixed groups of [`groups::GROUP`] samples run in
-//!   parallel by rayon ([`groups::SampledObjectives`]);
+//! - `groups`: in this process, in fixed groups of `GROUP` samples run in
+//!   parallel by rayon (`SampledObjectives`);
 //! - [`tree`]: the fixed reduction tree over the groups' partial sums, which makes any split
 //!   of the groups (over threads or ranks) give the same bits, and [`SplitObjectives`], the
 //!   sweep over a range of groups that a split evaluation is made of;

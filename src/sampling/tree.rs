@@ -1,7 +1,7 @@
 //! Per-group partial sums and the fixed tree that reduces them, so that a sweep split over
 //! threads or processes gives the same bits as one sweep.
 //!
-//! The samples are cut into groups of [`crate::sampling::groups::GROUP`]; group `g` contributes a
+//! The samples are cut into groups of `GROUP` (`sampling/groups.rs`); group `g` contributes a
 //! leaf vector `ℓ_g` (its weighted miss `Σ_{j∈g} wⱼYⱼ`, the gradient of it, its Gauss–Newton
 //! block `2 Σ_{j∈g} wⱼ RⱼᵀRⱼ`, or for a non-mean measure `Σ_{j∈g} cⱼ∇Yⱼ`). The total is the
 //! root of a fixed binary tree over the group indices `0 … n_g − 1`:

@@ -18,9 +18,9 @@
 //! | rule            | nodes                                                  | exact for            |
 //! |-----------------|--------------------------------------------------------|----------------------|
 //! | `grid`          | the paper's equidistant tensor grid, `nodes` per axis  | (first order)        |
-//! | `gauss`         | tensor product of each component's own Gauss rule, `nodes` points per axis ([`quadrature`]) | degree `2nᵢ−1` in each `ξᵢ` |
-//! | `smolyak`       | Smolyak combination of those Gauss rules, `level` ℓ ([`sparse`]) | total degree `2ℓ+1` |
-//! | `halton`/`sobol`| `count` quasi-random points mapped by each component's quantile `Fᵢ⁻¹`, weights `1/count` ([`sequences`]) | error `O(N⁻¹ logᵈN)` |
+//! | `gauss`         | tensor product of each component's own Gauss rule, `nodes` points per axis (`quadrature.rs`) | degree `2nᵢ−1` in each `ξᵢ` |
+//! | `smolyak`       | Smolyak combination of those Gauss rules, `level` ℓ (`sparse.rs`) | total degree `2ℓ+1` |
+//! | `halton`/`sobol`| `count` quasi-random points mapped by each component's quantile `Fᵢ⁻¹`, weights `1/count` (`sequences.rs`) | error `O(N⁻¹ logᵈN)` |
 //! | `monte_carlo`   | `count` pseudo-random points (xoshiro256**, `seed`), same mapping | error `O(N^{−1/2})` |
 //!
 //! Smolyak weights can be negative (the expectation is still exact on its polynomial space,
