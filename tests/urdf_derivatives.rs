@@ -208,7 +208,7 @@ fn recursive_derivatives_agree_with_ad_and_finite_differences() {
         ),
         (
             "panda.urdf",
-            check::<9>(
+            check::<8>(
                 "panda.urdf",
                 "panda_hand_tcp",
                 &[

@@ -1,8 +1,17 @@
 //! Robots described in URDF as Lagrangian systems (`[system] kind = "urdf"`).
 //!
-//! The coordinates `q` are the movable joints in the tree's depth-first order
-//! ([`crate::urdf::Robot::movable`]). Fixed joints are merged: every link belongs to the
-//! *body* of its nearest movable ancestor joint (or to the fixed base). With the body frames
+//! The coordinates `q` are the movable joints that mimic no other, in the tree's depth-first
+//! order ([`crate::urdf::Robot::coordinates`]). Fixed joints are merged: every link belongs to
+//! the *body* of its nearest movable ancestor joint (or to the fixed base); the links of a
+//! body are lumped into one mass, first moment and inertia once, when the system is built
+//! (so an evaluation costs `O(bodies)` however many fixed links there are; a
+//! `JOINT.origin_*` parameter of a fixed joint translates the lump below it, [`Group`]).
+//!
+//! Mimic joints (`q_b = a q_k + b`, [`crate::urdf::Mimic`]) are bodies but no coordinates:
+//! with the bodies' values `q_b = G q + o` (`G` the coupling Jacobian, one entry `a` or `1`
+//! per row) everything below is computed for the bodies and reduced, `M = Gᵀ M_b G`,
+//! `∂V/∂q = Gᵀ ∂V/∂q_b`, `L_q = Gᵀ L_q,b`, `L_v = Gᵀ L_v,b` (the Lagrangian is `L_b(Gq + o,
+//! Gv)`), and the body rates are `v_b = a v_k` in the twists. With the body frames
 //! `(R_b(q), o_b(q))` from forward kinematics (`R_child = R_parent R_origin Rot(a, q)` for a
 //! revolute joint, `o_child = o_joint + R_joint a q` for a prismatic one), the joint motion
 //! axes as twists at the world origin,
@@ -45,6 +54,9 @@
 //! origin of the system's frame, always present, nominal `[system] payload`, default 0) and
 //! any of `LINK.mass`, `LINK.com_x|com_y|com_z` (centre of mass in the link frame),
 //! `JOINT.origin_x|origin_y|origin_z` (joint origin translation, a link length) asked for.
+//!
+//! Building the system is linear in the links and joints (one depth-first pass places every
+//! link in its body and lumps the masses).
 
 use std::sync::Arc;
 
@@ -90,32 +102,73 @@ impl Default for UrdfOptions {
     }
 }
 
+/// Most moving bodies (coordinates plus mimic joints) of a robot with mimic joints. Their
+/// per-body work arrays have this fixed length (on the stack: nothing is allocated per
+/// evaluation); robots without mimic joints use arrays of exactly `N`.
+pub const MAX_BODIES: usize = 32;
+
 #[derive(Debug)]
 struct Body {
     /// The movable joint.
     joint: usize,
     parent: Option<usize>,
-    /// Fixed joints from the parent body's frame to the joint's parent link.
-    path: Vec<usize>,
+    /// The coordinate that moves it: `q_b = q[coord]`, or `a q[coord] + b` for a mimic joint
+    /// with `mimic = Some((a, b))`.
+    coord: usize,
+    mimic: Option<(f64, f64)>,
+}
+
+/// Links rigidly attached to one body (or to the base) that move together when a parameter
+/// `JOINT.origin_*` of a fixed joint changes: such a parameter translates everything below
+/// its joint (in the same body) by `R_parent e_axis (p_k − p_k,nominal)`, `R_parent` the
+/// rotation of the joint's parent link in the body frame. A group's shift is the sum over
+/// the parameterized fixed joints above it, `d = Σ dir (p_k − nominal_k)`.
+#[derive(Debug)]
+struct Group {
+    body: Option<usize>,
+    /// `(parameter index, direction in the body frame)`.
+    shifts: Vec<(usize, [f64; 3])>,
+    /// Its links without a mass or centre-of-mass parameter, lumped at the URDF values:
+    /// mass, first moment `Σ m c` and rotational inertia about the body origin (body frame).
+    mass: f64,
+    h: [f64; 3],
+    inertia: Mat3,
+}
+
+/// A link with a `LINK.mass` or `LINK.com_*` parameter, added on its own.
+#[derive(Debug)]
+struct ParamLink {
+    link: usize,
+    group: usize,
+    /// The link frame in the body frame (URDF values).
+    place: Placement,
+    /// `R I_c Rᵀ` in the body frame at the URDF mass.
+    inertia: Mat3,
 }
 
 #[derive(Debug)]
 struct Inner {
     robot: Robot,
+    /// Every movable joint (mimic joints too), depth-first.
     bodies: Vec<Body>,
-    /// Per link: its body and the fixed joints from the body frame to the link.
-    link_body: Vec<(Option<usize>, Vec<usize>)>,
+    /// The joint of each coordinate.
+    coords: Vec<usize>,
+    /// Per link: its body (`None`: the fixed base), its group and its placement in the body
+    /// frame at the URDF values.
+    link_body: Vec<Option<usize>>,
+    link_group: Vec<usize>,
+    link_place: Vec<Placement>,
+    groups: Vec<Group>,
+    param_links: Vec<ParamLink>,
     frame: usize,
     gravity: [f64; 3],
-    /// Actuated bodies, one control each.
+    /// Actuated coordinates, one control each.
     inputs: Vec<usize>,
     names: Vec<String>,
     quantities: Vec<Quantity>,
     nominal: Vec<f64>,
     /// Per joint: rotation of its origin.
     joint_rot: Vec<Mat3>,
-    /// Per link: inertia about the centre of mass in the link frame (`R_rpy I R_rpyᵀ`).
-    link_inertia: Vec<Mat3>,
 }
 
 /// A URDF robot as a [`LagrangianSystem`] (cheap to clone: shared).
@@ -130,48 +183,52 @@ fn matvec(a: &Mat3, v: &[f64; 3]) -> [f64; 3] {
     std::array::from_fn(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
 }
 
+fn transpose(a: &Mat3) -> Mat3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| a[j][i]))
+}
+
 const EYE: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 /// `(R, t)` of a frame in another.
 type Placement = (Mat3, [f64; 3]);
 
 /// f64 quantities of one parameter vector, per body (body frame = its movable joint's child
-/// link frame).
-struct Placed<const N: usize> {
+/// link frame); `B ≥` the number of bodies, the entries past it unused.
+struct Placed<const B: usize> {
     /// The joint frame (at `q = 0`) in the parent body's frame.
-    x_rot: [Mat3; N],
-    x_pos: [[f64; 3]; N],
-    mass: [f64; N],
+    x_rot: [Mat3; B],
+    x_pos: [[f64; 3]; B],
+    mass: [f64; B],
     /// First moment `Σ m c` in the body frame.
-    h: [[f64; 3]; N],
+    h: [[f64; 3]; B],
     /// Rotational inertia about the body origin, body frame.
-    inertia: [Mat3; N],
+    inertia: [Mat3; B],
     /// The system's frame in its body's frame.
     frame: Placement,
 }
 
 /// Body frames and motion axes at `q` (world).
-struct Poses<T, const N: usize> {
-    rot: [[[T; 3]; 3]; N],
-    pos: [[T; 3]; N],
+struct Poses<T, const B: usize> {
+    rot: [[[T; 3]; 3]; B],
+    pos: [[T; 3]; B],
     /// Twist `(ω, v)` of each joint at the world origin.
-    w: [[T; 3]; N],
-    v: [[T; 3]; N],
+    w: [[T; 3]; B],
+    v: [[T; 3]; B],
 }
 
 /// What the recursion of [`UrdfSystem::gradient_at`] needs of a configuration: the joint
 /// twists (as in [`Poses`]), each body's world first moment and inertia about the origin.
-struct Kinematics<T, const N: usize> {
-    w: [[T; 3]; N],
-    v: [[T; 3]; N],
-    first: [[T; 3]; N],
-    inertia: [[[T; 3]; 3]; N],
+struct Kinematics<T, const B: usize> {
+    w: [[T; 3]; B],
+    v: [[T; 3]; B],
+    first: [[T; 3]; B],
+    inertia: [[[T; 3]; 3]; B],
 }
 
-impl<const N: usize> Kinematics<f64, N> {
+impl<const B: usize> Kinematics<f64, B> {
     /// As constants of the dual numbers.
-    fn lift(&self) -> Kinematics<Dual<f64>, N> {
-        let l3 = |a: &[[f64; 3]; N]| a.map(|x| x.map(Dual::cst));
+    fn lift(&self) -> Kinematics<Dual<f64>, B> {
+        let l3 = |a: &[[f64; 3]; B]| a.map(|x| x.map(Dual::cst));
         Kinematics {
             w: l3(&self.w),
             v: l3(&self.v),
@@ -213,46 +270,62 @@ fn add3<T: Real>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
+/// Add a mass `m` at `c` with rotational inertia `i_c` about `c` to `(mass, h, inertia)`
+/// (about the origin: `I_c + m(|c|²E − c cᵀ)`).
+fn add_point(
+    (mass, h, inertia): (&mut f64, &mut [f64; 3], &mut Mat3),
+    m: f64,
+    c: [f64; 3],
+    i_c: &Mat3,
+) {
+    *mass += m;
+    let cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+    for a in 0..3 {
+        h[a] += m * c[a];
+        for e in 0..3 {
+            let d = if a == e { cc } else { 0.0 };
+            inertia[a][e] += i_c[a][e] + m * (d - c[a] * c[e]);
+        }
+    }
+}
+
+/// `$self.$f::<T.., N, B>(args)` with the body capacity `B = N` without mimic joints, else
+/// [`MAX_BODIES`].
+macro_rules! by_bodies {
+    ($self:ident . $f:ident :: <$($t:ty,)* @ $N:ident> ($($arg:expr),*)) => {
+        if $self.0.bodies.len() == $N {
+            $self.$f::<$($t,)* $N, $N>($($arg),*)
+        } else {
+            $self.$f::<$($t,)* $N, MAX_BODIES>($($arg),*)
+        }
+    };
+}
+
 impl UrdfSystem {
-    /// The system of `robot` (errors name the `[system]` key or the URDF element).
+    /// The system of `robot` (errors name the `[system]` key or the URDF element). Linear in
+    /// the links and joints.
     pub fn new(robot: Robot, opts: &UrdfOptions) -> Result<Self, String> {
-        let movable = robot.movable();
-        if movable.is_empty() {
+        let coords = robot.coordinates();
+        if coords.is_empty() {
             return Err(format!(
-                "the robot `{}` has no movable joint (revolute, continuous or prismatic)",
+                "the robot `{}` has no movable joint (revolute, continuous or prismatic) that mimics no other",
                 robot.name
             ));
         }
-        let body_of_joint = |j: usize| movable.iter().position(|&m| m == j);
-        // every link: walk up to the nearest movable joint
-        let link_body: Vec<(Option<usize>, Vec<usize>)> = (0..robot.links.len())
-            .map(|l| {
-                let mut path = Vec::new();
-                let mut cur = l;
-                // bounded by the depth of the tree (checked acyclic by the reader)
-                while let Some(j) = robot.parent_joint(cur) {
-                    if robot.joints[j].kind.is_movable() {
-                        path.reverse();
-                        return (body_of_joint(j), path);
-                    }
-                    path.push(j);
-                    cur = robot.joints[j].parent;
-                }
-                path.reverse();
-                (None, path)
-            })
-            .collect();
-        let bodies: Vec<Body> = movable
-            .iter()
-            .map(|&j| {
-                let (parent, path) = link_body[robot.joints[j].parent].clone();
-                Body {
-                    joint: j,
-                    parent,
-                    path,
-                }
-            })
-            .collect();
+        let nj = robot.joints.len();
+        let mut coord_of = vec![usize::MAX; nj];
+        for (k, &j) in coords.iter().enumerate() {
+            coord_of[j] = k;
+        }
+        let nbodies = robot.movable().len();
+        if nbodies > coords.len() && nbodies > MAX_BODIES {
+            return Err(format!(
+                "the robot `{}` has {nbodies} movable joints ({} coordinates and {} mimic joints): with mimic joints at most {MAX_BODIES} are supported",
+                robot.name,
+                coords.len(),
+                nbodies - coords.len()
+            ));
+        }
         let frame = match &opts.frame {
             Some(name) => robot.link(name).ok_or_else(|| {
                 format!(
@@ -267,23 +340,30 @@ impl UrdfSystem {
             None => robot.joints[*robot.order.last().expect("a movable joint")].child,
         };
         let inputs = match &opts.actuated {
-            None => (0..movable.len()).collect(),
+            None => (0..coords.len()).collect(),
             Some(names) => {
                 if names.is_empty() {
                     return Err("system.actuated: at least one joint is needed".into());
                 }
                 let mut v = Vec::new();
                 for n in names {
-                    let b = robot.joint(n).and_then(body_of_joint).ok_or_else(|| {
+                    let j = robot.joint(n);
+                    if let Some(m) = j.and_then(|j| robot.joints[j].mimic) {
+                        return Err(format!(
+                            "system.actuated: `{n}` is a mimic joint (it follows `{}`), not a coordinate",
+                            robot.joints[m.joint].name
+                        ));
+                    }
+                    let k = j.map(|j| coord_of[j]).filter(|&k| k != usize::MAX).ok_or_else(|| {
                         format!(
                             "system.actuated: `{n}` is not a movable joint of the robot (movable: {:?})",
-                            movable.iter().map(|&j| robot.joints[j].name.as_str()).collect::<Vec<_>>()
+                            coords.iter().map(|&j| robot.joints[j].name.as_str()).collect::<Vec<_>>()
                         )
                     })?;
-                    if v.contains(&b) {
+                    if v.contains(&k) {
                         return Err(format!("system.actuated: `{n}` is listed twice"));
                     }
-                    v.push(b);
+                    v.push(k);
                 }
                 v
             }
@@ -300,23 +380,118 @@ impl UrdfSystem {
             quantities.push(q);
             nominal.push(v);
         }
-        let joint_rot = robot.joints.iter().map(|j| j.origin.rotation()).collect();
-        let link_inertia = robot
-            .links
-            .iter()
-            .map(|l| match &l.inertial {
-                Some(i) => {
-                    let r = i.origin.rotation();
-                    let rt: Mat3 = std::array::from_fn(|a| std::array::from_fn(|b| r[b][a]));
-                    matmul(&matmul(&r, &i.inertia), &rt)
-                }
-                None => [[0.0; 3]; 3],
-            })
-            .collect();
+        let joint_rot: Vec<Mat3> = robot.joints.iter().map(|j| j.origin.rotation()).collect();
+        // the tree in depth-first order: bodies, link placements in their body, groups
+        let nl = robot.links.len();
+        let mut bodies: Vec<Body> = Vec::with_capacity(nbodies);
+        let mut link_body: Vec<Option<usize>> = vec![None; nl];
+        let mut link_group = vec![0usize; nl];
+        let mut link_place: Vec<Placement> = vec![(EYE, [0.0; 3]); nl];
+        let mut groups = vec![Group {
+            body: None,
+            shifts: Vec::new(),
+            mass: 0.0,
+            h: [0.0; 3],
+            inertia: [[0.0; 3]; 3],
+        }];
+        for &j in &robot.order {
+            let joint = &robot.joints[j];
+            let (pl, c) = (joint.parent, joint.child);
+            if joint.kind.is_movable() {
+                let (coord, mimic) = match joint.mimic {
+                    Some(m) => (coord_of[m.joint], Some((m.multiplier, m.offset))),
+                    None => (coord_of[j], None),
+                };
+                let b = bodies.len();
+                bodies.push(Body {
+                    joint: j,
+                    parent: link_body[pl],
+                    coord,
+                    mimic,
+                });
+                link_body[c] = Some(b);
+                link_group[c] = groups.len();
+                groups.push(Group {
+                    body: Some(b),
+                    shifts: Vec::new(),
+                    mass: 0.0,
+                    h: [0.0; 3],
+                    inertia: [[0.0; 3]; 3],
+                });
+            } else {
+                let (r, t) = link_place[pl];
+                let ro = matvec(&r, &joint.origin.xyz);
+                link_place[c] = (
+                    matmul(&r, &joint_rot[j]),
+                    [t[0] + ro[0], t[1] + ro[1], t[2] + ro[2]],
+                );
+                link_body[c] = link_body[pl];
+                let moved: Vec<(usize, [f64; 3])> = quantities
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, q)| match *q {
+                        Quantity::JointOrigin(jj, a) if jj == j => {
+                            Some((k, [r[0][a], r[1][a], r[2][a]]))
+                        }
+                        _ => None,
+                    })
+                    .collect();
+                link_group[c] = if moved.is_empty() {
+                    link_group[pl]
+                } else {
+                    let parent = &groups[link_group[pl]];
+                    let mut shifts = parent.shifts.clone();
+                    shifts.extend(moved);
+                    groups.push(Group {
+                        body: parent.body,
+                        shifts,
+                        mass: 0.0,
+                        h: [0.0; 3],
+                        inertia: [[0.0; 3]; 3],
+                    });
+                    groups.len() - 1
+                };
+            }
+        }
+        debug_assert_eq!(bodies.len(), nbodies);
+        // the links' mass: lumped per group, or on their own when a parameter changes it
+        let mut param_links = Vec::new();
+        for (l, link) in robot.links.iter().enumerate() {
+            let (Some(_), Some(i)) = (link_body[l], &link.inertial) else {
+                continue;
+            };
+            let (r, t) = link_place[l];
+            let ri = i.origin.rotation();
+            let i_c = matmul(
+                &matmul(&r, &matmul(&matmul(&ri, &i.inertia), &transpose(&ri))),
+                &transpose(&r),
+            );
+            let has_param = quantities.iter().any(
+                |q| matches!(*q, Quantity::LinkMass(ll) | Quantity::LinkCom(ll, _) if ll == l),
+            );
+            if has_param {
+                param_links.push(ParamLink {
+                    link: l,
+                    group: link_group[l],
+                    place: (r, t),
+                    inertia: i_c,
+                });
+            } else {
+                let rc = matvec(&r, &i.origin.xyz);
+                let c = [t[0] + rc[0], t[1] + rc[1], t[2] + rc[2]];
+                let g = &mut groups[link_group[l]];
+                add_point((&mut g.mass, &mut g.h, &mut g.inertia), i.mass, c, &i_c);
+            }
+        }
         let sys = UrdfSystem(Arc::new(Inner {
             robot,
             bodies,
+            coords,
             link_body,
+            link_group,
+            link_place,
+            groups,
+            param_links,
             frame,
             gravity: opts.gravity,
             inputs,
@@ -324,7 +499,6 @@ impl UrdfSystem {
             quantities,
             nominal,
             joint_rot,
-            link_inertia,
         }));
         sys.check_masses()?;
         Ok(sys)
@@ -372,12 +546,12 @@ impl UrdfSystem {
         ))
     }
 
-    /// Every joint must move some mass.
+    /// Every coordinate must move some mass.
     fn check_masses(&self) -> Result<(), String> {
         let inner = &*self.0;
         let n = inner.bodies.len();
         let mut moved = vec![0.0; n];
-        for (l, (b, _)) in inner.link_body.iter().enumerate() {
+        for (l, b) in inner.link_body.iter().enumerate() {
             if let (Some(b), Some(i)) = (b, &inner.robot.links[l].inertial) {
                 moved[*b] += i.mass;
             }
@@ -387,9 +561,15 @@ impl UrdfSystem {
                 moved[p] += moved[b];
             }
         }
-        match (0..n).find(|&b| !(moved[b] > 0.0)) {
-            Some(b) => {
-                let j = &inner.robot.joints[inner.bodies[b].joint];
+        let mut by_coord = vec![0.0; inner.coords.len()];
+        for (b, body) in inner.bodies.iter().enumerate() {
+            if body.mimic.is_none_or(|(a, _)| a != 0.0) {
+                by_coord[body.coord] += moved[b];
+            }
+        }
+        match (0..inner.coords.len()).find(|&k| !(by_coord[k] > 0.0)) {
+            Some(k) => {
+                let j = &inner.robot.joints[inner.coords[k]];
                 Err(format!(
                     "joint `{}` moves no mass: its child link `{}` and everything attached to it have no <inertial> (or mass 0)",
                     j.name, inner.robot.links[j.child].name
@@ -399,18 +579,39 @@ impl UrdfSystem {
         }
     }
 
-    /// Degrees of freedom.
+    /// Degrees of freedom (the coordinates; mimic joints are none).
     pub fn dof(&self) -> usize {
-        self.0.bodies.len()
+        self.0.coords.len()
     }
 
-    /// Names of the movable joints in coordinate order.
+    /// Names of the coordinates' joints in coordinate order.
     pub fn joint_names(&self) -> Vec<String> {
+        self.0
+            .coords
+            .iter()
+            .map(|&j| self.0.robot.joints[j].name.clone())
+            .collect()
+    }
+
+    /// The mimic joints as `name = a · leader + b` (rad or m), depth-first.
+    pub fn mimic_joints(&self) -> Vec<String> {
+        let r = &self.0.robot;
         self.0
             .bodies
             .iter()
-            .map(|b| self.0.robot.joints[b.joint].name.clone())
+            .filter_map(|b| {
+                let m = r.joints[b.joint].mimic?;
+                Some(format!(
+                    "{} = {} · {} + {}",
+                    r.joints[b.joint].name, m.multiplier, r.joints[m.joint].name, m.offset
+                ))
+            })
             .collect()
+    }
+
+    /// What the URDF reader warned about ([`Robot::warnings`]).
+    pub fn warnings(&self) -> &[String] {
+        &self.0.robot.warnings
     }
 
     /// Nominal parameter values (in the order of the parameter names).
@@ -421,6 +622,34 @@ impl UrdfSystem {
     /// Name of the end-effector link.
     pub fn frame_name(&self) -> &str {
         &self.0.robot.links[self.0.frame].name
+    }
+
+    /// The number of bodies the work arrays of capacity `B` hold (the constant `N` without
+    /// mimic joints, so that those loops have a constant bound).
+    fn nb<const N: usize, const B: usize>(&self) -> usize {
+        let nb = if B == N { N } else { self.0.bodies.len() };
+        debug_assert!(nb == self.0.bodies.len() && nb <= B && N == self.0.coords.len());
+        nb
+    }
+
+    /// Body `b`'s joint value from the coordinates.
+    #[inline]
+    fn body_q<T: Real, const N: usize>(&self, b: usize, q: &[T; N]) -> T {
+        let body = &self.0.bodies[b];
+        match body.mimic {
+            None => q[body.coord],
+            Some((a, o)) => q[body.coord] * a + o,
+        }
+    }
+
+    /// Body `b`'s joint rate from the coordinates' rates.
+    #[inline]
+    fn body_rate<T: Real, const N: usize>(&self, b: usize, v: &[T; N]) -> T {
+        let body = &self.0.bodies[b];
+        match body.mimic {
+            None => v[body.coord],
+            Some((a, _)) => v[body.coord] * a,
+        }
     }
 
     /// The translation of joint `j`'s origin under `p`.
@@ -436,50 +665,83 @@ impl UrdfSystem {
         xyz
     }
 
-    /// Compose the fixed joints of `path` (a placement in the frame the path starts from).
-    fn compose(&self, path: &[usize], p: &[f64]) -> Placement {
-        let mut r = EYE;
-        let mut t = [0.0; 3];
-        for &j in path {
-            let o = self.origin_xyz(j, p);
-            let ro = matvec(&r, &o);
-            t = [t[0] + ro[0], t[1] + ro[1], t[2] + ro[2]];
-            r = matmul(&r, &self.0.joint_rot[j]);
+    /// Group `g`'s translation under `p` (the [`Group`] docs).
+    fn shift(&self, g: usize, p: &[f64]) -> [f64; 3] {
+        let mut d = [0.0; 3];
+        for &(k, dir) in &self.0.groups[g].shifts {
+            let x = p[k] - self.0.nominal[k];
+            for i in 0..3 {
+                d[i] += dir[i] * x;
+            }
+        }
+        d
+    }
+
+    /// Link `l`'s placement in its body frame under `p`.
+    fn link_placement(&self, l: usize, p: &[f64]) -> Placement {
+        let (r, mut t) = self.0.link_place[l];
+        if !self.0.groups[self.0.link_group[l]].shifts.is_empty() {
+            let d = self.shift(self.0.link_group[l], p);
+            t = [t[0] + d[0], t[1] + d[1], t[2] + d[2]];
         }
         (r, t)
     }
 
-    fn placed<const N: usize>(&self, p: &[f64]) -> Placed<N> {
+    /// The bodies' placements and mass properties under `p`: `O(bodies + groups +
+    /// parameters)`, whatever the number of links.
+    fn placed<const N: usize, const B: usize>(&self, p: &[f64]) -> Placed<B> {
         let inner = &*self.0;
-        debug_assert_eq!(N, inner.bodies.len());
+        let nb = self.nb::<N, B>();
         let mut out = Placed {
-            x_rot: [EYE; N],
-            x_pos: [[0.0; 3]; N],
-            mass: [0.0; N],
-            h: [[0.0; 3]; N],
-            inertia: [[[0.0; 3]; 3]; N],
+            x_rot: [EYE; B],
+            x_pos: [[0.0; 3]; B],
+            mass: [0.0; B],
+            h: [[0.0; 3]; B],
+            inertia: [[[0.0; 3]; 3]; B],
             frame: (EYE, [0.0; 3]),
         };
-        for (b, body) in inner.bodies.iter().enumerate() {
-            let (r, t) = self.compose(&body.path, p);
-            let o = self.origin_xyz(body.joint, p);
+        for (b, body) in inner.bodies[..nb].iter().enumerate() {
+            let j = body.joint;
+            let (r, t) = self.link_placement(inner.robot.joints[j].parent, p);
+            let o = self.origin_xyz(j, p);
             let ro = matvec(&r, &o);
             out.x_pos[b] = [t[0] + ro[0], t[1] + ro[1], t[2] + ro[2]];
-            out.x_rot[b] = matmul(&r, &inner.joint_rot[body.joint]);
+            out.x_rot[b] = matmul(&r, &inner.joint_rot[j]);
         }
-        let mut add_mass = |b: usize, m: f64, c: [f64; 3], i_c: &Mat3| {
-            out.mass[b] += m;
-            let cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+        for (g, group) in inner.groups.iter().enumerate() {
+            let Some(b) = group.body else { continue };
+            if group.mass == 0.0 {
+                continue;
+            }
+            let slot = (&mut out.mass[b], &mut out.h[b], &mut out.inertia[b]);
+            if group.shifts.is_empty() {
+                *slot.0 += group.mass;
+                for a in 0..3 {
+                    slot.1[a] += group.h[a];
+                    for e in 0..3 {
+                        slot.2[a][e] += group.inertia[a][e];
+                    }
+                }
+                continue;
+            }
+            // translated by d: h + m d, I + 2(h·d)E − h dᵀ − d hᵀ + m(|d|²E − d dᵀ)
+            let d = self.shift(g, p);
+            let (m, h) = (group.mass, group.h);
+            let hd = h[0] * d[0] + h[1] * d[1] + h[2] * d[2];
+            let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            *slot.0 += m;
             for a in 0..3 {
-                out.h[b][a] += m * c[a];
+                slot.1[a] += h[a] + m * d[a];
                 for e in 0..3 {
-                    let d = if a == e { cc } else { 0.0 };
-                    out.inertia[b][a][e] += i_c[a][e] + m * (d - c[a] * c[e]);
+                    let diag = if a == e { 2.0 * hd + m * dd } else { 0.0 };
+                    slot.2[a][e] +=
+                        group.inertia[a][e] + diag - h[a] * d[e] - d[a] * h[e] - m * d[a] * d[e];
                 }
             }
-        };
-        for (l, (body, path)) in inner.link_body.iter().enumerate() {
-            let (Some(b), Some(i)) = (body, &inner.robot.links[l].inertial) else {
+        }
+        for pl in &inner.param_links {
+            let l = pl.link;
+            let (Some(b), Some(i)) = (inner.link_body[l], &inner.robot.links[l].inertial) else {
                 continue;
             };
             let (mut m, mut com) = (i.mass, i.origin.xyz);
@@ -490,34 +752,51 @@ impl UrdfSystem {
                     _ => {}
                 }
             }
-            let (r, t) = self.compose(path, p);
+            let (r, mut t) = pl.place;
+            if !inner.groups[pl.group].shifts.is_empty() {
+                let d = self.shift(pl.group, p);
+                t = [t[0] + d[0], t[1] + d[1], t[2] + d[2]];
+            }
             let c = matvec(&r, &com);
             let c = [t[0] + c[0], t[1] + c[1], t[2] + c[2]];
-            let rt: Mat3 = std::array::from_fn(|a| std::array::from_fn(|e| r[e][a]));
             // the inertia scales with the mass when the mass is a parameter
             let scale = if i.mass > 0.0 { m / i.mass } else { 0.0 };
-            let mut ic = matmul(&matmul(&r, &inner.link_inertia[l]), &rt);
+            let mut ic = pl.inertia;
             ic.iter_mut().flatten().for_each(|x| *x *= scale);
-            add_mass(*b, m, c, &ic);
+            add_point(
+                (&mut out.mass[b], &mut out.h[b], &mut out.inertia[b]),
+                m,
+                c,
+                &ic,
+            );
         }
-        let (fb, fpath) = &inner.link_body[inner.frame];
-        out.frame = self.compose(fpath, p);
-        if let Some(b) = fb {
-            add_mass(*b, p[0], out.frame.1, &[[0.0; 3]; 3]);
+        out.frame = self.link_placement(inner.frame, p);
+        if let Some(b) = inner.link_body[inner.frame] {
+            let c = out.frame.1;
+            add_point(
+                (&mut out.mass[b], &mut out.h[b], &mut out.inertia[b]),
+                p[0],
+                c,
+                &[[0.0; 3]; 3],
+            );
         }
         out
     }
 
-    fn poses<T: Real, const N: usize>(&self, pl: &Placed<N>, q: &[T; N]) -> Poses<T, N> {
+    fn poses<T: Real, const N: usize, const B: usize>(
+        &self,
+        pl: &Placed<B>,
+        q: &[T; N],
+    ) -> Poses<T, B> {
         let inner = &*self.0;
         let z = T::zero();
         let mut out = Poses {
-            rot: [[[z; 3]; 3]; N],
-            pos: [[z; 3]; N],
-            w: [[z; 3]; N],
-            v: [[z; 3]; N],
+            rot: [[[z; 3]; 3]; B],
+            pos: [[z; 3]; B],
+            w: [[z; 3]; B],
+            v: [[z; 3]; B],
         };
-        for (b, body) in inner.bodies.iter().enumerate() {
+        for (b, body) in inner.bodies[..self.nb::<N, B>()].iter().enumerate() {
             let (rj, oj) = match body.parent {
                 Some(pb) => (
                     mul_tf(&out.rot[pb], &pl.x_rot[b]),
@@ -528,20 +807,17 @@ impl UrdfSystem {
             let joint = &inner.robot.joints[body.joint];
             let a = joint.axis;
             let zw = mv_tf(&rj, &a);
+            let qb = self.body_q(b, q);
             match joint.kind {
                 JointType::Prismatic => {
                     out.rot[b] = rj;
-                    out.pos[b] = [
-                        oj[0] + zw[0] * q[b],
-                        oj[1] + zw[1] * q[b],
-                        oj[2] + zw[2] * q[b],
-                    ];
+                    out.pos[b] = [oj[0] + zw[0] * qb, oj[1] + zw[1] * qb, oj[2] + zw[2] * qb];
                     out.w[b] = [z; 3];
                     out.v[b] = zw;
                 }
                 _ => {
                     // Rodrigues: Rot = c E + s [a]× + (1 − c) a aᵀ
-                    let (s, c) = q[b].sin_cos();
+                    let (s, c) = qb.sin_cos();
                     let one_c = T::one() - c;
                     let kx = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]];
                     let rot: [[T; 3]; 3] = std::array::from_fn(|i| {
@@ -560,16 +836,17 @@ impl UrdfSystem {
         out
     }
 
-    /// World mass, first moment and inertia about the origin of each body at `q`.
+    /// World first moment and inertia about the origin of the first `nb` bodies at `q`.
     #[allow(clippy::type_complexity)]
-    fn world_inertias<T: Real, const N: usize>(
-        pl: &Placed<N>,
-        ps: &Poses<T, N>,
-    ) -> ([[T; 3]; N], [[[T; 3]; 3]; N]) {
+    fn world_inertias<T: Real, const B: usize>(
+        nb: usize,
+        pl: &Placed<B>,
+        ps: &Poses<T, B>,
+    ) -> ([[T; 3]; B], [[[T; 3]; 3]; B]) {
         let z = T::zero();
-        let mut h = [[z; 3]; N];
-        let mut inertia = [[[z; 3]; 3]; N];
-        for b in 0..N {
+        let mut h = [[z; 3]; B];
+        let mut inertia = [[[z; 3]; 3]; B];
+        for b in 0..nb {
             let (r, o, m) = (&ps.rot[b], &ps.pos[b], pl.mass[b]);
             let hp = mv_tf(r, &pl.h[b]);
             h[b] = [o[0] * m + hp[0], o[1] * m + hp[1], o[2] * m + hp[2]];
@@ -593,36 +870,54 @@ impl UrdfSystem {
 
     /// Position of the system's frame origin (world) at `q`.
     pub fn frame_position<T: Real, const N: usize>(&self, q: &[T; N], p: &[f64]) -> [T; 3] {
-        let pl = self.placed::<N>(p);
+        by_bodies!(self.frame_position_in::<T, @ N>(q, p))
+    }
+
+    fn frame_position_in<T: Real, const N: usize, const B: usize>(
+        &self,
+        q: &[T; N],
+        p: &[f64],
+    ) -> [T; 3] {
+        let pl = self.placed::<N, B>(p);
         let ps = self.poses(&pl, q);
         self.frame_point(&pl, &ps)
     }
 
-    fn frame_point<T: Real, const N: usize>(&self, pl: &Placed<N>, ps: &Poses<T, N>) -> [T; 3] {
-        match self.0.link_body[self.0.frame].0 {
+    fn frame_point<T: Real, const B: usize>(&self, pl: &Placed<B>, ps: &Poses<T, B>) -> [T; 3] {
+        match self.0.link_body[self.0.frame] {
             Some(b) => add3(&ps.pos[b], &mv_tf(&ps.rot[b], &pl.frame.1)),
             None => pl.frame.1.map(T::cst),
         }
     }
 
     /// Position and velocity of the frame origin at `(q, q̇)`: `ẋ = Σ_a (v_a + ω_a × x) q̇_a`
-    /// over the joints that move the frame.
+    /// over the joints that move the frame (`q̇_a` of a mimic joint: `multiplier · q̇_leader`).
     pub fn frame_motion<T: Real, const N: usize>(
         &self,
         q: &[T; N],
         qdot: &[T; N],
         p: &[f64],
     ) -> ([T; 3], [T; 3]) {
-        let pl = self.placed::<N>(p);
+        by_bodies!(self.frame_motion_in::<T, @ N>(q, qdot, p))
+    }
+
+    fn frame_motion_in<T: Real, const N: usize, const B: usize>(
+        &self,
+        q: &[T; N],
+        qdot: &[T; N],
+        p: &[f64],
+    ) -> ([T; 3], [T; 3]) {
+        let pl = self.placed::<N, B>(p);
         let ps = self.poses(&pl, q);
         let x = self.frame_point(&pl, &ps);
         let mut xd = [T::zero(); 3];
-        let mut cur = self.0.link_body[self.0.frame].0;
+        let mut cur = self.0.link_body[self.0.frame];
         // bounded: one step per ancestor body
         while let Some(a) = cur {
             let t = add3(&ps.v[a], &cross(&ps.w[a], &x));
+            let rate = self.body_rate(a, qdot);
             for i in 0..3 {
-                xd[i] += t[i] * qdot[a];
+                xd[i] += t[i] * rate;
             }
             cur = self.0.bodies[a].parent;
         }
@@ -633,19 +928,32 @@ impl UrdfSystem {
 impl UrdfSystem {
     /// `(L_q, L_v)` at `(c, v)` by one recursion over the bodies (module docs: body twists
     /// outwards, momenta summed inwards), for the bodies placed by `pl`.
-    fn gradient_at<T: Real, const N: usize>(
+    fn gradient_at<T: Real, const N: usize, const B: usize>(
         &self,
-        pl: &Placed<N>,
+        pl: &Placed<B>,
         c: &[T; N],
         v: &[T; N],
     ) -> ([T; N], [T; N]) {
         self.gradient_with(pl, &self.kinematics(pl, c), v)
     }
 
+    fn gradient_in<T: Real, const N: usize, const B: usize>(
+        &self,
+        c: &[T; N],
+        v: &[T; N],
+        p: &[f64],
+    ) -> ([T; N], [T; N]) {
+        self.gradient_at(&self.placed::<N, B>(p), c, v)
+    }
+
     /// The configuration-dependent part of [`Self::gradient_at`].
-    fn kinematics<T: Real, const N: usize>(&self, pl: &Placed<N>, c: &[T; N]) -> Kinematics<T, N> {
+    fn kinematics<T: Real, const N: usize, const B: usize>(
+        &self,
+        pl: &Placed<B>,
+        c: &[T; N],
+    ) -> Kinematics<T, B> {
         let ps = self.poses(pl, c);
-        let (first, inertia) = Self::world_inertias(pl, &ps);
+        let (first, inertia) = Self::world_inertias(self.nb::<N, B>(), pl, &ps);
         Kinematics {
             w: ps.w,
             v: ps.v,
@@ -654,36 +962,40 @@ impl UrdfSystem {
         }
     }
 
-    /// [`Self::gradient_at`] from the kinematics at `c`.
-    fn gradient_with<T: Real, const N: usize>(
+    /// [`Self::gradient_at`] from the kinematics at `c`. With mimic joints the recursion runs
+    /// over every body with `v_b = a_b v_coord` and the result is reduced, `L_q = Gᵀ L_q,b`,
+    /// `L_v = Gᵀ L_v,b` (`G` the coupling Jacobian `∂q_b/∂q`).
+    fn gradient_with<T: Real, const N: usize, const B: usize>(
         &self,
-        pl: &Placed<N>,
-        kin: &Kinematics<T, N>,
+        pl: &Placed<B>,
+        kin: &Kinematics<T, B>,
         v: &[T; N],
     ) -> ([T; N], [T; N]) {
         let bodies = &self.0.bodies;
+        let nb = self.nb::<N, B>();
         let ps = kin;
         let (mut first, inertia) = (kin.first, &kin.inertia);
         let z = T::zero();
         // twists V_b = V_parent + S_b v_b (angular, linear at the world origin)
-        let mut om = [[z; 3]; N];
-        let mut vel = [[z; 3]; N];
-        for b in 0..N {
+        let mut om = [[z; 3]; B];
+        let mut vel = [[z; 3]; B];
+        for b in 0..nb {
             let (mut o, mut l) = match bodies[b].parent {
                 Some(pb) => (om[pb], vel[pb]),
                 None => ([z; 3], [z; 3]),
             };
+            let vb = self.body_rate(b, v);
             for i in 0..3 {
-                o[i] += ps.w[b][i] * v[b];
-                l[i] += ps.v[b][i] * v[b];
+                o[i] += ps.w[b][i] * vb;
+                l[i] += ps.v[b][i] * vb;
             }
             om[b] = o;
             vel[b] = l;
         }
         // momenta (angular about the origin, linear), then summed over subtrees
-        let mut ang = [[z; 3]; N];
-        let mut lin = [[z; 3]; N];
-        for b in 0..N {
+        let mut ang = [[z; 3]; B];
+        let mut lin = [[z; 3]; B];
+        for b in 0..nb {
             let hxv = cross(&first[b], &vel[b]);
             let wxh = cross(&om[b], &first[b]);
             let (w, m) = (&om[b], pl.mass[b]);
@@ -695,7 +1007,7 @@ impl UrdfSystem {
             }
         }
         let mut mass = pl.mass;
-        for b in (0..N).rev() {
+        for b in (0..nb).rev() {
             if let Some(pb) = bodies[b].parent {
                 mass[pb] += mass[b];
                 for i in 0..3 {
@@ -709,9 +1021,9 @@ impl UrdfSystem {
         let g = self.0.gravity;
         let mut lq = [z; N];
         let mut lv = [z; N];
-        for j in 0..N {
+        for j in 0..nb {
             let (sw, sv) = (&ps.w[j], &ps.v[j]);
-            lv[j] = dot(sw, &ang[j]) + dot(sv, &lin[j]);
+            let lvj = dot(sw, &ang[j]) + dot(sv, &lin[j]);
             // Ṡ_j = [V_j, S_j] = (ω × s_ω, ω × s_v − s_ω × v)
             let dw = cross(&om[j], sw);
             let a = cross(&om[j], sv);
@@ -724,28 +1036,41 @@ impl UrdfSystem {
             for i in 0..3 {
                 dpot -= (sv[i] * mass[j] + wh[i]) * g[i];
             }
-            lq[j] = dkin - dpot;
+            let lqj = dkin - dpot;
+            let body = &bodies[j];
+            match body.mimic {
+                // without mimic joints every coordinate is one body, written once
+                None if B == N => {
+                    lq[body.coord] = lqj;
+                    lv[body.coord] = lvj;
+                }
+                None => {
+                    lq[body.coord] += lqj;
+                    lv[body.coord] += lvj;
+                }
+                Some((s, _)) => {
+                    lq[body.coord] += lqj * s;
+                    lv[body.coord] += lvj * s;
+                }
+            }
         }
         (lq, lv)
     }
-}
 
-impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
-    fn num_controls(&self) -> usize {
-        self.0.inputs.len()
-    }
-
-    fn param_names(&self) -> Vec<String> {
-        self.0.names.clone()
-    }
-
-    fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[f64]) -> [[T; N]; N] {
-        let pl = self.placed::<N>(p);
+    /// The CRBA (module docs) over the bodies, reduced to the coordinates: `M = Gᵀ M_b G`.
+    fn mass_matrix_in<T: Real, const N: usize, const B: usize>(
+        &self,
+        q: &[T; N],
+        p: &[f64],
+    ) -> [[T; N]; N] {
+        let bodies = &self.0.bodies;
+        let nb = self.nb::<N, B>();
+        let pl = self.placed::<N, B>(p);
         let ps = self.poses(&pl, q);
-        let (mut h, mut inertia) = Self::world_inertias(&pl, &ps);
+        let (mut h, mut inertia) = Self::world_inertias(nb, &pl, &ps);
         let mut mass = pl.mass;
-        for b in (0..N).rev() {
-            if let Some(pb) = self.0.bodies[b].parent {
+        for b in (0..nb).rev() {
+            if let Some(pb) = bodies[b].parent {
                 mass[pb] += mass[b];
                 for i in 0..3 {
                     let hb = h[b][i];
@@ -757,8 +1082,9 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
                 }
             }
         }
+        let scale = |b: usize| bodies[b].mimic.map_or(1.0, |(s, _)| s);
         let mut m = [[T::zero(); N]; N];
-        for b in 0..N {
+        for b in 0..nb {
             let (w, v) = (&ps.w[b], &ps.v[b]);
             // momentum of the composite body b moving with S_b
             let wxh = cross(w, &h[b]);
@@ -771,24 +1097,34 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
             let ang: [T; 3] = std::array::from_fn(|i| {
                 hxv[i] + inertia[b][i][0] * w[0] + inertia[b][i][1] * w[1] + inertia[b][i][2] * w[2]
             });
+            let cb = bodies[b].coord;
             let mut cur = Some(b);
             // bounded: one step per ancestor
             while let Some(a) = cur {
                 let x = dot(&ps.w[a], &ang) + dot(&ps.v[a], &lin);
-                m[a][b] = x;
-                m[b][a] = x;
-                cur = self.0.bodies[a].parent;
+                let ca = bodies[a].coord;
+                if B == N {
+                    m[ca][cb] = x;
+                    m[cb][ca] = x;
+                } else {
+                    let x = x * (scale(a) * scale(b));
+                    m[ca][cb] += x;
+                    if a != b {
+                        m[cb][ca] += x;
+                    }
+                }
+                cur = bodies[a].parent;
             }
         }
         m
     }
 
-    fn potential<T: Real>(&self, q: &[T; N], p: &[f64]) -> T {
-        let pl = self.placed::<N>(p);
+    fn potential_in<T: Real, const N: usize, const B: usize>(&self, q: &[T; N], p: &[f64]) -> T {
+        let pl = self.placed::<N, B>(p);
         let ps = self.poses(&pl, q);
         let g = self.0.gravity;
         let mut v = T::zero();
-        for b in 0..N {
+        for b in 0..self.nb::<N, B>() {
             let hp = mv_tf(&ps.rot[b], &pl.h[b]);
             for i in 0..3 {
                 v -= (ps.pos[b][i] * pl.mass[b] + hp[i]) * g[i];
@@ -797,24 +1133,13 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
         v
     }
 
-    fn input_matrix(&self, _p: &[f64], b: &mut [f64]) {
-        let m = self.0.inputs.len();
-        b.iter_mut().for_each(|x| *x = 0.0);
-        for (c, &body) in self.0.inputs.iter().enumerate() {
-            b[body * m + c] = 1.0;
-        }
-    }
-
-    /// The recursion of the module docs (exact first derivatives of `L`, `O(N)`).
-    fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
-        self.gradient_at(&self.placed::<N>(p), c, v)
-    }
-
-    /// `L_qq`, `L_qv` and `M = ∂L_v/∂v` by one dual pass of the recursion per coordinate
-    /// and per velocity (`2N` passes, the bodies placed once, the velocity passes on the
-    /// kinematics at `c`).
-    fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
-        let pl = self.placed::<N>(p);
+    fn derivatives_in<const N: usize, const B: usize>(
+        &self,
+        c: &[f64; N],
+        v: &[f64; N],
+        p: &[f64],
+    ) -> LagDerivs<N> {
+        let pl = self.placed::<N, B>(p);
         let mut d = LagDerivs::zero();
         let cst: [Dual<f64>; N] = std::array::from_fn(|i| Dual::cst(c[i]));
         let vst: [Dual<f64>; N] = std::array::from_fn(|i| Dual::cst(v[i]));
@@ -831,7 +1156,7 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
             }
         }
         // the velocity passes share the kinematics at c
-        let kin = self.kinematics(&pl, c).lift();
+        let kin = self.kinematics::<f64, N, B>(&pl, c).lift();
         for k in 0..N {
             let mut vd = vst;
             vd[k].eps = 1.0;
@@ -855,6 +1180,44 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
     }
 }
 
+impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
+    fn num_controls(&self) -> usize {
+        self.0.inputs.len()
+    }
+
+    fn param_names(&self) -> Vec<String> {
+        self.0.names.clone()
+    }
+
+    fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[f64]) -> [[T; N]; N] {
+        by_bodies!(self.mass_matrix_in::<T, @ N>(q, p))
+    }
+
+    fn potential<T: Real>(&self, q: &[T; N], p: &[f64]) -> T {
+        by_bodies!(self.potential_in::<T, @ N>(q, p))
+    }
+
+    fn input_matrix(&self, _p: &[f64], b: &mut [f64]) {
+        let m = self.0.inputs.len();
+        b.iter_mut().for_each(|x| *x = 0.0);
+        for (c, &k) in self.0.inputs.iter().enumerate() {
+            b[k * m + c] = 1.0;
+        }
+    }
+
+    /// The recursion of the module docs (exact first derivatives of `L`, `O(bodies)`).
+    fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
+        by_bodies!(self.gradient_in::<T, @ N>(c, v, p))
+    }
+
+    /// `L_qq`, `L_qv` and `M = ∂L_v/∂v` by one dual pass of the recursion per coordinate
+    /// and per velocity (`2N` passes, the bodies placed once, the velocity passes on the
+    /// kinematics at `c`).
+    fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
+        by_bodies!(self.derivatives_in::<@ N>(c, v, p))
+    }
+}
+
 /// What `dmoc model` prints: the model at one state `(q, q̇)` and the nominal parameters.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ModelSummary {
@@ -873,6 +1236,10 @@ pub struct ModelSummary {
     pub frame_position: [f64; 3],
     /// Its velocity at `q̇` (m/s).
     pub frame_velocity: [f64; 3],
+    /// The mimic joints, `name = multiplier · leader + offset` (no coordinates of their own).
+    pub mimic_joints: Vec<String>,
+    /// The URDF reader's warnings, and one if `M(q)` is not positive definite.
+    pub warnings: Vec<String>,
 }
 
 impl UrdfSystem {
@@ -888,6 +1255,13 @@ impl UrdfSystem {
             })
             .collect();
         let (x, xd) = self.frame_motion(q, qdot, p);
+        let mut warnings = self.warnings().to_vec();
+        if let Err(k) = super::cholesky_check(&m) {
+            warnings.push(format!(
+                "the mass matrix is not positive definite at this q (leading {k} × {k} minor ≤ 0: joint `{}` moves no inertia independently of the joints before it)",
+                self.joint_names()[k - 1]
+            ));
+        }
         ModelSummary {
             robot: self.0.robot.name.clone(),
             dof: N,
@@ -899,6 +1273,8 @@ impl UrdfSystem {
             frame: self.frame_name().to_string(),
             frame_position: x,
             frame_velocity: xd,
+            mimic_joints: self.mimic_joints(),
+            warnings,
         }
     }
 }

@@ -4,26 +4,46 @@
 //! `<origin xyz rpy>`, `<inertia ixx ixy ixz iyy iyz izz>` about the centre of mass in the
 //! frame rotated by `rpy`) and every `<joint>` of type `revolute`, `continuous`, `prismatic`
 //! or `fixed` with its `<parent>`, `<child>`, `<origin xyz rpy>` (the child frame in the
-//! parent frame at `q = 0`) and `<axis xyz>` (default `(1, 0, 0)`, normalized). Visuals,
-//! collisions, limits, dynamics, transmissions and `<mimic>` are ignored (a mimic joint is an
-//! independent coordinate, as in Pinocchio's default).
+//! parent frame at `q = 0`), `<axis xyz>` (default `(1, 0, 0)`, normalized) and `<mimic
+//! joint multiplier offset>` (defaults 1 and 0). Visuals, collisions, limits, dynamics and
+//! transmissions are ignored.
 //!
 //! Rotations: `rpy = (r, p, y)` is `R = R_z(y) R_y(p) R_x(r)` (fixed-axis roll, pitch, yaw).
 //!
-//! Checks (each error names the element): unknown or missing joint types (`floating` and
-//! `planar` are not supported), a joint without `<parent>`/`<child>` or naming an unknown
-//! link, a link with two parents, loops and disconnected links, duplicate names, numbers
-//! that do not parse or are not finite, a negative mass, a zero mass with a non-zero
-//! inertia, an `<inertial>` without `<mass>` or `<inertia>`, a positive mass whose inertia
-//! is not positive definite, a zero axis. A link without `<inertial>` is massless (URDF
-//! allows it for frames such as `world`).
+//! Mimic joints: `<mimic joint="J" multiplier="a" offset="b"/>` on a movable joint `K` makes
+//! `q_K = a q_J + b` ([`Mimic`]); `K` is then no coordinate of its own (as in Pinocchio's
+//! `buildModelFromUrdf(..., mimic=True)`). A chain `K → J → I` is followed: `q_K = a_K (a_J
+//! q_I + b_J) + b_K` (Pinocchio refuses chains); a loop of mimics, a mimic of an unknown or a
+//! fixed joint are errors; a `<mimic>` on a fixed joint has no effect (a warning).
+//!
+//! Inertias (as Pinocchio accepts them): the inertia must be positive *semi*definite within a
+//! relative tolerance — with `s = max |I_ij|` (0: a point mass, accepted when `mass > 0`) the
+//! smallest eigenvalue of `I / s` must be at least `−`[`INERTIA_TOLERANCE`] times the largest
+//! (so thin rods, with one principal moment 0, are accepted; scaling first keeps values like
+//! `1e-300` from underflowing). Principal moments that violate the triangle inequality
+//! `λ_max ≤ λ_a + λ_b` (by more than the tolerance) belong to no mass distribution: that is
+//! a warning ([`Robot::warnings`]), not an error.
+//!
+//! Checks (each error names the element, numbers printed as `{:.6e}`): unknown or missing
+//! joint types (`floating` and `planar` are not supported), a joint without
+//! `<parent>`/`<child>` or naming an unknown link, a link with two parents, loops and
+//! disconnected links, duplicate names, numbers that do not parse or are not finite, a
+//! negative mass, a zero mass with a non-zero inertia, an `<inertial>` without `<mass>` or
+//! `<inertia>`, a positive mass whose inertia is not positive semidefinite, a zero axis, the
+//! mimic errors above. A link without `<inertial>` is massless (URDF allows it for frames
+//! such as `world`).
 //!
 //! The tree: one root link (the link that is no joint's child); the coordinates are the
-//! movable joints in depth-first order from the root, the children of a link taken in the
-//! byte order of their joints' names ([`Robot::movable`]). That is Pinocchio's order: its
-//! reader (urdfdom) keeps the joints in a map sorted by name; checked on a branched tree
-//! whose file order differs.
+//! movable joints that mimic no other, in depth-first order from the root, the children of a
+//! link taken in the byte order of their joints' names ([`Robot::coordinates`]). That is
+//! Pinocchio's order: its reader (urdfdom) keeps the joints in a map sorted by name; checked
+//! on a branched tree whose file order differs.
+//!
+//! Cost: linear in the links and joints (names looked up in hash maps, children listed once,
+//! the tree walked with an explicit stack, so a chain of any depth does not recurse), plus
+//! sorting each link's children by name.
 
+use std::collections::HashMap;
 use std::path::Path;
 
 /// A URDF element that could not be read, and why.
@@ -117,7 +137,25 @@ pub struct Joint {
     pub origin: Pose,
     /// Unit axis in the joint (child) frame.
     pub axis: [f64; 3],
+    /// The joint this one follows (`None`: its own coordinate, or fixed).
+    pub mimic: Option<Mimic>,
 }
+
+/// A mimic joint's coupling `q = multiplier · q_joint + offset`, resolved to a joint with a
+/// coordinate of its own (chains of mimics composed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mimic {
+    /// Index into [`Robot::joints`]: a movable joint that mimics no other.
+    pub joint: usize,
+    pub multiplier: f64,
+    /// m or rad.
+    pub offset: f64,
+}
+
+/// Relative tolerance of the inertia checks (module docs): the smallest principal moment
+/// may be as low as `−INERTIA_TOLERANCE` times the largest (rounded CAD exports of thin
+/// rods), and the triangle inequality may be off by as much before a warning.
+pub const INERTIA_TOLERANCE: f64 = 1e-5;
 
 /// A checked robot tree.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,6 +167,10 @@ pub struct Robot {
     pub root: usize,
     /// Every joint, depth-first from the root (parents before children).
     pub order: Vec<usize>,
+    /// What was read but looks wrong without being fatal (principal moments that violate the
+    /// triangle inequality, a `<mimic>` on a fixed joint), one sentence naming the element
+    /// each; `dmoc model` prints them.
+    pub warnings: Vec<String>,
 }
 
 impl Robot {
@@ -154,29 +196,38 @@ impl Robot {
                 "the root element of a URDF must be <robot>",
             );
         }
+        // the line of an element, for errors only (`text_pos_at` scans the text from the start)
         let line = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row;
+        let mut warnings = Vec::new();
         let mut links: Vec<Link> = Vec::new();
+        let mut link_names: HashMap<&str, usize> = HashMap::new();
         for node in elements(robot, "link") {
-            let name = name_of(node, "link", line(node))?;
+            let name = name_of(node, "link", line)?;
             let element = format!("link `{name}`");
-            if links.iter().any(|l| l.name == name) {
+            if link_names.contains_key(name) {
                 return err(element, "a second link with this name");
             }
             let inertial = match child(node, "inertial") {
-                Some(i) => Some(read_inertial(i, &element)?),
+                Some(i) => Some(read_inertial(i, &element, &mut warnings)?),
                 None => None,
             };
-            links.push(Link { name, inertial });
+            link_names.insert(name, links.len());
+            links.push(Link {
+                name: name.to_string(),
+                inertial,
+            });
         }
         if links.is_empty() {
             return err("<robot>", "no <link> elements");
         }
-        let link_index = |name: &str| links.iter().position(|l| l.name == name);
         let mut joints: Vec<Joint> = Vec::new();
+        let mut joint_names: HashMap<&str, usize> = HashMap::new();
+        // the <mimic> elements as written: (joint named, multiplier, offset)
+        let mut mimics: Vec<Option<(&str, f64, f64)>> = Vec::new();
         for node in elements(robot, "joint") {
-            let name = name_of(node, "joint", line(node))?;
+            let name = name_of(node, "joint", line)?;
             let element = format!("joint `{name}`");
-            if joints.iter().any(|j| j.name == name) {
+            if joint_names.contains_key(name) {
                 return err(element, "a second joint with this name");
             }
             let kind = match node.attribute("type") {
@@ -201,7 +252,7 @@ impl Robot {
                 let Some(l) = c.attribute("link") else {
                     return err(&element, format!("<{tag}> has no link attribute"));
                 };
-                link_index(l).ok_or_else(|| UrdfError {
+                link_names.get(l).copied().ok_or_else(|| UrdfError {
                     element: element.clone(),
                     message: format!("{tag} link `{l}` is not a link of the robot"),
                 })
@@ -227,17 +278,42 @@ impl Robot {
                 }
                 _ => [1.0, 0.0, 0.0],
             };
+            let mimic = match child(node, "mimic") {
+                None => None,
+                Some(_) if !kind.is_movable() => {
+                    warnings.push(format!(
+                        "{element}: a fixed joint with a <mimic> element: the <mimic> has no effect"
+                    ));
+                    None
+                }
+                Some(m) => {
+                    let e = format!("{element} <mimic>");
+                    let Some(of) = m.attribute("joint") else {
+                        return err(e, "no joint attribute");
+                    };
+                    let attr = |a: &str, default: f64| match m.attribute(a) {
+                        Some(t) => number(t, &e, a),
+                        None => Ok(default),
+                    };
+                    Some((of, attr("multiplier", 1.0)?, attr("offset", 0.0)?))
+                }
+            };
+            joint_names.insert(name, joints.len());
+            mimics.push(mimic);
             joints.push(Joint {
-                name,
+                name: name.to_string(),
                 kind,
                 parent,
                 child: child_link,
                 origin,
                 axis,
+                mimic: None,
             });
         }
+        resolve_mimics(&mut joints, &mimics, &joint_names)?;
         // the tree: one parent per link, one root, everything reachable
         let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
         for (j, joint) in joints.iter().enumerate() {
             if let Some(other) = parent_joint[joint.child] {
                 return err(
@@ -249,6 +325,7 @@ impl Robot {
                 );
             }
             parent_joint[joint.child] = Some(j);
+            children[joint.parent].push(j);
         }
         let roots: Vec<usize> = (0..links.len())
             .filter(|&l| parent_joint[l].is_none())
@@ -270,11 +347,9 @@ impl Robot {
         // bounded: every link is pushed at most once (one parent each)
         while let Some(l) = stack.pop() {
             seen[l] = true;
-            let mut children: Vec<usize> = (0..joints.len())
-                .filter(|&j| joints[j].parent == l)
-                .collect();
-            children.sort_by(|&a, &b| joints[a].name.as_bytes().cmp(joints[b].name.as_bytes()));
-            for &j in children.iter().rev() {
+            let kids = &mut children[l];
+            kids.sort_by(|&a, &b| joints[a].name.as_bytes().cmp(joints[b].name.as_bytes()));
+            for &j in kids.iter().rev() {
                 stack.push(joints[j].child);
             }
             if let Some(j) = parent_joint[l] {
@@ -296,15 +371,27 @@ impl Robot {
             joints,
             root,
             order,
+            warnings,
         })
     }
 
-    /// The movable joints in coordinate order (depth-first from the root).
+    /// The movable joints, mimic joints included, depth-first from the root (parents before
+    /// children).
     pub fn movable(&self) -> Vec<usize> {
         self.order
             .iter()
             .copied()
             .filter(|&j| self.joints[j].kind.is_movable())
+            .collect()
+    }
+
+    /// The joints with a coordinate of their own, in coordinate order: the movable joints
+    /// that mimic no other, depth-first from the root.
+    pub fn coordinates(&self) -> Vec<usize> {
+        self.order
+            .iter()
+            .copied()
+            .filter(|&j| self.joints[j].kind.is_movable() && self.joints[j].mimic.is_none())
             .collect()
     }
 
@@ -322,6 +409,86 @@ impl Robot {
     }
 }
 
+/// Resolve the `<mimic>` elements as written (`mimics[j]`: the joint named, multiplier,
+/// offset) into [`Joint::mimic`]: each one's independent joint, chains composed. Linear: a
+/// chain is walked once, its joints resolved on the way back.
+fn resolve_mimics(
+    joints: &mut [Joint],
+    mimics: &[Option<(&str, f64, f64)>],
+    names: &HashMap<&str, usize>,
+) -> Result<(), UrdfError> {
+    // the joint each one's <mimic> names, checked
+    let mut leader: Vec<Option<(usize, f64, f64)>> = vec![None; joints.len()];
+    for (j, m) in mimics.iter().enumerate() {
+        let Some((of, a, b)) = *m else { continue };
+        let element = format!("joint `{}` <mimic>", joints[j].name);
+        let Some(&l) = names.get(of) else {
+            return err(element, format!("`{of}` is not a joint of the robot"));
+        };
+        if l == j {
+            return err(element, "the joint mimics itself");
+        }
+        if !joints[l].kind.is_movable() {
+            return err(
+                element,
+                format!("`{of}` is a fixed joint (only revolute, continuous and prismatic joints can be mimicked)"),
+            );
+        }
+        leader[j] = Some((l, a, b));
+    }
+    // 0: not resolved, 1: on the chain being walked, 2: resolved
+    let mut state = vec![0u8; joints.len()];
+    let mut chain = Vec::new();
+    for start in 0..joints.len() {
+        if state[start] == 2 || leader[start].is_none() {
+            continue;
+        }
+        chain.clear();
+        let mut cur = start;
+        // bounded: every joint joins the chain at most once (state 1 stops a loop)
+        let resolved = loop {
+            match leader[cur] {
+                None => break None,
+                Some(_) if state[cur] == 2 => break joints[cur].mimic,
+                Some((next, _, _)) => {
+                    if state[cur] == 1 {
+                        let names: Vec<&str> = chain
+                            .iter()
+                            .map(|&k: &usize| joints[k].name.as_str())
+                            .collect();
+                        return err(
+                            format!("joint `{}` <mimic>", joints[start].name),
+                            format!(
+                                "the mimic joints {names:?} follow each other in a loop (no joint of the loop has a coordinate)"
+                            ),
+                        );
+                    }
+                    state[cur] = 1;
+                    chain.push(cur);
+                    cur = next;
+                }
+            }
+        };
+        // `cur` is independent (resolved = None) or resolved to `resolved`
+        let (root, mut a0, mut b0) = match resolved {
+            None => (cur, 1.0, 0.0),
+            Some(m) => (m.joint, m.multiplier, m.offset),
+        };
+        for &k in chain.iter().rev() {
+            let (_, a, b) = leader[k].expect("on the chain");
+            // q_k = a q_next + b with q_next = a0 q_root + b0
+            (a0, b0) = (a * a0, a * b0 + b);
+            joints[k].mimic = Some(Mimic {
+                joint: root,
+                multiplier: a0,
+                offset: b0,
+            });
+            state[k] = 2;
+        }
+    }
+    Ok(())
+}
+
 fn elements<'a, 'i>(
     node: roxmltree::Node<'a, 'i>,
     tag: &'static str,
@@ -337,10 +504,17 @@ fn child<'a, 'i>(
     elements(node, tag).next()
 }
 
-fn name_of(node: roxmltree::Node, what: &str, line: u32) -> Result<String, UrdfError> {
+fn name_of<'a, 'i>(
+    node: roxmltree::Node<'a, 'i>,
+    what: &str,
+    line: impl Fn(roxmltree::Node<'a, 'i>) -> u32,
+) -> Result<&'a str, UrdfError> {
     match node.attribute("name") {
-        Some(n) if !n.is_empty() => Ok(n.to_string()),
-        _ => err(format!("<{what}> at line {line}"), "no name attribute"),
+        Some(n) if !n.is_empty() => Ok(n),
+        _ => err(
+            format!("<{what}> at line {}", line(node)),
+            "no name attribute",
+        ),
     }
 }
 
@@ -375,7 +549,11 @@ fn read_pose(node: roxmltree::Node, element: &str) -> Result<Pose, UrdfError> {
     })
 }
 
-fn read_inertial(node: roxmltree::Node, link: &str) -> Result<Inertial, UrdfError> {
+fn read_inertial(
+    node: roxmltree::Node,
+    link: &str,
+    warnings: &mut Vec<String>,
+) -> Result<Inertial, UrdfError> {
     let element = format!("{link} <inertial>");
     let Some(m) = child(node, "mass") else {
         return err(element, "no <mass> element");
@@ -400,7 +578,7 @@ fn read_inertial(node: roxmltree::Node, link: &str) -> Result<Inertial, UrdfErro
     }
     let inertia = [[v[0], v[1], v[2]], [v[1], v[3], v[4]], [v[2], v[4], v[5]]];
     if mass < 0.0 {
-        return err(element, format!("mass = {mass} is negative"));
+        return err(element, format!("mass = {mass:.6e} is negative"));
     }
     if mass == 0.0 && v.iter().any(|x| *x != 0.0) {
         return err(
@@ -409,14 +587,21 @@ fn read_inertial(node: roxmltree::Node, link: &str) -> Result<Inertial, UrdfErro
         );
     }
     if mass > 0.0 {
-        if let Err(k) = leading_minors(&inertia) {
-            return err(
-                element,
-                format!(
-                    "the inertia [[{}, {}, {}], [{}, {}, {}], [{}, {}, {}]] is not positive definite (leading {k} × {k} minor ≤ 0)",
-                    v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5]
-                ),
-            );
+        match check_inertia(&inertia) {
+            InertiaCheck::Valid => {}
+            InertiaCheck::NotSemidefinite(m) => {
+                return err(
+                    element,
+                    format!(
+                        "the inertia [[{:.6e}, {:.6e}, {:.6e}], [{:.6e}, {:.6e}, {:.6e}], [{:.6e}, {:.6e}, {:.6e}]] is not positive semidefinite: principal moments {:.6e}, {:.6e}, {:.6e} (the smallest may be at most {INERTIA_TOLERANCE:e} × the largest below 0)",
+                        v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5], m[0], m[1], m[2]
+                    ),
+                );
+            }
+            InertiaCheck::NotTriangle(m) => warnings.push(format!(
+                "{element}: the principal moments {:.6e}, {:.6e}, {:.6e} violate the triangle inequality ({:.6e} > {:.6e} + {:.6e}): no mass distribution has this inertia",
+                m[0], m[1], m[2], m[2], m[0], m[1]
+            )),
         }
     }
     Ok(Inertial {
@@ -426,18 +611,34 @@ fn read_inertial(node: roxmltree::Node, link: &str) -> Result<Inertial, UrdfErro
     })
 }
 
-/// `Err(k)` for the first leading `k × k` minor that is not positive.
-fn leading_minors(a: &Mat3) -> Result<(), usize> {
-    let d1 = a[0][0];
-    let d2 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-    let d3 = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-        - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
-    match (d1 > 0.0, d2 > 0.0, d3 > 0.0) {
-        (false, _, _) => Err(1),
-        (_, false, _) => Err(2),
-        (_, _, false) => Err(3),
-        _ => Ok(()),
+/// What [`check_inertia`] found; the principal moments in increasing order, in the units of
+/// the inertia.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum InertiaCheck {
+    Valid,
+    NotSemidefinite([f64; 3]),
+    NotTriangle([f64; 3]),
+}
+
+/// The module docs' inertia test: the eigenvalues of `a / max |a_ij|` (so that no value
+/// underflows or overflows), against [`INERTIA_TOLERANCE`] times the largest.
+fn check_inertia(a: &Mat3) -> InertiaCheck {
+    let s = a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    if s == 0.0 {
+        return InertiaCheck::Valid; // a point mass
+    }
+    let scaled = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (a[i][j] + a[j][i]) / s);
+    let ev = scaled.symmetric_eigenvalues();
+    let mut e = [ev[0], ev[1], ev[2]];
+    e.sort_by(f64::total_cmp);
+    let moments = [e[0] * s, e[1] * s, e[2] * s];
+    let tol = INERTIA_TOLERANCE * e[2].abs();
+    if !(e[0] >= -tol) {
+        InertiaCheck::NotSemidefinite(moments)
+    } else if !(e[2] <= e[0] + e[1] + tol) {
+        InertiaCheck::NotTriangle(moments)
+    } else {
+        InertiaCheck::Valid
     }
 }
 
@@ -549,7 +750,7 @@ mod tests {
             r#"<inertial><mass value="1"/><inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#,
         );
         assert!(
-            e.contains("link `b`") && e.contains("positive definite"),
+            e.contains("link `b`") && e.contains("not positive semidefinite"),
             "{e}"
         );
         let e = bad(
