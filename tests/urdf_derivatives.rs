@@ -1,7 +1,8 @@
 //! The URDF systems' recursive derivatives (`UrdfSystem::lagrangian_gradient` and
 //! `lagrangian_derivatives`) against two independent routes: forward-mode AD of the CRBA mass
 //! matrix and the potential (`derivatives_by_ad`, `lagrangian_dq`, `mass_times`), and central
-//! finite differences of `L = ½vᵀM(c)v − V(c)`. On every vendored robot, with parameters moved
+//! finite differences of `L = ½vᵀM(c)v − V(c)`. On every vendored robot (the Panda's and
+//! `mimic_gripper.urdf`'s mimic joints, SO-101's point mass, the finger's thin rod included), with parameters moved
 //! away from their URDF values, at seeded random states. Over `Dual2` the comparison covers
 //! the third derivatives the DMOC Hessian uses; the Panda's whole DMOC Jacobian and Hessian are
 //! compared with the AD route's too.
@@ -174,7 +175,7 @@ fn check<const N: usize>(file: &str, frame: &str, params: &[&str], seed: u64) ->
 
 #[test]
 fn recursive_derivatives_agree_with_ad_and_finite_differences() {
-    let cases: [(&str, (f64, f64)); 4] = [
+    let cases: [(&str, (f64, f64)); 7] = [
         (
             "double_pendulum.urdf",
             check::<2>(
@@ -217,6 +218,44 @@ fn recursive_derivatives_agree_with_ad_and_finite_differences() {
                     "panda_hand.com_z",
                 ],
                 4,
+            ),
+        ),
+        (
+            // three mimic joints, one with movable joints below it; a fixed joint's origin
+            "mimic_gripper.urdf",
+            check::<3>(
+                "mimic_gripper.urdf",
+                "thumb",
+                &[
+                    "palm_joint.origin_x",
+                    "palm.mass",
+                    "wrist.origin_z",
+                    "left_finger.com_y",
+                ],
+                5,
+            ),
+        ),
+        (
+            // a point-mass link (mass 1e-9, zero inertia) at the frame
+            "so101.urdf",
+            check::<6>(
+                "so101.urdf",
+                "gripper_frame_link",
+                &["upper_arm_link.mass", "elbow_flex.origin_x"],
+                6,
+            ),
+        ),
+        (
+            // a thin rod (izz = 0)
+            "finger_edu.urdf",
+            check::<3>(
+                "finger_edu.urdf",
+                "finger_tip_link",
+                &[
+                    "finger_lower_link.mass",
+                    "finger_lower_to_tip_joint.origin_z",
+                ],
+                7,
             ),
         ),
     ];

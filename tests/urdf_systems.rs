@@ -395,3 +395,100 @@ fn dmoc_model_prints_pinocchios_numbers() {
         assert!(e.contains(needle), "{args:?}: {e}");
     }
 }
+
+/// `dmoc model` on the vendored SO-101 (a link with mass and zero inertia) agrees with
+/// Pinocchio; on the mimic gripper it lists the mimic joints; the reader's warnings and a
+/// singular mass matrix reach stderr.
+#[test]
+fn dmoc_model_reads_the_so101_and_the_mimic_gripper() {
+    let text =
+        std::fs::read_to_string(root().join("tests/data/urdf/pinocchio_reference.json")).unwrap();
+    let reference: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let robot = &reference["robots"]["so101.urdf"];
+    let sample = &robot["samples"][5];
+    let q: Vec<String> = sample["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| format!("{:?}", x.as_f64().unwrap()))
+        .collect();
+    let out = dmoc_model(&[
+        "tests/data/urdf/so101.urdf",
+        "--q",
+        &q.join(","),
+        "--frame",
+        "gripper_frame_link",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["dof"], 6);
+    assert_eq!(v["joints"], robot["joints"]);
+    assert_eq!(v["warnings"], serde_json::json!([]));
+    let flat = |x: &serde_json::Value| -> Vec<f64> {
+        let mut out = Vec::new();
+        let mut stack = vec![x];
+        while let Some(x) = stack.pop() {
+            match x {
+                serde_json::Value::Array(a) => stack.extend(a.iter().rev()),
+                x => out.push(x.as_f64().unwrap()),
+            }
+        }
+        out
+    };
+    for (key, want) in [
+        ("mass_matrix", &sample["mass_matrix"]),
+        ("gravity", &sample["gravity"]),
+        ("frame_position", &sample["frames"]["gripper_frame_link"]),
+    ] {
+        let (got, want) = (flat(&v[key]), flat(want));
+        assert_eq!(got.len(), want.len(), "{key}");
+        let scale = want.iter().fold(1e-12f64, |a, x| a.max(x.abs()));
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-12 * scale, "{key}: {g} vs {w}");
+        }
+    }
+    // the text form of the mimic gripper names its mimic joints
+    let out = dmoc_model(&["tests/data/urdf/mimic_gripper.urdf", "--q", "0.1,0.2,0.01"]);
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("(3 degrees of freedom)"), "{s}");
+    assert!(
+        s.contains("mimic           wrist = -0.5 · elbow + 0.3"),
+        "{s}"
+    );
+    assert!(
+        s.contains("mimic           finger_thumb = 12.5 · finger_left + -0.1"),
+        "{s}"
+    );
+    // warnings: principal moments against the triangle inequality; a last joint that
+    // turns a point mass about its own position (M singular)
+    let dir = std::env::temp_dir().join(format!("dmoc-urdf-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("warned.urdf");
+    std::fs::write(
+        &file,
+        r#"<robot name="w"><link name="base"/>
+        <link name="a"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.3"/></inertial></link>
+        <link name="b"><inertial><mass value="0.2"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+        <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/></joint>
+        <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint></robot>"#,
+    )
+    .unwrap();
+    let out = dmoc_model(&[file.to_str().unwrap()]);
+    assert!(out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("warning: link `a` <inertial>") && e.contains("triangle inequality"),
+        "{e}"
+    );
+    assert!(
+        e.contains("warning: the mass matrix is not positive definite") && e.contains("`j2`"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -137,8 +137,9 @@ where
     let m0 = sys.mass_matrix::<f64>(&spec.q0, &spec.params);
     if let Err(k) = cholesky_check(&m0) {
         return Err(Error::InvalidProblem(format!(
-            "system.mass_matrix is not positive definite at ocp.q0 = {:?} (leading {k} × {k} minor ≤ 0)",
-            spec.q0
+            "system.mass_matrix is not positive definite at ocp.q0 = {:?} (leading {k} × {k} minor ≤ 0: coordinate `{}` moves no inertia independently of the ones before it)",
+            spec.q0,
+            coordinates.get(k - 1).map_or("?", String::as_str)
         )));
     }
     let o = &pf.ocp;

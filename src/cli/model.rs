@@ -1,5 +1,7 @@
 //! `dmoc model FILE.urdf|FILE.toml [--q v1,v2,...] [--qdot ...] [--frame NAME] [--json]`: a
-//! URDF robot's model at one state, to check before optimizing.
+//! URDF robot's model at one state, to check before optimizing: its coordinates, mimic joints,
+//! mass matrix, gravity torque and frame; the reader's warnings (and one for a mass matrix that
+//! is not positive definite at `q`) go to stderr, and into the JSON.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,8 +42,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         let items: Vec<String> = v.iter().map(|x| format!("{x:.9}")).collect();
         format!("({})", items.join(", "))
     };
+    for w in &s.warnings {
+        eprintln!("warning: {w}");
+    }
     println!("robot           {} ({} degrees of freedom)", s.robot, s.dof);
     println!("joints          {}", s.joints.join(", "));
+    for m in &s.mimic_joints {
+        println!("mimic           {m}");
+    }
     println!("q               {}", list(&s.q));
     println!("qdot            {}", list(&s.qdot));
     println!("mass_matrix");

@@ -1498,4 +1498,294 @@ mod tests {
         LagrangianSystem::<2>::input_matrix(&sys, &[0.0], &mut b);
         assert_eq!(b, [0.0, 1.0]);
     }
+
+    const MIMIC: &str = include_str!("../../tests/data/urdf/mimic_gripper.urdf");
+    const UR5_ARM3: &str = include_str!("../../tests/data/urdf/ur5_arm3.urdf");
+
+    /// `(G, o)` of `sys` (coordinates `N`) against the system `full` (`M` coordinates) read
+    /// without the `<mimic>` elements: `q_full = G q + o`.
+    fn coupling<const N: usize, const M: usize>(
+        sys: &UrdfSystem,
+        full: &UrdfSystem,
+    ) -> ([[f64; N]; M], [f64; M]) {
+        let r = &sys.0.robot;
+        let names = sys.joint_names();
+        let mut g = [[0.0; N]; M];
+        let mut o = [0.0; M];
+        for (row, name) in full.joint_names().iter().enumerate() {
+            let j = r.joint(name).unwrap();
+            let (leader, a, b) = match r.joints[j].mimic {
+                Some(m) => (m.joint, m.multiplier, m.offset),
+                None => (j, 1.0, 0.0),
+            };
+            let k = names
+                .iter()
+                .position(|n| *n == r.joints[leader].name)
+                .unwrap();
+            g[row][k] = a;
+            o[row] = b;
+        }
+        (g, o)
+    }
+
+    fn close(a: &[f64], b: &[f64], tol: f64) -> f64 {
+        let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        let e = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(e <= tol * scale, "{a:?} vs {b:?}: {e:e}");
+        e
+    }
+
+    /// The mimic system against the reduction written out: `M = Gᵀ M_full G`, `V = V_full`,
+    /// frames, frame velocities, and every derivative of one integrator step.
+    fn mimic_equals_reduction<const N: usize, const M: usize>(text: &str, params: &[&str]) {
+        let opts = |frame: &str| UrdfOptions {
+            frame: Some(frame.into()),
+            payload: 0.2,
+            parameters: params.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        };
+        let robot = Robot::parse(text).unwrap();
+        let mut plain = robot.clone();
+        plain.joints.iter_mut().for_each(|j| j.mimic = None);
+        let sys = UrdfSystem::new(robot.clone(), &opts("thumb")).unwrap();
+        let full = UrdfSystem::new(plain.clone(), &opts("thumb")).unwrap();
+        assert_eq!((sys.dof(), full.dof()), (N, M));
+        let (g, o) = coupling::<N, M>(&sys, &full);
+        let p: Vec<f64> = sys
+            .nominal_params()
+            .iter()
+            .enumerate()
+            .map(|(k, x)| x * (1.0 + 0.05 * k as f64))
+            .collect();
+        let lift = |q: &[f64; N], off: f64| -> [f64; M] {
+            std::array::from_fn(|r| (0..N).map(|k| g[r][k] * q[k]).sum::<f64>() + off * o[r])
+        };
+        // Gᵀ A G and Gᵀ x
+        let red = |a: &[[f64; M]; M]| -> Vec<f64> {
+            let mut out = vec![0.0; N * N];
+            for i in 0..N {
+                for j in 0..N {
+                    for r in 0..M {
+                        for c in 0..M {
+                            out[i * N + j] += g[r][i] * a[r][c] * g[c][j];
+                        }
+                    }
+                }
+            }
+            out
+        };
+        let redv = |x: &[f64; M]| -> Vec<f64> {
+            (0..N)
+                .map(|i| (0..M).map(|r| g[r][i] * x[r]).sum())
+                .collect()
+        };
+        for t in 0..4 {
+            let q: [f64; N] = std::array::from_fn(|k| 0.3 + 0.4 * k as f64 - 0.5 * t as f64);
+            let v: [f64; N] = std::array::from_fn(|k| 0.7 - 0.3 * k as f64 + 0.2 * t as f64);
+            let (qf, vf) = (lift(&q, 1.0), lift(&v, 0.0));
+            let m = LagrangianSystem::<N>::mass_matrix(&sys, &q, &p);
+            let mf = LagrangianSystem::<M>::mass_matrix(&full, &qf, &p);
+            close(m.as_flattened(), &red(&mf), 1e-14);
+            let vq = LagrangianSystem::<N>::potential(&sys, &q, &p);
+            let vqf = LagrangianSystem::<M>::potential(&full, &qf, &p);
+            close(&[vq], &[vqf], 1e-14);
+            let d = LagrangianSystem::<N>::lagrangian_derivatives(&sys, &q, &v, &p);
+            let df = LagrangianSystem::<M>::lagrangian_derivatives(&full, &qf, &vf, &p);
+            close(&d.lq, &redv(&df.lq), 1e-13);
+            close(&d.lv, &redv(&df.lv), 1e-13);
+            close(d.lqq.as_flattened(), &red(&df.lqq), 1e-13);
+            close(d.lqv.as_flattened(), &red(&df.lqv), 1e-13);
+            close(d.m.as_flattened(), &red(&df.m), 1e-14);
+            for link in [
+                "upper_arm",
+                "wrist_link",
+                "palm",
+                "left_finger",
+                "right_finger",
+                "thumb",
+            ] {
+                let (s1, s2) = (
+                    UrdfSystem::new(robot.clone(), &opts(link)).unwrap(),
+                    UrdfSystem::new(plain.clone(), &opts(link)).unwrap(),
+                );
+                let (x, xd) = s1.frame_motion(&q, &v, &p);
+                let (xf, xdf) = s2.frame_motion(&qf, &vf, &p);
+                close(&x, &xf, 1e-15);
+                close(&xd, &xdf, 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn mimic_joints_are_the_reduced_dynamics() {
+        let params = [
+            "palm_joint.origin_x",
+            "palm.mass",
+            "wrist.origin_y",
+            "thumb.com_z",
+        ];
+        mimic_equals_reduction::<3, 6>(MIMIC, &params);
+        // the thumb through a chain (thumb → right finger → left finger): the same system
+        let chain = MIMIC.replace(
+            r#"<mimic joint="finger_left" multiplier="12.5" offset="-0.1"/>"#,
+            r#"<mimic joint="finger_right" multiplier="12.5" offset="-0.1"/>"#,
+        );
+        assert_ne!(chain, MIMIC);
+        mimic_equals_reduction::<3, 6>(&chain, &params);
+        // the leader after its mimic joints in depth-first order (children by name)
+        let late = MIMIC.replace("\"finger_left\"", "\"finger_z_left\"");
+        let r = Robot::parse(&late).unwrap();
+        let movable: Vec<&str> = r
+            .movable()
+            .iter()
+            .map(|&j| r.joints[j].name.as_str())
+            .collect();
+        assert_eq!(
+            movable,
+            [
+                "shoulder",
+                "elbow",
+                "wrist",
+                "finger_right",
+                "finger_thumb",
+                "finger_z_left"
+            ]
+        );
+        mimic_equals_reduction::<3, 6>(&late, &params);
+    }
+
+    #[test]
+    fn mimic_joints_are_not_coordinates_or_inputs() {
+        let r = Robot::parse(MIMIC).unwrap();
+        let sys = UrdfSystem::new(r.clone(), &UrdfOptions::default()).unwrap();
+        assert_eq!(sys.joint_names(), ["shoulder", "elbow", "finger_left"]);
+        assert_eq!(
+            sys.mimic_joints(),
+            [
+                "wrist = -0.5 · elbow + 0.3",
+                "finger_right = 1 · finger_left + 0",
+                "finger_thumb = 12.5 · finger_left + -0.1"
+            ]
+        );
+        let e = UrdfSystem::new(
+            r.clone(),
+            &UrdfOptions {
+                actuated: Some(vec!["wrist".into()]),
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("`wrist` is a mimic joint") && e.contains("`elbow`"),
+            "{e}"
+        );
+        let sys = UrdfSystem::new(
+            r,
+            &UrdfOptions {
+                actuated: Some(vec!["finger_left".into(), "shoulder".into()]),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut b = [9.0; 6];
+        LagrangianSystem::<3>::input_matrix(&sys, &[0.0], &mut b);
+        assert_eq!(b, [0.0, 1.0, 0.0, 0.0, 1.0, 0.0]);
+        // more than MAX_BODIES moving bodies with mimic joints: refused, not truncated
+        let mut s = String::from(r#"<robot name="many"><link name="l0"/>"#);
+        for i in 1..=40 {
+            s.push_str(&format!(
+                r#"<link name="l{i}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link><joint name="j{i}" type="revolute"><parent link="l{}"/><child link="l{i}"/>{}</joint>"#,
+                i - 1,
+                if i > 1 { "<mimic joint=\"j1\"/>" } else { "" }
+            ));
+        }
+        s.push_str("</robot>");
+        let e = UrdfSystem::new(Robot::parse(&s).unwrap(), &UrdfOptions::default()).unwrap_err();
+        assert!(
+            e.contains("40 movable joints") && e.contains("at most 32"),
+            "{e}"
+        );
+    }
+
+    /// A parameter equals the URDF edited to its value: fixed joints' origins (nested, so
+    /// their shifts add up), a movable joint's origin, link masses (the inertia scales) and
+    /// centres of mass, each body's lump rebuilt from the edited links.
+    #[test]
+    fn parameters_equal_the_edited_urdf() {
+        let names = [
+            "wrist_1_joint.origin_z",
+            "wrist_3_joint.origin_y",
+            "wrist_3_joint.origin_x",
+            "ee_fixed_joint.origin_y",
+            "wrist_2_link.mass",
+            "wrist_3_link.com_x",
+            "elbow_joint.origin_z",
+        ];
+        let robot = Robot::parse(UR5_ARM3).unwrap();
+        assert!(names[..4].iter().all(|n| {
+            let j = robot.joint(n.split('.').next().unwrap()).unwrap();
+            robot.joints[j].kind == JointType::Fixed
+        }));
+        let opts = UrdfOptions {
+            frame: Some("tool0".into()),
+            payload: 0.3,
+            parameters: names.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        };
+        let sys = UrdfSystem::new(robot.clone(), &opts).unwrap();
+        let p: Vec<f64> = sys
+            .nominal_params()
+            .iter()
+            .enumerate()
+            .map(|(k, x)| x + 0.01 * (k as f64 + 1.0) * if k % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        let mut edited = robot.clone();
+        for (name, &value) in names.iter().zip(&p[1..]) {
+            let (owner, what) = name.split_once('.').unwrap();
+            match what {
+                "mass" => {
+                    let l = edited.link(owner).unwrap();
+                    let i = edited.links[l].inertial.as_mut().unwrap();
+                    let s = value / i.mass;
+                    i.mass = value;
+                    i.inertia.iter_mut().flatten().for_each(|x| *x *= s);
+                }
+                "com_x" => {
+                    let l = edited.link(owner).unwrap();
+                    edited.links[l].inertial.as_mut().unwrap().origin.xyz[0] = value;
+                }
+                _ => {
+                    let j = edited.joint(owner).unwrap();
+                    let a = (what.as_bytes()[7] - b'x') as usize;
+                    edited.joints[j].origin.xyz[a] = value;
+                }
+            }
+        }
+        let plain = UrdfSystem::new(
+            edited,
+            &UrdfOptions {
+                parameters: Vec::new(),
+                ..opts.clone()
+            },
+        )
+        .unwrap();
+        let p0 = [p[0]];
+        for q in [[0.3, -0.8, 1.2], [2.0, 0.4, -1.0]] {
+            let v = [0.5, -0.2, 0.9];
+            let m = LagrangianSystem::<3>::mass_matrix(&sys, &q, &p);
+            let m0 = LagrangianSystem::<3>::mass_matrix(&plain, &q, &p0);
+            close(m.as_flattened(), m0.as_flattened(), 1e-14);
+            let d = LagrangianSystem::<3>::lagrangian_derivatives(&sys, &q, &v, &p);
+            let d0 = LagrangianSystem::<3>::lagrangian_derivatives(&plain, &q, &v, &p0);
+            close(&d.lq, &d0.lq, 1e-14);
+            close(d.lqq.as_flattened(), d0.lqq.as_flattened(), 1e-14);
+            let (x, xd) = sys.frame_motion(&q, &v, &p);
+            let (x0, xd0) = plain.frame_motion(&q, &v, &p0);
+            close(&x, &x0, 1e-15);
+            close(&xd, &xd0, 1e-15);
+        }
+    }
 }

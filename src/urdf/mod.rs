@@ -452,7 +452,8 @@ fn resolve_mimics(
                 Some(_) if state[cur] == 2 => break joints[cur].mimic,
                 Some((next, _, _)) => {
                     if state[cur] == 1 {
-                        let names: Vec<&str> = chain
+                        let from = chain.iter().position(|&k| k == cur).unwrap_or(0);
+                        let names: Vec<&str> = chain[from..]
                             .iter()
                             .map(|&k: &usize| joints[k].name.as_str())
                             .collect();
@@ -791,5 +792,198 @@ mod tests {
             .to_string();
         assert!(e.contains("more than one root"), "{e}");
         assert!(Robot::parse("<robot><link").is_err());
+    }
+
+    fn with_inertia(mass: &str, i: [&str; 6]) -> Result<Robot, UrdfError> {
+        Robot::parse(&chain(
+            r#"<joint name="j2" type="fixed"><parent link="a"/><child link="b"/></joint>"#,
+            &format!(
+                r#"<inertial><mass value="{mass}"/><inertia ixx="{}" ixy="{}" ixz="{}" iyy="{}" iyz="{}" izz="{}"/></inertial>"#,
+                i[0], i[1], i[2], i[3], i[4], i[5]
+            ),
+        ))
+    }
+
+    #[test]
+    fn semidefinite_inertias_are_accepted_as_pinocchio_accepts_them() {
+        // a point mass, a thin rod along z, a rod along a diagonal (ixx = iyy = ixy)
+        for i in [
+            ["0", "0", "0", "0", "0", "0"],
+            ["1e-4", "0", "0", "1e-4", "0", "0"],
+            ["0.5", "-0.5", "0", "0.5", "0", "1"],
+            // tiny and huge scales are tested on the scaled matrix
+            ["1e-300", "0", "0", "2e-300", "0", "3e-300"],
+            ["1e300", "0", "0", "1e300", "0", "1.5e300"],
+            // rounding noise below the tolerance: λ_min = −1e-7 λ_max
+            ["1", "0", "0", "1", "0", "-1e-7"],
+        ] {
+            let r = with_inertia("0.3", i).unwrap_or_else(|e| panic!("{i:?}: {e}"));
+            assert!(r.warnings.is_empty(), "{i:?}: {:?}", r.warnings);
+        }
+        // a point mass of 1e-9 kg (SO-101's gripper frame)
+        assert!(with_inertia("1e-9", ["0"; 6]).is_ok());
+    }
+
+    #[test]
+    fn indefinite_inertias_are_errors_with_short_numbers() {
+        let e = with_inertia("1", ["1e-300", "2e-300", "0", "1e-300", "0", "1e-300"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("link `b`") && e.contains("not positive semidefinite"),
+            "{e}"
+        );
+        assert!(
+            e.contains("1.000000e-300") && e.contains("-1.000000e-300"),
+            "{e}"
+        );
+        assert!(e.len() < 400, "{} characters: {e}", e.len());
+        let e = with_inertia("1", ["1", "0", "0", "1", "0", "-1e-3"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("-1.000000e-3"), "{e}");
+        let e = with_inertia("-1e-300", ["0"; 6]).unwrap_err().to_string();
+        assert!(e.contains("mass = -1.000000e-300 is negative"), "{e}");
+    }
+
+    #[test]
+    fn the_triangle_inequality_is_a_warning() {
+        let r = with_inertia("1", ["1", "0", "0", "1", "0", "3"]).unwrap();
+        assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
+        let w = &r.warnings[0];
+        assert!(
+            w.contains("link `b`") && w.contains("triangle inequality") && w.contains("3.000000e0"),
+            "{w}"
+        );
+        // equality (a thin rod, a flat plate) is no violation
+        assert!(with_inertia("1", ["1", "0", "0", "1", "0", "2"])
+            .unwrap()
+            .warnings
+            .is_empty());
+    }
+
+    const J4_FIXED: &str =
+        r#"<joint name="j4" type="fixed"><parent link="c"/><child link="d"/></joint>"#;
+
+    /// base → a (j1, revolute) → b (j2, mimic) → c (j3) → d (the joint `j4`).
+    fn mimic_robot(j2_mimic: &str, j3: &str, j4: &str) -> Result<Robot, UrdfError> {
+        let inertial = r#"<inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>"#;
+        Robot::parse(&format!(
+            r#"<robot name="m"><link name="base"/><link name="a">{inertial}</link><link name="b">{inertial}</link><link name="c">{inertial}</link><link name="d">{inertial}</link>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="a"/></joint>
+            <joint name="j2" type="revolute"><parent link="a"/><child link="b"/>{j2_mimic}</joint>
+            <joint name="j3" type="{j3}"><parent link="b"/><child link="c"/></joint>
+            {j4}</robot>"#
+        ))
+    }
+
+    #[test]
+    fn mimic_joints_follow_their_leader() {
+        let r = mimic_robot(r#"<mimic joint="j1"/>"#, "prismatic", J4_FIXED).unwrap();
+        assert_eq!(
+            r.joints[1].mimic,
+            Some(Mimic {
+                joint: 0,
+                multiplier: 1.0,
+                offset: 0.0
+            }),
+            "defaults 1 and 0"
+        );
+        assert_eq!(r.coordinates(), vec![0, 2]);
+        assert_eq!(r.movable(), vec![0, 1, 2]);
+        // a chain j4 → j2 → j1 is composed: q4 = 3 (−2 q1 + 0.5) + 0.1
+        let r = mimic_robot(
+            r#"<mimic joint="j1" multiplier="-2" offset="0.5"/>"#,
+            "revolute",
+            r#"<joint name="j4" type="continuous"><parent link="c"/><child link="d"/><mimic joint="j2" multiplier="3" offset="0.1"/></joint>"#,
+        )
+        .unwrap();
+        let m = r.joints[3].mimic.unwrap();
+        assert_eq!(m.joint, 0);
+        assert!(
+            (m.multiplier + 6.0).abs() < 1e-15 && (m.offset - 1.6).abs() < 1e-15,
+            "{m:?}"
+        );
+        assert_eq!(r.coordinates(), vec![0, 2]);
+        // a <mimic> on a fixed joint: a warning, no effect
+        let r = mimic_robot(
+            "",
+            "revolute",
+            &J4_FIXED.replace("</joint>", r#"<mimic joint="j1"/></joint>"#),
+        )
+        .unwrap();
+        assert!(r.joints[3].mimic.is_none());
+        assert_eq!(r.warnings.len(), 1);
+        assert!(r.warnings[0].contains("joint `j4`") && r.warnings[0].contains("no effect"));
+    }
+
+    #[test]
+    fn bad_mimics_are_errors_naming_the_joint() {
+        let e = |m: &str, j3: &str| mimic_robot(m, j3, J4_FIXED).unwrap_err().to_string();
+        let s = e(r#"<mimic joint="nope"/>"#, "revolute");
+        assert!(
+            s.contains("joint `j2` <mimic>") && s.contains("`nope` is not a joint"),
+            "{s}"
+        );
+        let s = e(r#"<mimic joint="j3"/>"#, "fixed");
+        assert!(
+            s.contains("joint `j2` <mimic>") && s.contains("`j3` is a fixed joint"),
+            "{s}"
+        );
+        let s = e(r#"<mimic joint="j2"/>"#, "revolute");
+        assert!(s.contains("mimics itself"), "{s}");
+        let s = e(r#"<mimic/>"#, "revolute");
+        assert!(s.contains("no joint attribute"), "{s}");
+        let s = e(r#"<mimic joint="j1" multiplier="two"/>"#, "revolute");
+        assert!(s.contains("multiplier = `two` is not a number"), "{s}");
+        // a loop of mimics: j2 → j3 → j2
+        let s = Robot::parse(
+            r#"<robot name="m"><link name="base"/><link name="a"/><link name="b"/><link name="c"/>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="a"/></joint>
+            <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><mimic joint="j3"/></joint>
+            <joint name="j3" type="revolute"><parent link="b"/><child link="c"/><mimic joint="j2"/></joint></robot>"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            s.contains("loop") && s.contains("\"j2\"") && s.contains("\"j3\""),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn a_chain_ten_thousand_deep_is_read_without_recursion() {
+        // alternating revolute and fixed joints, and a chain of 10^4 mimic joints
+        let n = 10_000;
+        let mut s = String::from("<robot name=\"deep\"><link name=\"l0\"/>");
+        for i in 1..=n {
+            s.push_str(&format!("<link name=\"l{i}\"/>"));
+        }
+        for i in 1..=n {
+            let kind = if i % 2 == 1 { "revolute" } else { "fixed" };
+            let mimic = if i > 2 && i % 2 == 1 {
+                format!(
+                    "<mimic joint=\"j{}\" multiplier=\"1\" offset=\"0.001\"/>",
+                    i - 2
+                )
+            } else {
+                String::new()
+            };
+            s.push_str(&format!(
+                "<joint name=\"j{i}\" type=\"{kind}\"><parent link=\"l{}\"/><child link=\"l{i}\"/>{mimic}</joint>",
+                i - 1
+            ));
+        }
+        s.push_str("</robot>");
+        let r = Robot::parse(&s).unwrap();
+        assert_eq!(r.order.len(), n);
+        assert_eq!(r.coordinates(), vec![0]);
+        assert_eq!(r.movable().len(), n / 2);
+        let last = r.joints[n - 2].mimic.unwrap();
+        assert_eq!(last.joint, 0);
+        assert!(
+            (last.offset - 0.001 * (n / 2 - 1) as f64).abs() < 1e-9,
+            "{last:?}"
+        );
     }
 }
