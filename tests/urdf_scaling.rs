@@ -1,9 +1,11 @@
 //! URDF loading is linear in the links and joints: a chain of one revolute joint followed by
 //! many fixed ones (a robot whose description splits one body into many links), read,
 //! built into a system and evaluated. Before issue 27 the merging of fixed joints was cubic
-//! in their number (2000 links 3.1 s, 4000 links 25 s, 8000 links over two minutes), so
-//! the 20 000 links here would have taken hours; the test prints its times instead of
-//! asserting any.
+//! in their number (here: 2000 links 2.0 s, 4000 links 14 s, 8000 links 139 s, 10 000
+//! links 275 s, the building of the system growing as the cube), so the 20 000 links here
+//! would have taken over half an hour; the test prints its times instead of asserting any.
+//! A chain of 10 000 revolute joints is read and built too (iteration, not recursion, walks
+//! every chain).
 //!
 //! `DMOC_URDF_CHAIN=2000,4000` runs other sizes (the times of the issue's table).
 
@@ -76,4 +78,19 @@ fn a_chain_of_twenty_thousand_fixed_joints_loads() {
             links - 2
         );
     }
+}
+
+#[test]
+fn a_chain_of_ten_thousand_revolute_joints_is_built_without_recursion() {
+    let links = 10_001;
+    let text = chain(links, 1);
+    let t0 = Instant::now();
+    let robot = Robot::parse(&text).unwrap();
+    let sys = UrdfSystem::new(robot, &UrdfOptions::default()).unwrap();
+    assert_eq!(sys.dof(), links - 1);
+    println!(
+        "{links} links, {} revolute joints: read and built in {:.3} s",
+        links - 1,
+        t0.elapsed().as_secs_f64()
+    );
 }

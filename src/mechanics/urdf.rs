@@ -270,6 +270,16 @@ fn add3<T: Real>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
+/// `x` as `Display` writes it where that is short, else in exponent form (`1e-300`, not 300
+/// digits).
+fn short(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e6).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// Add a mass `m` at `c` with rotational inertia `i_c` about `c` to `(mass, h, inertia)`
 /// (about the origin: `I_c + m(|c|²E − c cᵀ)`).
 fn add_point(
@@ -603,7 +613,10 @@ impl UrdfSystem {
                 let m = r.joints[b.joint].mimic?;
                 Some(format!(
                     "{} = {} · {} + {}",
-                    r.joints[b.joint].name, m.multiplier, r.joints[m.joint].name, m.offset
+                    r.joints[b.joint].name,
+                    short(m.multiplier),
+                    r.joints[m.joint].name,
+                    short(m.offset)
                 ))
             })
             .collect()
