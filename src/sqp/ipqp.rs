@@ -58,13 +58,20 @@
 //! variables are removed from `U` as they are from `K₀`. With `H ≻ 0` (BFGS) the inertia of
 //! `K₀` with `H₀ = τI` is the one required, so its check stands for that of `K`.
 //!
-//! **Row equilibration**: outside elastic mode each row is solved as `rᵢaᵢᵀd` with bounds
-//! `rᵢl_A, rᵢu_A`, where `rᵢ` is the power of two with `rᵢ max_j |aᵢⱼ| ∈ [1, 2)` (exact in
-//! floating point), and its multiplier is returned as `rᵢλᵢ`. A row of small norm otherwise
-//! has a multiplier `1/‖aᵢ‖` times larger than the others, and the KKT solve's backward error
-//! (relative to the largest entries) leaves its residual where `δ_c` puts it, so that the
-//! iterates stall short of feasibility. In elastic mode the rows keep their scale: the
-//! penalty `ν Σ(pᵢ + qᵢ)` is measured in the rows' own units.
+//! **Row equilibration**: outside elastic mode each row with `max_j |aᵢⱼ| < 1` is solved as
+//! `rᵢaᵢᵀd` with bounds `rᵢl_A, rᵢu_A`, where `rᵢ` is the power of two with
+//! `rᵢ max_j |aᵢⱼ| ∈ [1, 2)` (exact in floating point), and its multiplier is returned as
+//! `rᵢλᵢ`. A row of small norm otherwise has a multiplier `1/‖aᵢ‖` times larger than the
+//! others, and the KKT solve's backward error (relative to the largest entries) leaves its
+//! residual where `δ_c` puts it, so that the iterates stall short of feasibility. Rows are
+//! scaled up, never down (`rᵢ ≥ 1`): the static regularization `δ_c` and the `H` block keep
+//! their scale, so a row scaled by `rᵢ < 1` would carry the regularization `δ_c/rᵢ²` in its
+//! own units and a multiplier `1/rᵢ` times larger against `H`. On the DMOC arm with
+//! N = 1000 (`max_j |aᵢⱼ|` up to 2.7e3, `rᵢ = 2⁻¹¹`: 4e6 times the regularization) the
+//! refinement of the regularized factor against the KKT matrix then diverged (its residual
+//! grew 1.2× per step), the equality-only QP's residual doubled per iteration and the SQP
+//! ended in elastic mode. In elastic mode the rows keep their scale: the penalty
+//! `ν Σ(pᵢ + qᵢ)` is measured in the rows' own units.
 //!
 //! Multipliers are returned in Ipopt's convention for the QP (`(H + τI)d + c + Aᵀλ − z_L +
 //! z_U = 0`, so `λ = −y`). All work arrays are allocated in [`IpQp::new`], except the scaled
@@ -366,7 +373,8 @@ impl IpQp {
             return self.solve_rows_as_given(mat, v, kkt, deadline);
         }
         debug_assert_eq!(mat.m, self.m);
-        // rᵢ = 2⁻ᵉ with 2ᵉ ≤ max_j |aᵢⱼ| < 2ᵉ⁺¹ (a power of two scales without rounding)
+        // rᵢ = 2⁻ᵉ with 2ᵉ ≤ max_j |aᵢⱼ| < 2ᵉ⁺¹ < 1 (a power of two scales without
+        // rounding); rows with max_j |aᵢⱼ| ≥ 1 keep rᵢ = 1 (see the module docs)
         let mut rows = std::mem::take(&mut self.rows);
         let scale = &mut rows.scale;
         scale.fill(0.0);
@@ -374,7 +382,7 @@ impl IpQp {
             scale[i] = scale[i].max(a.abs());
         }
         for r in scale.iter_mut() {
-            *r = if r.is_normal() {
+            *r = if r.is_normal() && *r < 1.0 {
                 2f64.powi(-(r.log2().floor() as i32))
             } else {
                 1.0
