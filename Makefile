@@ -3,7 +3,7 @@
 # (scripts/deps.sh).
 
 OUT ?= out/robot-arm
-# MPI (distributed sample sweeps, src/distributed/): OpenMPI from Debian via scripts/deps.sh
+# MPI (distributed sample sweeps, src/sampling/mpi.rs): OpenMPI from Debian via scripts/deps.sh
 FEATURES ?= --features mpi
 
 .PHONY: deps run test build test-pyomo
@@ -17,8 +17,12 @@ run: build
 	./target/release/dmoc ocp
 	./target/release/dmoc pareto --out $(OUT) --force
 
-# Style, lints, docs, then every test (the full .nl corpus too when it is present).
+# Style, lints, docs, the import graph, then every test (the full .nl corpus too when it is
+# present), the Pyomo round trip with the binary the tests built (one build), and a new cargo
+# project outside the checkout that depends on dmoc (sharing this build's dependencies).
 test: deps
+	python3 scripts/import_graph.py --quiet
+	@echo "make test: no circles in the import graph"
 	cargo fmt --all --check
 	@echo "make test: cargo fmt --check passed"
 	cargo clippy --all-targets --release $(FEATURES) -- -D warnings
@@ -27,8 +31,9 @@ test: deps
 	@echo "make test: cargo doc (warnings denied) passed"
 	cargo test --release $(FEATURES)
 	bash scripts/pyomo_e2e.sh
+	DMOC_DOWNSTREAM_FEATURES="$(patsubst --features,,$(FEATURES))" bash scripts/downstream.sh
 	@bash scripts/corpus_note.sh
 
 # AMPL solver protocol end to end with Pyomo from PyPI (creates .venv when missing).
-test-pyomo: deps
+test-pyomo: build
 	bash scripts/pyomo_e2e.sh

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Install what dmoc needs on Debian 12 when it is missing (idempotent): the Debian packages
-# for Ipopt and for building ipopt-sys (cmake, libclang for bindgen, pkg-config, a C++
-# compiler), OpenMPI for the distributed sweeps (the `mpi` feature: its bindings are made by
-# bindgen with libclang too), and a Rust toolchain check.
+# for Ipopt and a C++ compiler (vendor/ipopt-sys compiles its small C wrapper with the `cc`
+# crate; its bindings are committed), OpenMPI for the distributed sweeps (the `mpi` feature:
+# its bindings are made by bindgen with libclang, found with pkg-config or mpicc), python3-venv
+# for the Pyomo round trip, and a Rust toolchain check.
 set -euo pipefail
-packages=(coinor-libipopt-dev cmake libclang-dev pkg-config g++ python3-venv libopenmpi-dev openmpi-bin)
+packages=(coinor-libipopt-dev libclang-dev pkg-config g++ python3-venv libopenmpi-dev openmpi-bin)
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

@@ -5,7 +5,9 @@
 #
 # It shares this checkout's target folder (CARGO_TARGET_DIR), so the dependencies built for
 # the tests are reused; DMOC_DOWNSTREAM_TARGET=fresh builds everything in a new folder (what
-# a user's first build does, about 5 minutes on 2 cores).
+# a user's first build does, about 5 minutes on 2 cores). DMOC_DOWNSTREAM_FEATURES (for
+# example `mpi`) turns on dmoc's features: `make test` passes the features of its own build, so
+# that dmoc itself is not compiled a second time.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/dmoc-downstream.XXXXXX")
@@ -15,6 +17,8 @@ if [ "${DMOC_DOWNSTREAM_TARGET:-}" = fresh ]; then
 else
   target="$root/target"
 fi
+features=""
+for f in ${DMOC_DOWNSTREAM_FEATURES:-}; do features="$features${features:+, }\"$f\""; done
 mkdir -p "$tmp/crane/src"
 cat > "$tmp/crane/Cargo.toml" <<TOML
 [package]
@@ -23,13 +27,13 @@ version = "0.1.0"
 edition = "2021"
 
 [dependencies]
-dmoc = { path = "$root" }
+dmoc = { path = "$root", features = [$features] }
 TOML
 # the README's Library section is this file
 cp "$root/examples/crane.rs" "$tmp/crane/src/main.rs"
 cd "$tmp/crane"
 echo "downstream: cargo build --release in $tmp/crane (target $target)"
-env -u IPOPT_NO_PKG_CONFIG -u RUSTFLAGS CARGO_TARGET_DIR="$target" cargo build --release --quiet
+env -u IPOPT_NO_PKG_CONFIG -u RUSTFLAGS CARGO_TARGET_DIR="$target" cargo build --release
 out=$("$target/release/crane")
 echo "$out"
 grep -q "^DMOC: optimal" <<<"$out" || { echo "downstream: the DMOC solve did not end optimal" >&2; exit 1; }

@@ -4,6 +4,7 @@
 
 // All `unsafe` code is in `ipopt::ffi`, the one module allowed to opt out.
 #![deny(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod ad;
 pub mod app;

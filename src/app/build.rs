@@ -8,7 +8,7 @@ use crate::mechanics::cart_pole::{pole_tip, CartPole};
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
 use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
 use crate::mechanics::urdf::{FinalVelocity, FrameTask, ModelSummary, UrdfOptions, UrdfSystem};
-use crate::mechanics::{cholesky_check, ConfigurationTask, LagrangianSystem, Task};
+use crate::mechanics::{cholesky_check, ConfigurationTask, LagrangianSystem, Named, Task};
 use crate::problem_file::{ProblemFile, Scalar, SystemSpec};
 
 /// Largest number of degrees of freedom (the registry instantiates the pipeline for every
@@ -82,6 +82,19 @@ fn arm_tip(q: &[f64], qdot: &[f64], p: &[f64]) -> [f64; 4] {
 
 fn cart_pole_tip(q: &[f64], qdot: &[f64], p: &[f64]) -> [f64; 4] {
     pole_tip(&[q[0], q[1]], &[qdot[0], qdot[1]], p)
+}
+
+/// `v` when it is given with `len` entries; an error naming `key` otherwise (a problem file
+/// that did not go through `ProblemFile::validate`, or a library caller's).
+fn required<'a>(v: Option<&'a [f64]>, key: &str, len: usize) -> Result<&'a [f64], Error> {
+    match v {
+        Some(v) if v.len() == len => Ok(v),
+        Some(v) => Err(Error::InvalidProblem(format!(
+            "{key} needs {len} entries, found {}",
+            v.len()
+        ))),
+        None => Err(Error::InvalidProblem(format!("{key} is required here"))),
+    }
 }
 
 fn array<const N: usize>(v: &[f64]) -> [f64; N] {
@@ -189,8 +202,8 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
         } => {
             let params = vec![lengths[0], lengths[1], masses[0], masses[1]];
             let task = TipTask {
-                target: array(o.target.as_deref().expect("validated")),
-                target_velocity: array(o.target_velocity.as_deref().expect("validated")),
+                target: array(required(o.target.as_deref(), "ocp.target", 2)?),
+                target_velocity: array(o.target_velocity.as_deref().unwrap_or(&[0.0; 2])),
             };
             let guess = match &o.q_guess {
                 Some(q) => q.clone(),
@@ -222,7 +235,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
             pole_mass,
             pole_length,
         } => {
-            let q_final = o.q_final.clone().expect("validated");
+            let q_final = required(o.q_final.as_deref(), "ocp.q_final", 2)?.to_vec();
             let qdot_final = o.qdot_final.clone().unwrap_or(vec![0.0; 2]);
             let task = ConfigurationTask::<2> {
                 q: array(&q_final),
@@ -268,53 +281,61 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
             };
             let sys = SymbolicSystem::new(&spec).map_err(Error::InvalidProblem)?;
             let pnames: Vec<String> = parameters.keys().cloned().collect();
-            let component_names;
-            let terminal: Vec<String> = match (&o.terminal, &o.q_final) {
-                (Some(t), _) => {
-                    component_names = o
-                        .terminal_names
-                        .clone()
-                        .unwrap_or_else(|| (0..t.len()).map(|i| format!("r{i}")).collect());
-                    t.clone()
-                }
-                (None, Some(qf)) => {
-                    let vf = o.qdot_final.clone().unwrap_or(vec![0.0; qf.len()]);
-                    let mut t: Vec<String> = coordinates
-                        .iter()
-                        .zip(qf)
-                        .map(|(c, v)| format!("{c} - ({v:?})"))
-                        .collect();
-                    t.extend(
-                        coordinates
-                            .iter()
-                            .zip(&vf)
-                            .map(|(c, v)| format!("{c}_dot - ({v:?})")),
-                    );
-                    let mut n: Vec<String> = coordinates.clone();
-                    n.extend(coordinates.iter().map(|c| format!("{c}_dot")));
-                    component_names = n;
-                    t
-                }
-                (None, None) => unreachable!("validated"),
-            };
-            let task = SymbolicTask::new(coordinates, &pnames, &terminal)
-                .map_err(Error::InvalidProblem)?
-                .named(component_names);
             let guess = o
                 .q_guess
                 .clone()
                 .or_else(|| o.q_final.clone())
                 .unwrap_or_else(|| o.q0.clone());
             let params = sys.nominal_params().to_vec();
-            with_dof!(sys.dof(), |N| model::<_, _, N>(
-                pf,
-                sys,
-                task,
-                coordinates.clone(),
-                params,
-                &guess,
-                None
-            ))
+            let n = sys.dof();
+            match (&o.terminal, &o.q_final) {
+                (Some(t), _) => {
+                    let names = o
+                        .terminal_names
+                        .clone()
+                        .unwrap_or_else(|| (0..t.len()).map(|i| format!("r{i}")).collect());
+                    let task = SymbolicTask::new(coordinates, &pnames, t)
+                        .map_err(Error::InvalidProblem)?
+                        .named(names);
+                    with_dof!(n, |N| model::<_, _, N>(
+                        pf,
+                        sys,
+                        task,
+                        coordinates.clone(),
+                        params,
+                        &guess,
+                        None
+                    ))
+                }
+                (None, Some(qf)) => {
+                    // q_K = q_final, q̇_K = q̇_final, named after the coordinates
+                    let qf = required(Some(qf), "ocp.q_final", n)?.to_vec();
+                    let vf = o.qdot_final.clone().unwrap_or(vec![0.0; n]);
+                    let vf = required(Some(&vf), "ocp.qdot_final", n)?.to_vec();
+                    let mut names = coordinates.clone();
+                    names.extend(coordinates.iter().map(|c| format!("{c}_dot")));
+                    with_dof!(n, |N| model::<_, _, N>(
+                        pf,
+                        sys,
+                        Named {
+                            task: ConfigurationTask::<N> {
+                                q: array(&qf),
+                                qdot: array(&vf),
+                            },
+                            names,
+                        },
+                        coordinates.clone(),
+                        params,
+                        &guess,
+                        None
+                    ))
+                }
+                (None, None) => Err(Error::InvalidProblem(
+                    "[ocp] needs `terminal` (residual expressions) or `q_final` for a \
+                     lagrangian system"
+                        .into(),
+                )),
+            }
         }
         SystemSpec::Urdf {
             file,
@@ -339,7 +360,7 @@ fn urdf_system(
     let named =
         |e: String| Error::InvalidProblem(format!("system.file = \"{}\": {e}", path.display()));
     let robot = crate::urdf::Robot::load(&path).map_err(|e| named(e.to_string()))?;
-    UrdfSystem::new(robot, opts).map_err(named)
+    UrdfSystem::new(robot, opts).map_err(|e| named(e.message))
 }
 
 /// The model of a URDF robot at `(q, q̇)` (default: zero), nominal parameters (`dmoc model`):
@@ -488,7 +509,7 @@ fn urdf_model(
             ))
         }
         None => {
-            let qf = o.q_final.clone().expect("validated");
+            let qf = required(o.q_final.as_deref(), "ocp.q_final", n)?.to_vec();
             let vf = o.qdot_final.clone().unwrap_or(vec![0.0; n]);
             with_dof!(n, |N| model::<_, _, N>(
                 pf,

@@ -21,6 +21,8 @@ mod build;
 mod figures;
 mod model;
 mod problem;
+#[cfg(test)]
+mod tests;
 
 pub use build::{build, urdf_summary, MAX_DOF};
 pub use model::{EndEffector, Goal, Model, ModelImpl, Motion, OcpResult};

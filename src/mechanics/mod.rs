@@ -29,6 +29,22 @@ pub mod urdf;
 use crate::ad::{Dual, Dual2, Real};
 use crate::lanes::{SinCos, L4, LANES};
 
+/// A system that cannot be built from its description (a URDF robot with its options, a
+/// system of expressions): the message names the problem-file key (`system.frame`,
+/// `system.potential`, …) or the URDF element, and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct SystemError {
+    /// What is wrong, naming the key or element.
+    pub message: String,
+}
+
+impl From<String> for SystemError {
+    fn from(message: String) -> Self {
+        SystemError { message }
+    }
+}
+
 /// A Lagrangian system `L = ½ q̇ᵀM(q;p)q̇ − V(q;p)` with `N` degrees of freedom.
 ///
 /// Parameters `p` are plain numbers: everything is differentiated in `q` (and `q̇`), never
@@ -389,5 +405,29 @@ impl<const N: usize> Task<N> for ConfigurationTask<N> {
     }
     fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
         Some((self.q.to_vec(), self.qdot.to_vec()))
+    }
+}
+
+/// A task with its residual components renamed (for tables and figures), otherwise `task`.
+#[derive(Debug, Clone)]
+pub struct Named<Tk> {
+    /// The task.
+    pub task: Tk,
+    /// One name per residual component.
+    pub names: Vec<String>,
+}
+
+impl<const N: usize, Tk: Task<N>> Task<N> for Named<Tk> {
+    fn dim(&self) -> usize {
+        self.task.dim()
+    }
+    fn component_names(&self) -> Vec<String> {
+        self.names.clone()
+    }
+    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]) {
+        self.task.residual(q, qdot, p, out)
+    }
+    fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.task.goal()
     }
 }

@@ -60,7 +60,7 @@
 
 use std::sync::Arc;
 
-use super::{LagDerivs, LagrangianSystem, Task};
+use super::{LagDerivs, LagrangianSystem, SystemError, Task};
 use crate::ad::{Dual, Real};
 use crate::urdf::{JointType, Mat3, Robot};
 
@@ -314,7 +314,11 @@ macro_rules! by_bodies {
 impl UrdfSystem {
     /// The system of `robot` (errors name the `[system]` key or the URDF element). Linear in
     /// the links and joints.
-    pub fn new(robot: Robot, opts: &UrdfOptions) -> Result<Self, String> {
+    pub fn new(robot: Robot, opts: &UrdfOptions) -> Result<Self, SystemError> {
+        Self::build(robot, opts).map_err(SystemError::from)
+    }
+
+    fn build(robot: Robot, opts: &UrdfOptions) -> Result<Self, String> {
         let coords = robot.coordinates();
         if coords.is_empty() {
             return Err(format!(
@@ -1458,7 +1462,7 @@ mod tests {
 
     #[test]
     fn bad_options_are_errors_naming_them() {
-        let e = |opts: UrdfOptions| UrdfSystem::new(two_link(), &opts).unwrap_err();
+        let e = |opts: UrdfOptions| UrdfSystem::new(two_link(), &opts).unwrap_err().message;
         let s = e(UrdfOptions {
             frame: Some("hand".into()),
             ..Default::default()
@@ -1492,7 +1496,9 @@ mod tests {
         // a joint that moves nothing
         let mut r = two_link();
         r.links[2].inertial = None;
-        let s = UrdfSystem::new(r, &UrdfOptions::default()).unwrap_err();
+        let s = UrdfSystem::new(r, &UrdfOptions::default())
+            .unwrap_err()
+            .message;
         assert!(s.contains("joint `j2` moves no mass"), "{s}");
     }
 
@@ -1690,7 +1696,8 @@ mod tests {
                 ..Default::default()
             },
         )
-        .unwrap_err();
+        .unwrap_err()
+        .message;
         assert!(
             e.contains("`wrist` is a mimic joint") && e.contains("`elbow`"),
             "{e}"
@@ -1716,7 +1723,9 @@ mod tests {
             ));
         }
         s.push_str("</robot>");
-        let e = UrdfSystem::new(Robot::parse(&s).unwrap(), &UrdfOptions::default()).unwrap_err();
+        let e = UrdfSystem::new(Robot::parse(&s).unwrap(), &UrdfOptions::default())
+            .unwrap_err()
+            .message;
         assert!(
             e.contains("40 movable joints") && e.contains("at most 32"),
             "{e}"

@@ -64,7 +64,7 @@ pub struct Header {
 impl Header {
     /// Parse the header from the start of `data`; returns it and the byte offset where the
     /// body begins. Errors name the line.
-    pub fn parse(data: &[u8]) -> Result<(Header, usize), String> {
+    pub(crate) fn parse(data: &[u8]) -> Result<(Header, usize), String> {
         match data.first() {
             Some(b'g') | Some(b'b') | Some(b'x') => {}
             Some(_) => {

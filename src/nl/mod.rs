@@ -32,12 +32,12 @@
 //! terms (`o64`), symbolic/string operands, and (by option) integer variables.
 
 pub mod ampl;
-pub mod expr;
-pub mod header;
+pub(crate) mod expr;
+pub(crate) mod header;
 pub mod problem;
-pub mod reader;
+pub(crate) mod reader;
 pub mod sol;
-pub mod tape;
+pub(crate) mod tape;
 
 use std::path::Path;
 

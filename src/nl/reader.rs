@@ -525,7 +525,7 @@ fn linear<S: Source>(s: &mut S, n: usize, k: usize) -> Result<Vec<(usize, f64)>,
 }
 
 /// Parse the body of a file whose header is `h` and whose body starts at `pos`.
-pub fn parse_body(data: &[u8], h: Header, pos: usize) -> Result<NlModel, String> {
+pub(crate) fn parse_body(data: &[u8], h: Header, pos: usize) -> Result<NlModel, String> {
     match h.format {
         Format::Text => {
             let mut s = TextSource::new(data, pos, 11);

@@ -432,10 +432,6 @@ impl Tape {
         self.code.len()
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.code.is_empty()
-    }
-
     /// Value `φₑ(x)` (without the weight). Leaves the values in the scratch buffer.
     pub fn forward(&mut self, e: usize, x: &[f64]) -> f64 {
         let el = self.elems[e];

@@ -30,12 +30,12 @@
 //!   (smooth in `Y` everywhere, unlike a step in `√Y`).
 //!
 //! Second-order information: only the mean is a weighted sum of squares of the residuals, so
-//! only it has the Gauss–Newton Hessian `2 Σ wⱼ Rⱼᵀ Rⱼ`. The other measures are nonlinear
-//! functions of the `Yⱼ` (variance: indefinite in the `Yⱼ`; CVaR and the failure probability:
-//! curvature of `S` dominates), and a Gauss–Newton-like `Σ cⱼ 2RⱼᵀRⱼ` would ignore exactly
-//! that; with them the reference-point problem uses the solver's quasi-Newton Hessian
-//! (`HessianChoice::GaussNewton` falls back to quasi-Newton, see
-//! `moo/refpoint.rs`).
+//! only it has the exact Gauss–Newton Hessian `2 Σ wⱼ Rⱼᵀ Rⱼ`. For a measure nondecreasing in
+//! every miss (CVaR, the failure probability: `cⱼ = ∂M/∂Yⱼ ≥ 0`) the Gauss–Newton-like
+//! `2 Σⱼ cⱼ RⱼᵀRⱼ` (positive semidefinite) drops the curvature of `M` in the `Yⱼ` and is used
+//! ([`Measure::has_gauss_newton`], the weighted pass of `super::cache::EvalCache`); the
+//! variance is indefinite in the `Yⱼ` (`cⱼ` of both signs), so with it the reference-point
+//! problem uses the solver's quasi-Newton Hessian (`moo/refpoint.rs`).
 //!
 //! With negative weights (Smolyak rules) the variance can come out negative and the CVaR
 //! inner problem may lose convexity; use nonnegative rules (grid, Gauss, QMC, MC) with them.

@@ -16,8 +16,11 @@
 //!
 //! Other measures of the miss than its mean ([`Measure`]: variance, CVaR, smoothed failure
 //! probability) replace `Ŷ` by `M(Y₁, …, Y_n)`; then every sample's `∇Yⱼ` is kept and
-//! `∇M = Σⱼ (∂M/∂Yⱼ) ∇Yⱼ` is formed after the pass. They have no Gauss–Newton Hessian (a
-//! [`Level::GaussNewton`] request computes the gradient only).
+//! `∇M = Σⱼ (∂M/∂Yⱼ) ∇Yⱼ` is formed after the pass. A measure nondecreasing in every miss
+//! (CVaR, the failure probability: `cⱼ = ∂M/∂Yⱼ ≥ 0`) gets the Gauss–Newton-like
+//! `∇²M ≈ 2 Σⱼ cⱼ RⱼᵀRⱼ` from a second pass weighted by the `cⱼ`
+//! ([`UncertainObjectives::evaluate_weighted`], driven by [`cache::EvalCache`]); the variance,
+//! whose `cⱼ` take both signs, has none (the solvers use quasi-Newton).
 //!
 //! Every optimizer of the front methods, the reference-point and the chance-constrained
 //! problems works on the object-safe [`UncertainObjectives`] and the small value types here

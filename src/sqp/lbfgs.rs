@@ -88,11 +88,6 @@ impl LimitedBfgs {
         &self.signs[..self.rank]
     }
 
-    /// Updates applied since the start or the last reset.
-    pub fn updates(&self) -> usize {
-        self.updates
-    }
-
     /// `out = B x`.
     pub fn apply(&mut self, x: &[f64], out: &mut [f64]) {
         let n = self.n;
@@ -282,7 +277,7 @@ mod tests {
             assert!(matches!(b.update(&s, &y), BfgsUpdate::Updated { .. }));
             assert!(b.signs().len() <= 4);
         }
-        assert_eq!(b.updates(), 5);
+        assert_eq!(b.updates, 5);
         assert_eq!(b.columns().len(), 4 * n);
         // the newest pair's secant condition holds
         let (s, y) = ([1.0, 0.4, 0.5], [2.0, 0.3, 5.0]);

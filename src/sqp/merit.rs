@@ -33,14 +33,6 @@ pub fn l1_violation(v: &[f64], lo: &[f64], up: &[f64]) -> f64 {
         .sum()
 }
 
-/// Max-norm violation of `lo ≤ v ≤ up`.
-pub fn max_violation(v: &[f64], lo: &[f64], up: &[f64]) -> f64 {
-    v.iter()
-        .zip(lo.iter().zip(up))
-        .map(|(&v, (&l, &u))| (l - v).max(v - u).max(0.0))
-        .fold(0.0, f64::max)
-}
-
 /// `φ_ν = f + ν·v`.
 pub fn merit(f: f64, violation: f64, penalty: f64) -> f64 {
     f + penalty * violation
@@ -81,7 +73,6 @@ mod tests {
         let inf = f64::INFINITY;
         let v = l1_violation(&[0.0, 5.0, 2.0], &[1.0, -inf, 2.0], &[2.0, 3.0, 2.0]);
         assert_eq!(v, 3.0);
-        assert_eq!(max_violation(&[0.0, 5.0], &[1.0, -inf], &[2.0, 3.0]), 2.0);
         assert!((update_penalty(10.0, 2.0) - 0.5 * (10.0 + 3.001)).abs() < 1e-12);
         assert!((update_penalty(2.0, 2.0) - 3.001).abs() < 1e-12);
         assert!((update_penalty(3.1, 2.0) - 3.0505).abs() < 1e-12);

@@ -71,18 +71,20 @@
 //! avoided. All matrices and vectors are allocated once per solve; the QP solvers check the
 //! wall-time limit too.
 
-pub mod bfgs;
+pub(crate) mod bfgs;
 mod dense;
 mod driver;
 mod eval;
-pub mod hessian;
-pub mod ipqp;
-pub mod kkt;
-pub mod lbfgs;
-pub mod merit;
+pub(crate) mod hessian;
+pub(crate) mod ipqp;
+pub(crate) mod kkt;
+pub(crate) mod lbfgs;
+pub(crate) mod merit;
 pub mod options;
-pub mod qp;
+pub(crate) mod qp;
 mod sparse;
+#[cfg(test)]
+mod tests;
 
 use std::time::Instant;
 

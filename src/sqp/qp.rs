@@ -148,11 +148,6 @@ impl QpSolver {
         }
     }
 
-    /// Number of variables and of general constraints this workspace is sized for.
-    pub fn dims(&self) -> (usize, usize) {
-        (self.n, self.mc)
-    }
-
     /// The solution (or last iterate).
     pub fn x(&self) -> &[f64] {
         &self.x
@@ -168,10 +163,6 @@ impl QpSolver {
     /// Upper-bound multipliers `z_U ≥ 0`.
     pub fn z_upper(&self) -> &[f64] {
         &self.z_upper
-    }
-    /// Iterations (constraint additions and drops) of the last solve.
-    pub fn iterations(&self) -> usize {
-        self.iterations
     }
     /// The final working set as constraint ids: `i` and `m_c + i` are the lower and upper
     /// side of row `i`, `2m_c + j` and `2m_c + n + j` those of variable `j`. Pass it back as
@@ -907,15 +898,15 @@ mod tests {
             .row(&[-1.0, 2.0], -2.0, INF)
             .bounds(&[0.0, 0.0], &[INF, INF]);
         let (_, mut s) = q.solve();
-        let cold_iters = s.iterations();
+        let cold_iters = s.iterations;
         let x = s.x().to_vec();
         let warm = s.active_set().to_vec();
         assert_eq!(q.solve_warm(&mut s, &warm), QpStatus::Optimal);
         close(s.x(), &x, 1e-13);
         assert!(
-            s.iterations() < cold_iters,
+            s.iterations < cold_iters,
             "{} vs {cold_iters}",
-            s.iterations()
+            s.iterations
         );
         // a wrong guess (constraint 3 and bound 2, whose multipliers would be negative) is
         // dropped and the result is unchanged
