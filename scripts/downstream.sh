@@ -31,6 +31,10 @@ dmoc = { path = "$root", features = [$features] }
 TOML
 # the README's Library section is this file
 cp "$root/examples/crane.rs" "$tmp/crane/src/main.rs"
+# dmoc's lock file as the starting point (cargo adds the crane package to it), so that the
+# dependencies resolve to the versions this checkout was tested with and, with the shared
+# target folder, are not compiled again
+cp "$root/Cargo.lock" "$tmp/crane/Cargo.lock"
 cd "$tmp/crane"
 echo "downstream: cargo build --release in $tmp/crane (target $target)"
 env -u IPOPT_NO_PKG_CONFIG -u RUSTFLAGS CARGO_TARGET_DIR="$target" cargo build --release
