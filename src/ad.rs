@@ -44,20 +44,33 @@ pub trait Real:
     fn cst(v: f64) -> Self;
     /// The `f64` value at the bottom of the nesting.
     fn value(&self) -> f64;
+    /// `sin x` (x in rad).
     fn sin(self) -> Self;
+    /// `cos x` (x in rad).
     fn cos(self) -> Self;
+    /// `tan x` (x in rad).
     fn tan(self) -> Self;
+    /// `eˣ`.
     fn exp(self) -> Self;
+    /// The natural logarithm `ln x` (NaN for `x < 0`, as for `f64`).
     fn ln(self) -> Self;
+    /// `√x` (the derivative `1/(2√x)` is infinite at 0).
     fn sqrt(self) -> Self;
+    /// `xⁿ` for an integer exponent (`x⁰ = 1` with zero derivative).
     fn powi(self, n: i32) -> Self;
     /// `self^p` for a constant exponent.
     fn powf(self, p: f64) -> Self;
+    /// `arctan x` (rad).
     fn atan(self) -> Self;
+    /// `arcsin x` (rad; the derivative is infinite at `|x| = 1`).
     fn asin(self) -> Self;
+    /// `arccos x` (rad; the derivative is infinite at `|x| = 1`).
     fn acos(self) -> Self;
+    /// `sinh x`.
     fn sinh(self) -> Self;
+    /// `cosh x`.
     fn cosh(self) -> Self;
+    /// `tanh x`.
     fn tanh(self) -> Self;
     /// `(sin x, cos x)` together (one call for `f64`).
     fn sin_cos(self) -> (Self, Self) {
@@ -75,9 +88,11 @@ pub trait Real:
     fn pow(self, y: Self) -> Self {
         (self.ln() * y).exp()
     }
+    /// The constant 0.
     fn zero() -> Self {
         Self::cst(0.0)
     }
+    /// The constant 1.
     fn one() -> Self {
         Self::cst(1.0)
     }
@@ -143,7 +158,9 @@ impl Real for f64 {
 /// `re + eps·ε` with `ε² = 0`.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Dual<T> {
+    /// The value `a` of `a + b ε`.
     pub re: T,
+    /// The directional derivative `b` of `a + b ε`.
     pub eps: T,
 }
 
@@ -153,6 +170,7 @@ pub type Dual2 = Dual<Dual<f64>>;
 pub type Dual3 = Dual<Dual2>;
 
 impl<T: Real> Dual<T> {
+    /// `re + eps·ε`.
     pub fn new(re: T, eps: T) -> Self {
         Dual { re, eps }
     }
@@ -379,7 +397,9 @@ impl<T: Real> Real for Dual<T> {
 /// directions: `∂/∂q` and `∂/∂p` of a terminal residual in one pass).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DualBlock<const N: usize, const M: usize> {
+    /// The value.
     pub re: f64,
+    /// The directional derivatives, `eps[i][j]` in direction `(block i, entry j)`.
     pub eps: [[f64; N]; M],
 }
 

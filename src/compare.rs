@@ -28,6 +28,7 @@ pub type Constructor = Box<dyn Fn() -> Result<(Box<dyn Nlp>, f64), Error> + Send
 
 /// One problem of a comparison run.
 pub struct Case {
+    /// Name of the problem in the table (a built-in problem's name, or the `.nl` file's stem).
     pub name: String,
     /// Reference optimal objective, when known.
     pub reference: Option<f64>,
@@ -167,25 +168,38 @@ pub fn nl_cases(paths: &[PathBuf]) -> Result<Vec<Case>, Error> {
 /// `.nl` files the file's, i.e. a maximization is reported as such).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Row {
+    /// The case's name ([`Case::name`]).
     pub problem: String,
+    /// Number of variables (0 when the problem could not be built).
     pub n: usize,
+    /// Number of constraints (0 when the problem could not be built).
     pub m: usize,
+    /// The solver of this row.
     pub solver: SolverKind,
     /// `None` when the solver returned an error (see `error`).
     pub status: Option<Status>,
+    /// The final objective, in the problem's own sense (`None` on an error).
     pub objective: Option<f64>,
+    /// The reference optimum `f*` of the case, when known.
     pub reference: Option<f64>,
+    /// `|f − f*| / max(1, |f*|)`, when both are known.
     pub relative_error: Option<f64>,
+    /// Largest bound or constraint violation at the final point (`None` on an error).
     pub constraint_violation: Option<f64>,
+    /// Solver iterations (of the first solve).
     pub iterations: usize,
     /// Objective evaluations.
     pub function_evaluations: usize,
+    /// Objective gradient evaluations.
     pub gradient_evaluations: usize,
     /// Wall time of the solve in seconds (median over the repeats); `None` when the problem
     /// could not be built.
     pub time_s: Option<f64>,
+    /// Solves of this pair for the median time (the run's `repeats`, at least 1).
     pub repeats: usize,
+    /// The solver's own wording of the outcome (empty on an error).
     pub message: String,
+    /// The error when the problem could not be built or the solver refused or failed it.
     pub error: Option<String>,
 }
 
@@ -290,13 +304,17 @@ pub fn run(
 /// Per-solver totals of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SolverSummary {
+    /// The solver these totals are of.
     pub solver: SolverKind,
+    /// Rows (problems) run with this solver.
     pub problems: usize,
     /// Optimal or acceptable.
     pub solved: usize,
     /// Problems with a reference optimum, and how many of them were reached within `tol`.
     pub with_reference: usize,
+    /// Of those, the ones whose relative error is at most `tol`.
     pub reached: usize,
+    /// The relative tolerance of `reached`.
     pub tol: f64,
     /// Sum of the (median) solve times in seconds.
     pub total_time_s: f64,

@@ -14,6 +14,7 @@ const INF: f64 = f64::INFINITY;
 /// One problem of the built-in set.
 #[derive(Clone, Copy)]
 pub struct TestProblem {
+    /// The problem's name (`rosenbrock`, `hs001`, …; `dmoc hs NAME`).
     pub name: &'static str,
     /// Published optimal objective value (`None` for the infeasible problem).
     pub fstar: Option<f64>,

@@ -164,8 +164,11 @@ const NEAR: f64 = 1.0 / 64.0;
 /// `sin` and `cos` of some lane angles `x`, kept for [`sin_cos_near`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SinCos {
+    /// The angles `x` of each lane (rad; NaN: none known).
     pub x: L4,
+    /// `sin x` of each lane.
     pub s: L4,
+    /// `cos x` of each lane.
     pub c: L4,
 }
 

@@ -89,8 +89,10 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
+    /// Every solver, in the order of tables (`dmoc compare` runs each).
     pub const ALL: &'static [SolverKind] = &[SolverKind::Ipopt, SolverKind::Sqp];
 
+    /// The solver's name as on the command line and in JSON (`ipopt`, `sqp`).
     pub fn as_str(self) -> &'static str {
         match self {
             SolverKind::Ipopt => "ipopt",
@@ -123,7 +125,10 @@ impl std::str::FromStr for SolverKind {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct SolverSettings {
+    /// Options of Ipopt (a problem file's `[solver] options` apply when `name = "ipopt"`).
     pub ipopt: IpoptOptions,
+    /// Options of the built-in SQP (a problem file's `[solver] options` apply when
+    /// `name = "sqp"`).
     pub sqp: SqpOptions,
 }
 

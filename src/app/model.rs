@@ -74,46 +74,69 @@ pub trait Model: Send + Sync {
 
 /// A model instance (see [`super::build`]).
 pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
+    /// Name of the problem (recorded in front.json and [`OcpResult::problem`]).
     pub name: String,
+    /// The mechanical system `L = ½q̇ᵀM(q;p)q̇ − V(q;p)`, `f = B(p)u`.
     pub sys: S,
+    /// The terminal task, the residual `r(q_K, q̇_K; p)` that the OCP drives to zero and `J2`
+    /// measures under uncertainty.
     pub task: Tk,
+    /// The deterministic OCP: `t_f`, intervals `K`, `q_0`, `q̇_0`, nominal parameters, bounds.
     pub spec: OcpSpec<N>,
+    /// Newton settings of the variational integrator in simulations and sample sweeps.
     pub newton: NewtonSettings,
+    /// Names of the `N` coordinates (tables, JSON and figures); `q1 … qN` by default.
     pub coordinates: Vec<String>,
+    /// The end effector `(x, y, vx, vy)` drawn in the figures, if the system has one.
     pub end_effector: Option<EndEffector>,
+    /// What the task asks for, drawn in the figures (from [`Task::goal`] by [`ModelImpl::new`]).
     pub goal: Goal,
 }
 
 /// Outcome of a deterministic DMOC solve.
 #[derive(Debug, Clone, Serialize)]
 pub struct OcpResult {
+    /// Name of the problem ([`Model::name`]).
     pub problem: String,
+    /// The solver that was used (`ipopt` or `sqp`).
     pub solver: SolverKind,
+    /// The solver's outcome (`optimal`, iteration limit, infeasible, …).
     pub status: Status,
     /// Control effort `J₁ = Σ h ½|u_k|²`.
     #[serde(rename = "J1")]
     pub j1: f64,
     /// Largest constraint violation (integrator equations, initial and terminal conditions).
     pub max_violation: f64,
+    /// Names of the coordinates, in the order of [`OcpResult::q_final`] and of each row of
+    /// [`OcpResult::q`].
     pub coordinates: Vec<String>,
+    /// Final configuration `q_K` (rad or m per coordinate).
     pub q_final: Vec<f64>,
     /// Final velocity `q̇_K = M(q_K)⁻¹ p_K` (from the final discrete momentum).
     pub qdot_final: Vec<f64>,
     /// Names and values of the terminal residual `r(q_K, q̇_K)` at the solution.
     pub residual_names: Vec<String>,
+    /// Values of the terminal residual `r(q_K, q̇_K)`, in the order of
+    /// [`OcpResult::residual_names`].
     pub residual: Vec<f64>,
     /// Final end-effector position and velocity `(x, y, vx, vy)` (the arm's tip, the
     /// cart-pole's pole tip), for systems that have one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tip_final: Option<[f64; 4]>,
+    /// Iterations of the solver.
     pub iterations: usize,
+    /// Wall time of the solve (s).
     pub time_s: f64,
+    /// Number of NLP variables (`(K + 1)·n` nodes plus `K·m` controls).
     pub n_variables: usize,
+    /// Number of NLP equality constraints (`(K + 1)·n` initial conditions and discrete
+    /// Euler–Lagrange equations plus `dim r` terminal conditions).
     pub n_constraints: usize,
     /// Nodes `q_0 … q_K`, one row of `n` per node.
     pub q: Vec<Vec<f64>>,
     /// Controls, one row (`m` entries) per interval.
     pub controls: Vec<Vec<f64>>,
+    /// The raw NLP solution (primal `x`, multipliers; not serialized), e.g. for a warm start.
     #[serde(skip)]
     pub solution: Solution,
 }
@@ -128,8 +151,11 @@ impl OcpResult {
 /// A simulated motion: times, nodes and node velocities `q̇_k = M(q_k)⁻¹ p_k`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Motion {
+    /// Node times `t_k = k h` (s), `k = 0 … K`.
     pub t: Vec<f64>,
+    /// Nodes `q_0 … q_K`, one row of `n` per node.
     pub q: Vec<Vec<f64>>,
+    /// Node velocities `q̇_k = M(q_k)⁻¹ p_k`, one row of `n` per node.
     pub qdot: Vec<Vec<f64>>,
 }
 

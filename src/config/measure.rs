@@ -13,9 +13,19 @@ pub enum Measure {
     /// `Var[Y] = E[Y²] − E[Y]²`.
     Variance,
     /// Smoothed CVaR at level `beta` (`0 < beta < 1`) with softplus width `smoothing` (units of `Y`).
-    Cvar { beta: f64, smoothing: f64 },
+    Cvar {
+        /// The level `β`: the mean of the worst `1 − β` fraction of the misses.
+        beta: f64,
+        /// Width `ε` of the softplus `s_ε` replacing `max(Y − t, 0)` (units of `Y`: m², m²/s²).
+        smoothing: f64,
+    },
     /// Smoothed `P(|r| > tolerance)` with a logistic step of `width` (units of `|r|`).
-    FailureProbability { tolerance: f64, width: f64 },
+    FailureProbability {
+        /// The threshold `τ`: a sample fails when `|r| > τ` (units of `|r|`).
+        tolerance: f64,
+        /// Width `ε` of the logistic step at `|r| = τ` (units of `|r|`).
+        width: f64,
+    },
 }
 
 impl Measure {

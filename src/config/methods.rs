@@ -86,13 +86,20 @@ impl MethodSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Nsga2Settings {
+    /// Population size `P` (at least 4; an odd size is rounded down to even). Default 60.
     pub population: usize,
+    /// Generations `G` after the initial population. Default 100.
     pub generations: usize,
+    /// SBX crossover probability `p_c` per pair of parents. Default 0.9.
     pub crossover_probability: f64,
+    /// SBX distribution index `η_c` (larger: children closer to their parents). Default 15.
     pub eta_crossover: f64,
+    /// Polynomial-mutation distribution index `η_m` (larger: smaller mutations). Default 20.
     pub eta_mutation: f64,
     /// Mutation probability per variable (`None`: `1/n`).
     pub mutation_probability: Option<f64>,
+    /// Seed of the random numbers (SplitMix64); a run is deterministic for a given seed.
+    /// Default 1.
     pub seed: u64,
 }
 

@@ -321,6 +321,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         self.h
     }
 
+    /// The OCP this transcription was built from.
     pub fn spec(&self) -> &OcpSpec<N> {
         &self.spec
     }

@@ -491,8 +491,11 @@ pub(super) struct RawResult {
 /// An option value for Ipopt.
 #[derive(Debug, Clone, PartialEq)]
 pub enum OptionValue {
+    /// A string-valued option (e.g. `mu_strategy = adaptive`).
     Str(String),
+    /// A number-valued option (e.g. `tol = 1e-8`).
     Num(f64),
+    /// An integer-valued option (e.g. `max_iter = 3000`).
     Int(i32),
 }
 

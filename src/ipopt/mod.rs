@@ -234,10 +234,12 @@ impl IpoptOptions {
 /// The Ipopt solver with its options.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct IpoptSolver {
+    /// The options of every solve.
     pub options: IpoptOptions,
 }
 
 impl IpoptSolver {
+    /// The solver with `options`.
     pub fn new(options: IpoptOptions) -> Self {
         IpoptSolver { options }
     }

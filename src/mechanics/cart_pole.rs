@@ -22,6 +22,7 @@ use crate::mechanics::LagrangianSystem;
 /// The cart-pole (see the module docs). `g` is gravity in m/s².
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CartPole {
+    /// Gravitational acceleration `g` (m/s²).
     pub g: f64,
 }
 

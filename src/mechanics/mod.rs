@@ -116,14 +116,20 @@ pub trait LaneKernel<const N: usize>: Sync {
 /// `l`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LagDerivLanes<const N: usize> {
+    /// `∂L/∂qᵢ` per lane.
     pub lq: [L4; N],
+    /// `∂L/∂vᵢ = (M v)ᵢ` per lane.
     pub lv: [L4; N],
+    /// `∂²L/∂qᵢ∂qₗ` per lane.
     pub lqq: [[L4; N]; N],
+    /// `(L_qv)ᵢⱼ = ∂²L/∂qᵢ∂vⱼ` per lane.
     pub lqv: [[L4; N]; N],
+    /// The mass matrix `M = L_vv` per lane.
     pub m: [[L4; N]; N],
 }
 
 impl<const N: usize> LagDerivLanes<N> {
+    /// All entries zero in every lane.
     pub fn zero() -> Self {
         LagDerivLanes {
             lq: [[0.0; LANES]; N],
@@ -153,14 +159,20 @@ impl<const N: usize> LagDerivLanes<N> {
 /// `dm[k][i][j] = ∂M_ij/∂q_k`, `d2m[k][l][i][j] = ∂²M_ij/∂q_k∂q_l`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MechDerivs<const N: usize> {
+    /// The mass matrix `M_ij`.
     pub m: [[f64; N]; N],
+    /// First derivatives `dm[k][i][j] = ∂M_ij/∂q_k`.
     pub dm: [[[f64; N]; N]; N],
+    /// Second derivatives `d2m[k][l][i][j] = ∂²M_ij/∂q_k∂q_l`.
     pub d2m: [[[[f64; N]; N]; N]; N],
+    /// The gradient of the potential `∂V/∂q_k` (the generalized gravity force, negated).
     pub dv: [f64; N],
+    /// The Hessian of the potential `∂²V/∂q_k∂q_l`.
     pub d2v: [[f64; N]; N],
 }
 
 impl<const N: usize> MechDerivs<N> {
+    /// All derivatives zero.
     pub fn zero() -> Self {
         MechDerivs {
             m: [[0.0; N]; N],
@@ -180,14 +192,20 @@ impl<const N: usize> MechDerivs<N> {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LagDerivs<const N: usize> {
+    /// `(L_q)ᵢ = ½ vᵀ ∂ᵢM v − ∂ᵢV`.
     pub lq: [f64; N],
+    /// `L_v = M v` (the momentum).
     pub lv: [f64; N],
+    /// `(L_qq)ᵢₗ = ½ vᵀ ∂ᵢ∂ₗM v − ∂ᵢ∂ₗV`.
     pub lqq: [[f64; N]; N],
+    /// `(L_qv)ᵢⱼ = Σₖ ∂ᵢM_jk v_k = ∂(L_v)ⱼ/∂qᵢ`.
     pub lqv: [[f64; N]; N],
+    /// The mass matrix `M = L_vv`.
     pub m: [[f64; N]; N],
 }
 
 impl<const N: usize> LagDerivs<N> {
+    /// All derivatives zero.
     pub fn zero() -> Self {
         LagDerivs {
             lq: [0.0; N],
@@ -383,7 +401,9 @@ pub trait Task<const N: usize>: Sync {
 /// `2N` components (for the cart-pole: cart position and pole angle, then their rates).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfigurationTask<const N: usize> {
+    /// The final configuration `q_f` (rad or m per coordinate).
     pub q: [f64; N],
+    /// The final velocity `q̇_f` (rad/s or m/s per coordinate; zeros for at rest).
     pub qdot: [f64; N],
 }
 

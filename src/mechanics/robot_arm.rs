@@ -25,6 +25,7 @@ pub const G: f64 = 9.81;
 /// The two-link arm (see the module docs). `g` is gravity in m/s².
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TwoLinkArm {
+    /// Gravitational acceleration `g` (m/s²; [`G`] by default).
     pub g: f64,
 }
 
@@ -204,7 +205,9 @@ pub fn tip_velocity<T: Real>(q: &[T; 2], qdot: &[T; 2], p: &[f64]) -> [T; 2] {
 /// Residual `r = (tip − target, tip velocity − target velocity)`, four components.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TipTask {
+    /// The tip's target position `(x, y)` at `t_f` (m).
     pub target: [f64; 2],
+    /// The tip's target velocity `(ẋ, ẏ)` at `t_f` (m/s; zeros for at rest).
     pub target_velocity: [f64; 2],
 }
 

@@ -1238,16 +1238,21 @@ impl<const N: usize> LagrangianSystem<N> for UrdfSystem {
 /// What `dmoc model` prints: the model at one state `(q, q̇)` and the nominal parameters.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ModelSummary {
+    /// The robot's name (the URDF's `<robot name>`).
     pub robot: String,
+    /// Degrees of freedom `n`: the movable joints that are not mimic joints.
     pub dof: usize,
     /// Movable joints in coordinate order.
     pub joints: Vec<String>,
+    /// The configuration `q` the model is evaluated at (rad or m per joint).
     pub q: Vec<f64>,
+    /// The joint velocities `q̇` (rad/s or m/s per joint).
     pub qdot: Vec<f64>,
     /// `M(q)`, `n × n` rows.
     pub mass_matrix: Vec<Vec<f64>>,
     /// `∂V/∂q`, the generalized gravity torque (N m or N).
     pub gravity: Vec<f64>,
+    /// The link whose origin is the task frame (`system.frame`).
     pub frame: String,
     /// The frame origin in the world (m).
     pub frame_position: [f64; 3],
@@ -1309,8 +1314,11 @@ pub enum FinalVelocity {
 /// or `r = (x − target, q̇ − q̇_final)`.
 #[derive(Debug, Clone)]
 pub struct FrameTask {
+    /// The robot whose frame is placed (a clone of the system being controlled).
     pub sys: UrdfSystem,
+    /// The frame's target position `x(t_f)` in the world (m).
     pub target: [f64; 3],
+    /// What the final velocity must be: the frame's or every joint's.
     pub velocity: FinalVelocity,
 }
 

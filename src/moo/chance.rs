@@ -30,9 +30,14 @@ use crate::solver::{SolverKind, SolverSettings};
 
 /// `min E(u)` s.t. `M(u) ≤ limit` as an [`Nlp`], the constraint passed as `M/limit ≤ 1`.
 pub struct ChanceProblem<'o> {
+    /// The sampled objectives; their current measure `M` is the constrained one.
     pub objectives: &'o mut dyn UncertainObjectives,
+    /// The bound of `M(u) ≤ limit` (> 0; `α` for the failure probability, `τ²` for CVaR).
     pub limit: f64,
+    /// The start, the flattened controls `u` (`K·m` entries); its length is the number of
+    /// variables.
     pub start: Vec<f64>,
+    /// Bounds `(lower, upper)` on every entry of `u` (`K·m` each), or none.
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
     cache: EvalCache,
 }
@@ -165,28 +170,43 @@ impl Nlp for ChanceProblem<'_> {
 pub struct ChanceStage {
     /// The constrained measure and its limit.
     pub measure: Measure,
+    /// The limit of `measure` (`α` for the failure probability, `τ²` for CVaR).
     pub limit: f64,
+    /// The solver's outcome.
     pub status: Status,
     /// The solver's wording of the outcome.
     pub message: String,
+    /// Solver iterations of this stage.
     pub iterations: usize,
+    /// Passes over all samples in this stage's solve (values, gradients and Gauss–Newton
+    /// Hessians summed; cached points are not counted again).
     pub sample_passes: usize,
+    /// Wall time of the stage (s).
     pub time_s: f64,
     /// Effort, smoothed and sharp failure probability, mean squared miss at the solution.
     #[serde(rename = "J1")]
     pub j1: f64,
+    /// The smoothed failure probability `P̃` at the solution.
     pub probability: f64,
+    /// The sharp failure probability, the weight of the samples with `|r| > τ` (a logistic
+    /// step of width `10⁻⁹ τ`).
     pub probability_sharp: f64,
+    /// The mean squared miss `E[Y] = Σⱼ wⱼ |rⱼ|²` (the paper's `Ĵ₂`).
     pub mean_miss: f64,
+    /// The stage's solution, the flattened controls `u` (`K·m` entries).
     pub controls: Vec<f64>,
 }
 
 /// Result of a chance-constrained solve.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ChanceResult {
+    /// The requested bound `α` on the failure probability, `0 < α < 1`.
     pub alpha: f64,
+    /// The failure threshold `τ`: a sample fails when `|r| > τ` (units of `|r|`).
     pub tolerance: f64,
+    /// Width `ε` of the logistic step of `P̃` (units of `|r|`).
     pub width: f64,
+    /// Number of samples the probabilities are taken over.
     pub samples: usize,
     /// Deterministic DMOC solution: effort, smoothed and sharp failure probability, mean miss.
     pub deterministic: [f64; 4],
@@ -256,7 +276,9 @@ pub fn chance_constrained(
 /// the control bounds of the problem (over all intervals), if any.
 #[derive(Debug, Clone)]
 pub struct ChanceStart {
+    /// The deterministic DMOC controls, flattened (`K·m` entries, interval by interval).
     pub controls: Vec<f64>,
+    /// Bounds `(lower, upper)` on every control entry (`K·m` each), or none.
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 

@@ -121,11 +121,16 @@ pub struct FrontIndicators {
     pub units: String,
     /// Hypervolume reference point, in those units.
     pub reference_point: [f64; 2],
+    /// Exact hypervolume of the points with respect to `reference_point` ([`hypervolume`];
+    /// larger is better).
     pub hypervolume: f64,
+    /// Schott's spacing `S` ([`spacing`]; 0 for evenly spaced points).
     pub spacing: f64,
+    /// Deb's spread `Δ` without extreme points ([`spread`]; 0 for an even spread).
     pub spread: f64,
     /// Number of points, and of non-dominated ones among them.
     pub points: usize,
+    /// Number of the points that no other point dominates ([`non_dominated`]).
     pub non_dominated: usize,
 }
 

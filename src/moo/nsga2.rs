@@ -126,7 +126,9 @@ fn better(a: &Individual, b: &Individual) -> bool {
 /// A member of the population as saved in a checkpoint (`f = None`: the evaluation failed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SavedIndividual {
+    /// The candidate's flattened controls `u` (`K·m` entries, inside the search box).
     pub x: Vec<f64>,
+    /// Its two objectives `(J1, J2)` as normalized by the front's normalization.
     pub f: Option<[f64; 2]>,
 }
 
@@ -137,9 +139,13 @@ pub struct SavedIndividual {
 pub struct Nsga2Checkpoint {
     /// Generations finished (0: the initial population only).
     pub generation: usize,
+    /// The state of the SplitMix64 generator after that generation.
     pub rng: u64,
+    /// The population after that generation, in order.
     pub population: Vec<SavedIndividual>,
+    /// Objective evaluations so far (every candidate, failed ones included).
     pub evaluations: usize,
+    /// Of those, the ones whose evaluation failed (`+∞` objectives).
     pub failed_evaluations: usize,
 }
 

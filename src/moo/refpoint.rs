@@ -33,17 +33,22 @@ use crate::objectives::{Evaluation, Level, Objective, UncertainObjectives};
 /// Affine normalization `s = (F − offset) / scale` of the two objectives.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Normalization {
+    /// The offsets of `(J1, J2)` (zero in a front: `s = F / F(u_det)`).
     pub offset: [f64; 2],
+    /// The scales of `(J1, J2)` (in a front the deterministic point's `(J1, J2)`).
     pub scale: [f64; 2],
 }
 
 impl Normalization {
+    /// Normalized coordinates `s = (F − offset) / scale` of objective values `F`.
     pub fn apply(&self, f: [f64; 2]) -> [f64; 2] {
         [
             (f[0] - self.offset[0]) / self.scale[0],
             (f[1] - self.offset[1]) / self.scale[1],
         ]
     }
+    /// Objective values `F = s · scale + offset` of normalized coordinates `s` (the inverse
+    /// of [`Normalization::apply`]).
     pub fn invert(&self, s: [f64; 2]) -> [f64; 2] {
         [
             s[0] * self.scale[0] + self.offset[0],

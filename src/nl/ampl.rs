@@ -29,8 +29,11 @@ pub const OPTIONS_ENV: &str = "dmoc_options";
 /// Parsed `dmoc_options`.
 #[derive(Debug, Clone)]
 pub struct AmplOptions {
+    /// The solver (`solver=ipopt|sqp`; default Ipopt).
     pub solver: SolverKind,
+    /// The solver settings: quiet unless `outlev > 0`, with every other `key=value` applied.
     pub settings: SolverSettings,
+    /// How the `.nl` file is set up (`objno`, `integer`).
     pub nl: NlOptions,
     /// The accepted options as given (echoed in the solver message).
     pub echo: Vec<String>,
@@ -96,9 +99,15 @@ impl AmplOptions {
 /// What [`run`] did.
 #[derive(Debug, Clone)]
 pub struct AmplOutcome {
+    /// The `.sol` file written (`STUB.sol`).
     pub sol_path: PathBuf,
+    /// The solver message written into the `.sol` file (version, solver, outcome, objective,
+    /// iterations, time, warnings, options).
     pub message: String,
+    /// The solve's result (the objective in the solver's sense, `min −f` for a maximization).
     pub solution: Solution,
+    /// AMPL's `solve_result_num` of the status (0 optimal, 100 acceptable, 200 infeasible,
+    /// 300 unbounded, 400 iteration limit, 401 stopped, 500 evaluation error, 501 failure).
     pub solve_result_num: i32,
 }
 

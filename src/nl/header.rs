@@ -17,13 +17,17 @@
 /// Text (`g`) or binary (`b`) body.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
+    /// `g` files: the body is text, one number or opcode per token.
     Text,
+    /// `b` files: the body is binary (IEEE doubles and 4-byte integers; byte order from
+    /// [`Header::arith`]).
     Binary,
 }
 
 /// The parsed header.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Header {
+    /// Text or binary body (the first letter of line 1).
     pub format: Format,
     /// The `g`/`b` line options (AMPL's `ampl_options[1..]`), echoed into `.sol` files.
     pub options: Vec<i64>,
@@ -31,31 +35,60 @@ pub struct Header {
     pub vbtol: Option<f64>,
     /// Problem name from the first line's comment, if any.
     pub name: Option<String>,
+    /// Number of variables (line 2).
     pub n: usize,
+    /// Number of constraints, algebraic only (line 2).
     pub m: usize,
+    /// Number of objectives (line 2).
     pub nobj: usize,
+    /// Number of range constraints `l_i < c_i(x) < u_i` with both bounds finite (line 2).
     pub nranges: usize,
+    /// Number of equality constraints `l_i = u_i` (line 2).
     pub neqns: usize,
+    /// Number of logical constraints (line 2, optional, 0 if absent; refused when > 0).
     pub nlogical: usize,
+    /// Number of nonlinear constraints; they come first in constraint order (line 3).
     pub nlc: usize,
+    /// Number of nonlinear objectives; they come first in objective order (line 3).
     pub nlo: usize,
+    /// Number of complementarity conditions (line 3, optional, 0 if absent).
     pub ncc: usize,
+    /// Number of nonlinear complementarity conditions (line 3, optional, 0 if absent).
     pub nlcc: usize,
+    /// Number of nonlinear network constraints (line 4).
     pub nlnc: usize,
+    /// Number of linear network constraints (line 4).
     pub lnc: usize,
+    /// Number of variables appearing nonlinearly in constraints (line 5; they come first).
     pub nlvc: usize,
+    /// Number of variables appearing nonlinearly in objectives (line 5).
     pub nlvo: usize,
+    /// Number of variables nonlinear in both constraints and objectives (line 5; the first
+    /// `nlvb` variables).
     pub nlvb: usize,
+    /// Number of linear network variables (arcs) (line 6).
     pub nwv: usize,
+    /// Number of imported functions (`F` segments) (line 6; files using them are refused).
     pub nfunc: usize,
+    /// Arithmetic of a binary body (line 6, optional, 0 if absent): 2 means big-endian
+    /// numbers, anything else little-endian.
     pub arith: i64,
+    /// AMPL's flags (line 6, optional, 0 if absent; 1 = AMPL wants output suffixes); read,
+    /// not used.
     pub flags: i64,
+    /// Number of linear binary variables (line 7).
     pub nbv: usize,
+    /// Number of linear integer (non-binary) variables (line 7).
     pub niv: usize,
+    /// Number of integer variables nonlinear in both constraints and objectives (line 7).
     pub nlvbi: usize,
+    /// Number of integer variables nonlinear in constraints only (line 7).
     pub nlvci: usize,
+    /// Number of integer variables nonlinear in objectives only (line 7).
     pub nlvoi: usize,
+    /// Number of nonzeros of the constraint Jacobian (`J` segment entries) (line 8).
     pub nzc: usize,
+    /// Number of nonzeros of the objective gradients (`G` segment entries) (line 8).
     pub nzo: usize,
     /// Number of defined variables (`comb + comc + como + comc1 + como1`).
     pub ncom: usize,

@@ -30,6 +30,7 @@ pub enum IntegerPolicy {
 pub struct NlOptions {
     /// Objective to use, 1-based as AMPL's `objno`; 0 means none (feasibility problem).
     pub objno: usize,
+    /// What to do with integer variables (default: relax them, with a warning).
     pub integer: IntegerPolicy,
     /// Largest total size `Σ |S_e|²` of element Hessians for which the exact Hessian is set
     /// up; above it the problem offers no Hessian (quasi-Newton) and records a warning.
@@ -57,6 +58,7 @@ struct Func {
 /// An `.nl` problem ready for the solvers.
 #[derive(Debug, Clone)]
 pub struct NlProblem {
+    /// The file's model as read.
     pub model: NlModel,
     /// Problem name (file stem or header comment).
     pub name: String,

@@ -318,18 +318,23 @@ impl Source for BinarySource<'_> {
 /// problem. Read and kept; the solvers ignore them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Suffix {
+    /// The suffix's name as written in the file (e.g. `sstatus`, `priority`).
     pub name: String,
     /// 0 variables, 1 constraints, 2 objectives, 3 problem.
     pub target: u8,
     /// Real-valued (`kind & 4`) or integer.
     pub real: bool,
+    /// `(index, value)` pairs: the variable, constraint or objective index (0-based) and its
+    /// value (integer suffixes converted to `f64`); entries not listed are 0.
     pub values: Vec<(usize, f64)>,
 }
 
 /// Everything an `.nl` file says about a problem, in the file's own terms.
 #[derive(Debug, Clone)]
 pub struct NlModel {
+    /// The parsed header (counts of variables, constraints, nonzeros, …).
     pub header: Header,
+    /// The expression graph all expression ids (`con_expr`, `obj_expr`, `defined`) point into.
     pub arena: Arena,
     /// Nonlinear part of each constraint (`C` segment).
     pub con_expr: Vec<ExprId>,
@@ -341,14 +346,19 @@ pub struct NlModel {
     pub con_linear: Vec<Vec<(usize, f64)>>,
     /// Linear parts (`G` segments).
     pub obj_linear: Vec<Vec<(usize, f64)>>,
+    /// Lower variable bounds `x_L` (`b` segment; −∞ where absent or free).
     pub x_lower: Vec<f64>,
+    /// Upper variable bounds `x_U` (`b` segment; +∞ where absent or free).
     pub x_upper: Vec<f64>,
+    /// Lower constraint bounds `l_i` (`r` segment; −∞ where absent or free).
     pub g_lower: Vec<f64>,
+    /// Upper constraint bounds `u_i` (`r` segment; +∞ where absent or free).
     pub g_upper: Vec<f64>,
     /// Starting point (`x` segment; 0 where absent).
     pub x0: Vec<f64>,
     /// Initial duals (`d` segment; 0 where absent).
     pub dual0: Vec<f64>,
+    /// The suffixes (`S` segments), in file order.
     pub suffixes: Vec<Suffix>,
     /// Root node of each defined variable (`V` segment), indexed by `i - n`.
     pub defined: Vec<Option<ExprId>>,

@@ -41,10 +41,15 @@ impl Default for CheckOptions {
 /// The worst-matching entry of one derivative.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct WorstEntry {
+    /// Row of the entry: the constraint (Jacobian), the variable (Hessian), 0 (gradient).
     pub row: usize,
+    /// Column of the entry: the variable.
     pub col: usize,
+    /// The problem's own value of the entry (0 where its pattern lacks the entry).
     pub analytic: f64,
+    /// The central-difference value of the entry.
     pub finite_difference: f64,
+    /// `|analytic − fd| / max(1, |analytic|, |fd|)` (∞ when either is NaN).
     pub error: f64,
 }
 
@@ -67,6 +72,7 @@ impl WorstEntry {
 /// Outcome of [`check_derivatives`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct DerivativeReport {
+    /// The tolerance the entries were counted against ([`CheckOptions::tolerance`]).
     pub tolerance: f64,
     /// Worst gradient entry (`row` is always 0, `col` the variable).
     pub gradient: WorstEntry,

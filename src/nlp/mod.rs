@@ -109,9 +109,13 @@ pub trait Nlp {
 /// Bounds of a problem collected into vectors (a convenience for solvers and reports).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bounds {
+    /// Lower variable bounds `x_L` (`n` entries; −∞ for none).
     pub x_lower: Vec<f64>,
+    /// Upper variable bounds `x_U` (`n` entries; +∞ for none).
     pub x_upper: Vec<f64>,
+    /// Lower constraint bounds `g_L` (`m` entries; −∞ for none, `g_L = g_U` for equalities).
     pub g_lower: Vec<f64>,
+    /// Upper constraint bounds `g_U` (`m` entries; +∞ for none).
     pub g_upper: Vec<f64>,
 }
 

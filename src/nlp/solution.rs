@@ -59,10 +59,15 @@ impl std::fmt::Display for Status {
 /// Number of calls of each evaluation callback during a solve.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EvalCounts {
+    /// Calls of [`super::Nlp::objective`].
     pub objective: usize,
+    /// Calls of [`super::Nlp::gradient`].
     pub gradient: usize,
+    /// Calls of [`super::Nlp::constraints`].
     pub constraints: usize,
+    /// Calls of [`super::Nlp::jacobian_values`].
     pub jacobian: usize,
+    /// Calls of [`super::Nlp::hessian_values`] (0 with a quasi-Newton Hessian).
     pub hessian: usize,
 }
 
@@ -73,6 +78,7 @@ pub struct EvalCounts {
 /// `∇f + Jᵀλ - z_L + z_U = 0`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Solution {
+    /// How the solve ended; `x` is the last iterate whatever the status.
     pub status: Status,
     /// Final primal point.
     pub x: Vec<f64>,
@@ -90,6 +96,7 @@ pub struct Solution {
     pub constraint_violation: f64,
     /// Major iterations.
     pub iterations: usize,
+    /// Calls of each evaluation callback.
     pub evaluations: EvalCounts,
     /// Wall time of the solve in seconds.
     pub time_s: f64,
@@ -112,9 +119,14 @@ impl Solution {
 /// A starting point with optional multipliers, e.g. from a previous [`Solution`].
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct WarmStart {
+    /// The starting point (`n` entries; replaces [`super::Nlp::initial_point`]).
     pub x: Vec<f64>,
+    /// Constraint multipliers `λ` (`m` entries), if known: with them Ipopt's
+    /// `warm_start_init_point` is switched on, and the SQP uses them in its first exact Hessian.
     pub constraint_multipliers: Option<Vec<f64>>,
+    /// Lower-bound multipliers `z_L ≥ 0` (`n` entries), if known (Ipopt, with `λ`).
     pub lower_bound_multipliers: Option<Vec<f64>>,
+    /// Upper-bound multipliers `z_U ≥ 0` (`n` entries), if known (Ipopt, with `λ`).
     pub upper_bound_multipliers: Option<Vec<f64>>,
 }
 
@@ -131,7 +143,9 @@ impl WarmStart {
 /// What an intermediate callback sees once per iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IterInfo {
+    /// The iteration number (0 at the starting point).
     pub iteration: usize,
+    /// The objective `f(x)` at the current iterate.
     pub objective: f64,
     /// Primal infeasibility.
     pub inf_pr: f64,

@@ -9,9 +9,13 @@ use crate::error::Error;
 /// A sparsity pattern of an `nrows × ncols` matrix in triplet form.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Pattern {
+    /// Number of rows of the matrix.
     pub nrows: usize,
+    /// Number of columns of the matrix.
     pub ncols: usize,
+    /// Row index (0-based) of each entry.
     pub rows: Vec<usize>,
+    /// Column index (0-based) of each entry (the same length as `rows`).
     pub cols: Vec<usize>,
 }
 

@@ -7,7 +7,9 @@ use std::fmt::Write;
 
 /// One series of the figure.
 pub struct Series<'a> {
+    /// The method's name in the legend.
     pub label: &'a str,
+    /// The method's front in normalized coordinates `s = F / F(u_det)`.
     pub points: &'a [[f64; 2]],
 }
 

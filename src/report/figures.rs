@@ -117,8 +117,11 @@ pub fn marked_points(state: &FrontState) -> Option<[usize; 3]> {
 /// One cloud panel's meaning: what it shows, its axis labels and the goal point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PanelSpec {
+    /// What the panel shows, in the panel titles (`"tip positions"`, `"residual (q0, q1)"`).
     pub what: String,
+    /// The x and y axis labels, with units (`"tip x (m)"`).
     pub labels: [String; 2],
+    /// The point the task asks for, marked in the panel (NaN entries: none).
     pub goal: [f64; 2],
 }
 
@@ -126,22 +129,28 @@ pub struct PanelSpec {
 /// (in sample order).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cloud {
+    /// `panels[k][j]`: sample `j`'s point in panel `k` (the panels of [`FigureData::panels`]).
     pub panels: Vec<Vec<[f64; 2]>>,
 }
 
 /// A motion over time: `values[k][c]` is curve `c` at time `t[k]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
+    /// Node times `t_k` (s).
     pub t: Vec<f64>,
+    /// `values[k][c]`: curve `c` at `t[k]` (in the units of [`FigureData::trajectory_axis`]).
     pub values: Vec<Vec<f64>>,
 }
 
 /// Everything the figures show besides the front itself.
 #[derive(Debug, Clone)]
 pub struct FigureData {
+    /// The samples of the front (figure 1's grid-cell probabilities and the weights of the
+    /// clouds' points).
     pub samples: Samples,
     /// PP1–PP3 (indices into the front's points, see [`marked_points`]).
     pub marked: [usize; 3],
+    /// The panels of the final-state clouds (figures 2 and 4), one per pair of shown values.
     pub panels: Vec<PanelSpec>,
     /// Final states under the deterministic control.
     pub deterministic: Cloud,
@@ -155,6 +164,7 @@ pub struct FigureData {
     pub trajectory_goals: Vec<Option<f64>>,
     /// Nominal motions of PP1–PP3.
     pub motions: Vec<Series>,
+    /// Final time `t_f` (s), the right end of the motions' time axis.
     pub t_final: f64,
 }
 

@@ -100,12 +100,14 @@ pub use options::{SqpHessian, SqpLinearAlgebra, SqpOptions};
 /// The SQP solver with its options.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SqpSolver {
+    /// The options of every solve (checked when a solve starts).
     pub options: SqpOptions,
 }
 
 const MIB: f64 = 1024.0 * 1024.0;
 
 impl SqpSolver {
+    /// The solver with `options`.
     pub fn new(options: SqpOptions) -> Self {
         SqpSolver { options }
     }

@@ -9,16 +9,27 @@ use serde::{Deserialize, Serialize};
 pub enum Distribution {
     /// `N(mean, sigma²)` cut to `[lower, upper]`.
     TruncatedNormal {
+        /// The mean of the untruncated normal (the parameter's unit; may lie outside the
+        /// bounds, but within 37 `sigma` of them).
         mean: f64,
+        /// The standard deviation of the untruncated normal (> 0, the parameter's unit).
         sigma: f64,
+        /// The lower bound (finite, < `upper`).
         lower: f64,
+        /// The upper bound (finite).
         upper: f64,
     },
     /// Uniform on `[lower, upper]`.
-    Uniform { lower: f64, upper: f64 },
+    Uniform {
+        /// The lower bound (finite, < `upper`).
+        lower: f64,
+        /// The upper bound (finite).
+        upper: f64,
+    },
 }
 
 impl Distribution {
+    /// The bounds `(lower, upper)` of the support.
     pub fn bounds(&self) -> (f64, f64) {
         match *self {
             Distribution::TruncatedNormal { lower, upper, .. } => (lower, upper),

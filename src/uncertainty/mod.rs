@@ -71,6 +71,7 @@ use serde::{Deserialize, Serialize};
 pub struct UncertainParameter {
     /// Name of the system parameter (e.g. `L1`).
     pub name: String,
+    /// Its density on its bounds (truncated normal or uniform; the file's `distribution` key).
     #[serde(flatten)]
     pub distribution: Distribution,
     /// Number of nodes of this component: `Mᵢ + 1` for the grid rule, the number of Gauss
@@ -195,6 +196,7 @@ pub enum SampleRule {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UncertaintySpec {
+    /// How the density is discretized into samples (the file's `rule`; default the paper's grid).
     #[serde(default)]
     pub rule: SampleRule,
     /// Level of the Smolyak rule (exact for total degree `2 level + 1`).
@@ -206,6 +208,7 @@ pub struct UncertaintySpec {
     /// Seed of the Monte Carlo rule (default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
+    /// The uncertain parameters, each a component of the sample space (at least one).
     pub parameters: Vec<UncertainParameter>,
 }
 
@@ -405,9 +408,11 @@ pub struct Samples {
 }
 
 impl Samples {
+    /// Number of samples.
     pub fn len(&self) -> usize {
         self.weights.len()
     }
+    /// `true` when there is no sample.
     pub fn is_empty(&self) -> bool {
         self.weights.is_empty()
     }

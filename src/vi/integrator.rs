@@ -53,23 +53,43 @@ use crate::mechanics::{mass_times, LagrangianSystem};
 /// Why a simulation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
+    /// The step's Newton iteration used its budget of [`NewtonSettings::max_iter`]
+    /// iterations (every damped trial counts as one) without converging.
     #[error("Newton did not converge in step {step} after {iterations} iterations (residual {residual:.3e})")]
     NewtonFailed {
+        /// The failed step `k` (0-based: the step from `q_k` to `q_{k+1}`).
         step: usize,
+        /// The iteration cap that was reached ([`NewtonSettings::max_iter`]).
         iterations: usize,
+        /// The last accepted residual `‖R‖∞` (momentum units).
         residual: f64,
     },
     #[error("no solution of step {step} near its predictor: the Newton corrections stopped contracting (factor {contraction:.2} after {iterations} iterations, residual {residual:.3e})")]
+    /// No damping `λ ≥ 1/64` passed the monotonicity test: there is no solution near the
+    /// predictor (a wrong branch ahead or a fold of the discrete flow, see the module docs).
     NoContinuation {
+        /// The failed step `k` (0-based: the step from `q_k` to `q_{k+1}`).
         step: usize,
+        /// Residual evaluations used in the step before giving up.
         iterations: usize,
+        /// The contraction `|δ_next|/|δ|` of the last (smallest-λ) trial (∞ when its Newton
+        /// matrix was singular or its residual not finite).
         contraction: f64,
+        /// The last accepted residual `‖R‖∞` (momentum units).
         residual: f64,
     },
+    /// The Newton matrix `D₁₂L_d(q_k, b)` could not be factorized.
     #[error("singular Newton matrix D12 L_d in step {step}")]
-    Singular { step: usize },
+    Singular {
+        /// The failed step `k` (0-based: the step from `q_k` to `q_{k+1}`).
+        step: usize,
+    },
+    /// The residual or a Newton correction became NaN or infinite.
     #[error("non-finite state in step {step}")]
-    NonFinite { step: usize },
+    NonFinite {
+        /// The failed step `k` (0-based: the step from `q_k` to `q_{k+1}`).
+        step: usize,
+    },
 }
 
 impl SimError {
@@ -187,9 +207,13 @@ struct StepInfo {
 
 /// The integrator for one system: step `h`, number of controls `m`, Newton settings.
 pub struct VariationalIntegrator<'s, S: LagrangianSystem<N>, const N: usize> {
+    /// The system being integrated.
     pub sys: &'s S,
+    /// The time step `h = t_f / K` (s).
     pub h: f64,
+    /// Number of controls `m` per interval (the system's).
     pub m: usize,
+    /// Newton settings of every step.
     pub newton: NewtonSettings,
 }
 
@@ -199,6 +223,7 @@ fn amax<const N: usize>(x: &[f64; N]) -> f64 {
 }
 
 impl<'s, S: LagrangianSystem<N>, const N: usize> VariationalIntegrator<'s, S, N> {
+    /// The integrator of `sys` with time step `h` (s); `m` is taken from the system.
     pub fn new(sys: &'s S, h: f64, newton: NewtonSettings) -> Self {
         VariationalIntegrator {
             sys,

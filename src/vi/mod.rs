@@ -44,11 +44,17 @@ use crate::mechanics::{LagDerivs, LagrangianSystem};
 /// `D₁L_d`, `D₂L_d` and their four Jacobian blocks at one interval `(a, b)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LdBlocks<const N: usize> {
+    /// `D₁L_d(a, b) = (h/2) L_q − L_v` (momentum units).
     pub d1: SVector<f64, N>,
+    /// `D₂L_d(a, b) = (h/2) L_q + L_v` (momentum units).
     pub d2: SVector<f64, N>,
+    /// `D₁₁L_d = ∂D₁L_d/∂a`.
     pub d11: SMatrix<f64, N, N>,
+    /// `D₁₂L_d = ∂D₁L_d/∂b`, the Newton matrix of a step.
     pub d12: SMatrix<f64, N, N>,
+    /// `D₂₁L_d = ∂D₂L_d/∂a = D₁₂ᵀ`.
     pub d21: SMatrix<f64, N, N>,
+    /// `D₂₂L_d = ∂D₂L_d/∂b`.
     pub d22: SMatrix<f64, N, N>,
 }
 
