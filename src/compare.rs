@@ -90,15 +90,14 @@ pub fn builtin_cases() -> Vec<Case> {
 /// `(f*, disputed)`. A missing file gives an empty map.
 pub fn read_fstar_csv(path: &Path) -> Result<HashMap<String, (f64, bool)>, Error> {
     let mut out = HashMap::new();
-    let text = match std::fs::read_to_string(path) {
+    let text = match crate::input::read_text(path, crate::input::InputKind::Table) {
         Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
-        Err(source) => {
-            return Err(Error::Io {
-                path: path.display().to_string(),
-                source,
-            })
+        Err(crate::input::InputError::Io { source, .. })
+            if source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            return Ok(out)
         }
+        Err(e) => return Err(e.into()),
     };
     for line in text.lines().skip(1) {
         let cols: Vec<&str> = line.split(',').collect();

@@ -77,6 +77,11 @@ pub enum Error {
         source: std::io::Error,
     },
 
+    /// An input file was refused before it was parsed: not a regular file, over its size
+    /// cap, unreadable or not UTF-8 ([`crate::input`]).
+    #[error(transparent)]
+    Input(#[from] crate::input::InputError),
+
     /// A file could not be parsed.
     #[error("{path}: {message}")]
     Parse { path: String, message: String },

@@ -12,6 +12,7 @@ pub mod config;
 pub mod dmoc;
 pub mod error;
 pub mod hs;
+pub mod input;
 pub mod ipopt;
 pub mod lanes;
 pub mod mechanics;

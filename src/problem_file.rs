@@ -240,12 +240,60 @@ fn positive(key: &str, v: f64) -> Result<(), String> {
     }
 }
 
+/// A TOML error as text, short whatever the file: toml's own form (the line, a caret under
+/// the column, the message) when the line and the message are short, else the line, the
+/// column, at most [`crate::input::EXCERPT_CHARS`] characters around it and the message cut
+/// to [`LONG_TEXT`] characters (a 1 MiB expression with a stray quote would otherwise be
+/// printed whole).
+fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim_end();
+    let short_message = message.chars().count() <= LONG_TEXT;
+    let Some(span) = e.span() else {
+        return if short_message {
+            e.to_string()
+        } else {
+            clip(message)
+        };
+    };
+    let mut at = span.start.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let line_start = text[..at].rfind('\n').map_or(0, |k| k + 1);
+    let line_end = text[at..].find('\n').map_or(text.len(), |k| at + k);
+    if short_message && line_end - line_start <= LONG_TEXT {
+        return e.to_string();
+    }
+    let line = text.as_bytes()[..line_start]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1;
+    let column = text[line_start..at].chars().count() + 1;
+    let near = crate::input::excerpt(&text[line_start..line_end], at - line_start)
+        .unwrap_or_else(|| text[line_start..line_end].to_string());
+    format!(
+        "TOML parse error at line {line}, column {column}, near `{near}`: {}",
+        clip(message)
+    )
+}
+
+/// Lines and messages longer than this many characters are quoted in part.
+const LONG_TEXT: usize = 160;
+
+fn clip(text: &str) -> String {
+    match text.char_indices().nth(LONG_TEXT) {
+        None => text.to_string(),
+        Some((k, _)) => format!("{}… ({} bytes in all)", &text[..k], text.len()),
+    }
+}
+
 impl ProblemFile {
     /// Parse TOML text (`origin` names the source in errors).
     pub fn parse(text: &str, origin: &str) -> Result<Self, Error> {
         let mut pf: ProblemFile = toml::from_str(text).map_err(|e| Error::Parse {
             path: origin.to_string(),
-            message: e.to_string(),
+            message: toml_error(text, &e),
         })?;
         pf.origin = origin.to_string();
         pf.validate().map_err(|message| Error::Parse {
@@ -257,10 +305,7 @@ impl ProblemFile {
 
     /// Read a file.
     pub fn load(path: &std::path::Path) -> Result<Self, Error> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = crate::input::read_text(path, crate::input::InputKind::ProblemFile)?;
         let mut pf = Self::parse(&text, &path.display().to_string())?;
         pf.base_dir = Some(
             path.parent()

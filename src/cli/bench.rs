@@ -217,7 +217,7 @@ fn bench_nl(a: NlArgs) -> anyhow::Result<ExitCode> {
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for f in &a.files {
         let t = Instant::now();
-        let data = std::fs::read(f)?;
+        let data = dmoc::input::read_bytes(f, dmoc::input::InputKind::Nl)?;
         let model = nl::parse(&data, &f.display().to_string())?;
         let read_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
@@ -277,7 +277,7 @@ fn bench_nl(a: NlArgs) -> anyhow::Result<ExitCode> {
 
 fn read_fstar(path: &Path) -> HashMap<String, (f64, bool)> {
     let mut out = HashMap::new();
-    let Ok(text) = std::fs::read_to_string(path) else {
+    let Ok(text) = dmoc::input::read_text(path, dmoc::input::InputKind::Table) else {
         return out;
     };
     for line in text.lines().skip(1) {

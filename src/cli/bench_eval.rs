@@ -87,7 +87,8 @@ struct EvalTime {
 fn sched_times() -> Option<(u64, u64)> {
     let mut total = (0, 0);
     for t in std::fs::read_dir("/proc/self/task").ok()?.flatten() {
-        let text = std::fs::read_to_string(t.path().join("schedstat")).ok()?;
+        let stat = t.path().join("schedstat");
+        let text = dmoc::input::read_text(&stat, dmoc::input::InputKind::KernelStats).ok()?;
         let mut f = text.split_whitespace().map(|v| v.parse::<u64>().ok());
         total.0 += f.next()??;
         total.1 += f.next()??;

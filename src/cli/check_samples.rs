@@ -35,9 +35,8 @@ fn read_controls(spec: &str) -> anyhow::Result<Vec<f64>> {
         ),
         None => (spec, None),
     };
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
-    let state: FrontState =
-        serde_json::from_str(&text).with_context(|| format!("{path} is not a front.json"))?;
+    let state: FrontState = dmoc::report::read_front_json(std::path::Path::new(path))
+        .with_context(|| format!("--controls {spec}"))?;
     Ok(match index {
         None => state.deterministic.controls,
         Some(k) => {

@@ -18,7 +18,8 @@
 
 use super::{LagDerivs, LagrangianSystem, Task};
 use crate::ad::Real;
-use crate::symbolic::{parse, Graph, Id, Tape};
+use crate::symbolic::parse::{parse_with_limits, Limits};
+use crate::symbolic::{Graph, Id, Tape};
 
 /// An entry of the input matrix: a number or an expression of the parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,10 +83,29 @@ fn check_names(names: &[String], key: &str, taken: &[String]) -> Result<(), Stri
     Ok(())
 }
 
-/// Parse `src` with the given names bound to inputs; errors name `key`.
+/// Parse `src` with the given names bound to inputs; errors name `key` and quote `src` whole
+/// when it is short (else the error quotes the part around its column).
+/// At most [`crate::input::InputKind::Expression`]'s cap long (1 MiB unless
+/// `DMOC_MAX_INPUT_MB` says otherwise).
 fn parse_with(g: &mut Graph, src: &str, key: &str, names: &[(&str, Id)]) -> Result<Id, String> {
+    use crate::input::{cap, InputKind, MAX_INPUT_ENV};
     let resolve = |n: &str| names.iter().find(|(k, _)| *k == n).map(|(_, id)| *id);
-    parse(src, g, &resolve).map_err(|e| format!("{key} = \"{src}\": {e}"))
+    let max_bytes = cap(InputKind::Expression).map_err(|e| format!("{key}: {e}"))?;
+    let limits = Limits {
+        max_bytes: usize::try_from(max_bytes).unwrap_or(usize::MAX),
+        ..Limits::default()
+    };
+    parse_with_limits(src, g, &resolve, &limits).map_err(|e| {
+        let hint = if src.len() > limits.max_bytes {
+            format!("; set {MAX_INPUT_ENV}=N to allow N MiB")
+        } else {
+            String::new()
+        };
+        match e.near {
+            None => format!("{key} = \"{src}\": {e}{hint}"),
+            Some(_) => format!("{key} (an expression of {} bytes): {e}{hint}", src.len()),
+        }
+    })
 }
 
 impl SymbolicSystem {

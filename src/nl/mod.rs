@@ -59,10 +59,7 @@ pub fn parse(data: &[u8], path: &str) -> Result<NlModel, Error> {
 
 /// Read and parse an `.nl` file.
 pub fn read_model(path: &Path) -> Result<NlModel, Error> {
-    let data = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let data = crate::input::read_bytes(path, crate::input::InputKind::Nl)?;
     parse(&data, &path.display().to_string())
 }
 

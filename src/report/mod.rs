@@ -54,7 +54,7 @@ pub fn write_front_json(path: &Path, state: &FrontState) -> Result<(), Error> {
 
 /// Read a saved `front.json`.
 pub fn read_front_json(path: &Path) -> Result<FrontState, Error> {
-    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let text = crate::input::read_text(path, crate::input::InputKind::FrontJson)?;
     serde_json::from_str(&text).map_err(|e| Error::Parse {
         path: path.display().to_string(),
         message: e.to_string(),

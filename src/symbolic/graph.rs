@@ -449,28 +449,49 @@ impl Graph {
     }
 
     /// Evaluate `id` at `inputs` directly (for checks and one-off values; compiled
-    /// [`super::Tape`]s are the fast path).
+    /// [`super::Tape`]s are the fast path). Iterative, so any depth is fine; time and memory
+    /// are linear in the nodes `id` reaches.
     pub fn eval(&self, id: Id, inputs: &[f64]) -> f64 {
         let mut memo: HashMap<Id, f64> = HashMap::new();
-        self.eval_memo(id, inputs, &mut memo)
-    }
-
-    fn eval_memo(&self, id: Id, inputs: &[f64], memo: &mut HashMap<Id, f64>) -> f64 {
-        if let Some(&v) = memo.get(&id) {
-            return v;
-        }
-        let v = match self.node(id) {
-            Node::Const(b) => f64::from_bits(b),
-            Node::Input(i) => inputs[i as usize],
-            Node::Unary(f, a) => f.eval(self.eval_memo(a, inputs, memo)),
-            Node::PowI(a, k) => self.eval_memo(a, inputs, memo).powi(k),
-            Node::Binary(op, a, b) => {
-                let x = self.eval_memo(a, inputs, memo);
-                op.eval(x, self.eval_memo(b, inputs, memo))
+        // post-order: a node is evaluated once its operands are in `memo`
+        let mut stack = vec![id];
+        while let Some(&n) = stack.last() {
+            if memo.contains_key(&n) {
+                stack.pop();
+                continue;
             }
-        };
-        memo.insert(id, v);
-        v
+            let value = |x: Id| memo.get(&x).copied();
+            let v = match self.node(n) {
+                Node::Const(b) => Some(f64::from_bits(b)),
+                Node::Input(i) => Some(inputs[i as usize]),
+                Node::Unary(f, a) => value(a).map(|x| f.eval(x)),
+                Node::PowI(a, k) => value(a).map(|x| x.powi(k)),
+                Node::Binary(op, a, b) => match (value(a), value(b)) {
+                    (Some(x), Some(y)) => Some(op.eval(x, y)),
+                    (x, y) => {
+                        if y.is_none() {
+                            stack.push(b);
+                        }
+                        if x.is_none() {
+                            stack.push(a);
+                        }
+                        None
+                    }
+                },
+            };
+            match v {
+                Some(v) => {
+                    memo.insert(n, v);
+                    stack.pop();
+                }
+                None => {
+                    if let Node::Unary(_, a) | Node::PowI(a, _) = self.node(n) {
+                        stack.push(a);
+                    }
+                }
+            }
+        }
+        memo[&id]
     }
 }
 

@@ -5,7 +5,11 @@
 //!
 //! - [`parse()`]: text → expression graph. Numbers, names, `+ - * / ^` (also `**`), unary minus,
 //!   parentheses, `sin cos tan exp log sqrt`, the constant `pi`. `^` binds tighter than unary
-//!   minus and is right associative (`-x^2 = -(x^2)`, `2^3^2 = 2^9`).
+//!   minus and is right associative (`-x^2 = -(x^2)`, `2^3^2 = 2^9`). Linear in the length
+//!   of the text, which is at most [`parse::MAX_EXPRESSION_BYTES`] (1 MiB), nested at most
+//!   [`parse::MAX_DEPTH`] levels; errors quote at most 40 characters around their column.
+//!   Sums and products are not nested by the parser, so graphs may be far deeper than that:
+//!   every pass over a graph (differentiation, evaluation, tape compilation) is iterative.
 //! - [`graph`]: a hash-consed expression DAG. Equal subexpressions are one node (common
 //!   subexpression elimination by construction); constants fold and the identities
 //!   `x+0, x·1, x·0, x−x, −(−x), x^0, x^1` simplify as nodes are built. [`Graph::diff`]

@@ -12,20 +12,73 @@
 //! constant π unless the caller defines it.
 
 use super::graph::{Bin, Fun, Graph, Id};
+use crate::input::excerpt;
+
+/// The longest expression [`parse`] accepts, in bytes (1 MiB). Parsing is linear in the
+/// length (about 0.1 s per MiB here), but everything built from an expression — its
+/// derivatives, second derivatives and tapes — is a multiple of it; an expression this long is
+/// generated, not written, and should be simplified before it is handed over.
+pub const MAX_EXPRESSION_BYTES: usize = 1 << 20;
+
+/// The deepest nesting [`parse`] accepts: parentheses, function calls, signs and exponents
+/// together (the parser recurses once per level; the graph passes after it are iterative).
+pub const MAX_DEPTH: usize = 200;
+
+/// Bounds of one [`parse_with_limits`] call (defaults [`MAX_EXPRESSION_BYTES`], [`MAX_DEPTH`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Limits {
+    /// Longest expression, bytes.
+    pub max_bytes: usize,
+    /// Deepest nesting, levels.
+    pub max_depth: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_bytes: MAX_EXPRESSION_BYTES,
+            max_depth: MAX_DEPTH,
+        }
+    }
+}
 
 /// A syntax error or an unknown name, with the 1-based column where it was found.
+///
+/// `near` quotes at most [`crate::input::EXCERPT_CHARS`] characters of the expression around the column
+/// (`…` where it is cut); it is `None` when the expression is that short (a caller quotes it
+/// whole). Names and numbers in `message` are cut the same way, so a message is short
+/// whatever the expression.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("column {column}: {message}")]
+#[error("column {column}: {message}{}", near_text(near))]
 pub struct ParseError {
     pub column: usize,
     pub message: String,
+    pub near: Option<String>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
-enum Tok {
+fn near_text(near: &Option<String>) -> String {
+    match near {
+        Some(n) => format!(", near `{n}`"),
+        None => String::new(),
+    }
+}
+
+/// `text` quoted whole if short, else its first characters and `…` (names and numbers in
+/// messages).
+fn clip(text: &str) -> String {
+    const KEEP: usize = 24;
+    match text.char_indices().nth(KEEP) {
+        None => text.to_string(),
+        Some((k, _)) => format!("{}… ({} bytes)", &text[..k], text.len()),
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Tok<'s> {
     Num(f64),
-    Name(String),
-    Op(char),
+    Name(&'s str),
+    Op(u8),
     /// `**`
     Pow,
     LParen,
@@ -33,114 +86,131 @@ enum Tok {
     End,
 }
 
+/// The tokens of `src` one at a time. Only ASCII is accepted, and the first other character
+/// is an error, so every byte offset reached is also a character offset: a token's column is
+/// its byte offset + 1, found in O(1).
 struct Lexer<'s> {
     src: &'s str,
-    toks: Vec<(Tok, usize)>,
+    pos: usize,
 }
 
 impl<'s> Lexer<'s> {
-    fn run(src: &'s str) -> Result<Vec<(Tok, usize)>, ParseError> {
-        let mut lx = Lexer {
-            src,
-            toks: Vec::new(),
+    /// The next token and its byte offset.
+    fn next(&mut self) -> Result<(Tok<'s>, usize), (usize, String)> {
+        let bytes = self.src.as_bytes();
+        while self.pos < bytes.len() && bytes[self.pos].is_ascii_whitespace() {
+            self.pos += 1;
+        }
+        let start = self.pos;
+        let Some(&c) = bytes.get(start) else {
+            return Ok((Tok::End, start));
         };
-        let bytes = src.as_bytes();
-        let mut i = 0;
-        while i < bytes.len() {
-            let c = bytes[i] as char;
-            let col = src[..i].chars().count() + 1;
-            if c.is_ascii_whitespace() {
+        let mut i = start + 1;
+        let tok = if c.is_ascii_digit() || c == b'.' {
+            while i < bytes.len() && (bytes[i].is_ascii_digit() || bytes[i] == b'.') {
                 i += 1;
-            } else if c.is_ascii_digit() || c == '.' {
-                let start = i;
-                while i < bytes.len() && (bytes[i].is_ascii_digit() || bytes[i] == b'.') {
-                    i += 1;
+            }
+            if i < bytes.len() && (bytes[i] == b'e' || bytes[i] == b'E') {
+                let mut j = i + 1;
+                if j < bytes.len() && (bytes[j] == b'+' || bytes[j] == b'-') {
+                    j += 1;
                 }
-                if i < bytes.len() && (bytes[i] == b'e' || bytes[i] == b'E') {
-                    let mut j = i + 1;
-                    if j < bytes.len() && (bytes[j] == b'+' || bytes[j] == b'-') {
+                if j < bytes.len() && bytes[j].is_ascii_digit() {
+                    while j < bytes.len() && bytes[j].is_ascii_digit() {
                         j += 1;
                     }
-                    if j < bytes.len() && bytes[j].is_ascii_digit() {
-                        while j < bytes.len() && bytes[j].is_ascii_digit() {
-                            j += 1;
-                        }
-                        i = j;
-                    }
+                    i = j;
                 }
-                let text = &src[start..i];
-                let v: f64 = text.parse().map_err(|_| ParseError {
-                    column: col,
-                    message: format!("malformed number `{text}`"),
-                })?;
-                lx.toks.push((Tok::Num(v), col));
-            } else if c.is_ascii_alphabetic() || c == '_' {
-                let start = i;
-                while i < bytes.len() && (bytes[i].is_ascii_alphanumeric() || bytes[i] == b'_') {
-                    i += 1;
-                }
-                lx.toks.push((Tok::Name(src[start..i].to_string()), col));
-            } else if c == '*' && i + 1 < bytes.len() && bytes[i + 1] == b'*' {
-                lx.toks.push((Tok::Pow, col));
-                i += 2;
-            } else if "+-*/^".contains(c) {
-                lx.toks.push((Tok::Op(c), col));
-                i += 1;
-            } else if c == '(' {
-                lx.toks.push((Tok::LParen, col));
-                i += 1;
-            } else if c == ')' {
-                lx.toks.push((Tok::RParen, col));
-                i += 1;
-            } else {
-                let ch = src[i..].chars().next().unwrap_or('?');
-                return Err(ParseError {
-                    column: col,
-                    message: format!("unexpected character `{ch}`"),
-                });
             }
-        }
-        let end = lx.src.chars().count() + 1;
-        lx.toks.push((Tok::End, end));
-        Ok(lx.toks)
+            let text = &self.src[start..i];
+            let v: f64 = text
+                .parse()
+                .map_err(|_| (start, format!("malformed number `{}`", clip(text))))?;
+            Tok::Num(v)
+        } else if c.is_ascii_alphabetic() || c == b'_' {
+            while i < bytes.len() && (bytes[i].is_ascii_alphanumeric() || bytes[i] == b'_') {
+                i += 1;
+            }
+            Tok::Name(&self.src[start..i])
+        } else if c == b'*' && bytes.get(i) == Some(&b'*') {
+            i += 1;
+            Tok::Pow
+        } else if b"+-*/^".contains(&c) {
+            Tok::Op(c)
+        } else if c == b'(' {
+            Tok::LParen
+        } else if c == b')' {
+            Tok::RParen
+        } else {
+            let ch = self.src[start..].chars().next().unwrap_or('?');
+            return Err((start, format!("unexpected character `{ch}`")));
+        };
+        self.pos = i;
+        Ok((tok, start))
     }
 }
 
-struct Parser<'g, 'r> {
-    toks: Vec<(Tok, usize)>,
-    pos: usize,
+struct Parser<'s, 'g, 'r> {
+    src: &'s str,
+    lexer: Lexer<'s>,
+    /// The current token and its byte offset.
+    tok: Tok<'s>,
+    at: usize,
     g: &'g mut Graph,
     resolve: &'r dyn Fn(&str) -> Option<Id>,
     depth: usize,
+    max_depth: usize,
 }
 
-/// Nesting limit of parentheses and unary operators (keeps recursion bounded).
-const MAX_DEPTH: usize = 200;
-
-/// Parse `src` into `g`. `resolve` maps a name to its node (an input or a constant); names it
-/// does not know, other than `pi`, are errors.
+/// Parse `src` into `g` within the default [`Limits`]. `resolve` maps a name to its node (an
+/// input or a constant); names it does not know, other than `pi`, are errors.
 pub fn parse(
     src: &str,
     g: &mut Graph,
     resolve: &dyn Fn(&str) -> Option<Id>,
 ) -> Result<Id, ParseError> {
-    let toks = Lexer::run(src)?;
+    parse_with_limits(src, g, resolve, &Limits::default())
+}
+
+/// [`parse`] within the given bounds. Time and memory are linear in `src.len()`: one pass of
+/// the lexer, one token of look-ahead, one graph node per operator at most.
+pub fn parse_with_limits(
+    src: &str,
+    g: &mut Graph,
+    resolve: &dyn Fn(&str) -> Option<Id>,
+    limits: &Limits,
+) -> Result<Id, ParseError> {
+    if src.len() > limits.max_bytes {
+        return Err(ParseError {
+            column: 1,
+            message: format!(
+                "the expression is {} bytes long, over the limit of {} bytes for one expression",
+                src.len(),
+                limits.max_bytes
+            ),
+            near: excerpt(src, 0),
+        });
+    }
     let mut p = Parser {
-        toks,
-        pos: 0,
+        src,
+        lexer: Lexer { src, pos: 0 },
+        tok: Tok::End,
+        at: 0,
         g,
         resolve,
         depth: 0,
+        max_depth: limits.max_depth,
     };
-    if p.peek() == &Tok::End {
+    p.bump()?;
+    if p.tok == Tok::End {
         return Err(p.error("empty expression"));
     }
     let e = p.expr()?;
-    match p.peek() {
+    match p.tok {
         Tok::End => Ok(e),
         Tok::RParen => Err(p.error("unmatched `)`")),
         t => {
-            let t = describe(t);
+            let t = describe(&t);
             Err(p.error(&format!("expected an operator, found {t}")))
         }
     }
@@ -148,9 +218,9 @@ pub fn parse(
 
 fn describe(t: &Tok) -> String {
     match t {
-        Tok::Num(v) => format!("number `{v}`"),
-        Tok::Name(n) => format!("name `{n}`"),
-        Tok::Op(c) => format!("`{c}`"),
+        Tok::Num(v) => format!("number `{}`", clip(&v.to_string())),
+        Tok::Name(n) => format!("name `{}`", clip(n)),
+        Tok::Op(c) => format!("`{}`", *c as char),
         Tok::Pow => "`**`".into(),
         Tok::LParen => "`(`".into(),
         Tok::RParen => "`)`".into(),
@@ -158,34 +228,40 @@ fn describe(t: &Tok) -> String {
     }
 }
 
-impl Parser<'_, '_> {
-    fn peek(&self) -> &Tok {
-        &self.toks[self.pos].0
-    }
-
-    fn column(&self) -> usize {
-        self.toks[self.pos].1
+impl<'s> Parser<'s, '_, '_> {
+    fn error_at(&self, at: usize, message: String) -> ParseError {
+        ParseError {
+            column: at + 1,
+            message,
+            near: excerpt(self.src, at),
+        }
     }
 
     fn error(&self, message: &str) -> ParseError {
-        ParseError {
-            column: self.column(),
-            message: message.to_string(),
-        }
+        self.error_at(self.at, message.to_string())
     }
 
-    fn bump(&mut self) -> Tok {
-        let t = self.toks[self.pos].0.clone();
-        if self.pos + 1 < self.toks.len() {
-            self.pos += 1;
-        }
-        t
+    /// Move to the next token; the previous one is returned.
+    fn bump(&mut self) -> Result<Tok<'s>, ParseError> {
+        let t = self.tok;
+        let (tok, at) = self
+            .lexer
+            .next()
+            .map_err(|(at, message)| self.error_at(at, message))?;
+        self.tok = tok;
+        self.at = at;
+        Ok(t)
     }
 
-    fn enter(&mut self) -> Result<(), ParseError> {
+    /// One level deeper, for the token at byte `at` (the error points at it).
+    fn enter(&mut self, at: usize) -> Result<(), ParseError> {
         self.depth += 1;
-        if self.depth > MAX_DEPTH {
-            return Err(self.error("expression nested too deeply"));
+        if self.depth > self.max_depth {
+            return Err(self.error_at(at, format!(
+                "expression nested too deeply (more than {} levels of parentheses, functions, signs and powers)",
+                self.max_depth
+            ),
+            ));
         }
         Ok(())
     }
@@ -193,12 +269,12 @@ impl Parser<'_, '_> {
     fn expr(&mut self) -> Result<Id, ParseError> {
         let mut a = self.term()?;
         loop {
-            let op = match self.peek() {
-                Tok::Op('+') => Bin::Add,
-                Tok::Op('-') => Bin::Sub,
+            let op = match self.tok {
+                Tok::Op(b'+') => Bin::Add,
+                Tok::Op(b'-') => Bin::Sub,
                 _ => return Ok(a),
             };
-            self.bump();
+            self.bump()?;
             let b = self.term()?;
             a = self.g.binary(op, a, b);
         }
@@ -207,29 +283,30 @@ impl Parser<'_, '_> {
     fn term(&mut self) -> Result<Id, ParseError> {
         let mut a = self.unary()?;
         loop {
-            let op = match self.peek() {
-                Tok::Op('*') => Bin::Mul,
-                Tok::Op('/') => Bin::Div,
+            let op = match self.tok {
+                Tok::Op(b'*') => Bin::Mul,
+                Tok::Op(b'/') => Bin::Div,
                 _ => return Ok(a),
             };
-            self.bump();
+            self.bump()?;
             let b = self.unary()?;
             a = self.g.binary(op, a, b);
         }
     }
 
     fn unary(&mut self) -> Result<Id, ParseError> {
-        match self.peek() {
-            Tok::Op('-') => {
-                self.bump();
-                self.enter()?;
+        let at = self.at;
+        match self.tok {
+            Tok::Op(b'-') => {
+                self.bump()?;
+                self.enter(at)?;
                 let a = self.unary()?;
                 self.depth -= 1;
                 Ok(self.g.neg(a))
             }
-            Tok::Op('+') => {
-                self.bump();
-                self.enter()?;
+            Tok::Op(b'+') => {
+                self.bump()?;
+                self.enter(at)?;
                 let a = self.unary();
                 self.depth -= 1;
                 a
@@ -240,9 +317,10 @@ impl Parser<'_, '_> {
 
     fn power(&mut self) -> Result<Id, ParseError> {
         let base = self.primary()?;
-        if matches!(self.peek(), Tok::Op('^') | Tok::Pow) {
-            self.bump();
-            self.enter()?;
+        if matches!(self.tok, Tok::Op(b'^') | Tok::Pow) {
+            let at = self.at;
+            self.bump()?;
+            self.enter(at)?;
             let e = self.unary()?;
             self.depth -= 1;
             return Ok(self.g.binary(Bin::Pow, base, e));
@@ -251,64 +329,56 @@ impl Parser<'_, '_> {
     }
 
     fn primary(&mut self) -> Result<Id, ParseError> {
-        let col = self.column();
-        match self.bump() {
+        let at = self.at;
+        match self.bump()? {
             Tok::Num(v) => Ok(self.g.constant(v)),
             Tok::LParen => {
-                self.enter()?;
+                self.enter(at)?;
                 let e = self.expr()?;
                 self.depth -= 1;
-                if self.bump() != Tok::RParen {
-                    return Err(ParseError {
-                        column: col,
-                        message: "`(` is never closed".into(),
-                    });
+                if self.bump()? != Tok::RParen {
+                    return Err(self.error_at(at, "`(` is never closed".into()));
                 }
                 Ok(e)
             }
             Tok::Name(name) => {
-                if self.peek() == &Tok::LParen {
-                    let Some(f) = Fun::by_name(&name) else {
-                        return Err(ParseError {
-                            column: col,
-                            message: format!(
-                                "unknown function `{name}` (known: sin cos tan exp log sqrt)"
+                if self.tok == Tok::LParen {
+                    let Some(f) = Fun::by_name(name) else {
+                        return Err(self.error_at(
+                            at,
+                            format!(
+                                "unknown function `{}` (known: sin cos tan exp log sqrt)",
+                                clip(name)
                             ),
-                        });
+                        ));
                     };
-                    self.bump();
-                    self.enter()?;
+                    self.bump()?;
+                    self.enter(at)?;
                     let a = self.expr()?;
                     self.depth -= 1;
-                    if self.bump() != Tok::RParen {
-                        return Err(ParseError {
-                            column: col,
-                            message: format!("`{name}(` is never closed"),
-                        });
+                    if self.bump()? != Tok::RParen {
+                        return Err(self.error_at(at, format!("`{name}(` is never closed")));
                     }
                     return Ok(self.g.unary(f, a));
                 }
-                if let Some(id) = (self.resolve)(&name) {
+                if let Some(id) = (self.resolve)(name) {
                     return Ok(id);
                 }
                 if name == "pi" {
                     return Ok(self.g.constant(std::f64::consts::PI));
                 }
-                if Fun::by_name(&name).is_some() {
-                    return Err(ParseError {
-                        column: col,
-                        message: format!("function `{name}` needs an argument in parentheses"),
-                    });
+                if Fun::by_name(name).is_some() {
+                    return Err(self.error_at(
+                        at,
+                        format!("function `{name}` needs an argument in parentheses"),
+                    ));
                 }
-                Err(ParseError {
-                    column: col,
-                    message: format!("unknown name `{name}`"),
-                })
+                Err(self.error_at(at, format!("unknown name `{}`", clip(name))))
             }
-            t => Err(ParseError {
-                column: col,
-                message: format!("expected a number, a name or `(`, found {}", describe(&t)),
-            }),
+            t => Err(self.error_at(
+                at,
+                format!("expected a number, a name or `(`, found {}", describe(&t)),
+            )),
         }
     }
 }
@@ -386,5 +456,55 @@ mod tests {
             .unwrap_err()
             .message
             .contains("malformed"));
+    }
+
+    #[test]
+    fn errors_of_long_expressions_quote_a_window() {
+        // an unknown name in the middle of 10^5 terms: its column, a 40-character window
+        let mut src = vec!["x"; 50_000].join(" + ");
+        src.push_str(" + zz + ");
+        src.push_str(&vec!["y"; 50_000].join(" + "));
+        let e = eval(&src, 0.0, 0.0).unwrap_err();
+        assert_eq!(e.column, 4 * 50_000 - 3 + 4);
+        assert!(e.message.contains("unknown name `zz`"), "{e}");
+        let near = e.near.clone().unwrap();
+        assert!(near.starts_with('…') && near.ends_with('…'), "{near}");
+        assert_eq!(near.chars().count(), 40 + 2, "{near}");
+        assert!(near.contains("x + zz + y"), "{near}");
+        // a short expression is not quoted (the caller quotes it whole)
+        assert_eq!(eval("x + zz", 0.0, 0.0).unwrap_err().near, None);
+        // names and numbers in messages are cut too
+        let long_name = "a".repeat(100_000);
+        let e = eval(&long_name, 0.0, 0.0).unwrap_err();
+        assert!(e.to_string().len() < 200, "{e}");
+        assert!(e.message.contains("(100000 bytes)"), "{e}");
+        let e = eval(&format!("x {}", "9".repeat(400)), 0.0, 0.0).unwrap_err();
+        assert!(e.to_string().len() < 200, "{e}");
+        // an error after non-ASCII text: the column counts characters
+        let e = eval(&format!("{} é", "x +".repeat(30)), 0.0, 0.0).unwrap_err();
+        assert_eq!(e.column, 92);
+        assert!(e.message.contains("`é`"), "{e}");
+    }
+
+    #[test]
+    fn the_length_and_depth_caps_hold() {
+        let mut g = Graph::new();
+        let x = g.input(0);
+        let resolve = move |n: &str| (n == "x").then_some(x);
+        let limits = Limits {
+            max_bytes: 9,
+            max_depth: 3,
+        };
+        assert!(parse_with_limits("x+x+x+x+x", &mut g, &resolve, &limits).is_ok());
+        let e = parse_with_limits("x+x+x+x+x+", &mut g, &resolve, &limits).unwrap_err();
+        assert!(
+            e.message.contains("10 bytes long, over the limit of 9"),
+            "{e}"
+        );
+        assert!(parse_with_limits("(((x)))", &mut g, &resolve, &limits).is_ok());
+        let e = parse_with_limits("((-(x)))", &mut g, &resolve, &limits).unwrap_err();
+        assert_eq!(e.column, 4);
+        assert!(e.message.contains("more than 3 levels"), "{e}");
+        assert_eq!(Limits::default().max_bytes, 1 << 20);
     }
 }

@@ -122,12 +122,13 @@ impl Tape {
             }
         }
         // the second of each pair has no instruction of its own
+        let position: HashMap<Id, usize> = order.iter().enumerate().map(|(k, &n)| (n, k)).collect();
         let seconds: std::collections::HashSet<Id> = order
             .iter()
             .enumerate()
             .filter_map(|(pos, &n)| {
                 let o = *partner.get(&n)?;
-                let opos = order.iter().position(|&x| x == o)?;
+                let opos = *position.get(&o)?;
                 (opos < pos).then_some(n)
             })
             .collect();
@@ -154,13 +155,23 @@ impl Tape {
             last_use.insert(o, usize::MAX);
         }
         let mut reg: HashMap<Id, u32> = HashMap::new();
+        // free registers, and whether each register is in `free` (an O(1) membership test:
+        // a long program has many free registers at once)
         let mut free: Vec<u32> = Vec::new();
+        let mut is_free: Vec<bool> = vec![false; n_inputs];
         let mut n_regs = n_inputs as u32;
-        let mut alloc = |free: &mut Vec<u32>| -> u32 {
-            free.pop().unwrap_or_else(|| {
-                n_regs += 1;
-                n_regs - 1
-            })
+        let mut alloc = |free: &mut Vec<u32>, is_free: &mut Vec<bool>| -> u32 {
+            match free.pop() {
+                Some(r) => {
+                    is_free[r as usize] = false;
+                    r
+                }
+                None => {
+                    n_regs += 1;
+                    is_free.push(false);
+                    n_regs - 1
+                }
+            }
         };
         let mut code = Vec::with_capacity(order.len());
         let operand_reg = |reg: &HashMap<Id, u32>, x: Id| -> u32 {
@@ -270,17 +281,18 @@ impl Tape {
             for a in operands(n) {
                 let lu = last_use.get(&a).copied().unwrap_or(0);
                 if lu == pos && !matches!(g.node(a), Node::Input(_)) {
-                    if let Some(r) = reg.get(&a) {
-                        if !free.contains(r) {
-                            free.push(*r);
+                    if let Some(&r) = reg.get(&a) {
+                        if !is_free[r as usize] {
+                            is_free[r as usize] = true;
+                            free.push(r);
                         }
                     }
                 }
             }
-            ins.dst = alloc(&mut free);
+            ins.dst = alloc(&mut free, &mut is_free);
             reg.insert(n, ins.dst);
             if let Some(o) = pair {
-                let second = alloc(&mut free);
+                let second = alloc(&mut free, &mut is_free);
                 reg.insert(o, second);
                 // order the pair as (sin, cos)
                 if matches!(node, Node::Unary(Fun::Cos, _)) {

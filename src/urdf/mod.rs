@@ -176,9 +176,11 @@ pub struct Robot {
 impl Robot {
     /// Read a URDF file.
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
-        let text = std::fs::read_to_string(path).map_err(|e| UrdfError {
-            element: path.display().to_string(),
-            message: e.to_string(),
+        let text = crate::input::read_text(path, crate::input::InputKind::Urdf).map_err(|e| {
+            UrdfError {
+                element: path.display().to_string(),
+                message: e.reason(),
+            }
         })?;
         Self::parse(&text)
     }
