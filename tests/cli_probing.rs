@@ -176,7 +176,8 @@ fn a_resumed_front_is_checked_against_the_problem() {
     let out = dir.join("out");
     let o = pareto(&file, &out, &["--points", "3"]);
     assert!(o.status.success(), "{}", text(&o));
-    // the problem changed under the saved front (before: a panic, "control vector length")
+    // the problem changed under the saved front (before: a panic, "control vector length";
+    // then "controls"; now the fingerprint names the key)
     let changed = arm(&dir, |t| t.replace("intervals = 19", "intervals = 18"));
     let o = dmoc()
         .arg("pareto")
@@ -186,7 +187,7 @@ fn a_resumed_front_is_checked_against_the_problem() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(stderr(&o).contains("controls"), "{}", text(&o));
+    assert!(stderr(&o).contains("ocp.intervals: 19 in "), "{}", text(&o));
     assert!(!stderr(&o).contains("panicked"));
     // a hand-edited point
     let json = out.join("front.json");

@@ -19,6 +19,7 @@
 
 mod build;
 mod figures;
+pub mod fingerprint;
 mod model;
 mod problem;
 

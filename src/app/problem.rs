@@ -20,6 +20,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
+use super::fingerprint;
 use super::model::{Model, OcpResult};
 use crate::error::Error;
 use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
@@ -57,6 +58,8 @@ pub struct Problem {
     methods: MethodSettings,
     /// The problem file it was built from (what the serving ranks of an MPI run rebuild).
     file: Option<Arc<WireProblem>>,
+    /// The `uncertainty` key of the fingerprint: the sample rule the samples come from.
+    uncertainty: serde_json::Value,
     comm: Arc<CommLog>,
 }
 
@@ -168,6 +171,7 @@ impl Problem {
             })?,
             None => Samples::nominal(model.nominal_params()),
         };
+        let uncertainty = fingerprint::uncertainty_part(pf.uncertainty.as_ref())?;
         Ok(Problem {
             model,
             samples,
@@ -175,6 +179,7 @@ impl Problem {
             pareto: pf.pareto.clone().unwrap_or_default(),
             methods: pf.methods.clone().unwrap_or_default(),
             file: Some(Arc::new(WireProblem::new(&pf))),
+            uncertainty,
             comm: Arc::default(),
         })
     }
@@ -194,6 +199,7 @@ impl Problem {
             pareto: ParetoSettings::default(),
             methods: MethodSettings::default(),
             file: None,
+            uncertainty: serde_json::Value::Null,
             comm: Arc::default(),
         }
     }
@@ -202,7 +208,9 @@ impl Problem {
     /// parameters, their distributions and the sample rule).
     pub fn with_uncertainty(&self, spec: &UncertaintySpec) -> Result<Self, Error> {
         let samples = samples_of(self.model.as_ref(), spec)?;
-        Ok(self.with_samples_unchecked(samples))
+        let mut p = self.with_samples_unchecked(samples);
+        p.uncertainty = fingerprint::uncertainty_part(Some(spec))?;
+        Ok(p)
     }
 
     /// The same problem over other samples (full parameter vectors, in the model's order).
@@ -222,7 +230,9 @@ impl Problem {
                 samples.weights.len()
             )));
         }
-        Ok(self.with_samples_unchecked(samples))
+        let mut p = self.with_samples_unchecked(samples);
+        p.uncertainty = serde_json::Value::from("given samples");
+        Ok(p)
     }
 
     fn with_samples_unchecked(&self, samples: Samples) -> Self {
@@ -342,6 +352,44 @@ impl Problem {
         })
     }
 
+    /// The fingerprint of a front of this problem computed by `run`: everything that
+    /// determines its points (the keys and what is left out: [`fingerprint`]). It is saved in
+    /// `front.json` and compared when the run is resumed ([`Self::check_fingerprint`]).
+    pub fn fingerprint(&self, run: &FrontRun) -> Result<serde_json::Value, Error> {
+        let (system, ocp) = match self.problem_file() {
+            Some(pf) => fingerprint::file_parts(&pf)?,
+            None => (serde_json::Value::Null, serde_json::Value::Null),
+        };
+        let mut m = serde_json::Map::new();
+        m.insert("version".into(), fingerprint::VERSION.into());
+        m.insert("problem".into(), self.name().into());
+        m.insert("system".into(), system);
+        m.insert("ocp".into(), ocp);
+        m.insert("uncertainty".into(), self.uncertainty.clone());
+        m.insert("model".into(), fingerprint::model_summary(self.model()));
+        m.insert(
+            "samples".into(),
+            fingerprint::samples_summary(&self.samples),
+        );
+        m.extend(fingerprint::run_parts(run)?);
+        Ok(serde_json::Value::Object(m))
+    }
+
+    /// Whether the saved front `saved` (named `saved_in` in the message, e.g. its path) is a
+    /// front of this problem computed by `run`: its fingerprint equals
+    /// [`Self::fingerprint`]. The error names the first key that differs with both values
+    /// (`system.parameters.g: 9.81 in O/front.json, 3.0 now`); a front without a fingerprint
+    /// (written by an earlier version, whose resume compared only the name and the sample
+    /// count) is an error too, as its points cannot be checked.
+    pub fn check_fingerprint(
+        &self,
+        run: &FrontRun,
+        saved: &FrontState,
+        saved_in: &str,
+    ) -> Result<(), Error> {
+        compare_fingerprint(saved, &self.fingerprint(run)?, saved_in)
+    }
+
     /// The front of `method` with the problem's own settings, without stop requests or
     /// progress reports ([`Self::front_with`] has those).
     pub fn front(&self, method: FrontMethod) -> Result<FrontState, Error> {
@@ -353,8 +401,9 @@ impl Problem {
         )
     }
 
-    /// Compute (or continue, from `resume`, which is checked against the problem first) the
-    /// front of `run.method`: the deterministic DMOC solution first (unless resumed), then the
+    /// Compute (or continue, from `resume`, which is checked against the problem first: its
+    /// method, its [fingerprint](Self::check_fingerprint), its sizes) the front of
+    /// `run.method`: the deterministic DMOC solution first (unless resumed), then the
     /// method's points, each handed to `observer` for saving. When `control` stops the run,
     /// the returned state has `stop` set and can be resumed.
     pub fn front_with(
@@ -373,6 +422,7 @@ impl Problem {
         } = *run;
         pareto.validate()?;
         method_settings.validate()?;
+        let fp = self.fingerprint(run)?;
         let model = self.model.as_ref();
         let samples = &self.samples;
         let mut objectives = self.objectives()?;
@@ -389,8 +439,9 @@ impl Problem {
         driver.control_bounds = all_bounds(model);
         let mut state = match resume {
             Some(mut s) => {
-                s.check_against(model.name(), samples.len(), nu)?;
                 check_resume(&s, method, method_settings, pareto.points)?;
+                compare_fingerprint(&s, &fp, "the saved front")?;
+                s.check_against(model.name(), samples.len(), nu)?;
                 if method == FrontMethod::ReferencePoint {
                     s.settings.points = pareto.points;
                     s.complete = false;
@@ -422,6 +473,7 @@ impl Problem {
                     det.time_s,
                 )?;
                 s.method = method;
+                s.fingerprint = Some(fp);
                 s
             }
         };
@@ -520,6 +572,31 @@ fn samples_of(model: &dyn Model, spec: &UncertaintySpec) -> Result<Samples, Erro
     let names = model.param_names();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
     Ok(spec.samples(&names, model.nominal_params())?)
+}
+
+/// [`Problem::check_fingerprint`] against the fingerprint `now`.
+fn compare_fingerprint(
+    saved: &FrontState,
+    now: &serde_json::Value,
+    saved_in: &str,
+) -> Result<(), Error> {
+    let Some(old) = &saved.fingerprint else {
+        return Err(Error::InvalidProblem(format!(
+            "cannot resume: {saved_in} has no fingerprint of its problem (it was written by \
+             an earlier dmoc, whose resume compared only the name and the sample count), so \
+             its points cannot be checked against this problem; compute the front again \
+             (`dmoc pareto --force` overwrites it)"
+        )));
+    };
+    match fingerprint::first_difference(old, now) {
+        None => Ok(()),
+        Some(d) => Err(Error::InvalidProblem(format!(
+            "cannot resume: the problem is not the one of the saved front: {}; resume with \
+             the problem and settings of the saved run, or compute this one in another \
+             folder (or overwrite it with `dmoc pareto --force`)",
+            d.describe(saved_in)
+        ))),
+    }
 }
 
 /// Solve the deterministic problem, with an error if it did not end successfully.

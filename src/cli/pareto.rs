@@ -105,12 +105,61 @@ fn parse_hessian(s: &str) -> Result<HessianChoice, String> {
     }
 }
 
+/// The lock file of an output directory.
+pub const LOCK_FILE: &str = ".dmoc.lock";
+
 /// Create `dir` and lock it for this process (the lock goes with the process).
+///
+/// The lock file `DIR/.dmoc.lock` is opened without following a symbolic link
+/// (`O_NOFOLLOW`, and a link there is refused with its name), never truncated or written, and
+/// must be a regular file: a link planted there cannot make a run create, truncate or lock a
+/// file outside the folder.
 pub fn lock_dir(dir: &Path) -> anyhow::Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
-    let path = dir.join(".dmoc.lock");
-    let f = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+    let path = dir.join(LOCK_FILE);
+    let link = || {
+        anyhow::anyhow!(
+            "{} is a symbolic link; dmoc does not follow it (it would lock, or create, the file \
+             it points to, outside {}): remove it",
+            path.display(),
+            dir.display()
+        )
+    };
+    let not_file = || {
+        anyhow::anyhow!(
+            "{} is not a regular file; remove it (dmoc keeps its lock there)",
+            path.display()
+        )
+    };
+    if let Ok(m) = std::fs::symlink_metadata(&path) {
+        if m.file_type().is_symlink() {
+            return Err(link());
+        }
+        if !m.is_file() {
+            return Err(not_file());
+        }
+    }
+    // O_NOFOLLOW: a link planted between the check and here is refused by open(2) itself
+    // (ELOOP); O_NONBLOCK: a FIFO planted there does not block the open
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+        .open(&path)
+        .map_err(|e| match e.raw_os_error() {
+            Some(libc::ELOOP) => link(),
+            _ => anyhow::Error::new(e).context(format!("cannot create {}", path.display())),
+        })?;
+    if !f
+        .metadata()
+        .with_context(|| format!("cannot read {}", path.display()))?
+        .is_file()
+    {
+        return Err(not_file());
+    }
     match f.try_lock() {
         Ok(()) => Ok(f),
         Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
@@ -140,6 +189,13 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     let mut pf = super::ocp::load(&a.file)?;
     let out = a.resume.clone().unwrap_or(a.out.clone());
     let _lock = lock_dir(&out)?;
+    // temporaries of writes that never reached their rename (a killed run): this run holds
+    // the lock, so no writer of this folder is running
+    for p in report::remove_stale_temporaries(&out, OUTPUTS)? {
+        if !a.quiet {
+            eprintln!("removed a stale temporary file {}", p.display());
+        }
+    }
     let json = out.join("front.json");
     let csv = out.join("front.csv");
     let resume = match &a.resume {
@@ -255,6 +311,10 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         pareto: problem.pareto_settings().clone(),
         methods: problem.method_settings().clone(),
     };
+    if let Some(saved) = &resume {
+        // before the run: the message names the file (the library checks again)
+        problem.check_fingerprint(&run, saved, &json.display().to_string())?;
+    }
     let result = problem.front_with(&run, resume, control, &mut progress);
     progress.clear();
     let state = result?;

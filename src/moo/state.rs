@@ -6,7 +6,8 @@
 //! deterministic point, every Pareto point with the target it was solved for and how its
 //! solve ended ([`ParetoPoint`]), the failed attempts, timing and pass counts, where a method
 //! other than the reference point stands ([`MethodProgress`]), why a session stopped
-//! ([`StopReason`]) and the finished front's quality ([`FrontQuality`]). The types here only
+//! ([`StopReason`]), the finished front's quality ([`FrontQuality`]) and the fingerprint of
+//! everything that determines the points (checked on resume). The types here only
 //! describe; the drivers that fill them are `moo/front.rs` and `moo/methods.rs`.
 
 use serde::{Deserialize, Serialize};
@@ -330,6 +331,13 @@ pub struct FrontState {
     /// Method, indicators and cost of the finished front (see `moo/methods.rs`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quality: Option<FrontQuality>,
+    /// Everything that determines the points — the problem file's system, OCP and
+    /// uncertainty, the model, a digest of the samples, the measure, the settings of the
+    /// method and of the solver — as a JSON object, compared key by key when the run is
+    /// resumed ([`crate::app::fingerprint`], [`crate::app::Problem::check_fingerprint`]). `None`
+    /// in the files of earlier versions, which cannot be resumed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<serde_json::Value>,
 }
 
 impl FrontState {
@@ -378,6 +386,7 @@ impl FrontState {
             stop: None,
             progress: None,
             quality: None,
+            fingerprint: None,
         })
     }
 
