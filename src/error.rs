@@ -96,6 +96,11 @@ pub enum Error {
     /// A distributed (MPI) run could not start or a rank reported a failure.
     #[error("distributed run: {0}")]
     Distributed(String),
+
+    /// The run's control (its deadline or a stop request) abandoned an evaluation that the
+    /// run could not go on without (the deterministic point's, before anything was saved).
+    #[error("the run stopped during an evaluation: {0}")]
+    Stopped(crate::moo::StopReason),
 }
 
 /// Library result type.

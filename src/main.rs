@@ -96,6 +96,12 @@ fn main() -> std::process::ExitCode {
     };
     // The AMPL solver protocol (`dmoc STUB -AMPL`) is not a clap subcommand.
     let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    // Under a launcher, a command that is not distributed (solve, the AMPL protocol, hs, …)
+    // runs on rank 0 alone: the others exit at once, so it solves, prints and writes once.
+    let off_rank = dmoc::sampling::launcher_rank().is_some_and(|r| r != 0);
+    if off_rank && cli::ampl::wants_ampl(&args) {
+        return std::process::ExitCode::SUCCESS;
+    }
     if cli::ampl::wants_ampl(&args) {
         let signals = cooperative(cli::signals::Signals::cooperative());
         return cli::ampl::run(&args, &signals);
@@ -117,6 +123,9 @@ fn main() -> std::process::ExitCode {
     );
     let distributed =
         sweeps && (cli.mpi || (dmoc::sampling::AVAILABLE && dmoc::sampling::launched()));
+    if !distributed && off_rank {
+        return std::process::ExitCode::SUCCESS;
+    }
     if distributed {
         if let Err(e) = dmoc::sampling::init() {
             eprintln!("error: {e}");

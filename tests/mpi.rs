@@ -302,3 +302,150 @@ fn a_killed_rank_ends_the_run_with_an_error_and_front_json_intact() {
     assert!(pts.len() >= n);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 27: a rank stopped by SIGSTOP used to hang the run for ever (rank 0 spinning in a
+/// blocking receive). Now rank 0 gives up after the reply deadline (here its floor,
+/// `DMOC_MPI_TIMEOUT_S = 3`) with an error naming the rank, a non-zero status, every rank
+/// ended and front.json valid.
+#[test]
+fn a_stopped_rank_ends_the_run_within_the_deadline_with_an_error_naming_it() {
+    require_mpi!();
+    let dir = out_dir("stop");
+    let floor = 3.0;
+    let mut child = mpirun(2)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("RAYON_NUM_THREADS", "1")
+        .env("DMOC_MPI_TIMEOUT_S", floor.to_string())
+        .args([
+            "pareto",
+            "--no-figures",
+            "--quiet",
+            "--points",
+            "30",
+            "--out",
+        ])
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let json = dir.join("front.json");
+    let t0 = Instant::now();
+    while !json.exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no front.json after 2 minutes"
+        );
+        if let Some(s) = child.try_wait().unwrap() {
+            panic!("the run ended ({s}) before its first point");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = rank_pid(1, &dir).expect("rank 1 runs").to_string();
+    let stopped = Instant::now();
+    assert!(Command::new("kill")
+        .args(["-STOP", &pid])
+        .status()
+        .unwrap()
+        .success());
+    // the deadline is max(floor, 10 × the longest sweep): sweeps here take milliseconds
+    let bound = Duration::from_secs(60);
+    let Some(status) = wait_with_deadline(&mut child, bound) else {
+        // the old behaviour: a hung run; leave nothing behind
+        let _ = Command::new("kill").args(["-KILL", &pid]).status();
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("the run did not end within {bound:?} of stopping rank 1");
+    };
+    let took = stopped.elapsed();
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    eprintln!("stopped rank 1: the run ended after {took:?} (floor {floor} s)");
+    assert!(!status.success(), "a run with a stopped rank succeeded");
+    assert!(
+        err.contains("rank 1 did not answer"),
+        "the error does not name the stopped rank: {err}"
+    );
+    assert!(
+        took >= Duration::from_secs_f64(floor * 0.9),
+        "gave up before the floor: {took:?}"
+    );
+    // no rank is left behind (the launcher killed the stopped one)
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        !Path::new(&format!("/proc/{pid}")).exists()
+            || std::fs::read_to_string(format!("/proc/{pid}/stat"))
+                .is_ok_and(|s| s.contains(") Z ")),
+        "rank 1 (pid {pid}) is still there"
+    );
+    let saved = front_of(&dir);
+    assert!(!saved["points"].as_array().unwrap().is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 27: `dmoc solve` under `mpirun -n 2` solved twice, printed twice and both ranks
+/// wrote the .sol. Now rank 0 alone runs it.
+#[test]
+fn solve_under_mpirun_runs_once() {
+    require_mpi!();
+    let dir = out_dir("solve");
+    std::fs::create_dir_all(&dir).unwrap();
+    let nl = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nl/cute/hs055.nl");
+    let sol = dir.join("hs055.sol");
+    let out = mpirun(2)
+        .arg("solve")
+        .arg(&nl)
+        .arg("--sol")
+        .arg(&sol)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(sol.exists(), "no .sol written");
+    // the summary names the status once
+    let n = text.matches("status").count();
+    assert!(
+        n >= 1 && text.lines().count() == one_rank_lines(&nl),
+        "printed {n} status words over {} lines (one process prints {}):\n{text}",
+        text.lines().count(),
+        one_rank_lines(&nl)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Lines `dmoc solve FILE` prints without a launcher.
+fn one_rank_lines(nl: &Path) -> usize {
+    let out = Command::new(DMOC).arg("solve").arg(nl).output().unwrap();
+    assert!(out.status.success());
+    String::from_utf8_lossy(&out.stdout).lines().count()
+}
+
+/// Issue 27: under mpirun the progress carried the terminal's `ESC[2K` redraws into
+/// redirected output (OpenMPI gives its ranks a pseudo-terminal).
+#[test]
+fn progress_under_mpirun_has_no_terminal_redraws() {
+    require_mpi!();
+    let dir = out_dir("redraw");
+    let out = mpirun(2)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("RAYON_NUM_THREADS", "1")
+        .args(["pareto", "--no-figures", "--points", "2", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("deterministic DMOC solution") && text.contains("point   2/2"),
+        "no progress lines: {text}"
+    );
+    assert!(
+        !text.contains('\x1b') && !text.contains('\r'),
+        "terminal redraws in redirected output: {text:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -377,6 +377,8 @@ impl Problem {
         let samples = &self.samples;
         let mut objectives = self.objectives()?;
         objectives.set_measure(pareto.measure);
+        // the deadline and stop requests are looked at between groups of samples too
+        objectives.set_cancel(control.cancel());
         let observer = &mut Stamped {
             inner: observer,
             comm: &self.comm,
@@ -430,7 +432,11 @@ impl Problem {
             observer.end("the saved run is complete: nothing to do");
             return Ok(state);
         }
-        methods.run(method, &mut state, observer)?;
+        match methods.run(method, &mut state, observer) {
+            // an evaluation outside a solve (a trade-off slope) abandoned: stopped like a solve
+            Err(Error::Stopped(r)) => state.stop = Some(r),
+            r => r?,
+        }
         stamp(&mut state, &self.comm);
         Ok(state)
     }

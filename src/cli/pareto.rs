@@ -257,7 +257,26 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     };
     let result = problem.front_with(&run, resume, control, &mut progress);
     progress.clear();
-    let state = result?;
+    let stop_text = |stop: StopReason| match stop {
+        StopReason::Interrupted => format!("stopped by {}", signals.name()),
+        StopReason::TimeLimit => format!("stopped at --max-time {}", a.max_time.unwrap_or(0.0)),
+    };
+    let stop_code = |stop: StopReason| match stop {
+        StopReason::Interrupted => ExitCode::from(signals.exit_code().unwrap_or(130)),
+        StopReason::TimeLimit => ExitCode::FAILURE,
+    };
+    let state = match result {
+        // abandoned before the first state existed (the deterministic point's evaluation)
+        Err(dmoc::Error::Stopped(stop)) => {
+            eprintln!(
+                "{} ({stop}) while the deterministic point was evaluated: nothing to save in {}",
+                stop_text(stop),
+                json.display()
+            );
+            return Ok(stop_code(stop));
+        }
+        r => r?,
+    };
     let file_arg = a
         .file
         .as_ref()
@@ -265,20 +284,17 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         .unwrap_or_default();
     let resume_hint = format!("dmoc pareto {file_arg}--resume {}", out.display());
     if let Some(stop) = state.stop {
-        let what = match stop {
-            StopReason::Interrupted => format!("stopped by {}", signals.name()),
-            StopReason::TimeLimit => format!("stopped at --max-time {}", a.max_time.unwrap_or(0.0)),
-        };
+        let what = stop_text(stop);
+        // the finished points were saved as they came; this records why the run stopped
+        report::write_front_json(&json, &state)?;
+        report::write_atomic(&csv, report::front_csv(&state).as_bytes())?;
         eprintln!(
             "{what}: {} points and {} failed attempts saved in {}; continue with\n  {resume_hint}",
             state.points.len(),
             state.failed.len(),
             json.display()
         );
-        return Ok(match stop {
-            StopReason::Interrupted => ExitCode::from(signals.exit_code().unwrap_or(130)),
-            StopReason::TimeLimit => ExitCode::FAILURE,
-        });
+        return Ok(stop_code(stop));
     }
     println!(
         "deterministic J1 {:.5} J2 {:.5e}; {} Pareto points ({} samples) in {:.2} s total, {:.3} s per point",

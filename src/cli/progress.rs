@@ -3,7 +3,9 @@
 //! elapsed and estimated time left; cut to the terminal's width) with every finished stage
 //! printed above it; otherwise one flushed line per finished stage, and a heartbeat line every
 //! 30 s while a stage runs.
-//! `quiet` prints nothing.
+//! `quiet` prints nothing. "A terminal" means: stdout is one, `TERM` is not `dumb`, and no
+//! MPI launcher started the process (OpenMPI gives its ranks a pseudo-terminal even when
+//! `mpirun`'s own output goes to a file, so redraws would end up there).
 
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
@@ -51,6 +53,13 @@ fn terminal_width() -> usize {
     from_env.or_else(from_tput).unwrap_or(100).max(20)
 }
 
+/// Whether the status line may be redrawn in place (see the module docs).
+fn redraws() -> bool {
+    std::io::stdout().is_terminal()
+        && std::env::var_os("TERM").is_none_or(|t| t != "dumb")
+        && !dmoc::sampling::launched()
+}
+
 fn clock(s: f64) -> String {
     let s = s.max(0.0).round() as u64;
     if s >= 3600 {
@@ -63,7 +72,7 @@ fn clock(s: f64) -> String {
 impl<'a> Progress<'a> {
     pub fn new(quiet: bool) -> Self {
         let now = Instant::now();
-        let tty = std::io::stdout().is_terminal();
+        let tty = redraws();
         Progress {
             width: if tty && !quiet { terminal_width() } else { 100 },
             tty,

@@ -9,7 +9,8 @@ use dmoc::sampling::{self, Setup};
 
 pub fn run() -> ExitCode {
     // SIGINT / SIGTERM reach every rank: rank 0 stops the run and then these ranks
-    let _signals = super::signals::Signals::cooperative();
+    let signals = super::signals::Signals::cooperative().ok();
+    let stop = signals.as_ref().map(|s| s.flag.clone());
     let mut setup = |s: &Setup, serve: &mut dyn FnMut(&mut dyn SplitObjectives)| {
         let pf = s
             .problem
@@ -21,7 +22,9 @@ pub fn run() -> ExitCode {
         serve(obj.as_mut());
         Ok(())
     };
-    let r = sampling::serve(&mut setup);
+    // a sweep under way is abandoned at this rank's own signal (or at the run's deadline,
+    // which rank 0 sends with every evaluation)
+    let r = sampling::serve_with_stop(&mut setup, stop);
     sampling::finish();
     match r {
         Ok(()) => ExitCode::SUCCESS,

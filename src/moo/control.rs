@@ -17,6 +17,12 @@
 //! ([`Solved::Abandoned`]): nothing is recorded for it, the run returns with its
 //! [`StopReason`], and a resumed run solves it again from the same start.
 //!
+//! The objectives look at the same flag and deadline between two groups of samples
+//! ([`RunControl::cancel`]), so a long evaluation does not outlast them: the abandoned
+//! evaluation fails (an evaluation error, `SimError::Abandoned`), the solver ends without
+//! success, and a solve that ended so while the control says stop is abandoned too. A solve
+//! that succeeded before the control fired is kept.
+//!
 //! Progress goes to an [`Observer`]: a stage begins ([`Stage`]: which solve, unit `k` of the
 //! run's `n`), solver iterations tick (with the run's number of passes over the samples,
 //! counted by the run's evaluation caches), a stage ends with a one-line summary, and the front's state is
@@ -31,6 +37,7 @@ use super::state::{FrontState, StopReason};
 use crate::error::Error;
 use crate::nlp::{IterCallback, IterInfo, Nlp, Solution, Status, WarmStart};
 use crate::objectives::cache::Passes;
+use crate::objectives::Cancel;
 use crate::solver::{self, SolverKind, SolverSettings};
 
 /// What may stop a run from outside, and the run's count of passes over the samples.
@@ -76,6 +83,16 @@ impl RunControl {
             return Some(StopReason::TimeLimit);
         }
         None
+    }
+
+    /// The same flag and deadline for the objectives
+    /// ([`crate::objectives::UncertainObjectives::set_cancel`]): an evaluation under way is
+    /// abandoned between two groups of samples.
+    pub fn cancel(&self) -> Cancel {
+        Cancel {
+            stop: self.stop.clone(),
+            deadline: self.deadline,
+        }
     }
 
     /// Passes over the samples so far.
@@ -252,10 +269,17 @@ pub fn capped_solve<P: Nlp + ?Sized>(
         }
         true
     });
-    let mut sol = solver::solve(kind, &s, nlp, warm, Some(callback))?;
-    if let Some(r) = stopped.get() {
-        return Ok(Solved::Abandoned(r, Some(Box::new(sol))));
+    let result = solver::solve(kind, &s, nlp, warm, Some(callback));
+    // an evaluation abandoned by the control (between two groups of samples) makes the solve
+    // fail without the callback having seen the stop
+    let failed = !result.as_ref().is_ok_and(|sol| sol.status.is_success());
+    let stopped = stopped
+        .get()
+        .or_else(|| failed.then(|| control.stop_reason()).flatten());
+    if let Some(r) = stopped {
+        return Ok(Solved::Abandoned(r, result.ok().map(Box::new)));
     }
+    let mut sol = result?;
     if sol.status == Status::UserStop && timed_out.get() {
         sol.status = Status::MaxIterations;
         sol.message = format!("wall-time cap of {} s per solve reached", caps.max_time_s);

@@ -109,7 +109,9 @@ impl<'o> FrontDriver<'o> {
             Default::default(),
         )
         .counting(self.control.passes.clone());
-        p.values(u).map_err(Error::Eval)
+        let control = &self.control;
+        p.values(u)
+            .map_err(|e| control.stop_reason().map_or(Error::Eval(e), Error::Stopped))
     }
 
     /// Caps of every inner solve.
@@ -252,6 +254,10 @@ impl<'o> FrontDriver<'o> {
         let sol = match solved {
             Ok(Solved::Done(sol)) => sol,
             Ok(Solved::Abandoned(r, _)) => return Ok(Attempt::Abandoned(r)),
+            // an evaluation abandoned by the run's control is not a failed point
+            Err(_) if self.control.stop_reason().is_some() => {
+                return Ok(Attempt::Abandoned(self.control.stop_reason().expect("set")))
+            }
             Err(e) if is_point_error(&e) => {
                 let mut p = error_point(&e, start, t0.elapsed().as_secs_f64());
                 (p.target, p.target_normalized) = (target, target_n);
@@ -261,6 +267,9 @@ impl<'o> FrontDriver<'o> {
         };
         let f = match prob.values(&sol.x) {
             Ok(f) => f,
+            Err(_) if self.control.stop_reason().is_some() => {
+                return Ok(Attempt::Abandoned(self.control.stop_reason().expect("set")))
+            }
             Err(e) => {
                 let mut p = error_point(&Error::Eval(e), &sol.x, t0.elapsed().as_secs_f64());
                 (p.target, p.target_normalized) = (target, target_n);

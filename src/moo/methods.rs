@@ -200,7 +200,12 @@ impl<'o> MethodDriver<'o> {
             Scalarization::EpsilonConstraint { eps } => [eps, 0.0],
             Scalarization::Nbi { base, .. } => base,
         };
+        let control = self.front.control.clone();
         let failed = |e: &Error, u: &[f64]| {
+            // an evaluation abandoned by the run's control is not a failed point
+            if let Some(r) = control.stop_reason() {
+                return Ok(Attempt::Abandoned(r));
+            }
             let mut p = error_point(e, u, t0.elapsed().as_secs_f64());
             (p.target, p.target_normalized) = (target, target_n);
             Ok(Attempt::Point(p, [f64::NAN; 2]))
@@ -272,9 +277,14 @@ impl<'o> MethodDriver<'o> {
         let fs = self.front.functions;
         let norm = state.normalization;
         let mut cache = EvalCache::new(u.len()).counting(Some(self.front.control.passes.clone()));
+        let control = self.front.control.clone();
         let e = cache
             .get(self.objectives(), u, Level::Gradient)
-            .map_err(Error::Sample)?;
+            .map_err(|e| {
+                control
+                    .stop_reason()
+                    .map_or(Error::Sample(e), Error::Stopped)
+            })?;
         let g = |i: usize, j: usize| {
             (fs[i].effort * e.grad_effort[j] + fs[i].miss * e.grad_miss[j]) / norm.scale[i]
         };
@@ -819,10 +829,11 @@ impl<'o> MethodDriver<'o> {
             }
             count += 1;
             observer.tick(count, control.evaluations());
-            Ok(cache
-                .get(obj, u, Level::Value)
-                .ok()
-                .map(|e| norm.apply([e.value(&fs[0]), e.value(&fs[1])])))
+            match cache.get(obj, u, Level::Value) {
+                Ok(e) => Ok(Some(norm.apply([e.value(&fs[0]), e.value(&fs[1])]))),
+                // abandoned by the run's control: the generation is dropped, not sunk
+                Err(_) => control.stop_reason().map_or(Ok(None), Err),
+            }
         };
         let stage = |g: usize| Stage {
             kind: StageKind::Generation,

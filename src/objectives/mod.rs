@@ -30,6 +30,10 @@
 pub mod cache;
 pub mod measures;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -136,6 +140,12 @@ pub trait UncertainObjectives: Send {
     /// Simulate every sample under `u` and report each one (status, Newton statistics, final
     /// state), in sample order.
     fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport>;
+    /// Abandon evaluations once `cancel` says so: the sweep looks at it before every group of
+    /// samples and a group started after it fired reports [`SimError::Abandoned`] (the
+    /// evaluation fails with that [`SampleError`]). The default ignores it (an evaluation
+    /// always runs to its end). Nothing changes in the numbers of an evaluation it does not
+    /// stop.
+    fn set_cancel(&mut self, _cancel: Cancel) {}
     /// Final states `(q_K, q̇_K)` of every sample under `u`; the first failed sample is an
     /// error.
     fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState>, SampleError> {
@@ -155,6 +165,33 @@ pub trait UncertainObjectives: Send {
             }
         }
         Ok(out)
+    }
+}
+
+/// When to abandon an evaluation ([`UncertainObjectives::set_cancel`]): a stop flag (set by a
+/// signal handler, another thread, a test) and a deadline. The run's
+/// `crate::moo::RunControl` hands its own to the objectives, so a deadline or a stop request
+/// is seen between two groups of samples instead of only between two solver iterations.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel {
+    /// Abandon when this flag is set.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Abandon from this instant on.
+    pub deadline: Option<Instant>,
+}
+
+impl Cancel {
+    /// Whether an evaluation under way must be abandoned now.
+    pub fn fired(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+            || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+
+    /// Whether it can ever fire (a flag or a deadline is set).
+    pub fn is_armed(&self) -> bool {
+        self.stop.is_some() || self.deadline.is_some()
     }
 }
 

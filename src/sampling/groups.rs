@@ -45,6 +45,15 @@
 //! that is depends on the group's samples alone, so the thread count still changes no bit.
 //! Workspaces are allocated once (one per concurrently running group, kept in a pool): an
 //! evaluation allocates nothing after the first.
+//!
+//! # Abandoning an evaluation
+//!
+//! Before each group (and before the predictor runs) the sweep looks at its
+//! [`Cancel`] (the run's stop flag and deadline, [`UncertainObjectives::set_cancel`]); a group
+//! that starts after it fired simulates nothing and reports [`SimError::Abandoned`] for its
+//! first sample, so the evaluation fails and the solver above is abandoned. The time to
+//! notice is one group (32 samples) per thread. The check reads a flag and the clock only: an
+//! evaluation it does not stop gives the same bits as before, for any thread count.
 
 use std::sync::Mutex;
 
@@ -58,7 +67,7 @@ use super::tree::{self, Part, SplitObjectives};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
 use crate::objectives::{
-    Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
+    Cancel, Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
 };
 use crate::uncertainty::Samples;
 use crate::vi::lanes::{backward_lanes, path_increment, simulate_lanes, LaneOutcome, MAX_SEEDS};
@@ -184,6 +193,8 @@ pub(crate) struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, con
     /// Newton statistics of the predictor runs of the last sweep.
     predictor_stats: SweepStats,
     part: Part,
+    /// When to abandon a sweep (looked at before every group).
+    cancel: Cancel,
 }
 
 impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<'a, S, Tk, N> {
@@ -271,6 +282,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             swept: (0..0, Level::Value),
             predictor_stats: SweepStats::default(),
             part: Part::default(),
+            cancel: Cancel::default(),
         }
     }
 
@@ -447,7 +459,14 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
         } else {
             level
         };
-        self.predictor_stats = self.update_predictor(u);
+        let cancel = self.cancel.clone();
+        self.predictor_stats = if cancel.fired() {
+            // every group below is abandoned: no predictor runs
+            self.predictor.valid = false;
+            SweepStats::default()
+        } else {
+            self.update_predictor(u)
+        };
         let gn = level == Level::GaussNewton;
         let ng = self.groups.len();
         let range = range.start.min(ng)..range.end.min(ng);
@@ -510,6 +529,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             lane_store: Vec::with_capacity(intervals),
         };
         let lanes_on = integ.sys.lanes().is_some() && pr.valid && dim <= MAX_SEEDS;
+        let cancel = &cancel;
         let sweep = LaneSweep {
             integ,
             task,
@@ -531,6 +551,12 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             .enumerate()
             .for_each(|(i, ((((go, rows_g), signed_g), ys_g), grads_g))| {
                 let gi = g0 + i;
+                if cancel.fired() {
+                    // abandoned between two groups: the first sample of the group stands for
+                    // them all (nothing else of the group is touched)
+                    go.error = Some((gi * GROUP, SimError::Abandoned));
+                    return;
+                }
                 let mut lws: [SampleWs<N>; LANES] = {
                     let mut p = pool.lock().unwrap_or_else(|e| e.into_inner());
                     std::array::from_fn(|_| p.pop().unwrap_or_else(new_ws))
@@ -1098,6 +1124,10 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
 
     fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport> {
         self.reports(u, 0..self.samples.len())
+    }
+
+    fn set_cancel(&mut self, cancel: Cancel) {
+        self.cancel = cancel;
     }
 }
 

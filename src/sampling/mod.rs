@@ -28,7 +28,10 @@
 //! [`crate::objectives::SampleError`] naming the sample and the rank. A rank that dies ends
 //! the whole job: OpenMPI's launcher tears every rank down within about a second (see
 //! docs/cluster.md; front.json is written atomically after every point, so a killed run
-//! resumes from it, under any number of ranks).
+//! resumes from it, under any number of ranks). A rank that stops answering (stopped, hung)
+//! is given up on after a deadline derived from the measured sweep times, with a floor
+//! (`DMOC_MPI_TIMEOUT_S`, 60 s by default): rank 0 names it and ends the run (see the `mpi`
+//! module and docs/cluster.md).
 //!
 //! Without the `mpi` cargo feature, or in a process not started by a launcher (and without
 //! `--mpi`), [`ranks`] is 1 and [`wrap`] hands the objectives back unchanged.
@@ -43,7 +46,10 @@ pub use tree::SplitObjectives;
 pub use wire::{CommLog, CommTiming, Setup, SetupFn, WireProblem};
 
 #[cfg(feature = "mpi")]
-pub use mpi::{finish, init, rank, ranks, serve, wrap};
+pub use mpi::{
+    finish, init, rank, ranks, serve, serve_with_stop, timeout_floor, wrap, Unresponsive,
+    DEFAULT_TIMEOUT_FLOOR_S, EXIT_UNRESPONSIVE, TIMEOUT_ENV, TIMEOUT_FACTOR,
+};
 
 /// Whether this process was started by an MPI launcher (OpenMPI's `mpirun`, Slurm's `srun`
 /// with PMI/PMIx, MPICH's Hydra).
@@ -55,6 +61,24 @@ pub fn launched() -> bool {
 
 /// Whether this build can run distributed (the `mpi` feature).
 pub const AVAILABLE: bool = cfg!(feature = "mpi");
+
+/// This process's rank as the launcher's environment gives it (OpenMPI's
+/// `OMPI_COMM_WORLD_RANK`, PMIx's `PMIX_RANK`, PMI's `PMI_RANK`, Slurm's `SLURM_PROCID` when
+/// `srun` started it with a PMI), without starting MPI; `None` outside a launcher. The
+/// commands that are not distributed run on rank 0 only and the others exit at once.
+pub fn launcher_rank() -> Option<usize> {
+    if !launched() {
+        return None;
+    }
+    [
+        "OMPI_COMM_WORLD_RANK",
+        "PMIX_RANK",
+        "PMI_RANK",
+        "SLURM_PROCID",
+    ]
+    .iter()
+    .find_map(|k| std::env::var(k).ok()?.trim().parse::<usize>().ok())
+}
 
 #[cfg(not(feature = "mpi"))]
 mod local {
@@ -100,7 +124,15 @@ mod local {
     pub fn serve(_setup: &mut SetupFn<'_>) -> Result<(), Error> {
         init()
     }
+
+    /// A serving rank's loop: there are none without MPI.
+    pub fn serve_with_stop(
+        _setup: &mut SetupFn<'_>,
+        _stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    ) -> Result<(), Error> {
+        init()
+    }
 }
 
 #[cfg(not(feature = "mpi"))]
-pub use local::{finish, init, rank, ranks, serve, wrap};
+pub use local::{finish, init, rank, ranks, serve, serve_with_stop, wrap};

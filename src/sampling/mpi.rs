@@ -6,12 +6,41 @@
 //! header (commands, part headers; exact numbers thanks to serde_json's float round trip) and
 //! a raw `f64` payload (controls, weights, coefficients, node sums, `Yⱼ`). Only the main thread
 //! calls MPI (`MPI_THREAD_FUNNELED`; rayon's threads work inside a rank's block).
+//!
+//! # Waiting, deadlines and ranks that stop answering
+//!
+//! Nothing blocks inside MPI: commands go out as `MPI_Ibcast` and replies are looked for with
+//! `MPI_Improbe`, both polled — yielding for the first [`SPIN`] of a wait, then sleeping
+//! [`NAP`] between two polls, [`LONG_NAP`] once the wait is longer than [`LONG_WAIT`] — so a
+//! waiting rank leaves its core to the working ones. Rank 0
+//! waits for each reply (and for each broadcast to complete) at most
+//!
+//! ```text
+//!   T = max(T_floor, TIMEOUT_FACTOR · t_max)      TIMEOUT_FACTOR = 10
+//! ```
+//!
+//! from the moment it starts waiting, where `t_max` is the longest sweep of any rank so far,
+//! rank 0's own block of the evaluation under way included (blocks are of equal size, so the
+//! others should be done about when rank 0 is), and `T_floor` is [`DEFAULT_TIMEOUT_FLOOR_S`]
+//! = 60 s or the seconds in the environment variable [`TIMEOUT_ENV`] (`DMOC_MPI_TIMEOUT_S`).
+//! A rank that has not answered by then (stopped, hung) ends the run: rank 0 prints the
+//! [`Unresponsive`] error naming it and calls `MPI_Abort` with [`EXIT_UNRESPONSIVE`] (the
+//! launcher ends every rank, a stopped one too). The request under way cannot be abandoned
+//! (MPI owns its buffer), so the process ends there; `front.json` was written after the last
+//! finished point and holds the front so far. The serving ranks wait for the next command
+//! without a deadline (when rank 0 dies, the launcher ends them).
+//!
+//! Each `Evaluate` carries the time left to the run's deadline: every rank abandons its block
+//! there (and at its own SIGINT / SIGTERM flag, [`serve_with_stop`]), between two groups of
+//! samples, and reports `SimError::Abandoned`; rank 0 abandons the solve under way.
 
 use std::ops::Range;
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use mpi::environment::Universe;
+use mpi::point_to_point::MatchedReceiveVec;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use mpi::Threading;
@@ -23,7 +52,7 @@ use super::tree::{self, Node, Part};
 use super::wire::{CommLog, Setup, SetupFn, WireProblem};
 use crate::error::Error;
 use crate::objectives::{
-    Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
+    Cancel, Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
 };
 use crate::uncertainty::Samples;
 use crate::vi::SimError;
@@ -118,15 +147,131 @@ fn abort(what: &str) -> ! {
     world().abort(3)
 }
 
+/// The environment variable of the floor of the reply deadline (seconds).
+pub const TIMEOUT_ENV: &str = "DMOC_MPI_TIMEOUT_S";
+
+/// The floor of the reply deadline without [`TIMEOUT_ENV`] (s).
+pub const DEFAULT_TIMEOUT_FLOOR_S: f64 = 60.0;
+
+/// The reply deadline is at least this many times the longest sweep seen so far.
+pub const TIMEOUT_FACTOR: f64 = 10.0;
+
+/// The exit status of every rank when rank 0 gives up on a rank that does not answer
+/// (`MPI_Abort`'s code, which `mpirun` passes on).
+pub const EXIT_UNRESPONSIVE: i32 = 4;
+
+/// A rank that did not answer rank 0 within the reply deadline (see the module docs): rank 0
+/// says it and ends the run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "rank {rank} did not answer {what} within {limit_s:.1} s (the deadline is max({floor_s} s, \
+     {TIMEOUT_FACTOR} × the longest sweep so far, {longest_s:.3} s); it is stopped, hung or far \
+     slower than the others. The points finished so far are saved in front.json"
+)]
+pub struct Unresponsive {
+    /// The rank that did not answer.
+    pub rank: usize,
+    /// What it did not answer (a command).
+    pub what: String,
+    /// How long rank 0 waited (s).
+    pub limit_s: f64,
+    /// The floor of the deadline (s, [`TIMEOUT_ENV`]).
+    pub floor_s: f64,
+    /// The longest sweep of any rank so far (s).
+    pub longest_s: f64,
+}
+
+/// The floor of the reply deadline: [`TIMEOUT_ENV`] if set (a positive number of seconds),
+/// else [`DEFAULT_TIMEOUT_FLOOR_S`].
+pub fn timeout_floor() -> Result<f64, Error> {
+    match std::env::var(TIMEOUT_ENV) {
+        Err(std::env::VarError::NotPresent) => Ok(DEFAULT_TIMEOUT_FLOOR_S),
+        Err(e) => Err(Error::Distributed(format!("{TIMEOUT_ENV}: {e}"))),
+        Ok(v) => match v.trim().parse::<f64>() {
+            Ok(s) if s.is_finite() && s > 0.0 && s <= 1e9 => Ok(s),
+            _ => Err(Error::Distributed(format!(
+                "{TIMEOUT_ENV} = `{v}`: expected a positive number of seconds (at most 1e9)"
+            ))),
+        },
+    }
+}
+
+/// Rank 0 gives up on `u`: say why and end every rank (`MPI_Abort` with
+/// [`EXIT_UNRESPONSIVE`]; the launcher ends a stopped rank too).
+fn give_up(u: &Unresponsive) -> ! {
+    eprintln!("error: {}", Error::Distributed(u.to_string()));
+    world().abort(EXIT_UNRESPONSIVE)
+}
+
+/// Spin (yielding) this long before sleeping between polls.
+const SPIN: Duration = Duration::from_millis(1);
+/// The pause between two polls after [`SPIN`].
+const NAP: Duration = Duration::from_millis(1);
+/// After waiting this long, the pause is [`LONG_NAP`].
+const LONG_WAIT: Duration = Duration::from_secs(1);
+/// The pause between two polls after [`LONG_WAIT`] (a wait that long is not shortened
+/// noticeably by polling faster).
+const LONG_NAP: Duration = Duration::from_millis(10);
+
+/// Poll `ready` until it gives a value or `limit` has passed since the call (`None`: wait
+/// for ever): yielding for the first [`SPIN`], then sleeping [`NAP`] between polls
+/// ([`LONG_NAP`] after [`LONG_WAIT`]), so a waiting rank leaves its core to the others.
+fn poll<T>(limit: Option<Duration>, mut ready: impl FnMut() -> Option<T>) -> Option<T> {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = ready() {
+            return Some(v);
+        }
+        let waited = start.elapsed();
+        if limit.is_some_and(|l| waited >= l) {
+            return None;
+        }
+        if waited < SPIN {
+            std::thread::yield_now();
+        } else if waited < LONG_WAIT {
+            std::thread::sleep(NAP);
+        } else {
+            std::thread::sleep(LONG_NAP);
+        }
+    }
+}
+
+/// Broadcast `buf` from rank 0 (`MPI_Ibcast`, polled; every rank calls it). When `limit`
+/// passes first, rank 0 gives up with the error `on_timeout` describes (the process ends
+/// there: a request under way cannot be left behind).
+fn ibcast<B: BufferMut + ?Sized>(
+    buf: &mut B,
+    limit: Option<Duration>,
+    on_timeout: &dyn Fn() -> Unresponsive,
+) {
+    let w = world();
+    let root = w.process_at_rank(0);
+    mpi::request::scope(|sc| {
+        let mut req = Some(root.immediate_broadcast_into(sc, buf));
+        let done = poll(limit, || match req.take().expect("pending").test() {
+            Ok(_) => Some(()),
+            Err(r) => {
+                req = Some(r);
+                None
+            }
+        });
+        if done.is_none() {
+            give_up(&on_timeout())
+        }
+    })
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 enum Command {
     /// Build the objectives (the [`Setup`] in the header).
     Setup(Box<Setup>),
-    /// Sweep your block at the controls in the payload (then the weights, if `weighted`).
+    /// Sweep your block at the controls in the payload (then the weights, if `weighted`);
+    /// abandon it `stop_in_s` seconds from now (the run's deadline).
     Evaluate {
         level: u8,
         weighted: bool,
         measure: Measure,
+        stop_in_s: Option<f64>,
     },
     /// The gradient pass of a non-mean measure, `cⱼ` of all samples in the payload.
     Gradient,
@@ -154,33 +299,53 @@ fn level_of(c: u8) -> Level {
     }
 }
 
-fn bcast_len(n: usize) -> usize {
-    let mut n = n as u64;
-    world().process_at_rank(0).broadcast_into(&mut n);
-    n as usize
-}
-
-/// Rank 0: broadcast a command and its payload.
-fn broadcast(cmd: &Command, payload: &mut [f64]) {
-    let w = world();
-    let root = w.process_at_rank(0);
+/// Rank 0: broadcast a command and its payload, giving up (see [`Unresponsive`]) when it
+/// does not complete within `limit` (it completes at once unless a rank stopped taking
+/// part).
+fn broadcast_within(cmd: &Command, payload: &mut [f64], limit: Duration, floor_s: f64) {
     let seq = seq() + 1;
     set_seq(seq);
     let mut head = serde_json::to_vec(&(seq, cmd)).expect("commands serialize");
-    bcast_len(head.len());
-    root.broadcast_into(&mut head[..]);
-    bcast_len(payload.len());
-    root.broadcast_into(&mut payload[..]);
+    let timeout = || Unresponsive {
+        rank: 1.min(ranks() - 1),
+        what: if ranks() == 2 {
+            format!("the broadcast of command {seq}")
+        } else {
+            format!(
+                "the broadcast of command {seq} (one of ranks 1 … {}: a broadcast does not \
+                     tell which)",
+                ranks() - 1
+            )
+        },
+        limit_s: limit.as_secs_f64(),
+        floor_s,
+        longest_s: 0.0,
+    };
+    let mut n = head.len() as u64;
+    ibcast(&mut n, Some(limit), &timeout);
+    ibcast(&mut head[..], Some(limit), &timeout);
+    let mut n = payload.len() as u64;
+    ibcast(&mut n, Some(limit), &timeout);
+    ibcast(payload, Some(limit), &timeout);
 }
 
-/// A serving rank: the next command and its payload.
+/// Rank 0: broadcast a command and its payload (within the default deadline).
+fn broadcast(cmd: &Command, payload: &mut [f64]) {
+    let floor = timeout_floor().unwrap_or(DEFAULT_TIMEOUT_FLOOR_S);
+    broadcast_within(cmd, payload, Duration::from_secs_f64(floor), floor);
+}
+
+/// A serving rank: the next command and its payload (waiting as long as rank 0 takes).
 fn receive_command() -> (Command, Vec<f64>) {
-    let w = world();
-    let root = w.process_at_rank(0);
-    let mut head = vec![0u8; bcast_len(0)];
-    root.broadcast_into(&mut head[..]);
-    let mut payload = vec![0.0; bcast_len(0)];
-    root.broadcast_into(&mut payload[..]);
+    let never = || -> Unresponsive { unreachable!("no deadline") };
+    let mut n = 0u64;
+    ibcast(&mut n, None, &never);
+    let mut head = vec![0u8; n as usize];
+    ibcast(&mut head[..], None, &never);
+    let mut n = 0u64;
+    ibcast(&mut n, None, &never);
+    let mut payload = vec![0.0; n as usize];
+    ibcast(&mut payload[..], None, &never);
     match serde_json::from_slice::<(u64, Command)>(&head) {
         Ok((seq, c)) => {
             set_seq(seq);
@@ -256,6 +421,7 @@ fn put_error(e: Option<&SimError>, out: &mut Vec<f64>) {
         ],
         Some(SimError::Singular { step }) => [2.0, *step as f64, 0.0, 0.0, 0.0],
         Some(SimError::NonFinite { step }) => [3.0, *step as f64, 0.0, 0.0, 0.0],
+        Some(SimError::Abandoned) => [4.0, 0.0, 0.0, 0.0, 0.0],
     });
 }
 
@@ -275,6 +441,7 @@ fn get_error(v: &[f64]) -> Option<SimError> {
         }),
         2 => Some(SimError::Singular { step }),
         3 => Some(SimError::NonFinite { step }),
+        4 => Some(SimError::Abandoned),
         _ => None,
     }
 }
@@ -306,14 +473,54 @@ fn send_part(part: &Part) {
     send_to_root(&head, &payload);
 }
 
-/// Rank 0: rank `r`'s reply to the latest command (older replies are dropped).
-fn receive_from<T: serde::de::DeserializeOwned>(r: usize) -> Result<(T, Vec<f64>), Error> {
+/// How long rank 0 waits for a reply, and what it says when one does not come.
+#[derive(Debug, Clone, Copy)]
+struct Wait {
+    limit: Duration,
+    floor_s: f64,
+    longest_s: f64,
+}
+
+impl Wait {
+    /// `max(floor, TIMEOUT_FACTOR × longest)`.
+    fn new(floor_s: f64, longest_s: f64) -> Self {
+        let s = floor_s.max(TIMEOUT_FACTOR * longest_s);
+        Wait {
+            limit: Duration::from_secs_f64(s.min(1e9)),
+            floor_s,
+            longest_s,
+        }
+    }
+}
+
+/// Rank 0: rank `r`'s reply to the latest command (older replies are dropped), within
+/// `wait` (from the call; [`give_up`] after it).
+fn receive_from<T: serde::de::DeserializeOwned>(
+    r: usize,
+    wait: Wait,
+) -> Result<(T, Vec<f64>), Error> {
     let w = world();
     let p = w.process_at_rank(r as i32);
     let want = seq();
+    let timeout = || Unresponsive {
+        rank: r,
+        what: format!("command {want}"),
+        limit_s: wait.limit.as_secs_f64(),
+        floor_s: wait.floor_s,
+        longest_s: wait.longest_s,
+    };
+    let started = Instant::now();
     loop {
-        let (head, _) = p.receive_vec::<u8>();
-        let (payload, _) = p.receive_vec::<f64>();
+        let left = wait.limit.saturating_sub(started.elapsed());
+        let Some(message) = poll(Some(left), || p.immediate_matched_probe()) else {
+            give_up(&timeout())
+        };
+        let head = message.matched_receive_vec::<u8>().0;
+        let left = wait.limit.saturating_sub(started.elapsed());
+        let Some(message) = poll(Some(left), || p.immediate_matched_probe()) else {
+            give_up(&timeout())
+        };
+        let payload = message.matched_receive_vec::<f64>().0;
         let bad = |e: serde_json::Error| {
             Error::Distributed(format!("unreadable reply from rank {r}: {e}"))
         };
@@ -331,8 +538,8 @@ fn receive_from<T: serde::de::DeserializeOwned>(r: usize) -> Result<(T, Vec<f64>
     }
 }
 
-fn receive_part(r: usize, part: &mut Part) -> Result<(), Error> {
-    let (h, payload): (PartHeader, _) = receive_from(r)?;
+fn receive_part(r: usize, part: &mut Part, wait: Wait) -> Result<(), Error> {
+    let (h, payload): (PartHeader, _) = receive_from(r, wait)?;
     let at = STATS + ERROR + 1;
     if at + h.sums > payload.len() {
         return Err(Error::Distributed(format!("short part from rank {r}")));
@@ -378,6 +585,12 @@ pub(super) struct Distributed<'a> {
     all_y: Vec<f64>,
     coef: Vec<f64>,
     stats: SweepStats,
+    /// When to abandon an evaluation (the run's deadline goes to every rank with each
+    /// evaluation).
+    cancel: Cancel,
+    /// The floor of the reply deadline (s) and the longest sweep of any rank so far (s).
+    floor_s: f64,
+    longest_s: f64,
 }
 
 /// Rank 0 of a run of several ranks: the objectives evaluated by every rank (each rank builds
@@ -393,14 +606,21 @@ pub fn wrap<'a>(
         return Ok(inner);
     }
     let groups = inner.groups();
+    let floor_s = timeout_floor()?;
     let setup = Setup {
         problem: problem.cloned(),
         samples: samples.clone(),
     };
-    broadcast(&Command::Setup(Box::new(setup)), &mut Vec::new());
+    let wait = Wait::new(floor_s, 0.0);
+    broadcast_within(
+        &Command::Setup(Box::new(setup)),
+        &mut Vec::new(),
+        wait.limit,
+        floor_s,
+    );
     let mut failed = Vec::new();
     for r in 1..ranks() {
-        match receive_from::<Reply>(r) {
+        match receive_from::<Reply>(r, wait) {
             Ok((Reply::Ready, _)) => {}
             Ok((Reply::Failed(m), _)) => failed.push(format!("rank {r}: {m}")),
             Err(e) => failed.push(format!("rank {r}: {e}")),
@@ -426,19 +646,31 @@ pub fn wrap<'a>(
         all_y: Vec::new(),
         coef: Vec::new(),
         stats: SweepStats::default(),
+        cancel: Cancel::default(),
+        floor_s,
+        longest_s: 0.0,
     }))
 }
 
 impl Distributed<'_> {
+    /// How long to wait for a reply after rank 0's own part of it took `own_s`.
+    fn wait(&self, own_s: f64) -> Wait {
+        Wait::new(self.floor_s, self.longest_s.max(own_s))
+    }
+
     /// Sweep rank 0's block and collect every other rank's part.
     fn gather(&mut self, local: impl FnOnce(&mut Self, &mut Part)) -> Result<f64, Error> {
         let mut own = std::mem::take(&mut self.parts[0]);
         local(self, &mut own);
         self.parts[0] = own;
         let mut slowest = self.parts[0].compute_s;
+        let wait = self.wait(slowest);
         for r in 1..self.ranks {
-            receive_part(r, &mut self.parts[r])?;
+            receive_part(r, &mut self.parts[r], wait)?;
             slowest = slowest.max(self.parts[r].compute_s);
+        }
+        if slowest.is_finite() {
+            self.longest_s = self.longest_s.max(slowest);
         }
         Ok(slowest)
     }
@@ -457,13 +689,22 @@ impl Distributed<'_> {
         if let Some(w) = weights {
             payload.extend_from_slice(w);
         }
-        broadcast(
+        // the time left to the run's deadline: every rank abandons its block at it
+        let stop_in_s = self
+            .cancel
+            .deadline
+            .map(|d| d.saturating_duration_since(Instant::now()).as_secs_f64());
+        let wait = self.wait(0.0);
+        broadcast_within(
             &Command::Evaluate {
                 level: level_code(level),
                 weighted: weights.is_some(),
                 measure: self.measure,
+                stop_in_s,
             },
             &mut payload,
+            wait.limit,
+            self.floor_s,
         );
         let block = tree::block(self.groups, 0, self.ranks);
         let mut compute = self
@@ -563,6 +804,11 @@ impl UncertainObjectives for Distributed<'_> {
         self.inner.set_measure(measure);
     }
 
+    fn set_cancel(&mut self, cancel: Cancel) {
+        self.inner.set_cancel(cancel.clone());
+        self.cancel = cancel;
+    }
+
     fn evaluate(
         &mut self,
         u: &[f64],
@@ -601,13 +847,20 @@ impl UncertainObjectives for Distributed<'_> {
 
     fn check_samples(&mut self, u: &[f64]) -> Vec<SampleReport> {
         let mut payload = u.to_vec();
-        broadcast(&Command::Check, &mut payload);
+        broadcast_within(
+            &Command::Check,
+            &mut payload,
+            self.wait(0.0).limit,
+            self.floor_s,
+        );
         let ns = self.samples.len();
         let own = sample_range(&tree::block(self.groups, 0, self.ranks), ns);
+        let started = Instant::now();
         let mut all = self.inner.check_range(u, own);
+        let wait = self.wait(started.elapsed().as_secs_f64());
         for r in 1..self.ranks {
             let (heads, payload): (Vec<(usize, bool, usize)>, _) =
-                receive_from(r).unwrap_or_else(|e| abort(&e.to_string()));
+                receive_from(r, wait).unwrap_or_else(|e| abort(&e.to_string()));
             let mut at = 0;
             let p = &self.inner;
             for (sample, continued, n) in heads {
@@ -635,9 +888,19 @@ impl UncertainObjectives for Distributed<'_> {
 /// `setup` (which calls its second argument with them) and evaluate its block of them until
 /// rank 0 ends the run.
 pub fn serve(setup: &mut SetupFn<'_>) -> Result<(), Error> {
+    serve_with_stop(setup, None)
+}
+
+/// [`serve`], abandoning a sweep when `stop` is set (this rank's own SIGINT / SIGTERM flag;
+/// the run's deadline comes from rank 0 with every evaluation).
+pub fn serve_with_stop(
+    setup: &mut SetupFn<'_>,
+    stop: Option<Arc<AtomicBool>>,
+) -> Result<(), Error> {
     if !running() {
         init()?;
     }
+    let flag = stop;
     loop {
         match receive_command() {
             (Command::Setup(s), _) => {
@@ -645,7 +908,7 @@ pub fn serve(setup: &mut SetupFn<'_>) -> Result<(), Error> {
                 let mut served = false;
                 let r = setup(&s, &mut |obj| {
                     served = true;
-                    stop = service(obj, &s.samples);
+                    stop = service(obj, &s.samples, &flag);
                 });
                 if let Err(m) = r {
                     if !served {
@@ -669,7 +932,11 @@ fn reply(r: &Reply) {
 }
 
 /// Serve one set of objectives; `true` when rank 0 ended the run.
-fn service(obj: &mut dyn SplitObjectives, samples: &Samples) -> bool {
+fn service(
+    obj: &mut dyn SplitObjectives,
+    samples: &Samples,
+    stop: &Option<Arc<AtomicBool>>,
+) -> bool {
     let groups = obj.groups();
     if obj.num_samples() != samples.len() {
         reply(&Reply::Failed("sample count differs from rank 0's".into()));
@@ -687,10 +954,18 @@ fn service(obj: &mut dyn SplitObjectives, samples: &Samples) -> bool {
                 level,
                 weighted,
                 measure,
+                stop_in_s,
             } => {
                 if obj.measure() != measure {
                     obj.set_measure(measure);
                 }
+                let deadline = stop_in_s
+                    .filter(|s| s.is_finite())
+                    .map(|s| Instant::now() + Duration::from_secs_f64(s.clamp(0.0, 1e9)));
+                obj.set_cancel(Cancel {
+                    stop: stop.clone(),
+                    deadline,
+                });
                 if payload.len() < nu {
                     abort("short evaluation command");
                 }

@@ -70,6 +70,11 @@ pub enum SimError {
     Singular { step: usize },
     #[error("non-finite state in step {step}")]
     NonFinite { step: usize },
+    /// Not simulated: the run was stopped (its deadline passed or a stop was requested) while
+    /// the evaluation was under way (`crate::objectives::Cancel`). Not a property of the
+    /// sample: the evaluation is abandoned, not failed.
+    #[error("not simulated: the run was stopped (deadline or stop request) during the evaluation")]
+    Abandoned,
 }
 
 impl SimError {
@@ -80,6 +85,7 @@ impl SimError {
             | SimError::NoContinuation { step, .. }
             | SimError::Singular { step }
             | SimError::NonFinite { step } => step,
+            SimError::Abandoned => 0,
         }
     }
 }
