@@ -90,6 +90,11 @@ pub enum SimError {
         /// The failed step `k` (0-based: the step from `q_k` to `q_{k+1}`).
         step: usize,
     },
+    /// Not simulated: the run was stopped (its deadline passed or a stop was requested) while
+    /// the evaluation was under way (`crate::objectives::Cancel`). Not a property of the
+    /// sample: the evaluation is abandoned, not failed.
+    #[error("not simulated: the run was stopped (deadline or stop request) during the evaluation")]
+    Abandoned,
 }
 
 impl SimError {
@@ -100,6 +105,7 @@ impl SimError {
             | SimError::NoContinuation { step, .. }
             | SimError::Singular { step }
             | SimError::NonFinite { step } => step,
+            SimError::Abandoned => 0,
         }
     }
 }
