@@ -13,34 +13,48 @@ pub enum Error {
         "{what} sparsity entry {entry} at ({row}, {col}) is out of range for a {nrows}×{ncols} matrix"
     )]
     SparsityIndex {
+        /// Which pattern (`jacobian`, `hessian`).
         what: &'static str,
+        /// 0-based position of the entry in the pattern.
         entry: usize,
+        /// The entry's row.
         row: usize,
+        /// The entry's column.
         col: usize,
+        /// Rows of the matrix.
         nrows: usize,
+        /// Columns of the matrix.
         ncols: usize,
     },
 
     /// A slice had the wrong length.
     #[error("dimension mismatch in {what}: expected {expected}, got {got}")]
     Dimension {
+        /// The slice (`x0`, `lower bounds of x`, …).
         what: String,
+        /// The length it must have.
         expected: usize,
+        /// The length it had.
         got: usize,
     },
 
     /// A user callback panicked; the solve was stopped and the panic message kept.
     #[error("callback `{callback}` panicked: {message}")]
     CallbackPanic {
+        /// The callback (`eval_f`, `eval_jac_g`, …).
         callback: &'static str,
+        /// The panic's message.
         message: String,
     },
 
     /// A user callback returned NaN or ±∞.
     #[error("callback `{callback}` returned a non-finite value ({value}) at index {index}")]
     NonFinite {
+        /// The callback.
         callback: &'static str,
+        /// 0-based index of the first non-finite entry of its output.
         index: usize,
+        /// That entry.
         value: f64,
     },
 
@@ -54,7 +68,12 @@ pub enum Error {
 
     /// An option name or value was rejected.
     #[error("invalid option `{name}`: {reason}")]
-    InvalidOption { name: String, reason: String },
+    InvalidOption {
+        /// The option's name.
+        name: String,
+        /// Why it was rejected.
+        reason: String,
+    },
 
     /// Ipopt refused to create or run the problem.
     #[error("Ipopt: {0}")]
@@ -72,7 +91,9 @@ pub enum Error {
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
@@ -84,7 +105,12 @@ pub enum Error {
 
     /// A file could not be parsed.
     #[error("{path}: {message}")]
-    Parse { path: String, message: String },
+    Parse {
+        /// The file.
+        path: String,
+        /// What is wrong, with its place in the file where known.
+        message: String,
+    },
 
     /// A problem evaluation failed outside a solve (e.g. in the derivative checker).
     #[error(transparent)]
@@ -105,7 +131,7 @@ pub enum Error {
     /// The run's control (its deadline or a stop request) abandoned an evaluation that the
     /// run could not go on without (the deterministic point's, before anything was saved).
     #[error("the run stopped during an evaluation: {0}")]
-    Stopped(crate::moo::StopReason),
+    Stopped(crate::objectives::StopReason),
 }
 
 /// Library result type.

@@ -108,35 +108,49 @@ impl InputKind {
 pub enum InputError {
     /// The file could not be inspected, opened or read.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the file was read as (`problem file`, `URDF`, …).
         kind: &'static str,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
     /// The path names a directory, a device, a FIFO or a socket.
     NotAFile {
+        /// The path.
         path: PathBuf,
+        /// What the file was to be read as.
         kind: &'static str,
         /// "a directory", "a character device", …
         what: &'static str,
     },
     /// The file is larger than the cap of its kind.
     TooLarge {
+        /// The file.
         path: PathBuf,
+        /// What the file was read as.
         kind: &'static str,
         /// The length the file reports, or `None` where it reported none (or a smaller one)
         /// and more than `cap` bytes came.
         size: Option<u64>,
+        /// The cap of this kind of file (bytes).
         cap: u64,
     },
     /// A text file is not UTF-8.
     NotUtf8 {
+        /// The file.
         path: PathBuf,
+        /// What the file was read as.
         kind: &'static str,
+        /// Byte offset of the first invalid UTF-8 sequence.
         offset: usize,
     },
     /// The environment variable that sets the caps is not a whole number of MiB ≥ 1.
-    BadCap { value: String },
+    BadCap {
+        /// The variable's value as found.
+        value: String,
+    },
 }
 
 impl InputError {

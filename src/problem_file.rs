@@ -28,15 +28,22 @@ pub struct ProblemFile {
     /// Folder that relative paths in the file are relative to (`None` for texts).
     #[serde(skip)]
     pub base_dir: Option<std::path::PathBuf>,
+    /// `name`: the problem's name (in outputs and `front.json`).
     pub name: String,
+    /// `description`: free text (optional).
     #[serde(default)]
     pub description: String,
+    /// `[system]`: the mechanical system.
     pub system: SystemSpec,
+    /// `[ocp]`: the optimal control problem (horizon, intervals, boundary states, control bounds).
     pub ocp: OcpSection,
+    /// `[solver]`: the NLP solver and its options (Ipopt by default).
     #[serde(default)]
     pub solver: SolverSection,
+    /// `[uncertainty]`: the uncertain parameters and the sample rule (none: deterministic only).
     #[serde(default)]
     pub uncertainty: Option<crate::uncertainty::UncertaintySpec>,
+    /// `[pareto]`: the front settings (the defaults when absent).
     #[serde(default)]
     pub pareto: Option<ParetoSettings>,
     /// Settings of the other front methods (`dmoc pareto --method`).
@@ -113,7 +120,9 @@ fn default_gravity() -> [f64; 3] {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Scalar {
+    /// A number.
     Number(f64),
+    /// An expression (text) in the names the section allows.
     Expr(String),
 }
 
@@ -177,10 +186,14 @@ pub struct OcpSection {
     pub newton: NewtonSettings,
 }
 
+/// Bounds of the controls (`ocp.control_bounds`), one entry per input, in the input's units
+/// (N or N m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControlBounds {
+    /// Lower bound of each input.
     pub lower: Vec<f64>,
+    /// Upper bound of each input.
     pub upper: Vec<f64>,
 }
 
@@ -188,8 +201,10 @@ pub struct ControlBounds {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSection {
+    /// `name`: `ipopt` or `sqp`.
     #[serde(default)]
     pub name: SolverKind,
+    /// `options`: `key=value` strings passed to the solver (Ipopt options, or the SQP's).
     #[serde(default)]
     pub options: Vec<String>,
 }
@@ -296,10 +311,7 @@ impl ProblemFile {
             message: toml_error(text, &e),
         })?;
         pf.origin = origin.to_string();
-        pf.validate().map_err(|message| Error::Parse {
-            path: origin.to_string(),
-            message,
-        })?;
+        pf.validate()?;
         Ok(pf)
     }
 
@@ -322,8 +334,16 @@ impl ProblemFile {
     }
 
     /// Check every number and size that can be checked without building the system (the
-    /// expressions are checked when the system is built, [`crate::app`]).
-    pub fn validate(&self) -> Result<(), String> {
+    /// expressions are checked when the system is built, [`crate::app`]); the error
+    /// ([`Error::Parse`] with the file's origin) names the key.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.check().map_err(|message| Error::Parse {
+            path: self.origin.clone(),
+            message,
+        })
+    }
+
+    fn check(&self) -> Result<(), String> {
         let o = &self.ocp;
         let dof = self.system.dof();
         if let SystemSpec::Lagrangian { coordinates, .. } = &self.system {

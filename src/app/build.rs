@@ -279,7 +279,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                     })
                     .collect(),
             };
-            let sys = SymbolicSystem::new(&spec).map_err(Error::InvalidProblem)?;
+            let sys = SymbolicSystem::new(&spec).map_err(|e| Error::InvalidProblem(e.message))?;
             let pnames: Vec<String> = parameters.keys().cloned().collect();
             let guess = o
                 .q_guess

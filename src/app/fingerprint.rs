@@ -38,7 +38,7 @@ use serde::Serialize;
 use serde_json::{Map, Value};
 
 use super::model::Model;
-use super::problem::FrontRun;
+use super::run::FrontRun;
 use crate::error::Error;
 use crate::moo::FrontMethod;
 use crate::problem_file::{ProblemFile, SystemSpec};

@@ -22,9 +22,11 @@ mod figures;
 pub mod fingerprint;
 mod model;
 mod problem;
+mod run;
 #[cfg(test)]
 mod tests;
 
 pub use build::{build, urdf_summary, MAX_DOF};
 pub use model::{EndEffector, Goal, Model, ModelImpl, Motion, OcpResult};
-pub use problem::{ChanceSpec, CheckReport, CheckRow, FrontRun, Problem};
+pub use problem::{ChanceSpec, CheckReport, CheckRow, Problem};
+pub use run::FrontRun;

@@ -21,6 +21,7 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::fingerprint;
+use super::run::FrontRun;
 use super::model::{Model, OcpResult};
 use crate::error::Error;
 use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
@@ -71,23 +72,6 @@ impl std::fmt::Debug for Problem {
             .field("samples", &self.samples.len())
             .finish_non_exhaustive()
     }
-}
-
-/// What a front run computes: the method, the solver, its settings and the front's settings
-/// (the `[pareto]` and `[methods]` sections of a problem file). [`Problem::front_run`] gives
-/// the problem's own.
-#[derive(Debug, Clone, Default)]
-pub struct FrontRun {
-    /// The front method.
-    pub method: FrontMethod,
-    /// The solver of every inner problem.
-    pub solver: SolverKind,
-    /// Its settings (the inner solves run at `pareto.tol`).
-    pub settings: SolverSettings,
-    /// The front's settings.
-    pub pareto: ParetoSettings,
-    /// Settings of the methods other than the reference point.
-    pub methods: MethodSettings,
 }
 
 /// The chance constraint of [`Problem::chance`]: `P(|r| > tolerance) ≤ alpha`, the indicator

@@ -162,7 +162,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         for p in &mut u.parameters {
             p.nodes = n;
         }
-        pf.validate().map_err(anyhow::Error::msg)?;
+        pf.validate()?;
     }
     let Some(reference) = pf.uncertainty.clone() else {
         anyhow::bail!("the problem has no [uncertainty] section to compare against");

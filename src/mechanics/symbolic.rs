@@ -16,7 +16,7 @@
 //! `LagrangianSystem<N>` for all `N`; using it with `N` other than [`SymbolicSystem::dof`]
 //! is a programming error caught by a debug assertion).
 
-use super::{LagDerivs, LagrangianSystem, Task};
+use super::{LagDerivs, LagrangianSystem, SystemError, Task};
 use crate::ad::Real;
 use crate::symbolic::parse::{parse_with_limits, Limits};
 use crate::symbolic::{Graph, Id, Tape};
@@ -24,7 +24,9 @@ use crate::symbolic::{Graph, Id, Tape};
 /// An entry of the input matrix: a number or an expression of the parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Entry {
+    /// A constant entry.
     Number(f64),
+    /// An expression of the parameters (not of the coordinates: `B(p)`).
     Expr(String),
 }
 
@@ -32,10 +34,14 @@ pub enum Entry {
 /// error messages follow the problem-file layout (`system.mass_matrix[i][j]`, …).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SymbolicSpec {
+    /// Names of the coordinates `q₁ … qₙ`; their velocities are written `NAME_dot`.
     pub coordinates: Vec<String>,
     /// Parameter names with their nominal values.
     pub parameters: Vec<(String, f64)>,
+    /// `M(q; p)`, `n × n` expressions; symmetric (entries `[i][j]` and `[j][i]` are compared
+    /// at five configurations with the nominal parameters, to 1e-12 relative).
     pub mass_matrix: Vec<Vec<String>>,
+    /// `V(q; p)`, one expression.
     pub potential: String,
     /// `n × m`.
     pub input_matrix: Vec<Vec<Entry>>,
@@ -109,8 +115,12 @@ fn parse_with(g: &mut Graph, src: &str, key: &str, names: &[(&str, Id)]) -> Resu
 }
 
 impl SymbolicSystem {
-    /// Parse, check and compile a system.
-    pub fn new(spec: &SymbolicSpec) -> Result<Self, String> {
+    /// Parse, check and compile a system; the error names the problem-file key.
+    pub fn new(spec: &SymbolicSpec) -> Result<Self, SystemError> {
+        Self::build(spec).map_err(SystemError::from)
+    }
+
+    fn build(spec: &SymbolicSpec) -> Result<Self, String> {
         let n = spec.coordinates.len();
         if n == 0 {
             return Err("system.coordinates: at least one coordinate is needed".into());
@@ -269,6 +279,7 @@ impl SymbolicSystem {
         self.n
     }
 
+    /// Names of the coordinates, in order.
     pub fn coordinates(&self) -> &[String] {
         &self.coordinates
     }
@@ -476,31 +487,40 @@ mod tests {
     fn bad_systems_are_errors_naming_the_key() {
         let mut s = arm_spec();
         s.mass_matrix[1][0] = "m2*L1*L2*sin(t1 - t2)/2".into();
-        let e = SymbolicSystem::new(&s).unwrap_err();
+        let e = SymbolicSystem::new(&s).unwrap_err().message;
         assert!(e.contains("not symmetric"), "{e}");
         let mut s = arm_spec();
         s.mass_matrix[0][1] = "m3 * L1".into();
-        let e = SymbolicSystem::new(&s).unwrap_err();
+        let e = SymbolicSystem::new(&s).unwrap_err().message;
         assert!(
             e.contains("system.mass_matrix[0][1]") && e.contains("unknown name `m3`"),
             "{e}"
         );
         let mut s = arm_spec();
         s.mass_matrix.pop();
-        assert!(SymbolicSystem::new(&s).unwrap_err().contains("2 × 2"));
+        assert!(SymbolicSystem::new(&s)
+            .unwrap_err()
+            .message
+            .contains("2 × 2"));
         let mut s = arm_spec();
         s.input_matrix[0][0] = Entry::Expr("t1 * 2".into());
-        let e = SymbolicSystem::new(&s).unwrap_err();
+        let e = SymbolicSystem::new(&s).unwrap_err().message;
         assert!(e.contains("parameters only"), "{e}");
         let mut s = arm_spec();
         s.coordinates[1] = "t1".into();
-        assert!(SymbolicSystem::new(&s).unwrap_err().contains("used twice"));
+        assert!(SymbolicSystem::new(&s)
+            .unwrap_err()
+            .message
+            .contains("used twice"));
         let mut s = arm_spec();
         s.parameters[0].0 = "sin".into();
-        assert!(SymbolicSystem::new(&s).unwrap_err().contains("reserved"));
+        assert!(SymbolicSystem::new(&s)
+            .unwrap_err()
+            .message
+            .contains("reserved"));
         let mut s = arm_spec();
         s.potential = "g *".into();
-        let e = SymbolicSystem::new(&s).unwrap_err();
+        let e = SymbolicSystem::new(&s).unwrap_err().message;
         assert!(
             e.contains("system.potential") && e.contains("column"),
             "{e}"

@@ -104,6 +104,7 @@ impl RunControl {
 /// Iteration and wall-time caps of one inner solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Caps {
+    /// Iterations (`usize::MAX`: no cap).
     pub max_iter: usize,
     /// Seconds (`∞`: no wall-time cap).
     pub max_time_s: f64,
@@ -137,6 +138,7 @@ pub enum StageKind {
 }
 
 impl StageKind {
+    /// The word progress lines use for a stage of this kind (`point`, `generation`, …).
     pub fn as_str(self) -> &'static str {
         match self {
             StageKind::Deterministic => "deterministic",
@@ -154,6 +156,7 @@ impl StageKind {
 /// estimated time left), and what it solves.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stage {
+    /// What kind of stage this is.
     pub kind: StageKind,
     /// 1-based.
     pub k: usize,
@@ -162,6 +165,7 @@ pub struct Stage {
     pub of: usize,
     /// 0-based index among all stages of the run.
     pub unit: usize,
+    /// Number of stages of the whole run (0 when not known in advance).
     pub units: usize,
     /// What is solved, e.g. `ε = 0.9512`.
     pub label: String,

@@ -20,24 +20,7 @@ use crate::error::Error;
 use crate::nlp::Status;
 use crate::solver::SolverKind;
 
-/// Why a run stopped before its end.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StopReason {
-    /// A stop was requested (SIGINT / SIGTERM).
-    Interrupted,
-    /// The run's deadline (`--max-time`) passed.
-    TimeLimit,
-}
-
-impl std::fmt::Display for StopReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            StopReason::Interrupted => "interrupted",
-            StopReason::TimeLimit => "time limit of the run reached",
-        })
-    }
-}
+pub use crate::objectives::StopReason;
 
 /// The front methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -46,7 +29,9 @@ pub enum FrontMethod {
     /// The paper's reference-point walk.
     #[default]
     ReferencePoint,
+    /// Weighted sums `w J₁ + (1 − w) J₂` of the normalized objectives.
     WeightedSum,
+    /// Minimize `J₁` subject to `J₂ ≤ ε` (normalized).
     EpsilonConstraint,
     /// Normal boundary intersection (Das–Dennis).
     Nbi,
@@ -55,6 +40,7 @@ pub enum FrontMethod {
 }
 
 impl FrontMethod {
+    /// Every method, in the order of `--method` help and comparison runs.
     pub const ALL: &'static [FrontMethod] = &[
         FrontMethod::ReferencePoint,
         FrontMethod::WeightedSum,
@@ -62,6 +48,7 @@ impl FrontMethod {
         FrontMethod::Nbi,
         FrontMethod::Nsga2,
     ];
+    /// The method's name in options, problem files and `front.json` (`reference-point`, …).
     pub fn as_str(self) -> &'static str {
         match self {
             FrontMethod::ReferencePoint => "reference-point",
@@ -113,7 +100,9 @@ pub enum MethodProgress {
         /// The guide front: reference points covering the region.
         #[serde(default)]
         guide: Vec<ParetoPoint>,
+        /// The two anchors (minimum `J₁` and minimum `J₂`) found so far.
         anchors: Vec<ParetoPoint>,
+        /// Scalarized solves done.
         attempts: usize,
     },
     /// NSGA-II after its last finished generation.
@@ -123,6 +112,7 @@ pub enum MethodProgress {
 /// What a method run cost and how good its front is (`front.json`'s `quality`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrontQuality {
+    /// The method that made the front.
     pub method: FrontMethod,
     /// Indicators in normalized units `F / F(u_det)`.
     pub indicators: FrontIndicators,
@@ -159,10 +149,13 @@ pub fn normalized_points(state: &FrontState) -> Vec<[f64; 2]> {
 /// A point of the objective plane with its controls.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObjectivePoint {
+    /// `J₁` (the control effort).
     #[serde(rename = "J1")]
     pub j1: f64,
+    /// `J₂` (the measure of the miss).
     #[serde(rename = "J2")]
     pub j2: f64,
+    /// The controls `u` (`nu` numbers, row `k` of the `K × m` controls at `m·k`).
     pub controls: Vec<f64>,
 }
 
@@ -191,8 +184,10 @@ fn number_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error
 /// One Pareto point (or a failed attempt at one, with NaN objectives) and how it was found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParetoPoint {
+    /// `J₁` (the control effort); NaN (`null` in JSON) for a failed attempt.
     #[serde(rename = "J1", deserialize_with = "number_or_nan")]
     pub j1: f64,
+    /// `J₂` (the measure of the miss); NaN for a failed attempt.
     #[serde(rename = "J2", deserialize_with = "number_or_nan")]
     pub j2: f64,
     /// Target `T` in objective units.
@@ -202,6 +197,7 @@ pub struct ParetoPoint {
     /// Position along the walk: 0 for the first point, `+k` / `−k` for the k-th step towards
     /// more / less control effort.
     pub along: i32,
+    /// The controls `u` of the point.
     pub controls: Vec<f64>,
     /// How the solve of this point's problem ended, as its solver said; `None` when no solver
     /// ran (NSGA-II).
@@ -212,11 +208,13 @@ pub struct ParetoPoint {
     /// Why the attempt failed or the point was dropped, or what stands in for it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
+    /// Iterations of the point's solve.
     pub iterations: usize,
     /// Passes over all samples (values, gradients, Gauss–Newton Hessians).
     pub sample_passes: [usize; 3],
     /// Targets that were reachable and had to be pushed further.
     pub pushes: usize,
+    /// Wall time of the point's solve (s).
     pub time_s: f64,
 }
 
@@ -284,6 +282,7 @@ pub struct Timing {
     /// beyond the slowest rank's own sweep (broadcasts, reductions, waiting), in s.
     #[serde(default)]
     pub distributed_evaluations: usize,
+    /// Mean communication time per evaluation (s), see `distributed_evaluations`.
     #[serde(default)]
     pub communication_per_evaluation_s: f64,
 }
@@ -291,17 +290,21 @@ pub struct Timing {
 /// Everything a front computation produced so far (the content of `front.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrontState {
+    /// The problem's name (the problem file's `name`).
     pub problem: String,
     /// The front method of this run.
     #[serde(default)]
     pub method: FrontMethod,
+    /// The solver of the inner problems.
     pub solver: SolverKind,
     /// Number of uncertainty samples.
     pub samples: usize,
+    /// The `[pareto]` settings of the run.
     pub settings: ParetoSettings,
     /// Settings of the methods other than the reference point, as used by this run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method_settings: Option<MethodSettings>,
+    /// The normalization `F / F(u_det)` of the objectives.
     pub normalization: Normalization,
     /// The deterministic DMOC solution evaluated under uncertainty.
     pub deterministic: ObjectivePoint,
@@ -313,6 +316,7 @@ pub struct FrontState {
     pub failed: Vec<ParetoPoint>,
     /// Whether the walk towards more (`[0]`) and less (`[1]`) effort is finished.
     pub directions_done: [bool; 2],
+    /// Wall times of the run.
     pub timing: Timing,
     /// MPI ranks of the latest session (1: one process).
     #[serde(default = "one_rank")]
@@ -321,6 +325,7 @@ pub struct FrontState {
     /// Hessians), all sessions of a resumed run.
     #[serde(default)]
     pub sample_passes: [usize; 3],
+    /// Whether the front is finished (both directions of the walk, or the method's last point).
     pub complete: bool,
     /// Why the last session of the run stopped early (`None`: it ran to its end).
     #[serde(default, skip_serializing_if = "Option::is_none")]

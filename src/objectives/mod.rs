@@ -43,11 +43,32 @@ use serde::{Deserialize, Serialize};
 use crate::vi::{NewtonStats, SimError};
 pub use measures::Measure;
 
+/// Why a run stopped before its end (what a [`Cancel`] reports; saved in `front.json`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// A stop was requested (SIGINT / SIGTERM).
+    Interrupted,
+    /// The run's deadline (`--max-time`) passed.
+    TimeLimit,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StopReason::Interrupted => "interrupted",
+            StopReason::TimeLimit => "time limit of the run reached",
+        })
+    }
+}
+
 /// Weights of the Lagrange term (control effort) and the Mayer term (mean squared miss) in one
 /// objective.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Objective {
+    /// Weight of the control effort `E(u) = Σₖ h · ½ |uₖ|²` (the Lagrange term, the paper's `J₁`).
     pub effort: f64,
+    /// Weight of the measure of the terminal miss (the paper's `Ĵ₂ = E[Y]` for the mean).
     pub miss: f64,
 }
 
@@ -66,25 +87,33 @@ pub const PAPER_OBJECTIVES: [Objective; 2] = [
 /// How much to compute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Level {
+    /// Values only.
     Value,
+    /// Values and gradients (one adjoint per sample).
     Gradient,
+    /// Values, gradients and the Gauss–Newton Hessian of the miss.
     GaussNewton,
 }
 
 /// The effort and miss terms with derivatives, as computed at one `u`.
 #[derive(Debug, Clone)]
 pub struct Evaluation {
+    /// What was computed.
     pub level: Level,
+    /// The control effort (same for every sample: it does not depend on the parameters).
     pub effort: f64,
     /// The measure of the miss (`Ŷ = E[Y]` by default, see `SampledObjectives::measure` (`sampling/groups.rs`)).
     pub miss: f64,
+    /// `∇ᵤ` of the effort.
     pub grad_effort: Vec<f64>,
+    /// `∇ᵤ` of the miss (through the discrete adjoint, weighted over the samples).
     pub grad_miss: Vec<f64>,
     /// Gauss–Newton Hessian of the miss (only at [`Level::GaussNewton`]).
     pub gn_miss: DMatrix<f64>,
 }
 
 impl Evaluation {
+    /// A zero evaluation for `nu` controls (value level), the workspace the objectives fill.
     pub fn new(nu: usize) -> Self {
         Evaluation {
             level: Level::Value,
@@ -204,14 +233,19 @@ pub type FinalState = (Vec<f64>, Vec<f64>);
 /// One sample's simulation under given controls ([`UncertainObjectives::check_samples`]).
 #[derive(Debug, Clone)]
 pub struct SampleReport {
+    /// Index of the sample in the sample rule's order.
     pub sample: usize,
     /// `(name, value)` of every system parameter of the sample.
     pub params: Vec<(String, f64)>,
+    /// Whether the simulation reached the final time.
     pub result: Result<(), SimError>,
     /// Whether the continuation fallback was needed.
     pub continued: bool,
+    /// Counts of this sample's simulation.
     pub stats: SweepStats,
+    /// Final configuration `q_K` (as far as simulated).
     pub q_final: Vec<f64>,
+    /// Final velocity `q̇_K` (as far as simulated).
     pub qdot_final: Vec<f64>,
 }
 
@@ -222,6 +256,7 @@ pub struct SweepStats {
     pub simulations: usize,
     /// Integrator steps over all simulations.
     pub steps: usize,
+    /// Newton iterations, residuals and rounding floors summed or maxed over the simulations.
     pub newton: NewtonStats,
     /// Samples that needed the continuation fallback.
     pub continued: usize,
@@ -262,9 +297,11 @@ impl SweepStats {
 /// A sample whose simulation failed, with its parameter values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleError {
+    /// Index of the sample in the sample rule's order.
     pub sample: usize,
     /// `(name, value)` of every system parameter of the sample.
     pub params: Vec<(String, f64)>,
+    /// Why its simulation failed.
     pub error: SimError,
     /// The MPI rank that simulated the sample (distributed runs only).
     pub rank: Option<usize>,

@@ -56,7 +56,9 @@ pub trait SplitObjectives: UncertainObjectives {
 /// A node of the reduction tree: groups `[index·2^level, (index+1)·2^level)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Node {
+    /// Height above the leaves: a node of level `ℓ` sums `2^ℓ` consecutive groups.
     pub level: u32,
+    /// Position among the nodes of its level.
     pub index: usize,
 }
 
@@ -146,7 +148,9 @@ pub fn node_sums(leaves: &[f64], width: usize, range: Range<usize>, ng: usize, o
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("the partial sums do not cover the groups [0, {groups}): group {missing} is missing")]
 pub struct MissingGroup {
+    /// Number of groups the tree is over.
     pub groups: usize,
+    /// The first group no node covers (or covers twice).
     pub missing: usize,
 }
 
@@ -250,11 +254,13 @@ pub struct Part {
     /// weighted miss; `nu` for the gradient pass of a non-mean measure; 0 when only `Y` is
     /// handed over.
     pub width: usize,
-    /// [`cover`]`(groups, ng)` and the node sums, `width` each, in that order.
+    /// [`cover`]`(groups, ng)`: the tree nodes the range's groups make up.
     pub nodes: Vec<Node>,
+    /// The node sums, `width` entries per node of `nodes`, in the order of `nodes`.
     pub sums: Vec<f64>,
     /// `Yⱼ` of the range's samples (non-mean measures), in sample order.
     pub y: Vec<f64>,
+    /// Counts of the sweep (samples simulated, Newton iterations, …), summed over the range.
     pub stats: SweepStats,
     /// The first failed sample of the range (global index) and why.
     pub error: Option<(usize, SimError)>,

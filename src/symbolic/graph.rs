@@ -10,12 +10,19 @@ pub struct Id(pub u32);
 /// Functions of one argument.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Fun {
+    /// `−a`.
     Neg,
+    /// `sin a`.
     Sin,
+    /// `cos a`.
     Cos,
+    /// `tan a`.
     Tan,
+    /// `exp a`.
     Exp,
+    /// `ln a`, the natural logarithm.
     Log,
+    /// `√a`.
     Sqrt,
 }
 
@@ -33,6 +40,7 @@ impl Fun {
         })
     }
 
+    /// The function's value at `a` (IEEE semantics: `ln` of a negative number is NaN).
     pub fn eval(self, a: f64) -> f64 {
         match self {
             Fun::Neg => -a,
@@ -49,15 +57,20 @@ impl Fun {
 /// Operators of two arguments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Bin {
+    /// `a + b`.
     Add,
+    /// `a − b`.
     Sub,
+    /// `a · b`.
     Mul,
+    /// `a / b`.
     Div,
     /// `aᵇ` for a non-constant or non-integer exponent.
     Pow,
 }
 
 impl Bin {
+    /// The operator's value at `(a, b)` (IEEE semantics, `powf` for `Pow`).
     pub fn eval(self, a: f64, b: f64) -> f64 {
         match self {
             Bin::Add => a + b,
@@ -72,10 +85,13 @@ impl Bin {
 /// One node. Constants are stored by their bit pattern so that nodes hash.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Node {
+    /// A constant, by the bits of its `f64` value (`0.0` and `−0.0` are one node).
     Const(u64),
     /// Input slot `i` (a coordinate, a velocity or a parameter; the caller decides).
     Input(u32),
+    /// `f(a)`.
     Unary(Fun, Id),
+    /// `a op b`.
     Binary(Bin, Id, Id),
     /// `aⁿ` for an integer constant `n ∉ {0, 1}`.
     PowI(Id, i32),
@@ -91,6 +107,7 @@ pub struct Graph {
 }
 
 impl Graph {
+    /// An empty graph.
     pub fn new() -> Self {
         Self::default()
     }
@@ -100,10 +117,12 @@ impl Graph {
         self.nodes.len()
     }
 
+    /// Whether the graph has no nodes.
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }
 
+    /// The node `id` stands for (panics on an `Id` of another graph).
     pub fn node(&self, id: Id) -> Node {
         self.nodes[id.0 as usize]
     }
@@ -125,6 +144,7 @@ impl Graph {
         self.intern(Node::Const(v.to_bits()))
     }
 
+    /// Input slot `i`.
     pub fn input(&mut self, i: u32) -> Id {
         self.intern(Node::Input(i))
     }
@@ -141,6 +161,7 @@ impl Graph {
         self.as_const(id) == Some(v)
     }
 
+    /// `f(a)`, folded when `a` is constant and `−(−a) = a`.
     pub fn unary(&mut self, f: Fun, a: Id) -> Id {
         if let Some(x) = self.as_const(a) {
             return self.constant(f.eval(x));
@@ -153,26 +174,34 @@ impl Graph {
         self.intern(Node::Unary(f, a))
     }
 
+    /// `−a`.
     pub fn neg(&mut self, a: Id) -> Id {
         self.unary(Fun::Neg, a)
     }
 
+    /// `a + b`, simplified (see [`Graph::binary`]).
     pub fn add(&mut self, a: Id, b: Id) -> Id {
         self.binary(Bin::Add, a, b)
     }
 
+    /// `a − b`, simplified (see [`Graph::binary`]).
     pub fn sub(&mut self, a: Id, b: Id) -> Id {
         self.binary(Bin::Sub, a, b)
     }
 
+    /// `a · b`, simplified (see [`Graph::binary`]).
     pub fn mul(&mut self, a: Id, b: Id) -> Id {
         self.binary(Bin::Mul, a, b)
     }
 
+    /// `a / b`, simplified (see [`Graph::binary`]).
     pub fn div(&mut self, a: Id, b: Id) -> Id {
         self.binary(Bin::Div, a, b)
     }
 
+    /// `a op b`: constants folded and the identities of the module docs applied (`x+0`, `x·1`,
+    /// `x·0`, `x−x`, `a + (−b) = a − b`, …); commutative operands put in a canonical order so
+    /// that `a + b` and `b + a` are one node.
     pub fn binary(&mut self, op: Bin, a: Id, b: Id) -> Id {
         if let (Some(x), Some(y)) = (self.as_const(a), self.as_const(b)) {
             return self.constant(op.eval(x, y));

@@ -52,8 +52,11 @@ impl Default for Limits {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("column {column}: {message}{}", near_text(near))]
 pub struct ParseError {
+    /// 1-based column (in characters) of the offending token.
     pub column: usize,
+    /// What is wrong, for example `unknown name 'qq'` or `expected ')'`.
     pub message: String,
+    /// The expression around the column when it is longer than the excerpt, else `None`.
     pub near: Option<String>,
 }
 

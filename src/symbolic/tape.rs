@@ -319,10 +319,12 @@ impl Tape {
         }
     }
 
+    /// Number of inputs the program reads (`vars` and `consts` of [`Tape::eval`] together).
     pub fn num_inputs(&self) -> usize {
         self.n_inputs
     }
 
+    /// Number of outputs it writes.
     pub fn num_outputs(&self) -> usize {
         self.outputs.len()
     }
@@ -332,6 +334,7 @@ impl Tape {
         self.code.len()
     }
 
+    /// Whether the program has no instructions (every output an input or a constant).
     pub fn is_empty(&self) -> bool {
         self.code.is_empty()
     }

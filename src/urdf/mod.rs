@@ -52,6 +52,7 @@ use std::path::Path;
 pub struct UrdfError {
     /// The element (`link \`base\``, `joint \`elbow\``, `line 12`, …).
     pub element: String,
+    /// What is wrong with it.
     pub message: String,
 }
 
@@ -68,7 +69,9 @@ pub type Mat3 = [[f64; 3]; 3];
 /// A placement `xyz` (m) and `rpy` (rad).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pose {
+    /// Translation (m).
     pub xyz: [f64; 3],
+    /// Roll, pitch and yaw (rad), applied about the fixed `x`, `y`, `z` axes in that order.
     pub rpy: [f64; 3],
 }
 
@@ -102,12 +105,17 @@ pub struct Inertial {
     pub inertia: Mat3,
 }
 
+/// A `<link>`: a body frame with optional mass properties (visual and collision elements are
+/// not read).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Link {
+    /// The link's `name` attribute.
     pub name: String,
+    /// `None` for a massless link (a frame only).
     pub inertial: Option<Inertial>,
 }
 
+/// The joint types dmoc reads (`floating` and `planar` are refused).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointType {
     /// Rotation about the axis (limits ignored).
@@ -121,17 +129,23 @@ pub enum JointType {
 }
 
 impl JointType {
+    /// Whether the joint has a coordinate (or follows one through `<mimic>`): every type but
+    /// `fixed`.
     pub fn is_movable(self) -> bool {
         self != JointType::Fixed
     }
 }
 
+/// A `<joint>` between two links.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Joint {
+    /// The joint's `name` attribute.
     pub name: String,
+    /// Its `type`.
     pub kind: JointType,
     /// Index into [`Robot::links`].
     pub parent: usize,
+    /// Index into [`Robot::links`].
     pub child: usize,
     /// The child frame in the parent frame at `q = 0`.
     pub origin: Pose,
@@ -147,6 +161,7 @@ pub struct Joint {
 pub struct Mimic {
     /// Index into [`Robot::joints`]: a movable joint that mimics no other.
     pub joint: usize,
+    /// Dimensionless (`1.0` when the URDF gives none).
     pub multiplier: f64,
     /// m or rad.
     pub offset: f64,
@@ -160,8 +175,11 @@ pub const INERTIA_TOLERANCE: f64 = 1e-5;
 /// A checked robot tree.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Robot {
+    /// The `<robot name>`.
     pub name: String,
+    /// Every link, in file order.
     pub links: Vec<Link>,
+    /// Every joint, in file order.
     pub joints: Vec<Joint>,
     /// The root link.
     pub root: usize,
@@ -397,10 +415,12 @@ impl Robot {
             .collect()
     }
 
+    /// Index of the link named `name`.
     pub fn link(&self, name: &str) -> Option<usize> {
         self.links.iter().position(|l| l.name == name)
     }
 
+    /// Index of the joint named `name`.
     pub fn joint(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)
     }
