@@ -21,8 +21,8 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::fingerprint;
-use super::run::FrontRun;
 use super::model::{Model, OcpResult};
+use super::run::FrontRun;
 use crate::error::Error;
 use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
 use crate::moo::control::{capped_settings, Caps, Observer, Silent, Stage, StageKind};
