@@ -5,7 +5,7 @@
 //! the *body* of its nearest movable ancestor joint (or to the fixed base); the links of a
 //! body are lumped into one mass, first moment and inertia once, when the system is built
 //! (so an evaluation costs `O(bodies)` however many fixed links there are; a
-//! `JOINT.origin_*` parameter of a fixed joint translates the lump below it, [`Group`]).
+//! `JOINT.origin_*` parameter of a fixed joint translates the lump below it, `Group`).
 //!
 //! Mimic joints (`q_b = a q_k + b`, [`crate::urdf::Mimic`]) are bodies but no coordinates:
 //! with the bodies' values `q_b = G q + o` (`G` the coupling Jacobian, one entry `a` or `1`

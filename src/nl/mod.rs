@@ -19,12 +19,12 @@
 //! Gradients and Jacobian rows come from one reverse sweep per element; the Hessian of the
 //! Lagrangian `σ∇²f + Σ λ_i ∇²c_i` from forward-over-reverse Hessian-vector products, one per
 //! variable of each element (`|S_e|` products of cost `O(tape length)`), scattered into a
-//! lower-triangle pattern computed once. See [`tape`] for the sweep equations.
+//! lower-triangle pattern computed once. See `tape` for the sweep equations.
 //!
 //! # Modules
-//! - [`header`]: the ten header lines; [`reader`]: text (`g`) and binary (`b`) bodies,
-//!   segments `F S V C L O d x r b k J G`; [`expr`]: the expression graph and the file
-//!   opcodes `o0..o82`; [`tape`]: compiled tapes; [`problem`]: the [`crate::nlp::Nlp`];
+//! - `header`: the ten header lines; `reader`: text (`g`) and binary (`b`) bodies,
+//!   segments `F S V C L O d x r b k J G`; `expr`: the expression graph and the file
+//!   opcodes `o0..o82`; `tape`: compiled tapes; [`problem`]: the [`crate::nlp::Nlp`];
 //!   [`sol`]: `.sol` files; [`ampl`]: `dmoc STUB -AMPL`.
 //!
 //! Unsupported features are refused with an error naming them: imported functions (`F`),

@@ -1,8 +1,8 @@
 //! [`NlProblem`]: an `.nl` model as an [`Nlp`] with exact first and second derivatives.
 //!
 //! Set-up (once): every objective/constraint body is split into constant + linear part +
-//! weighted elements ([`super::tape::split`]), the elements are compiled into one
-//! [`Tape`], and the sparsity structures are built: the Jacobian row of constraint `i` is
+//! weighted elements (`super::tape::split`), the elements are compiled into one
+//! `Tape`, and the sparsity structures are built: the Jacobian row of constraint `i` is
 //! the union of its `J` variables, its top-level linear variables and its elements'
 //! variables; the Hessian pattern is the union over all elements of the lower triangles of
 //! `S_e × S_e`. Index maps from element-local positions to pattern entries are stored, so an

@@ -9,10 +9,10 @@
 //!   warm-started from the previous working set, with the exact Hessian or a dense damped
 //!   BFGS matrix; for small problems (`n ≤` [`SqpOptions::max_dense_variables`],
 //!   `m ≤` [`SqpOptions::max_dense_constraints`]);
-//! - *sparse* (`sparse.rs`): the exact Hessian (or limited-memory BFGS, [`lbfgs`]) and the
+//! - *sparse* (`sparse.rs`): the exact Hessian (or limited-memory BFGS, `lbfgs`) and the
 //!   Jacobian in triplet form, every QP solved by a primal-dual interior-point method
-//!   ([`ipqp`]) on the sparse KKT matrix, factored by faer's sparse LDLᵀ with an inertia
-//!   check ([`kkt`]).
+//!   (`ipqp`) on the sparse KKT matrix, factored by faer's sparse LDLᵀ with an inertia
+//!   check (`kkt`).
 //!
 //! **Memory.** Before any numeric work the solver estimates the memory of its matrices —
 //! dense: the `n²`, `n·m` and elastic `(n + 2m)²` matrices; sparse: the KKT factor size from
@@ -20,7 +20,7 @@
 //! [`SqpOptions::memory_budget_mb`] (default 4096 MiB), naming both numbers.
 //!
 //! **Iteration.** At the iterate `x` (always inside the bounds) with multiplier estimates `λ`
-//! the step `d` solves the QP (module [`qp`])
+//! the step `d` solves the QP (module `qp`)
 //!
 //! ```text
 //!     minimize    ½ dᵀH d + ∇f(x)ᵀd
@@ -28,12 +28,12 @@
 //!                 x_L − x    ≤ d       ≤ x_U − x
 //! ```
 //! warm-started from the previous active set. `H` is the exact `∇²ₓₓL(x, λ) = ∇²f +
-//! Σλᵢ∇²gᵢ` shifted by `τI` until it is positive definite (module [`hessian`]) when the problem
+//! Σλᵢ∇²gᵢ` shifted by `τI` until it is positive definite (module `hessian`) when the problem
 //! provides second derivatives and [`SqpOptions::hessian`] is `Exact` (dense path; the
 //! sparse path convexifies by the inertia of the KKT matrix instead, module `sparse.rs`),
-//! otherwise the damped BFGS matrix of module [`bfgs`]. The QP multipliers become the new `λ` (full step in the
+//! otherwise the damped BFGS matrix of module `bfgs`. The QP multipliers become the new `λ` (full step in the
 //! multipliers). The step length `α` comes from a backtracking line search on the l1 merit
-//! function `φ_ν = f + ν·v(x)` with a second-order correction (module [`mod@merit`]).
+//! function `φ_ν = f + ν·v(x)` with a second-order correction (module `mod@merit`).
 //!
 //! **Elastic mode.** When the linearized constraints are inconsistent (the QP is infeasible)
 //! the step solves instead the always-feasible elastic QP
