@@ -11,6 +11,7 @@ use crate::sampling::groups::SampledObjectives;
 use crate::sampling::SplitObjectives;
 use crate::solver::{self, SolverKind, SolverSettings};
 use crate::uncertainty::Samples;
+use crate::vi::resolution::{self, Resolution};
 use crate::vi::{NewtonSettings, Trajectory, VariationalIntegrator};
 
 /// End effector `(x, y, vx, vy)` from `(q, q̇, p)`.
@@ -136,6 +137,10 @@ pub struct OcpResult {
     pub q: Vec<Vec<f64>>,
     /// Controls, one row (`m` entries) per interval.
     pub controls: Vec<Vec<f64>>,
+    /// The check of the nodes against the forward simulation of the controls
+    /// ([`crate::vi::resolution`]): when it fails, `status` is `unresolved` whatever the
+    /// solver said, and the solver's own status is in `solution.status`.
+    pub resolution: Resolution,
     /// The raw NLP solution (primal `x`, multipliers; not serialized), e.g. for a warm start.
     #[serde(skip)]
     pub solution: Solution,
@@ -270,11 +275,19 @@ where
         let (q, u) = nlp.unpack(&sol.x);
         let (residual, pk) = nlp.terminal(&sol.x);
         let qf = *q.last().expect("at least two nodes");
-        let qdot = self.integrator().velocity(&qf, &pk, params);
+        let integ = self.integrator();
+        let qdot = integ.velocity(&qf, &pk, params);
+        let resolution = resolution::check(&integ, &self.spec.q0, &self.spec.qdot0, &u, params, &q);
+        // a solver's success is only kept for a motion of the system (never a better status)
+        let status = if sol.status.is_success() && !resolution.resolved {
+            Status::Unresolved
+        } else {
+            sol.status
+        };
         Ok(OcpResult {
             problem: self.name.clone(),
             solver: kind,
-            status: sol.status,
+            status,
             j1: sol.objective,
             max_violation: sol.constraint_violation,
             coordinates: self.coordinates.clone(),
@@ -289,6 +302,7 @@ where
             n_constraints: nlp.num_constraints(),
             q: q.iter().map(|x| x.to_vec()).collect(),
             controls: u.chunks(m).map(|c| c.to_vec()).collect(),
+            resolution,
             solution: sol,
         })
     }

@@ -30,7 +30,7 @@ use crate::moo::{
     FrontDriver, FrontMethod, FrontState, MethodDriver, MethodSettings, ObjectivePoint,
     ParetoSettings, RunControl,
 };
-use crate::nlp::WarmStart;
+use crate::nlp::{Status, WarmStart};
 use crate::objectives::{SweepStats, UncertainObjectives};
 use crate::problem_file::{ProblemFile, SolverSection};
 use crate::sampling::{CommLog, CommTiming, WireProblem};
@@ -597,9 +597,14 @@ fn deterministic(
 ) -> Result<OcpResult, Error> {
     let det = model.solve_ocp(kind, settings, None)?;
     if !det.status.is_success() {
+        let why = if det.status == Status::Unresolved {
+            det.resolution.summary()
+        } else {
+            det.solution.message.clone()
+        };
         return Err(Error::InvalidProblem(format!(
-            "the deterministic problem did not solve ({}): {}",
-            det.status, det.solution.message
+            "the deterministic problem did not solve ({}): {why}",
+            det.status
         )));
     }
     Ok(det)

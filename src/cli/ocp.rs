@@ -50,7 +50,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             r.problem, r.n_variables, r.n_constraints
         );
         println!("solver         {}", r.solver);
-        println!("status         {}", r.status);
+        if r.status == dmoc::nlp::Status::Unresolved {
+            println!(
+                "status         {} (the solver said {})",
+                r.status, r.solution.status
+            );
+        } else {
+            println!("status         {}", r.status);
+        }
         println!("J1             {:.10}", r.j1);
         println!("max violation  {:.3e}", r.max_violation);
         let list = |v: &[f64], prec: usize| -> String {
@@ -74,6 +81,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 t[0], t[1], t[2], t[3]
             );
         }
+        println!("resolution     {}", r.resolution.summary());
         println!("iterations     {}", r.iterations);
         println!("time           {:.2} ms", r.time_s * 1e3);
     }

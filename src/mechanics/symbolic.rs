@@ -128,6 +128,23 @@ impl SymbolicSystem {
         let pnames: Vec<String> = spec.parameters.iter().map(|(k, _)| k.clone()).collect();
         check_names(&spec.coordinates, "system.coordinates", &[])?;
         check_names(&pnames, "system.parameters", &spec.coordinates)?;
+        // `NAME_dot` is the velocity of coordinate `NAME` in the terminal residual: a
+        // coordinate or parameter of that name would be shadowed (issue 28)
+        for (key, names) in [
+            ("system.coordinates", &spec.coordinates),
+            ("system.parameters", &pnames),
+        ] {
+            if let Some(name) = names.iter().find(|x| {
+                x.strip_suffix("_dot")
+                    .is_some_and(|stem| spec.coordinates.iter().any(|c| c == stem))
+            }) {
+                let stem = name.trim_end_matches("_dot");
+                return Err(format!(
+                    "{key}: `{name}` is the name of the velocity of coordinate `{stem}` \
+                     (in ocp.terminal); rename it"
+                ));
+            }
+        }
         for (name, v) in &spec.parameters {
             if !v.is_finite() {
                 return Err(format!(
@@ -518,6 +535,17 @@ mod tests {
             .unwrap_err()
             .message
             .contains("reserved"));
+        let mut s = arm_spec();
+        s.coordinates[1] = format!("{}_dot", s.coordinates[0]);
+        let e = SymbolicSystem::new(&s).unwrap_err().message;
+        assert!(e.contains("velocity of coordinate"), "{e}");
+        let mut s = arm_spec();
+        s.parameters[0].0 = format!("{}_dot", s.coordinates[1]);
+        let e = SymbolicSystem::new(&s).unwrap_err().message;
+        assert!(
+            e.contains("system.parameters") && e.contains("velocity"),
+            "{e}"
+        );
         let mut s = arm_spec();
         s.potential = "g *".into();
         let e = SymbolicSystem::new(&s).unwrap_err().message;

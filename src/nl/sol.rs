@@ -24,6 +24,7 @@ pub fn solve_result_num(status: Status) -> i32 {
         Status::UserStop => 401,
         Status::EvaluationError => 500,
         Status::Failure => 501,
+        Status::Unresolved => 502,
     }
 }
 

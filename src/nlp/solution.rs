@@ -27,6 +27,11 @@ pub enum Status {
     /// Any other failure of the algorithm (restoration failed, step too small, numerical
     /// trouble in the linear algebra).
     Failure,
+    /// The solver converged, but its solution is not a motion of the system: the forward
+    /// simulation of its controls does not reproduce its nodes, or the mass matrix is not
+    /// positive definite along them (DMOC only, set after the solve by
+    /// [`crate::vi::resolution::check`]; never set by a solver).
+    Unresolved,
 }
 
 impl Status {
@@ -46,6 +51,7 @@ impl Status {
             Status::EvaluationError => "evaluation_error",
             Status::UserStop => "user_stop",
             Status::Failure => "failure",
+            Status::Unresolved => "unresolved",
         }
     }
 }

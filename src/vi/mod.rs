@@ -30,11 +30,13 @@
 pub(crate) mod adjoint;
 mod integrator;
 pub(crate) mod lanes;
+pub mod resolution;
 
 pub(crate) use adjoint::{terminal_jacobian, Adjoint, TerminalJacobian};
 pub use integrator::{
     Guess, NewtonSettings, NewtonStats, SimError, Trajectory, VariationalIntegrator,
 };
+pub use resolution::Resolution;
 
 use nalgebra::{SMatrix, SVector};
 

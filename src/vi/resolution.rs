@@ -1,0 +1,225 @@
+//! Is a discrete solution a motion? The check of a DMOC solution against the forward
+//! integrator (`docs/resolution.md`).
+//!
+//! DMOC imposes the forced discrete Euler–Lagrange equations
+//! `D₂L_d(q_{k−1}, q_k) + D₁L_d(q_k, q_{k+1}) + f_{k−1}⁺ + f_k⁻ = 0` as constraints. Every
+//! solution of the NLP satisfies them, but for a step `h` too long for the motion an equation
+//! has roots far from the continuation of the motion (module docs of the integrator): the
+//! solver may land on such a root, and its "optimal" nodes are then no motion of the system.
+//! The forward integrator refuses those roots (it follows the branch of its predictor), so the
+//! solution is *resolved* when the forward simulation of its controls from `(q₀, q̇₀)` with
+//! the same parameters gives the same nodes:
+//!
+//! ```text
+//!   gap = max_k |q_k^sim − q_k|∞ ≤ tol = RESOLUTION_TOL · max(1, range),
+//!   range = max_i (max_k q_k,i − min_k q_k,i)          (the motion's range)
+//! ```
+//!
+//! and the mass matrix `M(q_k)` is positive definite (a Cholesky factorization succeeds) at
+//! every node. Alongside, the regime of every step is estimated from the nodes,
+//!
+//! ```text
+//!   η_k = ‖h M⁻¹((h/4) L_qq + ½(L_qv − L_vq))‖∞   at (c, v) = ((q_k + q_{k+1})/2, (q_{k+1} − q_k)/h),
+//! ```
+//!
+//! the size of the part of the Newton matrix `D₁₂L_d = −M/h + (h/4)L_qq + ½(L_qv − L_vq)` that
+//! is not `−M/h` (of the order of `(hω)² + h|v||M⁻¹∂M|`). Newton from a predictor is safe
+//! for `η ≪ 1`; [`ETA_BOUND`] is where this check advises more intervals:
+//! `K' = ⌈K · η_max / ETA_BOUND⌉` (linear in `h`, which over-covers the `(hω)²` part).
+
+use nalgebra::SMatrix;
+use serde::Serialize;
+
+use super::{Trajectory, VariationalIntegrator};
+use crate::mechanics::LagrangianSystem;
+
+/// Relative tolerance of the node gap (of the motion's range, at least 1).
+pub const RESOLUTION_TOL: f64 = 1e-8;
+
+/// The regime bound: steps with `η` above it are advised more intervals.
+pub const ETA_BOUND: f64 = 0.5;
+
+/// The outcome of the check of a DMOC solution against the forward integrator (module docs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Resolution {
+    /// Whether the forward simulation reproduces the nodes and `M` is positive definite at
+    /// every node.
+    pub resolved: bool,
+    /// `max_k |q_k^sim − q_k|∞` (`∞` when the simulation failed), in the units of the
+    /// coordinates.
+    pub max_node_gap: f64,
+    /// The tolerance the gap is held to, `RESOLUTION_TOL · max(1, range)`.
+    pub tolerance: f64,
+    /// The first step `k` (from `q_k` to `q_{k+1}`) after which the simulation parts from the
+    /// nodes, or where it failed; `None` when it does not part.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub parted_at_step: Option<usize>,
+    /// Why the forward simulation failed, when it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub simulation_error: Option<String>,
+    /// The first node where `M(q_k)` is not positive definite, when there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub indefinite_mass_at_node: Option<usize>,
+    /// The largest regime estimate `η_k` over the steps of the nodes.
+    pub max_eta: f64,
+    /// The step of `max_eta`.
+    pub max_eta_step: usize,
+    /// The largest change of a coordinate in one step, `max_k |q_{k+1} − q_k|∞`.
+    pub max_step_change: f64,
+    /// Intervals that would bring `η_max` to [`ETA_BOUND`] (`⌈K η_max / ETA_BOUND⌉`), when
+    /// `η_max` is above it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub advised_intervals: Option<usize>,
+}
+
+impl Resolution {
+    /// One line for people: what was found and, when unresolved, what to do.
+    pub fn summary(&self) -> String {
+        let regime = format!(
+            "regime eta = {:.2} at step {} (bound {ETA_BOUND}), largest step change {:.3}",
+            self.max_eta, self.max_eta_step, self.max_step_change
+        );
+        if self.resolved {
+            return format!(
+                "nodes = forward simulation to {:.1e} (tolerance {:.1e}); {regime}",
+                self.max_node_gap, self.tolerance
+            );
+        }
+        let why = if let Some(k) = self.indefinite_mass_at_node {
+            format!("the mass matrix is not positive definite at node {k}")
+        } else if let Some(e) = &self.simulation_error {
+            format!("the forward simulation of the controls fails: {e}")
+        } else {
+            format!(
+                "the forward simulation of the controls parts from the nodes after step {} \
+                 (largest gap {:.3e}, tolerance {:.1e})",
+                self.parted_at_step.unwrap_or(0),
+                self.max_node_gap,
+                self.tolerance
+            )
+        };
+        let advice = match self.advised_intervals {
+            Some(k) => format!("; try ocp.intervals >= {k}"),
+            None => String::new(),
+        };
+        format!("NOT a motion of the system: {why}; {regime}{advice}")
+    }
+}
+
+/// Check the nodes `q` (`K + 1`) of a DMOC solution with controls `u` (`K × m`) against the
+/// forward simulation from `(q0, qdot0)` with parameters `params` (module docs).
+pub fn check<S, const N: usize>(
+    integ: &VariationalIntegrator<'_, S, N>,
+    q0: &[f64; N],
+    qdot0: &[f64; N],
+    u: &[f64],
+    params: &[f64],
+    q: &[[f64; N]],
+) -> Resolution
+where
+    S: LagrangianSystem<N>,
+{
+    let k_steps = q.len().saturating_sub(1);
+    let h = integ.h;
+    let mut range = 0.0_f64;
+    for i in 0..N {
+        let (lo, hi) = q
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(x[i]), hi.max(x[i]))
+            });
+        if hi >= lo {
+            range = range.max(hi - lo);
+        }
+    }
+    let tolerance = RESOLUTION_TOL * range.max(1.0);
+
+    let mut traj = Trajectory::new(k_steps, integ.m);
+    let sim = integ.simulate(q0, qdot0, u, params, &mut traj);
+    let mut max_node_gap = 0.0_f64;
+    let mut parted_at_step = None;
+    let mut simulation_error = None;
+    match sim {
+        Ok(()) => {
+            for (k, (a, b)) in traj.q.iter().zip(q).enumerate() {
+                let gap = a
+                    .iter()
+                    .zip(b)
+                    .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
+                let gap = if gap.is_nan() { f64::INFINITY } else { gap };
+                if gap > tolerance && parted_at_step.is_none() {
+                    parted_at_step = Some(k.saturating_sub(1));
+                }
+                max_node_gap = max_node_gap.max(gap);
+            }
+        }
+        Err(e) => {
+            max_node_gap = f64::INFINITY;
+            parted_at_step = Some(e.step());
+            simulation_error = Some(e.to_string());
+        }
+    }
+
+    let mut indefinite_mass_at_node = None;
+    for (k, x) in q.iter().enumerate() {
+        let mm = integ.sys.mass_matrix(x, params);
+        let m = SMatrix::<f64, N, N>::from_fn(|i, j| mm[i][j]);
+        if !m.iter().all(|v| v.is_finite()) || m.cholesky().is_none() {
+            indefinite_mass_at_node = Some(k);
+            break;
+        }
+    }
+
+    let (mut max_eta, mut max_eta_step, mut max_step_change) = (0.0_f64, 0, 0.0_f64);
+    for k in 0..k_steps {
+        let (a, b) = (&q[k], &q[k + 1]);
+        let eta = eta(integ.sys, a, b, h, params);
+        if eta > max_eta || eta.is_nan() {
+            max_eta = if eta.is_nan() { f64::INFINITY } else { eta };
+            max_eta_step = k;
+        }
+        let change = a
+            .iter()
+            .zip(b)
+            .fold(0.0_f64, |m, (x, y)| m.max((y - x).abs()));
+        max_step_change = max_step_change.max(change);
+    }
+    let advised_intervals = (max_eta > ETA_BOUND && max_eta.is_finite())
+        .then(|| ((k_steps as f64) * max_eta / ETA_BOUND).ceil() as usize);
+    Resolution {
+        resolved: parted_at_step.is_none() && indefinite_mass_at_node.is_none(),
+        max_node_gap,
+        tolerance,
+        parted_at_step,
+        simulation_error,
+        indefinite_mass_at_node,
+        max_eta,
+        max_eta_step,
+        max_step_change,
+        advised_intervals,
+    }
+}
+
+/// `η = ‖h M⁻¹((h/4) L_qq + ½(L_qv − L_vq))‖∞` of the step `(a, b)` (`∞` when `M` at the
+/// midpoint is singular).
+fn eta<S, const N: usize>(sys: &S, a: &[f64; N], b: &[f64; N], h: f64, p: &[f64]) -> f64
+where
+    S: LagrangianSystem<N>,
+{
+    let c: [f64; N] = std::array::from_fn(|i| 0.5 * (a[i] + b[i]));
+    let v: [f64; N] = std::array::from_fn(|i| (b[i] - a[i]) / h);
+    let d = sys.lagrangian_derivatives(&c, &v, p);
+    let m = SMatrix::<f64, N, N>::from_fn(|i, j| d.m[i][j]);
+    let e = SMatrix::<f64, N, N>::from_fn(|i, j| {
+        (h / 4.0) * d.lqq[i][j] + 0.5 * (d.lqv[i][j] - d.lqv[j][i])
+    });
+    match m.lu().solve(&e) {
+        Some(x) => {
+            let x = x * h;
+            (0..N)
+                .map(|i| (0..N).map(|j| x[(i, j)].abs()).sum::<f64>())
+                .fold(0.0_f64, f64::max)
+        }
+        None => f64::INFINITY,
+    }
+}
