@@ -174,6 +174,11 @@ pub struct OcpSection {
     /// Configuration the initial guess interpolates towards (default: `q_final`, else `q0`).
     #[serde(default)]
     pub q_guess: Option<Vec<f64>>,
+    /// A bound on every coordinate's change in one step of the DMOC nodes (rad or m; default
+    /// none): keeps the solver from the far roots of the discrete Euler–Lagrange equations
+    /// (`docs/resolution.md`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_step_change: Option<f64>,
     /// Inverse-kinematics branch the initial guess of the two-link arm interpolates towards:
     /// 0 (θ ≈ (0.848, 2.294) for the default goal) or 1 (the mirrored elbow).
     #[serde(default)]
@@ -367,6 +372,13 @@ impl ProblemFile {
         sized("ocp.q0", &o.q0)?;
         if let Some(v) = &o.qdot0 {
             sized("ocp.qdot0", v)?;
+        }
+        if let Some(d) = o.max_step_change {
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(format!(
+                    "ocp.max_step_change = {d} must be a positive number (rad or m per step)"
+                ));
+            }
         }
         if let Some(v) = &o.q_guess {
             sized("ocp.q_guess", v)?;

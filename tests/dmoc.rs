@@ -51,6 +51,53 @@ fn derivatives_pass_the_checker_at_random_points() {
     }
 }
 
+/// `[ocp] max_step_change` (issue 28): `K·n` more rows `q_{k+1,i} − q_{k,i}` bounded by
+/// `±Δ`, exact derivatives, and a solve that honours the bound.
+#[test]
+fn max_step_change_adds_bounded_rows_with_exact_derivatives() {
+    let text = include_str!("../problems/two_link.toml")
+        .replace("[ocp]\n", "[ocp]\nmax_step_change = 0.3\n");
+    let pf = ProblemFile::parse(&text, "two_link.toml with max_step_change").unwrap();
+    let model = app::build(&pf).unwrap();
+    let mut nlp = model.transcription().unwrap();
+    assert_eq!(nlp.num_variables(), 78);
+    assert_eq!(nlp.num_constraints(), 44 + 19 * 2);
+    let m = nlp.num_constraints();
+    let (mut lo, mut up) = (vec![0.0; m], vec![0.0; m]);
+    nlp.constraint_bounds(&mut lo, &mut up);
+    assert_eq!((lo[44], up[m - 1]), (-0.3, 0.3));
+    assert_eq!((lo[43], up[43]), (0.0, 0.0));
+    let n = nlp.num_variables();
+    let mut x = vec![0.0; n];
+    nlp.initial_point(&mut x);
+    for (i, v) in x.iter_mut().enumerate() {
+        *v += 0.1 * ((i * 7 % 11) as f64 - 5.0);
+    }
+    let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
+    assert!(r.passed(), "{r}");
+    let o = ocp_of(&pf, SolverKind::Ipopt, &SolverSettings::default(), None).unwrap();
+    assert_eq!(o.status, Status::Optimal, "{}", o.resolution.summary());
+    assert!(
+        o.resolution.max_step_change <= 0.3 + 1e-7,
+        "{}",
+        o.resolution.summary()
+    );
+    let free = ocp_of(
+        &ProblemFile::builtin().unwrap(),
+        SolverKind::Ipopt,
+        &SolverSettings::default(),
+        None,
+    )
+    .unwrap();
+    // the bound binds (the free solution steps further) and costs effort
+    assert!(
+        free.resolution.max_step_change > 0.3,
+        "{}",
+        free.resolution.summary()
+    );
+    assert!(o.j1 > free.j1);
+}
+
 #[test]
 fn ipopt_solves_the_robot_arm_and_replay_reproduces_the_trajectory() {
     let pf = ProblemFile::builtin().unwrap();

@@ -129,6 +129,7 @@ fn ocp_spec<const N: usize>(
         params,
         control_bounds,
         guess_final: array(guess_final),
+        max_step_change: o.max_step_change,
     })
 }
 

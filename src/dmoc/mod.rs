@@ -50,6 +50,10 @@ pub struct OcpSpec<const N: usize> {
     pub control_bounds: Option<(Vec<f64>, Vec<f64>)>,
     /// Configuration the initial guess interpolates towards (linearly from `q0`).
     pub guess_final: [f64; N],
+    /// A bound `|q_{k+1,i} − q_{k,i}| ≤ Δ` on every coordinate's change in one step (rad or
+    /// m), as `K·n` linear constraints; `None`: no bound. It keeps the solver away from the
+    /// far roots of the discrete Euler–Lagrange equations (`docs/resolution.md`).
+    pub max_step_change: Option<f64>,
 }
 
 impl<const N: usize> OcpSpec<N> {
@@ -71,6 +75,7 @@ impl<const N: usize> OcpSpec<N> {
             params,
             control_bounds: None,
             guess_final,
+            max_step_change: None,
         }
     }
 
@@ -105,6 +110,7 @@ pub struct OcpBuilder<const N: usize> {
     qdot0: Option<[f64; N]>,
     guess_final: Option<[f64; N]>,
     control_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    max_step_change: Option<f64>,
     params: Vec<(String, f64)>,
 }
 
@@ -137,6 +143,12 @@ impl<const N: usize> OcpBuilder<N> {
     /// Bounds of every control component (`m` entries each; default: none).
     pub fn control_bounds(mut self, lower: Vec<f64>, upper: Vec<f64>) -> Self {
         self.control_bounds = Some((lower, upper));
+        self
+    }
+    /// A bound on every coordinate's change in one step (rad or m), see
+    /// [`OcpSpec::max_step_change`]; default none.
+    pub fn max_step_change(mut self, delta: f64) -> Self {
+        self.max_step_change = Some(delta);
         self
     }
     /// The nominal value of the system parameter `name` (every parameter of the system needs
@@ -208,6 +220,13 @@ impl<const N: usize> OcpBuilder<N> {
                 missing.join(", ")
             )));
         }
+        if let Some(d) = self.max_step_change {
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(bad(format!(
+                    "max_step_change = {d} must be positive and finite"
+                )));
+            }
+        }
         if let Some((lo, up)) = &self.control_bounds {
             let m = sys.num_controls();
             if lo.len() != m || up.len() != m {
@@ -232,6 +251,7 @@ impl<const N: usize> OcpBuilder<N> {
             params,
             control_bounds: self.control_bounds,
             guess_final,
+            max_step_change: self.max_step_change,
         })
     }
 }
@@ -336,6 +356,15 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         self.nq() + k * self.m
     }
 
+    /// Rows of the step-change constraints (`K·n` when [`OcpSpec::max_step_change`] is set).
+    fn step_rows(&self) -> usize {
+        if self.spec.max_step_change.is_some() {
+            self.spec.intervals * N
+        } else {
+            0
+        }
+    }
+
     /// Split `x` into nodes and controls.
     pub fn unpack(&self, x: &[f64]) -> (Vec<[f64; N]>, Vec<f64>) {
         let q = (0..=self.spec.intervals)
@@ -359,7 +388,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
 
     fn build_jacobian_pattern(&self) -> Pattern {
         let (k_int, m) = (self.spec.intervals, self.m);
-        let rows = self.nq() + self.task.dim();
+        let rows = self.nq() + self.task.dim() + self.step_rows();
         let mut p = Pattern::empty(rows, self.nq() + k_int * m);
         let block = |p: &mut Pattern, r0: usize, c0: usize, nr: usize, nc: usize| {
             for i in 0..nr {
@@ -383,6 +412,16 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         let d = self.task.dim();
         block(&mut p, r0, self.qi(k_int - 1), d, 2 * N);
         block(&mut p, r0, self.ui(k_int - 1), d, m);
+        // step changes q_{k+1,i} − q_{k,i} (rows nq + d + k·N + i)
+        if self.step_rows() > 0 {
+            for k in 0..k_int {
+                for i in 0..N {
+                    let r = r0 + d + k * N + i;
+                    p.push(r, self.qi(k) + i);
+                    p.push(r, self.qi(k + 1) + i);
+                }
+            }
+        }
         p
     }
 
@@ -483,7 +522,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         self.nq() + self.spec.intervals * self.m
     }
     fn num_constraints(&self) -> usize {
-        self.nq() + self.task.dim()
+        self.nq() + self.task.dim() + self.step_rows()
     }
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower.fill(f64::NEG_INFINITY);
@@ -500,6 +539,11 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower.fill(0.0);
         upper.fill(0.0);
+        if let Some(d) = self.spec.max_step_change {
+            let r0 = self.nq() + self.task.dim();
+            lower[r0..].fill(-d);
+            upper[r0..].fill(d);
+        }
     }
     fn initial_point(&self, x: &mut [f64]) {
         let k_int = self.spec.intervals;
@@ -542,7 +586,15 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         let b = self.node(x, k_int);
         let pk: [f64; N] = (self.blocks[k_int - 1].d2 + f(k_int - 1)).into();
         let tj = terminal_jacobian(self.sys, self.task, &b, &pk, &self.spec.params);
-        g[self.nq()..].copy_from_slice(&tj.r);
+        let r0 = self.nq() + tj.dim;
+        g[self.nq()..r0].copy_from_slice(&tj.r);
+        if self.step_rows() > 0 {
+            for k in 0..k_int {
+                for i in 0..N {
+                    g[r0 + k * N + i] = x[self.qi(k + 1) + i] - x[self.qi(k) + i];
+                }
+            }
+        }
         if g.iter().any(|v| !v.is_finite()) {
             return Err(EvalError::new("non-finite constraint value"));
         }
@@ -630,6 +682,10 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
                 put(s);
             }
         }
+        for _ in 0..self.step_rows() {
+            put(-1.0);
+            put(1.0);
+        }
         debug_assert_eq!(t, v.len());
         Ok(())
     }
@@ -667,7 +723,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         let mut z: Vec<f64> = x[self.qi(k)..self.qi(k) + 2 * N].to_vec();
         z.extend_from_slice(&x[self.ui(k)..self.ui(k) + m]);
         let w1 = mu1(k);
-        let lr = &lambda[self.nq()..];
+        let lr = &lambda[self.nq()..self.nq() + self.task.dim()];
         let dim = self.task.dim();
         let bmat = &self.b;
         let task = self.task;

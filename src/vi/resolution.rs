@@ -23,9 +23,13 @@
 //! ```
 //!
 //! the size of the part of the Newton matrix `D₁₂L_d = −M/h + (h/4)L_qq + ½(L_qv − L_vq)` that
-//! is not `−M/h` (of the order of `(hω)² + h|v||M⁻¹∂M|`). Newton from a predictor is safe
-//! for `η ≪ 1`; [`ETA_BOUND`] is where this check advises more intervals:
-//! `K' = ⌈K · η_max / ETA_BOUND⌉` (linear in `h`, which over-covers the `(hω)²` part).
+//! is not `−M/h` (of the order of `(hω)² + h|v||M⁻¹∂M|`; the row-sum norm makes it an upper
+//! estimate: 0.74 for the paper's arm). Newton from a predictor is safe for `η ≪ 1`; the
+//! estimate is information, not the test (the four-link arm resolves at `η = 4.9` with its
+//! steps bounded). Above [`ETA_BOUND`] an unresolved solution is advised
+//! `K' = ⌈K · η_max / ETA_BOUND⌉` intervals (linear in `h`, which over-covers the `(hω)²`
+//! part), and in any case `ocp.max_step_change`, the bound that keeps the solver on the near
+//! roots ([`crate::dmoc::OcpSpec::max_step_change`]).
 
 use nalgebra::SMatrix;
 use serde::Serialize;
@@ -37,7 +41,7 @@ use crate::mechanics::LagrangianSystem;
 pub const RESOLUTION_TOL: f64 = 1e-8;
 
 /// The regime bound: steps with `η` above it are advised more intervals.
-pub const ETA_BOUND: f64 = 0.5;
+pub const ETA_BOUND: f64 = 1.0;
 
 /// The outcome of the check of a DMOC solution against the forward integrator (module docs).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -66,8 +70,8 @@ pub struct Resolution {
     pub max_eta_step: usize,
     /// The largest change of a coordinate in one step, `max_k |q_{k+1} − q_k|∞`.
     pub max_step_change: f64,
-    /// Intervals that would bring `η_max` to [`ETA_BOUND`] (`⌈K η_max / ETA_BOUND⌉`), when
-    /// `η_max` is above it.
+    /// Intervals that would bring `η_max` to [`ETA_BOUND`] (`⌈K η_max / ETA_BOUND⌉`), for an
+    /// unresolved solution with `η_max` above it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub advised_intervals: Option<usize>,
 }
@@ -99,8 +103,13 @@ impl Resolution {
             )
         };
         let advice = match self.advised_intervals {
-            Some(k) => format!("; try ocp.intervals >= {k}"),
-            None => String::new(),
+            Some(k) => format!(
+                "; bound the steps with ocp.max_step_change (docs/resolution.md) or try \
+                 ocp.intervals >= {k}"
+            ),
+            None => "; bound the steps with ocp.max_step_change (docs/resolution.md) or use \
+                     more ocp.intervals"
+                .to_string(),
         };
         format!("NOT a motion of the system: {why}; {regime}{advice}")
     }
@@ -184,10 +193,11 @@ where
             .fold(0.0_f64, |m, (x, y)| m.max((y - x).abs()));
         max_step_change = max_step_change.max(change);
     }
-    let advised_intervals = (max_eta > ETA_BOUND && max_eta.is_finite())
+    let resolved = parted_at_step.is_none() && indefinite_mass_at_node.is_none();
+    let advised_intervals = (!resolved && max_eta > ETA_BOUND && max_eta.is_finite())
         .then(|| ((k_steps as f64) * max_eta / ETA_BOUND).ceil() as usize);
     Resolution {
-        resolved: parted_at_step.is_none() && indefinite_mass_at_node.is_none(),
+        resolved,
         max_node_gap,
         tolerance,
         parted_at_step,
@@ -213,13 +223,14 @@ where
     let e = SMatrix::<f64, N, N>::from_fn(|i, j| {
         (h / 4.0) * d.lqq[i][j] + 0.5 * (d.lqv[i][j] - d.lqv[j][i])
     });
-    match m.lu().solve(&e) {
-        Some(x) => {
-            let x = x * h;
-            (0..N)
-                .map(|i| (0..N).map(|j| x[(i, j)].abs()).sum::<f64>())
-                .fold(0.0_f64, f64::max)
+    let mut norm = [0.0_f64; N];
+    for j in 0..N {
+        let Some(x) = super::solve(&m, &e.column(j).into_owned()) else {
+            return f64::INFINITY;
+        };
+        for i in 0..N {
+            norm[i] += (h * x[i]).abs();
         }
-        None => f64::INFINITY,
     }
+    norm.into_iter().fold(0.0_f64, f64::max)
 }
