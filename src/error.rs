@@ -132,6 +132,11 @@ pub enum Error {
     /// run could not go on without (the deterministic point's, before anything was saved).
     #[error("the run stopped during an evaluation: {0}")]
     Stopped(crate::objectives::StopReason),
+
+    /// The run would need more memory than the machine has (checked before it starts; the
+    /// message gives the figures and the remedies).
+    #[error("not enough memory: {0}")]
+    Memory(String),
 }
 
 /// Library result type.

@@ -358,3 +358,29 @@ fn max_time_stops_a_run_cleanly_and_it_resumes_from_there() {
     assert!(c.generation > done, "{} after {done}", c.generation);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A front whose sweeps would keep more memory than the machine has ends before it starts
+/// with the figures and the remedies (exit 2), not with an abort in an allocation: here the
+/// paper's 34 × 34 grid (1156 samples, 38 controls, about 2.3 MB of Gauss–Newton rows and blocks) against
+/// a limit of 1 MB set by `DMOC_MEMORY_LIMIT_GB`; quasi-Newton keeps no rows and runs.
+#[test]
+fn a_front_larger_than_the_memory_is_refused_before_it_starts() {
+    let d = tmp("memory");
+    let file = d.join("paper.toml");
+    std::fs::write(&file, dmoc::problem_file::TWO_LINK_TOML).unwrap();
+    let o = dmoc()
+        .args(["pareto", "--no-figures", "--quiet", "--points", "2"])
+        .arg(&file)
+        .arg("--out")
+        .arg(d.join("o"))
+        .env("DMOC_MEMORY_LIMIT_GB", "0.001")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let e = stderr(&o);
+    assert!(e.contains("not enough memory"), "{e}");
+    assert!(e.contains("1156 samples"), "{e}");
+    assert!(e.contains("1.0 MB available"), "{e}");
+    assert!(e.contains("quasi-newton"), "{e}");
+    assert!(!d.join("o").join("front.json").exists());
+}

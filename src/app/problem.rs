@@ -23,6 +23,7 @@ use serde::Serialize;
 use super::fingerprint;
 use super::model::{Model, OcpResult};
 use super::run::FrontRun;
+use crate::config::{HessianChoice, Measure};
 use crate::error::Error;
 use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
 use crate::moo::control::{capped_settings, Caps, Observer, Silent, Stage, StageKind};
@@ -33,6 +34,7 @@ use crate::moo::{
 use crate::nlp::{Status, WarmStart};
 use crate::objectives::{SweepStats, UncertainObjectives};
 use crate::problem_file::{ProblemFile, SolverSection};
+use crate::sampling::memory::SweepShape;
 use crate::sampling::{CommLog, CommTiming, WireProblem};
 use crate::solver::{SolverKind, SolverSettings};
 use crate::uncertainty::{Samples, UncertaintySpec};
@@ -418,6 +420,13 @@ impl Problem {
             comm: &self.comm,
         };
         let nu = objectives.num_controls();
+        // what the sweeps will keep, against what the machine has (an error now, not an
+        // abort in an allocation later)
+        self.check_memory(
+            nu,
+            pareto.hessian == HessianChoice::GaussNewton && pareto.measure.has_gauss_newton(),
+            pareto.measure != Measure::Mean,
+        )?;
         let mut point_settings = settings.clone();
         point_settings.set_tolerance(pareto.tol);
         let mut driver = FrontDriver::new(objectives.as_mut(), kind, point_settings);
@@ -477,6 +486,19 @@ impl Problem {
         Ok(state)
     }
 
+    /// An error when the sweeps over this process's share of the samples would keep more
+    /// memory than the machine has ([`crate::sampling::memory`]).
+    fn check_memory(&self, nu: usize, gauss_newton: bool, per_sample: bool) -> Result<(), Error> {
+        crate::sampling::memory::check(&SweepShape {
+            samples: self.samples.len().div_ceil(crate::sampling::ranks().max(1)),
+            controls: nu,
+            residuals: self.model.residual_names().len(),
+            gauss_newton,
+            per_sample,
+            signed: self.samples.weights.iter().any(|&w| w < 0.0),
+        })
+    }
+
     /// The chance-constrained problem: minimize the effort subject to the smoothed
     /// `P(|r| > tolerance) ≤ alpha` (see [`chance_constrained_with`]), from the deterministic
     /// solution, with caps on every stage, the run's `control` and progress to `observer`.
@@ -496,6 +518,7 @@ impl Problem {
             det.iterations, det.time_s
         ));
         let mut obj = self.objectives()?;
+        self.check_memory(obj.num_controls(), true, false)?;
         let start = ChanceStart {
             controls: det.controls_flat(),
             bounds: all_bounds(model),

@@ -34,6 +34,7 @@ use super::control::{
 use super::refpoint::{Model, Normalization, ReferencePointProblem};
 use super::state::{error_point, FrontState, Origin, ParetoPoint, StopReason};
 use super::ParetoSettings;
+use crate::config::HessianChoice;
 use crate::error::Error;
 use crate::nlp::{Nlp, WarmStart};
 use crate::objectives::UncertainObjectives;
@@ -106,7 +107,8 @@ impl<'o> FrontDriver<'o> {
             norm,
             [0.0; 2],
             u.to_vec(),
-            Default::default(),
+            // values only: one pass at the gradient level, no Gauss–Newton rows kept
+            HessianChoice::QuasiNewton,
         )
         .counting(self.control.passes.clone());
         let control = &self.control;

@@ -7,7 +7,8 @@
 //!   of the groups (over threads or ranks) give the same bits, and [`SplitObjectives`], the
 //!   sweep over a range of groups that a split evaluation is made of;
 //! - `mpi` (feature `mpi`): the groups spread over MPI processes (ranks), one machine or
-//!   many; [`wire`] holds what crosses between the ranks besides numbers.
+//!   many; [`wire`] holds what crosses between the ranks besides numbers;
+//! - `memory`: the memory a sweep keeps, checked against the machine's before a front starts.
 //!
 //! Under an MPI launcher (`mpirun -n R`, `srun`), rank 0 runs the optimizer and owns every
 //! output; ranks `1 … R−1` serve evaluations. The `n_g = ⌈n/32⌉` sample groups are cut into
@@ -37,6 +38,7 @@
 //! `--mpi`), [`ranks`] is 1 and [`wrap`] hands the objectives back unchanged.
 
 pub(crate) mod groups;
+pub(crate) mod memory;
 #[cfg(feature = "mpi")]
 mod mpi;
 pub mod tree;
