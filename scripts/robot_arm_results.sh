@@ -3,7 +3,7 @@
 # and `dmoc pareto --out out/robot-arm`). The README's robot-arm numbers come from this file.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
+cargo build --release --quiet --features mpi   # the features of `make run`
 bin=./target/release/dmoc
 out=bench/results/robot_arm.md
 commit="$(git rev-parse --short HEAD)"

@@ -3,20 +3,16 @@
 //! `--resume` completes the run with the same points as an uninterrupted one.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use dmoc::moo::{FrontMethod, FrontState, Origin, StopReason};
 
-fn dmoc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dmoc"))
-}
+mod common;
+use common::{dmoc, output_text as text};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dmoc-cli-fronts-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("cli-fronts", name)
 }
 
 /// A problem file of the repository with another sample rule: `nodes` Gauss points per
@@ -32,15 +28,6 @@ fn coarse(file: &str, nodes_from: usize, nodes: Option<usize>, dir: &Path) -> Pa
     let path = dir.join(Path::new(file).file_name().unwrap());
     std::fs::write(&path, text).unwrap();
     path
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 fn front_of(dir: &Path) -> FrontState {

@@ -4,19 +4,15 @@
 //! their path, `dmoc solve --max-time`, `dmoc check --step 0`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use dmoc::moo::FrontState;
 
-fn dmoc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dmoc"))
-}
+mod common;
+use common::{dmoc, output_text as text};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dmoc-cli-probing-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("cli-probing", name)
 }
 
 /// The arm with a 2 × 2 Gauss rule (4 samples): quick fronts. Files are named by the edit.
@@ -33,15 +29,6 @@ fn arm(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
     };
     std::fs::write(&path, text).unwrap();
     path
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 fn stderr(o: &Output) -> String {

@@ -17,6 +17,8 @@ use dmoc::symbolic::graph::Fun;
 use dmoc::symbolic::parse::{parse_with_limits, Limits, MAX_DEPTH, MAX_EXPRESSION_BYTES};
 use dmoc::symbolic::{parse, Graph, Id, Tape};
 
+mod common;
+
 /// Refusals and short errors must come at once; this only separates "at once" from "reads
 /// until killed / quadratic".
 const DEADLINE: Duration = Duration::from_secs(20);
@@ -83,10 +85,7 @@ fn dmoc(args: &[&str], env: &[(&str, &str)], limit: Duration) -> Run {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dmoc-inputs-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("inputs", name)
 }
 
 fn s(p: &Path) -> &str {

@@ -219,6 +219,42 @@ fn rank_pid(rank: usize, dir: &Path) -> Option<u32> {
     None
 }
 
+/// The paper's 30-point front on two ranks (one thread each) into `dir`, with `env` set,
+/// returned once its first point is saved (stderr piped, for the error of a failed rank).
+fn paper_front_on_two_ranks(dir: &Path, env: &[(&str, &str)]) -> Child {
+    let mut cmd = mpirun(2);
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("RAYON_NUM_THREADS", "1")
+        .args([
+            "pareto",
+            "--no-figures",
+            "--quiet",
+            "--points",
+            "30",
+            "--out",
+        ])
+        .arg(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().unwrap();
+    let json = dir.join("front.json");
+    let t0 = Instant::now();
+    while !json.exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no front.json after 2 minutes"
+        );
+        if let Some(s) = child.try_wait().unwrap() {
+            panic!("the run ended ({s}) before its first point");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child
+}
+
 fn wait_with_deadline(child: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
     let t0 = Instant::now();
     while t0.elapsed() < limit {
@@ -234,35 +270,7 @@ fn wait_with_deadline(child: &mut Child, limit: Duration) -> Option<std::process
 fn a_killed_rank_ends_the_run_with_an_error_and_front_json_intact() {
     require_mpi!();
     let dir = out_dir("kill");
-    let mut child = mpirun(2)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("RAYON_NUM_THREADS", "1")
-        .args([
-            "pareto",
-            "--no-figures",
-            "--quiet",
-            "--points",
-            "30",
-            "--out",
-        ])
-        .arg(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // wait for the first saved point
-    let json = dir.join("front.json");
-    let t0 = Instant::now();
-    while !json.exists() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(120),
-            "no front.json after 2 minutes"
-        );
-        if let Some(s) = child.try_wait().unwrap() {
-            panic!("the run ended ({s}) before its first point");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let mut child = paper_front_on_two_ranks(&dir, &[]);
     let pid = rank_pid(1, &dir).expect("rank 1 runs");
     let killed = Instant::now();
     let status = Command::new("kill").args(["-9", &pid.to_string()]).status();
@@ -312,35 +320,7 @@ fn a_stopped_rank_ends_the_run_within_the_deadline_with_an_error_naming_it() {
     require_mpi!();
     let dir = out_dir("stop");
     let floor = 3.0;
-    let mut child = mpirun(2)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("RAYON_NUM_THREADS", "1")
-        .env("DMOC_MPI_TIMEOUT_S", floor.to_string())
-        .args([
-            "pareto",
-            "--no-figures",
-            "--quiet",
-            "--points",
-            "30",
-            "--out",
-        ])
-        .arg(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let json = dir.join("front.json");
-    let t0 = Instant::now();
-    while !json.exists() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(120),
-            "no front.json after 2 minutes"
-        );
-        if let Some(s) = child.try_wait().unwrap() {
-            panic!("the run ended ({s}) before its first point");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let mut child = paper_front_on_two_ranks(&dir, &[("DMOC_MPI_TIMEOUT_S", &floor.to_string())]);
     let pid = rank_pid(1, &dir).expect("rank 1 runs").to_string();
     let stopped = Instant::now();
     assert!(Command::new("kill")

@@ -8,17 +8,13 @@
 //! build (that is how they were checked to fail on the code before).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn dmoc() -> Command {
-    Command::new(std::env::var_os("DMOC_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_dmoc").into()))
-}
+mod common;
+use common::{dmoc, output_text as text};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dmoc-output-folder-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("output-folder", name)
 }
 
 /// The pendulum with 3 Gauss nodes: a front of a few points in well under a second.
@@ -31,15 +27,6 @@ fn pendulum(dir: &Path) -> PathBuf {
     let path = dir.join("f.toml");
     std::fs::write(&path, text).unwrap();
     path
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 fn pareto(file: &Path, args: &[&str]) -> Output {

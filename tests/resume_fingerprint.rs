@@ -7,17 +7,13 @@
 //! build (that is how they were checked to fail on the code before the fingerprint).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn dmoc() -> Command {
-    Command::new(std::env::var_os("DMOC_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_dmoc").into()))
-}
+mod common;
+use common::{dmoc, output_text as text};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dmoc-resume-fp-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("resume-fp", name)
 }
 
 /// The pendulum with 3 Gauss nodes (3 samples: a 4-point front in well under a second),
@@ -36,15 +32,6 @@ fn pendulum(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
     let path = dir.join("f.toml");
     std::fs::write(&path, edited).unwrap();
     path
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 fn run(file: &Path, args: &[&str]) -> Output {

@@ -3,11 +3,9 @@
 //! in its README).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn dmoc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dmoc"))
-}
+mod common;
+use common::dmoc;
 
 fn folder_with(files: &[&str]) -> PathBuf {
     let d = std::env::temp_dir().join(format!("dmoc-sqp-bench-table-{}", std::process::id()));

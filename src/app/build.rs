@@ -8,7 +8,9 @@ use crate::mechanics::cart_pole::{pole_tip, CartPole};
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
 use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
 use crate::mechanics::urdf::{FinalVelocity, FrameTask, ModelSummary, UrdfOptions, UrdfSystem};
-use crate::mechanics::{cholesky_check, ConfigurationTask, LagrangianSystem, Named, Task};
+use crate::mechanics::{
+    cholesky_check, ConfigurationTask, EitherTask, LagrangianSystem, Named, Task,
+};
 use crate::problem_file::{ProblemFile, Scalar, SystemSpec};
 
 /// Largest number of degrees of freedom (the registry instantiates the pipeline for every
@@ -133,6 +135,173 @@ fn ocp_spec<const N: usize>(
     })
 }
 
+/// `name = value, …` of a configuration, for messages.
+fn configuration(names: &[String], q: &[f64]) -> String {
+    q.iter()
+        .enumerate()
+        .map(|(i, v)| format!("{} = {v}", names.get(i).map_or("?", String::as_str)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The expressions of a `lagrangian` system's file, quoted in messages.
+struct Texts<'a> {
+    mass: &'a [Vec<Scalar>],
+    potential: &'a Scalar,
+    input: &'a [Vec<Scalar>],
+}
+
+impl<'a> Texts<'a> {
+    fn of(pf: &'a ProblemFile) -> Option<Self> {
+        match &pf.system {
+            SystemSpec::Lagrangian {
+                mass_matrix,
+                potential,
+                input_matrix,
+                ..
+            } => Some(Texts {
+                mass: mass_matrix,
+                potential,
+                input: input_matrix,
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// `"text"` of an expression, at most a short excerpt of it.
+fn quote(e: Option<&Scalar>) -> String {
+    let t = e.map_or_else(|| "?".to_string(), Scalar::text);
+    format!("\"{}\"", crate::input::excerpt(&t, 0).unwrap_or(t))
+}
+
+/// The name of mass-matrix entry `(i, j)` (its key and text for a `lagrangian` system).
+fn mass_key(texts: Option<&Texts>, i: usize, j: usize) -> String {
+    match texts {
+        Some(t) => format!(
+            "system.mass_matrix[{i}][{j}] = {}",
+            quote(t.mass.get(i).and_then(|r| r.get(j)))
+        ),
+        None => format!("the mass matrix entry [{i}][{j}]"),
+    }
+}
+
+/// The name of the potential (its key and text for a `lagrangian` system).
+fn potential_key(texts: Option<&Texts>) -> String {
+    match texts {
+        Some(t) => format!("system.potential = {}", quote(Some(t.potential))),
+        None => "the potential".to_string(),
+    }
+}
+
+/// The input matrix `B(p)` (parameters only) finite, checked once at load time.
+fn check_input_matrix<S: LagrangianSystem<N>, const N: usize>(
+    sys: &S,
+    params: &[f64],
+    texts: Option<&Texts>,
+) -> Result<(), Error> {
+    let m = sys.num_controls();
+    let mut b = vec![0.0; N * m];
+    sys.input_matrix(params, &mut b);
+    if let Some((k, v)) = b.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        let (r, c) = (k / m, k % m);
+        let key = match texts {
+            Some(t) => format!(
+                "system.input_matrix[{r}][{c}] = {}",
+                quote(t.input.get(r).and_then(|row| row.get(c)))
+            ),
+            None => format!("the input matrix entry [{r}][{c}]"),
+        };
+        return Err(Error::InvalidProblem(format!(
+            "{key} is {v} at the nominal parameters"
+        )));
+    }
+    Ok(())
+}
+
+/// The potential, the mass matrix and their first and second derivatives finite at `q`, and
+/// `M(q)` positive definite (a Cholesky factorization that succeeds); an error names the
+/// expression (its key and text in the file for a `lagrangian` system), the value and the
+/// configuration `at`.
+fn check_model_at<S: LagrangianSystem<N>, const N: usize>(
+    sys: &S,
+    q: &[f64; N],
+    params: &[f64],
+    names: &[String],
+    at: &str,
+    texts: Option<&Texts>,
+) -> Result<(), Error> {
+    let coordinate = |k: usize| names.get(k).map_or("?", String::as_str);
+    let place = || format!("at {at} ({})", configuration(names, q));
+    let fail =
+        |what: String, v: f64| Err(Error::InvalidProblem(format!("{what} is {v} {}", place())));
+    let v = sys.potential::<f64>(q, params);
+    if !v.is_finite() {
+        return fail(potential_key(texts), v);
+    }
+    let d = sys.derivatives(q, params);
+    for i in 0..N {
+        for j in 0..N {
+            if !d.m[i][j].is_finite() {
+                return fail(mass_key(texts, i, j), d.m[i][j]);
+            }
+        }
+    }
+    for k in 0..N {
+        if !d.dv[k].is_finite() {
+            return fail(
+                format!(
+                    "the derivative in {} of {}",
+                    coordinate(k),
+                    potential_key(texts)
+                ),
+                d.dv[k],
+            );
+        }
+        for l in 0..N {
+            if !d.d2v[k][l].is_finite() {
+                return fail(
+                    format!("a second derivative of {}", potential_key(texts)),
+                    d.d2v[k][l],
+                );
+            }
+            for i in 0..N {
+                for j in 0..N {
+                    if !d.dm[k][i][j].is_finite() {
+                        return fail(
+                            format!(
+                                "the derivative in {} of {}",
+                                coordinate(k),
+                                mass_key(texts, i, j)
+                            ),
+                            d.dm[k][i][j],
+                        );
+                    }
+                    if !d.d2m[k][l][i][j].is_finite() {
+                        return fail(
+                            format!("a second derivative of {}", mass_key(texts, i, j)),
+                            d.d2m[k][l][i][j],
+                        );
+                    }
+                }
+            }
+        }
+    }
+    if let Err(k) = cholesky_check(&d.m) {
+        let mass = if texts.is_some() {
+            "system.mass_matrix"
+        } else {
+            "the mass matrix"
+        };
+        return Err(Error::InvalidProblem(format!(
+            "{mass} is not positive definite {} (leading {k} × {k} minor ≤ 0: coordinate `{}` moves no inertia independently of the ones before it)",
+            place(),
+            names.get(k - 1).map_or("?", String::as_str)
+        )));
+    }
+    Ok(())
+}
+
 fn model<S, Tk, const N: usize>(
     pf: &ProblemFile,
     sys: S,
@@ -147,14 +316,32 @@ where
     Tk: Task<N> + Send + 'static,
 {
     let spec = ocp_spec::<N>(pf, sys.num_controls(), params, guess_final)?;
-    // the mass matrix must be positive definite where the motion starts
-    let m0 = sys.mass_matrix::<f64>(&spec.q0, &spec.params);
-    if let Err(k) = cholesky_check(&m0) {
-        return Err(Error::InvalidProblem(format!(
-            "system.mass_matrix is not positive definite at ocp.q0 = {:?} (leading {k} × {k} minor ≤ 0: coordinate `{}` moves no inertia independently of the ones before it)",
-            spec.q0,
-            coordinates.get(k - 1).map_or("?", String::as_str)
-        )));
+    // the model must be finite (with finite derivatives) and its mass matrix positive
+    // definite where the motion starts and where the initial guess goes, before any solve
+    let texts = Texts::of(pf);
+    check_input_matrix(&sys, &spec.params, texts.as_ref())?;
+    check_model_at(
+        &sys,
+        &spec.q0,
+        &spec.params,
+        &coordinates,
+        "ocp.q0",
+        texts.as_ref(),
+    )?;
+    if spec.guess_final != spec.q0 {
+        let at = if pf.ocp.q_guess.is_some() {
+            "ocp.q_guess"
+        } else {
+            "the initial guess's final configuration"
+        };
+        check_model_at(
+            &sys,
+            &spec.guess_final,
+            &spec.params,
+            &coordinates,
+            at,
+            texts.as_ref(),
+        )?;
     }
     let o = &pf.ocp;
     let goal = Goal {
@@ -301,7 +488,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                     with_dof!(n, |N| model::<_, _, N>(
                         pf,
                         sys,
-                        task,
+                        EitherTask::<_, Named<ConfigurationTask<N>>>::First(task),
                         coordinates.clone(),
                         params,
                         &guess,
@@ -318,13 +505,13 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                     with_dof!(n, |N| model::<_, _, N>(
                         pf,
                         sys,
-                        Named {
+                        EitherTask::<SymbolicTask, _>::Second(Named {
                             task: ConfigurationTask::<N> {
                                 q: array(&qf),
                                 qdot: array(&vf),
                             },
                             names,
-                        },
+                        }),
                         coordinates.clone(),
                         params,
                         &guess,
@@ -502,7 +689,7 @@ fn urdf_model(
             with_dof!(n, |N| model::<_, _, N>(
                 pf,
                 sys,
-                task,
+                EitherTask::<_, ConfigurationTask<N>>::First(task),
                 coordinates,
                 params,
                 &guess,
@@ -515,10 +702,10 @@ fn urdf_model(
             with_dof!(n, |N| model::<_, _, N>(
                 pf,
                 sys,
-                ConfigurationTask::<N> {
+                EitherTask::<FrameTask, _>::Second(ConfigurationTask::<N> {
                     q: array(&qf),
                     qdot: array(&vf),
-                },
+                }),
                 coordinates,
                 params,
                 &guess,

@@ -428,6 +428,45 @@ impl<const N: usize> Task<N> for ConfigurationTask<N> {
     }
 }
 
+/// One of two tasks, chosen at run time. A problem file's system is compiled once per
+/// dimension `N` and task type; this lets the two task kinds of one system kind share one
+/// compiled pipeline (half the monomorphized code of the problem-file models) at the cost
+/// of a branch per residual evaluation.
+#[derive(Debug, Clone)]
+pub(crate) enum EitherTask<A, B> {
+    /// The first kind.
+    First(A),
+    /// The second kind.
+    Second(B),
+}
+
+impl<const N: usize, A: Task<N>, B: Task<N>> Task<N> for EitherTask<A, B> {
+    fn dim(&self) -> usize {
+        match self {
+            EitherTask::First(t) => t.dim(),
+            EitherTask::Second(t) => t.dim(),
+        }
+    }
+    fn component_names(&self) -> Vec<String> {
+        match self {
+            EitherTask::First(t) => t.component_names(),
+            EitherTask::Second(t) => t.component_names(),
+        }
+    }
+    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]) {
+        match self {
+            EitherTask::First(t) => t.residual(q, qdot, p, out),
+            EitherTask::Second(t) => t.residual(q, qdot, p, out),
+        }
+    }
+    fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        match self {
+            EitherTask::First(t) => t.goal(),
+            EitherTask::Second(t) => t.goal(),
+        }
+    }
+}
+
 /// A task with its residual components renamed (for tables and figures), otherwise `task`.
 #[derive(Debug, Clone)]
 pub struct Named<Tk> {

@@ -49,7 +49,10 @@ impl SweepShape {
         let mut words = groups.saturating_mul(1 + nu);
         if gn {
             let copies = if self.signed { 2 } else { 1 };
-            let rows = n.saturating_mul(d).saturating_mul(nu).saturating_mul(copies);
+            let rows = n
+                .saturating_mul(d)
+                .saturating_mul(nu)
+                .saturating_mul(copies);
             let blocks = groups.saturating_mul(nu).saturating_mul(nu);
             words = words
                 .saturating_add(rows)
@@ -162,7 +165,9 @@ mod tests {
     #[test]
     fn refuses_what_does_not_fit_and_names_the_remedies() {
         let s = shape(200 * 200 * 200, true);
-        let e = check_against(&s, Some(22_000_000_000)).unwrap_err().to_string();
+        let e = check_against(&s, Some(22_000_000_000))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("8000000 samples"), "{e}");
         assert!(e.contains("quasi-newton"), "{e}");
         assert!(e.contains("22.0 GB available"), "{e}");

@@ -5,6 +5,30 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `dmoc` binary of this build (`DMOC_BIN` names another one, to run a test against it).
+pub fn dmoc() -> Command {
+    Command::new(std::env::var_os("DMOC_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_dmoc").into()))
+}
+
+/// A new, empty folder `dmoc-{test}-{name}-{pid}` in the temporary folder.
+pub fn tmp_dir(test: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dmoc-{test}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A finished command's status, stdout and stderr, for assertion messages.
+pub fn output_text(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
 
 /// Environment variable naming the full corpus folder. When set, the folder must exist.
 pub const CORPUS_VAR: &str = "DMOC_NL_CORPUS";
