@@ -8,14 +8,23 @@ use crate::mechanics::cart_pole::{pole_tip, CartPole};
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
 use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
 use crate::mechanics::urdf::{FinalVelocity, FrameTask, ModelSummary, UrdfOptions, UrdfSystem};
-use crate::mechanics::{
-    cholesky_check, ConfigurationTask, EitherTask, LagrangianSystem, Named, Task,
-};
+use crate::mechanics::{cholesky_check, ConfigurationTask, Either, LagrangianSystem, Named, Task};
 use crate::problem_file::{ProblemFile, Scalar, SystemSpec};
 
 /// Largest number of degrees of freedom (the registry instantiates the pipeline for every
 /// `N ≤ MAX_DOF`).
 pub const MAX_DOF: usize = 12;
+
+/// The system of every `lagrangian` and `urdf` problem file: with [`FileTask`], one compiled
+/// pipeline per dimension for both kinds (see [`Either`]).
+type FileSystem = Either<SymbolicSystem, UrdfSystem>;
+
+/// The terminal task of every `lagrangian` and `urdf` problem file: expressions or a
+/// configuration for the former, a frame position or a configuration for the latter.
+type FileTask<const N: usize> = Either<
+    Either<SymbolicTask, Named<ConfigurationTask<N>>>,
+    Either<FrameTask, ConfigurationTask<N>>,
+>;
 
 /// Run `$body` with `$N` a constant equal to the runtime dimension `$n`.
 macro_rules! with_dof {
@@ -485,10 +494,10 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                     let task = SymbolicTask::new(coordinates, &pnames, t)
                         .map_err(Error::InvalidProblem)?
                         .named(names);
-                    with_dof!(n, |N| model::<_, _, N>(
+                    with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
                         pf,
-                        sys,
-                        EitherTask::<_, Named<ConfigurationTask<N>>>::First(task),
+                        Either::First(sys),
+                        Either::First(Either::First(task)),
                         coordinates.clone(),
                         params,
                         &guess,
@@ -502,16 +511,16 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                     let vf = required(Some(&vf), "ocp.qdot_final", n)?.to_vec();
                     let mut names = coordinates.clone();
                     names.extend(coordinates.iter().map(|c| format!("{c}_dot")));
-                    with_dof!(n, |N| model::<_, _, N>(
+                    with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
                         pf,
-                        sys,
-                        EitherTask::<SymbolicTask, _>::Second(Named {
+                        Either::First(sys),
+                        Either::First(Either::Second(Named {
                             task: ConfigurationTask::<N> {
                                 q: array(&qf),
                                 qdot: array(&vf),
                             },
                             names,
-                        }),
+                        })),
                         coordinates.clone(),
                         params,
                         &guess,
@@ -686,10 +695,10 @@ fn urdf_model(
                 target: array(t),
                 velocity,
             };
-            with_dof!(n, |N| model::<_, _, N>(
+            with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
                 pf,
-                sys,
-                EitherTask::<_, ConfigurationTask<N>>::First(task),
+                Either::Second(sys),
+                Either::Second(Either::First(task)),
                 coordinates,
                 params,
                 &guess,
@@ -699,13 +708,13 @@ fn urdf_model(
         None => {
             let qf = required(o.q_final.as_deref(), "ocp.q_final", n)?.to_vec();
             let vf = o.qdot_final.clone().unwrap_or(vec![0.0; n]);
-            with_dof!(n, |N| model::<_, _, N>(
+            with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
                 pf,
-                sys,
-                EitherTask::<FrameTask, _>::Second(ConfigurationTask::<N> {
+                Either::Second(sys),
+                Either::Second(Either::Second(ConfigurationTask::<N> {
                     q: array(&qf),
                     qdot: array(&vf),
-                }),
+                })),
                 coordinates,
                 params,
                 &guess,

@@ -428,41 +428,102 @@ impl<const N: usize> Task<N> for ConfigurationTask<N> {
     }
 }
 
-/// One of two tasks, chosen at run time. A problem file's system is compiled once per
-/// dimension `N` and task type; this lets the two task kinds of one system kind share one
-/// compiled pipeline (half the monomorphized code of the problem-file models) at the cost
-/// of a branch per residual evaluation.
+/// One of two systems or one of two tasks, chosen at run time. The whole pipeline (DMOC
+/// transcription, integrator, adjoints, sampled objectives) is compiled once per system type,
+/// task type and dimension `N`; the problem-file models are `Either` of the symbolic and the
+/// URDF system with `Either` of their task kinds, so that they share one compiled pipeline per
+/// dimension (a quarter of the monomorphized code of one pipeline per kind) at the cost of a
+/// branch per call into the system or the task.
 #[derive(Debug, Clone)]
-pub(crate) enum EitherTask<A, B> {
+pub(crate) enum Either<A, B> {
     /// The first kind.
     First(A),
     /// The second kind.
     Second(B),
 }
 
-impl<const N: usize, A: Task<N>, B: Task<N>> Task<N> for EitherTask<A, B> {
+impl<const N: usize, A: LagrangianSystem<N>, B: LagrangianSystem<N>> LagrangianSystem<N>
+    for Either<A, B>
+{
+    fn num_controls(&self) -> usize {
+        match self {
+            Either::First(s) => s.num_controls(),
+            Either::Second(s) => s.num_controls(),
+        }
+    }
+    fn param_names(&self) -> Vec<String> {
+        match self {
+            Either::First(s) => s.param_names(),
+            Either::Second(s) => s.param_names(),
+        }
+    }
+    fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[f64]) -> [[T; N]; N] {
+        match self {
+            Either::First(s) => s.mass_matrix(q, p),
+            Either::Second(s) => s.mass_matrix(q, p),
+        }
+    }
+    fn potential<T: Real>(&self, q: &[T; N], p: &[f64]) -> T {
+        match self {
+            Either::First(s) => s.potential(q, p),
+            Either::Second(s) => s.potential(q, p),
+        }
+    }
+    fn input_matrix(&self, p: &[f64], b: &mut [f64]) {
+        match self {
+            Either::First(s) => s.input_matrix(p, b),
+            Either::Second(s) => s.input_matrix(p, b),
+        }
+    }
+    fn derivatives(&self, q: &[f64; N], p: &[f64]) -> MechDerivs<N> {
+        match self {
+            Either::First(s) => s.derivatives(q, p),
+            Either::Second(s) => s.derivatives(q, p),
+        }
+    }
+    fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
+        match self {
+            Either::First(s) => s.lagrangian_derivatives(c, v, p),
+            Either::Second(s) => s.lagrangian_derivatives(c, v, p),
+        }
+    }
+    fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
+        match self {
+            Either::First(s) => s.lagrangian_gradient(c, v, p),
+            Either::Second(s) => s.lagrangian_gradient(c, v, p),
+        }
+    }
+    fn lanes(&self) -> Option<&dyn LaneKernel<N>> {
+        match self {
+            Either::First(s) => s.lanes(),
+            Either::Second(s) => s.lanes(),
+        }
+    }
+}
+
+impl<const N: usize, A: Task<N>, B: Task<N>> Task<N> for Either<A, B> {
     fn dim(&self) -> usize {
         match self {
-            EitherTask::First(t) => t.dim(),
-            EitherTask::Second(t) => t.dim(),
+            Either::First(t) => t.dim(),
+            Either::Second(t) => t.dim(),
         }
     }
     fn component_names(&self) -> Vec<String> {
         match self {
-            EitherTask::First(t) => t.component_names(),
-            EitherTask::Second(t) => t.component_names(),
+            Either::First(t) => t.component_names(),
+            Either::Second(t) => t.component_names(),
         }
     }
     fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]) {
         match self {
-            EitherTask::First(t) => t.residual(q, qdot, p, out),
-            EitherTask::Second(t) => t.residual(q, qdot, p, out),
+            Either::First(t) => t.residual(q, qdot, p, out),
+            Either::Second(t) => t.residual(q, qdot, p, out),
         }
     }
     fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
         match self {
-            EitherTask::First(t) => t.goal(),
-            EitherTask::Second(t) => t.goal(),
+            Either::First(t) => t.goal(),
+            Either::Second(t) => t.goal(),
         }
     }
 }
