@@ -309,6 +309,14 @@ fn clip(text: &str) -> String {
 }
 
 impl ProblemFile {
+    /// A path named in the file (such as `system.file`), relative to the file's folder.
+    pub fn path_of(&self, file: &str) -> std::path::PathBuf {
+        match &self.base_dir {
+            Some(dir) => dir.join(file),
+            None => std::path::PathBuf::from(file),
+        }
+    }
+
     /// Parse TOML text (`origin` names the source in errors).
     pub fn parse(text: &str, origin: &str) -> Result<Self, Error> {
         let mut pf: ProblemFile = toml::from_str(text).map_err(|e| Error::Parse {

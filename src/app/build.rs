@@ -249,51 +249,38 @@ fn check_model_at<S: LagrangianSystem<N>, const N: usize>(
         return fail(potential_key(texts), v);
     }
     let d = sys.derivatives(q, params);
-    for i in 0..N {
-        for j in 0..N {
-            if !d.m[i][j].is_finite() {
-                return fail(mass_key(texts, i, j), d.m[i][j]);
-            }
-        }
+    let entries = || (0..N).flat_map(|i| (0..N).map(move |j| (i, j)));
+    if let Some((i, j)) = entries().find(|&(i, j)| !d.m[i][j].is_finite()) {
+        return fail(mass_key(texts, i, j), d.m[i][j]);
     }
     for k in 0..N {
         if !d.dv[k].is_finite() {
+            let what = format!(
+                "the derivative in {} of {}",
+                coordinate(k),
+                potential_key(texts)
+            );
+            return fail(what, d.dv[k]);
+        }
+        if let Some((i, j)) = entries().find(|&(i, j)| !d.dm[k][i][j].is_finite()) {
+            let what = format!(
+                "the derivative in {} of {}",
+                coordinate(k),
+                mass_key(texts, i, j)
+            );
+            return fail(what, d.dm[k][i][j]);
+        }
+    }
+    for (k, l) in entries() {
+        if !d.d2v[k][l].is_finite() {
             return fail(
-                format!(
-                    "the derivative in {} of {}",
-                    coordinate(k),
-                    potential_key(texts)
-                ),
-                d.dv[k],
+                format!("a second derivative of {}", potential_key(texts)),
+                d.d2v[k][l],
             );
         }
-        for l in 0..N {
-            if !d.d2v[k][l].is_finite() {
-                return fail(
-                    format!("a second derivative of {}", potential_key(texts)),
-                    d.d2v[k][l],
-                );
-            }
-            for i in 0..N {
-                for j in 0..N {
-                    if !d.dm[k][i][j].is_finite() {
-                        return fail(
-                            format!(
-                                "the derivative in {} of {}",
-                                coordinate(k),
-                                mass_key(texts, i, j)
-                            ),
-                            d.dm[k][i][j],
-                        );
-                    }
-                    if !d.d2m[k][l][i][j].is_finite() {
-                        return fail(
-                            format!("a second derivative of {}", mass_key(texts, i, j)),
-                            d.d2m[k][l][i][j],
-                        );
-                    }
-                }
-            }
+        if let Some((i, j)) = entries().find(|&(i, j)| !d.d2m[k][l][i][j].is_finite()) {
+            let what = format!("a second derivative of {}", mass_key(texts, i, j));
+            return fail(what, d.d2m[k][l][i][j]);
         }
     }
     if let Err(k) = cholesky_check(&d.m) {
@@ -305,7 +292,7 @@ fn check_model_at<S: LagrangianSystem<N>, const N: usize>(
         return Err(Error::InvalidProblem(format!(
             "{mass} is not positive definite {} (leading {k} × {k} minor ≤ 0: coordinate `{}` moves no inertia independently of the ones before it)",
             place(),
-            names.get(k - 1).map_or("?", String::as_str)
+            coordinate(k - 1)
         )));
     }
     Ok(())
@@ -544,19 +531,11 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
     }
 }
 
-/// Read `file` (relative to `base`) and build its system; errors name the file.
-fn urdf_system(
-    base: Option<&std::path::Path>,
-    file: &str,
-    opts: &UrdfOptions,
-) -> Result<UrdfSystem, Error> {
-    let path = match base {
-        Some(dir) => dir.join(file),
-        None => std::path::PathBuf::from(file),
-    };
+/// Read the URDF file at `path` and build its system; errors name the file.
+fn urdf_system(path: &std::path::Path, opts: &UrdfOptions) -> Result<UrdfSystem, Error> {
     let named =
         |e: String| Error::InvalidProblem(format!("system.file = \"{}\": {e}", path.display()));
-    let robot = crate::urdf::Robot::load(&path).map_err(|e| named(e.to_string()))?;
+    let robot = crate::urdf::Robot::load(path).map_err(|e| named(e.to_string()))?;
     UrdfSystem::new(robot, opts).map_err(|e| named(e.message))
 }
 
@@ -595,7 +574,7 @@ pub fn urdf_summary(
             payload: *payload,
             parameters: Vec::new(),
         };
-        let sys = urdf_system(pf.base_dir.as_deref(), file, &opts).map_err(|e| match e {
+        let sys = urdf_system(&pf.path_of(file), &opts).map_err(|e| match e {
             Error::InvalidProblem(message) => Error::Parse {
                 path: pf.origin.clone(),
                 message,
@@ -609,7 +588,7 @@ pub fn urdf_summary(
             ..UrdfOptions::default()
         };
         let file = source.display().to_string();
-        (urdf_system(None, &file, &opts)?, file)
+        (urdf_system(source, &opts)?, file)
     };
     let n = sys.dof();
     for (key, v) in [("--q", q), ("--qdot", qdot)] {
@@ -656,7 +635,7 @@ fn urdf_model(
             .flat_map(|u| u.parameters.iter().map(|p| p.name.clone()))
             .collect(),
     };
-    let sys = urdf_system(pf.base_dir.as_deref(), file, &opts)?;
+    let sys = urdf_system(&pf.path_of(file), &opts)?;
     let n = sys.dof();
     let sizes = [
         ("ocp.q0", Some(&o.q0)),

@@ -153,14 +153,7 @@ fn without(mut v: Value, keys: &[&str]) -> Value {
 pub fn file_parts(pf: &ProblemFile) -> Result<(Value, Value), Error> {
     let mut system = to_json("system", &pf.system)?;
     if let SystemSpec::Urdf { file, .. } = &pf.system {
-        let path = match &pf.base_dir {
-            Some(dir) => dir.join(file),
-            None => std::path::PathBuf::from(file),
-        };
-        let bytes = std::fs::read(&path).map_err(|source| Error::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let bytes = crate::input::read_bytes(&pf.path_of(file), crate::input::InputKind::Urdf)?;
         if let Value::Object(m) = &mut system {
             m.insert("file_fnv1a64".into(), Value::from(fnv1a64_hex(&bytes)));
         }

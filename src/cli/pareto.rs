@@ -346,8 +346,7 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     if let Some(stop) = state.stop {
         let what = stop_text(stop);
         // the finished points were saved as they came; this records why the run stopped
-        report::write_front_json(&json, &state)?;
-        report::write_atomic(&csv, report::front_csv(&state).as_bytes())?;
+        save(&state)?;
         eprintln!(
             "{what}: {} points and {} failed attempts saved in {}; continue with\n  {resume_hint}",
             state.points.len(),

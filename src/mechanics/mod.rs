@@ -442,89 +442,60 @@ pub(crate) enum Either<A, B> {
     Second(B),
 }
 
+/// `body` with `x` bound to whichever system or task an [`Either`] holds.
+macro_rules! either {
+    ($e:expr, $x:ident => $body:expr) => {
+        match $e {
+            Either::First($x) => $body,
+            Either::Second($x) => $body,
+        }
+    };
+}
+
 impl<const N: usize, A: LagrangianSystem<N>, B: LagrangianSystem<N>> LagrangianSystem<N>
     for Either<A, B>
 {
     fn num_controls(&self) -> usize {
-        match self {
-            Either::First(s) => s.num_controls(),
-            Either::Second(s) => s.num_controls(),
-        }
+        either!(self, s => s.num_controls())
     }
     fn param_names(&self) -> Vec<String> {
-        match self {
-            Either::First(s) => s.param_names(),
-            Either::Second(s) => s.param_names(),
-        }
+        either!(self, s => s.param_names())
     }
     fn mass_matrix<T: Real>(&self, q: &[T; N], p: &[f64]) -> [[T; N]; N] {
-        match self {
-            Either::First(s) => s.mass_matrix(q, p),
-            Either::Second(s) => s.mass_matrix(q, p),
-        }
+        either!(self, s => s.mass_matrix(q, p))
     }
     fn potential<T: Real>(&self, q: &[T; N], p: &[f64]) -> T {
-        match self {
-            Either::First(s) => s.potential(q, p),
-            Either::Second(s) => s.potential(q, p),
-        }
+        either!(self, s => s.potential(q, p))
     }
     fn input_matrix(&self, p: &[f64], b: &mut [f64]) {
-        match self {
-            Either::First(s) => s.input_matrix(p, b),
-            Either::Second(s) => s.input_matrix(p, b),
-        }
+        either!(self, s => s.input_matrix(p, b))
     }
     fn derivatives(&self, q: &[f64; N], p: &[f64]) -> MechDerivs<N> {
-        match self {
-            Either::First(s) => s.derivatives(q, p),
-            Either::Second(s) => s.derivatives(q, p),
-        }
+        either!(self, s => s.derivatives(q, p))
     }
     fn lagrangian_derivatives(&self, c: &[f64; N], v: &[f64; N], p: &[f64]) -> LagDerivs<N> {
-        match self {
-            Either::First(s) => s.lagrangian_derivatives(c, v, p),
-            Either::Second(s) => s.lagrangian_derivatives(c, v, p),
-        }
+        either!(self, s => s.lagrangian_derivatives(c, v, p))
     }
     fn lagrangian_gradient<T: Real>(&self, c: &[T; N], v: &[T; N], p: &[f64]) -> ([T; N], [T; N]) {
-        match self {
-            Either::First(s) => s.lagrangian_gradient(c, v, p),
-            Either::Second(s) => s.lagrangian_gradient(c, v, p),
-        }
+        either!(self, s => s.lagrangian_gradient(c, v, p))
     }
     fn lanes(&self) -> Option<&dyn LaneKernel<N>> {
-        match self {
-            Either::First(s) => s.lanes(),
-            Either::Second(s) => s.lanes(),
-        }
+        either!(self, s => s.lanes())
     }
 }
 
 impl<const N: usize, A: Task<N>, B: Task<N>> Task<N> for Either<A, B> {
     fn dim(&self) -> usize {
-        match self {
-            Either::First(t) => t.dim(),
-            Either::Second(t) => t.dim(),
-        }
+        either!(self, t => t.dim())
     }
     fn component_names(&self) -> Vec<String> {
-        match self {
-            Either::First(t) => t.component_names(),
-            Either::Second(t) => t.component_names(),
-        }
+        either!(self, t => t.component_names())
     }
     fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]) {
-        match self {
-            Either::First(t) => t.residual(q, qdot, p, out),
-            Either::Second(t) => t.residual(q, qdot, p, out),
-        }
+        either!(self, t => t.residual(q, qdot, p, out))
     }
     fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
-        match self {
-            Either::First(t) => t.goal(),
-            Either::Second(t) => t.goal(),
-        }
+        either!(self, t => t.goal())
     }
 }
 

@@ -18,7 +18,7 @@ use crate::input::excerpt;
 /// length (about 0.1 s per MiB here), but everything built from an expression — its
 /// derivatives, second derivatives and tapes — is a multiple of it; an expression this long is
 /// generated, not written, and should be simplified before it is handed over.
-pub const MAX_EXPRESSION_BYTES: usize = 1 << 20;
+pub const MAX_EXPRESSION_BYTES: usize = crate::input::InputKind::Expression.default_cap() as usize;
 
 /// The deepest nesting [`parse`] accepts: parentheses, function calls, signs and exponents
 /// together (the parser recurses once per level; the graph passes after it are iterative).
@@ -468,7 +468,8 @@ mod tests {
         src.push_str(" + zz + ");
         src.push_str(&vec!["y"; 50_000].join(" + "));
         let e = eval(&src, 0.0, 0.0).unwrap_err();
-        assert_eq!(e.column, 4 * 50_000 - 3 + 4);
+        // columns count from 1
+        assert_eq!(e.column, src.find("zz").unwrap() + 1);
         assert!(e.message.contains("unknown name `zz`"), "{e}");
         let near = e.near.clone().unwrap();
         assert!(near.starts_with('…') && near.ends_with('…'), "{near}");
@@ -484,8 +485,9 @@ mod tests {
         let e = eval(&format!("x {}", "9".repeat(400)), 0.0, 0.0).unwrap_err();
         assert!(e.to_string().len() < 200, "{e}");
         // an error after non-ASCII text: the column counts characters
-        let e = eval(&format!("{} é", "x +".repeat(30)), 0.0, 0.0).unwrap_err();
-        assert_eq!(e.column, 92);
+        let src = format!("{} é", "x +".repeat(30));
+        let e = eval(&src, 0.0, 0.0).unwrap_err();
+        assert_eq!(e.column, src.chars().position(|c| c == 'é').unwrap() + 1);
         assert!(e.message.contains("`é`"), "{e}");
     }
 

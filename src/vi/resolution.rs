@@ -35,7 +35,7 @@ use nalgebra::SMatrix;
 use serde::Serialize;
 
 use super::{Trajectory, VariationalIntegrator};
-use crate::mechanics::LagrangianSystem;
+use crate::mechanics::{cholesky_check, LagrangianSystem};
 
 /// Relative tolerance of the node gap (of the motion's range, at least 1).
 pub const RESOLUTION_TOL: f64 = 1e-8;
@@ -151,11 +151,7 @@ where
     match sim {
         Ok(()) => {
             for (k, (a, b)) in traj.q.iter().zip(q).enumerate() {
-                let gap = a
-                    .iter()
-                    .zip(b)
-                    .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
-                let gap = if gap.is_nan() { f64::INFINITY } else { gap };
+                let gap = max_abs_difference(a, b);
                 if gap > tolerance && parted_at_step.is_none() {
                     parted_at_step = Some(k.saturating_sub(1));
                 }
@@ -169,15 +165,10 @@ where
         }
     }
 
-    let mut indefinite_mass_at_node = None;
-    for (k, x) in q.iter().enumerate() {
-        let mm = integ.sys.mass_matrix(x, params);
-        let m = SMatrix::<f64, N, N>::from_fn(|i, j| mm[i][j]);
-        if !m.iter().all(|v| v.is_finite()) || m.cholesky().is_none() {
-            indefinite_mass_at_node = Some(k);
-            break;
-        }
-    }
+    let indefinite_mass_at_node = q.iter().position(|x| {
+        let m = integ.sys.mass_matrix(x, params);
+        !m.iter().flatten().all(|v| v.is_finite()) || cholesky_check(&m).is_err()
+    });
 
     let (mut max_eta, mut max_eta_step, mut max_step_change) = (0.0_f64, 0, 0.0_f64);
     for k in 0..k_steps {
@@ -187,11 +178,7 @@ where
             max_eta = if eta.is_nan() { f64::INFINITY } else { eta };
             max_eta_step = k;
         }
-        let change = a
-            .iter()
-            .zip(b)
-            .fold(0.0_f64, |m, (x, y)| m.max((y - x).abs()));
-        max_step_change = max_step_change.max(change);
+        max_step_change = max_step_change.max(max_abs_difference(a, b));
     }
     let resolved = parted_at_step.is_none() && indefinite_mass_at_node.is_none();
     let advised_intervals = (!resolved && max_eta > ETA_BOUND && max_eta.is_finite())
@@ -208,6 +195,13 @@ where
         max_step_change,
         advised_intervals,
     }
+}
+
+/// `max_i |a_i − b_i|`.
+fn max_abs_difference<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+    a.iter()
+        .zip(b)
+        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()))
 }
 
 /// `η = ‖h M⁻¹((h/4) L_qq + ½(L_qv − L_vq))‖∞` of the step `(a, b)` (`∞` when `M` at the
