@@ -146,3 +146,67 @@ fn the_four_link_arm_is_optimal_only_as_a_motion_of_the_system() {
     );
     assert!(out.contains("9 samples, 0 failed"), "{out}");
 }
+
+/// Issue 28, item 4: a front whose samples cannot all be simulated at the deterministic
+/// controls starts by continuation in the uncertainty's spread (`src/moo/spread.rs`). The UR5
+/// reach of `problems/ur5_reach.toml` over 1 s in 20 steps (the file's comment: the optimum
+/// spins the wrists and samples fail) used to end "evaluation failed: sample 6 ...".
+#[test]
+fn a_front_whose_samples_fail_at_the_deterministic_controls_starts_in_the_spread() {
+    let text = std::fs::read_to_string(problems().join("ur5_reach.toml")).unwrap();
+    let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/urdf/ur5_robot.urdf");
+    let changed = text
+        .replace("t_final = 0.5\n", "t_final = 1.0\n")
+        .replace("intervals = 25\n", "intervals = 20\n")
+        .replace(
+            "file = \"../tests/data/urdf/ur5_robot.urdf\"",
+            &format!("file = {:?}", urdf.display().to_string()),
+        )
+        .replace("points = 5\n", "points = 3\n");
+    assert_ne!(changed, text);
+    let file = std::env::temp_dir().join(format!("dmoc-ur5-1s-{}.toml", std::process::id()));
+    std::fs::write(&file, &changed).unwrap();
+    let problem = Problem::from_file(&file).unwrap();
+    let _ = std::fs::remove_file(&file);
+
+    // the premise: a sample cannot be simulated under the deterministic controls
+    let det = problem.ocp().unwrap();
+    assert_eq!(det.status, Status::Optimal, "{}", det.resolution.summary());
+    let check = problem.check_samples(&det.controls_flat()).unwrap();
+    assert!(check.failed > 0, "every sample simulates: {check:?}");
+
+    let front = problem
+        .front(dmoc::moo::FrontMethod::ReferencePoint)
+        .unwrap();
+    let spread = front.spread.as_ref().expect("started by the continuation");
+    eprintln!(
+        "continuation: {} stages {:?}, start J1 {} J2 {}, {} points",
+        spread.stages.len(),
+        spread
+            .stages
+            .iter()
+            .map(|s| (s.spread, s.j1, s.j2))
+            .collect::<Vec<_>>(),
+        front.deterministic.j1,
+        front.deterministic.j2,
+        front.points.len()
+    );
+    assert!(spread.reason.contains("sample"), "{}", spread.reason);
+    assert_eq!(spread.deterministic_j1, det.j1);
+    let last = spread.stages.last().unwrap();
+    assert_eq!(last.spread, 1.0);
+    assert!(spread.stages.iter().all(|s| s.status.is_success()));
+    assert!(spread.stages.windows(2).all(|w| w[0].spread < w[1].spread));
+    // the start is evaluated over the problem's own samples, every one simulated
+    assert_eq!(front.deterministic.j1, last.j1);
+    assert_eq!(front.deterministic.j2, last.j2);
+    let start = problem
+        .check_samples(&front.deterministic.controls)
+        .unwrap();
+    assert_eq!(start.failed, 0);
+    assert_eq!(front.points.len(), 3, "{:?}", front.failed);
+    assert!(front
+        .points
+        .iter()
+        .all(|p| p.solved() && p.j1.is_finite() && p.j2.is_finite()));
+}

@@ -27,12 +27,13 @@ use crate::config::{HessianChoice, Measure};
 use crate::error::Error;
 use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
 use crate::moo::control::{capped_settings, Caps, Observer, Silent, Stage, StageKind};
+use crate::moo::spread::{start_in_spread, Outcome, Spread, SpreadSolver};
 use crate::moo::{
     FrontDriver, FrontMethod, FrontState, MethodDriver, MethodSettings, ObjectivePoint,
     ParetoSettings, RunControl,
 };
 use crate::nlp::{Status, WarmStart};
-use crate::objectives::{SweepStats, UncertainObjectives};
+use crate::objectives::{SampleError, SweepStats, UncertainObjectives};
 use crate::problem_file::{ProblemFile, SolverSection};
 use crate::sampling::memory::SweepShape;
 use crate::sampling::{CommLog, CommTiming, WireProblem};
@@ -411,15 +412,7 @@ impl Problem {
         let fp = self.fingerprint(run)?;
         let model = self.model.as_ref();
         let samples = &self.samples;
-        let mut objectives = self.objectives()?;
-        objectives.set_measure(pareto.measure);
-        // the deadline and stop requests are looked at between groups of samples too
-        objectives.set_cancel(control.cancel());
-        let observer = &mut Stamped {
-            inner: observer,
-            comm: &self.comm,
-        };
-        let nu = objectives.num_controls();
+        let nu = model.intervals() * model.num_controls();
         // what the sweeps will keep, against what the machine has (an error now, not an
         // abort in an allocation later)
         self.check_memory(
@@ -429,9 +422,10 @@ impl Problem {
         )?;
         let mut point_settings = settings.clone();
         point_settings.set_tolerance(pareto.tol);
-        let mut driver = FrontDriver::new(objectives.as_mut(), kind, point_settings);
-        driver.control = control.clone();
-        driver.control_bounds = all_bounds(model);
+        let observer = &mut Stamped {
+            inner: observer,
+            comm: &self.comm,
+        };
         let mut state = match resume {
             Some(mut s) => {
                 check_resume(&s, method, method_settings, pareto.points)?;
@@ -448,30 +442,19 @@ impl Problem {
                 s
             }
             None => {
-                let det = deterministic_stage(model, kind, settings, pareto.max_time_s, observer)?;
-                let u = det.controls_flat();
-                let f = driver.evaluate(&u)?;
-                observer.end(&format!(
-                    "deterministic DMOC solution: J1 {:.6} J2 {:.6e}, {} iter, {:.2} s",
-                    f[0], f[1], det.iterations, det.time_s
-                ));
-                let mut s = FrontState::new(
-                    model.name(),
-                    kind,
-                    samples.len(),
-                    pareto.clone(),
-                    ObjectivePoint {
-                        j1: f[0],
-                        j2: f[1],
-                        controls: u,
-                    },
-                    det.time_s,
-                )?;
+                let mut s = self.start(run, &point_settings, &control, observer)?;
                 s.method = method;
                 s.fingerprint = Some(fp);
                 s
             }
         };
+        let mut objectives = self.objectives()?;
+        objectives.set_measure(pareto.measure);
+        // the deadline and stop requests are looked at between groups of samples too
+        objectives.set_cancel(control.cancel());
+        let mut driver = FrontDriver::new(objectives.as_mut(), kind, point_settings);
+        driver.control = control.clone();
+        driver.control_bounds = all_bounds(model);
         let mut methods = MethodDriver::new(driver, method_settings.clone());
         if state.complete && method != FrontMethod::ReferencePoint && method != FrontMethod::Nsga2 {
             observer.end("the saved run is complete: nothing to do");
@@ -484,6 +467,101 @@ impl Problem {
         }
         stamp(&mut state, &self.comm);
         Ok(state)
+    }
+
+    /// The start of a new front: the deterministic DMOC solution and its objectives under
+    /// uncertainty, or, when some samples cannot be simulated at its controls, the start found
+    /// by continuation in the uncertainty's spread ([`crate::moo::spread`]).
+    fn start(
+        &self,
+        run: &FrontRun,
+        point_settings: &SolverSettings,
+        control: &RunControl,
+        observer: &mut dyn Observer,
+    ) -> Result<FrontState, Error> {
+        let model = self.model.as_ref();
+        let pareto = &run.pareto;
+        let det = deterministic_stage(
+            model,
+            run.solver,
+            &run.settings,
+            pareto.max_time_s,
+            observer,
+        )?;
+        let u = det.controls_flat();
+        let mut source = SpreadSource {
+            problem: self,
+            measure: pareto.measure,
+            control,
+        };
+        let evaluated = source.with(1.0, &mut |objectives| {
+            let mut driver = FrontDriver::new(objectives, run.solver, point_settings.clone());
+            driver.control = control.clone();
+            driver.evaluate(&u).map(Outcome::Values)
+        });
+        let (start, spread) = match evaluated {
+            Ok(Outcome::Values(f)) => {
+                observer.end(&format!(
+                    "deterministic DMOC solution: J1 {:.6} J2 {:.6e}, {} iter, {:.2} s",
+                    f[0], f[1], det.iterations, det.time_s
+                ));
+                (
+                    ObjectivePoint {
+                        j1: f[0],
+                        j2: f[1],
+                        controls: u,
+                    },
+                    None,
+                )
+            }
+            Err(Error::Eval(e))
+                if control.stop_reason().is_none() && e.cause::<SampleError>().is_some() =>
+            {
+                let reason = e
+                    .cause::<SampleError>()
+                    .map(ToString::to_string)
+                    .unwrap_or_default();
+                observer.end(&format!(
+                    "deterministic DMOC solution: J1 {:.6}, {} iter, {:.2} s; {reason}: \
+                     continuing in the uncertainty's spread",
+                    det.j1, det.iterations, det.time_s
+                ));
+                let solver = SpreadSolver {
+                    kind: run.solver,
+                    settings: point_settings,
+                    caps: FrontDriver::caps(pareto),
+                    hessian: pareto.hessian,
+                    bounds: all_bounds(model),
+                    control,
+                };
+                let (u1, f1, record) =
+                    start_in_spread(&mut source, &u, det.j1, reason, &solver, observer)?;
+                observer.end(&format!(
+                    "the front starts at J1 {:.6} J2 {:.6e} (continuation in {} stages)",
+                    f1[0],
+                    f1[1],
+                    record.stages.len()
+                ));
+                let start = ObjectivePoint {
+                    j1: f1[0],
+                    j2: f1[1],
+                    controls: u1,
+                };
+                (start, Some(record))
+            }
+            Ok(_) => unreachable!("values only"),
+            Err(e) => return Err(e),
+        };
+        let mut s = FrontState::new(
+            model.name(),
+            run.solver,
+            self.samples.len(),
+            pareto.clone(),
+            start,
+            det.time_s,
+        )?;
+        s.spread = spread;
+        Ok(s)
     }
 
     /// An error when the sweeps over this process's share of the samples would keep more
@@ -609,6 +687,39 @@ fn compare_fingerprint(
              folder (or overwrite it with `dmoc pareto --force`)",
             d.describe(saved_in)
         ))),
+    }
+}
+
+/// The objectives of a problem over its samples with their spread scaled
+/// ([`Samples::scaled`]), for the continuation of [`crate::moo::spread`].
+struct SpreadSource<'p> {
+    problem: &'p Problem,
+    measure: Measure,
+    control: &'p RunControl,
+}
+
+impl Spread for SpreadSource<'_> {
+    fn with(
+        &mut self,
+        sigma: f64,
+        f: &mut dyn FnMut(&mut dyn UncertainObjectives) -> Result<Outcome, Error>,
+    ) -> Result<Outcome, Error> {
+        let scaled;
+        let problem = if sigma == 1.0 {
+            self.problem
+        } else {
+            let model = self.problem.model.as_ref();
+            let samples =
+                self.problem
+                    .samples
+                    .scaled(model.nominal_params(), &model.param_names(), sigma);
+            scaled = self.problem.with_samples_unchecked(samples);
+            &scaled
+        };
+        let mut objectives = problem.objectives()?;
+        objectives.set_measure(self.measure);
+        objectives.set_cancel(self.control.cancel());
+        f(objectives.as_mut())
     }
 }
 

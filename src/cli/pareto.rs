@@ -355,8 +355,15 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         );
         return Ok(stop_code(stop));
     }
+    let start = match &state.spread {
+        Some(sp) => format!(
+            "deterministic J1 {:.5} (samples fail there), start after the spread continuation",
+            sp.deterministic_j1
+        ),
+        None => "deterministic".to_string(),
+    };
     println!(
-        "deterministic J1 {:.5} J2 {:.5e}; {} Pareto points ({} samples) in {:.2} s total, {:.3} s per point",
+        "{start} J1 {:.5} J2 {:.5e}; {} Pareto points ({} samples) in {:.2} s total, {:.3} s per point",
         state.deterministic.j1,
         state.deterministic.j2,
         state.points.len(),

@@ -135,6 +135,8 @@ pub enum StageKind {
     Generation,
     /// A stage of the chance-constrained problem.
     Chance,
+    /// A stage of the continuation in the uncertainty's spread ([`super::spread`]).
+    Spread,
 }
 
 impl StageKind {
@@ -148,6 +150,7 @@ impl StageKind {
             StageKind::ReferencePoint => "point",
             StageKind::Generation => "generation",
             StageKind::Chance => "stage",
+            StageKind::Spread => "spread stage",
         }
     }
 }

@@ -10,6 +10,8 @@
 //!   on the same objectives; [`indicators`]: hypervolume, spacing, spread, coverage.
 //! - [`state`]: what a front computation produced (the schema of `front.json`).
 //! - [`chance`]: the chance-constrained problem; [`control`]: caps, stops and progress.
+//! - [`spread`]: a front's start by continuation in the uncertainty's spread, when samples
+//!   cannot be simulated at the deterministic controls.
 
 pub mod chance;
 pub mod control;
@@ -20,6 +22,7 @@ pub(crate) mod nsga2;
 pub(crate) mod refpoint;
 pub(crate) mod scalarize;
 mod settings;
+pub mod spread;
 pub mod state;
 
 pub use crate::config::{MethodSettings, Nsga2Settings};

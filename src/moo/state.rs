@@ -306,8 +306,15 @@ pub struct FrontState {
     pub method_settings: Option<MethodSettings>,
     /// The normalization `F / F(u_det)` of the objectives.
     pub normalization: Normalization,
-    /// The deterministic DMOC solution evaluated under uncertainty.
+    /// The deterministic DMOC solution evaluated under uncertainty: the start of the walk
+    /// and the normalization's scale. When some samples could not be simulated at the
+    /// deterministic controls, the start found by continuation in the uncertainty's spread
+    /// instead (then [`FrontState::spread`] says how).
     pub deterministic: ObjectivePoint,
+    /// How the start was found when the deterministic controls could not start the front
+    /// ([`crate::moo::spread`]); `None` when the front starts at the deterministic controls.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spread: Option<super::spread::SpreadStart>,
     /// Pareto points, ordered by `along` (increasing `J1`).
     pub points: Vec<ParetoPoint>,
     /// Attempts that failed or points that were dropped, each with its status and a note
@@ -377,6 +384,7 @@ impl FrontState {
             settings,
             method_settings: None,
             deterministic,
+            spread: None,
             points: Vec::new(),
             failed: Vec::new(),
             directions_done: [false, false],

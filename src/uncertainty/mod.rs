@@ -416,6 +416,44 @@ impl Samples {
     pub fn is_empty(&self) -> bool {
         self.weights.is_empty()
     }
+    /// The samples with their spread around the nominal parameters scaled by `sigma`:
+    /// `p̄ + σ (pⱼ − p̄)` for every parameter vector (and every uncertain component named in
+    /// `param_names`), the weights unchanged. `σ = 1` returns the samples as they are (bit for
+    /// bit); `σ = 0` puts every sample at `p̄`.
+    pub fn scaled(&self, nominal: &[f64], param_names: &[String], sigma: f64) -> Samples {
+        if sigma == 1.0 {
+            return self.clone();
+        }
+        let scale = |p: f64, c: f64| c + sigma * (p - c);
+        let centre: Vec<Option<f64>> = self
+            .names
+            .iter()
+            .map(|n| {
+                let i = param_names.iter().position(|m| m == n)?;
+                nominal.get(i).copied()
+            })
+            .collect();
+        Samples {
+            names: self.names.clone(),
+            coords: self
+                .coords
+                .iter()
+                .map(|c| {
+                    c.iter()
+                        .zip(&centre)
+                        .map(|(&v, m)| m.map_or(v, |m| scale(v, m)))
+                        .collect()
+                })
+                .collect(),
+            params: self
+                .params
+                .iter()
+                .map(|p| p.iter().zip(nominal).map(|(&v, &m)| scale(v, m)).collect())
+                .collect(),
+            weights: self.weights.clone(),
+        }
+    }
+
     /// A single sample at the nominal parameters (the deterministic case).
     pub fn nominal(nominal: &[f64]) -> Samples {
         Samples {
