@@ -103,3 +103,93 @@ fn non_finite_values_name_the_key() {
         ],
     );
 }
+
+/// Issue 28, items 2 and 3 along the motion: a model that is finite and positive definite at
+/// `q0` and where the guess goes but not in between. `1 − 2 sin(th)` is negative for
+/// `th ∈ (π/6, 5π/6)`, which a swing from 0 to π passes.
+const BAND: &str = "(1 - 2*sin(th))";
+
+#[test]
+fn a_non_finite_value_during_the_solve_names_the_key_and_the_configuration() {
+    // before: "callback `jacobian` returned a non-finite value (NaN) at index 35" only
+    let p = pendulum(|t| {
+        t.replace(
+            POTENTIAL,
+            &format!("potential = \"-m*g*L/2*cos(th) + sqrt{BAND}\""),
+        )
+    })
+    .unwrap();
+    let e = p.ocp().map(|r| r.status).unwrap_err().to_string();
+    for w in [
+        "system.potential = \"-m*g*L/2*cos(th) + sqrt(1 - 2*sin(th))\" is NaN",
+        "of an iterate of the solver (th = ",
+        "(the solver stopped: callback",
+    ] {
+        assert!(e.contains(w), "`{w}` missing from: {e}");
+    }
+    // the configuration named is inside the band where the expression is undefined
+    let th: f64 = e
+        .split("(th = ")
+        .nth(1)
+        .unwrap()
+        .split(')')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(1.0 - 2.0 * th.sin() < 0.0, "th = {th}");
+}
+
+#[test]
+fn a_mass_matrix_that_loses_definiteness_along_the_solution_is_not_optimal() {
+    let p =
+        pendulum(|t| t.replace(MASS, &format!("mass_matrix = [[\"m*L^2/3*{BAND}\"]]"))).unwrap();
+    let r = p.ocp().unwrap();
+    assert_eq!(
+        r.status,
+        dmoc::nlp::Status::Unresolved,
+        "{}",
+        r.resolution.summary()
+    );
+    let e = r
+        .resolution
+        .model_error
+        .clone()
+        .expect("the model error named");
+    assert!(
+        e.contains("system.mass_matrix is not positive definite at")
+            && e.contains("of the DMOC solution (th = "),
+        "{e}"
+    );
+    assert!(r.resolution.summary().contains(&e));
+}
+
+#[test]
+fn check_samples_names_a_mass_matrix_that_a_sample_makes_indefinite() {
+    // nominal L = 1 keeps M = m L²/3; samples with L < 0.98 make it negative where sin(th) < 0
+    let p = pendulum(|t| t.replace(MASS, "mass_matrix = [[\"m*L^2/3*(1 - 50*(L-1)*sin(th))\"]]"))
+        .unwrap();
+    let det = p.ocp().unwrap();
+    assert!(det.status.is_success());
+    let r = p.check_samples(&det.controls_flat()).unwrap();
+    let named: Vec<&str> = r
+        .rows
+        .iter()
+        .filter_map(|row| row.model_error.as_deref())
+        .collect();
+    assert!(!named.is_empty(), "{r:?}");
+    assert!(r.failed >= named.len());
+    for e in &named {
+        assert!(
+            e.contains("system.mass_matrix is not positive definite at node")
+                && e.contains("of the simulated motion (th = "),
+            "{e}"
+        );
+    }
+    // the nominal sample (the middle one of the 7) is a motion with a positive mass matrix
+    assert!(
+        r.rows[3].model_error.is_none() && r.rows[3].status == "ok",
+        "{:?}",
+        r.rows[3]
+    );
+}

@@ -21,6 +21,7 @@ mod build;
 mod figures;
 pub mod fingerprint;
 mod model;
+mod model_check;
 mod problem;
 mod run;
 #[cfg(test)]

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use super::model_check::{check_model_at, ExpressionTexts};
 use crate::dmoc::{DmocProblem, OcpSpec};
 use crate::error::Error;
 use crate::mechanics::{LagrangianSystem, Task};
@@ -64,6 +65,11 @@ pub trait Model: Send + Sync {
     fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn SplitObjectives + 'a>;
     /// Simulate the system under controls `u` with parameters `params`.
     fn simulate(&self, u: &[f64], params: &[f64]) -> Result<Motion, Error>;
+    /// The model check ([`super::model_check`]: `M` positive definite, every expression
+    /// finite) at every node and interval midpoint of the motion under controls `u` with
+    /// parameters `params`, as far as it can be simulated: the first failure, naming the
+    /// expression and the configuration, or `None`.
+    fn check_motion(&self, u: &[f64], params: &[f64]) -> Option<String>;
     /// The terminal residual `r(q, q̇; p)`.
     fn terminal_residual(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Vec<f64>;
     /// An end effector's position and velocity `(x, y, vx, vy)` for systems that have one
@@ -92,6 +98,9 @@ pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     pub end_effector: Option<EndEffector>,
     /// What the task asks for, drawn in the figures (from [`Task::goal`] by [`ModelImpl::new`]).
     pub goal: Goal,
+    /// The expressions of a problem file's `lagrangian` system, named in the messages of the
+    /// model checks along a failed solve or simulation (`None`: entries named by index).
+    pub(crate) texts: Option<ExpressionTexts>,
 }
 
 /// Outcome of a deterministic DMOC solve.
@@ -186,7 +195,38 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
                 configuration,
                 end_effector: None,
             },
+            texts: None,
         }
+    }
+
+    /// The model check ([`super::model_check`]) at every node of `q` and at the midpoint of
+    /// every interval (where the midpoint rule evaluates `L`): the message of the first
+    /// failure, naming `what` the nodes are.
+    fn diagnose(&self, q: &[[f64; N]], params: &[f64], what: &str) -> Option<String> {
+        let at = |x: &[f64; N], place: String| match check_model_at(
+            &self.sys,
+            x,
+            params,
+            &self.coordinates,
+            &place,
+            self.texts.as_ref(),
+        ) {
+            Err(Error::InvalidProblem(m)) => Some(m),
+            Err(e) => Some(e.to_string()),
+            Ok(()) => None,
+        };
+        for (k, x) in q.iter().enumerate() {
+            if let Some(m) = at(x, format!("node {k} of {what}")) {
+                return Some(m);
+            }
+            if let Some(y) = q.get(k + 1) {
+                let mid: [f64; N] = std::array::from_fn(|i| 0.5 * (x[i] + y[i]));
+                if let Some(m) = at(&mid, format!("the midpoint of interval {k} of {what}")) {
+                    return Some(m);
+                }
+            }
+        }
+        None
     }
 
     fn integrator(&self) -> VariationalIntegrator<'_, S, N> {
@@ -271,13 +311,36 @@ where
         let params = &self.spec.params;
         let m = self.sys.num_controls();
         let mut nlp = DmocProblem::new(&self.sys, &self.task, self.spec.clone())?;
-        let sol = solver::solve(kind, settings, &mut nlp, warm, None)?;
+        let solved = solver::solve(kind, settings, &mut nlp, warm, None);
+        // where the solver met a non-finite value, the model says which expression and where
+        let diagnosis = nlp
+            .first_nonfinite_iterate()
+            .and_then(|x| self.diagnose(&nlp.unpack(x).0, params, "an iterate of the solver"));
+        let mut sol = match (solved, diagnosis) {
+            (Ok(sol), _) => sol,
+            (Err(e), Some(d)) => {
+                return Err(Error::InvalidProblem(format!(
+                    "{d} (the solver stopped: {e})"
+                )))
+            }
+            (Err(e), None) => return Err(e),
+        };
+        if let (false, Some(d)) = (sol.status.is_success(), nlp.first_nonfinite_iterate()) {
+            if let Some(d) = self.diagnose(&nlp.unpack(d).0, params, "an iterate of the solver") {
+                sol.message = format!("{}; {d}", sol.message);
+            }
+        }
         let (q, u) = nlp.unpack(&sol.x);
         let (residual, pk) = nlp.terminal(&sol.x);
         let qf = *q.last().expect("at least two nodes");
         let integ = self.integrator();
         let qdot = integ.velocity(&qf, &pk, params);
-        let resolution = resolution::check(&integ, &self.spec.q0, &self.spec.qdot0, &u, params, &q);
+        let mut resolution =
+            resolution::check(&integ, &self.spec.q0, &self.spec.qdot0, &u, params, &q);
+        if !resolution.resolved || !sol.status.is_success() {
+            resolution.model_error = self.diagnose(&q, params, "the DMOC solution");
+            resolution.resolved &= resolution.model_error.is_none();
+        }
         // a solver's success is only kept for a motion of the system (never a better status)
         let status = if sol.status.is_success() && !resolution.resolved {
             Status::Unresolved
@@ -322,9 +385,16 @@ where
         self.check_controls(u)?;
         let integ = self.integrator();
         let mut traj = Trajectory::new(self.spec.intervals, self.sys.num_controls());
-        integ
-            .simulate(&self.spec.q0, &self.spec.qdot0, u, params, &mut traj)
-            .map_err(Error::Simulation)?;
+        if let Err(e) = integ.simulate(&self.spec.q0, &self.spec.qdot0, u, params, &mut traj) {
+            // the nodes before the failed step, checked: a model that fails there is named
+            let done = &traj.q[..=e.step().min(self.spec.intervals)];
+            if let Some(d) = self.diagnose(done, params, "the simulated motion") {
+                return Err(Error::InvalidProblem(format!(
+                    "{d} (the simulation stopped: {e})"
+                )));
+            }
+            return Err(Error::Simulation(e));
+        }
         let h = self.step();
         Ok(Motion {
             t: (0..=self.spec.intervals).map(|k| k as f64 * h).collect(),
@@ -336,6 +406,17 @@ where
                 .map(|(q, p)| integ.velocity(q, p, params).to_vec())
                 .collect(),
         })
+    }
+
+    fn check_motion(&self, u: &[f64], params: &[f64]) -> Option<String> {
+        self.check_controls(u).ok()?;
+        let integ = self.integrator();
+        let mut traj = Trajectory::new(self.spec.intervals, self.sys.num_controls());
+        let done = match integ.simulate(&self.spec.q0, &self.spec.qdot0, u, params, &mut traj) {
+            Ok(()) => self.spec.intervals,
+            Err(e) => e.step().min(self.spec.intervals),
+        };
+        self.diagnose(&traj.q[..=done], params, "the simulated motion")
     }
 
     fn terminal_residual(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Vec<f64> {

@@ -96,7 +96,7 @@ pub struct CheckReport {
     pub problem: String,
     /// Number of samples.
     pub samples: usize,
-    /// Samples whose simulation failed.
+    /// Samples whose simulation failed or along whose motion the model fails.
     pub failed: usize,
     /// Samples that needed the continuation fallback.
     pub continued: usize,
@@ -125,6 +125,11 @@ pub struct CheckRow {
     pub max_residual: f64,
     /// Steps that ended at the rounding floor.
     pub floor_steps: usize,
+    /// Where the model fails along the sample's motion (a mass matrix that is not positive
+    /// definite, a non-finite expression; [`crate::app::Model::check_motion`]): the sample
+    /// then counts as failed even if its simulation went through.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_error: Option<String>,
 }
 
 impl Problem {
@@ -517,10 +522,14 @@ impl Problem {
             Err(Error::Eval(e))
                 if control.stop_reason().is_none() && e.cause::<SampleError>().is_some() =>
             {
-                let reason = e
-                    .cause::<SampleError>()
-                    .map(ToString::to_string)
-                    .unwrap_or_default();
+                let sample = e.cause::<SampleError>();
+                let mut reason = sample.map(ToString::to_string).unwrap_or_default();
+                // the model checked along the failed sample's motion: a lost definiteness or a
+                // non-finite expression is named
+                let params = sample.and_then(|s| self.samples.params.get(s.sample));
+                if let Some(m) = params.and_then(|p| model.check_motion(&u, p)) {
+                    reason = format!("{reason}; {m}");
+                }
                 observer.end(&format!(
                     "deterministic DMOC solution: J1 {:.6}, {} iter, {:.2} s; {reason}: \
                      continuing in the uncertainty's spread",
@@ -644,13 +653,18 @@ impl Problem {
                     max_newton_iterations: r.stats.newton.max_iterations,
                     max_residual: r.stats.newton.max_residual,
                     floor_steps: r.stats.newton.floor_steps,
+                    // the model checked along every sample's motion
+                    model_error: self.model.check_motion(u, &self.samples.params[r.sample]),
                 }
             })
             .collect();
         Ok(CheckReport {
             problem: self.name().to_string(),
             samples: self.samples.len(),
-            failed: rows.iter().filter(|r| r.status != "ok").count(),
+            failed: rows
+                .iter()
+                .filter(|r| r.status != "ok" || r.model_error.is_some())
+                .count(),
             continued: rows.iter().filter(|r| r.continued).count(),
             stats,
             rows,

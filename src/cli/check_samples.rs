@@ -96,7 +96,18 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 row.status
             );
         }
-        if r.failed > 0 {
+        for row in r.rows.iter().filter(|row| row.model_error.is_some()) {
+            println!(
+                "sample {:>6}  {}",
+                row.sample,
+                row.model_error.as_deref().unwrap_or_default()
+            );
+        }
+        if r.rows.iter().any(|row| row.model_error.is_some()) {
+            println!(
+                "advice: the model fails along these motions (see above): a mass matrix is positive definite and every expression finite at every configuration a motion passes; check the expressions named"
+            );
+        } else if r.failed > 0 {
             println!(
                 "advice: a sample without a solution near the nominal motion means the time step is too coarse for the motion (more ocp.intervals) or the distribution reaches parameters where the maneuver changes character (narrower bounds)"
             );

@@ -274,6 +274,9 @@ pub struct DmocProblem<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> 
     /// Hessian entry index of the diagonal of every control.
     control_diag: Vec<usize>,
     blocks: Vec<LdBlocks<N>>,
+    /// The first iterate at which the constraints, their Jacobian or the Hessian of the
+    /// Lagrangian had a non-finite entry (for the diagnosis of a failed solve).
+    nonfinite_at: Option<Vec<f64>>,
 }
 
 impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S, Tk, N> {
@@ -329,11 +332,25 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
             last_index: Vec::new(),
             control_diag: Vec::new(),
             blocks: Vec::with_capacity(k),
+            nonfinite_at: None,
             spec,
         };
         me.jac = me.build_jacobian_pattern();
         me.build_hessian_pattern();
         Ok(me)
+    }
+
+    /// The first iterate at which the constraints, their Jacobian or the Hessian of the
+    /// Lagrangian had a non-finite entry, if one had.
+    pub fn first_nonfinite_iterate(&self) -> Option<&[f64]> {
+        self.nonfinite_at.as_deref()
+    }
+
+    /// Keep `x` as the first iterate with a non-finite output, if `out` has one.
+    fn note_nonfinite(&mut self, x: &[f64], out: &[f64]) {
+        if self.nonfinite_at.is_none() && out.iter().any(|v| !v.is_finite()) {
+            self.nonfinite_at = Some(x.to_vec());
+        }
     }
 
     /// Step `h = t_f / K`.
@@ -596,6 +613,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
             }
         }
         if g.iter().any(|v| !v.is_finite()) {
+            self.note_nonfinite(x, g);
             return Err(EvalError::new("non-finite constraint value"));
         }
         Ok(())
@@ -687,6 +705,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
             put(1.0);
         }
         debug_assert_eq!(t, v.len());
+        self.note_nonfinite(x, v);
         Ok(())
     }
     fn hessian_structure(&self) -> Option<Pattern> {
@@ -746,6 +765,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
             }
             s
         });
+        self.note_nonfinite(x, v);
         Ok(())
     }
 }

@@ -70,6 +70,10 @@ pub struct Resolution {
     pub max_eta_step: usize,
     /// The largest change of a coordinate in one step, `max_k |q_{k+1} − q_k|∞`.
     pub max_step_change: f64,
+    /// What the model check says at the first node or midpoint where the model fails (its
+    /// expression's key and the configuration, from the application layer), when it does.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_error: Option<String>,
     /// Intervals that would bring `η_max` to [`ETA_BOUND`] (`⌈K η_max / ETA_BOUND⌉`), for an
     /// unresolved solution with `η_max` above it.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -87,6 +91,13 @@ impl Resolution {
             return format!(
                 "nodes = forward simulation to {:.1e} (tolerance {:.1e}); {regime}",
                 self.max_node_gap, self.tolerance
+            );
+        }
+        if let Some(e) = &self.model_error {
+            // a model that fails along the motion: its expressions are the remedy, not the step
+            return format!(
+                "NOT a motion of the system: {e}; a mass matrix is positive definite and every \
+                 expression finite at every configuration the motion passes"
             );
         }
         let why = if let Some(k) = self.indefinite_mass_at_node {
@@ -193,6 +204,7 @@ where
         max_eta,
         max_eta_step,
         max_step_change,
+        model_error: None,
         advised_intervals,
     }
 }
