@@ -210,3 +210,51 @@ fn a_front_whose_samples_fail_at_the_deterministic_controls_starts_in_the_spread
         .iter()
         .all(|p| p.solved() && p.j1.is_finite() && p.j2.is_finite()));
 }
+
+/// The continuous-time replay of the controls (`src/vi/replay.rs`): the pendulum's discrete
+/// optimum with 40 intervals misses its target by more than 0.1 in continuous time (the
+/// discrete motion is a second-order approximation), `dmoc ocp` says so and advises the
+/// intervals for 1e-3 from the `K⁻²` rate, and with that many the continuous miss is 1e-3.
+#[test]
+fn the_continuous_replay_measures_the_discretization_and_its_advice_holds() {
+    let file = problems().join("pendulum.toml");
+    let o = Command::new(DMOC).arg("ocp").arg(&file).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("continuous"))
+        .unwrap_or_else(|| panic!("{out}"));
+    let k: usize = line
+        .split("about ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    let miss = |r: &dmoc::app::OcpResult| {
+        r.replay_residual
+            .iter()
+            .fold(0.0_f64, |m, v| m.max(v.abs()))
+    };
+    let coarse = Problem::from_file(&file).unwrap().ocp().unwrap();
+    assert!(miss(&coarse) > 0.1, "{:?}", coarse.replay_residual);
+    assert!(coarse.replay.accuracy < 1e-8);
+    assert!((400..1000).contains(&k), "{line}");
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("intervals = 40\n", &format!("intervals = {k}\n"));
+    let fine = Problem::from_toml(&text, "pendulum.toml")
+        .unwrap()
+        .ocp()
+        .unwrap();
+    assert_eq!(fine.status, Status::Optimal);
+    assert!(
+        miss(&fine) <= 1.5e-3,
+        "{k} intervals: {:?}",
+        fine.replay_residual
+    );
+    assert!(
+        fine.replay.max_node_gap < 1e-3,
+        "{}",
+        fine.replay.max_node_gap
+    );
+}

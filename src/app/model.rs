@@ -12,6 +12,7 @@ use crate::sampling::groups::SampledObjectives;
 use crate::sampling::SplitObjectives;
 use crate::solver::{self, SolverKind, SolverSettings};
 use crate::uncertainty::Samples;
+use crate::vi::replay::{self, Replay};
 use crate::vi::resolution::{self, Resolution};
 use crate::vi::{NewtonSettings, Trajectory, VariationalIntegrator};
 
@@ -65,7 +66,7 @@ pub trait Model: Send + Sync {
     fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn SplitObjectives + 'a>;
     /// Simulate the system under controls `u` with parameters `params`.
     fn simulate(&self, u: &[f64], params: &[f64]) -> Result<Motion, Error>;
-    /// The model check ([`super::model_check`]: `M` positive definite, every expression
+    /// The model check (`M` positive definite, every expression
     /// finite) at every node and interval midpoint of the motion under controls `u` with
     /// parameters `params`, as far as it can be simulated: the first failure, naming the
     /// expression and the configuration, or `None`.
@@ -150,6 +151,12 @@ pub struct OcpResult {
     /// ([`crate::vi::resolution`]): when it fails, `status` is `unresolved` whatever the
     /// solver said, and the solver's own status is in `solution.status`.
     pub resolution: Resolution,
+    /// The continuous-time replay of the controls ([`crate::vi::replay`]): its gap to the
+    /// nodes and its end.
+    pub replay: Replay,
+    /// The terminal residual `r(q(t_f), q̇(t_f))` at the end of the continuous replay, in the
+    /// order of [`OcpResult::residual_names`].
+    pub replay_residual: Vec<f64>,
     /// The raw NLP solution (primal `x`, multipliers; not serialized), e.g. for a warm start.
     #[serde(skip)]
     pub solution: Solution,
@@ -337,6 +344,20 @@ where
         let qdot = integ.velocity(&qf, &pk, params);
         let mut resolution =
             resolution::check(&integ, &self.spec.q0, &self.spec.qdot0, &u, params, &q);
+        let replay = replay::replay(
+            &self.sys,
+            &self.spec.q0,
+            &self.spec.qdot0,
+            &u,
+            params,
+            self.step(),
+            &q,
+        );
+        let replay_residual = if replay.q_final.iter().all(|v| v.is_finite()) {
+            self.terminal_residual(&replay.q_final, &replay.qdot_final, params)
+        } else {
+            vec![f64::NAN; self.task.dim()]
+        };
         if !resolution.resolved || !sol.status.is_success() {
             resolution.model_error = self.diagnose(&q, params, "the DMOC solution");
             resolution.resolved &= resolution.model_error.is_none();
@@ -366,6 +387,8 @@ where
             q: q.iter().map(|x| x.to_vec()).collect(),
             controls: u.chunks(m).map(|c| c.to_vec()).collect(),
             resolution,
+            replay,
+            replay_residual,
             solution: sol,
         })
     }

@@ -82,6 +82,24 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             );
         }
         println!("resolution     {}", r.resolution.summary());
+        let miss = r.replay_residual.iter().fold(0.0_f64, |m, v| {
+            if v.is_nan() {
+                f64::INFINITY
+            } else {
+                m.max(v.abs())
+            }
+        });
+        // the discrete motion converges as K⁻²: the intervals for a miss of 1e-3
+        let advice = if miss > 1e-3 && miss.is_finite() {
+            let k = (r.controls.len() as f64 * (miss / 1e-3).sqrt()).ceil();
+            format!("; about {k} intervals for a continuous-time miss of 1e-3 (docs/resolution.md)")
+        } else {
+            String::new()
+        };
+        println!(
+            "continuous     replay of the controls (RK4): {:.2e} from the nodes, terminal |r|inf {:.2e} (replay error {:.1e}){advice}",
+            r.replay.max_node_gap, miss, r.replay.accuracy
+        );
         println!("iterations     {}", r.iterations);
         println!("time           {:.2} ms", r.time_s * 1e3);
     }

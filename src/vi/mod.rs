@@ -30,12 +30,14 @@
 pub(crate) mod adjoint;
 mod integrator;
 pub(crate) mod lanes;
+pub mod replay;
 pub mod resolution;
 
 pub(crate) use adjoint::{terminal_jacobian, Adjoint, TerminalJacobian};
 pub use integrator::{
     Guess, NewtonSettings, NewtonStats, SimError, Trajectory, VariationalIntegrator,
 };
+pub use replay::Replay;
 pub use resolution::Resolution;
 
 use nalgebra::{SMatrix, SVector};

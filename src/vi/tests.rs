@@ -158,3 +158,41 @@ fn adjoint_gradient_matches_central_differences() {
     }
     assert_eq!(arm.num_controls(), 2);
 }
+
+/// The continuous replay ([`super::replay`]) of the arm's free motion agrees with the
+/// variational integrator at a fine step, and its gap to the discrete nodes of a forced motion
+/// shrinks with the discretization's second order.
+#[test]
+fn the_continuous_replay_is_the_limit_of_the_discrete_motion() {
+    let arm = TwoLinkArm::default();
+    let (q0, v0) = ([-1.0, 0.3], [0.5, -1.0]);
+    let fine = free_run(&arm, 1.0, 5120, q0, v0);
+    let r = super::replay::replay(&arm, &q0, &v0, &vec![0.0; 2 * 20], &NOMINAL, 0.05, &[]);
+    let end = fine.q_final();
+    let d = (r.q_final[0] - end[0])
+        .abs()
+        .max((r.q_final[1] - end[1]).abs());
+    assert!(d < 1e-6, "replay end {:?} vs VI {end:?}", r.q_final);
+    assert!(r.accuracy < 1e-9, "{}", r.accuracy);
+    // a forced motion: u_k = (sin t_k, cos 2 t_k)
+    let gaps: Vec<f64> = [20, 40, 80]
+        .iter()
+        .map(|&k| {
+            let h = 1.0 / k as f64;
+            let u: Vec<f64> = (0..k)
+                .flat_map(|i| {
+                    let t = i as f64 * h;
+                    [t.sin(), (2.0 * t).cos()]
+                })
+                .collect();
+            let integ = VariationalIntegrator::new(&arm, h, NewtonSettings::default());
+            let mut traj = Trajectory::new(k, 2);
+            integ.simulate(&q0, &v0, &u, &NOMINAL, &mut traj).unwrap();
+            super::replay::replay(&arm, &q0, &v0, &u, &NOMINAL, h, &traj.q).max_node_gap
+        })
+        .collect();
+    for w in gaps.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!((1.7..2.4).contains(&order), "order {order} from {gaps:?}");
+    }
+}
