@@ -36,5 +36,5 @@ pub(crate) use refpoint::ReferencePointProblem;
 pub use settings::{HessianChoice, ParetoSettings};
 pub use state::{
     FrontMethod, FrontQuality, FrontState, MethodProgress, ObjectivePoint, Origin, ParetoPoint,
-    StopReason, Timing,
+    SpreadStage, SpreadStart, StopReason, Timing,
 };

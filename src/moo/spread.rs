@@ -36,11 +36,10 @@
 //! (iterations, wall time) and watches the run's stop flag and deadline; at most
 //! `5 (1 + MAX_HALVINGS)` solves run.
 
-use serde::{Deserialize, Serialize};
-
 use super::control::{capped_solve, Caps, Observer, RunControl, Solved, Stage, StageKind};
 use super::refpoint::{Normalization, ReferencePointProblem};
 use super::scalarize::{Scalarization, ScalarizedProblem};
+use super::state::{SpreadStage, SpreadStart};
 use crate::config::HessianChoice;
 use crate::error::Error;
 use crate::nlp::{EvalError, WarmStart};
@@ -55,40 +54,6 @@ pub const SMALLEST_SPREAD: f64 = 1.0 / 64.0;
 
 /// Most halvings of the step in `σ` towards one stage.
 pub const MAX_HALVINGS: usize = 3;
-
-/// One solved stage of the continuation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SpreadStage {
-    /// The spread `σ` of this stage.
-    pub spread: f64,
-    /// `J₁` at the stage's solution.
-    #[serde(rename = "J1")]
-    pub j1: f64,
-    /// `J₂` over the samples of spread `σ` at the stage's solution.
-    #[serde(rename = "J2")]
-    pub j2: f64,
-    /// The solver's status.
-    pub status: crate::nlp::Status,
-    /// Iterations of the stage's solve.
-    pub iterations: usize,
-}
-
-/// How the start of a front was found by continuation in the spread (recorded in
-/// front.json as `spread`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SpreadStart {
-    /// Why the deterministic controls could not start the front (the first sample whose
-    /// simulation failed there).
-    pub reason: String,
-    /// `J₁` of the deterministic DMOC solution.
-    pub deterministic_j1: f64,
-    /// The first spread `σ₀` at which every sample simulated at the deterministic controls.
-    pub first_spread: f64,
-    /// The scale `c₂` of the miss in the stages' weighted sum.
-    pub miss_scale: f64,
-    /// The stages, in order (the last one at `σ = 1`).
-    pub stages: Vec<SpreadStage>,
-}
 
 /// The objectives over the samples of a spread, for [`start_in_spread`]: `with(σ, f)` runs
 /// `f` on the problem's objectives with the samples `p̄ + σ (pⱼ − p̄)`.

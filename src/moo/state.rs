@@ -314,7 +314,7 @@ pub struct FrontState {
     /// How the start was found when the deterministic controls could not start the front
     /// ([`crate::moo::spread`]); `None` when the front starts at the deterministic controls.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub spread: Option<super::spread::SpreadStart>,
+    pub spread: Option<SpreadStart>,
     /// Pareto points, ordered by `along` (increasing `J1`).
     pub points: Vec<ParetoPoint>,
     /// Attempts that failed or points that were dropped, each with its status and a note
@@ -350,6 +350,40 @@ pub struct FrontState {
     /// in the files of earlier versions, which cannot be resumed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fingerprint: Option<serde_json::Value>,
+}
+
+/// One solved stage of the continuation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpreadStage {
+    /// The spread `σ` of this stage.
+    pub spread: f64,
+    /// `J₁` at the stage's solution.
+    #[serde(rename = "J1")]
+    pub j1: f64,
+    /// `J₂` over the samples of spread `σ` at the stage's solution.
+    #[serde(rename = "J2")]
+    pub j2: f64,
+    /// The solver's status.
+    pub status: crate::nlp::Status,
+    /// Iterations of the stage's solve.
+    pub iterations: usize,
+}
+
+/// How the start of a front was found by continuation in the spread (recorded in
+/// front.json as `spread`; [`crate::moo::spread`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpreadStart {
+    /// Why the deterministic controls could not start the front (the first sample whose
+    /// simulation failed there).
+    pub reason: String,
+    /// `J₁` of the deterministic DMOC solution.
+    pub deterministic_j1: f64,
+    /// The first spread `σ₀` at which every sample simulated at the deterministic controls.
+    pub first_spread: f64,
+    /// The scale `c₂` of the miss in the stages' weighted sum.
+    pub miss_scale: f64,
+    /// The stages, in order (the last one at `σ = 1`).
+    pub stages: Vec<SpreadStage>,
 }
 
 impl FrontState {
