@@ -258,3 +258,84 @@ fn the_continuous_replay_measures_the_discretization_and_its_advice_holds() {
         fine.replay.max_node_gap
     );
 }
+
+/// The pendulum with every step bounded by 0.15 rad (`problems/pendulum.toml` plus
+/// `max_step_change = 0.15`): the bound is active, and the deterministic point is dominated by
+/// single-shooting motions, which have no bound.
+fn bounded_pendulum() -> Problem {
+    let text = std::fs::read_to_string(problems().join("pendulum.toml"))
+        .unwrap()
+        .replace(
+            "intervals = 40\n",
+            "intervals = 40\nmax_step_change = 0.15\n",
+        )
+        .replace(
+            "[pareto]\npoints = 12\n",
+            "[pareto]\npoints = 6\nstep_away = 0.05\n",
+        );
+    assert_eq!(text.matches("max_step_change").count(), 1);
+    assert!(text.contains("step_away = 0.05"));
+    Problem::from_toml(&text, "pendulum.toml").unwrap()
+}
+
+/// Resolution step by step (`src/vi/resolution.rs`): the upright end of the swing amplifies
+/// the solver's residuals, so the forward simulation from `q0` parts from the nodes by more
+/// than the tolerance; every single forward step from a node lands on the next one, so the
+/// solution is a motion and stays optimal (it was `unresolved` before the step check).
+#[test]
+fn a_motion_that_amplifies_residuals_is_resolved_step_by_step() {
+    let r = bounded_pendulum().ocp().unwrap();
+    let res = &r.resolution;
+    eprintln!("{}", res.summary());
+    assert!(
+        res.max_node_gap > res.tolerance,
+        "the premise (the global gap above its tolerance) no longer holds: {}",
+        res.summary()
+    );
+    assert!(
+        res.max_step_gap <= 1e-3 * res.tolerance,
+        "{}",
+        res.summary()
+    );
+    assert!(res.resolved);
+    assert_eq!(r.status, Status::Optimal);
+    assert!(res.summary().contains("step by step"));
+    // the far roots of the free four-link arm still fail step by step
+    let text = std::fs::read_to_string(problems().join("four_link.toml"))
+        .unwrap()
+        .replace("max_step_change = 0.3\n", "");
+    let free = Problem::from_toml(&text, "four_link.toml")
+        .unwrap()
+        .ocp()
+        .unwrap();
+    assert_eq!(free.status, Status::Unresolved);
+    assert!(free.resolution.max_step_gap > free.resolution.tolerance);
+}
+
+/// A dominated start (`src/moo/front.rs`): every target near the bounded pendulum's
+/// deterministic point is reachable, so the walk starts again from the solution that
+/// dominates it, and the front is found there (before: "every target was reachable after 8
+/// pushes").
+#[test]
+fn a_dominated_deterministic_point_restarts_the_walk_from_a_point_that_dominates_it() {
+    let p = bounded_pendulum();
+    let det = p.ocp().unwrap();
+    let front = p.front(dmoc::moo::FrontMethod::ReferencePoint).unwrap();
+    assert_eq!(
+        front.dominated_starts.len(),
+        1,
+        "{:?}",
+        front.dominated_starts
+    );
+    let left = &front.dominated_starts[0];
+    assert_eq!(left.controls, det.controls_flat());
+    assert!(front.deterministic.j1 < left.j1 && front.deterministic.j2 < left.j2);
+    assert_eq!(front.points.len(), 6, "{:?}", front.failed);
+    for q in &front.points {
+        assert!(q.solved() && q.j1 < left.j1 && q.j2 < left.j2, "{q:?}");
+    }
+    assert_eq!(
+        front.normalization.scale,
+        [front.deterministic.j1, front.deterministic.j2]
+    );
+}

@@ -355,12 +355,16 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         );
         return Ok(stop_code(stop));
     }
-    let start = match &state.spread {
-        Some(sp) => format!(
+    let start = match (&state.spread, state.dominated_starts.first()) {
+        (Some(sp), _) => format!(
             "deterministic J1 {:.5} (samples fail there), start after the spread continuation",
             sp.deterministic_j1
         ),
-        None => "deterministic".to_string(),
+        (None, Some(d)) => format!(
+            "deterministic J1 {:.5} J2 {:.5e} (dominated), start",
+            d.j1, d.j2
+        ),
+        (None, None) => "deterministic".to_string(),
     };
     println!(
         "{start} J1 {:.5} J2 {:.5e}; {} Pareto points ({} samples) in {:.2} s total, {:.3} s per point",

@@ -11,6 +11,12 @@
 //!    `T_{i+1} = sᵢ + h₁ tᵢ − h₂ αᵢ/|αᵢ|`: a step `h₁` along the front, then `h₂` away from it.
 //! 3. A target that turned out reachable (`|s − T| < reachable_tol`: the solution hit it) is
 //!    pushed further away (`T ← T − h₂ αᵢ/|αᵢ|`) and solved again.
+//!    When even the eighth push is reachable, the start is dominated (every target near it
+//!    is reachable: a deterministic point of a restricted DMOC problem, e.g. with
+//!    `max_step_change`, which the single-shooting problems do not have, or a poor local
+//!    optimum): the last solution, which dominates it, becomes the start and the
+//!    normalization's scale, and step 1 is taken again from there (at most 4 times; the
+//!    starts left are kept in `FrontState::dominated_starts`).
 //! 4. The walk goes both ways from `P₀` (increasing effort first, then decreasing) until the
 //!    requested number of points, or until a step no longer moves along the front (its end).
 //!    Every solve is warm-started from its neighbours' controls: the polynomial through the
@@ -32,7 +38,7 @@ use super::control::{
     capped_solve, is_point_error, Caps, Observer, RunControl, Solved, Stage, StageKind,
 };
 use super::refpoint::{Model, Normalization, ReferencePointProblem};
-use super::state::{error_point, FrontState, Origin, ParetoPoint, StopReason};
+use super::state::{error_point, FrontState, ObjectivePoint, Origin, ParetoPoint, StopReason};
 use super::ParetoSettings;
 use crate::config::HessianChoice;
 use crate::error::Error;
@@ -46,6 +52,17 @@ use crate::solver::{SolverKind, SolverSettings};
 /// points by order: 1 (the secant) 342, 2: 310, 3: 264, 4: 249, 5: 243; higher orders
 /// amplify the solves' own inexactness (`Σ|coefficients| = 2^{p+1} − 1`), so 3.
 const MAX_ORDER: usize = 3;
+
+/// Most solves of one target pushed away while it is reachable.
+const MAX_PUSHES: usize = 8;
+
+/// Why a walk point could not be placed.
+const MAX_PUSHES_REACHED: &str =
+    "every target was reachable after 8 pushes: the objectives may not conflict";
+
+/// Most times the start of the walk is replaced by a point that dominates it (see
+/// [`FrontDriver::run`]).
+const MAX_RESTARTS: usize = 4;
 
 /// Where a solve of the walk starts: `u`, or `alternative.0` where `φ(u)` is above the bar
 /// `alternative.1` (see [`FrontDriver::newton_start`]).
@@ -306,32 +323,47 @@ impl<'o> FrontDriver<'o> {
     fn solve_unreachable(
         &mut self,
         state: &FrontState,
+        target_n: [f64; 2],
+        normal: [f64; 2],
+        start: &[f64],
+        alternative: Option<(Vec<f64>, f64)>,
+        observer: &mut dyn Observer,
+    ) -> Result<Attempt, Error> {
+        self.solve_or_reach(state, target_n, normal, start, alternative, observer)?
+            .map_err(|_| Error::InvalidProblem(MAX_PUSHES_REACHED.into()))
+    }
+
+    /// [`FrontDriver::solve_unreachable`], with the last solution (which reached its target)
+    /// as `Err` when every target up to [`MAX_PUSHES`] pushes was reachable.
+    fn solve_or_reach(
+        &mut self,
+        state: &FrontState,
         mut target_n: [f64; 2],
         normal: [f64; 2],
         start: &[f64],
         mut alternative: Option<(Vec<f64>, f64)>,
         observer: &mut dyn Observer,
-    ) -> Result<Attempt, Error> {
+    ) -> Result<Result<Attempt, ParetoPoint>, Error> {
         let h2 = state.settings.step_away;
         let t0 = Instant::now();
-        for pushes in 0..8 {
+        let mut last = None;
+        for pushes in 0..MAX_PUSHES {
             // the alternative start is for the first target only
             let alt = alternative.take();
             let (mut p, s) = match self.solve_target_from(state, target_n, start, alt, observer)? {
                 Attempt::Point(p, s) => (p, s),
-                abandoned => return Ok(abandoned),
+                abandoned => return Ok(Ok(abandoned)),
             };
             let dist = ((s[0] - target_n[0]).powi(2) + (s[1] - target_n[1]).powi(2)).sqrt();
+            p.pushes = pushes;
+            p.time_s = t0.elapsed().as_secs_f64();
             if dist > state.settings.reachable_tol || !p.solved() {
-                p.pushes = pushes;
-                p.time_s = t0.elapsed().as_secs_f64();
-                return Ok(Attempt::Point(p, s));
+                return Ok(Ok(Attempt::Point(p, s)));
             }
+            last = Some(p);
             target_n = [target_n[0] - h2 * normal[0], target_n[1] - h2 * normal[1]];
         }
-        Err(Error::InvalidProblem(
-            "every target was reachable after 8 pushes: the objectives may not conflict".into(),
-        ))
+        Ok(Err(last.expect("at least one push")))
     }
 
     /// Solve from `start`, and if that fails from `fallback` (when it differs).
@@ -378,7 +410,6 @@ impl<'o> FrontDriver<'o> {
         let t_run = Instant::now();
         let total_before = state.timing.total_s;
         let settings = state.settings.clone();
-        let norm = state.normalization;
         state.stop = None;
         let finish = |state: &mut FrontState| {
             state.timing.total_s = total_before + t_run.elapsed().as_secs_f64();
@@ -411,20 +442,49 @@ impl<'o> FrontDriver<'o> {
             )
         };
         if state.points.is_empty() {
-            let s_det = norm.apply([state.deterministic.j1, state.deterministic.j2]);
             let diag = [std::f64::consts::FRAC_1_SQRT_2; 2];
-            let t0 = [
-                s_det[0] - settings.step_away * diag[0],
-                s_det[1] - settings.step_away * diag[1],
-            ];
-            let start = state.deterministic.controls.clone();
-            observer.begin(&stage(state, "first point".into()));
-            let p = match self.solve_unreachable(state, t0, diag, &start, None, observer)? {
-                Attempt::Point(p, _) => p,
-                Attempt::Abandoned(r) => {
-                    state.stop = Some(r);
-                    finish(state);
-                    return Ok(());
+            let mut restarts = 0;
+            let p = loop {
+                let norm = state.normalization;
+                let s_det = norm.apply([state.deterministic.j1, state.deterministic.j2]);
+                let t0 = [
+                    s_det[0] - settings.step_away * diag[0],
+                    s_det[1] - settings.step_away * diag[1],
+                ];
+                let start = state.deterministic.controls.clone();
+                observer.begin(&stage(state, "first point".into()));
+                match self.solve_or_reach(state, t0, diag, &start, None, observer)? {
+                    Ok(Attempt::Point(p, _)) => break p,
+                    Ok(Attempt::Abandoned(r)) => {
+                        state.stop = Some(r);
+                        finish(state);
+                        return Ok(());
+                    }
+                    // every target near the start was reachable: the start is dominated
+                    // (a deterministic point of a restricted problem, a poor local optimum);
+                    // the walk starts again from the last solution, which dominates it
+                    Err(p) if restarts < MAX_RESTARTS => {
+                        restarts += 1;
+                        observer.end(&format!(
+                            "the start J1 {:.6} J2 {:.6e} is dominated (every target near it \
+                             was reachable): the walk starts again from J1 {:.6} J2 {:.6e}",
+                            state.deterministic.j1, state.deterministic.j2, p.j1, p.j2
+                        ));
+                        let old = std::mem::replace(
+                            &mut state.deterministic,
+                            ObjectivePoint {
+                                j1: p.j1,
+                                j2: p.j2,
+                                controls: p.controls,
+                            },
+                        );
+                        state.dominated_starts.push(old);
+                        state.normalization = Normalization {
+                            offset: [0.0; 2],
+                            scale: [p.j1, p.j2],
+                        };
+                    }
+                    Err(_) => return Err(Error::InvalidProblem(MAX_PUSHES_REACHED.into())),
                 }
             };
             if !p.solved() {
@@ -445,6 +505,7 @@ impl<'o> FrontDriver<'o> {
             observer.end(&line(state, state.points.last().unwrap(), ""));
             observer.save(state)?;
         }
+        let norm = state.normalization;
         // Walk towards more effort up to half the budget, then towards less effort, then give
         // what is left to the first direction again (if the second one ended early).
         let first_budget = settings.points.saturating_sub(1).div_ceil(2) + 1;

@@ -309,12 +309,20 @@ pub struct FrontState {
     /// The deterministic DMOC solution evaluated under uncertainty: the start of the walk
     /// and the normalization's scale. When some samples could not be simulated at the
     /// deterministic controls, the start found by continuation in the uncertainty's spread
-    /// instead (then [`FrontState::spread`] says how).
+    /// instead (then [`FrontState::spread`] says how); when the start was dominated, the
+    /// point the walk started from instead (then [`FrontState::dominated_starts`] lists the
+    /// starts left).
     pub deterministic: ObjectivePoint,
     /// How the start was found when the deterministic controls could not start the front
     /// ([`crate::moo::spread`]); `None` when the front starts at the deterministic controls.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spread: Option<SpreadStart>,
+    /// Starts the walk left, in order, because a point dominating them was found next to
+    /// them (every target near them was reachable): the deterministic point first, then
+    /// `deterministic` holds the start the walk went from. Empty when the walk started at
+    /// the deterministic point.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dominated_starts: Vec<ObjectivePoint>,
     /// Pareto points, ordered by `along` (increasing `J1`).
     pub points: Vec<ParetoPoint>,
     /// Attempts that failed or points that were dropped, each with its status and a note
@@ -419,6 +427,7 @@ impl FrontState {
             method_settings: None,
             deterministic,
             spread: None,
+            dominated_starts: Vec::new(),
             points: Vec::new(),
             failed: Vec::new(),
             directions_done: [false, false],

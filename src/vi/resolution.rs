@@ -16,7 +16,18 @@
 //! ```
 //!
 //! and the mass matrix `M(q_k)` is positive definite (a Cholesky factorization succeeds) at
-//! every node. Alongside, the regime of every step is estimated from the nodes,
+//! every node. A motion that amplifies small errors (an inverted pendulum near the top) parts
+//! from nodes that satisfy the equations only to the solver's tolerance by more than `tol`
+//! although every step is on the near root; so the check is also made step by step, one step
+//! of the forward integrator from every node `q_k` with its DMOC momentum
+//! `p_k = D₂L_d(q_{k−1}, q_k) + f_{k−1}⁺` (`p₀ = M(q₀)q̇₀`):
+//!
+//! ```text
+//!   step gap = max_k |Φ_h(q_k, p_k; u_k) − q_{k+1}|∞ ≤ tol
+//! ```
+//!
+//! A far root fails it (the forward step lands on the near root, an order-one distance away);
+//! a conditioning gap does not. The solution is resolved when either test holds. Alongside, the regime of every step is estimated from the nodes,
 //!
 //! ```text
 //!   η_k = ‖h M⁻¹((h/4) L_qq + ½(L_qv − L_vq))‖∞   at (c, v) = ((q_k + q_{k+1})/2, (q_{k+1} − q_k)/h),
@@ -61,6 +72,9 @@ pub struct Resolution {
     /// Why the forward simulation failed, when it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub simulation_error: Option<String>,
+    /// `max_k |Φ_h(q_k, p_k; u_k) − q_{k+1}|∞`: one forward step from every node (module
+    /// docs; `∞` when a step fails).
+    pub max_step_gap: f64,
     /// The first node where `M(q_k)` is not positive definite, when there is one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub indefinite_mass_at_node: Option<usize>,
@@ -87,10 +101,17 @@ impl Resolution {
             "regime eta = {:.2} at step {} (bound {ETA_BOUND}), largest step change {:.3}",
             self.max_eta, self.max_eta_step, self.max_step_change
         );
-        if self.resolved {
+        if self.resolved && self.max_node_gap <= self.tolerance {
             return format!(
                 "nodes = forward simulation to {:.1e} (tolerance {:.1e}); {regime}",
                 self.max_node_gap, self.tolerance
+            );
+        }
+        if self.resolved {
+            return format!(
+                "nodes = forward simulation step by step to {:.1e} (tolerance {:.1e}; from q0 \
+                 the motion amplifies the solver's residuals to {:.1e}); {regime}",
+                self.max_step_gap, self.tolerance, self.max_node_gap
             );
         }
         if let Some(e) = &self.model_error {
@@ -176,6 +197,24 @@ where
         }
     }
 
+    // one forward step from every node with its DMOC momentum
+    let mut one = Trajectory::new(1, integ.m);
+    let mut b = vec![0.0; N * integ.m];
+    integ.sys.input_matrix(params, &mut b);
+    let mut p = crate::mechanics::mass_times(integ.sys, q0, qdot0, params);
+    let mut max_step_gap = 0.0_f64;
+    for k in 0..k_steps {
+        let uk = &u[k * integ.m..(k + 1) * integ.m];
+        let v = integ.velocity(&q[k], &p, params);
+        let gap = match integ.simulate(&q[k], &v, uk, params, &mut one) {
+            Ok(()) => max_abs_difference(&one.q[1], &q[k + 1]),
+            Err(_) => f64::INFINITY,
+        };
+        max_step_gap = max_step_gap.max(gap);
+        let blocks = super::ld_blocks(integ.sys, &q[k], &q[k + 1], h, params);
+        p = (blocks.d2 + super::half_force::<N>(&b, uk, h)).into();
+    }
+
     let indefinite_mass_at_node = q.iter().position(|x| {
         let m = integ.sys.mass_matrix(x, params);
         !m.iter().flatten().all(|v| v.is_finite()) || cholesky_check(&m).is_err()
@@ -191,13 +230,15 @@ where
         }
         max_step_change = max_step_change.max(max_abs_difference(a, b));
     }
-    let resolved = parted_at_step.is_none() && indefinite_mass_at_node.is_none();
+    let resolved = (parted_at_step.is_none() || max_step_gap <= tolerance)
+        && indefinite_mass_at_node.is_none();
     let advised_intervals = (!resolved && max_eta > ETA_BOUND && max_eta.is_finite())
         .then(|| ((k_steps as f64) * max_eta / ETA_BOUND).ceil() as usize);
     Resolution {
         resolved,
         max_node_gap,
         tolerance,
+        max_step_gap,
         parted_at_step,
         simulation_error,
         indefinite_mass_at_node,
