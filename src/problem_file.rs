@@ -179,6 +179,35 @@ pub struct OcpSection {
     /// (`docs/resolution.md`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_step_change: Option<f64>,
+    /// Where the limits of the motion come from: `"urdf"` (the robot's `<limit>` elements:
+    /// positions at every node, velocities of every interval, efforts of every control; a
+    /// `urdf` system only) or `"none"` (the default for now: the front's single-shooting
+    /// problems do not keep limits yet, so a limited deterministic point would start a front
+    /// that leaves them). `q_lower` … `u_upper` override what the URDF says.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limits: Option<LimitsSource>,
+    /// A fraction of every limit kept free (default 0): position ranges shrink by it at both
+    /// ends (`lower + δ(upper − lower)`, `upper − δ(upper − lower)`), velocity and effort
+    /// limits scale by `1 − δ`; `0 ≤ δ < 0.5`. Applies to the URDF's limits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit_margin: Option<f64>,
+    /// Lower position limits, one per coordinate (rad or m; `-inf` for none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_lower: Option<Vec<f64>>,
+    /// Upper position limits, one per coordinate (rad or m; `inf` for none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_upper: Option<Vec<f64>>,
+    /// Velocity limits `|q_{k+1} − q_k|/h ≤ qdot_max`, one per coordinate (rad/s or m/s;
+    /// `inf` for none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qdot_max: Option<Vec<f64>>,
+    /// Lower control limits, one per control (N m or N; `-inf` for none); the same as
+    /// `control_bounds.lower` (give one of the two).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub u_lower: Option<Vec<f64>>,
+    /// Upper control limits, one per control (N m or N; `inf` for none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub u_upper: Option<Vec<f64>>,
     /// Inverse-kinematics branch the initial guess of the two-link arm interpolates towards:
     /// 0 (θ ≈ (0.848, 2.294) for the default goal) or 1 (the mirrored elbow).
     #[serde(default)]
@@ -189,6 +218,16 @@ pub struct OcpSection {
     /// Newton settings of the integrator steps.
     #[serde(default)]
     pub newton: NewtonSettings,
+}
+
+/// Where the limits of a motion come from (`ocp.limits`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LimitsSource {
+    /// The URDF's `<limit>` elements.
+    Urdf,
+    /// No limits but the ones given in `[ocp]`.
+    None,
 }
 
 /// Bounds of the controls (`ocp.control_bounds`), one entry per input, in the input's units
@@ -428,6 +467,43 @@ impl ProblemFile {
                     ));
                 }
             }
+        }
+        if o.limits == Some(LimitsSource::Urdf) && !matches!(self.system, SystemSpec::Urdf { .. }) {
+            return Err(format!(
+                "ocp.limits = \"urdf\" needs a urdf system (this one is {}); give ocp.q_lower, \
+                 ocp.q_upper, ocp.qdot_max, ocp.u_lower or ocp.u_upper instead",
+                self.system.kind_name()
+            ));
+        }
+        if let Some(d) = o.limit_margin {
+            if !(0.0..0.5).contains(&d) {
+                return Err(format!(
+                    "ocp.limit_margin = {d} is outside [0, 0.5) (a fraction of every limit)"
+                ));
+            }
+        }
+        if o.control_bounds.is_some() && (o.u_lower.is_some() || o.u_upper.is_some()) {
+            return Err(
+                "ocp.control_bounds and ocp.u_lower / ocp.u_upper both give control limits: \
+                 give one of them"
+                    .into(),
+            );
+        }
+        for (key, v) in [
+            ("q_lower", &o.q_lower),
+            ("q_upper", &o.q_upper),
+            ("qdot_max", &o.qdot_max),
+            ("u_lower", &o.u_lower),
+            ("u_upper", &o.u_upper),
+        ] {
+            if let Some(i) = v.iter().flatten().position(|x| x.is_nan()) {
+                return Err(format!("ocp.{key}[{i}] is NaN"));
+            }
+        }
+        if let Some(i) = o.qdot_max.iter().flatten().position(|x| !(*x > 0.0)) {
+            return Err(format!(
+                "ocp.qdot_max[{i}] must be positive (inf for no limit)"
+            ));
         }
         let q_task = || -> Result<(), String> {
             let Some(q) = &o.q_final else {

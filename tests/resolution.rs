@@ -257,6 +257,16 @@ fn the_continuous_replay_measures_the_discretization_and_its_advice_holds() {
         "{}",
         fine.replay.max_node_gap
     );
+    // the README's figure: the paper's arm at its 19 intervals misses by 0.75 in continuous time
+    let arm = Problem::from_file(problems().join("two_link_symbolic.toml"))
+        .unwrap()
+        .ocp()
+        .unwrap();
+    assert!(
+        (0.7..0.8).contains(&miss(&arm)),
+        "{:?}",
+        arm.replay_residual
+    );
 }
 
 /// The pendulum with every step bounded by 0.15 rad (`problems/pendulum.toml` plus

@@ -8,9 +8,11 @@ use crate::error::Error;
 use crate::mechanics::cart_pole::{pole_tip, CartPole};
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
 use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
-use crate::mechanics::urdf::{FinalVelocity, FrameTask, ModelSummary, UrdfOptions, UrdfSystem};
+use crate::mechanics::urdf::{
+    FinalVelocity, FrameTask, ModelSummary, UrdfLimits, UrdfOptions, UrdfSystem,
+};
 use crate::mechanics::{ConfigurationTask, Either, LagrangianSystem, Named, Task};
-use crate::problem_file::{ProblemFile, Scalar, SystemSpec};
+use crate::problem_file::{LimitsSource, ProblemFile, Scalar, SystemSpec};
 
 /// Largest number of degrees of freedom (the registry instantiates the pipeline for every
 /// `N ≤ MAX_DOF`).
@@ -119,12 +121,14 @@ fn ocp_spec<const N: usize>(
     m: usize,
     params: Vec<f64>,
     guess_final: &[f64],
+    urdf_limits: Option<&UrdfLimits>,
 ) -> Result<OcpSpec<N>, Error> {
     let o = &pf.ocp;
-    let control_bounds = match &o.control_bounds {
+    let bad = |m: String| Error::InvalidProblem(m);
+    let mut control_bounds = match &o.control_bounds {
         Some(b) => {
             if b.lower.len() != m {
-                return Err(Error::InvalidProblem(format!(
+                return Err(bad(format!(
                     "ocp.control_bounds needs {m} entries in lower and upper (one per control), found {}",
                     b.lower.len()
                 )));
@@ -133,7 +137,85 @@ fn ocp_spec<const N: usize>(
         }
         None => None,
     };
-    Ok(OcpSpec {
+    // the URDF's limits (ocp.limits = "urdf"), narrowed by the margin δ
+    let (mut q_lower, mut q_upper, mut qdot_max, mut u_limits) = (None, None, None, None);
+    if o.limits == Some(LimitsSource::Urdf) {
+        let l =
+            urdf_limits.ok_or_else(|| bad("ocp.limits = \"urdf\" needs a urdf system".into()))?;
+        let d = o.limit_margin.unwrap_or(0.0);
+        let span = |lo: f64, up: f64| {
+            if (up - lo).is_finite() {
+                d * (up - lo)
+            } else {
+                0.0
+            }
+        };
+        q_lower = Some(
+            l.q_lower
+                .iter()
+                .zip(&l.q_upper)
+                .map(|(&lo, &up)| lo + span(lo, up))
+                .collect(),
+        );
+        q_upper = Some(
+            l.q_upper
+                .iter()
+                .zip(&l.q_lower)
+                .map(|(&up, &lo)| up - span(lo, up))
+                .collect(),
+        );
+        qdot_max = Some(
+            l.qdot_max
+                .iter()
+                .map(|v| v * (1.0 - d))
+                .collect::<Vec<f64>>(),
+        );
+        let e: Vec<f64> = l.effort.iter().map(|v| v * (1.0 - d)).collect();
+        u_limits = Some((e.iter().map(|v| -v).collect::<Vec<f64>>(), e));
+    }
+    // the file's own lists override
+    let sized = |key: &str,
+                 v: &Option<Vec<f64>>,
+                 len: usize,
+                 what: &str|
+     -> Result<Option<Vec<f64>>, Error> {
+        match v {
+            Some(v) if v.len() != len => Err(bad(format!(
+                "ocp.{key} needs {len} entries (one per {what}), found {}",
+                v.len()
+            ))),
+            v => Ok(v.clone()),
+        }
+    };
+    if let Some(v) = sized("q_lower", &o.q_lower, N, "coordinate")? {
+        q_lower = Some(v);
+    }
+    if let Some(v) = sized("q_upper", &o.q_upper, N, "coordinate")? {
+        q_upper = Some(v);
+    }
+    if let Some(v) = sized("qdot_max", &o.qdot_max, N, "coordinate")? {
+        qdot_max = Some(v);
+    }
+    let u_lower = sized("u_lower", &o.u_lower, m, "control")?;
+    let u_upper = sized("u_upper", &o.u_upper, m, "control")?;
+    if u_lower.is_some() || u_upper.is_some() {
+        let (lo, up) =
+            u_limits.unwrap_or_else(|| (vec![f64::NEG_INFINITY; m], vec![f64::INFINITY; m]));
+        u_limits = Some((u_lower.unwrap_or(lo), u_upper.unwrap_or(up)));
+    }
+    let finite_any = |v: &[f64]| v.iter().any(|x| x.is_finite());
+    if let Some((lo, up)) = u_limits.filter(|(lo, up)| finite_any(lo) || finite_any(up)) {
+        control_bounds = Some((lo, up));
+    }
+    let q_bounds = match (q_lower, q_upper) {
+        (None, None) => None,
+        (lo, up) => {
+            let lo = lo.unwrap_or(vec![f64::NEG_INFINITY; N]);
+            let up = up.unwrap_or(vec![f64::INFINITY; N]);
+            (finite_any(&lo) || finite_any(&up)).then_some((lo, up))
+        }
+    };
+    let spec = OcpSpec {
         q0: array(&o.q0),
         qdot0: o.qdot0.as_deref().map_or([0.0; N], array),
         t_final: o.t_final,
@@ -142,7 +224,14 @@ fn ocp_spec<const N: usize>(
         control_bounds,
         guess_final: array(guess_final),
         max_step_change: o.max_step_change,
-    })
+        q_bounds,
+        qdot_max: qdot_max.filter(|v| finite_any(v)),
+    };
+    spec.check_limits().map_err(|e| match e {
+        Error::InvalidProblem(m) => bad(m.replacen("OcpSpec: ", "ocp: ", 1)),
+        e => e,
+    })?;
+    Ok(spec)
 }
 
 fn model<S, Tk, const N: usize>(
@@ -158,7 +247,35 @@ where
     S: LagrangianSystem<N> + Send + 'static,
     Tk: Task<N> + Send + 'static,
 {
-    let spec = ocp_spec::<N>(pf, sys.num_controls(), params, guess_final)?;
+    model_with(
+        pf,
+        sys,
+        task,
+        coordinates,
+        params,
+        guess_final,
+        end_effector,
+        None,
+    )
+}
+
+/// [`model`] with the limits a URDF gives (for `ocp.limits = "urdf"`).
+#[allow(clippy::too_many_arguments)]
+fn model_with<S, Tk, const N: usize>(
+    pf: &ProblemFile,
+    sys: S,
+    task: Tk,
+    coordinates: Vec<String>,
+    params: Vec<f64>,
+    guess_final: &[f64],
+    end_effector: Option<EndEffector>,
+    urdf_limits: Option<&UrdfLimits>,
+) -> Result<Box<dyn Model>, Error>
+where
+    S: LagrangianSystem<N> + Send + 'static,
+    Tk: Task<N> + Send + 'static,
+{
+    let spec = ocp_spec::<N>(pf, sys.num_controls(), params, guess_final, urdf_limits)?;
     // the model must be finite (with finite derivatives) and its mass matrix positive
     // definite where the motion starts and where the initial guess goes, before any solve
     let texts = ExpressionTexts::of(pf);
@@ -505,6 +622,7 @@ fn urdf_model(
     }
     let coordinates = sys.joint_names();
     let params = sys.nominal_params().to_vec();
+    let limits = sys.limits();
     let guess = o
         .q_guess
         .clone()
@@ -522,20 +640,21 @@ fn urdf_model(
                 target: array(t),
                 velocity,
             };
-            with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
+            with_dof!(n, |N| model_with::<FileSystem, FileTask<N>, N>(
                 pf,
                 Either::Second(sys),
                 Either::Second(Either::First(task)),
                 coordinates,
                 params,
                 &guess,
-                None
+                None,
+                Some(&limits)
             ))
         }
         None => {
             let qf = required(o.q_final.as_deref(), "ocp.q_final", n)?.to_vec();
             let vf = o.qdot_final.clone().unwrap_or(vec![0.0; n]);
-            with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
+            with_dof!(n, |N| model_with::<FileSystem, FileTask<N>, N>(
                 pf,
                 Either::Second(sys),
                 Either::Second(Either::Second(ConfigurationTask::<N> {
@@ -545,7 +664,8 @@ fn urdf_model(
                 coordinates,
                 params,
                 &guess,
-                None
+                None,
+                Some(&limits)
             ))
         }
     }

@@ -54,9 +54,75 @@ pub struct OcpSpec<const N: usize> {
     /// m), as `K·n` linear constraints; `None`: no bound. It keeps the solver away from the
     /// far roots of the discrete Euler–Lagrange equations (`docs/resolution.md`).
     pub max_step_change: Option<f64>,
+    /// Position limits `lower ≤ q_k ≤ upper` at every node `k = 1 … K` (rad or m; `±∞` for an
+    /// unbounded coordinate), as bounds of the node variables; `None`: no limits. `q₀` must
+    /// lie within them.
+    pub q_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    /// Velocity limits `|q_{k+1,i} − q_{k,i}| / h ≤ q̇max_i` on the discrete velocity of every
+    /// interval (rad/s or m/s; `∞` for none), as the `K·n` linear step rows (with
+    /// [`OcpSpec::max_step_change`] the tighter of the two); `None`: no limits.
+    pub qdot_max: Option<Vec<f64>>,
 }
 
 impl<const N: usize> OcpSpec<N> {
+    /// The bound on `|q_{k+1,i} − q_{k,i}|` of coordinate `i` from
+    /// [`OcpSpec::max_step_change`] and [`OcpSpec::qdot_max`] (`∞`: none).
+    pub fn step_bound(&self, i: usize) -> f64 {
+        let h = self.t_final / self.intervals as f64;
+        let v = self.qdot_max.as_ref().map_or(f64::INFINITY, |v| h * v[i]);
+        self.max_step_change.unwrap_or(f64::INFINITY).min(v)
+    }
+
+    /// Check the limits: lengths `n`, `lower ≤ upper`, no NaN, `q̇max > 0`, `q₀` within the
+    /// position limits.
+    pub fn check_limits(&self) -> Result<(), Error> {
+        let bad = |m: String| Error::InvalidProblem(format!("OcpSpec: {m}"));
+        if let Some((lo, up)) = &self.q_bounds {
+            if lo.len() != N || up.len() != N {
+                return Err(bad(format!(
+                    "position limits need {N} entries each (one per coordinate), found {} and {}",
+                    lo.len(),
+                    up.len()
+                )));
+            }
+            if let Some(i) = (0..N).find(|&i| !(lo[i] <= up[i])) {
+                return Err(bad(format!(
+                    "position limit {i}: lower {} is not below upper {}",
+                    lo[i], up[i]
+                )));
+            }
+            if let Some(i) = (0..N).find(|&i| !(lo[i] <= self.q0[i] && self.q0[i] <= up[i])) {
+                return Err(bad(format!(
+                    "q0[{i}] = {} is outside its position limits [{}, {}]",
+                    self.q0[i], lo[i], up[i]
+                )));
+            }
+        }
+        if let Some((lo, up)) = &self.control_bounds {
+            if let Some(i) = (0..lo.len().min(up.len())).find(|&i| !(lo[i] <= up[i])) {
+                return Err(bad(format!(
+                    "control limit {i}: lower {} is not below upper {}",
+                    lo[i], up[i]
+                )));
+            }
+        }
+        if let Some(v) = &self.qdot_max {
+            if v.len() != N {
+                return Err(bad(format!(
+                    "velocity limits need {N} entries (one per coordinate), found {}",
+                    v.len()
+                )));
+            }
+            if let Some(i) = (0..N).find(|&i| !(v[i] > 0.0)) {
+                return Err(bad(format!(
+                    "velocity limit {i} = {} must be positive",
+                    v[i]
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Start at rest in `q0`, `intervals` steps to `t_final` (s), nominal parameters `params`
     /// (in the system's order), unbounded controls, the initial guess interpolating towards
     /// `guess_final`. [`OcpSpec::builder`] names every number instead.
@@ -76,6 +142,8 @@ impl<const N: usize> OcpSpec<N> {
             control_bounds: None,
             guess_final,
             max_step_change: None,
+            q_bounds: None,
+            qdot_max: None,
         }
     }
 
@@ -111,6 +179,8 @@ pub struct OcpBuilder<const N: usize> {
     guess_final: Option<[f64; N]>,
     control_bounds: Option<(Vec<f64>, Vec<f64>)>,
     max_step_change: Option<f64>,
+    q_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    qdot_max: Option<Vec<f64>>,
     params: Vec<(String, f64)>,
 }
 
@@ -146,6 +216,18 @@ impl<const N: usize> OcpBuilder<N> {
         self
     }
     /// A bound on every coordinate's change in one step (rad or m), see
+    /// [`OcpSpec::q_bounds`] (rad or m per coordinate); default none.
+    pub fn q_bounds(mut self, lower: Vec<f64>, upper: Vec<f64>) -> Self {
+        self.q_bounds = Some((lower, upper));
+        self
+    }
+
+    /// [`OcpSpec::qdot_max`] (rad/s or m/s per coordinate); default none.
+    pub fn qdot_max(mut self, v: Vec<f64>) -> Self {
+        self.qdot_max = Some(v);
+        self
+    }
+
     /// [`OcpSpec::max_step_change`]; default none.
     pub fn max_step_change(mut self, delta: f64) -> Self {
         self.max_step_change = Some(delta);
@@ -243,7 +325,7 @@ impl<const N: usize> OcpBuilder<N> {
                 )));
             }
         }
-        Ok(OcpSpec {
+        let spec = OcpSpec {
             q0,
             qdot0,
             t_final,
@@ -252,7 +334,11 @@ impl<const N: usize> OcpBuilder<N> {
             control_bounds: self.control_bounds,
             guess_final,
             max_step_change: self.max_step_change,
-        })
+            q_bounds: self.q_bounds,
+            qdot_max: self.qdot_max,
+        };
+        spec.check_limits()?;
+        Ok(spec)
     }
 }
 
@@ -373,9 +459,10 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         self.nq() + k * self.m
     }
 
-    /// Rows of the step-change constraints (`K·n` when [`OcpSpec::max_step_change`] is set).
+    /// Rows of the step-change constraints (`K·n` when [`OcpSpec::max_step_change`] or
+    /// [`OcpSpec::qdot_max`] is set).
     fn step_rows(&self) -> usize {
-        if self.spec.max_step_change.is_some() {
+        if self.spec.max_step_change.is_some() || self.spec.qdot_max.is_some() {
             self.spec.intervals * N
         } else {
             0
@@ -552,14 +639,28 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
                 }
             }
         }
+        // position limits at the nodes after q₀ (q₀ is fixed by its constraint)
+        if let Some((lo, up)) = &self.spec.q_bounds {
+            for k in 1..=self.spec.intervals {
+                for i in 0..N {
+                    lower[self.qi(k) + i] = lo[i];
+                    upper[self.qi(k) + i] = up[i];
+                }
+            }
+        }
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower.fill(0.0);
         upper.fill(0.0);
-        if let Some(d) = self.spec.max_step_change {
+        if self.step_rows() > 0 {
             let r0 = self.nq() + self.task.dim();
-            lower[r0..].fill(-d);
-            upper[r0..].fill(d);
+            for k in 0..self.spec.intervals {
+                for i in 0..N {
+                    let d = self.spec.step_bound(i);
+                    lower[r0 + k * N + i] = -d;
+                    upper[r0 + k * N + i] = d;
+                }
+            }
         }
     }
     fn initial_point(&self, x: &mut [f64]) {

@@ -171,6 +171,19 @@ struct Inner {
     joint_rot: Vec<Mat3>,
 }
 
+/// The limits a URDF gives a robot's coordinates and controls ([`UrdfSystem::limits`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfLimits {
+    /// Lower position limit of every coordinate (rad or m; `−∞`: none).
+    pub q_lower: Vec<f64>,
+    /// Upper position limit of every coordinate (rad or m; `∞`: none).
+    pub q_upper: Vec<f64>,
+    /// Velocity limit of every coordinate (rad/s or m/s; `∞`: none).
+    pub qdot_max: Vec<f64>,
+    /// Effort limit of every control (N m or N; `∞`: none).
+    pub effort: Vec<f64>,
+}
+
 /// A URDF robot as a [`LagrangianSystem`] (cheap to clone: shared).
 #[derive(Debug, Clone)]
 pub struct UrdfSystem(Arc<Inner>);
@@ -312,6 +325,35 @@ macro_rules! by_bodies {
 }
 
 impl UrdfSystem {
+    /// The URDF's `<limit>`s of the coordinates (in coordinate order) and of the controls (in
+    /// input order): `±∞` where a joint has no limit (`continuous` joints have no position
+    /// limits).
+    pub fn limits(&self) -> UrdfLimits {
+        let inner = &self.0;
+        let of = |k: usize| {
+            inner.robot.joints[inner.coords[k]]
+                .limit
+                .unwrap_or_default()
+        };
+        let n = inner.coords.len();
+        UrdfLimits {
+            q_lower: (0..n)
+                .map(|k| of(k).lower.unwrap_or(f64::NEG_INFINITY))
+                .collect(),
+            q_upper: (0..n)
+                .map(|k| of(k).upper.unwrap_or(f64::INFINITY))
+                .collect(),
+            qdot_max: (0..n)
+                .map(|k| of(k).velocity.unwrap_or(f64::INFINITY))
+                .collect(),
+            effort: inner
+                .inputs
+                .iter()
+                .map(|&k| of(k).effort.unwrap_or(f64::INFINITY))
+                .collect(),
+        }
+    }
+
     /// The system of `robot` (errors name the `[system]` key or the URDF element). Linear in
     /// the links and joints.
     pub fn new(robot: Robot, opts: &UrdfOptions) -> Result<Self, SystemError> {

@@ -118,7 +118,7 @@ pub struct Link {
 /// The joint types dmoc reads (`floating` and `planar` are refused).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointType {
-    /// Rotation about the axis (limits ignored).
+    /// Rotation about the axis (with `<limit lower upper>`).
     Revolute,
     /// Rotation about the axis without limits.
     Continuous,
@@ -153,6 +153,23 @@ pub struct Joint {
     pub axis: [f64; 3],
     /// The joint this one follows (`None`: its own coordinate, or fixed).
     pub mimic: Option<Mimic>,
+    /// Its `<limit>` (`None`: no such element).
+    pub limit: Option<JointLimit>,
+}
+
+/// A joint's `<limit lower upper velocity effort>`; an attribute that is absent is `None`
+/// (unbounded; URDF's default of 0 for `lower`/`upper` would lock a joint whose file forgot
+/// them). A `continuous` joint has no position limits whatever the element says.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointLimit {
+    /// Lower position limit (rad or m).
+    pub lower: Option<f64>,
+    /// Upper position limit (rad or m).
+    pub upper: Option<f64>,
+    /// Velocity limit (rad/s or m/s).
+    pub velocity: Option<f64>,
+    /// Effort limit (N m or N).
+    pub effort: Option<f64>,
 }
 
 /// A mimic joint's coupling `q = multiplier · q_joint + offset`, resolved to a joint with a
@@ -318,6 +335,34 @@ impl Robot {
                     Some((of, attr("multiplier", 1.0)?, attr("offset", 0.0)?))
                 }
             };
+            let limit = match child(node, "limit") {
+                Some(l) if kind.is_movable() => {
+                    let e = format!("{element} <limit>");
+                    let attr = |a: &str| -> Result<Option<f64>, UrdfError> {
+                        l.attribute(a).map(|t| number(t, &e, a)).transpose()
+                    };
+                    let positions = kind != JointType::Continuous;
+                    let limit = JointLimit {
+                        lower: if positions { attr("lower")? } else { None },
+                        upper: if positions { attr("upper")? } else { None },
+                        velocity: attr("velocity")?,
+                        effort: attr("effort")?,
+                    };
+                    if let (Some(lo), Some(up)) = (limit.lower, limit.upper) {
+                        if lo > up {
+                            return err(e, format!("lower {lo} is above upper {up}"));
+                        }
+                    }
+                    if let Some(v) = limit.velocity.filter(|v| !(*v > 0.0)) {
+                        return err(e, format!("velocity {v} is not positive"));
+                    }
+                    if let Some(v) = limit.effort.filter(|v| !(*v > 0.0)) {
+                        return err(e, format!("effort {v} is not positive"));
+                    }
+                    Some(limit)
+                }
+                _ => None,
+            };
             joint_names.insert(name, joints.len());
             mimics.push(mimic);
             joints.push(Joint {
@@ -328,6 +373,7 @@ impl Robot {
                 origin,
                 axis,
                 mimic: None,
+                limit,
             });
         }
         resolve_mimics(&mut joints, &mimics, &joint_names)?;
