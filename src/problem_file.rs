@@ -109,6 +109,11 @@ pub enum SystemSpec {
         /// Nominal payload mass at the frame origin in kg (parameter `payload.mass`).
         #[serde(default)]
         payload: f64,
+        /// Joints held fixed at a value, `{ joint_name = value, … }` (rad or m): each becomes
+        /// a fixed joint at that value, so a 7-joint arm can be reduced without editing its
+        /// URDF.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        locked: Option<std::collections::BTreeMap<String, f64>>,
     },
 }
 
@@ -617,6 +622,7 @@ impl ProblemFile {
                 gravity,
                 actuated,
                 payload,
+                ..
             } => {
                 if file.trim().is_empty() {
                     return Err("system.file: the URDF file name is empty".into());

@@ -203,3 +203,114 @@ fn bad_limits_are_errors_naming_the_key() {
         "{bad}"
     );
 }
+
+/// Issue 29, item 2: `[system] locked` holds joints at values. The Panda with joints 5, 6 and 7
+/// locked has 4 coordinates, and its mass matrix and potential are the full arm's at the locked
+/// values (the 4 × 4 block of `M`, `V` itself), to rounding.
+#[test]
+fn locked_joints_reduce_the_panda_to_the_full_arm_at_the_locked_values() {
+    use dmoc::mechanics::urdf::{UrdfOptions, UrdfSystem};
+    use dmoc::mechanics::LagrangianSystem;
+    let path = root().join("tests/data/urdf/panda_arm7.urdf");
+    let robot = || dmoc::urdf::Robot::load(&path).unwrap();
+    let locked = [
+        ("panda_joint5", 0.3),
+        ("panda_joint6", 1.5),
+        ("panda_joint7", -0.2),
+    ];
+    let full = UrdfSystem::new(robot(), &UrdfOptions::default()).unwrap();
+    let reduced = UrdfSystem::new(
+        robot(),
+        &UrdfOptions {
+            locked: locked.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
+            ..UrdfOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(full.dof(), 7);
+    assert_eq!(reduced.dof(), 4);
+    assert_eq!(
+        reduced.joint_names(),
+        [
+            "panda_joint1",
+            "panda_joint2",
+            "panda_joint3",
+            "panda_joint4"
+        ]
+    );
+    let q4 = [0.4, -0.7, 0.25, -2.1];
+    let q7 = [q4[0], q4[1], q4[2], q4[3], 0.3, 1.5, -0.2];
+    let p7 = LagrangianSystem::<7>::param_names(&full).len();
+    let p4 = LagrangianSystem::<4>::param_names(&reduced).len();
+    let m7 = LagrangianSystem::<7>::mass_matrix::<f64>(&full, &q7, &vec![0.0; p7]);
+    let m4 = LagrangianSystem::<4>::mass_matrix::<f64>(&reduced, &q4, &vec![0.0; p4]);
+    for i in 0..4 {
+        for j in 0..4 {
+            assert!(
+                (m7[i][j] - m4[i][j]).abs() < 1e-12,
+                "M[{i}][{j}]: {} vs {}",
+                m7[i][j],
+                m4[i][j]
+            );
+        }
+    }
+    let v7 = LagrangianSystem::<7>::potential::<f64>(&full, &q7, &vec![0.0; p7]);
+    let v4 = LagrangianSystem::<4>::potential::<f64>(&reduced, &q4, &vec![0.0; p4]);
+    assert!((v7 - v4).abs() < 1e-12, "{v7} vs {v4}");
+    // bad locks name the joint
+    for (name, value, wants) in [
+        ("nope", 0.0, "there is no such joint"),
+        ("panda_joint8", 0.0, "is a fixed joint already"),
+        ("panda_joint4", 1.0, "cannot be locked at 1: its limits are"),
+    ] {
+        let e = UrdfSystem::new(
+            robot(),
+            &UrdfOptions {
+                locked: vec![(name.to_string(), value)],
+                ..UrdfOptions::default()
+            },
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains(&format!("system.locked.{name}")) && e.contains(wants),
+            "{e}"
+        );
+    }
+}
+
+/// `dmoc model` of a problem file with `[system] locked` shows the reduced joints.
+#[test]
+fn dmoc_model_shows_the_joints_left_by_system_locked() {
+    let urdf = root().join("tests/data/urdf/panda_arm7.urdf");
+    let text = std::fs::read_to_string(root().join("problems/panda_reach.toml"))
+        .unwrap()
+        .replace(
+            "payload = 0.5\n",
+            "payload = 0.5\nlocked = { panda_joint5 = 0.0, panda_joint6 = 1.5, panda_joint7 = 0.8 }\n",
+        )
+        .replace(
+            "file = \"../tests/data/urdf/panda_arm7.urdf\"",
+            &format!("file = {:?}", urdf.display().to_string()),
+        );
+    assert!(text.contains("locked = {"));
+    let file = std::env::temp_dir().join(format!("dmoc-panda-locked-{}.toml", std::process::id()));
+    std::fs::write(&file, text).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_dmoc"))
+        .arg("model")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&file);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.contains("(4 degrees of freedom)"), "{out}");
+    assert!(
+        out.contains("joints          panda_joint1, panda_joint2, panda_joint3, panda_joint4\n"),
+        "{out}"
+    );
+}

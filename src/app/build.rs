@@ -486,13 +486,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 )),
             }
         }
-        SystemSpec::Urdf {
-            file,
-            frame,
-            gravity,
-            actuated,
-            payload,
-        } => urdf_model(pf, file, frame, *gravity, actuated, *payload),
+        SystemSpec::Urdf { file, .. } => urdf_model(pf, file),
     }
 }
 
@@ -516,14 +510,7 @@ pub fn urdf_summary(
     let is_toml = source.extension().is_some_and(|e| e == "toml");
     let (sys, origin) = if is_toml {
         let pf = ProblemFile::load(source)?;
-        let SystemSpec::Urdf {
-            file,
-            frame: f,
-            gravity,
-            actuated,
-            payload,
-        } = &pf.system
-        else {
+        let SystemSpec::Urdf { file, .. } = &pf.system else {
             return Err(Error::Parse {
                 path: source.display().to_string(),
                 message: format!(
@@ -532,13 +519,11 @@ pub fn urdf_summary(
                 ),
             });
         };
-        let opts = UrdfOptions {
-            frame: frame.map(str::to_string).or_else(|| f.clone()),
-            gravity: *gravity,
-            actuated: actuated.clone(),
-            payload: *payload,
-            parameters: Vec::new(),
-        };
+        let mut opts = urdf_options(&pf).expect("a urdf system");
+        opts.parameters = Vec::new();
+        if let Some(f) = frame {
+            opts.frame = Some(f.to_string());
+        }
         let sys = urdf_system(&pf.path_of(file), &opts).map_err(|e| match e {
             Error::InvalidProblem(message) => Error::Parse {
                 path: pf.origin.clone(),
@@ -580,26 +565,41 @@ pub fn urdf_summary(
 /// The model of a `urdf` system: read the file, resolve the parameter names (`payload.mass`
 /// and the uncertain ones), check the sizes the schema could not (the dimension is the
 /// file's) and pick the task (`ocp.target` for the frame, else `ocp.q_final`).
-fn urdf_model(
-    pf: &ProblemFile,
-    file: &str,
-    frame: &Option<String>,
-    gravity: [f64; 3],
-    actuated: &Option<Vec<String>>,
-    payload: f64,
-) -> Result<Box<dyn Model>, Error> {
-    let o = &pf.ocp;
-    let opts = UrdfOptions {
-        frame: frame.clone(),
+/// The [`UrdfOptions`] of a problem file's `urdf` system (`None` for other kinds): frame,
+/// gravity, actuated and locked joints, payload, the uncertain parameters.
+fn urdf_options(pf: &ProblemFile) -> Option<UrdfOptions> {
+    let SystemSpec::Urdf {
+        frame,
         gravity,
-        actuated: actuated.clone(),
+        actuated,
         payload,
+        locked,
+        ..
+    } = &pf.system
+    else {
+        return None;
+    };
+    Some(UrdfOptions {
+        frame: frame.clone(),
+        gravity: *gravity,
+        actuated: actuated.clone(),
+        payload: *payload,
         parameters: pf
             .uncertainty
             .iter()
             .flat_map(|u| u.parameters.iter().map(|p| p.name.clone()))
             .collect(),
-    };
+        locked: locked
+            .iter()
+            .flatten()
+            .map(|(k, v)| (k.clone(), *v))
+            .collect(),
+    })
+}
+
+fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
+    let o = &pf.ocp;
+    let opts = urdf_options(pf).expect("a urdf system");
     let sys = urdf_system(&pf.path_of(file), &opts)?;
     let n = sys.dof();
     let sizes = [

@@ -88,6 +88,8 @@ pub struct UrdfOptions {
     pub payload: f64,
     /// Parameter names besides `payload.mass` (`LINK.mass`, `JOINT.origin_x`, …).
     pub parameters: Vec<String>,
+    /// Joints held fixed at a value (rad or m; [`crate::urdf::Robot::lock`]).
+    pub locked: Vec<(String, f64)>,
 }
 
 impl Default for UrdfOptions {
@@ -98,6 +100,7 @@ impl Default for UrdfOptions {
             actuated: None,
             payload: 0.0,
             parameters: Vec::new(),
+            locked: Vec::new(),
         }
     }
 }
@@ -360,7 +363,15 @@ impl UrdfSystem {
         Self::build(robot, opts).map_err(SystemError::from)
     }
 
-    fn build(robot: Robot, opts: &UrdfOptions) -> Result<Self, String> {
+    fn build(mut robot: Robot, opts: &UrdfOptions) -> Result<Self, String> {
+        for (name, value) in &opts.locked {
+            robot
+                .lock(name, *value)
+                .map_err(|e| format!("system.locked.{name}: {e}"))?;
+        }
+        if robot.coordinates().is_empty() {
+            return Err("system.locked: every movable joint is locked".into());
+        }
         let coords = robot.coordinates();
         if coords.is_empty() {
             return Err(format!(

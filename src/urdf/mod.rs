@@ -94,6 +94,17 @@ pub fn rpy_matrix(rpy: [f64; 3]) -> Mat3 {
     ]
 }
 
+/// Roll, pitch and yaw of a rotation matrix (the inverse of [`rpy_matrix`]; at
+/// `pitch = ±π/2` the roll is put into the yaw).
+pub fn rpy_of(m: &Mat3) -> [f64; 3] {
+    let pitch = (-m[2][0]).clamp(-1.0, 1.0).asin();
+    if m[2][0].abs() < 1.0 - 1e-12 {
+        [m[2][1].atan2(m[2][2]), pitch, m[1][0].atan2(m[0][0])]
+    } else {
+        [0.0, pitch, (-m[0][1]).atan2(m[1][1])]
+    }
+}
+
 /// Mass properties of a link.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inertial {
@@ -439,6 +450,93 @@ impl Robot {
             order,
             warnings,
         })
+    }
+
+    /// Hold joint `name` fixed at `value` (rad or m): it becomes a `fixed` joint whose origin
+    /// is the joint's origin moved by `value` about (revolute, continuous) or along (prismatic)
+    /// its axis, `R' = R · Rot(a, value)` or `p' = p + R a value`, so the bodies it carries are
+    /// merged like those of any fixed joint. Errors: no such joint, a fixed joint, a joint
+    /// that mimics another or is mimicked (lock its leader and followers together is not
+    /// supported), a value outside the joint's position limits.
+    pub fn lock(&mut self, name: &str, value: f64) -> Result<(), UrdfError> {
+        let e = format!("joint `{name}`");
+        let Some(j) = self.joint(name) else {
+            return err(
+                e,
+                format!(
+                    "there is no such joint to lock (movable joints: {:?})",
+                    self.movable()
+                        .iter()
+                        .map(|&j| self.joints[j].name.as_str())
+                        .collect::<Vec<_>>()
+                ),
+            );
+        };
+        if !value.is_finite() {
+            return err(e, format!("cannot be locked at {value}"));
+        }
+        let joint = &self.joints[j];
+        if !joint.kind.is_movable() {
+            return err(e, "is a fixed joint already");
+        }
+        if let Some(m) = joint.mimic {
+            return err(
+                e,
+                format!(
+                    "follows `{}` through <mimic>: lock that joint",
+                    self.joints[m.joint].name
+                ),
+            );
+        }
+        if let Some(f) = self
+            .joints
+            .iter()
+            .find(|k| k.mimic.is_some_and(|m| m.joint == j))
+        {
+            return err(e, format!("is followed by `{}` through <mimic>", f.name));
+        }
+        if let Some(l) = joint.limit {
+            let (lo, up) = (
+                l.lower.unwrap_or(f64::NEG_INFINITY),
+                l.upper.unwrap_or(f64::INFINITY),
+            );
+            if !(lo <= value && value <= up) {
+                return err(
+                    e,
+                    format!("cannot be locked at {value}: its limits are [{lo}, {up}]"),
+                );
+            }
+        }
+        let r = joint.origin.rotation();
+        let a = joint.axis;
+        let mut origin = joint.origin;
+        match joint.kind {
+            JointType::Prismatic => {
+                for i in 0..3 {
+                    origin.xyz[i] += (0..3).map(|k| r[i][k] * a[k]).sum::<f64>() * value;
+                }
+            }
+            _ => {
+                // Rodrigues: Rot(a, θ) = I + sin θ [a]× + (1 − cos θ) [a]×²
+                let (sn, cs) = value.sin_cos();
+                let k = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]];
+                let rot: Mat3 = std::array::from_fn(|i| {
+                    std::array::from_fn(|jj| {
+                        let k2: f64 = (0..3).map(|l| k[i][l] * k[l][jj]).sum();
+                        f64::from(u8::from(i == jj)) + sn * k[i][jj] + (1.0 - cs) * k2
+                    })
+                });
+                let m: Mat3 = std::array::from_fn(|i| {
+                    std::array::from_fn(|jj| (0..3).map(|l| r[i][l] * rot[l][jj]).sum())
+                });
+                origin.rpy = rpy_of(&m);
+            }
+        }
+        let joint = &mut self.joints[j];
+        joint.origin = origin;
+        joint.kind = JointType::Fixed;
+        joint.limit = None;
+        Ok(())
     }
 
     /// The movable joints, mimic joints included, depth-first from the root (parents before
