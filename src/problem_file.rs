@@ -173,6 +173,12 @@ pub struct OcpSection {
     /// deterministic problem; `Y = |r|²` is the miss under uncertainty.
     #[serde(default)]
     pub terminal: Option<Vec<String>>,
+    /// Weights `wᵢ > 0` of the terminal residual's components in the miss under uncertainty,
+    /// `Y = Σ wᵢ rᵢ²` (default: every `wᵢ = 1`), one per component, in the inverse squared
+    /// units of the component (1/m², s²/rad², …): they make a sum of metres and radians per
+    /// second a chosen one. The deterministic problem keeps `r = 0`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub terminal_weights: Option<Vec<f64>>,
     /// Short names of the `terminal` components for reports (default `r0`, `r1`, …).
     #[serde(default)]
     pub terminal_names: Option<Vec<String>>,
@@ -504,6 +510,16 @@ impl ProblemFile {
             if let Some(i) = v.iter().flatten().position(|x| x.is_nan()) {
                 return Err(format!("ocp.{key}[{i}] is NaN"));
             }
+        }
+        if let Some(i) = o
+            .terminal_weights
+            .iter()
+            .flatten()
+            .position(|w| !(*w > 0.0 && w.is_finite()))
+        {
+            return Err(format!(
+                "ocp.terminal_weights[{i}] must be positive and finite (a weight of the miss)"
+            ));
         }
         if let Some(i) = o.qdot_max.iter().flatten().position(|x| !(*x > 0.0)) {
             return Err(format!(

@@ -314,3 +314,63 @@ fn dmoc_model_shows_the_joints_left_by_system_locked() {
         "{out}"
     );
 }
+
+/// Issue 29, item 4: `[ocp] terminal_weights` weighs the miss, `Y = Σ wᵢ rᵢ²`: the miss and its
+/// adjoint gradient are linear in the weights (`J₂(a) + J₂(b) = J₂(a + b)`), weights of 4 give
+/// four times the unweighted miss to the bit, and wrong weights are errors naming the key.
+#[test]
+fn terminal_weights_weigh_the_miss_linearly() {
+    use dmoc::objectives::{Evaluation, Level};
+    let text = std::fs::read_to_string(root().join("problems/two_link_symbolic.toml")).unwrap();
+    let names = "terminal_names";
+    assert!(text.contains(names));
+    let with = |w: &str| {
+        let t = if w.is_empty() {
+            text.clone()
+        } else {
+            text.replacen(names, &format!("terminal_weights = [{w}]\n{names}"), 1)
+        };
+        Problem::from_toml(&t, "arm.toml")
+    };
+    let base = with("").unwrap();
+    let u = base.ocp().unwrap().controls_flat();
+    let eval = |p: &Problem| {
+        let mut o = p.objectives().unwrap();
+        let mut e = Evaluation::new(u.len());
+        o.evaluate(&u, Level::Gradient, &mut e).unwrap();
+        e
+    };
+    let one = eval(&base);
+    let four = eval(&with("4.0, 4.0, 4.0, 4.0").unwrap());
+    assert_eq!(four.miss, 4.0 * one.miss);
+    let a = eval(&with("2.0, 1.0, 0.5, 1.0").unwrap());
+    let b = eval(&with("1.0, 3.0, 0.5, 2.0").unwrap());
+    let ab = eval(&with("3.0, 4.0, 1.0, 3.0").unwrap());
+    let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-300);
+    assert!(
+        rel(a.miss + b.miss, ab.miss) < 1e-12,
+        "{} + {} vs {}",
+        a.miss,
+        b.miss,
+        ab.miss
+    );
+    for k in 0..u.len() {
+        let (x, y) = (a.grad_miss[k] + b.grad_miss[k], ab.grad_miss[k]);
+        assert!((x - y).abs() <= 1e-10 * ab.grad_miss.iter().fold(0.0_f64, |m, g| m.max(g.abs())));
+    }
+    assert_eq!(a.effort, one.effort);
+    for (w, wants) in [
+        ("1.0, 1.0", "ocp.terminal_weights needs 4 entries"),
+        (
+            "1.0, -1.0, 1.0, 1.0",
+            "ocp.terminal_weights[1] must be positive",
+        ),
+        (
+            "1.0, 0.0, 1.0, 1.0",
+            "ocp.terminal_weights[1] must be positive",
+        ),
+    ] {
+        let e = with(w).map(|_| ()).unwrap_err().to_string();
+        assert!(e.contains(wants), "{w}: {e}");
+    }
+}

@@ -304,6 +304,19 @@ where
         )?;
     }
     let o = &pf.ocp;
+    // the miss's weights: Y = Σ wᵢ rᵢ²
+    let dim = task.dim();
+    let sqrt_weights = match &o.terminal_weights {
+        None => vec![1.0; dim],
+        Some(w) if w.len() != dim => {
+            return Err(Error::InvalidProblem(format!(
+                "ocp.terminal_weights needs {dim} entries (one per terminal residual component: {}), found {}",
+                task.component_names().join(", "),
+                w.len()
+            )))
+        }
+        Some(w) => w.iter().map(|w| w.sqrt()).collect(),
+    };
     let goal = Goal {
         configuration: task.goal().or_else(|| {
             let q = o.q_final.clone()?;
@@ -325,6 +338,7 @@ where
         end_effector,
         goal,
         texts,
+        sqrt_weights,
     }))
 }
 

@@ -6,7 +6,7 @@ use serde::Serialize;
 use super::model_check::{check_model_at, ExpressionTexts};
 use crate::dmoc::{DmocProblem, OcpSpec};
 use crate::error::Error;
-use crate::mechanics::{LagrangianSystem, Task};
+use crate::mechanics::{LagrangianSystem, Task, Weighted};
 use crate::nlp::{Nlp, Solution, Status, WarmStart};
 use crate::sampling::groups::SampledObjectives;
 use crate::sampling::SplitObjectives;
@@ -102,6 +102,9 @@ pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     /// The expressions of a problem file's `lagrangian` system, named in the messages of the
     /// model checks along a failed solve or simulation (`None`: entries named by index).
     pub(crate) texts: Option<ExpressionTexts>,
+    /// `√wᵢ` of the miss's weights `[ocp] terminal_weights`, one per residual component
+    /// (ones by default): `Y = Σ wᵢ rᵢ²` ([`crate::mechanics::Weighted`]).
+    pub(crate) sqrt_weights: Vec<f64>,
 }
 
 /// Outcome of a deterministic DMOC solve.
@@ -190,6 +193,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
     /// effector.
     pub fn new(name: &str, sys: S, task: Tk, spec: OcpSpec<N>) -> Self {
         let configuration = task.goal();
+        let sqrt_weights = vec![1.0; task.dim()];
         ModelImpl {
             name: name.to_string(),
             sys,
@@ -202,6 +206,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
                 configuration,
                 end_effector: None,
             },
+            sqrt_weights,
             texts: None,
         }
     }
@@ -396,7 +401,10 @@ where
     fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn SplitObjectives + 'a> {
         Box::new(SampledObjectives::new(
             self.integrator(),
-            &self.task,
+            Weighted {
+                task: &self.task,
+                sqrt_weights: &self.sqrt_weights,
+            },
             self.spec.q0,
             self.spec.qdot0,
             samples,

@@ -397,6 +397,35 @@ pub trait Task<const N: usize>: Sync {
     }
 }
 
+/// A task with its residual weighted for the miss: `r̃ᵢ = √wᵢ rᵢ`, so that
+/// `|r̃|² = Σ wᵢ rᵢ²` (`[ocp] terminal_weights`). With every `wᵢ = 1` it is the task itself to
+/// the bit (`x · 1 = x`). The sampled objectives use it; the DMOC problem keeps `r = 0`.
+#[derive(Debug, Clone, Copy)]
+pub struct Weighted<'t, Tk> {
+    /// The task.
+    pub task: &'t Tk,
+    /// `√wᵢ`, one per component.
+    pub sqrt_weights: &'t [f64],
+}
+
+impl<Tk: Task<N>, const N: usize> Task<N> for Weighted<'_, Tk> {
+    fn dim(&self) -> usize {
+        self.task.dim()
+    }
+    fn component_names(&self) -> Vec<String> {
+        self.task.component_names()
+    }
+    fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]) {
+        self.task.residual(q, qdot, p, out);
+        for (r, w) in out.iter_mut().zip(self.sqrt_weights) {
+            *r = *r * *w;
+        }
+    }
+    fn goal(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.task.goal()
+    }
+}
+
 /// Task: reach the configuration `q` with velocity `qdot`; `r = (q − q_f, q̇ − q̇_f)`,
 /// `2N` components (for the cart-pole: cart position and pole angle, then their rates).
 #[derive(Debug, Clone, Copy, PartialEq)]

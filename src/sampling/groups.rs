@@ -164,7 +164,7 @@ fn model_terms<const N: usize>(d: usize, nodes: usize) -> Vec<Term<N>> {
 /// Expectation objectives of one system and task over a sample set.
 pub(crate) struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     pub integ: VariationalIntegrator<'a, S, N>,
-    pub task: &'a Tk,
+    pub task: Tk,
     pub q0: [f64; N],
     pub qdot0: [f64; N],
     pub samples: &'a Samples,
@@ -197,11 +197,13 @@ pub(crate) struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, con
     cancel: Cancel,
 }
 
-impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<'a, S, Tk, N> {
+impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
+    SampledObjectives<'a, S, Tk, N>
+{
     /// Set up the objectives (the workspaces are sized here, once).
     pub(crate) fn new(
         integ: VariationalIntegrator<'a, S, N>,
-        task: &'a Tk,
+        task: Tk,
         q0: [f64; N],
         qdot0: [f64; N],
         samples: &'a Samples,
@@ -501,7 +503,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SampledObjectives<
             intervals,
             ..
         } = self;
-        let (integ, task, samples, pr) = (&*integ, &**task, &**samples, &*predictor);
+        let (integ, task, samples, pr) = (&*integ, &*task, &**samples, &*predictor);
         // shared by the running groups
         let pool: &Mutex<_> = pool;
         let x0 = (&*q0, &*qdot0);
@@ -1064,7 +1066,7 @@ fn group_gauss_newton(left: &[f64], right: &[f64], nu: usize, g: &mut DMatrix<f6
     g.gemm(1.0, &l, &r.transpose(), 0.0);
 }
 
-impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
+impl<S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize> UncertainObjectives
     for SampledObjectives<'_, S, Tk, N>
 {
     fn num_controls(&self) -> usize {
@@ -1131,7 +1133,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> UncertainObjectives
     }
 }
 
-impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> SplitObjectives
+impl<S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize> SplitObjectives
     for SampledObjectives<'_, S, Tk, N>
 {
     fn groups(&self) -> usize {
