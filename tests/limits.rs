@@ -374,3 +374,37 @@ fn terminal_weights_weigh_the_miss_linearly() {
         assert!(e.contains(wants), "{w}: {e}");
     }
 }
+
+/// Issue 29: the torque-limited pendulum (`problems/pendulum_limited.toml`, |u| ≤ 2 N m over
+/// 6 s; the 2 s swing-up of `pendulum.toml` needs more than 3 N m): the optimum pumps (the
+/// angle reverses several times) and never exceeds the limit; its front keeps the limit too
+/// (the controls are bounds of every front problem).
+#[test]
+fn the_torque_limited_pendulum_pumps_within_its_limit() {
+    let free = Problem::from_file(root().join("problems/pendulum.toml"))
+        .unwrap()
+        .ocp()
+        .unwrap();
+    assert!(free.controls.iter().any(|u| u[0].abs() > 3.0));
+    let p = Problem::from_file(root().join("problems/pendulum_limited.toml")).unwrap();
+    let r = p.ocp().unwrap();
+    assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
+    assert!(r.controls.iter().all(|u| u[0].abs() <= 2.0));
+    let th: Vec<f64> = r.q.iter().map(|q| q[0]).collect();
+    let d: Vec<f64> = th.windows(2).map(|w| w[1] - w[0]).collect();
+    let reversals = d.windows(2).filter(|w| w[0] * w[1] < 0.0).count();
+    assert!(reversals >= 3, "{reversals} reversals: {th:?}");
+    let settings = dmoc::moo::ParetoSettings {
+        points: 4,
+        ..p.pareto_settings().clone()
+    };
+    let front = p
+        .with_pareto(settings)
+        .unwrap()
+        .front(dmoc::moo::FrontMethod::ReferencePoint)
+        .unwrap();
+    assert!(front.points.len() >= 3, "{:?}", front.failed);
+    for q in &front.points {
+        assert!(q.controls.iter().all(|u| u.abs() <= 2.0 + 1e-9), "{q:?}");
+    }
+}
