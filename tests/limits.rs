@@ -408,3 +408,16 @@ fn the_torque_limited_pendulum_pumps_within_its_limit() {
         assert!(q.controls.iter().all(|u| u.abs() <= 2.0 + 1e-9), "{q:?}");
     }
 }
+
+/// A URDF that writes `lower="0" upper="0" effort="0" velocity="0"` (an exporter's "no limits",
+/// `tests/data/urdf/double_pendulum.urdf`) is read as unlimited, not as locked joints.
+#[test]
+fn zero_limits_of_an_exporter_are_no_limits() {
+    let r = dmoc::urdf::Robot::load(&root().join("tests/data/urdf/double_pendulum.urdf")).unwrap();
+    let movable = r.movable();
+    assert_eq!(movable.len(), 2);
+    for j in movable {
+        let l = r.joints[j].limit.expect("the file has <limit>");
+        assert_eq!(l, dmoc::urdf::JointLimit::default(), "{}", r.joints[j].name);
+    }
+}

@@ -170,7 +170,9 @@ pub struct Joint {
 
 /// A joint's `<limit lower upper velocity effort>`; an attribute that is absent is `None`
 /// (unbounded; URDF's default of 0 for `lower`/`upper` would lock a joint whose file forgot
-/// them). A `continuous` joint has no position limits whatever the element says.
+/// them), and so are a velocity or effort of 0 or less and `lower = upper` (exporters write
+/// `lower="0" upper="0" effort="0" velocity="0"` for no limits). A `continuous` joint has no
+/// position limits whatever the element says.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct JointLimit {
     /// Lower position limit (rad or m).
@@ -353,24 +355,26 @@ impl Robot {
                         l.attribute(a).map(|t| number(t, &e, a)).transpose()
                     };
                     let positions = kind != JointType::Continuous;
-                    let limit = JointLimit {
-                        lower: if positions { attr("lower")? } else { None },
-                        upper: if positions { attr("upper")? } else { None },
-                        velocity: attr("velocity")?,
-                        effort: attr("effort")?,
+                    // a velocity or effort of 0, or lower = upper (exporters write
+                    // `lower="0" upper="0" effort="0" velocity="0"` when they know no limits),
+                    // is no limit
+                    let rate = |a: &str| -> Result<Option<f64>, UrdfError> {
+                        Ok(attr(a)?.filter(|v| *v > 0.0))
                     };
-                    if let (Some(lo), Some(up)) = (limit.lower, limit.upper) {
-                        if lo > up {
-                            return err(e, format!("lower {lo} is above upper {up}"));
+                    let (lower, upper) = match (attr("lower")?, attr("upper")?) {
+                        (Some(lo), Some(up)) if lo == up => (None, None),
+                        (Some(lo), Some(up)) if lo > up => {
+                            return err(e, format!("lower {lo} is above upper {up}"))
                         }
-                    }
-                    if let Some(v) = limit.velocity.filter(|v| !(*v > 0.0)) {
-                        return err(e, format!("velocity {v} is not positive"));
-                    }
-                    if let Some(v) = limit.effort.filter(|v| !(*v > 0.0)) {
-                        return err(e, format!("effort {v} is not positive"));
-                    }
-                    Some(limit)
+                        _ if !positions => (None, None),
+                        bounds => bounds,
+                    };
+                    Some(JointLimit {
+                        lower,
+                        upper,
+                        velocity: rate("velocity")?,
+                        effort: rate("effort")?,
+                    })
                 }
                 _ => None,
             };
