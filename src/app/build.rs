@@ -234,34 +234,10 @@ fn ocp_spec<const N: usize>(
     Ok(spec)
 }
 
-fn model<S, Tk, const N: usize>(
-    pf: &ProblemFile,
-    sys: S,
-    task: Tk,
-    coordinates: Vec<String>,
-    params: Vec<f64>,
-    guess_final: &[f64],
-    end_effector: Option<EndEffector>,
-) -> Result<Box<dyn Model>, Error>
-where
-    S: LagrangianSystem<N> + Send + 'static,
-    Tk: Task<N> + Send + 'static,
-{
-    model_with(
-        pf,
-        sys,
-        task,
-        coordinates,
-        params,
-        guess_final,
-        end_effector,
-        None,
-    )
-}
-
-/// [`model`] with the limits a URDF gives (for `ocp.limits = "urdf"`).
+/// The model of a problem file: its system, task, coordinate names, nominal parameters,
+/// initial guess, end effector and (for `ocp.limits = "urdf"`) the limits its URDF gives.
 #[allow(clippy::too_many_arguments)]
-fn model_with<S, Tk, const N: usize>(
+fn model<S, Tk, const N: usize>(
     pf: &ProblemFile,
     sys: S,
     task: Tk,
@@ -390,6 +366,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 params,
                 &guess,
                 Some(arm_tip),
+                None,
             )
         }
         SystemSpec::CartPole {
@@ -413,6 +390,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 vec![*cart_mass, *pole_mass, *pole_length],
                 &guess,
                 Some(cart_pole_tip),
+                None,
             )
         }
         SystemSpec::Lagrangian {
@@ -467,6 +445,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         coordinates.clone(),
                         params,
                         &guess,
+                        None,
                         None
                     ))
                 }
@@ -490,6 +469,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         coordinates.clone(),
                         params,
                         &guess,
+                        None,
                         None
                     ))
                 }
@@ -654,7 +634,7 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
                 target: array(t),
                 velocity,
             };
-            with_dof!(n, |N| model_with::<FileSystem, FileTask<N>, N>(
+            with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
                 pf,
                 Either::Second(sys),
                 Either::Second(Either::First(task)),
@@ -668,7 +648,7 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
         None => {
             let qf = required(o.q_final.as_deref(), "ocp.q_final", n)?.to_vec();
             let vf = o.qdot_final.clone().unwrap_or(vec![0.0; n]);
-            with_dof!(n, |N| model_with::<FileSystem, FileTask<N>, N>(
+            with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
                 pf,
                 Either::Second(sys),
                 Either::Second(Either::Second(ConfigurationTask::<N> {

@@ -166,6 +166,12 @@ pub struct OcpResult {
 }
 
 impl OcpResult {
+    /// `|r|∞` at the end of the continuous replay ([`OcpResult::replay_residual`]; `∞` when
+    /// a component is NaN).
+    pub fn replay_miss(&self) -> f64 {
+        crate::vi::max_abs(self.replay_residual.iter().copied())
+    }
+
     /// Controls as a flat vector (`K × m`).
     pub fn controls_flat(&self) -> Vec<f64> {
         self.controls.iter().flatten().copied().collect()
@@ -328,7 +334,7 @@ where
         let diagnosis = nlp
             .first_nonfinite_iterate()
             .and_then(|x| self.diagnose(&nlp.unpack(x).0, params, "an iterate of the solver"));
-        let mut sol = match (solved, diagnosis) {
+        let mut sol = match (solved, &diagnosis) {
             (Ok(sol), _) => sol,
             (Err(e), Some(d)) => {
                 return Err(Error::InvalidProblem(format!(
@@ -337,10 +343,8 @@ where
             }
             (Err(e), None) => return Err(e),
         };
-        if let (false, Some(d)) = (sol.status.is_success(), nlp.first_nonfinite_iterate()) {
-            if let Some(d) = self.diagnose(&nlp.unpack(d).0, params, "an iterate of the solver") {
-                sol.message = format!("{}; {d}", sol.message);
-            }
+        if let (false, Some(d)) = (sol.status.is_success(), diagnosis) {
+            sol.message = format!("{}; {d}", sol.message);
         }
         let (q, u) = nlp.unpack(&sol.x);
         let (residual, pk) = nlp.terminal(&sol.x);

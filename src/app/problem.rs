@@ -18,6 +18,7 @@
 
 use std::sync::Arc;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::fingerprint;
@@ -27,13 +28,13 @@ use crate::config::{HessianChoice, Measure};
 use crate::error::Error;
 use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
 use crate::moo::control::{capped_settings, Caps, Observer, Silent, Stage, StageKind};
-use crate::moo::spread::{start_in_spread, Outcome, Spread, SpreadSolver};
+use crate::moo::spread::{start_in_spread, try_values, Spread, SpreadSolver};
 use crate::moo::{
     FrontDriver, FrontMethod, FrontState, MethodDriver, MethodSettings, ObjectivePoint,
     ParetoSettings, RunControl,
 };
 use crate::nlp::{Status, WarmStart};
-use crate::objectives::{SampleError, SweepStats, UncertainObjectives};
+use crate::objectives::{SweepStats, UncertainObjectives};
 use crate::problem_file::{ProblemFile, SolverSection};
 use crate::sampling::memory::SweepShape;
 use crate::sampling::{CommLog, CommTiming, WireProblem};
@@ -499,13 +500,16 @@ impl Problem {
             measure: pareto.measure,
             control,
         };
-        let evaluated = source.with(1.0, &mut |objectives| {
-            let mut driver = FrontDriver::new(objectives, run.solver, point_settings.clone());
-            driver.control = control.clone();
-            driver.evaluate(&u).map(Outcome::Values)
-        });
-        let (start, spread) = match evaluated {
-            Ok(Outcome::Values(f)) => {
+        let solver = SpreadSolver {
+            kind: run.solver,
+            settings: point_settings,
+            caps: FrontDriver::caps(pareto),
+            hessian: pareto.hessian,
+            bounds: all_bounds(model),
+            control,
+        };
+        let (start, spread) = match try_values(&mut source, 1.0, &u, &solver)? {
+            Ok(f) => {
                 observer.end(&format!(
                     "deterministic DMOC solution: J1 {:.6} J2 {:.6e}, {} iter, {:.2} s",
                     f[0], f[1], det.iterations, det.time_s
@@ -519,14 +523,11 @@ impl Problem {
                     None,
                 )
             }
-            Err(Error::Eval(e))
-                if control.stop_reason().is_none() && e.cause::<SampleError>().is_some() =>
-            {
-                let sample = e.cause::<SampleError>();
-                let mut reason = sample.map(ToString::to_string).unwrap_or_default();
+            Err(sample) => {
                 // the model checked along the failed sample's motion: a lost definiteness or a
                 // non-finite expression is named
-                let params = sample.and_then(|s| self.samples.params.get(s.sample));
+                let mut reason = sample.to_string();
+                let params = self.samples.params.get(sample.sample);
                 if let Some(m) = params.and_then(|p| model.check_motion(&u, p)) {
                     reason = format!("{reason}; {m}");
                 }
@@ -535,14 +536,6 @@ impl Problem {
                      continuing in the uncertainty's spread",
                     det.j1, det.iterations, det.time_s
                 ));
-                let solver = SpreadSolver {
-                    kind: run.solver,
-                    settings: point_settings,
-                    caps: FrontDriver::caps(pareto),
-                    hessian: pareto.hessian,
-                    bounds: all_bounds(model),
-                    control,
-                };
                 let (u1, f1, record) =
                     start_in_spread(&mut source, &u, det.j1, reason, &solver, observer)?;
                 observer.end(&format!(
@@ -558,8 +551,6 @@ impl Problem {
                 };
                 (start, Some(record))
             }
-            Ok(_) => unreachable!("values only"),
-            Err(e) => return Err(e),
         };
         let mut s = FrontState::new(
             model.name(),
@@ -636,10 +627,17 @@ impl Problem {
         }
         let mut obj = self.objectives()?;
         let reports = obj.check_samples(u);
+        // the model checked along every sample's motion (in parallel, in sample order)
+        let model = self.model.as_ref();
+        let model_errors: Vec<Option<String>> = reports
+            .par_iter()
+            .map(|r| model.check_motion(u, &self.samples.params[r.sample]))
+            .collect();
         let mut stats = SweepStats::default();
         let rows: Vec<CheckRow> = reports
             .into_iter()
-            .map(|r| {
+            .zip(model_errors)
+            .map(|(r, model_error)| {
                 stats.merge(&r.stats);
                 CheckRow {
                     sample: r.sample,
@@ -653,8 +651,7 @@ impl Problem {
                     max_newton_iterations: r.stats.newton.max_iterations,
                     max_residual: r.stats.newton.max_residual,
                     floor_steps: r.stats.newton.floor_steps,
-                    // the model checked along every sample's motion
-                    model_error: self.model.check_motion(u, &self.samples.params[r.sample]),
+                    model_error,
                 }
             })
             .collect();
@@ -716,8 +713,8 @@ impl Spread for SpreadSource<'_> {
     fn with(
         &mut self,
         sigma: f64,
-        f: &mut dyn FnMut(&mut dyn UncertainObjectives) -> Result<Outcome, Error>,
-    ) -> Result<Outcome, Error> {
+        f: &mut dyn FnMut(&mut dyn UncertainObjectives) -> Result<(), Error>,
+    ) -> Result<(), Error> {
         let scaled;
         let problem = if sigma == 1.0 {
             self.problem

@@ -82,13 +82,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             );
         }
         println!("resolution     {}", r.resolution.summary());
-        let miss = r.replay_residual.iter().fold(0.0_f64, |m, v| {
-            if v.is_nan() {
-                f64::INFINITY
-            } else {
-                m.max(v.abs())
-            }
-        });
+        let miss = r.replay_miss();
         // the discrete motion converges as K⁻²: the intervals for a miss of 1e-3
         let advice = if miss > 1e-3 && miss.is_finite() {
             let k = (r.controls.len() as f64 * (miss / 1e-3).sqrt()).ceil();

@@ -62,7 +62,7 @@ use std::sync::Arc;
 
 use super::{LagDerivs, LagrangianSystem, SystemError, Task};
 use crate::ad::{Dual, Real};
-use crate::urdf::{JointType, Mat3, Robot};
+use crate::urdf::{axis_rotation, JointType, Mat3, Robot};
 
 /// What a parameter sets.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -886,17 +886,8 @@ impl UrdfSystem {
                     out.v[b] = zw;
                 }
                 _ => {
-                    // Rodrigues: Rot = c E + s [a]× + (1 − c) a aᵀ
                     let (s, c) = qb.sin_cos();
-                    let one_c = T::one() - c;
-                    let kx = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]];
-                    let rot: [[T; 3]; 3] = std::array::from_fn(|i| {
-                        std::array::from_fn(|j| {
-                            let e = if i == j { c } else { z };
-                            e + s * kx[i][j] + one_c * (a[i] * a[j])
-                        })
-                    });
-                    out.rot[b] = mul_tt(&rj, &rot);
+                    out.rot[b] = mul_tt(&rj, &axis_rotation(&a, s, c));
                     out.pos[b] = oj;
                     out.w[b] = zw;
                     out.v[b] = cross(&oj, &zw);

@@ -56,9 +56,12 @@ const MAX_ORDER: usize = 3;
 /// Most solves of one target pushed away while it is reachable.
 const MAX_PUSHES: usize = 8;
 
-/// Why a walk point could not be placed.
-const MAX_PUSHES_REACHED: &str =
-    "every target was reachable after 8 pushes: the objectives may not conflict";
+/// The error when every target up to [`MAX_PUSHES`] pushes was reachable.
+fn every_target_reachable() -> Error {
+    Error::InvalidProblem(format!(
+        "every target was reachable after {MAX_PUSHES} pushes: the objectives may not conflict"
+    ))
+}
 
 /// Most times the start of the walk is replaced by a point that dominates it (see
 /// [`FrontDriver::run`]).
@@ -330,7 +333,7 @@ impl<'o> FrontDriver<'o> {
         observer: &mut dyn Observer,
     ) -> Result<Attempt, Error> {
         self.solve_or_reach(state, target_n, normal, start, alternative, observer)?
-            .map_err(|_| Error::InvalidProblem(MAX_PUSHES_REACHED.into()))
+            .map_err(|_| every_target_reachable())
     }
 
     /// [`FrontDriver::solve_unreachable`], with the last solution (which reached its target)
@@ -470,21 +473,13 @@ impl<'o> FrontDriver<'o> {
                              was reachable): the walk starts again from J1 {:.6} J2 {:.6e}",
                             state.deterministic.j1, state.deterministic.j2, p.j1, p.j2
                         ));
-                        let old = std::mem::replace(
-                            &mut state.deterministic,
-                            ObjectivePoint {
-                                j1: p.j1,
-                                j2: p.j2,
-                                controls: p.controls,
-                            },
-                        );
-                        state.dominated_starts.push(old);
-                        state.normalization = Normalization {
-                            offset: [0.0; 2],
-                            scale: [p.j1, p.j2],
-                        };
+                        state.restart_from(ObjectivePoint {
+                            j1: p.j1,
+                            j2: p.j2,
+                            controls: p.controls,
+                        })?;
                     }
-                    Err(_) => return Err(Error::InvalidProblem(MAX_PUSHES_REACHED.into())),
+                    Err(_) => return Err(every_target_reachable()),
                 }
             };
             if !p.solved() {

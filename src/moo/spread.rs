@@ -37,6 +37,7 @@
 //! `5 (1 + MAX_HALVINGS)` solves run.
 
 use super::control::{capped_solve, Caps, Observer, RunControl, Solved, Stage, StageKind};
+use super::front::FrontDriver;
 use super::refpoint::{Normalization, ReferencePointProblem};
 use super::scalarize::{Scalarization, ScalarizedProblem};
 use super::state::{SpreadStage, SpreadStart};
@@ -62,18 +63,8 @@ pub(crate) trait Spread {
     fn with(
         &mut self,
         sigma: f64,
-        f: &mut dyn FnMut(&mut dyn UncertainObjectives) -> Result<Outcome, Error>,
-    ) -> Result<Outcome, Error>;
-}
-
-/// What one use of the objectives of a spread gave.
-pub(crate) enum Outcome {
-    /// `(J₁, J₂)` at the controls.
-    Values([f64; 2]),
-    /// A sample could not be simulated.
-    SampleFailed(String),
-    /// A stage's solve: its controls, its status and iterations, and `(J₁, J₂)` there.
-    Solved(Vec<f64>, crate::nlp::Status, usize, [f64; 2]),
+        f: &mut dyn FnMut(&mut dyn UncertainObjectives) -> Result<(), Error>,
+    ) -> Result<(), Error>;
 }
 
 /// The solver set-up of the continuation's solves.
@@ -86,54 +77,56 @@ pub(crate) struct SpreadSolver<'a> {
     pub control: &'a RunControl,
 }
 
-/// `(J₁, J₂)` at `u`, or the failed sample's description.
-fn values(
-    obj: &mut dyn UncertainObjectives,
-    u: &[f64],
-    control: &RunControl,
-) -> Result<Outcome, Error> {
-    let norm = Normalization {
-        offset: [0.0; 2],
-        scale: [1.0; 2],
-    };
-    let mut p = ReferencePointProblem::new(
-        obj,
-        PAPER_OBJECTIVES,
-        norm,
-        [0.0; 2],
-        u.to_vec(),
-        HessianChoice::QuasiNewton,
-    )
-    .counting(control.passes.clone());
-    match p.values(u) {
-        Ok(f) => Ok(Outcome::Values(f)),
-        Err(e) => sample_failure(e, control),
-    }
+/// A stage's solve: its controls, status and iterations, and `(J₁, J₂)` there.
+struct StageSolution {
+    u: Vec<f64>,
+    status: crate::nlp::Status,
+    iterations: usize,
+    f: [f64; 2],
 }
 
-/// A sample's failure as an outcome; a stop of the run or another error as an error.
-fn sample_failure(e: EvalError, control: &RunControl) -> Result<Outcome, Error> {
+/// A sample's failure as `Ok(Err(…))`; a stop of the run or another error as an error.
+fn sample_failure<T>(e: EvalError, control: &RunControl) -> Result<Result<T, SampleError>, Error> {
     if let Some(r) = control.stop_reason() {
         return Err(Error::Stopped(r));
     }
     match e.cause::<SampleError>() {
-        Some(s) => Ok(Outcome::SampleFailed(s.to_string())),
+        Some(s) => Ok(Err(s.clone())),
         None => Err(Error::Eval(e)),
     }
 }
 
-/// Whether every sample of `spread` simulates at `u`: `Ok(Ok(F))` or `Ok(Err(why))`.
-fn try_values(
+/// `f` on the objectives of spread `sigma`, its result kept.
+fn with_spread<T>(
+    src: &mut dyn Spread,
+    sigma: f64,
+    mut f: impl FnMut(&mut dyn UncertainObjectives) -> Result<T, Error>,
+) -> Result<T, Error> {
+    let mut out = None;
+    src.with(sigma, &mut |obj| {
+        out = Some(f(obj)?);
+        Ok(())
+    })?;
+    Ok(out.expect("Spread::with runs f when it returns Ok"))
+}
+
+/// `(J₁, J₂)` at `u` over the samples of spread `sigma` ([`FrontDriver::evaluate`]), or the
+/// sample that cannot be simulated there.
+pub(crate) fn try_values(
     src: &mut dyn Spread,
     sigma: f64,
     u: &[f64],
-    control: &RunControl,
-) -> Result<Result<[f64; 2], String>, Error> {
-    match src.with(sigma, &mut |obj| values(obj, u, control))? {
-        Outcome::Values(f) => Ok(Ok(f)),
-        Outcome::SampleFailed(why) => Ok(Err(why)),
-        Outcome::Solved(..) => unreachable!("values only"),
-    }
+    solver: &SpreadSolver,
+) -> Result<Result<[f64; 2], SampleError>, Error> {
+    with_spread(src, sigma, |obj| {
+        let mut driver = FrontDriver::new(obj, solver.kind, solver.settings.clone());
+        driver.control = solver.control.clone();
+        match driver.evaluate(u) {
+            Ok(f) => Ok(Ok(f)),
+            Err(Error::Eval(e)) => sample_failure(e, solver.control),
+            Err(e) => Err(e),
+        }
+    })
 }
 
 /// The weighted sum of the module docs at spread `sigma` from `u`.
@@ -144,8 +137,8 @@ fn solve_stage(
     norm: Normalization,
     solver: &SpreadSolver,
     observer: &mut dyn Observer,
-) -> Result<Outcome, Error> {
-    src.with(sigma, &mut |obj| {
+) -> Result<Result<StageSolution, SampleError>, Error> {
+    with_spread(src, sigma, |obj| {
         let mut eval = ReferencePointProblem::new(
             obj,
             PAPER_OBJECTIVES,
@@ -177,12 +170,12 @@ fn solve_stage(
             Err(e) => return Err(e),
         };
         match prob.eval.values(&sol.x) {
-            Ok(f) => Ok(Outcome::Solved(
-                sol.x.clone(),
-                sol.status,
-                sol.iterations,
+            Ok(f) => Ok(Ok(StageSolution {
+                u: sol.x.clone(),
+                status: sol.status,
+                iterations: sol.iterations,
                 f,
-            )),
+            })),
             Err(e) => sample_failure(e, solver.control),
         }
     })
@@ -202,7 +195,7 @@ pub(crate) fn start_in_spread(
     // the first spread at which the deterministic controls simulate every sample
     let mut sigma0 = STAGES[0];
     let f0 = loop {
-        match try_values(src, sigma0, u_det, solver.control)? {
+        match try_values(src, sigma0, u_det, solver)? {
             Ok(f) => break f,
             Err(why) if sigma0 <= SMALLEST_SPREAD => {
                 return Err(Error::InvalidProblem(format!(
@@ -242,7 +235,7 @@ pub(crate) fn start_in_spread(
             // the largest step towards `goal` at which the current controls simulate
             let mut sigma = goal;
             loop {
-                match try_values(src, sigma, &u, solver.control)? {
+                match try_values(src, sigma, &u, solver)? {
                     Ok(_) => break,
                     Err(why) if halvings == MAX_HALVINGS => {
                         return Err(Error::InvalidProblem(format!(
@@ -266,8 +259,12 @@ pub(crate) fn start_in_spread(
                 units,
                 label: format!("spread {sigma}"),
             });
-            let Outcome::Solved(x, status, iterations, fx) =
-                solve_stage(src, sigma, &u, norm, solver, observer)?
+            let Ok(StageSolution {
+                u: x,
+                status,
+                iterations,
+                f: fx,
+            }) = solve_stage(src, sigma, &u, norm, solver, observer)?
             else {
                 return Err(Error::InvalidProblem(format!(
                     "the front cannot start: at the deterministic controls {}; the \

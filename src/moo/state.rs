@@ -394,6 +394,21 @@ pub struct SpreadStart {
     pub stages: Vec<SpreadStage>,
 }
 
+/// The normalization `s = F / F(start)` of a front that starts at `start` (both objectives
+/// positive and finite).
+fn normalization_at(start: &ObjectivePoint) -> Result<Normalization, Error> {
+    if !(start.j1 > 0.0 && start.j2 > 0.0 && start.j1.is_finite() && start.j2.is_finite()) {
+        return Err(Error::InvalidProblem(format!(
+            "cannot normalize by the deterministic point ({}, {})",
+            start.j1, start.j2
+        )));
+    }
+    Ok(Normalization {
+        offset: [0.0, 0.0],
+        scale: [start.j1, start.j2],
+    })
+}
+
 impl FrontState {
     /// Start a front from the deterministic controls and their objective values.
     pub fn new(
@@ -404,25 +419,12 @@ impl FrontState {
         deterministic: ObjectivePoint,
         deterministic_s: f64,
     ) -> Result<Self, Error> {
-        if !(deterministic.j1 > 0.0
-            && deterministic.j2 > 0.0
-            && deterministic.j1.is_finite()
-            && deterministic.j2.is_finite())
-        {
-            return Err(Error::InvalidProblem(format!(
-                "cannot normalize by the deterministic point ({}, {})",
-                deterministic.j1, deterministic.j2
-            )));
-        }
         Ok(FrontState {
             problem: problem.to_string(),
             method: FrontMethod::ReferencePoint,
             solver,
             samples,
-            normalization: Normalization {
-                offset: [0.0, 0.0],
-                scale: [deterministic.j1, deterministic.j2],
-            },
+            normalization: normalization_at(&deterministic)?,
             settings,
             method_settings: None,
             deterministic,
@@ -444,6 +446,15 @@ impl FrontState {
             quality: None,
             fingerprint: None,
         })
+    }
+
+    /// Start the walk from `start` instead of the current start, which it dominates: the
+    /// current one joins [`FrontState::dominated_starts`], the normalization becomes `F(start)`.
+    pub(crate) fn restart_from(&mut self, start: ObjectivePoint) -> Result<(), Error> {
+        self.normalization = normalization_at(&start)?;
+        let old = std::mem::replace(&mut self.deterministic, start);
+        self.dominated_starts.push(old);
+        Ok(())
     }
 
     /// Check a saved state against the problem it is resumed on: the problem's name, number

@@ -46,6 +46,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
+use crate::ad::Real;
+
 /// A URDF element that could not be read, and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{element}: {message}")]
@@ -92,6 +94,19 @@ pub fn rpy_matrix(rpy: [f64; 3]) -> Mat3 {
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
         [-sp, cp * sr, cp * cr],
     ]
+}
+
+/// `Rot(a, θ) = cos θ I + sin θ [a]× + (1 − cos θ) a aᵀ` (Rodrigues) about the unit axis `a`,
+/// from `(sin θ, cos θ)`; over any [`Real`] (the kinematics differentiate through it).
+pub fn axis_rotation<T: Real>(a: &[f64; 3], s: T, c: T) -> [[T; 3]; 3] {
+    let one_c = T::one() - c;
+    let kx = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]];
+    std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            let e = if i == j { c } else { T::zero() };
+            e + s * kx[i][j] + one_c * (a[i] * a[j])
+        })
+    })
 }
 
 /// Roll, pitch and yaw of a rotation matrix (the inverse of [`rpy_matrix`]; at
@@ -521,15 +536,8 @@ impl Robot {
                 }
             }
             _ => {
-                // Rodrigues: Rot(a, θ) = I + sin θ [a]× + (1 − cos θ) [a]×²
                 let (sn, cs) = value.sin_cos();
-                let k = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]];
-                let rot: Mat3 = std::array::from_fn(|i| {
-                    std::array::from_fn(|jj| {
-                        let k2: f64 = (0..3).map(|l| k[i][l] * k[l][jj]).sum();
-                        f64::from(u8::from(i == jj)) + sn * k[i][jj] + (1.0 - cs) * k2
-                    })
-                });
+                let rot = axis_rotation(&a, sn, cs);
                 let m: Mat3 = std::array::from_fn(|i| {
                     std::array::from_fn(|jj| (0..3).map(|l| r[i][l] * rot[l][jj]).sum())
                 });

@@ -188,3 +188,19 @@ mod tests_slots {
 
 #[cfg(test)]
 mod tests;
+
+/// `max_i |x_i|`, infinite when an entry is NaN (`f64::max` would drop it).
+pub(crate) fn max_abs(x: impl IntoIterator<Item = f64>) -> f64 {
+    x.into_iter().fold(0.0_f64, |m, v| {
+        if v.is_nan() {
+            f64::INFINITY
+        } else {
+            m.max(v.abs())
+        }
+    })
+}
+
+/// `max_i |a_i − b_i|`, infinite when a difference is NaN.
+pub(crate) fn max_abs_difference(a: &[f64], b: &[f64]) -> f64 {
+    max_abs(a.iter().zip(b).map(|(x, y)| x - y))
+}

@@ -107,15 +107,12 @@ fn integrate<S: LagrangianSystem<N>, const N: usize>(
     Some((nodes, v))
 }
 
-/// `max_k |a_k − b_k|∞`.
+/// `max_k |a_k − b_k|∞` over the nodes.
 fn gap<const N: usize>(a: &[[f64; N]], b: &[[f64; N]]) -> f64 {
     a.iter()
         .zip(b)
-        .flat_map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs()))
-        .fold(
-            0.0,
-            |m: f64, d| if d.is_nan() { f64::INFINITY } else { m.max(d) },
-        )
+        .map(|(x, y)| super::max_abs_difference(x, y))
+        .fold(0.0, f64::max)
 }
 
 /// Replay the controls `u` (`K × m`, step `h`) of discrete nodes `q` (`K + 1`) in continuous

@@ -27,7 +27,8 @@
 //! ```
 //!
 //! A far root fails it (the forward step lands on the near root, an order-one distance away);
-//! a conditioning gap does not. The solution is resolved when either test holds. Alongside, the regime of every step is estimated from the nodes,
+//! a conditioning gap does not. The solution is resolved when either test holds. Alongside,
+//! the regime of every step is estimated from the nodes,
 //!
 //! ```text
 //!   η_k = ‖h M⁻¹((h/4) L_qq + ½(L_qv − L_vq))‖∞   at (c, v) = ((q_k + q_{k+1})/2, (q_{k+1} − q_k)/h),
@@ -45,7 +46,7 @@
 use nalgebra::SMatrix;
 use serde::Serialize;
 
-use super::{Trajectory, VariationalIntegrator};
+use super::{max_abs_difference, Trajectory, VariationalIntegrator};
 use crate::mechanics::{cholesky_check, LagrangianSystem};
 
 /// Relative tolerance of the node gap (of the motion's range, at least 1).
@@ -248,13 +249,6 @@ where
         model_error: None,
         advised_intervals,
     }
-}
-
-/// `max_i |a_i − b_i|`.
-fn max_abs_difference<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
-    a.iter()
-        .zip(b)
-        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()))
 }
 
 /// `η = ‖h M⁻¹((h/4) L_qq + ½(L_qv − L_vq))‖∞` of the step `(a, b)` (`∞` when `M` at the

@@ -196,3 +196,18 @@ fn the_continuous_replay_is_the_limit_of_the_discrete_motion() {
         assert!((1.7..2.4).contains(&order), "order {order} from {gaps:?}");
     }
 }
+
+/// A NaN difference is an infinite gap (not dropped, as `f64::max` would), so a NaN node never
+/// passes the resolution check.
+#[test]
+fn a_nan_difference_is_an_infinite_gap() {
+    assert_eq!(super::max_abs_difference(&[1.0, 2.0], &[1.5, 2.0]), 0.5);
+    assert_eq!(
+        super::max_abs_difference(&[1.0, f64::NAN], &[1.0, 2.0]),
+        f64::INFINITY
+    );
+    assert_eq!(
+        super::max_abs_difference(&[f64::NAN, 0.0], &[1.0, 9.0]),
+        f64::INFINITY
+    );
+}
