@@ -76,6 +76,13 @@ fn the_ur5_within_its_urdf_limits_at_every_node_interval_and_control() {
         .ocp()
         .unwrap();
     assert!(r.j1 > free.j1, "{} vs {}", r.j1, free.j1);
+    // the README's figures: J1 475 within the limits, 201.6 without
+    assert!(
+        (r.j1 - 475.0).abs() < 0.5 && (free.j1 - 201.6).abs() < 0.1,
+        "{} {}",
+        r.j1,
+        free.j1
+    );
     assert!(
         free.q.iter().any(|q| q[5] < -6.3),
         "the unlimited optimum no longer spins"
