@@ -428,3 +428,104 @@ fn zero_limits_of_an_exporter_are_no_limits() {
         assert_eq!(l, dmoc::urdf::JointLimit::default(), "{}", r.joints[j].name);
     }
 }
+
+/// The built-in arm as expressions with the elbow kept below `2.6` rad (the nominal optimum
+/// touches it; the samples with longer links overshoot it), `nodes` per parameter, `pareto`
+/// lines appended to `[pareto]`.
+fn arm_below(nodes: usize, pareto: &str) -> String {
+    std::fs::read_to_string(root().join("problems/two_link_symbolic.toml"))
+        .unwrap()
+        .replace("intervals = 19\n", "intervals = 19\nq_upper = [inf, 2.6]\n")
+        .replace("nodes = 34", &format!("nodes = {nodes}"))
+        .replace("[pareto]\n", &format!("[pareto]\n{pareto}\n"))
+}
+
+#[test]
+fn the_adjoint_of_the_expected_violation_agrees_with_central_differences() {
+    use dmoc::objectives::{LimitEvaluation, LimitMode};
+    let problem = Problem::from_toml(&arm_below(3, ""), "arm.toml").unwrap();
+    let u0: Vec<f64> = problem.ocp().unwrap().controls.concat();
+    let nu = u0.len();
+    let mut obj = problem.objectives().unwrap();
+    assert!(obj.state_limits().is_some());
+    // the DMOC controls with a push that makes every sample overshoot
+    let u: Vec<f64> = (0..nu).map(|j| u0[j] * 1.05).collect();
+    let mut e = LimitEvaluation::default();
+    obj.evaluate_limits(&u, LimitMode::Expected, true, &mut e)
+        .unwrap();
+    assert!(e.expected > 1e-4 && e.worst > 0.0, "{e:?}");
+    let mut worst_rel = 0.0_f64;
+    for j in 0..nu {
+        let d = 1e-6 * (1.0 + u[j].abs());
+        let mut val = |x: f64| {
+            let mut v = u.clone();
+            v[j] = x;
+            let mut f = LimitEvaluation::default();
+            obj.evaluate_limits(&v, LimitMode::Expected, false, &mut f)
+                .unwrap();
+            f.value
+        };
+        let fd = (val(u[j] + d) - val(u[j] - d)) / (2.0 * d);
+        let scale = e.grad.iter().fold(0.0_f64, |a, g| a.max(g.abs()));
+        worst_rel = worst_rel.max((fd - e.grad[j]).abs() / scale);
+    }
+    assert!(
+        worst_rel < 1e-6,
+        "largest relative difference {worst_rel:.3e}"
+    );
+}
+
+/// Issue 29 item 5: with `[pareto] limits = "expected"` (the default) every point of the
+/// arm's front keeps `E[V] ≤ ε` (the constraint active: the samples with longer links
+/// overshoot the elbow's limit under the deterministic controls), and the report names the
+/// worst sample's limit; with `"report"` the same front is unconstrained and its points
+/// violate the limits in expectation by orders of magnitude more.
+#[test]
+fn the_front_keeps_the_expected_violation_of_the_limits_within_its_tolerance() {
+    use dmoc::moo::FrontMethod;
+    let run = |pareto: &str| {
+        let text = arm_below(5, pareto).replace("points = 36\n", "points = 3\n");
+        Problem::from_toml(&text, "arm.toml")
+            .unwrap()
+            .front(FrontMethod::ReferencePoint)
+            .unwrap()
+    };
+    let kept = run("");
+    assert_eq!(kept.points.len(), 3, "{:?}", kept.failed);
+    for p in &kept.points {
+        assert!(p.solved(), "{}", p.outcome());
+        let v = p.limit_violation.as_ref().expect("a report per point");
+        // Ipopt keeps E[V]/ε ≤ 1 to its constraint tolerance; active means near 1
+        assert!(v.expected <= 1e-8 * (1.0 + 1e-6), "{v:?}");
+        assert!(v.expected > 0.5e-8, "the constraint is active: {v:?}");
+        assert!(
+            v.limit.as_deref().unwrap().starts_with("position of t2"),
+            "{v:?}"
+        );
+    }
+    let reported = run("limits = \"report\"");
+    assert!(!reported.points.is_empty(), "{:?}", reported.failed);
+    for p in &reported.points {
+        let v = p.limit_violation.as_ref().expect("a report per point");
+        assert!(v.expected > 1e-6, "{v:?}");
+    }
+    // the limit costs effort: the constrained front lies to the right
+    let min_j1 =
+        |f: &dmoc::moo::FrontState| f.points.iter().map(|p| p.j1).fold(f64::INFINITY, f64::min);
+    assert!(min_j1(&kept) > min_j1(&reported));
+}
+
+#[test]
+fn a_bad_limit_mode_or_tolerance_is_an_error_naming_the_key() {
+    for (pareto, key) in [
+        ("limits = \"worst\"", "limits"),
+        ("limit_tolerance = 0", "pareto.limit_tolerance"),
+        ("limit_tolerance = -1e-8", "pareto.limit_tolerance"),
+    ] {
+        let e = match Problem::from_toml(&arm_below(3, pareto), "arm.toml") {
+            Ok(_) => panic!("{pareto} accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(e.contains(key), "{pareto}: {e}");
+    }
+}

@@ -8,6 +8,7 @@ use crate::dmoc::{DmocProblem, OcpSpec};
 use crate::error::Error;
 use crate::mechanics::{LagrangianSystem, Task, Weighted};
 use crate::nlp::{Nlp, Solution, Status, WarmStart};
+use crate::objectives::StateLimits;
 use crate::sampling::groups::SampledObjectives;
 use crate::sampling::SplitObjectives;
 use crate::solver::{self, SolverKind, SolverSettings};
@@ -44,6 +45,9 @@ pub trait Model: Send + Sync {
     fn t_final(&self) -> f64;
     /// Names of the coordinates.
     fn coordinate_names(&self) -> Vec<String>;
+    /// The position and velocity limits of the OCP (`[ocp] limits`, `q_lower`, `q_upper`,
+    /// `qdot_max`) that every sample's motion must keep in a front, if any.
+    fn state_limits(&self) -> Option<StateLimits>;
     /// Names of the terminal residual components.
     fn residual_names(&self) -> Vec<String>;
     /// Names of the system parameters, in order.
@@ -403,7 +407,7 @@ where
     }
 
     fn objectives<'a>(&'a self, samples: &'a Samples) -> Box<dyn SplitObjectives + 'a> {
-        Box::new(SampledObjectives::new(
+        let objectives = SampledObjectives::new(
             self.integrator(),
             Weighted {
                 task: &self.task,
@@ -413,7 +417,27 @@ where
             self.spec.qdot0,
             samples,
             self.spec.intervals,
-        ))
+        );
+        Box::new(match self.state_limits() {
+            Some(l) => objectives.with_limits(l),
+            None => objectives,
+        })
+    }
+
+    fn state_limits(&self) -> Option<StateLimits> {
+        let (lo, up) = self
+            .spec
+            .q_bounds
+            .clone()
+            .unwrap_or_else(|| (vec![f64::NEG_INFINITY; N], vec![f64::INFINITY; N]));
+        let qdot_max = (self.spec.qdot_max.clone()).unwrap_or_else(|| vec![f64::INFINITY; N]);
+        let limits = StateLimits {
+            names: self.coordinates.clone(),
+            q_lower: lo,
+            q_upper: up,
+            qdot_max,
+        };
+        limits.any().then_some(limits)
     }
 
     fn simulate(&self, u: &[f64], params: &[f64]) -> Result<Motion, Error> {

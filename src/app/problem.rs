@@ -34,6 +34,7 @@ use crate::moo::{
     ParetoSettings, RunControl,
 };
 use crate::nlp::{Status, WarmStart};
+use crate::objectives::limits::MotionViolation;
 use crate::objectives::{SweepStats, UncertainObjectives};
 use crate::problem_file::{ProblemFile, SolverSection};
 use crate::sampling::memory::SweepShape;
@@ -131,6 +132,13 @@ pub struct CheckRow {
     /// then counts as failed even if its simulation went through.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model_error: Option<String>,
+    /// The sample's violation of the OCP's position and velocity limits
+    /// (`objectives/limits.rs`: `Vⱼ` and the largest scaled violation of each kind, with its
+    /// coordinate and node or interval); absent without limits or when the sample's motion
+    /// cannot be simulated. The controls, shared by all samples, keep their bounds by
+    /// construction.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limits: Option<MotionViolation>,
 }
 
 impl Problem {
@@ -629,15 +637,24 @@ impl Problem {
         let reports = obj.check_samples(u);
         // the model checked along every sample's motion (in parallel, in sample order)
         let model = self.model.as_ref();
-        let model_errors: Vec<Option<String>> = reports
+        let limits = model.state_limits();
+        let h = model.t_final() / model.intervals() as f64;
+        let checks: Vec<(Option<String>, Option<MotionViolation>)> = reports
             .par_iter()
-            .map(|r| model.check_motion(u, &self.samples.params[r.sample]))
+            .map(|r| {
+                let p = &self.samples.params[r.sample];
+                let violation = limits.as_ref().and_then(|l| {
+                    let m = model.simulate(u, p).ok()?;
+                    Some(l.violation(&m.q.concat(), h, None))
+                });
+                (model.check_motion(u, p), violation)
+            })
             .collect();
         let mut stats = SweepStats::default();
         let rows: Vec<CheckRow> = reports
             .into_iter()
-            .zip(model_errors)
-            .map(|(r, model_error)| {
+            .zip(checks)
+            .map(|(r, (model_error, limits))| {
                 stats.merge(&r.stats);
                 CheckRow {
                     sample: r.sample,
@@ -652,6 +669,7 @@ impl Problem {
                     max_residual: r.stats.newton.max_residual,
                     floor_steps: r.stats.newton.floor_steps,
                     model_error,
+                    limits,
                 }
             })
             .collect();

@@ -96,6 +96,40 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 row.status
             );
         }
+        let names = problem.model().coordinate_names();
+        let outside: Vec<_> = r
+            .rows
+            .iter()
+            .filter_map(|row| row.limits.map(|l| (row.sample, l)))
+            .filter(|(_, l)| l.v > 0.0)
+            .collect();
+        if r.rows.iter().any(|row| row.limits.is_some()) {
+            println!(
+                "limits: {} of {} samples leave a position or velocity limit",
+                outside.len(),
+                r.samples
+            );
+        }
+        for (sample, l) in outside.iter().take(if a.all { usize::MAX } else { 10 }) {
+            let kind = |what: &str, k: &dmoc::objectives::limits::KindViolation, at: &str| {
+                if k.amount > 0.0 {
+                    format!(
+                        "  {what} {:.3e} ({} {at} {})",
+                        k.amount,
+                        names.get(k.coordinate).map_or("?", String::as_str),
+                        k.step
+                    )
+                } else {
+                    String::new()
+                }
+            };
+            println!(
+                "sample {sample:>6}  V {:.3e}{}{}",
+                l.v,
+                kind("position", &l.position, "at node"),
+                kind("velocity", &l.velocity, "in interval")
+            );
+        }
         for row in r.rows.iter().filter(|row| row.model_error.is_some()) {
             println!(
                 "sample {:>6}  {}",

@@ -32,4 +32,4 @@ impl SettingError {
 }
 pub use methods::{MethodSettings, Nsga2Settings};
 pub use newton::NewtonSettings;
-pub use pareto::{HessianChoice, ParetoSettings};
+pub use pareto::{HessianChoice, LimitMode, ParetoSettings};

@@ -17,6 +17,24 @@ pub enum HessianChoice {
     QuasiNewton,
 }
 
+/// How a front treats the state limits over the samples (`[pareto] limits`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LimitMode {
+    /// `E[V] ≤ ε` as a constraint of every front solve.
+    #[default]
+    Expected,
+    /// No constraint: every point's violation is only reported.
+    Report,
+}
+
+impl LimitMode {
+    /// Whether the mode adds a constraint to the front's solves.
+    pub fn constrains(self) -> bool {
+        self != LimitMode::Report
+    }
+}
+
 /// How the front is computed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -51,6 +69,13 @@ pub struct ParetoSettings {
     /// `max_time_s`, and a wall-clock check once per iteration). Default 120 s: on the paper's
     /// 1156 samples one iteration takes about 0.05 s on 2 cores.
     pub max_time_s: f64,
+    /// How the position and velocity limits of the OCP (`[ocp] limits`, `q_lower`, `q_upper`,
+    /// `qdot_max`) hold for every sample's motion (`objectives/limits.rs`): `expected`
+    /// (default), `worst` or `report`.
+    pub limits: LimitMode,
+    /// `ε` of the limit constraint `E[V] ≤ ε`, `V` in squared scaled units
+    /// (a violation of `10⁻⁴` of a limit's range gives `V = 10⁻⁸`). Default `1e-8`.
+    pub limit_tolerance: f64,
 }
 
 impl Default for ParetoSettings {
@@ -65,6 +90,8 @@ impl Default for ParetoSettings {
             measure: super::Measure::Mean,
             max_iter: 3000,
             max_time_s: 120.0,
+            limits: LimitMode::Expected,
+            limit_tolerance: 1e-8,
         }
     }
 }
@@ -82,6 +109,7 @@ impl ParetoSettings {
             ("reachable_tol", self.reachable_tol),
             ("tol", self.tol),
             ("max_time_s", self.max_time_s),
+            ("limit_tolerance", self.limit_tolerance),
         ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(bad(

@@ -248,7 +248,8 @@ impl<'o> FrontDriver<'o> {
             start.to_vec(),
             state.settings.hessian,
         )
-        .counting(self.control.passes.clone());
+        .counting(self.control.passes.clone())
+        .with_limits(state.settings.limits, state.settings.limit_tolerance);
         prob.bounds = self.control_bounds.clone();
         if let Some((alt, bar)) = alternative {
             let inside = self.control_bounds.as_ref().is_none_or(|(lo, up)| {
@@ -318,6 +319,7 @@ impl<'o> FrontDriver<'o> {
             sample_passes: prob.passes(),
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
+            limit_violation: prob.limit_report(&sol.x),
         };
         Ok(Attempt::Point(point, s))
     }

@@ -218,7 +218,8 @@ impl<'o> MethodDriver<'o> {
             start.to_vec(),
             hessian,
         )
-        .counting(self.front.control.passes.clone());
+        .counting(self.front.control.passes.clone())
+        .with_limits(state.settings.limits, state.settings.limit_tolerance);
         eval.bounds = bounds;
         let mut prob = match ScalarizedProblem::new(eval, kind) {
             Ok(p) => p,
@@ -254,6 +255,7 @@ impl<'o> MethodDriver<'o> {
             Ok(f) => f,
             Err(e) => return failed(&Error::Eval(e), &u),
         };
+        let limit_violation = prob.eval.limit_report(&u);
         let p = ParetoPoint {
             j1: f[0],
             j2: f[1],
@@ -268,6 +270,7 @@ impl<'o> MethodDriver<'o> {
             sample_passes: prob.eval.passes(),
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
+            limit_violation,
         };
         Ok(Attempt::Point(p, norm.apply(f)))
     }
@@ -891,6 +894,7 @@ impl<'o> MethodDriver<'o> {
                         sample_passes: [0; 3],
                         pushes: 0,
                         time_s: time / front.len().max(1) as f64,
+                        limit_violation: None,
                     }
                 })
                 .collect();

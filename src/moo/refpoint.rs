@@ -19,6 +19,10 @@
 //! to the solver's quasi-Newton approximation ([`ReferencePointProblem::uses_gauss_newton`]).
 //! A sample whose simulation fails makes the evaluation fail ([`EvalError`]), and the solver
 //! backs off.
+//!
+//! With state limits ([`crate::objectives::limits`]) and `[pareto] limits = "expected"`
+//! the problem has the constraint `E[V]/ε ≤ 1`, its gradient from the node-seeded adjoint
+//! and its Gauss–Newton-like curvature ([`ReferencePointProblem::add_limit_hessian`]).
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -28,7 +32,9 @@ use std::sync::Arc;
 use super::HessianChoice;
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
 use crate::objectives::cache::{EvalCache, Passes};
-use crate::objectives::{Evaluation, Level, Objective, UncertainObjectives};
+use crate::objectives::{
+    Evaluation, Level, LimitEvaluation, LimitMode, LimitViolation, Objective, UncertainObjectives,
+};
 
 /// Affine normalization `s = (F − offset) / scale` of the two objectives.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -67,7 +73,12 @@ pub(crate) struct ReferencePointProblem<'o> {
     pub start: Vec<f64>,
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
     pub hessian: HessianChoice,
+    /// The limit constraint `c(u)/ε ≤ 1` (module docs): its mode and `ε`; set by
+    /// [`ReferencePointProblem::with_limits`] only when the objectives have limits.
+    limits: Option<(LimitMode, f64)>,
     cache: EvalCache,
+    /// The last limit evaluation: its `u`, whether it has gradients, the values.
+    limit_cache: Option<(Vec<f64>, bool, LimitEvaluation)>,
 }
 
 impl<'o> ReferencePointProblem<'o> {
@@ -88,8 +99,98 @@ impl<'o> ReferencePointProblem<'o> {
             start,
             bounds: None,
             hessian,
+            limits: None,
             cache: EvalCache::new(nu),
+            limit_cache: None,
         }
+    }
+
+    /// Constrain the samples' violation of the state limits (`mode` with tolerance `eps`),
+    /// when the objectives have limits and the mode constrains.
+    pub(crate) fn with_limits(mut self, mode: LimitMode, eps: f64) -> Self {
+        let on = mode.constrains() && self.objectives.state_limits().is_some();
+        self.limits = on.then_some((mode, eps));
+        self
+    }
+
+    /// Rows of the limit constraint: 0 or 1.
+    pub(crate) fn limit_rows(&self) -> usize {
+        usize::from(self.limits.is_some())
+    }
+
+    /// The limit evaluation at `u` with its gradients (cached by `u`).
+    fn limit_eval(&mut self, u: &[f64]) -> EvalResult<&LimitEvaluation> {
+        let mode = self.limits.map_or(LimitMode::Report, |l| l.0);
+        let gradient = mode.constrains();
+        let cached = self
+            .limit_cache
+            .as_ref()
+            .is_some_and(|(v, g, _)| v == u && (*g || !gradient));
+        if !cached {
+            let mut e = LimitEvaluation::default();
+            self.objectives
+                .evaluate_limits(u, mode, gradient, &mut e)
+                .map_err(EvalError::caused_by)?;
+            self.limit_cache = Some((u.to_vec(), gradient, e));
+        }
+        Ok(&self.limit_cache.as_ref().expect("filled").2)
+    }
+
+    /// The limit constraint `E[V]/ε` into `g` ([`Self::limit_rows`] entries).
+    pub(crate) fn limit_values(&mut self, u: &[f64], g: &mut [f64]) -> EvalResult {
+        let Some((_, eps)) = self.limits else {
+            return Ok(());
+        };
+        g[0] = self.limit_eval(u)?.value / eps;
+        Ok(())
+    }
+
+    /// Its gradient `∇E[V]/ε`, a dense row of `u.len()`, into `values`.
+    pub(crate) fn limit_jacobian(&mut self, u: &[f64], values: &mut [f64]) -> EvalResult {
+        let Some((_, eps)) = self.limits else {
+            return Ok(());
+        };
+        let e = self.limit_eval(u)?;
+        for (d, v) in values.iter_mut().zip(&e.grad) {
+            *d = v / eps;
+        }
+        Ok(())
+    }
+
+    /// Add the multiplier `λ` times the limit constraint's Gauss–Newton-like curvature
+    /// `H/ε` (`objectives/limits.rs`) into the first entries of `values` (the lower triangle
+    /// over the controls, row by row).
+    pub(crate) fn add_limit_hessian(
+        &mut self,
+        u: &[f64],
+        lambda: &[f64],
+        values: &mut [f64],
+    ) -> EvalResult {
+        let (Some((_, eps)), Some(&l)) = (self.limits, lambda.first()) else {
+            return Ok(());
+        };
+        if l == 0.0 {
+            return Ok(());
+        }
+        let c = l / eps;
+        let e = self.limit_eval(u)?;
+        let mut k = 0;
+        for r in 0..u.len() {
+            for col in 0..=r {
+                values[k] += c * e.gauss_newton[(r, col)];
+                k += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// The samples' violation of the limits at `u` for `front.json` (`None` without limits or
+    /// when a sample cannot be simulated).
+    pub(crate) fn limit_report(&mut self, u: &[f64]) -> Option<Box<LimitViolation>> {
+        self.objectives.state_limits()?;
+        let e = self.limit_eval(u).ok()?.clone();
+        let limits = self.objectives.state_limits()?;
+        Some(Box::new(LimitViolation::of(&e, limits)))
     }
 
     /// Count the passes over the samples in the run's `passes` too.
@@ -252,6 +353,22 @@ impl Nlp for ReferencePointProblem<'_> {
             }
         }
     }
+    fn num_constraints(&self) -> usize {
+        self.limit_rows()
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(1.0);
+    }
+    fn constraints(&mut self, u: &[f64], g: &mut [f64]) -> EvalResult {
+        self.limit_values(u, g)
+    }
+    fn jacobian_structure(&self) -> Pattern {
+        Pattern::dense(self.limit_rows(), self.start.len())
+    }
+    fn jacobian_values(&mut self, u: &[f64], values: &mut [f64]) -> EvalResult {
+        self.limit_jacobian(u, values)
+    }
     fn initial_point(&self, x: &mut [f64]) {
         x.copy_from_slice(&self.start);
     }
@@ -272,11 +389,11 @@ impl Nlp for ReferencePointProblem<'_> {
         &mut self,
         u: &[f64],
         sigma: f64,
-        _lambda: &[f64],
+        lambda: &[f64],
         values: &mut [f64],
     ) -> EvalResult {
         self.eval(u, Level::GaussNewton)?;
         self.model().hessian_lower(self.target, sigma, values);
-        Ok(())
+        self.add_limit_hessian(u, lambda, values)
     }
 }

@@ -67,6 +67,16 @@ impl<'o> ScalarizedProblem<'o> {
         self.eval.start.len()
     }
 
+    /// The scalarization's own constraints (the limit constraint of the reference-point
+    /// problem, if any, comes after them).
+    fn own_rows(&self) -> usize {
+        match self.kind {
+            Scalarization::WeightedSum { .. } => 0,
+            Scalarization::EpsilonConstraint { .. } => 1,
+            Scalarization::Nbi { .. } => 2,
+        }
+    }
+
     /// `(s, ∇s₁, ∇s₂)` at `u` (level at least `level`).
     fn s_grad(&mut self, u: &[f64], level: Level) -> EvalResult<([f64; 2], [Vec<f64>; 2])> {
         let fs = self.eval.functions;
@@ -120,11 +130,7 @@ impl Nlp for ScalarizedProblem<'_> {
         self.start.len()
     }
     fn num_constraints(&self) -> usize {
-        match self.kind {
-            Scalarization::WeightedSum { .. } => 0,
-            Scalarization::EpsilonConstraint { .. } => 1,
-            Scalarization::Nbi { .. } => 2,
-        }
+        self.own_rows() + self.eval.limit_rows()
     }
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower.fill(f64::NEG_INFINITY);
@@ -136,6 +142,10 @@ impl Nlp for ScalarizedProblem<'_> {
         }
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        let own = self.own_rows();
+        lower[own..].fill(f64::NEG_INFINITY);
+        upper[own..].fill(1.0);
+        let (lower, upper) = (&mut lower[..own], &mut upper[..own]);
         match self.kind {
             Scalarization::WeightedSum { .. } => {}
             Scalarization::EpsilonConstraint { eps } => {
@@ -184,6 +194,8 @@ impl Nlp for ScalarizedProblem<'_> {
     }
     fn constraints(&mut self, x: &[f64], g: &mut [f64]) -> EvalResult {
         let nu = self.nu();
+        let own = self.own_rows();
+        self.eval.limit_values(&x[..nu], &mut g[own..])?;
         match self.kind {
             Scalarization::WeightedSum { .. } => {}
             Scalarization::EpsilonConstraint { .. } => g[0] = self.s(&x[..nu])?[0],
@@ -201,11 +213,23 @@ impl Nlp for ScalarizedProblem<'_> {
     }
     fn jacobian_values(&mut self, x: &[f64], values: &mut [f64]) -> EvalResult {
         let nu = self.nu();
+        let n = self.num_variables();
+        let own = self.own_rows();
+        let rows = self.eval.limit_rows();
+        if rows > 0 {
+            // the limit rows (dense over (u, t); t does not enter them)
+            let mut jac = vec![0.0; rows * nu];
+            self.eval.limit_jacobian(&x[..nu], &mut jac)?;
+            for (dst, src) in values[own * n..].chunks_mut(n).zip(jac.chunks(nu)) {
+                dst[..nu].copy_from_slice(src);
+                dst[nu..].fill(0.0);
+            }
+        }
         match self.kind {
             Scalarization::WeightedSum { .. } => {}
             Scalarization::EpsilonConstraint { .. } => {
                 let (_, g) = self.s_grad(&x[..nu], Level::Gradient)?;
-                values.copy_from_slice(&g[0]);
+                values[..nu].copy_from_slice(&g[0]);
             }
             Scalarization::Nbi { normal, .. } => {
                 let (_, g) = self.s_grad(&x[..nu], Level::Gradient)?;
@@ -240,6 +264,9 @@ impl Nlp for ScalarizedProblem<'_> {
         };
         // The dense lower triangle of (u, t) starts with that of u (row-major lower order):
         // rows 0..nu come first, the t row (all zero) last.
-        self.add_hessians(&x[..nu], c, values)
+        self.add_hessians(&x[..nu], c, values)?;
+        let own = self.own_rows();
+        self.eval
+            .add_limit_hessian(&x[..nu], &lambda[own..], values)
     }
 }

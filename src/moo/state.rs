@@ -18,6 +18,7 @@ use super::refpoint::Normalization;
 use crate::config::{MethodSettings, ParetoSettings};
 use crate::error::Error;
 use crate::nlp::Status;
+use crate::objectives::LimitViolation;
 use crate::solver::SolverKind;
 
 pub use crate::objectives::StopReason;
@@ -216,6 +217,10 @@ pub struct ParetoPoint {
     pub pushes: usize,
     /// Wall time of the point's solve (s).
     pub time_s: f64,
+    /// The samples' violation of the OCP's position and velocity limits under the point's
+    /// controls (`objectives/limits.rs`; absent without limits).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit_violation: Option<Box<LimitViolation>>,
 }
 
 impl ParetoPoint {
@@ -240,6 +245,7 @@ impl ParetoPoint {
             sample_passes: [0; 3],
             pushes: 0,
             time_s,
+            limit_violation: None,
         }
     }
 

@@ -31,6 +31,7 @@
 //! [`measures`].
 
 pub mod cache;
+pub mod limits;
 pub mod measures;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -41,6 +42,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::vi::{NewtonStats, SimError};
+pub use limits::{LimitEvaluation, LimitMode, LimitViolation, StateLimits};
 pub use measures::Measure;
 
 /// Why a run stopped before its end (what a [`Cancel`] reports; saved in `front.json`).
@@ -178,6 +180,25 @@ pub trait UncertainObjectives: Send {
     /// always runs to its end). Nothing changes in the numbers of an evaluation it does not
     /// stop.
     fn set_cancel(&mut self, _cancel: Cancel) {}
+    /// The position and velocity limits every sample's motion must keep ([`limits`]), if
+    /// any. The default: none.
+    fn state_limits(&self) -> Option<&StateLimits> {
+        None
+    }
+    /// Simulate every sample at `u` and evaluate its violation of [`Self::state_limits`]:
+    /// `E[V]` and the worst sample, and what `mode` constrains (`E[V]`), with its gradient
+    /// and curvature when `gradient` is set ([`limits`] for the formulas). Without
+    /// limits the default leaves a zero evaluation.
+    fn evaluate_limits(
+        &mut self,
+        _u: &[f64],
+        _mode: LimitMode,
+        _gradient: bool,
+        out: &mut LimitEvaluation,
+    ) -> Result<(), SampleError> {
+        *out = LimitEvaluation::default();
+        Ok(())
+    }
     /// Final states `(q_K, q̇_K)` of every sample under `u`; the first failed sample is an
     /// error.
     fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState>, SampleError> {

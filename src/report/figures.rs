@@ -751,6 +751,7 @@ mod tests {
                 sample_passes: [0; 3],
                 pushes: 0,
                 time_s: 0.0,
+                limit_violation: None,
             });
         }
         s

@@ -66,8 +66,10 @@ use rayon::prelude::*;
 use super::tree::{self, Part, SplitObjectives};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
+use crate::objectives::limits::MotionViolation;
 use crate::objectives::{
-    Cancel, Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
+    Cancel, Evaluation, Level, LimitEvaluation, LimitMode, Measure, SampleError, SampleReport,
+    StateLimits, SweepStats, UncertainObjectives,
 };
 use crate::uncertainty::Samples;
 use crate::vi::lanes::{backward_lanes, path_increment, simulate_lanes, LaneOutcome, MAX_SEEDS};
@@ -93,6 +95,8 @@ struct SampleWs<const N: usize> {
     lane_rows: Vec<f64>,
     /// The lanes' derivatives of `L` at every step's midpoints ([`simulate_lanes`]).
     lane_store: Vec<LagDerivLanes<N>>,
+    /// `∂Vⱼ/∂q_k` of the robust limits (`K + 1` nodes).
+    nodes: Vec<[f64; N]>,
 }
 
 /// Results of one group, summed in sample order.
@@ -195,6 +199,11 @@ pub(crate) struct SampledObjectives<'a, S: LagrangianSystem<N>, Tk: Task<N>, con
     part: Part,
     /// When to abandon a sweep (looked at before every group).
     cancel: Cancel,
+    /// The state limits of the robust front (`objectives/limits.rs`), and per sample the
+    /// last pass's violation and `∇Vⱼ` (rows of `nu`, zero within the limits).
+    limits: Option<StateLimits>,
+    limit_motion: Vec<Result<MotionViolation, SimError>>,
+    limit_rows: Vec<f64>,
 }
 
 impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
@@ -285,7 +294,119 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
             predictor_stats: SweepStats::default(),
             part: Part::default(),
             cancel: Cancel::default(),
+            limits: None,
+            limit_motion: Vec::new(),
+            limit_rows: Vec::new(),
         }
+    }
+
+    /// Keep every sample's motion within `limits` in the fronts (`objectives/limits.rs`);
+    /// limits that are all infinite are none.
+    pub(crate) fn with_limits(mut self, limits: StateLimits) -> Self {
+        assert_eq!(limits.q_lower.len(), N, "one limit per coordinate");
+        self.limits = limits.any().then_some(limits);
+        self
+    }
+
+    /// [`UncertainObjectives::evaluate_limits`]: every sample simulated in parallel groups,
+    /// its `Vⱼ` and (violating samples only) `∇Vⱼ` by one node-seeded adjoint sweep, then the
+    /// sums in sample order (the same bits for any thread count).
+    fn limits_impl(
+        &mut self,
+        u: &[f64],
+        mode: LimitMode,
+        gradient: bool,
+        out: &mut LimitEvaluation,
+    ) -> Result<(), SampleError> {
+        *out = LimitEvaluation::default();
+        if self.limits.is_none() {
+            return Ok(());
+        }
+        let nu = self.num_controls();
+        assert_eq!(u.len(), nu, "control vector length");
+        let ns = self.samples.len();
+        self.update_predictor(u);
+        self.limit_motion.resize(ns, Ok(MotionViolation::default()));
+        self.limit_rows.resize(ns * nu, 0.0);
+        let mut motion = std::mem::take(&mut self.limit_motion);
+        let mut rows = std::mem::take(&mut self.limit_rows);
+        let this = &*self;
+        let limits = this.limits.as_ref().expect("checked above");
+        let (pr, integ, x0) = (&this.predictor, &this.integ, (&this.q0, &this.qdot0));
+        let h = integ.h;
+        motion
+            .par_chunks_mut(GROUP)
+            .zip(rows.par_chunks_mut(GROUP * nu))
+            .enumerate()
+            .for_each(|(g, (mo, rows))| {
+                let mut ws = this.take_ws();
+                for (l, (mo, row)) in mo.iter_mut().zip(rows.chunks_mut(nu)).enumerate() {
+                    let j = g * GROUP + l;
+                    if this.cancel.fired() {
+                        *mo = Err(SimError::Abandoned);
+                        continue;
+                    }
+                    let xi = &this.samples.params[j];
+                    let mut st = SweepStats::default();
+                    if let Err(e) = Self::simulate_sample(integ, pr, x0, u, xi, &mut ws, &mut st) {
+                        *mo = Err(e);
+                        continue;
+                    }
+                    let grad = gradient.then_some(ws.nodes.as_flattened_mut());
+                    let m = limits.violation(ws.traj.q.as_flattened(), h, grad);
+                    row.fill(0.0);
+                    *mo = match gradient && m.v > 0.0 {
+                        true => {
+                            Adjoint::backward_nodes(integ, &ws.traj, &ws.nodes, 1.0, row).map(|_| m)
+                        }
+                        false => Ok(m),
+                    };
+                }
+                this.pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
+            });
+        let mut result = Ok(());
+        let (mut expected, mut worst) = (0.0, f64::NEG_INFINITY);
+        for (j, m) in motion.iter().enumerate() {
+            match m {
+                Err(e) => {
+                    result = Err(SampleError {
+                        sample: j,
+                        params: self.named_params(j),
+                        error: e.clone(),
+                        rank: None,
+                    });
+                    break;
+                }
+                Ok(m) => {
+                    expected += self.samples.weights[j].max(0.0) * m.v;
+                    if m.v > worst {
+                        (worst, out.worst_sample, out.worst_motion) = (m.v, j, *m);
+                    }
+                }
+            }
+        }
+        if result.is_ok() {
+            (out.expected, out.worst) = (expected, worst);
+            out.value = expected;
+            if gradient && mode.constrains() {
+                out.grad = vec![0.0; nu];
+                out.gauss_newton = DMatrix::zeros(nu, nu);
+                for (j, (m, row)) in motion.iter().zip(rows.chunks(nu)).enumerate() {
+                    let v = m.as_ref().map_or(0.0, |m| m.v);
+                    if v > 0.0 {
+                        let c = self.samples.weights[j].max(0.0);
+                        for (g, r) in out.grad.iter_mut().zip(row) {
+                            *g += c * r;
+                        }
+                        let r = nalgebra::DVectorView::from_slice(row, nu);
+                        out.gauss_newton.ger(c / (2.0 * v), &r, &r, 1.0);
+                    }
+                }
+            }
+        }
+        self.limit_motion = motion;
+        self.limit_rows = rows;
+        result
     }
 
     /// The parameters of sample `j` with their names (for messages).
@@ -388,6 +509,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
             lane_mono: vec![[0.0; LANES]; self.predictor.terms.len()],
             lane_rows: vec![0.0; self.task.dim().max(1) * LANES * self.intervals * self.integ.m],
             lane_store: Vec::with_capacity(self.intervals),
+            nodes: vec![[0.0; N]; self.intervals + 1],
         })
     }
 
@@ -529,6 +651,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
             lane_mono: vec![[0.0; LANES]; pr.terms.len()],
             lane_rows: vec![0.0; dim.max(1) * LANES * nu],
             lane_store: Vec::with_capacity(intervals),
+            nodes: vec![[0.0; N]; intervals + 1],
         };
         let lanes_on = integ.sys.lanes().is_some() && pr.valid && dim <= MAX_SEEDS;
         let cancel = &cancel;
@@ -1130,6 +1253,20 @@ impl<S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize> UncertainObject
 
     fn set_cancel(&mut self, cancel: Cancel) {
         self.cancel = cancel;
+    }
+
+    fn state_limits(&self) -> Option<&StateLimits> {
+        self.limits.as_ref()
+    }
+
+    fn evaluate_limits(
+        &mut self,
+        u: &[f64],
+        mode: LimitMode,
+        gradient: bool,
+        out: &mut LimitEvaluation,
+    ) -> Result<(), SampleError> {
+        self.limits_impl(u, mode, gradient, out)
     }
 }
 

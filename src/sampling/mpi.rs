@@ -52,7 +52,8 @@ use super::tree::{self, Node, Part};
 use super::wire::{CommLog, Setup, SetupFn, WireProblem};
 use crate::error::Error;
 use crate::objectives::{
-    Cancel, Evaluation, Level, Measure, SampleError, SampleReport, SweepStats, UncertainObjectives,
+    Cancel, Evaluation, Level, LimitEvaluation, LimitMode, Measure, SampleError, SampleReport,
+    StateLimits, SweepStats, UncertainObjectives,
 };
 use crate::uncertainty::Samples;
 use crate::vi::SimError;
@@ -807,6 +808,22 @@ impl UncertainObjectives for Distributed<'_> {
     fn set_cancel(&mut self, cancel: Cancel) {
         self.inner.set_cancel(cancel.clone());
         self.cancel = cancel;
+    }
+
+    fn state_limits(&self) -> Option<&StateLimits> {
+        self.inner.state_limits()
+    }
+
+    /// On rank 0 alone (its objectives hold every sample), in its threads: the same bits as
+    /// one process.
+    fn evaluate_limits(
+        &mut self,
+        u: &[f64],
+        mode: LimitMode,
+        gradient: bool,
+        out: &mut LimitEvaluation,
+    ) -> Result<(), SampleError> {
+        self.inner.evaluate_limits(u, mode, gradient, out)
     }
 
     fn evaluate(

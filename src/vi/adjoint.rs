@@ -40,11 +40,42 @@ impl Adjoint {
         weight: f64,
         grad_u: &mut [f64],
     ) -> Result<(), super::SimError> {
+        Self::sweep(integ, traj, dq, dp, None, weight, grad_u)
+    }
+
+    /// Add `weight · ∂Ψ/∂u` to `grad_u` for a function `Ψ(q_1, …, q_K)` of the nodes, given its
+    /// node derivatives `nodes[k] = ∂Ψ/∂q_k` (`K + 1` entries; `q_0` is fixed, so `nodes[0]`
+    /// is ignored): the sweep of [`Adjoint::backward`] with `∂Ψ/∂q_k` added to `λ_q` as it
+    /// reaches node `k` (the robust limits' `∇Vⱼ`, `objectives/limits.rs`).
+    pub(crate) fn backward_nodes<S: LagrangianSystem<N>, const N: usize>(
+        integ: &VariationalIntegrator<'_, S, N>,
+        traj: &Trajectory<N>,
+        nodes: &[[f64; N]],
+        weight: f64,
+        grad_u: &mut [f64],
+    ) -> Result<(), super::SimError> {
+        debug_assert_eq!(nodes.len(), traj.intervals() + 1);
+        let zero = [0.0; N];
+        Self::sweep(integ, traj, &zero, &zero, Some(nodes), weight, grad_u)
+    }
+
+    fn sweep<S: LagrangianSystem<N>, const N: usize>(
+        integ: &VariationalIntegrator<'_, S, N>,
+        traj: &Trajectory<N>,
+        dq: &[f64; N],
+        dp: &[f64; N],
+        nodes: Option<&[[f64; N]]>,
+        weight: f64,
+        grad_u: &mut [f64],
+    ) -> Result<(), super::SimError> {
         let m = integ.m;
         let hh = 0.5 * integ.h * weight;
         let mut lq = SVector::<f64, N>::from(*dq);
         let mut lp = SVector::<f64, N>::from(*dp);
         for k in (0..traj.intervals()).rev() {
+            if let Some(nodes) = nodes {
+                lq += SVector::<f64, N>::from(nodes[k + 1]);
+            }
             let blk = &traj.blocks[k];
             let g = lq + blk.d22.tr_mul(&lp);
             let mu = super::solve(&blk.d12.transpose(), &g)

@@ -1,0 +1,262 @@
+//! Limits every sample's motion must keep: the value types of the robust limits of a front.
+//!
+//! The controls `u` are shared by all samples, so control (effort) limits are bounds of the
+//! front's variables; positions and velocities differ per sample. For sample `j` with nodes
+//! `q_k` (`k = 0 … K`, `q_0` fixed) and time step `h`, with `(x)₊ = max(0, x)`:
+//!
+//! ```text
+//!   Vⱼ = Σ_{k=1..K} Σᵢ [ ((q_{k,i} − qᵘᵢ)₊ / sᵢ)² + ((qˡᵢ − q_{k,i})₊ / sᵢ)² ]         (position)
+//!      + Σ_{k=0..K−1} Σᵢ ((|q_{k+1,i} − q_{k,i}|/h − vᵢ)₊ / vᵢ)²                  (velocity)
+//! ```
+//!
+//! in each limit's own units scaled by its range: `sᵢ = qᵘᵢ − qˡᵢ` where both bounds are
+//! finite, else 1 (rad or m); `vᵢ` the velocity limit. `Vⱼ = 0` exactly when sample `j` keeps
+//! every limit, and `Vⱼ` is continuously differentiable in the nodes. With `[pareto] limits =
+//! "expected"` ([`LimitMode`]) every front solve has the constraint
+//!
+//! ```text
+//!   E[V]/ε = Σⱼ wⱼ⁺ Vⱼ / ε ≤ 1        wⱼ⁺ = max(wⱼ, 0) (a negative weight of a sparse grid
+//!                                   would reward a violation)
+//! ```
+//!
+//! The gradients `∇Vⱼ` are exact discrete adjoints (`Adjoint::backward_nodes`,
+//! `vi/adjoint.rs`): the node derivatives `∂Vⱼ/∂q_k` seed one backward sweep per sample that
+//! violates a limit (a sample within every limit costs no sweep). The curvature given to the
+//! solver is the Gauss–Newton-like `H = Σⱼ wⱼ⁺ ∇Vⱼ∇Vⱼᵀ / (2Vⱼ)` (exact `∇²Vⱼ` when one term
+//! of `Vⱼ` is active: for `Vⱼ = e²` it is `2∇e∇eᵀ`).
+//!
+//! `E[V] ≤ ε` weighs a sample by its probability: a sample of small weight may still leave
+//! a limit (the report's `worst`). A constraint on the worst sample was tried three ways — a
+//! smooth maximum `(1/β) ln Σⱼ exp(βVⱼ) ≤ ε` (with the sharpness that keeps it within `ε` of
+//! the maximum, `β ~ ln(n)/ε`, a hard maximum for any start outside the limits), one
+//! constraint `Vⱼ/ε ≤ 1` per sample, and `√(Vⱼ/ε) ≤ 1` — and none of them converged from the
+//! deterministic start on the arm of `tests/limits.rs` (3000 Ipopt iterations on 25
+//! samples), so it is not offered. (`√(E[V]/ε) ≤ 1`, linear in a violation, stalled on the
+//! kink where a sample starts to touch a limit.)
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+pub use crate::config::LimitMode;
+
+/// The position and velocity limits of the coordinates (`±∞` and `∞`: none).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StateLimits {
+    /// The coordinates' names (for reports).
+    pub names: Vec<String>,
+    /// Lower position limits `qˡ` (rad or m).
+    pub q_lower: Vec<f64>,
+    /// Upper position limits `qᵘ` (rad or m).
+    pub q_upper: Vec<f64>,
+    /// Velocity limits `v` of the discrete velocities `|q_{k+1} − q_k|/h` (rad/s or m/s).
+    pub qdot_max: Vec<f64>,
+}
+
+/// Which limit a violation is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LimitKind {
+    /// A position limit at a node.
+    Position,
+    /// A velocity limit over an interval.
+    Velocity,
+}
+
+/// The largest scaled violation of one kind in one motion: `(x)₊/s` or `(|v| − vᵢ)₊/vᵢ`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct KindViolation {
+    /// The largest scaled violation (0: within the limits).
+    pub amount: f64,
+    /// Its coordinate.
+    pub coordinate: usize,
+    /// Its node (position) or interval (velocity).
+    pub step: usize,
+}
+
+/// One motion's violation of the limits.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct MotionViolation {
+    /// `Vⱼ` (module docs).
+    pub v: f64,
+    /// The largest position violation.
+    pub position: KindViolation,
+    /// The largest velocity violation.
+    pub velocity: KindViolation,
+}
+
+impl StateLimits {
+    /// Whether any limit is finite.
+    pub fn any(&self) -> bool {
+        self.q_lower
+            .iter()
+            .chain(&self.q_upper)
+            .chain(&self.qdot_max)
+            .any(|v| v.is_finite())
+    }
+
+    /// The range scale `sᵢ` of coordinate `i`'s position limits.
+    fn scale(&self, i: usize) -> f64 {
+        let r = self.q_upper[i] - self.q_lower[i];
+        if r.is_finite() && r > 0.0 {
+            r
+        } else {
+            1.0
+        }
+    }
+
+    /// `Vⱼ` of the motion `q` (nodes `0 … K`, `n` coordinates each, step `h`) and, when
+    /// `grad` is given (`(K + 1)·n` entries), the node derivatives `∂Vⱼ/∂q_k` written into it
+    /// (node 0 included; it is fixed, so callers ignore it).
+    pub fn violation(&self, q: &[f64], h: f64, mut grad: Option<&mut [f64]>) -> MotionViolation {
+        let n = self.q_lower.len();
+        let nodes = q.len() / n.max(1);
+        let mut out = MotionViolation::default();
+        if let Some(g) = grad.as_deref_mut() {
+            g.fill(0.0);
+        }
+        let worst = |kv: &mut KindViolation, amount: f64, i: usize, k: usize| {
+            if amount > kv.amount {
+                *kv = KindViolation {
+                    amount,
+                    coordinate: i,
+                    step: k,
+                };
+            }
+        };
+        for i in 0..n {
+            let (lo, up, s) = (self.q_lower[i], self.q_upper[i], self.scale(i));
+            for k in 1..nodes {
+                let x = q[k * n + i];
+                let (over, under) = ((x - up).max(0.0) / s, (lo - x).max(0.0) / s);
+                if over > 0.0 || under > 0.0 {
+                    out.v += over * over + under * under;
+                    worst(&mut out.position, over.max(under), i, k);
+                    if let Some(g) = grad.as_deref_mut() {
+                        g[k * n + i] += 2.0 * (over - under) / s;
+                    }
+                }
+            }
+            let vmax = self.qdot_max[i];
+            if vmax.is_finite() {
+                for k in 0..nodes.saturating_sub(1) {
+                    let d = (q[(k + 1) * n + i] - q[k * n + i]) / h;
+                    let e = (d.abs() - vmax).max(0.0) / vmax;
+                    if e > 0.0 {
+                        out.v += e * e;
+                        worst(&mut out.velocity, e, i, k);
+                        if let Some(g) = grad.as_deref_mut() {
+                            let dd = 2.0 * e / vmax * d.signum() / h;
+                            g[(k + 1) * n + i] += dd;
+                            g[k * n + i] -= dd;
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The limits over all samples at one `u` ([`crate::objectives::UncertainObjectives::evaluate_limits`]).
+#[derive(Debug, Clone, Default)]
+pub struct LimitEvaluation {
+    /// `E[V]`, the constrained value.
+    pub value: f64,
+    /// `∇ᵤ E[V]` (`expected` with the gradient; empty otherwise).
+    pub grad: Vec<f64>,
+    /// The Gauss–Newton-like curvature `H` of `E[V]` (module docs; with the gradient).
+    pub gauss_newton: DMatrix<f64>,
+    /// `E[V]`.
+    pub expected: f64,
+    /// `maxⱼ Vⱼ` and the sample it is of.
+    pub worst: f64,
+    /// The sample of `worst`.
+    pub worst_sample: usize,
+    /// The worst sample's motion.
+    pub worst_motion: MotionViolation,
+}
+
+/// A point's violation of the limits over the samples, as `front.json` reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LimitViolation {
+    /// `E[V]` (scaled, module docs).
+    pub expected: f64,
+    /// `maxⱼ Vⱼ`.
+    pub worst: f64,
+    /// The sample of `worst`.
+    pub worst_sample: usize,
+    /// The worst sample's largest scaled violation, and of which limit (`"velocity of
+    /// wrist_3_joint in interval 12"`); `None` when every sample keeps every limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<String>,
+    /// That largest scaled violation (0 within the limits).
+    pub amount: f64,
+}
+
+impl LimitViolation {
+    /// The report of an evaluation of the limits of `limits`.
+    pub fn of(e: &LimitEvaluation, limits: &StateLimits) -> Self {
+        let m = &e.worst_motion;
+        let (kind, kv) = if m.velocity.amount > m.position.amount {
+            ("velocity", m.velocity)
+        } else {
+            ("position", m.position)
+        };
+        let at = if kind == "velocity" {
+            "in interval"
+        } else {
+            "at node"
+        };
+        LimitViolation {
+            expected: e.expected,
+            worst: e.worst,
+            worst_sample: e.worst_sample,
+            limit: (kv.amount > 0.0).then(|| {
+                let name = limits.names.get(kv.coordinate).map_or("?", String::as_str);
+                format!("{kind} of {name} {at} {}", kv.step)
+            }),
+            amount: kv.amount,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> StateLimits {
+        StateLimits {
+            names: vec!["a".into(), "b".into()],
+            q_lower: vec![-1.0, f64::NEG_INFINITY],
+            q_upper: vec![1.0, 0.5],
+            qdot_max: vec![2.0, f64::INFINITY],
+        }
+    }
+
+    #[test]
+    fn zero_inside_and_the_node_gradient_matches_central_differences() {
+        let l = limits();
+        let h = 0.1;
+        let inside = [0.0, 0.0, 0.1, 0.2, 0.2, 0.4];
+        assert_eq!(l.violation(&inside, h, None).v, 0.0);
+        // node 1 above a's bound, node 2 b above 0.5, interval 1 of a too fast
+        let q = [0.0, 0.0, 1.1, 0.3, 0.7, 0.6];
+        let mut g = vec![0.0; 6];
+        let m = l.violation(&q, h, Some(&mut g));
+        assert!(m.v > 0.0);
+        assert_eq!(m.velocity.coordinate, 0);
+        assert!(m.position.amount > 0.0);
+        for i in 0..6 {
+            let e = 1e-6;
+            let (mut p, mut n) = (q, q);
+            p[i] += e;
+            n[i] -= e;
+            let fd = (l.violation(&p, h, None).v - l.violation(&n, h, None).v) / (2.0 * e);
+            assert!(
+                (fd - g[i]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "{i}: {fd} vs {}",
+                g[i]
+            );
+        }
+    }
+}
