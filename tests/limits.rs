@@ -26,15 +26,14 @@ fn ur5_one_second(edit: &str) -> String {
         )
 }
 
-#[test]
-fn the_ur5_within_its_urdf_limits_at_every_node_interval_and_control() {
-    let robot = dmoc::urdf::Robot::load(&root().join("tests/data/urdf/ur5_robot.urdf")).unwrap();
-    let problem = Problem::from_toml(&ur5_one_second("limits = \"urdf\""), "ur5.toml").unwrap();
+/// Every node of `r` within the URDF's position limits, every discrete velocity within its
+/// velocity limits and every control within its effort limits (the URDF's own numbers, joint
+/// by joint; Ipopt keeps bounds to its `bound_relax_factor`); returns how many intervals ride
+/// a velocity limit.
+fn assert_within_urdf_limits(urdf: &str, problem: &Problem, r: &dmoc::app::OcpResult) -> usize {
+    let robot = dmoc::urdf::Robot::load(&root().join(urdf)).unwrap();
     let names = problem.model().coordinate_names();
-    let r = problem.ocp().unwrap();
-    assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
     let h = problem.model().t_final() / problem.model().intervals() as f64;
-    // the URDF's own numbers, joint by joint (Ipopt keeps bounds to its bound_relax_factor)
     let slack = 1e-6;
     let mut velocity_active = 0;
     for (i, name) in names.iter().enumerate() {
@@ -68,6 +67,15 @@ fn the_ur5_within_its_urdf_limits_at_every_node_interval_and_control() {
             );
         }
     }
+    velocity_active
+}
+
+#[test]
+fn the_ur5_within_its_urdf_limits_at_every_node_interval_and_control() {
+    let problem = Problem::from_toml(&ur5_one_second("limits = \"urdf\""), "ur5.toml").unwrap();
+    let r = problem.ocp().unwrap();
+    assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
+    let velocity_active = assert_within_urdf_limits("tests/data/urdf/ur5_robot.urdf", &problem, &r);
     // the limits shape the solution: velocity limits are reached, and the effort is higher
     // than without them (J1 201.6, wrist 3 at −37 rad)
     assert!(velocity_active > 0);
@@ -427,6 +435,33 @@ fn zero_limits_of_an_exporter_are_no_limits() {
         let l = r.joints[j].limit.expect("the file has <limit>");
         assert_eq!(l, dmoc::urdf::JointLimit::default(), "{}", r.joints[j].name);
     }
+}
+
+/// Issue 29's UR3 (`problems/ur3_reach.toml`, the example-robot-data URDF, 1 s in 20 steps):
+/// optimal within every URDF limit, with velocity limits reached; without the limits the
+/// optimum spins a wrist beyond its ±2π.
+#[test]
+fn the_ur3_reach_is_optimal_within_its_urdf_limits() {
+    let problem = Problem::from_file(root().join("problems/ur3_reach.toml")).unwrap();
+    let r = problem.ocp().unwrap();
+    assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
+    assert!(r.resolution.resolved, "{}", r.resolution.summary());
+    let active = assert_within_urdf_limits("tests/data/urdf/ur3_robot.urdf", &problem, &r);
+    assert!(active > 0);
+    let text = std::fs::read_to_string(root().join("problems/ur3_reach.toml"))
+        .unwrap()
+        .replace("limits = \"urdf\"", "limits = \"none\"")
+        .replace("\"../tests/", &format!("\"{}/tests/", root().display()));
+    let free = Problem::from_toml(&text, "ur3.toml")
+        .unwrap()
+        .ocp()
+        .unwrap();
+    let spun = free
+        .q
+        .iter()
+        .flatten()
+        .any(|x| x.abs() > std::f64::consts::TAU);
+    assert!(spun && free.j1 < r.j1, "J1 {} vs {}", free.j1, r.j1);
 }
 
 /// The built-in arm as expressions with the elbow kept below `2.6` rad (the nominal optimum
