@@ -203,21 +203,21 @@ pub struct OcpSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limit_margin: Option<f64>,
     /// Lower position limits, one per coordinate (rad or m; `-inf` for none).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "limit_list")]
     pub q_lower: Option<Vec<f64>>,
     /// Upper position limits, one per coordinate (rad or m; `inf` for none).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "limit_list")]
     pub q_upper: Option<Vec<f64>>,
     /// Velocity limits `|q_{k+1} − q_k|/h ≤ qdot_max`, one per coordinate (rad/s or m/s;
     /// `inf` for none).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "limit_list")]
     pub qdot_max: Option<Vec<f64>>,
     /// Lower control limits, one per control (N m or N; `-inf` for none); the same as
     /// `control_bounds.lower` (give one of the two).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "limit_list")]
     pub u_lower: Option<Vec<f64>>,
     /// Upper control limits, one per control (N m or N; `inf` for none).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "limit_list")]
     pub u_upper: Option<Vec<f64>>,
     /// Inverse-kinematics branch the initial guess of the two-link arm interpolates towards:
     /// 0 (θ ≈ (0.848, 2.294) for the default goal) or 1 (the mirrored elbow).
@@ -247,9 +247,69 @@ pub enum LimitsSource {
 #[serde(deny_unknown_fields)]
 pub struct ControlBounds {
     /// Lower bound of each input.
+    #[serde(with = "limit_list::plain")]
     pub lower: Vec<f64>,
     /// Upper bound of each input.
+    #[serde(with = "limit_list::plain")]
     pub upper: Vec<f64>,
+}
+
+/// Lists of limits keep `±inf` through JSON (the MPI setup message, fingerprints), which has
+/// no infinite numbers (`serde_json` writes them as `null`, which then does not read back):
+/// a non-finite entry is written as the string `"inf"`, `"-inf"` or `"NaN"` and read back from
+/// it; TOML's own `inf` reads as a number.
+mod limit_list {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(untagged)]
+    enum Entry {
+        Number(f64),
+        Text(String),
+    }
+
+    fn entries(v: &[f64]) -> Vec<Entry> {
+        v.iter()
+            .map(|&x| match x.is_finite() {
+                true => Entry::Number(x),
+                false => Entry::Text(x.to_string()),
+            })
+            .collect()
+    }
+
+    fn numbers<E: serde::de::Error>(v: Vec<Entry>) -> Result<Vec<f64>, E> {
+        v.into_iter()
+            .map(|e| match e {
+                Entry::Number(x) => Ok(x),
+                Entry::Text(t) => t
+                    .parse()
+                    .map_err(|_| E::custom(format!("expected a number or inf, found \"{t}\""))),
+            })
+            .collect()
+    }
+
+    pub fn serialize<S: Serializer>(v: &Option<Vec<f64>>, s: S) -> Result<S::Ok, S::Error> {
+        v.as_deref().map(entries).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<f64>>, D::Error> {
+        Option::<Vec<Entry>>::deserialize(d)?
+            .map(numbers)
+            .transpose()
+    }
+
+    /// The same for a list that is always there.
+    pub mod plain {
+        use super::*;
+
+        pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+            entries(v).serialize(s)
+        }
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+            numbers(Vec::<Entry>::deserialize(d)?)
+        }
+    }
 }
 
 /// Which solver, with pass-through `key=value` options.

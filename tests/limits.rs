@@ -564,3 +564,21 @@ fn a_bad_limit_mode_or_tolerance_is_an_error_naming_the_key() {
         assert!(e.contains(key), "{pareto}: {e}");
     }
 }
+
+/// Infinite limits survive JSON (the MPI setup message carries the problem file as JSON, and
+/// `serde_json` writes `inf` as `null`, which a serving rank could not read: `mpirun -n 2` on a
+/// file with `q_upper = [inf, 2.6]` aborted).
+#[test]
+fn infinite_limits_survive_the_json_of_the_mpi_setup() {
+    let text = arm_below(3, "").replace(
+        "q_upper = [inf, 2.6]\n",
+        "q_upper = [inf, 2.6]\nq_lower = [-inf, -inf]\nu_lower = [-inf, -50]\nu_upper = [inf, 50]\n",
+    );
+    let pf = dmoc::problem_file::ProblemFile::parse(&text, "arm.toml").unwrap();
+    let json = serde_json::to_string(&pf).unwrap();
+    let back: dmoc::problem_file::ProblemFile = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.ocp.q_upper, Some(vec![f64::INFINITY, 2.6]));
+    assert_eq!(back.ocp.q_lower, Some(vec![f64::NEG_INFINITY; 2]));
+    assert_eq!(back.ocp.u_lower, Some(vec![f64::NEG_INFINITY, -50.0]));
+    assert_eq!(back.ocp.u_upper, pf.ocp.u_upper);
+}
