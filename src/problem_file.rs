@@ -219,6 +219,9 @@ pub struct OcpSection {
     /// Upper control limits, one per control (N m or N; `inf` for none).
     #[serde(default, skip_serializing_if = "Option::is_none", with = "limit_list")]
     pub u_upper: Option<Vec<f64>>,
+    /// Path constraints `[[ocp.path]]`, on every interval (`lagrangian` systems).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub path: Vec<PathEntry>,
     /// Inverse-kinematics branch the initial guess of the two-link arm interpolates towards:
     /// 0 (θ ≈ (0.848, 2.294) for the default goal) or 1 (the mirrored elbow).
     #[serde(default)]
@@ -310,6 +313,23 @@ mod limit_list {
             numbers(Vec::<Entry>::deserialize(d)?)
         }
     }
+}
+
+/// One path constraint `lower ≤ expr ≤ upper` (either bound optional): an expression of the
+/// coordinates, their `NAME_dot` velocities, the controls `u1 … um` and the parameters,
+/// enforced on every interval at its midpoint `(q_k + q_{k+1})/2`, with the discrete velocity
+/// `(q_{k+1} − q_k)/h` and the control `u_k`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathEntry {
+    /// The expression.
+    pub expr: String,
+    /// Lower bound (none if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower: Option<f64>,
+    /// Upper bound (none if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper: Option<f64>,
 }
 
 /// Which solver, with pass-through `key=value` options.

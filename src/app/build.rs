@@ -3,11 +3,11 @@
 
 use super::model::{EndEffector, Goal, Model, ModelImpl};
 use super::model_check::{check_input_matrix, check_model_at, ExpressionTexts};
-use crate::dmoc::OcpSpec;
+use crate::dmoc::{OcpSpec, PathSpec};
 use crate::error::Error;
 use crate::mechanics::cart_pole::{pole_tip, CartPole};
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
-use crate::mechanics::symbolic::{Entry, SymbolicSpec, SymbolicSystem, SymbolicTask};
+use crate::mechanics::symbolic::{Entry, SymbolicPath, SymbolicSpec, SymbolicSystem, SymbolicTask};
 use crate::mechanics::urdf::{
     FinalVelocity, FrameTask, ModelSummary, UrdfLimits, UrdfOptions, UrdfSystem,
 };
@@ -226,12 +226,46 @@ fn ocp_spec<const N: usize>(
         max_step_change: o.max_step_change,
         q_bounds,
         qdot_max: qdot_max.filter(|v| finite_any(v)),
+        path: None,
     };
     spec.check_limits().map_err(|e| match e {
         Error::InvalidProblem(m) => bad(m.replacen("OcpSpec: ", "ocp: ", 1)),
         e => e,
     })?;
     Ok(spec)
+}
+
+/// The compiled `[[ocp.path]]` constraints of a `lagrangian` system (`None` without any).
+fn path_constraints(
+    pf: &ProblemFile,
+    coordinates: &[String],
+    params: &[String],
+    controls: usize,
+) -> Result<Option<PathSpec>, Error> {
+    let path = &pf.ocp.path;
+    if path.is_empty() {
+        return Ok(None);
+    }
+    if !matches!(pf.system, SystemSpec::Lagrangian { .. }) {
+        return Err(Error::InvalidProblem(
+            "ocp.path needs a `lagrangian` system (path constraints of URDF robots, with \
+             frame positions, are not implemented yet)"
+                .into(),
+        ));
+    }
+    let exprs: Vec<(String, f64, f64)> = path
+        .iter()
+        .map(|e| {
+            (
+                e.expr.clone(),
+                e.lower.unwrap_or(f64::NEG_INFINITY),
+                e.upper.unwrap_or(f64::INFINITY),
+            )
+        })
+        .collect();
+    let f =
+        SymbolicPath::new(coordinates, params, controls, &exprs).map_err(Error::InvalidProblem)?;
+    Ok(Some(PathSpec(std::sync::Arc::new(f))))
 }
 
 /// The model of a problem file: its system, task, coordinate names, nominal parameters,
@@ -251,7 +285,8 @@ where
     S: LagrangianSystem<N> + Send + 'static,
     Tk: Task<N> + Send + 'static,
 {
-    let spec = ocp_spec::<N>(pf, sys.num_controls(), params, guess_final, urdf_limits)?;
+    let mut spec = ocp_spec::<N>(pf, sys.num_controls(), params, guess_final, urdf_limits)?;
+    spec.path = path_constraints(pf, &coordinates, &sys.param_names(), sys.num_controls())?;
     // the model must be finite (with finite derivatives) and its mass matrix positive
     // definite where the motion starts and where the initial guess goes, before any solve
     let texts = ExpressionTexts::of(pf);

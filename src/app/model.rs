@@ -436,6 +436,7 @@ where
             q_lower: lo,
             q_upper: up,
             qdot_max,
+            path: self.spec.path.as_ref().map(|p| p.0.clone()),
         };
         limits.any().then_some(limits)
     }

@@ -645,7 +645,7 @@ impl Problem {
                 let p = &self.samples.params[r.sample];
                 let violation = limits.as_ref().and_then(|l| {
                     let m = model.simulate(u, p).ok()?;
-                    Some(l.violation(&m.q.concat(), h, None))
+                    Some(l.violation(&m.q.concat(), u, p, h, None, None))
                 });
                 (model.check_motion(u, p), violation)
             })

@@ -12,7 +12,13 @@
 //!              r(q_K, q̇_K) = 0,  q̇_K = M(q_K)⁻¹ p_K,
 //!                                p_K = D₂L_d(q_{K−1}, q_K) + (h/2)B u_{K−1}   (dim r)
 //!              u_min ≤ u_k ≤ u_max (optional)
+//!              g_lo ≤ g(q̄_k, (q_{k+1} − q_k)/h, u_k; p) ≤ g_up,  q̄_k = (q_k + q_{k+1})/2,
+//!                                               k = 0..K−1 (optional path constraints)
 //! ```
+//!
+//! A path constraint's derivatives in `(q_k, q_{k+1}, u_k)` follow from those in
+//! `x = (q̄, q̇, u)` by `x = A z`: `∂g/∂q_k = ½g_q̄ − g_q̇/h`, `∂g/∂q_{k+1} = ½g_q̄ + g_q̇/h`,
+//! `∇²_z = Aᵀ∇²_x A`.
 //!
 //! For the robot arm (K = 19, N = 2, m = 2, r = tip position and velocity) this is the paper's
 //! problem with 78 variables and 44 equality constraints.
@@ -30,7 +36,10 @@ use std::collections::BTreeMap;
 use crate::ad::{Dual, Dual2, Real};
 use crate::error::Error;
 use crate::mechanics::{mass_times, solve_small, LagrangianSystem, Task};
+use std::sync::Arc;
+
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
+use crate::objectives::limits::PathFunction;
 use crate::vi::{half_force, ld_blocks, ld_slots_generic, terminal_jacobian, LdBlocks};
 
 /// The deterministic optimal control problem (every number of it).
@@ -62,6 +71,20 @@ pub struct OcpSpec<const N: usize> {
     /// interval (rad/s or m/s; `∞` for none), as the `K·n` linear step rows (with
     /// [`OcpSpec::max_step_change`] the tighter of the two); `None`: no limits.
     pub qdot_max: Option<Vec<f64>>,
+    /// Path constraints `lower ≤ g(q̄_k, (q_{k+1} − q_k)/h, u_k; p) ≤ upper` on every interval
+    /// (`q̄_k` the midpoint), `P·K` rows with exact Jacobian and Hessian; `None`: none.
+    pub path: Option<PathSpec>,
+}
+
+/// The path constraints of an OCP ([`OcpSpec::path`]); two are equal when they are the same
+/// compiled functions.
+#[derive(Debug, Clone)]
+pub struct PathSpec(pub Arc<dyn PathFunction>);
+
+impl PartialEq for PathSpec {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 impl<const N: usize> OcpSpec<N> {
@@ -144,6 +167,7 @@ impl<const N: usize> OcpSpec<N> {
             max_step_change: None,
             q_bounds: None,
             qdot_max: None,
+            path: None,
         }
     }
 
@@ -336,6 +360,7 @@ impl<const N: usize> OcpBuilder<N> {
             max_step_change: self.max_step_change,
             q_bounds: self.q_bounds,
             qdot_max: self.qdot_max,
+            path: None,
         };
         spec.check_limits()?;
         Ok(spec)
@@ -359,6 +384,8 @@ pub struct DmocProblem<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> 
     last_index: Vec<usize>,
     /// Hessian entry index of the diagonal of every control.
     control_diag: Vec<usize>,
+    /// Hessian entry indices of each interval's path block `(q_k, q_{k+1}, u_k)`.
+    path_index: Vec<Vec<usize>>,
     blocks: Vec<LdBlocks<N>>,
     /// The first iterate at which the constraints, their Jacobian or the Hessian of the
     /// Lagrangian had a non-finite entry (for the diagnosis of a failed solve).
@@ -417,6 +444,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
             interval_index: Vec::new(),
             last_index: Vec::new(),
             control_diag: Vec::new(),
+            path_index: Vec::new(),
             blocks: Vec::with_capacity(k),
             nonfinite_at: None,
             spec,
@@ -490,9 +518,29 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         }
     }
 
+    /// Path constraints per interval.
+    fn path_count(&self) -> usize {
+        self.spec.path.as_ref().map_or(0, |p| p.0.count())
+    }
+
+    /// First row of the path constraints.
+    fn path_row0(&self) -> usize {
+        self.nq() + self.task.dim() + self.step_rows()
+    }
+
+    /// `x = (q̄, q̇, u)` of interval `k` into `out` (`2N + m`).
+    fn path_point(&self, x: &[f64], k: usize, out: &mut [f64]) {
+        let (a, b) = (self.node(x, k), self.node(x, k + 1));
+        for i in 0..N {
+            out[i] = 0.5 * (a[i] + b[i]);
+            out[N + i] = (b[i] - a[i]) / self.h;
+        }
+        out[2 * N..].copy_from_slice(&x[self.ui(k)..self.ui(k) + self.m]);
+    }
+
     fn build_jacobian_pattern(&self) -> Pattern {
         let (k_int, m) = (self.spec.intervals, self.m);
-        let rows = self.nq() + self.task.dim() + self.step_rows();
+        let rows = self.path_row0() + k_int * self.path_count();
         let mut p = Pattern::empty(rows, self.nq() + k_int * m);
         let block = |p: &mut Pattern, r0: usize, c0: usize, nr: usize, nc: usize| {
             for i in 0..nr {
@@ -523,6 +571,19 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
                     let r = r0 + d + k * N + i;
                     p.push(r, self.qi(k) + i);
                     p.push(r, self.qi(k + 1) + i);
+                }
+            }
+        }
+        // path constraints of interval k: (q_k, q_{k+1}, u_k)
+        let pc = self.path_count();
+        for k in 0..k_int {
+            for c in 0..pc {
+                let r = self.path_row0() + k * pc + c;
+                for j in 0..2 * N {
+                    p.push(r, self.qi(k) + j);
+                }
+                for j in 0..m {
+                    p.push(r, self.ui(k) + j);
                 }
             }
         }
@@ -566,6 +627,20 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         let diag: Vec<usize> = (0..k_int * m)
             .map(|j| entry(&mut map, self.nq() + j, self.nq() + j))
             .collect();
+        // the path constraints' blocks (q_k, q_{k+1}, u_k), full lower triangles
+        let mut path_index = Vec::new();
+        if self.path_count() > 0 {
+            for k in 0..k_int {
+                let g = globals(k, true);
+                let mut idx = Vec::new();
+                for i in 0..g.len() {
+                    for j in 0..=i {
+                        idx.push(entry(&mut map, g[i], g[j]));
+                    }
+                }
+                path_index.push(idx);
+            }
+        }
         let mut pat = Pattern::empty(n, n);
         pat.rows = vec![0; map.len()];
         pat.cols = vec![0; map.len()];
@@ -577,6 +652,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
         self.interval_index = interval_index;
         self.last_index = last;
         self.control_diag = diag;
+        self.path_index = path_index;
     }
 
     /// The task residual and `p_K` at `x` (for reports).
@@ -626,7 +702,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         self.nq() + self.spec.intervals * self.m
     }
     fn num_constraints(&self) -> usize {
-        self.nq() + self.task.dim() + self.step_rows()
+        self.path_row0() + self.spec.intervals * self.path_count()
     }
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower.fill(f64::NEG_INFINITY);
@@ -660,6 +736,13 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
                     lower[r0 + k * N + i] = -d;
                     upper[r0 + k * N + i] = d;
                 }
+            }
+        }
+        if let Some(path) = &self.spec.path {
+            let (r0, pc) = (self.path_row0(), self.path_count());
+            for k in 0..self.spec.intervals {
+                lower[r0 + k * pc..r0 + (k + 1) * pc].copy_from_slice(path.0.lower());
+                upper[r0 + k * pc..r0 + (k + 1) * pc].copy_from_slice(path.0.upper());
             }
         }
     }
@@ -711,6 +794,15 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
                 for i in 0..N {
                     g[r0 + k * N + i] = x[self.qi(k + 1) + i] - x[self.qi(k) + i];
                 }
+            }
+        }
+        if let Some(path) = &self.spec.path {
+            let (r0, pc) = (self.path_row0(), self.path_count());
+            let mut z = vec![0.0; 2 * N + m];
+            for k in 0..k_int {
+                self.path_point(x, k, &mut z);
+                let out = &mut g[r0 + k * pc..r0 + (k + 1) * pc];
+                path.0.eval(&z, &self.spec.params, out, None);
             }
         }
         if g.iter().any(|v| !v.is_finite()) {
@@ -805,6 +897,26 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
             put(-1.0);
             put(1.0);
         }
+        if let Some(path) = &self.spec.path {
+            let (pc, nx) = (self.path_count(), 2 * N + m);
+            let (mut z, mut g, mut jac) = (vec![0.0; nx], vec![0.0; pc], vec![0.0; pc * nx]);
+            for k in 0..k_int {
+                self.path_point(x, k, &mut z);
+                path.0.eval(&z, &self.spec.params, &mut g, Some(&mut jac));
+                for c in 0..pc {
+                    let row = &jac[c * nx..(c + 1) * nx];
+                    for i in 0..N {
+                        put(0.5 * row[i] - row[N + i] / h);
+                    }
+                    for i in 0..N {
+                        put(0.5 * row[i] + row[N + i] / h);
+                    }
+                    for j in 0..m {
+                        put(row[2 * N + j]);
+                    }
+                }
+            }
+        }
         debug_assert_eq!(t, v.len());
         self.note_nonfinite(x, v);
         Ok(())
@@ -866,6 +978,42 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
             }
             s
         });
+        if let Some(path) = &self.spec.path {
+            // Aᵀ ∇²_x(Σ_c λ_c g_c) A over z = (q_k, q_{k+1}, u_k)
+            let (pc, nx) = (self.path_count(), 2 * N + m);
+            let r0 = self.path_row0();
+            let (mut z, mut hx) = (vec![0.0; nx], vec![0.0; nx * nx]);
+            // A: x_i = ½(a_i + b_i), x_{N+i} = (b_i − a_i)/h, x_{2N+j} = u_j
+            let mut a = vec![0.0; nx * nx];
+            for i in 0..N {
+                (a[i * nx + i], a[i * nx + N + i]) = (0.5, 0.5);
+                (a[(N + i) * nx + i], a[(N + i) * nx + N + i]) = (-1.0 / h, 1.0 / h);
+            }
+            for j in 0..m {
+                a[(2 * N + j) * nx + 2 * N + j] = 1.0;
+            }
+            for k in 0..k_int {
+                let w = &lambda[r0 + k * pc..r0 + (k + 1) * pc];
+                if w.iter().all(|w| *w == 0.0) {
+                    continue;
+                }
+                self.path_point(x, k, &mut z);
+                path.0.weighted_hessian(&z, &self.spec.params, w, &mut hx);
+                let mut t = 0;
+                for r in 0..nx {
+                    for c in 0..=r {
+                        let mut sum = 0.0;
+                        for p in 0..nx {
+                            for q in 0..nx {
+                                sum += a[p * nx + r] * hx[p * nx + q] * a[q * nx + c];
+                            }
+                        }
+                        v[self.path_index[k][t]] += sum;
+                        t += 1;
+                    }
+                }
+            }
+        }
         self.note_nonfinite(x, v);
         Ok(())
     }

@@ -17,7 +17,7 @@
 //! is a programming error caught by a debug assertion).
 
 use super::{LagDerivs, LagrangianSystem, SystemError, Task};
-use crate::ad::Real;
+use crate::ad::{Dual, Dual2, Real};
 use crate::symbolic::parse::{parse_with_limits, Limits};
 use crate::symbolic::{Graph, Id, Tape};
 
@@ -443,6 +443,122 @@ impl<const N: usize> Task<N> for SymbolicTask {
     fn residual<T: Real>(&self, q: &[T; N], qdot: &[T; N], p: &[f64], out: &mut [T]) {
         debug_assert_eq!(N, self.n);
         self.tape.eval(&[q, qdot], p, out);
+    }
+}
+
+/// Path constraints `lower ≤ g(q̄, q̇, u; p) ≤ upper` written as expressions of the
+/// coordinates, their `NAME_dot` velocities, the controls `u1 … um` and the parameters
+/// (`[[ocp.path]]`; the arguments of one interval are
+/// [`crate::objectives::limits::PathFunction`]'s), compiled into one tape; the Jacobian by
+/// forward dual numbers, the weighted Hessian by hyper-dual numbers (both exact).
+#[derive(Debug, Clone)]
+pub struct SymbolicPath {
+    n: usize,
+    m: usize,
+    names: Vec<String>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    tape: Tape,
+}
+
+impl SymbolicPath {
+    /// `exprs[c]` with bounds `lower[c] ≤ · ≤ upper[c]` (`±∞`: none); errors name
+    /// `ocp.path[c]`.
+    pub fn new(
+        coordinates: &[String],
+        params: &[String],
+        controls: usize,
+        exprs: &[(String, f64, f64)],
+    ) -> Result<Self, String> {
+        let n = coordinates.len();
+        let dots: Vec<String> = coordinates.iter().map(|c| format!("{c}_dot")).collect();
+        let us: Vec<String> = (1..=controls).map(|j| format!("u{j}")).collect();
+        if let Some(clash) = params.iter().find(|p| dots.contains(p) || us.contains(p)) {
+            return Err(format!(
+                "system.parameters: `{clash}` is the name of a velocity or control in ocp.path"
+            ));
+        }
+        let mut g = Graph::new();
+        let mut names: Vec<(&str, Id)> = Vec::new();
+        let all = coordinates.iter().chain(&dots).chain(&us).chain(params);
+        for (i, c) in all.enumerate() {
+            names.push((c.as_str(), g.input(i as u32)));
+        }
+        let mut outs = Vec::with_capacity(exprs.len());
+        for (c, (src, lo, up)) in exprs.iter().enumerate() {
+            if !(lo <= up) || lo.is_nan() || up.is_nan() {
+                return Err(format!(
+                    "ocp.path[{c}]: lower ({lo}) must not exceed upper ({up})"
+                ));
+            }
+            if lo.is_infinite() && up.is_infinite() {
+                return Err(format!("ocp.path[{c}]: give lower, upper or both"));
+            }
+            outs.push(parse_with(
+                &mut g,
+                src,
+                &format!("ocp.path[{c}].expr"),
+                &names,
+            )?);
+        }
+        Ok(SymbolicPath {
+            n,
+            m: controls,
+            names: exprs.iter().map(|e| e.0.clone()).collect(),
+            lower: exprs.iter().map(|e| e.1).collect(),
+            upper: exprs.iter().map(|e| e.2).collect(),
+            tape: Tape::compile(&g, &outs, 2 * n + controls + params.len()),
+        })
+    }
+
+    fn eval_t<T: Real>(&self, x: &[T], params: &[f64], out: &mut [T]) {
+        let (n, m) = (self.n, self.m);
+        self.tape
+            .eval(&[&x[..n], &x[n..2 * n], &x[2 * n..2 * n + m]], params, out);
+    }
+}
+
+impl crate::objectives::limits::PathFunction for SymbolicPath {
+    fn count(&self) -> usize {
+        self.names.len()
+    }
+    fn names(&self) -> &[String] {
+        &self.names
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lower
+    }
+    fn upper(&self) -> &[f64] {
+        &self.upper
+    }
+    fn eval(&self, x: &[f64], params: &[f64], out: &mut [f64], jac: Option<&mut [f64]>) {
+        self.eval_t(x, params, out);
+        if let Some(jac) = jac {
+            let nx = x.len();
+            let mut xd: Vec<Dual<f64>> = x.iter().map(|&v| Dual::cst(v)).collect();
+            let mut od = vec![Dual::cst(0.0); out.len()];
+            for d in 0..nx {
+                xd[d].eps = 1.0;
+                self.eval_t(&xd, params, &mut od);
+                for (c, o) in od.iter().enumerate() {
+                    jac[c * nx + d] = o.eps;
+                }
+                xd[d].eps = 0.0;
+            }
+        }
+    }
+    fn weighted_hessian(&self, x: &[f64], params: &[f64], w: &[f64], out: &mut [f64]) {
+        crate::ad::hessian(
+            |xd| {
+                let mut od = vec![Dual2::cst(0.0); w.len()];
+                self.eval_t(xd, params, &mut od);
+                od.iter()
+                    .zip(w)
+                    .fold(Dual2::cst(0.0), |s, (o, &wc)| s + *o * wc)
+            },
+            x,
+            out,
+        );
     }
 }
 

@@ -39,8 +39,28 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::config::LimitMode;
 
-/// The position and velocity limits of the coordinates (`±∞` and `∞`: none).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Functions `g(q̄, q̇, u; p)` of one interval `k` that a motion keeps within `[lower,
+/// upper]`: `q̄ = (q_k + q_{k+1})/2` and `q̇ = (q_{k+1} − q_k)/h` (the states of the midpoint
+/// rule) and the control `u_k` (`[[ocp.path]]` of a problem file:
+/// `mechanics::symbolic::SymbolicPath`). Arguments `x = (q̄, q̇, u)`, `2n + m` entries.
+pub trait PathFunction: Send + Sync + std::fmt::Debug {
+    /// Number of functions `P`.
+    fn count(&self) -> usize;
+    /// Their names (the expression texts).
+    fn names(&self) -> &[String];
+    /// Lower bounds (`-∞`: none).
+    fn lower(&self) -> &[f64];
+    /// Upper bounds (`∞`: none).
+    fn upper(&self) -> &[f64];
+    /// The `P` values at `x` into `out` and, if asked, their Jacobian in `x` (row-major
+    /// `P × (2n + m)`).
+    fn eval(&self, x: &[f64], params: &[f64], out: &mut [f64], jac: Option<&mut [f64]>);
+    /// `Σ_c w_c ∇²g_c(x)` (row-major, `(2n + m)²`).
+    fn weighted_hessian(&self, x: &[f64], params: &[f64], w: &[f64], out: &mut [f64]);
+}
+
+/// The position, velocity and path limits of a motion (`±∞` and `∞`: none).
+#[derive(Debug, Clone)]
 pub struct StateLimits {
     /// The coordinates' names (for reports).
     pub names: Vec<String>,
@@ -50,6 +70,8 @@ pub struct StateLimits {
     pub q_upper: Vec<f64>,
     /// Velocity limits `v` of the discrete velocities `|q_{k+1} − q_k|/h` (rad/s or m/s).
     pub qdot_max: Vec<f64>,
+    /// Path constraints, if any.
+    pub path: Option<std::sync::Arc<dyn PathFunction>>,
 }
 
 /// Which limit a violation is of.
@@ -60,6 +82,8 @@ pub enum LimitKind {
     Position,
     /// A velocity limit over an interval.
     Velocity,
+    /// A path constraint over an interval.
+    Path,
 }
 
 /// The largest scaled violation of one kind in one motion: `(x)₊/s` or `(|v| − vᵢ)₊/vᵢ`.
@@ -82,16 +106,21 @@ pub struct MotionViolation {
     pub position: KindViolation,
     /// The largest velocity violation.
     pub velocity: KindViolation,
+    /// The largest path-constraint violation (`coordinate`: the constraint's index).
+    #[serde(default)]
+    pub path: KindViolation,
 }
 
 impl StateLimits {
-    /// Whether any limit is finite.
+    /// Whether any limit is finite or a path constraint is given.
     pub fn any(&self) -> bool {
-        self.q_lower
-            .iter()
-            .chain(&self.q_upper)
-            .chain(&self.qdot_max)
-            .any(|v| v.is_finite())
+        self.path.is_some()
+            || self
+                .q_lower
+                .iter()
+                .chain(&self.q_upper)
+                .chain(&self.qdot_max)
+                .any(|v| v.is_finite())
     }
 
     /// The range scale `sᵢ` of coordinate `i`'s position limits.
@@ -104,10 +133,23 @@ impl StateLimits {
         }
     }
 
-    /// `Vⱼ` of the motion `q` (nodes `0 … K`, `n` coordinates each, step `h`) and, when
-    /// `grad` is given (`(K + 1)·n` entries), the node derivatives `∂Vⱼ/∂q_k` written into it
-    /// (node 0 included; it is fixed, so callers ignore it).
-    pub fn violation(&self, q: &[f64], h: f64, mut grad: Option<&mut [f64]>) -> MotionViolation {
+    /// `Vⱼ` of the motion `q` (nodes `0 … K`, `n` coordinates each, step `h`) under the
+    /// controls `u` (`K·m`) with parameters `params`; when `grad` is given (`(K + 1)·n`
+    /// entries) the node derivatives `∂Vⱼ/∂q_k` are written into it (node 0 included; it is
+    /// fixed, so callers ignore it), and when `grad_u` is given (`K·m`) the explicit
+    /// derivatives in the controls (of the path constraints).
+    pub fn violation(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        params: &[f64],
+        h: f64,
+        mut grad: Option<&mut [f64]>,
+        mut grad_u: Option<&mut [f64]>,
+    ) -> MotionViolation {
+        if let Some(g) = grad_u.as_deref_mut() {
+            g.fill(0.0);
+        }
         let n = self.q_lower.len();
         let nodes = q.len() / n.max(1);
         let mut out = MotionViolation::default();
@@ -153,7 +195,76 @@ impl StateLimits {
                 }
             }
         }
+        if let Some(f) = &self.path {
+            self.path_terms(f.as_ref(), q, u, params, h, &mut out, grad, grad_u);
+        }
         out
+    }
+
+    /// The path terms of [`Self::violation`]: `Σ_k Σ_c ((g_c − gᵘ_c)₊² + (gˡ_c − g_c)₊²)/s_c²`
+    /// (`s_c` the range `gᵘ − gˡ`, or 1 with an open side), chained from `x = (q̄, q̇, u_k)` to
+    /// `q_k`, `q_{k+1}` and `u_k`.
+    #[allow(clippy::too_many_arguments)]
+    fn path_terms(
+        &self,
+        f: &dyn PathFunction,
+        q: &[f64],
+        u: &[f64],
+        params: &[f64],
+        h: f64,
+        out: &mut MotionViolation,
+        mut grad: Option<&mut [f64]>,
+        mut grad_u: Option<&mut [f64]>,
+    ) {
+        let n = self.q_lower.len();
+        let intervals = q.len() / n - 1;
+        let m = u.len() / intervals.max(1);
+        let (pc, nx) = (f.count(), 2 * n + m);
+        let mut x = vec![0.0; nx];
+        let mut g = vec![0.0; pc];
+        let mut jac = vec![0.0; pc * nx];
+        let want = grad.is_some() || grad_u.is_some();
+        for k in 0..intervals {
+            let (a, b) = (&q[k * n..(k + 1) * n], &q[(k + 1) * n..(k + 2) * n]);
+            for i in 0..n {
+                x[i] = 0.5 * (a[i] + b[i]);
+                x[n + i] = (b[i] - a[i]) / h;
+            }
+            x[2 * n..].copy_from_slice(&u[k * m..(k + 1) * m]);
+            f.eval(&x, params, &mut g, want.then_some(jac.as_mut_slice()));
+            for c in 0..pc {
+                let (lo, up) = (f.lower()[c], f.upper()[c]);
+                let r = up - lo;
+                let s = if r.is_finite() && r > 0.0 { r } else { 1.0 };
+                let (over, under) = ((g[c] - up).max(0.0) / s, (lo - g[c]).max(0.0) / s);
+                if !(over > 0.0 || under > 0.0) {
+                    continue;
+                }
+                out.v += over * over + under * under;
+                let amount = over.max(under);
+                if amount > out.path.amount {
+                    out.path = KindViolation {
+                        amount,
+                        coordinate: c,
+                        step: k,
+                    };
+                }
+                let dg = 2.0 * (over - under) / s;
+                let row = &jac[c * nx..(c + 1) * nx];
+                if let Some(gq) = grad.as_deref_mut() {
+                    for i in 0..n {
+                        let (jq, jv) = (row[i], row[n + i]);
+                        gq[k * n + i] += dg * (0.5 * jq - jv / h);
+                        gq[(k + 1) * n + i] += dg * (0.5 * jq + jv / h);
+                    }
+                }
+                if let Some(gu) = grad_u.as_deref_mut() {
+                    for j in 0..m {
+                        gu[k * m + j] += dg * row[2 * n + j];
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -197,23 +308,29 @@ impl LimitViolation {
     /// The report of an evaluation of the limits of `limits`.
     pub fn of(e: &LimitEvaluation, limits: &StateLimits) -> Self {
         let m = &e.worst_motion;
-        let (kind, kv) = if m.velocity.amount > m.position.amount {
-            ("velocity", m.velocity)
-        } else {
-            ("position", m.position)
-        };
-        let at = if kind == "velocity" {
-            "in interval"
-        } else {
-            "at node"
-        };
+        let kinds = [
+            ("position", m.position, "at node"),
+            ("velocity", m.velocity, "in interval"),
+            ("path", m.path, "in interval"),
+        ];
+        let (kind, kv, at) =
+            kinds
+                .into_iter()
+                .fold(kinds[0], |a, b| if b.1.amount > a.1.amount { b } else { a });
         LimitViolation {
             expected: e.expected,
             worst: e.worst,
             worst_sample: e.worst_sample,
             limit: (kv.amount > 0.0).then(|| {
-                let name = limits.names.get(kv.coordinate).map_or("?", String::as_str);
-                format!("{kind} of {name} {at} {}", kv.step)
+                let names = match (kind, &limits.path) {
+                    ("path", Some(f)) => f.names(),
+                    _ => &limits.names,
+                };
+                let name = names.get(kv.coordinate).map_or("?", String::as_str);
+                match kind {
+                    "path" => format!("path constraint `{name}` {at} {}", kv.step),
+                    _ => format!("{kind} of {name} {at} {}", kv.step),
+                }
             }),
             amount: kv.amount,
         }
@@ -230,6 +347,7 @@ mod tests {
             q_lower: vec![-1.0, f64::NEG_INFINITY],
             q_upper: vec![1.0, 0.5],
             qdot_max: vec![2.0, f64::INFINITY],
+            path: None,
         }
     }
 
@@ -238,11 +356,11 @@ mod tests {
         let l = limits();
         let h = 0.1;
         let inside = [0.0, 0.0, 0.1, 0.2, 0.2, 0.4];
-        assert_eq!(l.violation(&inside, h, None).v, 0.0);
+        assert_eq!(l.violation(&inside, &[0.0; 2], &[], h, None, None).v, 0.0);
         // node 1 above a's bound, node 2 b above 0.5, interval 1 of a too fast
         let q = [0.0, 0.0, 1.1, 0.3, 0.7, 0.6];
         let mut g = vec![0.0; 6];
-        let m = l.violation(&q, h, Some(&mut g));
+        let m = l.violation(&q, &[0.0; 2], &[], h, Some(&mut g), None);
         assert!(m.v > 0.0);
         assert_eq!(m.velocity.coordinate, 0);
         assert!(m.position.amount > 0.0);
@@ -251,7 +369,9 @@ mod tests {
             let (mut p, mut n) = (q, q);
             p[i] += e;
             n[i] -= e;
-            let fd = (l.violation(&p, h, None).v - l.violation(&n, h, None).v) / (2.0 * e);
+            let fd = (l.violation(&p, &[0.0; 2], &[], h, None, None).v
+                - l.violation(&n, &[0.0; 2], &[], h, None, None).v)
+                / (2.0 * e);
             assert!(
                 (fd - g[i]).abs() < 1e-6 * (1.0 + fd.abs()),
                 "{i}: {fd} vs {}",

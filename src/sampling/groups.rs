@@ -353,8 +353,13 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
                         continue;
                     }
                     let grad = gradient.then_some(ws.nodes.as_flattened_mut());
-                    let m = limits.violation(ws.traj.q.as_flattened(), h, grad);
-                    row.fill(0.0);
+                    // the explicit control terms (path constraints) go into the row first
+                    let grad_u = gradient.then_some(&mut *row);
+                    let q = ws.traj.q.as_flattened();
+                    let m = limits.violation(q, u, xi, h, grad, grad_u);
+                    if !gradient {
+                        row.fill(0.0);
+                    }
                     *mo = match gradient && m.v > 0.0 {
                         true => {
                             Adjoint::backward_nodes(integ, &ws.traj, &ws.nodes, 1.0, row).map(|_| m)

@@ -1,0 +1,166 @@
+//! Issue 29, item 3 (part) and item 5's path kind: `[[ocp.path]]` constraints
+//! `lower ≤ g(q̄_k, (q_{k+1} − q_k)/h, u_k; p) ≤ upper` on every interval of the DMOC problem,
+//! with exact Jacobian and Hessian, and robust over the samples in fronts.
+
+use std::path::Path;
+
+use dmoc::nlp::{check_derivatives, CheckOptions, Status};
+use dmoc::problem_file::ProblemFile;
+use dmoc::Problem;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The built-in arm as expressions whose tip must stay left of a wall `x ≤ 0.5` (the free
+/// optimum swings it out to 0.64), `nodes` samples per parameter.
+fn arm_with_wall(nodes: usize, path: &str) -> String {
+    std::fs::read_to_string(root().join("problems/two_link_symbolic.toml"))
+        .unwrap()
+        .replace("terminal_names = [", &format!("{path}\nterminal_names = ["))
+        .replace("nodes = 34", &format!("nodes = {nodes}"))
+        .replace("points = 36\n", "points = 3\n")
+}
+
+const WALL: &str = "path = [{ expr = \"L1*cos(t1) + L2*cos(t2)\", upper = 0.5 }]";
+
+fn tip_x(a: &[f64], b: &[f64]) -> f64 {
+    ((a[0] + b[0]) / 2.0).cos() + ((a[1] + b[1]) / 2.0).cos()
+}
+
+#[test]
+fn the_arm_keeps_its_tip_left_of_a_wall_and_touches_it() {
+    let p = Problem::from_toml(&arm_with_wall(3, WALL), "arm.toml").unwrap();
+    let r = p.ocp().unwrap();
+    assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
+    let xs: Vec<f64> = r.q.windows(2).map(|w| tip_x(&w[0], &w[1])).collect();
+    let most = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!(most <= 0.5 + 1e-7, "{xs:?}");
+    assert!(most > 0.5 - 1e-7, "the wall is touched: {xs:?}");
+    let free = Problem::from_toml(&arm_with_wall(3, ""), "arm.toml")
+        .unwrap()
+        .ocp()
+        .unwrap();
+    let free_most = free
+        .q
+        .windows(2)
+        .map(|w| tip_x(&w[0], &w[1]))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        free_most > 0.6 && r.j1 > free.j1 + 1.0,
+        "{free_most} {} {}",
+        r.j1,
+        free.j1
+    );
+}
+
+#[test]
+fn the_path_transcription_passes_the_derivative_checker() {
+    // a constraint of velocities and controls too, so that every block of A is exercised
+    let path = "path = [{ expr = \"L1*cos(t1) + L2*cos(t2)\", upper = 0.5 }, \
+                { expr = \"t1_dot*u1 + sin(t2)*u2^2 - t2_dot^2\", lower = -30 }]";
+    let pf = ProblemFile::parse(&arm_with_wall(3, path), "arm.toml").unwrap();
+    let model = dmoc::app::build(&pf).unwrap();
+    let mut nlp = model.transcription().unwrap();
+    let mut x = vec![0.0; nlp.num_variables()];
+    nlp.initial_point(&mut x);
+    for (i, v) in x.iter_mut().enumerate() {
+        *v += 0.3 * ((i as f64) * 0.7).sin();
+    }
+    let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
+    assert!(r.passed(), "{r}");
+    assert!(r.jacobian.is_some() && r.hessian.is_some());
+}
+
+/// The adjoint gradient of `E[V]` for a path constraint with a control term agrees with
+/// central differences; a front reports the wall's violation per point, and `check-samples`
+/// the same worst sample.
+#[test]
+fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
+    use dmoc::moo::FrontMethod;
+    use dmoc::objectives::{LimitEvaluation, LimitMode};
+    let path = "path = [{ expr = \"L1*cos(t1) + L2*cos(t2) + 0.01*u1\", upper = 0.5 }]";
+    let p = Problem::from_toml(&arm_with_wall(5, path), "arm.toml").unwrap();
+    let u0: Vec<f64> = p.ocp().unwrap().controls.concat();
+    let mut obj = p.objectives().unwrap();
+    let u: Vec<f64> = u0.iter().map(|v| v * 1.01).collect();
+    let mut e = LimitEvaluation::default();
+    obj.evaluate_limits(&u, LimitMode::Expected, true, &mut e)
+        .unwrap();
+    assert!(e.expected > 1e-6, "{e:?}");
+    let scale = e.grad.iter().fold(0.0_f64, |a, g| a.max(g.abs()));
+    for j in 0..u.len() {
+        let d = 1e-6 * (1.0 + u[j].abs());
+        let mut val = |x: f64| {
+            let mut v = u.clone();
+            v[j] = x;
+            let mut f = LimitEvaluation::default();
+            obj.evaluate_limits(&v, LimitMode::Expected, false, &mut f)
+                .unwrap();
+            f.value
+        };
+        let fd = (val(u[j] + d) - val(u[j] - d)) / (2.0 * d);
+        assert!(
+            (fd - e.grad[j]).abs() < 1e-6 * scale,
+            "{j}: {fd} vs {}",
+            e.grad[j]
+        );
+    }
+    drop(obj);
+    // the front with the wall reported, not constrained (constrained, the first solve of this
+    // front does not converge in 3000 iterations: issue 29's closing note)
+    let text = arm_with_wall(5, WALL).replace("[pareto]\n", "[pareto]\nlimits = \"report\"\n");
+    let p = Problem::from_toml(&text, "arm.toml").unwrap();
+    let front = p.front(FrontMethod::ReferencePoint).unwrap();
+    assert_eq!(front.points.len(), 3, "{:?}", front.failed);
+    for pt in &front.points {
+        assert!(pt.solved(), "{}", pt.outcome());
+        let v = pt.limit_violation.as_ref().unwrap();
+        assert!(v.expected > 1e-8, "{v:?}");
+        assert!(
+            v.limit.as_deref().unwrap().starts_with("path constraint"),
+            "{v:?}"
+        );
+    }
+    // check-samples reports the same worst sample
+    let u = &front.points[0].controls;
+    let report = p.check_samples(u).unwrap();
+    let v = front.points[0].limit_violation.as_ref().unwrap();
+    let row = &report.rows[v.worst_sample];
+    let l = row.limits.expect("limits per sample");
+    assert!(
+        (l.v - v.worst).abs() <= 1e-8 * v.worst,
+        "{} vs {}",
+        l.v,
+        v.worst
+    );
+    assert!(l.path.amount > 0.0);
+}
+
+#[test]
+fn bad_path_constraints_are_errors_naming_the_key() {
+    let err = |path: &str| match Problem::from_toml(&arm_with_wall(3, path), "arm.toml") {
+        Ok(_) => panic!("accepted: {path}"),
+        Err(e) => e.to_string(),
+    };
+    let e = err("path = [{ expr = \"L1*cos(t9)\", upper = 0.5 }]");
+    assert!(e.contains("ocp.path[0].expr") && e.contains("t9"), "{e}");
+    let e = err("path = [{ expr = \"t1\", lower = 1, upper = 0 }]");
+    assert!(e.contains("ocp.path[0]") && e.contains("lower"), "{e}");
+    let e = err("path = [{ expr = \"t1\" }]");
+    assert!(e.contains("ocp.path[0]"), "{e}");
+    let e = err("path = [{ expr = \"t1\", upper = 1, uper = 2 }]");
+    assert!(e.contains("uper"), "{e}");
+    let ur5 = std::fs::read_to_string(root().join("problems/ur5_reach.toml"))
+        .unwrap()
+        .replace(
+            "q_guess =",
+            "path = [{ expr = \"shoulder_pan_joint\", upper = 1 }]\nq_guess =",
+        )
+        .replace("\"../tests/", &format!("\"{}/tests/", root().display()));
+    let e = match Problem::from_toml(&ur5, "ur5.toml") {
+        Ok(_) => panic!("accepted a path on a URDF system"),
+        Err(e) => e.to_string(),
+    };
+    assert!(e.contains("ocp.path") && e.contains("lagrangian"), "{e}");
+}
