@@ -553,7 +553,7 @@ fn the_front_keeps_the_expected_violation_of_the_limits_within_its_tolerance() {
 #[test]
 fn a_bad_limit_mode_or_tolerance_is_an_error_naming_the_key() {
     for (pareto, key) in [
-        ("limits = \"worst\"", "limits"),
+        ("limits = \"maximum\"", "limits"),
         ("limit_tolerance = 0", "pareto.limit_tolerance"),
         ("limit_tolerance = -1e-8", "pareto.limit_tolerance"),
     ] {
@@ -581,4 +581,74 @@ fn infinite_limits_survive_the_json_of_the_mpi_setup() {
     assert_eq!(back.ocp.q_lower, Some(vec![f64::NEG_INFINITY; 2]));
     assert_eq!(back.ocp.u_lower, Some(vec![f64::NEG_INFINITY, -50.0]));
     assert_eq!(back.ocp.u_upper, pf.ocp.u_upper);
+}
+
+/// The hard rows of `limits = "worst"` (every sample, limit and node) and their Jacobian from
+/// the node sensitivities, against central differences.
+#[test]
+fn the_hard_rows_jacobian_agrees_with_central_differences() {
+    use dmoc::objectives::limits::LimitRows;
+    let text = arm_below(3, "").replace(
+        "q_upper = [inf, 2.6]\n",
+        "q_upper = [inf, 2.6]\nqdot_max = [9, 9]\n",
+    );
+    let problem = Problem::from_toml(&text, "arm.toml").unwrap();
+    let u: Vec<f64> = problem.ocp().unwrap().controls.concat();
+    let mut obj = problem.objectives().unwrap();
+    let mut r = LimitRows::default();
+    obj.evaluate_limit_rows(&u, true, &mut r).unwrap();
+    let nu = u.len();
+    let rows = r.values.len();
+    assert_eq!(rows, 9 * r.per_sample);
+    assert_eq!(r.per_sample, 19 * 3);
+    let mut worst = 0.0_f64;
+    for j in 0..nu {
+        let d = 1e-6 * (1.0 + u[j].abs());
+        let mut at = |x: f64| {
+            let mut v = u.clone();
+            v[j] = x;
+            let mut o = LimitRows::default();
+            obj.evaluate_limit_rows(&v, false, &mut o).unwrap();
+            o.values
+        };
+        let (p, m) = (at(u[j] + d), at(u[j] - d));
+        for i in 0..rows {
+            let fd = (p[i] - m[i]) / (2.0 * d);
+            worst = worst.max((fd - r.jac[i * nu + j]).abs() / (1.0 + fd.abs()));
+        }
+    }
+    assert!(worst < 1e-6, "largest difference {worst:.3e}");
+}
+
+/// `limits = "worst"`: every sample within every limit at every node (the hard rows), on
+/// every point of the arm's front; `check-samples` finds every sample inside too.
+#[test]
+fn the_worst_mode_keeps_every_sample_within_the_limits_on_every_point() {
+    use dmoc::moo::FrontMethod;
+    let text = arm_below(5, "limits = \"worst\"").replace("points = 36\n", "points = 3\n");
+    let p = Problem::from_toml(&text, "arm.toml").unwrap();
+    let front = p.front(FrontMethod::ReferencePoint).unwrap();
+    assert_eq!(front.points.len(), 3, "{:?}", front.failed);
+    let expected_front = Problem::from_toml(
+        &arm_below(5, "").replace("points = 36\n", "points = 3\n"),
+        "arm.toml",
+    )
+    .unwrap()
+    .front(FrontMethod::ReferencePoint)
+    .unwrap();
+    for pt in &front.points {
+        assert!(pt.solved(), "{}", pt.outcome());
+        let v = pt.limit_violation.as_ref().unwrap();
+        // every row within Ipopt's constraint tolerance (scaled 1e-8): V is its square
+        assert!(v.worst <= 1e-12 && v.amount <= 1e-6, "{v:?}");
+        let report = p.check_samples(&pt.controls).unwrap();
+        for row in &report.rows {
+            let l = row.limits.expect("limits per sample");
+            assert!(l.v <= 1e-12, "sample {}: {l:?}", row.sample);
+        }
+    }
+    // keeping the rare samples inside costs effort: the expected-mode front lies to the left
+    let min_j1 =
+        |f: &dmoc::moo::FrontState| f.points.iter().map(|p| p.j1).fold(f64::INFINITY, f64::min);
+    assert!(min_j1(&front) > min_j1(&expected_front));
 }

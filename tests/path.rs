@@ -107,8 +107,8 @@ fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
         );
     }
     drop(obj);
-    // the front with the wall reported, not constrained (constrained, the first solve of this
-    // front does not converge in 3000 iterations: issue 29's closing note)
+    // the front with the wall reported, not constrained (constrained in expectation, the first
+    // solve of this front does not converge in 3000 iterations; `worst` below does)
     let text = arm_with_wall(5, WALL).replace("[pareto]\n", "[pareto]\nlimits = \"report\"\n");
     let p = Problem::from_toml(&text, "arm.toml").unwrap();
     let front = p.front(FrontMethod::ReferencePoint).unwrap();
@@ -135,6 +135,21 @@ fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
         v.worst
     );
     assert!(l.path.amount > 0.0);
+}
+
+/// `limits = "worst"`: the wall holds for every sample at every interval on every point.
+#[test]
+fn the_wall_holds_for_every_sample_on_the_front() {
+    use dmoc::moo::FrontMethod;
+    let text = arm_with_wall(5, WALL).replace("[pareto]\n", "[pareto]\nlimits = \"worst\"\n");
+    let p = Problem::from_toml(&text, "arm.toml").unwrap();
+    let front = p.front(FrontMethod::ReferencePoint).unwrap();
+    assert_eq!(front.points.len(), 3, "{:?}", front.failed);
+    for pt in &front.points {
+        assert!(pt.solved(), "{}", pt.outcome());
+        let v = pt.limit_violation.as_ref().unwrap();
+        assert!(v.worst <= 1e-12 && v.amount <= 1e-6, "{v:?}");
+    }
 }
 
 #[test]

@@ -437,6 +437,7 @@ where
             q_upper: up,
             qdot_max,
             path: self.spec.path.as_ref().map(|p| p.0.clone()),
+            intervals: self.spec.intervals,
         };
         limits.any().then_some(limits)
     }

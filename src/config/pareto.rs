@@ -24,6 +24,9 @@ pub enum LimitMode {
     /// `E[V] ≤ ε` as a constraint of every front solve.
     #[default]
     Expected,
+    /// Every sample within every limit at every node and interval: one constraint per
+    /// sample, limit and node (`objectives/limits.rs`, the hard rows).
+    Worst,
     /// No constraint: every point's violation is only reported.
     Report,
 }

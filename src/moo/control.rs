@@ -245,6 +245,23 @@ pub fn capped_settings(settings: &SolverSettings, caps: Caps) -> SolverSettings 
     s
 }
 
+/// Ipopt's initial barrier parameter in front solves with limit constraints (unless the
+/// user set `mu_init`): the objective of a reference-point problem is of order 10⁻² while
+/// the barrier `μ Σ ln(slack)` over hundreds of limit rows, at Ipopt's default `μ₀ = 0.1`,
+/// outweighs it and drives the iterates far into the interior (J1 forty times the
+/// deterministic one on the arm of `tests/limits.rs`, no convergence in 3000 iterations);
+/// with `μ₀ = 10⁻⁶` the same solves converge in 12–70 iterations.
+pub(crate) const LIMIT_MU_INIT: &str = "1e-6";
+
+/// `settings` for a solve with limit constraints ([`LIMIT_MU_INIT`]).
+pub(crate) fn with_limit_barrier(settings: &SolverSettings) -> SolverSettings {
+    let mut s = settings.clone();
+    if !s.ipopt.extra.iter().any(|(k, _)| k == "mu_init") {
+        s.ipopt.extra.push(("mu_init".into(), LIMIT_MU_INIT.into()));
+    }
+    s
+}
+
 /// Solve `nlp` under `caps` and the run's `control`, reporting iterations to `observer`
 /// (see the module docs).
 #[allow(clippy::too_many_arguments)]

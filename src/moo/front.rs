@@ -35,9 +35,10 @@ use std::time::Instant;
 use nalgebra::DVector;
 
 use super::control::{
-    capped_solve, is_point_error, Caps, Observer, RunControl, Solved, Stage, StageKind,
+    capped_solve, is_point_error, with_limit_barrier, Caps, Observer, RunControl, Solved, Stage,
+    StageKind,
 };
-use super::refpoint::{Model, Normalization, ReferencePointProblem};
+use super::refpoint::{LimitProjection, Model, Normalization, ReferencePointProblem};
 use super::state::{error_point, FrontState, ObjectivePoint, Origin, ParetoPoint, StopReason};
 use super::ParetoSettings;
 use crate::config::HessianChoice;
@@ -263,10 +264,41 @@ impl<'o> FrontDriver<'o> {
                 prob.start = alt;
             }
         }
+        // with limit constraints: a small initial barrier parameter
+        let settings = match prob.limit_rows() {
+            0 => self.solver_settings.clone(),
+            _ => with_limit_barrier(&self.solver_settings),
+        };
+        let mut staged_iterations = 0;
+        let at = prob.start.clone();
+        if LimitProjection::outside(&mut prob, &at, 1e-9) {
+            let u0 = prob.start.clone();
+            let mut proj = LimitProjection {
+                problem: &mut prob,
+                u0: u0.clone(),
+            };
+            let warm = WarmStart::primal(u0);
+            match capped_solve(
+                self.solver,
+                &settings,
+                Self::caps(&state.settings),
+                &mut proj,
+                Some(&warm),
+                &self.control,
+                observer,
+            ) {
+                Ok(Solved::Done(sol)) if sol.status.is_success() => {
+                    staged_iterations += sol.iterations;
+                    prob.start = sol.x;
+                }
+                Ok(Solved::Abandoned(r, _)) => return Ok(Attempt::Abandoned(r)),
+                _ => {}
+            }
+        }
         let warm = WarmStart::primal(prob.start.clone());
         let solved = capped_solve(
             self.solver,
-            &self.solver_settings,
+            &settings,
             Self::caps(&state.settings),
             &mut prob,
             Some(&warm),
@@ -315,7 +347,7 @@ impl<'o> FrontDriver<'o> {
             status: Some(sol.status),
             origin: Origin::Solved,
             note: (!sol.status.is_success()).then(|| sol.message.clone()),
-            iterations: sol.iterations,
+            iterations: staged_iterations + sol.iterations,
             sample_passes: prob.passes(),
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),

@@ -38,7 +38,9 @@
 
 use std::time::Instant;
 
-use super::control::{capped_solve, is_point_error, Observer, Solved, Stage, StageKind};
+use super::control::{
+    capped_solve, is_point_error, with_limit_barrier, Observer, Solved, Stage, StageKind,
+};
 use super::front::Attempt;
 use super::indicators::non_dominated;
 use super::nsga2::{thin, Nsga2};
@@ -231,9 +233,13 @@ impl<'o> MethodDriver<'o> {
             }
         };
         let warm = WarmStart::primal(prob.start.clone());
+        let settings = match prob.eval.limit_rows() {
+            0 => self.front.solver_settings.clone(),
+            _ => with_limit_barrier(&self.front.solver_settings),
+        };
         let sol = match capped_solve(
             self.front.solver,
-            &self.front.solver_settings,
+            &settings,
             {
                 let mut c = FrontDriver::caps(&state.settings);
                 c.max_iter = c.max_iter.min(max_iter);

@@ -32,6 +32,7 @@ use std::sync::Arc;
 use super::HessianChoice;
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
 use crate::objectives::cache::{EvalCache, Passes};
+use crate::objectives::limits::LimitRows;
 use crate::objectives::{
     Evaluation, Level, LimitEvaluation, LimitMode, LimitViolation, Objective, UncertainObjectives,
 };
@@ -79,6 +80,8 @@ pub(crate) struct ReferencePointProblem<'o> {
     cache: EvalCache,
     /// The last limit evaluation: its `u`, whether it has gradients, the values.
     limit_cache: Option<(Vec<f64>, bool, LimitEvaluation)>,
+    /// The last hard rows (`worst`) and their `u`.
+    rows_cache: Option<(Vec<f64>, LimitRows)>,
 }
 
 impl<'o> ReferencePointProblem<'o> {
@@ -102,6 +105,7 @@ impl<'o> ReferencePointProblem<'o> {
             limits: None,
             cache: EvalCache::new(nu),
             limit_cache: None,
+            rows_cache: None,
         }
     }
 
@@ -113,14 +117,57 @@ impl<'o> ReferencePointProblem<'o> {
         self
     }
 
-    /// Rows of the limit constraint: 0 or 1.
+    /// Rows of the limit constraints: none, 1 (`expected`) or every sample's hard rows
+    /// (`worst`).
     pub(crate) fn limit_rows(&self) -> usize {
-        usize::from(self.limits.is_some())
+        match (self.limits, self.objectives.state_limits()) {
+            (Some((LimitMode::Worst, _)), Some(l)) => {
+                self.objectives.num_samples() * l.rows_per_motion(l.intervals)
+            }
+            (Some(_), _) => 1,
+            (None, _) => 0,
+        }
+    }
+
+    /// Whether the constraints are the hard rows.
+    fn hard_rows(&self) -> bool {
+        matches!(self.limits, Some((LimitMode::Worst, _)))
+    }
+
+    /// The hard rows at `u` with their Jacobian (cached by `u`).
+    fn rows_eval(&mut self, u: &[f64]) -> EvalResult<&LimitRows> {
+        if self.rows_cache.as_ref().is_none_or(|(v, _)| v != u) {
+            let mut r = LimitRows::default();
+            self.objectives
+                .evaluate_limit_rows(u, true, &mut r)
+                .map_err(EvalError::caused_by)?;
+            self.rows_cache = Some((u.to_vec(), r));
+        }
+        Ok(&self.rows_cache.as_ref().expect("filled").1)
+    }
+
+    /// The bounds of the limit constraints.
+    pub(crate) fn limit_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        match (self.hard_rows(), self.objectives.state_limits()) {
+            (true, Some(l)) => {
+                let rows = l.rows_per_motion(l.intervals);
+                for (lo, up) in lower.chunks_mut(rows).zip(upper.chunks_mut(rows)) {
+                    l.row_bounds(l.intervals, lo, up);
+                }
+            }
+            _ => {
+                lower.fill(f64::NEG_INFINITY);
+                upper.fill(1.0);
+            }
+        }
     }
 
     /// The limit evaluation at `u` with its gradients (cached by `u`).
     fn limit_eval(&mut self, u: &[f64]) -> EvalResult<&LimitEvaluation> {
-        let mode = self.limits.map_or(LimitMode::Report, |l| l.0);
+        let mode = match self.limits {
+            Some((LimitMode::Expected, _)) => LimitMode::Expected,
+            _ => LimitMode::Report,
+        };
         let gradient = mode.constrains();
         let cached = self
             .limit_cache
@@ -141,6 +188,10 @@ impl<'o> ReferencePointProblem<'o> {
         let Some((_, eps)) = self.limits else {
             return Ok(());
         };
+        if self.hard_rows() {
+            g.copy_from_slice(&self.rows_eval(u)?.values);
+            return Ok(());
+        }
         g[0] = self.limit_eval(u)?.value / eps;
         Ok(())
     }
@@ -150,6 +201,10 @@ impl<'o> ReferencePointProblem<'o> {
         let Some((_, eps)) = self.limits else {
             return Ok(());
         };
+        if self.hard_rows() {
+            values.copy_from_slice(&self.rows_eval(u)?.jac);
+            return Ok(());
+        }
         let e = self.limit_eval(u)?;
         for (d, v) in values.iter_mut().zip(&e.grad) {
             *d = v / eps;
@@ -169,6 +224,10 @@ impl<'o> ReferencePointProblem<'o> {
         let (Some((_, eps)), Some(&l)) = (self.limits, lambda.first()) else {
             return Ok(());
         };
+        if self.hard_rows() {
+            // the rows' curvature is left out (Gauss–Newton: they are linearized)
+            return Ok(());
+        }
         if l == 0.0 {
             return Ok(());
         }
@@ -357,8 +416,7 @@ impl Nlp for ReferencePointProblem<'_> {
         self.limit_rows()
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
-        lower.fill(f64::NEG_INFINITY);
-        upper.fill(1.0);
+        self.limit_bounds(lower, upper);
     }
     fn constraints(&mut self, u: &[f64], g: &mut [f64]) -> EvalResult {
         self.limit_values(u, g)
@@ -395,5 +453,92 @@ impl Nlp for ReferencePointProblem<'_> {
         self.eval(u, Level::GaussNewton)?;
         self.model().hessian_lower(self.target, sigma, values);
         self.add_limit_hessian(u, lambda, values)
+    }
+}
+
+/// The controls nearest to `u₀` that keep the limit constraints of a reference-point
+/// problem: `min ½|u − u₀|²` subject to its limit rows and control bounds. A front whose
+/// deterministic controls leave the limits for some samples starts its walk from here: one
+/// solve from `u₀` with the reference-point objective could wander far (J1 five times the
+/// deterministic one on the arm of `tests/path.rs`) before it found the limits.
+pub(crate) struct LimitProjection<'p, 'o> {
+    pub problem: &'p mut ReferencePointProblem<'o>,
+    pub u0: Vec<f64>,
+}
+
+impl LimitProjection<'_, '_> {
+    /// Whether `u` is outside the limit constraints (by more than `tol` in their units).
+    pub(crate) fn outside(problem: &mut ReferencePointProblem<'_>, u: &[f64], tol: f64) -> bool {
+        let rows = problem.limit_rows();
+        if rows == 0 {
+            return false;
+        }
+        let (mut lo, mut up, mut g) = (vec![0.0; rows], vec![0.0; rows], vec![0.0; rows]);
+        problem.limit_bounds(&mut lo, &mut up);
+        if problem.limit_values(u, &mut g).is_err() {
+            return false;
+        }
+        g.iter()
+            .zip(lo.iter().zip(&up))
+            .any(|(v, (l, h))| *v < l - tol || *v > h + tol)
+    }
+}
+
+impl Nlp for LimitProjection<'_, '_> {
+    fn num_variables(&self) -> usize {
+        self.u0.len()
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        self.problem.variable_bounds(lower, upper);
+    }
+    fn num_constraints(&self) -> usize {
+        self.problem.limit_rows()
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        self.problem.limit_bounds(lower, upper);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.u0);
+    }
+    fn objective(&mut self, u: &[f64]) -> EvalResult<f64> {
+        Ok(0.5
+            * u.iter()
+                .zip(&self.u0)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>())
+    }
+    fn gradient(&mut self, u: &[f64], grad: &mut [f64]) -> EvalResult {
+        for ((g, a), b) in grad.iter_mut().zip(u).zip(&self.u0) {
+            *g = a - b;
+        }
+        Ok(())
+    }
+    fn constraints(&mut self, u: &[f64], g: &mut [f64]) -> EvalResult {
+        self.problem.limit_values(u, g)
+    }
+    fn jacobian_structure(&self) -> Pattern {
+        Pattern::dense(self.problem.limit_rows(), self.u0.len())
+    }
+    fn jacobian_values(&mut self, u: &[f64], values: &mut [f64]) -> EvalResult {
+        self.problem.limit_jacobian(u, values)
+    }
+    fn hessian_structure(&self) -> Option<Pattern> {
+        Some(Pattern::dense_lower(self.u0.len()))
+    }
+    fn hessian_values(
+        &mut self,
+        u: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        values: &mut [f64],
+    ) -> EvalResult {
+        values.fill(0.0);
+        let mut k = 0;
+        for r in 0..u.len() {
+            k += r;
+            values[k] = sigma;
+            k += 1;
+        }
+        self.problem.add_limit_hessian(u, lambda, values)
     }
 }

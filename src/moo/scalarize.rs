@@ -143,8 +143,7 @@ impl Nlp for ScalarizedProblem<'_> {
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         let own = self.own_rows();
-        lower[own..].fill(f64::NEG_INFINITY);
-        upper[own..].fill(1.0);
+        self.eval.limit_bounds(&mut lower[own..], &mut upper[own..]);
         let (lower, upper) = (&mut lower[..own], &mut upper[..own]);
         match self.kind {
             Scalarization::WeightedSum { .. } => {}

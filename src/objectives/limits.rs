@@ -26,13 +26,21 @@
 //! of `Vⱼ` is active: for `Vⱼ = e²` it is `2∇e∇eᵀ`).
 //!
 //! `E[V] ≤ ε` weighs a sample by its probability: a sample of small weight may still leave
-//! a limit (the report's `worst`). A constraint on the worst sample was tried three ways — a
-//! smooth maximum `(1/β) ln Σⱼ exp(βVⱼ) ≤ ε` (with the sharpness that keeps it within `ε` of
-//! the maximum, `β ~ ln(n)/ε`, a hard maximum for any start outside the limits), one
-//! constraint `Vⱼ/ε ≤ 1` per sample, and `√(Vⱼ/ε) ≤ 1` — and none of them converged from the
-//! deterministic start on the arm of `tests/limits.rs` (3000 Ipopt iterations on 25
-//! samples), so it is not offered. (`√(E[V]/ε) ≤ 1`, linear in a violation, stalled on the
-//! kink where a sample starts to touch a limit.)
+//! a limit (the report's `worst`). `[pareto] limits = "worst"` keeps every sample within
+//! every limit: the hard rows (`StateLimits::row_values`), one constraint per sample, limit
+//! and node or interval, linear in each violation, with Jacobians from the node sensitivities
+//! `∂q_k/∂u` (forward, tangent-linear: `vi/adjoint.rs`, `node_sensitivities`) and no
+//! curvature (Gauss–Newton: the rows are linearized). Three smooth forms of a worst-sample
+//! constraint were tried first and did not converge from the deterministic start on the arm
+//! of `tests/limits.rs` — a log-sum-exp maximum `(1/β) ln Σⱼ exp(βVⱼ) ≤ ε` (with the
+//! sharpness that keeps it within `ε` of the maximum, `β ~ ln(n)/ε`, a hard maximum for any
+//! start outside the limits), one constraint `Vⱼ/ε ≤ 1` per sample, and `√(Vⱼ/ε) ≤ 1` —
+//! though part of that failure was Ipopt's initial barrier parameter, which front solves
+//! with limits now set small (`moo/control.rs`, `LIMIT_MU_INIT`). `√(E[V]/ε) ≤ 1`, linear in
+//! a violation, stalls on the kink where a sample starts to touch a limit. A front with a
+//! path constraint touched at several intervals (the wall of `tests/path.rs`) does not
+//! converge under `expected` (one aggregated constraint with several active pieces), and
+//! does under `worst`.
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -72,6 +80,8 @@ pub struct StateLimits {
     pub qdot_max: Vec<f64>,
     /// Path constraints, if any.
     pub path: Option<std::sync::Arc<dyn PathFunction>>,
+    /// Intervals `K` of the motions (for the hard rows' count).
+    pub intervals: usize,
 }
 
 /// Which limit a violation is of.
@@ -268,6 +278,173 @@ impl StateLimits {
     }
 }
 
+/// The hard form of the limits (`[pareto] limits = "worst"`): one row per sample, limit and
+/// node or interval, each scaled by its range,
+///
+/// ```text
+///   qˡᵢ/sᵢ ≤ q_{k,i}/sᵢ ≤ qᵘᵢ/sᵢ              k = 1 … K   (coordinates with a position limit)
+///   −1 ≤ (q_{k+1,i} − q_{k,i})/(h vᵢ) ≤ 1        k = 0 … K−1 (coordinates with a velocity limit)
+///   gˡ_c/s_c ≤ g_c(q̄_k, q̇_k, u_k)/s_c ≤ gᵘ_c/s_c k = 0 … K−1 (path constraints)
+/// ```
+///
+/// with Jacobians from the node sensitivities `∂q_k/∂u` (`vi/adjoint.rs`,
+/// `node_sensitivities`).
+impl StateLimits {
+    fn position_coordinates(&self) -> Vec<usize> {
+        (0..self.q_lower.len())
+            .filter(|&i| self.q_lower[i].is_finite() || self.q_upper[i].is_finite())
+            .collect()
+    }
+
+    fn velocity_coordinates(&self) -> Vec<usize> {
+        (0..self.qdot_max.len())
+            .filter(|&i| self.qdot_max[i].is_finite())
+            .collect()
+    }
+
+    fn path_scale(f: &dyn PathFunction, c: usize) -> f64 {
+        let r = f.upper()[c] - f.lower()[c];
+        if r.is_finite() && r > 0.0 {
+            r
+        } else {
+            1.0
+        }
+    }
+
+    /// Rows of one motion of `intervals` intervals.
+    pub fn rows_per_motion(&self, intervals: usize) -> usize {
+        let path = self.path.as_ref().map_or(0, |f| f.count());
+        intervals * (self.position_coordinates().len() + self.velocity_coordinates().len() + path)
+    }
+
+    /// The rows' bounds (scaled).
+    pub fn row_bounds(&self, intervals: usize, lower: &mut [f64], upper: &mut [f64]) {
+        let mut r = 0;
+        for i in self.position_coordinates() {
+            let s = self.scale(i);
+            for _ in 0..intervals {
+                (lower[r], upper[r]) = (self.q_lower[i] / s, self.q_upper[i] / s);
+                r += 1;
+            }
+        }
+        for _ in self.velocity_coordinates() {
+            for _ in 0..intervals {
+                (lower[r], upper[r]) = (-1.0, 1.0);
+                r += 1;
+            }
+        }
+        if let Some(f) = &self.path {
+            for _ in 0..intervals {
+                for c in 0..f.count() {
+                    let s = Self::path_scale(f.as_ref(), c);
+                    (lower[r], upper[r]) = (f.lower()[c] / s, f.upper()[c] / s);
+                    r += 1;
+                }
+            }
+        }
+    }
+
+    /// The rows' values (scaled) of the motion `q` under `u` into `values` and, with the node
+    /// sensitivities `sens` (`(K + 1)·n·nu`, [`crate::vi`]'s layout), their gradients in `u`
+    /// into `jac` (rows of `nu = u.len()`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn row_values(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        params: &[f64],
+        h: f64,
+        sens: Option<&[f64]>,
+        values: &mut [f64],
+        mut jac: Option<&mut [f64]>,
+    ) {
+        let n = self.q_lower.len();
+        let intervals = q.len() / n - 1;
+        let nu = u.len();
+        let m = nu / intervals.max(1);
+        let s_row = |k: usize, i: usize| -> &[f64] {
+            let sens = sens.expect("sensitivities with the Jacobian");
+            &sens[(k * n + i) * nu..(k * n + i + 1) * nu]
+        };
+        let mut r = 0;
+        for i in self.position_coordinates() {
+            let s = self.scale(i);
+            for k in 1..=intervals {
+                values[r] = q[k * n + i] / s;
+                if let Some(j) = jac.as_deref_mut() {
+                    for (d, v) in j[r * nu..(r + 1) * nu].iter_mut().zip(s_row(k, i)) {
+                        *d = v / s;
+                    }
+                }
+                r += 1;
+            }
+        }
+        for i in self.velocity_coordinates() {
+            let c = 1.0 / (h * self.qdot_max[i]);
+            for k in 0..intervals {
+                values[r] = (q[(k + 1) * n + i] - q[k * n + i]) * c;
+                if let Some(j) = jac.as_deref_mut() {
+                    let (a, b) = (s_row(k, i), s_row(k + 1, i));
+                    for (d, (x, y)) in j[r * nu..(r + 1) * nu].iter_mut().zip(a.iter().zip(b)) {
+                        *d = (y - x) * c;
+                    }
+                }
+                r += 1;
+            }
+        }
+        if let Some(f) = &self.path {
+            let (pc, nx) = (f.count(), 2 * n + m);
+            let (mut x, mut g, mut jx) = (vec![0.0; nx], vec![0.0; pc], vec![0.0; pc * nx]);
+            for k in 0..intervals {
+                for i in 0..n {
+                    x[i] = 0.5 * (q[k * n + i] + q[(k + 1) * n + i]);
+                    x[n + i] = (q[(k + 1) * n + i] - q[k * n + i]) / h;
+                }
+                x[2 * n..].copy_from_slice(&u[k * m..(k + 1) * m]);
+                f.eval(
+                    &x,
+                    params,
+                    &mut g,
+                    jac.is_some().then_some(jx.as_mut_slice()),
+                );
+                for c in 0..pc {
+                    let s = Self::path_scale(f.as_ref(), c);
+                    values[r] = g[c] / s;
+                    if let Some(j) = jac.as_deref_mut() {
+                        let row = &mut j[r * nu..(r + 1) * nu];
+                        row.fill(0.0);
+                        let jr = &jx[c * nx..(c + 1) * nx];
+                        for i in 0..n {
+                            let (ca, cb) =
+                                (0.5 * jr[i] - jr[n + i] / h, 0.5 * jr[i] + jr[n + i] / h);
+                            for ((d, a), b) in row.iter_mut().zip(s_row(k, i)).zip(s_row(k + 1, i))
+                            {
+                                *d += (ca * a + cb * b) / s;
+                            }
+                        }
+                        for jj in 0..m {
+                            row[k * m + jj] += jr[2 * n + jj] / s;
+                        }
+                    }
+                    r += 1;
+                }
+            }
+        }
+    }
+}
+
+/// The hard rows of every sample at one `u`
+/// ([`crate::objectives::UncertainObjectives::evaluate_limit_rows`]).
+#[derive(Debug, Clone, Default)]
+pub struct LimitRows {
+    /// Rows per sample ([`StateLimits::rows_per_motion`]).
+    pub per_sample: usize,
+    /// Every sample's row values, sample by sample.
+    pub values: Vec<f64>,
+    /// Their gradients, rows of `nu` (with the Jacobian).
+    pub jac: Vec<f64>,
+}
+
 /// The limits over all samples at one `u` ([`crate::objectives::UncertainObjectives::evaluate_limits`]).
 #[derive(Debug, Clone, Default)]
 pub struct LimitEvaluation {
@@ -348,6 +525,7 @@ mod tests {
             q_upper: vec![1.0, 0.5],
             qdot_max: vec![2.0, f64::INFINITY],
             path: None,
+            intervals: 2,
         }
     }
 

@@ -199,6 +199,18 @@ pub trait UncertainObjectives: Send {
         *out = LimitEvaluation::default();
         Ok(())
     }
+    /// Simulate every sample at `u` and give the hard rows of [`Self::state_limits`]
+    /// ([`limits::LimitRows`]: every sample's limits at every node and interval, scaled), with
+    /// their gradients when `jacobian` is set. Without limits the default leaves no rows.
+    fn evaluate_limit_rows(
+        &mut self,
+        _u: &[f64],
+        _jacobian: bool,
+        out: &mut limits::LimitRows,
+    ) -> Result<(), SampleError> {
+        *out = limits::LimitRows::default();
+        Ok(())
+    }
     /// Final states `(q_K, q̇_K)` of every sample under `u`; the first failed sample is an
     /// error.
     fn final_states(&mut self, u: &[f64]) -> Result<Vec<FinalState>, SampleError> {

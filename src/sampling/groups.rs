@@ -66,14 +66,17 @@ use rayon::prelude::*;
 use super::tree::{self, Part, SplitObjectives};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
-use crate::objectives::limits::MotionViolation;
+use crate::objectives::limits::{LimitRows, MotionViolation};
 use crate::objectives::{
     Cancel, Evaluation, Level, LimitEvaluation, LimitMode, Measure, SampleError, SampleReport,
     StateLimits, SweepStats, UncertainObjectives,
 };
 use crate::uncertainty::Samples;
 use crate::vi::lanes::{backward_lanes, path_increment, simulate_lanes, LaneOutcome, MAX_SEEDS};
-use crate::vi::{Adjoint, Guess, SimError, TerminalJacobian, Trajectory, VariationalIntegrator};
+use crate::vi::{
+    node_sensitivities, Adjoint, Guess, SimError, TerminalJacobian, Trajectory,
+    VariationalIntegrator,
+};
 
 /// Samples per group (the unit of parallel work and of the fixed summation order).
 pub(crate) const GROUP: usize = 32;
@@ -306,6 +309,82 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
         assert_eq!(limits.q_lower.len(), N, "one limit per coordinate");
         self.limits = limits.any().then_some(limits);
         self
+    }
+
+    /// [`UncertainObjectives::evaluate_limit_rows`]: every sample simulated in parallel
+    /// groups, its rows and (with the Jacobian) its node sensitivities, written in sample
+    /// order.
+    fn limit_rows_impl(
+        &mut self,
+        u: &[f64],
+        jacobian: bool,
+        out: &mut LimitRows,
+    ) -> Result<(), SampleError> {
+        let Some(limits) = &self.limits else {
+            *out = LimitRows::default();
+            return Ok(());
+        };
+        let nu = self.num_controls();
+        assert_eq!(u.len(), nu, "control vector length");
+        let (ns, kk) = (self.samples.len(), self.intervals);
+        let rows = limits.rows_per_motion(kk);
+        out.per_sample = rows;
+        out.values.resize(ns * rows, 0.0);
+        out.jac
+            .resize(if jacobian { ns * rows * nu } else { 0 }, 0.0);
+        self.update_predictor(u);
+        let this = &*self;
+        let limits = this.limits.as_ref().expect("checked above");
+        let (pr, integ, x0) = (&this.predictor, &this.integ, (&this.q0, &this.qdot0));
+        let h = integ.h;
+        let width = if jacobian { rows * nu } else { 0 };
+        let mut errors: Vec<Option<(usize, SimError)>> = vec![None; ns.div_ceil(GROUP)];
+        let jac_chunks: Vec<&mut [f64]> = if jacobian {
+            out.jac.chunks_mut(GROUP * width).collect()
+        } else {
+            (0..errors.len()).map(|_| <&mut [f64]>::default()).collect()
+        };
+        out.values
+            .par_chunks_mut(GROUP * rows.max(1))
+            .zip(jac_chunks)
+            .zip(errors.par_iter_mut())
+            .enumerate()
+            .for_each(|(g, ((vals, jac), err))| {
+                let mut ws = this.take_ws();
+                let mut sens = vec![0.0; if jacobian { (kk + 1) * N * nu } else { 0 }];
+                for l in 0..vals.len() / rows.max(1) {
+                    let j = g * GROUP + l;
+                    if this.cancel.fired() {
+                        *err = Some((j, SimError::Abandoned));
+                        break;
+                    }
+                    let xi = &this.samples.params[j];
+                    let mut st = SweepStats::default();
+                    let sim = Self::simulate_sample(integ, pr, x0, u, xi, &mut ws, &mut st)
+                        .and_then(|_| match jacobian {
+                            true => node_sensitivities(integ, &ws.traj, &mut sens),
+                            false => Ok(()),
+                        });
+                    if let Err(e) = sim {
+                        *err = Some((j, e));
+                        break;
+                    }
+                    let q = ws.traj.q.as_flattened();
+                    let v = &mut vals[l * rows..(l + 1) * rows];
+                    let jr = jacobian.then(|| &mut jac[l * width..(l + 1) * width]);
+                    limits.row_values(q, u, xi, h, jacobian.then_some(&sens[..]), v, jr);
+                }
+                this.pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
+            });
+        match errors.into_iter().flatten().next() {
+            Some((sample, error)) => Err(SampleError {
+                sample,
+                params: self.named_params(sample),
+                error,
+                rank: None,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// [`UncertainObjectives::evaluate_limits`]: every sample simulated in parallel groups,
@@ -1272,6 +1351,15 @@ impl<S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize> UncertainObject
         out: &mut LimitEvaluation,
     ) -> Result<(), SampleError> {
         self.limits_impl(u, mode, gradient, out)
+    }
+
+    fn evaluate_limit_rows(
+        &mut self,
+        u: &[f64],
+        jacobian: bool,
+        out: &mut LimitRows,
+    ) -> Result<(), SampleError> {
+        self.limit_rows_impl(u, jacobian, out)
     }
 }
 

@@ -826,6 +826,15 @@ impl UncertainObjectives for Distributed<'_> {
         self.inner.evaluate_limits(u, mode, gradient, out)
     }
 
+    fn evaluate_limit_rows(
+        &mut self,
+        u: &[f64],
+        jacobian: bool,
+        out: &mut crate::objectives::limits::LimitRows,
+    ) -> Result<(), SampleError> {
+        self.inner.evaluate_limit_rows(u, jacobian, out)
+    }
+
     fn evaluate(
         &mut self,
         u: &[f64],

@@ -97,6 +97,48 @@ impl Adjoint {
     }
 }
 
+/// The node sensitivities `S_k = ∂q_k/∂u` of a stored trajectory (forward, tangent-linear):
+/// for a direction `δu` (one control entry `j` of interval `k' = j / m`),
+///
+/// ```text
+///   δq_{k+1} = −D₁₂⁻¹ (δp_k + D₁₁ δq_k + (h/2) B δu_k),
+///   δp_{k+1} = D₂₁ δq_k + D₂₂ δq_{k+1} + (h/2) B δu_k,        δq_k = δp_k = 0 for k ≤ k'
+/// ```
+///
+/// into `out[(k·N + i)·nu + j] = ∂q_{k,i}/∂u_j` (`(K + 1)·N·nu` entries, zero where `k ≤ k'`).
+pub(crate) fn node_sensitivities<S: LagrangianSystem<N>, const N: usize>(
+    integ: &VariationalIntegrator<'_, S, N>,
+    traj: &Trajectory<N>,
+    out: &mut [f64],
+) -> Result<(), super::SimError> {
+    let (m, kk) = (integ.m, traj.intervals());
+    let nu = kk * m;
+    debug_assert_eq!(out.len(), (kk + 1) * N * nu);
+    out.fill(0.0);
+    let hh = 0.5 * integ.h;
+    for j in 0..nu {
+        let (k0, c) = (j / m, j % m);
+        let mut dq = SVector::<f64, N>::zeros();
+        let mut dp = SVector::<f64, N>::zeros();
+        for k in k0..kk {
+            let blk = &traj.blocks[k];
+            let f = if k == k0 {
+                SVector::<f64, N>::from_fn(|i, _| hh * traj.b[i * m + c])
+            } else {
+                SVector::<f64, N>::zeros()
+            };
+            let rhs = -(dp + blk.d11 * dq + f);
+            let next = super::solve(&blk.d12, &rhs).ok_or(super::SimError::Singular { step: k })?;
+            dp = blk.d21 * dq + blk.d22 * next + f;
+            dq = next;
+            for i in 0..N {
+                out[((k + 1) * N + i) * nu + j] = dq[i];
+            }
+        }
+    }
+    Ok(())
+}
+
 /// A task residual and its Jacobian at the final node (a workspace: allocate once with
 /// [`TerminalJacobian::new`], refill with [`TerminalJacobian::compute`]).
 #[derive(Debug, Clone)]

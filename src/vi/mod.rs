@@ -33,7 +33,7 @@ pub(crate) mod lanes;
 pub mod replay;
 pub mod resolution;
 
-pub(crate) use adjoint::{terminal_jacobian, Adjoint, TerminalJacobian};
+pub(crate) use adjoint::{node_sensitivities, terminal_jacobian, Adjoint, TerminalJacobian};
 pub use integrator::{
     Guess, NewtonSettings, NewtonStats, SimError, Trajectory, VariationalIntegrator,
 };
