@@ -24,6 +24,28 @@ fn arm_with_wall(nodes: usize, path: &str) -> String {
 
 const WALL: &str = "path = [{ expr = \"L1*cos(t1) + L2*cos(t2)\", upper = 0.5 }]";
 
+/// The 3-point front of the arm with [`WALL`] on 25 samples under `[pareto] limits = mode`.
+fn wall_front(mode: &str) -> (Problem, dmoc::moo::FrontState) {
+    let text =
+        arm_with_wall(5, WALL).replace("[pareto]\n", &format!("[pareto]\nlimits = {mode:?}\n"));
+    let p = Problem::from_toml(&text, "arm.toml").unwrap();
+    let front = p.front(dmoc::moo::FrontMethod::ReferencePoint).unwrap();
+    assert_eq!(front.points.len(), 3, "{:?}", front.failed);
+    (p, front)
+}
+
+/// Every point solved, with its violation report.
+fn violations(front: &dmoc::moo::FrontState) -> Vec<&dmoc::objectives::LimitViolation> {
+    front
+        .points
+        .iter()
+        .map(|pt| {
+            assert!(pt.solved(), "{}", pt.outcome());
+            pt.limit_violation.as_deref().expect("a report per point")
+        })
+        .collect()
+}
+
 fn tip_x(a: &[f64], b: &[f64]) -> f64 {
     ((a[0] + b[0]) / 2.0).cos() + ((a[1] + b[1]) / 2.0).cos()
 }
@@ -77,7 +99,6 @@ fn the_path_transcription_passes_the_derivative_checker() {
 /// the same worst sample.
 #[test]
 fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
-    use dmoc::moo::FrontMethod;
     use dmoc::objectives::{LimitEvaluation, LimitMode};
     let path = "path = [{ expr = \"L1*cos(t1) + L2*cos(t2) + 0.01*u1\", upper = 0.5 }]";
     let p = Problem::from_toml(&arm_with_wall(5, path), "arm.toml").unwrap();
@@ -109,13 +130,8 @@ fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
     drop(obj);
     // the front with the wall reported, not constrained (constrained in expectation, the first
     // solve of this front does not converge in 3000 iterations; `worst` below does)
-    let text = arm_with_wall(5, WALL).replace("[pareto]\n", "[pareto]\nlimits = \"report\"\n");
-    let p = Problem::from_toml(&text, "arm.toml").unwrap();
-    let front = p.front(FrontMethod::ReferencePoint).unwrap();
-    assert_eq!(front.points.len(), 3, "{:?}", front.failed);
-    for pt in &front.points {
-        assert!(pt.solved(), "{}", pt.outcome());
-        let v = pt.limit_violation.as_ref().unwrap();
+    let (p, front) = wall_front("report");
+    for v in violations(&front) {
         assert!(v.expected > 1e-8, "{v:?}");
         assert!(
             v.limit.as_deref().unwrap().starts_with("path constraint"),
@@ -140,14 +156,7 @@ fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
 /// `limits = "worst"`: the wall holds for every sample at every interval on every point.
 #[test]
 fn the_wall_holds_for_every_sample_on_the_front() {
-    use dmoc::moo::FrontMethod;
-    let text = arm_with_wall(5, WALL).replace("[pareto]\n", "[pareto]\nlimits = \"worst\"\n");
-    let p = Problem::from_toml(&text, "arm.toml").unwrap();
-    let front = p.front(FrontMethod::ReferencePoint).unwrap();
-    assert_eq!(front.points.len(), 3, "{:?}", front.failed);
-    for pt in &front.points {
-        assert!(pt.solved(), "{}", pt.outcome());
-        let v = pt.limit_violation.as_ref().unwrap();
+    for v in violations(&wall_front("worst").1) {
         assert!(v.worst <= 1e-12 && v.amount <= 1e-6, "{v:?}");
     }
 }
