@@ -456,8 +456,8 @@ impl Nlp for ReferencePointProblem<'_> {
     }
 }
 
-/// The controls nearest to `u₀` that keep the limit constraints of a reference-point
-/// problem: `min ½|u − u₀|²` subject to its limit rows and control bounds. A front whose
+/// The controls nearest to `u₀` that keep the hard limit rows of a reference-point problem
+/// (`limits = "worst"`): `min ½|u − u₀|²` subject to them and the control bounds. A front whose
 /// deterministic controls leave the limits for some samples starts its walk from here: one
 /// solve from `u₀` with the reference-point objective could wander far (J1 five times the
 /// deterministic one on the arm of `tests/path.rs`) before it found the limits.
@@ -470,7 +470,9 @@ impl LimitProjection<'_, '_> {
     /// Whether `u` is outside the limit constraints (by more than `tol` in their units).
     pub(crate) fn outside(problem: &mut ReferencePointProblem<'_>, u: &[f64], tol: f64) -> bool {
         let rows = problem.limit_rows();
-        if rows == 0 {
+        // the hard rows only: projecting onto `E[V] ≤ ε` made the arm's expected-mode solves
+        // slower (and did not help where they fail)
+        if rows == 0 || !problem.hard_rows() {
             return false;
         }
         let (mut lo, mut up, mut g) = (vec![0.0; rows], vec![0.0; rows], vec![0.0; rows]);
