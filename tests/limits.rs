@@ -477,7 +477,7 @@ fn arm_below(nodes: usize, pareto: &str) -> String {
 
 #[test]
 fn the_adjoint_of_the_expected_violation_agrees_with_central_differences() {
-    use dmoc::objectives::{LimitEvaluation, LimitMode};
+    use dmoc::objectives::LimitEvaluation;
     let problem = Problem::from_toml(&arm_below(3, ""), "arm.toml").unwrap();
     let u0: Vec<f64> = problem.ocp().unwrap().controls.concat();
     let nu = u0.len();
@@ -486,8 +486,7 @@ fn the_adjoint_of_the_expected_violation_agrees_with_central_differences() {
     // the DMOC controls with a push that makes every sample overshoot
     let u: Vec<f64> = (0..nu).map(|j| u0[j] * 1.05).collect();
     let mut e = LimitEvaluation::default();
-    obj.evaluate_limits(&u, LimitMode::Expected, true, &mut e)
-        .unwrap();
+    obj.evaluate_limits(&u, true, &mut e).unwrap();
     assert!(e.expected > 1e-4 && e.worst > 0.0, "{e:?}");
     let mut worst_rel = 0.0_f64;
     for j in 0..nu {
@@ -496,8 +495,7 @@ fn the_adjoint_of_the_expected_violation_agrees_with_central_differences() {
             let mut v = u.clone();
             v[j] = x;
             let mut f = LimitEvaluation::default();
-            obj.evaluate_limits(&v, LimitMode::Expected, false, &mut f)
-                .unwrap();
+            obj.evaluate_limits(&v, false, &mut f).unwrap();
             f.value
         };
         let fd = (val(u[j] + d) - val(u[j] - d)) / (2.0 * d);

@@ -99,15 +99,14 @@ fn the_path_transcription_passes_the_derivative_checker() {
 /// the same worst sample.
 #[test]
 fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
-    use dmoc::objectives::{LimitEvaluation, LimitMode};
+    use dmoc::objectives::LimitEvaluation;
     let path = "path = [{ expr = \"L1*cos(t1) + L2*cos(t2) + 0.01*u1\", upper = 0.5 }]";
     let p = Problem::from_toml(&arm_with_wall(5, path), "arm.toml").unwrap();
     let u0: Vec<f64> = p.ocp().unwrap().controls.concat();
     let mut obj = p.objectives().unwrap();
     let u: Vec<f64> = u0.iter().map(|v| v * 1.01).collect();
     let mut e = LimitEvaluation::default();
-    obj.evaluate_limits(&u, LimitMode::Expected, true, &mut e)
-        .unwrap();
+    obj.evaluate_limits(&u, true, &mut e).unwrap();
     assert!(e.expected > 1e-6, "{e:?}");
     let scale = e.grad.iter().fold(0.0_f64, |a, g| a.max(g.abs()));
     for j in 0..u.len() {
@@ -116,8 +115,7 @@ fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
             let mut v = u.clone();
             v[j] = x;
             let mut f = LimitEvaluation::default();
-            obj.evaluate_limits(&v, LimitMode::Expected, false, &mut f)
-                .unwrap();
+            obj.evaluate_limits(&v, false, &mut f).unwrap();
             f.value
         };
         let fd = (val(u[j] + d) - val(u[j] - d)) / (2.0 * d);

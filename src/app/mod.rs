@@ -28,6 +28,6 @@ mod run;
 mod tests;
 
 pub use build::{build, urdf_summary, MAX_DOF};
-pub use model::{EndEffector, Goal, Model, ModelImpl, Motion, OcpResult};
+pub use model::{EndEffector, Goal, Model, ModelImpl, Motion, MotionCheck, OcpResult};
 pub use problem::{ChanceSpec, CheckReport, CheckRow, Problem};
 pub use run::FrontRun;

@@ -8,6 +8,7 @@ use crate::dmoc::{DmocProblem, OcpSpec};
 use crate::error::Error;
 use crate::mechanics::{LagrangianSystem, Task, Weighted};
 use crate::nlp::{Nlp, Solution, Status, WarmStart};
+use crate::objectives::limits::MotionViolation;
 use crate::objectives::StateLimits;
 use crate::sampling::groups::SampledObjectives;
 use crate::sampling::SplitObjectives;
@@ -73,8 +74,9 @@ pub trait Model: Send + Sync {
     /// The model check (`M` positive definite, every expression
     /// finite) at every node and interval midpoint of the motion under controls `u` with
     /// parameters `params`, as far as it can be simulated: the first failure, naming the
-    /// expression and the configuration, or `None`.
-    fn check_motion(&self, u: &[f64], params: &[f64]) -> Option<String>;
+    /// expression and the configuration, or `None`; and, from the same simulation, the
+    /// motion's violation of [`Model::state_limits`] (when it reached the final time).
+    fn check_motion(&self, u: &[f64], params: &[f64]) -> MotionCheck;
     /// The terminal residual `r(q, q̇; p)`.
     fn terminal_residual(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Vec<f64>;
     /// An end effector's position and velocity `(x, y, vx, vy)` for systems that have one
@@ -109,6 +111,16 @@ pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     /// `√wᵢ` of the miss's weights `[ocp] terminal_weights`, one per residual component
     /// (ones by default): `Y = Σ wᵢ rᵢ²` ([`crate::mechanics::Weighted`]).
     pub(crate) sqrt_weights: Vec<f64>,
+}
+
+/// One motion checked ([`Model::check_motion`]).
+#[derive(Debug, Clone, Default)]
+pub struct MotionCheck {
+    /// Where the model fails along the motion, if it does.
+    pub model_error: Option<String>,
+    /// The motion's violation of the limits (`None` without limits or when it could not be
+    /// simulated to the end).
+    pub limits: Option<MotionViolation>,
 }
 
 /// Outcome of a deterministic DMOC solve.
@@ -469,15 +481,26 @@ where
         })
     }
 
-    fn check_motion(&self, u: &[f64], params: &[f64]) -> Option<String> {
-        self.check_controls(u).ok()?;
+    fn check_motion(&self, u: &[f64], params: &[f64]) -> MotionCheck {
+        if self.check_controls(u).is_err() {
+            return MotionCheck::default();
+        }
         let integ = self.integrator();
         let mut traj = Trajectory::new(self.spec.intervals, self.sys.num_controls());
-        let done = match integ.simulate(&self.spec.q0, &self.spec.qdot0, u, params, &mut traj) {
-            Ok(()) => self.spec.intervals,
-            Err(e) => e.step().min(self.spec.intervals),
-        };
-        self.diagnose(&traj.q[..=done], params, "the simulated motion")
+        let (done, limits) =
+            match integ.simulate(&self.spec.q0, &self.spec.qdot0, u, params, &mut traj) {
+                Ok(()) => (
+                    self.spec.intervals,
+                    self.state_limits().map(|l| {
+                        l.violation(traj.q.as_flattened(), u, params, integ.h, None, None)
+                    }),
+                ),
+                Err(e) => (e.step().min(self.spec.intervals), None),
+            };
+        MotionCheck {
+            model_error: self.diagnose(&traj.q[..=done], params, "the simulated motion"),
+            limits,
+        }
     }
 
     fn terminal_residual(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Vec<f64> {

@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::fingerprint;
-use super::model::{Model, OcpResult};
+use super::model::{Model, MotionCheck, OcpResult};
 use super::run::FrontRun;
 use crate::config::{HessianChoice, Measure};
 use crate::error::Error;
@@ -536,7 +536,7 @@ impl Problem {
                 // non-finite expression is named
                 let mut reason = sample.to_string();
                 let params = self.samples.params.get(sample.sample);
-                if let Some(m) = params.and_then(|p| model.check_motion(&u, p)) {
+                if let Some(m) = params.and_then(|p| model.check_motion(&u, p).model_error) {
                     reason = format!("{reason}; {m}");
                 }
                 observer.end(&format!(
@@ -637,41 +637,40 @@ impl Problem {
         let reports = obj.check_samples(u);
         // the model checked along every sample's motion (in parallel, in sample order)
         let model = self.model.as_ref();
-        let limits = model.state_limits();
-        let h = model.t_final() / model.intervals() as f64;
-        let checks: Vec<(Option<String>, Option<MotionViolation>)> = reports
+        let checks: Vec<_> = reports
             .par_iter()
-            .map(|r| {
-                let p = &self.samples.params[r.sample];
-                let violation = limits.as_ref().and_then(|l| {
-                    let m = model.simulate(u, p).ok()?;
-                    Some(l.violation(&m.q.concat(), u, p, h, None, None))
-                });
-                (model.check_motion(u, p), violation)
-            })
+            .map(|r| model.check_motion(u, &self.samples.params[r.sample]))
             .collect();
         let mut stats = SweepStats::default();
         let rows: Vec<CheckRow> = reports
             .into_iter()
             .zip(checks)
-            .map(|(r, (model_error, limits))| {
-                stats.merge(&r.stats);
-                CheckRow {
-                    sample: r.sample,
-                    params: r.params,
-                    status: match &r.result {
-                        Ok(()) => "ok".into(),
-                        Err(e) => e.to_string(),
+            .map(
+                |(
+                    r,
+                    MotionCheck {
+                        model_error,
+                        limits,
                     },
-                    continued: r.continued,
-                    newton_iterations: r.stats.newton.iterations,
-                    max_newton_iterations: r.stats.newton.max_iterations,
-                    max_residual: r.stats.newton.max_residual,
-                    floor_steps: r.stats.newton.floor_steps,
-                    model_error,
-                    limits,
-                }
-            })
+                )| {
+                    stats.merge(&r.stats);
+                    CheckRow {
+                        sample: r.sample,
+                        params: r.params,
+                        status: match &r.result {
+                            Ok(()) => "ok".into(),
+                            Err(e) => e.to_string(),
+                        },
+                        continued: r.continued,
+                        newton_iterations: r.stats.newton.iterations,
+                        max_newton_iterations: r.stats.newton.max_iterations,
+                        max_residual: r.stats.newton.max_residual,
+                        floor_steps: r.stats.newton.floor_steps,
+                        model_error,
+                        limits,
+                    }
+                },
+            )
             .collect();
         Ok(CheckReport {
             problem: self.name().to_string(),

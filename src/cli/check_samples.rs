@@ -97,6 +97,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             );
         }
         let names = problem.model().coordinate_names();
+        let path_names: Vec<String> = problem
+            .model()
+            .state_limits()
+            .and_then(|l| l.path)
+            .map_or_else(Vec::new, |f| f.names().to_vec());
         let outside: Vec<_> = r
             .rows
             .iter()
@@ -105,13 +110,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             .collect();
         if r.rows.iter().any(|row| row.limits.is_some()) {
             println!(
-                "limits: {} of {} samples leave a position or velocity limit",
+                "limits: {} of {} samples leave a position, velocity or path limit",
                 outside.len(),
                 r.samples
             );
         }
         for (sample, l) in outside.iter().take(if a.all { usize::MAX } else { 10 }) {
-            let kind = |what: &str, k: &dmoc::objectives::limits::KindViolation, at: &str| {
+            let kind = |what: &str,
+                        k: &dmoc::objectives::limits::KindViolation,
+                        names: &[String],
+                        at: &str| {
                 if k.amount > 0.0 {
                     format!(
                         "  {what} {:.3e} ({} {at} {})",
@@ -124,10 +132,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 }
             };
             println!(
-                "sample {sample:>6}  V {:.3e}{}{}",
+                "sample {sample:>6}  V {:.3e}{}{}{}",
                 l.v,
-                kind("position", &l.position, "at node"),
-                kind("velocity", &l.velocity, "in interval")
+                kind("position", &l.position, &names, "at node"),
+                kind("velocity", &l.velocity, &names, "in interval"),
+                kind("path", &l.path, &path_names, "in interval")
             );
         }
         for row in r.rows.iter().filter(|row| row.model_error.is_some()) {

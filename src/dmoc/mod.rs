@@ -39,7 +39,7 @@ use crate::mechanics::{mass_times, solve_small, LagrangianSystem, Task};
 use std::sync::Arc;
 
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
-use crate::objectives::limits::PathFunction;
+use crate::objectives::limits::{interval_point, node_weights, PathFunction};
 use crate::vi::{half_force, ld_blocks, ld_slots_generic, terminal_jacobian, LdBlocks};
 
 /// The deterministic optimal control problem (every number of it).
@@ -531,11 +531,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> DmocProblem<'a, S,
     /// `x = (q̄, q̇, u)` of interval `k` into `out` (`2N + m`).
     fn path_point(&self, x: &[f64], k: usize, out: &mut [f64]) {
         let (a, b) = (self.node(x, k), self.node(x, k + 1));
-        for i in 0..N {
-            out[i] = 0.5 * (a[i] + b[i]);
-            out[N + i] = (b[i] - a[i]) / self.h;
-        }
-        out[2 * N..].copy_from_slice(&x[self.ui(k)..self.ui(k) + self.m]);
+        interval_point(&a, &b, &x[self.ui(k)..self.ui(k) + self.m], self.h, out);
     }
 
     fn build_jacobian_pattern(&self) -> Pattern {
@@ -906,10 +902,10 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
                 for c in 0..pc {
                     let row = &jac[c * nx..(c + 1) * nx];
                     for i in 0..N {
-                        put(0.5 * row[i] - row[N + i] / h);
+                        put(node_weights(row, N, i, h).0);
                     }
                     for i in 0..N {
-                        put(0.5 * row[i] + row[N + i] / h);
+                        put(node_weights(row, N, i, h).1);
                     }
                     for j in 0..m {
                         put(row[2 * N + j]);

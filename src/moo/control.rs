@@ -253,10 +253,10 @@ pub fn capped_settings(settings: &SolverSettings, caps: Caps) -> SolverSettings 
 /// with `μ₀ = 10⁻⁶` the same solves converge in 12–70 iterations.
 pub(crate) const LIMIT_MU_INIT: &str = "1e-6";
 
-/// `settings` for a solve with limit constraints ([`LIMIT_MU_INIT`]).
-pub(crate) fn with_limit_barrier(settings: &SolverSettings) -> SolverSettings {
+/// `settings` for a solve, with [`LIMIT_MU_INIT`] when it has limit constraints.
+pub(crate) fn with_limit_barrier(settings: &SolverSettings, constrained: bool) -> SolverSettings {
     let mut s = settings.clone();
-    if !s.ipopt.extra.iter().any(|(k, _)| k == "mu_init") {
+    if constrained && !s.ipopt.extra.iter().any(|(k, _)| k == "mu_init") {
         s.ipopt.extra.push(("mu_init".into(), LIMIT_MU_INIT.into()));
     }
     s

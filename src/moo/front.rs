@@ -265,11 +265,8 @@ impl<'o> FrontDriver<'o> {
             }
         }
         // with limit constraints: a small initial barrier parameter
-        let settings = match prob.limit_rows() {
-            0 => self.solver_settings.clone(),
-            _ => with_limit_barrier(&self.solver_settings),
-        };
-        let mut staged_iterations = 0;
+        let settings = with_limit_barrier(&self.solver_settings, prob.limit_rows() > 0);
+        let mut projection_iterations = 0;
         let at = prob.start.clone();
         if LimitProjection::outside(&mut prob, &at, 1e-9) {
             let u0 = prob.start.clone();
@@ -288,7 +285,7 @@ impl<'o> FrontDriver<'o> {
                 observer,
             ) {
                 Ok(Solved::Done(sol)) if sol.status.is_success() => {
-                    staged_iterations += sol.iterations;
+                    projection_iterations = sol.iterations;
                     prob.start = sol.x;
                 }
                 Ok(Solved::Abandoned(r, _)) => return Ok(Attempt::Abandoned(r)),
@@ -347,7 +344,7 @@ impl<'o> FrontDriver<'o> {
             status: Some(sol.status),
             origin: Origin::Solved,
             note: (!sol.status.is_success()).then(|| sol.message.clone()),
-            iterations: staged_iterations + sol.iterations,
+            iterations: projection_iterations + sol.iterations,
             sample_passes: prob.passes(),
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),

@@ -233,10 +233,7 @@ impl<'o> MethodDriver<'o> {
             }
         };
         let warm = WarmStart::primal(prob.start.clone());
-        let settings = match prob.eval.limit_rows() {
-            0 => self.front.solver_settings.clone(),
-            _ => with_limit_barrier(&self.front.solver_settings),
-        };
+        let settings = with_limit_barrier(&self.front.solver_settings, prob.eval.limit_rows() > 0);
         let sol = match capped_solve(
             self.front.solver,
             &settings,

@@ -78,8 +78,9 @@ pub(crate) struct ReferencePointProblem<'o> {
     /// [`ReferencePointProblem::with_limits`] only when the objectives have limits.
     limits: Option<(LimitMode, f64)>,
     cache: EvalCache,
-    /// The last limit evaluation: its `u`, whether it has gradients, the values.
-    limit_cache: Option<(Vec<f64>, bool, LimitEvaluation)>,
+    /// The last limit evaluation and its `u` (with the gradient when the constraint is
+    /// `expected`).
+    limit_cache: Option<(Vec<f64>, LimitEvaluation)>,
     /// The last hard rows (`worst`) and their `u`.
     rows_cache: Option<(Vec<f64>, LimitRows)>,
 }
@@ -164,23 +165,16 @@ impl<'o> ReferencePointProblem<'o> {
 
     /// The limit evaluation at `u` with its gradients (cached by `u`).
     fn limit_eval(&mut self, u: &[f64]) -> EvalResult<&LimitEvaluation> {
-        let mode = match self.limits {
-            Some((LimitMode::Expected, _)) => LimitMode::Expected,
-            _ => LimitMode::Report,
-        };
-        let gradient = mode.constrains();
-        let cached = self
-            .limit_cache
-            .as_ref()
-            .is_some_and(|(v, g, _)| v == u && (*g || !gradient));
-        if !cached {
+        // the gradient only where E[V] is the constraint (the same for every call)
+        let gradient = matches!(self.limits, Some((LimitMode::Expected, _)));
+        if self.limit_cache.as_ref().is_none_or(|(v, _)| v != u) {
             let mut e = LimitEvaluation::default();
             self.objectives
-                .evaluate_limits(u, mode, gradient, &mut e)
+                .evaluate_limits(u, gradient, &mut e)
                 .map_err(EvalError::caused_by)?;
-            self.limit_cache = Some((u.to_vec(), gradient, e));
+            self.limit_cache = Some((u.to_vec(), e));
         }
-        Ok(&self.limit_cache.as_ref().expect("filled").2)
+        Ok(&self.limit_cache.as_ref().expect("filled").1)
     }
 
     /// The limit constraint `E[V]/ε` into `g` ([`Self::limit_rows`] entries).
@@ -469,12 +463,12 @@ pub(crate) struct LimitProjection<'p, 'o> {
 impl LimitProjection<'_, '_> {
     /// Whether `u` is outside the limit constraints (by more than `tol` in their units).
     pub(crate) fn outside(problem: &mut ReferencePointProblem<'_>, u: &[f64], tol: f64) -> bool {
-        let rows = problem.limit_rows();
         // the hard rows only: projecting onto `E[V] ≤ ε` made the arm's expected-mode solves
         // slower (and did not help where they fail)
-        if rows == 0 || !problem.hard_rows() {
+        if !problem.hard_rows() {
             return false;
         }
+        let rows = problem.limit_rows();
         let (mut lo, mut up, mut g) = (vec![0.0; rows], vec![0.0; rows], vec![0.0; rows]);
         problem.limit_bounds(&mut lo, &mut up);
         if problem.limit_values(u, &mut g).is_err() {

@@ -47,6 +47,33 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::config::LimitMode;
 
+/// `x = (q̄, q̇, u_k)` of the interval from node `a = q_k` to `b = q_{k+1}` under the control
+/// `uk` with step `h` (the arguments of a [`PathFunction`]).
+pub fn interval_point(a: &[f64], b: &[f64], uk: &[f64], h: f64, x: &mut [f64]) {
+    let n = a.len();
+    for i in 0..n {
+        x[i] = 0.5 * (a[i] + b[i]);
+        x[n + i] = (b[i] - a[i]) / h;
+    }
+    x[2 * n..].copy_from_slice(uk);
+}
+
+/// A gradient `row` in `x = (q̄, q̇, u)` ([`interval_point`]) as the derivatives in coordinate
+/// `i` of the two nodes: `(½g_q̄ − g_q̇/h, ½g_q̄ + g_q̇/h)`.
+pub fn node_weights(row: &[f64], n: usize, i: usize, h: f64) -> (f64, f64) {
+    (0.5 * row[i] - row[n + i] / h, 0.5 * row[i] + row[n + i] / h)
+}
+
+/// The range `upper − lower` a limit's violation is scaled by, or 1 with an open side.
+fn range_scale(lower: f64, upper: f64) -> f64 {
+    let r = upper - lower;
+    if r.is_finite() && r > 0.0 {
+        r
+    } else {
+        1.0
+    }
+}
+
 /// Functions `g(q̄, q̇, u; p)` of one interval `k` that a motion keeps within `[lower,
 /// upper]`: `q̄ = (q_k + q_{k+1})/2` and `q̇ = (q_{k+1} − q_k)/h` (the states of the midpoint
 /// rule) and the control `u_k` (`[[ocp.path]]` of a problem file:
@@ -135,12 +162,7 @@ impl StateLimits {
 
     /// The range scale `sᵢ` of coordinate `i`'s position limits.
     fn scale(&self, i: usize) -> f64 {
-        let r = self.q_upper[i] - self.q_lower[i];
-        if r.is_finite() && r > 0.0 {
-            r
-        } else {
-            1.0
-        }
+        range_scale(self.q_lower[i], self.q_upper[i])
     }
 
     /// `Vⱼ` of the motion `q` (nodes `0 … K`, `n` coordinates each, step `h`) under the
@@ -236,16 +258,11 @@ impl StateLimits {
         let want = grad.is_some() || grad_u.is_some();
         for k in 0..intervals {
             let (a, b) = (&q[k * n..(k + 1) * n], &q[(k + 1) * n..(k + 2) * n]);
-            for i in 0..n {
-                x[i] = 0.5 * (a[i] + b[i]);
-                x[n + i] = (b[i] - a[i]) / h;
-            }
-            x[2 * n..].copy_from_slice(&u[k * m..(k + 1) * m]);
+            interval_point(a, b, &u[k * m..(k + 1) * m], h, &mut x);
             f.eval(&x, params, &mut g, want.then_some(jac.as_mut_slice()));
             for c in 0..pc {
                 let (lo, up) = (f.lower()[c], f.upper()[c]);
-                let r = up - lo;
-                let s = if r.is_finite() && r > 0.0 { r } else { 1.0 };
+                let s = range_scale(lo, up);
                 let (over, under) = ((g[c] - up).max(0.0) / s, (lo - g[c]).max(0.0) / s);
                 if !(over > 0.0 || under > 0.0) {
                     continue;
@@ -263,9 +280,9 @@ impl StateLimits {
                 let row = &jac[c * nx..(c + 1) * nx];
                 if let Some(gq) = grad.as_deref_mut() {
                     for i in 0..n {
-                        let (jq, jv) = (row[i], row[n + i]);
-                        gq[k * n + i] += dg * (0.5 * jq - jv / h);
-                        gq[(k + 1) * n + i] += dg * (0.5 * jq + jv / h);
+                        let (wa, wb) = node_weights(row, n, i, h);
+                        gq[k * n + i] += dg * wa;
+                        gq[(k + 1) * n + i] += dg * wb;
                     }
                 }
                 if let Some(gu) = grad_u.as_deref_mut() {
@@ -303,12 +320,7 @@ impl StateLimits {
     }
 
     fn path_scale(f: &dyn PathFunction, c: usize) -> f64 {
-        let r = f.upper()[c] - f.lower()[c];
-        if r.is_finite() && r > 0.0 {
-            r
-        } else {
-            1.0
-        }
+        range_scale(f.lower()[c], f.upper()[c])
     }
 
     /// Rows of one motion of `intervals` intervals.
@@ -396,11 +408,8 @@ impl StateLimits {
             let (pc, nx) = (f.count(), 2 * n + m);
             let (mut x, mut g, mut jx) = (vec![0.0; nx], vec![0.0; pc], vec![0.0; pc * nx]);
             for k in 0..intervals {
-                for i in 0..n {
-                    x[i] = 0.5 * (q[k * n + i] + q[(k + 1) * n + i]);
-                    x[n + i] = (q[(k + 1) * n + i] - q[k * n + i]) / h;
-                }
-                x[2 * n..].copy_from_slice(&u[k * m..(k + 1) * m]);
+                let (a, b) = (&q[k * n..(k + 1) * n], &q[(k + 1) * n..(k + 2) * n]);
+                interval_point(a, b, &u[k * m..(k + 1) * m], h, &mut x);
                 f.eval(
                     &x,
                     params,
@@ -415,8 +424,7 @@ impl StateLimits {
                         row.fill(0.0);
                         let jr = &jx[c * nx..(c + 1) * nx];
                         for i in 0..n {
-                            let (ca, cb) =
-                                (0.5 * jr[i] - jr[n + i] / h, 0.5 * jr[i] + jr[n + i] / h);
+                            let (ca, cb) = node_weights(jr, n, i, h);
                             for ((d, a), b) in row.iter_mut().zip(s_row(k, i)).zip(s_row(k + 1, i))
                             {
                                 *d += (ca * a + cb * b) / s;

@@ -186,13 +186,12 @@ pub trait UncertainObjectives: Send {
         None
     }
     /// Simulate every sample at `u` and evaluate its violation of [`Self::state_limits`]:
-    /// `E[V]` and the worst sample, and what `mode` constrains (`E[V]`), with its gradient
-    /// and curvature when `gradient` is set ([`limits`] for the formulas). Without
+    /// `E[V]` and the worst sample, with the gradient and curvature of `E[V]` when
+    /// `gradient` is set ([`limits`] for the formulas). Without
     /// limits the default leaves a zero evaluation.
     fn evaluate_limits(
         &mut self,
         _u: &[f64],
-        _mode: LimitMode,
         _gradient: bool,
         out: &mut LimitEvaluation,
     ) -> Result<(), SampleError> {

@@ -68,8 +68,8 @@ use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
 use crate::objectives::limits::{LimitRows, MotionViolation};
 use crate::objectives::{
-    Cancel, Evaluation, Level, LimitEvaluation, LimitMode, Measure, SampleError, SampleReport,
-    StateLimits, SweepStats, UncertainObjectives,
+    Cancel, Evaluation, Level, LimitEvaluation, Measure, SampleError, SampleReport, StateLimits,
+    SweepStats, UncertainObjectives,
 };
 use crate::uncertainty::Samples;
 use crate::vi::lanes::{backward_lanes, path_increment, simulate_lanes, LaneOutcome, MAX_SEEDS};
@@ -100,6 +100,8 @@ struct SampleWs<const N: usize> {
     lane_store: Vec<LagDerivLanes<N>>,
     /// `∂Vⱼ/∂q_k` of the robust limits (`K + 1` nodes).
     nodes: Vec<[f64; N]>,
+    /// The node sensitivities `∂q_k/∂u` of the hard limit rows (sized on first use).
+    sens: Vec<f64>,
 }
 
 /// Results of one group, summed in sample order.
@@ -351,7 +353,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
             .enumerate()
             .for_each(|(g, ((vals, jac), err))| {
                 let mut ws = this.take_ws();
-                let mut sens = vec![0.0; if jacobian { (kk + 1) * N * nu } else { 0 }];
+                ws.sens
+                    .resize(if jacobian { (kk + 1) * N * nu } else { 0 }, 0.0);
                 for l in 0..vals.len() / rows.max(1) {
                     let j = g * GROUP + l;
                     if this.cancel.fired() {
@@ -362,7 +365,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
                     let mut st = SweepStats::default();
                     let sim = Self::simulate_sample(integ, pr, x0, u, xi, &mut ws, &mut st)
                         .and_then(|_| match jacobian {
-                            true => node_sensitivities(integ, &ws.traj, &mut sens),
+                            true => node_sensitivities(integ, &ws.traj, &mut ws.sens),
                             false => Ok(()),
                         });
                     if let Err(e) = sim {
@@ -372,7 +375,8 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
                     let q = ws.traj.q.as_flattened();
                     let v = &mut vals[l * rows..(l + 1) * rows];
                     let jr = jacobian.then(|| &mut jac[l * width..(l + 1) * width]);
-                    limits.row_values(q, u, xi, h, jacobian.then_some(&sens[..]), v, jr);
+                    let sens = jacobian.then_some(&ws.sens[..]);
+                    limits.row_values(q, u, xi, h, sens, v, jr);
                 }
                 this.pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
             });
@@ -393,7 +397,6 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
     fn limits_impl(
         &mut self,
         u: &[f64],
-        mode: LimitMode,
         gradient: bool,
         out: &mut LimitEvaluation,
     ) -> Result<(), SampleError> {
@@ -436,9 +439,6 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
                     let grad_u = gradient.then_some(&mut *row);
                     let q = ws.traj.q.as_flattened();
                     let m = limits.violation(q, u, xi, h, grad, grad_u);
-                    if !gradient {
-                        row.fill(0.0);
-                    }
                     *mo = match gradient && m.v > 0.0 {
                         true => {
                             Adjoint::backward_nodes(integ, &ws.traj, &ws.nodes, 1.0, row).map(|_| m)
@@ -472,7 +472,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
         if result.is_ok() {
             (out.expected, out.worst) = (expected, worst);
             out.value = expected;
-            if gradient && mode.constrains() {
+            if gradient {
                 out.grad = vec![0.0; nu];
                 out.gauss_newton = DMatrix::zeros(nu, nu);
                 for (j, (m, row)) in motion.iter().zip(rows.chunks(nu)).enumerate() {
@@ -594,6 +594,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
             lane_rows: vec![0.0; self.task.dim().max(1) * LANES * self.intervals * self.integ.m],
             lane_store: Vec::with_capacity(self.intervals),
             nodes: vec![[0.0; N]; self.intervals + 1],
+            sens: Vec::new(),
         })
     }
 
@@ -736,6 +737,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
             lane_rows: vec![0.0; dim.max(1) * LANES * nu],
             lane_store: Vec::with_capacity(intervals),
             nodes: vec![[0.0; N]; intervals + 1],
+            sens: Vec::new(),
         };
         let lanes_on = integ.sys.lanes().is_some() && pr.valid && dim <= MAX_SEEDS;
         let cancel = &cancel;
@@ -1346,11 +1348,10 @@ impl<S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize> UncertainObject
     fn evaluate_limits(
         &mut self,
         u: &[f64],
-        mode: LimitMode,
         gradient: bool,
         out: &mut LimitEvaluation,
     ) -> Result<(), SampleError> {
-        self.limits_impl(u, mode, gradient, out)
+        self.limits_impl(u, gradient, out)
     }
 
     fn evaluate_limit_rows(

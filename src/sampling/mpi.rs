@@ -52,8 +52,8 @@ use super::tree::{self, Node, Part};
 use super::wire::{CommLog, Setup, SetupFn, WireProblem};
 use crate::error::Error;
 use crate::objectives::{
-    Cancel, Evaluation, Level, LimitEvaluation, LimitMode, Measure, SampleError, SampleReport,
-    StateLimits, SweepStats, UncertainObjectives,
+    Cancel, Evaluation, Level, LimitEvaluation, Measure, SampleError, SampleReport, StateLimits,
+    SweepStats, UncertainObjectives,
 };
 use crate::uncertainty::Samples;
 use crate::vi::SimError;
@@ -819,11 +819,10 @@ impl UncertainObjectives for Distributed<'_> {
     fn evaluate_limits(
         &mut self,
         u: &[f64],
-        mode: LimitMode,
         gradient: bool,
         out: &mut LimitEvaluation,
     ) -> Result<(), SampleError> {
-        self.inner.evaluate_limits(u, mode, gradient, out)
+        self.inner.evaluate_limits(u, gradient, out)
     }
 
     fn evaluate_limit_rows(
