@@ -528,9 +528,13 @@ fn the_front_keeps_the_expected_violation_of_the_limits_within_its_tolerance() {
     for p in &kept.points {
         assert!(p.solved(), "{}", p.outcome());
         let v = p.limit_violation.as_ref().expect("a report per point");
-        // Ipopt keeps E[V]/ε ≤ 1 to its constraint tolerance; active means near 1
+        // Ipopt keeps every row's c_r/(ε/R) ≤ 1 to its constraint tolerance, so E[V] ≤ ε;
+        // the constraint binds: some rows at their share ε/R (R = 19 rows: t2 at 19 nodes)
         assert!(v.expected <= 1e-8 * (1.0 + 1e-6), "{v:?}");
-        assert!(v.expected > 0.5e-8, "the constraint is active: {v:?}");
+        assert!(
+            v.expected >= 1e-8 / 19.0 * (1.0 - 1e-6),
+            "the constraint binds: {v:?}"
+        );
         assert!(
             v.limit.as_deref().unwrap().starts_with("position of t2"),
             "{v:?}"
@@ -594,7 +598,8 @@ fn the_hard_rows_jacobian_agrees_with_central_differences() {
     let u: Vec<f64> = problem.ocp().unwrap().controls.concat();
     let mut obj = problem.objectives().unwrap();
     let mut r = LimitRows::default();
-    obj.evaluate_limit_rows(&u, true, &mut r).unwrap();
+    obj.evaluate_limit_rows(&u, dmoc::objectives::limits::RowGradients::Every, &mut r)
+        .unwrap();
     let nu = u.len();
     let rows = r.values.len();
     assert_eq!(rows, 9 * r.per_sample);
@@ -606,7 +611,8 @@ fn the_hard_rows_jacobian_agrees_with_central_differences() {
             let mut v = u.clone();
             v[j] = x;
             let mut o = LimitRows::default();
-            obj.evaluate_limit_rows(&v, false, &mut o).unwrap();
+            obj.evaluate_limit_rows(&v, dmoc::objectives::limits::RowGradients::None, &mut o)
+                .unwrap();
             o.values
         };
         let (p, m) = (at(u[j] + d), at(u[j] - d));

@@ -125,9 +125,49 @@ fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
             e.grad[j]
         );
     }
+    // the constraints of `expected`, one per row (`c_r = Σⱼ wⱼ⁺ e_{jr}²`): their gradients,
+    // from the violating samples' node sensitivities, against central differences of `c_r`
+    use dmoc::objectives::limits::{LimitRows, RowGradients};
+    let limits = obj.state_limits().unwrap().clone();
+    let rows = limits.rows_per_motion(limits.intervals);
+    let (mut lo, mut up) = (vec![0.0; rows], vec![0.0; rows]);
+    limits.row_bounds(limits.intervals, &mut lo, &mut up);
+    let mut means = |v: &[f64], jac: Option<&mut [f64]>| {
+        let mut r = LimitRows::default();
+        let g = match jac.is_some() {
+            true => RowGradients::Violating,
+            false => RowGradients::None,
+        };
+        obj.evaluate_limit_rows(v, g, &mut r).unwrap();
+        let mut c = vec![0.0; rows];
+        r.means(&lo, &up, &mut c, jac);
+        c
+    };
+    let nu = u.len();
+    let mut jac = vec![0.0; rows * nu];
+    let c = means(&u, Some(&mut jac));
+    assert!((c.iter().sum::<f64>() - e.expected).abs() <= 1e-12 * e.expected);
+    let active = c.iter().filter(|v| **v > 0.0).count();
+    assert!(active >= 2, "several rows violated: {c:?}");
+    let scale = jac.iter().fold(0.0_f64, |a, g| a.max(g.abs()));
+    for j in 0..nu {
+        let d = 1e-6 * (1.0 + u[j].abs());
+        let mut v = u.clone();
+        v[j] += d;
+        let plus = means(&v, None);
+        v[j] -= 2.0 * d;
+        let minus = means(&v, None);
+        for r in 0..rows {
+            let fd = (plus[r] - minus[r]) / (2.0 * d);
+            let an = jac[r * nu + j];
+            assert!(
+                (fd - an).abs() < 1e-6 * scale,
+                "row {r}, control {j}: {fd} vs {an}"
+            );
+        }
+    }
     drop(obj);
-    // the front with the wall reported, not constrained (constrained in expectation, the first
-    // solve of this front does not converge in 3000 iterations; `worst` below does)
+    // the front with the wall reported, not constrained
     let (p, front) = wall_front("report");
     for v in violations(&front) {
         assert!(v.expected > 1e-8, "{v:?}");
@@ -151,12 +191,29 @@ fn the_walls_violation_over_the_samples_has_exact_gradients_and_is_reported() {
     assert!(l.path.amount > 0.0);
 }
 
-/// `limits = "worst"`: the wall holds for every sample at every interval on every point.
+/// `limits = "worst"`: the wall holds for every sample at every interval on every point;
+/// `"expected"` (one constraint per row): `E[V] ≤ ε` on every point, the wall still left by
+/// some samples (it binds in expectation), for less effort than `worst`. (One aggregated
+/// constraint `E[V] ≤ ε` did not converge on this front in 3000 iterations.)
 #[test]
-fn the_wall_holds_for_every_sample_on_the_front() {
-    for v in violations(&wall_front("worst").1) {
+fn the_wall_holds_for_every_sample_or_in_expectation_on_the_front() {
+    let worst = wall_front("worst").1;
+    for v in violations(&worst) {
         assert!(v.worst <= 1e-12 && v.amount <= 1e-6, "{v:?}");
     }
+    let expected = wall_front("expected").1;
+    for v in violations(&expected) {
+        assert!(v.expected <= 1e-8 * (1.0 + 1e-6), "{v:?}");
+        assert!(v.expected > 1e-10 && v.worst > 0.0, "the wall binds: {v:?}");
+    }
+    let min_j1 =
+        |f: &dmoc::moo::FrontState| f.points.iter().map(|p| p.j1).fold(f64::INFINITY, f64::min);
+    assert!(
+        min_j1(&expected) < min_j1(&worst),
+        "{} vs {}",
+        min_j1(&expected),
+        min_j1(&worst)
+    );
 }
 
 #[test]

@@ -21,7 +21,8 @@ pub enum HessianChoice {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LimitMode {
-    /// `E[V] ≤ ε` as a constraint of every front solve.
+    /// `E[V] ≤ ε` in every front solve, as one constraint per limit row
+    /// (`objectives/limits.rs`).
     #[default]
     Expected,
     /// Every sample within every limit at every node and interval: one constraint per

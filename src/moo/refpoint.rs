@@ -21,8 +21,9 @@
 //! backs off.
 //!
 //! With state limits ([`crate::objectives::limits`]) and `[pareto] limits = "expected"`
-//! the problem has the constraint `E[V]/ε ≤ 1`, its gradient from the node-seeded adjoint
-//! and its Gauss–Newton-like curvature ([`ReferencePointProblem::add_limit_hessian`]).
+//! the problem has the constraints `c_r/(ε/R) ≤ 1`, one per limit row (the row's expected
+//! squared excess over the samples), with their gradients and Gauss–Newton curvature
+//! ([`ReferencePointProblem::add_limit_hessian`]); with `"worst"` every sample's rows.
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -32,7 +33,7 @@ use std::sync::Arc;
 use super::HessianChoice;
 use crate::nlp::{EvalError, EvalResult, Nlp, Pattern};
 use crate::objectives::cache::{EvalCache, Passes};
-use crate::objectives::limits::LimitRows;
+use crate::objectives::limits::{LimitRows, RowGradients};
 use crate::objectives::{
     Evaluation, Level, LimitEvaluation, LimitMode, LimitViolation, Objective, UncertainObjectives,
 };
@@ -81,7 +82,7 @@ pub(crate) struct ReferencePointProblem<'o> {
     /// The last limit evaluation and its `u` (with the gradient when the constraint is
     /// `expected`).
     limit_cache: Option<(Vec<f64>, LimitEvaluation)>,
-    /// The last hard rows (`worst`) and their `u`.
+    /// The last hard rows and their `u`.
     rows_cache: Option<(Vec<f64>, LimitRows)>,
 }
 
@@ -118,15 +119,15 @@ impl<'o> ReferencePointProblem<'o> {
         self
     }
 
-    /// Rows of the limit constraints: none, 1 (`expected`) or every sample's hard rows
-    /// (`worst`).
+    /// Rows of the limit constraints: one per limit and node or interval (`expected`: the
+    /// row's expected squared violation) or every sample's hard rows (`worst`).
     pub(crate) fn limit_rows(&self) -> usize {
         match (self.limits, self.objectives.state_limits()) {
             (Some((LimitMode::Worst, _)), Some(l)) => {
                 self.objectives.num_samples() * l.rows_per_motion(l.intervals)
             }
-            (Some(_), _) => 1,
-            (None, _) => 0,
+            (Some(_), Some(l)) => l.rows_per_motion(l.intervals),
+            _ => 0,
         }
     }
 
@@ -135,105 +136,115 @@ impl<'o> ReferencePointProblem<'o> {
         matches!(self.limits, Some((LimitMode::Worst, _)))
     }
 
-    /// The hard rows at `u` with their Jacobian (cached by `u`).
+    /// The hard rows at `u` with the gradients the mode needs (cached by `u`).
     fn rows_eval(&mut self, u: &[f64]) -> EvalResult<&LimitRows> {
+        let gradients = match self.hard_rows() {
+            true => RowGradients::Every,
+            false => RowGradients::Violating,
+        };
         if self.rows_cache.as_ref().is_none_or(|(v, _)| v != u) {
             let mut r = LimitRows::default();
             self.objectives
-                .evaluate_limit_rows(u, true, &mut r)
+                .evaluate_limit_rows(u, gradients, &mut r)
                 .map_err(EvalError::caused_by)?;
             self.rows_cache = Some((u.to_vec(), r));
         }
         Ok(&self.rows_cache.as_ref().expect("filled").1)
     }
 
-    /// The bounds of the limit constraints.
-    pub(crate) fn limit_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
-        match (self.hard_rows(), self.objectives.state_limits()) {
-            (true, Some(l)) => {
-                let rows = l.rows_per_motion(l.intervals);
-                for (lo, up) in lower.chunks_mut(rows).zip(upper.chunks_mut(rows)) {
-                    l.row_bounds(l.intervals, lo, up);
-                }
-            }
-            _ => {
-                lower.fill(f64::NEG_INFINITY);
-                upper.fill(1.0);
-            }
-        }
+    /// One motion's row bounds (scaled).
+    fn motion_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let l = self.objectives.state_limits().expect("limits");
+        let rows = l.rows_per_motion(l.intervals);
+        let (mut lo, mut up) = (vec![0.0; rows], vec![0.0; rows]);
+        l.row_bounds(l.intervals, &mut lo, &mut up);
+        (lo, up)
     }
 
-    /// The limit evaluation at `u` with its gradients (cached by `u`).
+    /// `ε_r = ε / R` of the `R` rows of `expected` (so that `E[V] = Σ_r c_r ≤ ε`).
+    fn row_tolerance(&self) -> f64 {
+        let (_, eps) = self.limits.expect("limits");
+        eps / self.limit_rows().max(1) as f64
+    }
+
+    /// The bounds of the limit constraints.
+    pub(crate) fn limit_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        if self.limits.is_none() {
+            return;
+        }
+        if self.hard_rows() {
+            let (lo, up) = self.motion_bounds();
+            for (l, u) in lower.chunks_mut(lo.len()).zip(upper.chunks_mut(lo.len())) {
+                l.copy_from_slice(&lo);
+                u.copy_from_slice(&up);
+            }
+            return;
+        }
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(1.0);
+    }
+
+    /// The limit evaluation at `u` (cached by `u`): `E[V]` and the worst sample.
     fn limit_eval(&mut self, u: &[f64]) -> EvalResult<&LimitEvaluation> {
-        // the gradient only where E[V] is the constraint (the same for every call)
-        let gradient = matches!(self.limits, Some((LimitMode::Expected, _)));
         if self.limit_cache.as_ref().is_none_or(|(v, _)| v != u) {
             let mut e = LimitEvaluation::default();
             self.objectives
-                .evaluate_limits(u, gradient, &mut e)
+                .evaluate_limits(u, false, &mut e)
                 .map_err(EvalError::caused_by)?;
             self.limit_cache = Some((u.to_vec(), e));
         }
         Ok(&self.limit_cache.as_ref().expect("filled").1)
     }
 
-    /// The limit constraint `E[V]/ε` into `g` ([`Self::limit_rows`] entries).
+    /// The limit constraints into `g` ([`Self::limit_rows`] entries): the hard rows, or
+    /// `c_r/ε_r`.
     pub(crate) fn limit_values(&mut self, u: &[f64], g: &mut [f64]) -> EvalResult {
-        let Some((_, eps)) = self.limits else {
+        if self.limits.is_none() {
             return Ok(());
-        };
+        }
         if self.hard_rows() {
             g.copy_from_slice(&self.rows_eval(u)?.values);
             return Ok(());
         }
-        g[0] = self.limit_eval(u)?.value / eps;
+        let ((lo, up), eps) = (self.motion_bounds(), self.row_tolerance());
+        self.rows_eval(u)?.means(&lo, &up, g, None);
+        g.iter_mut().for_each(|v| *v /= eps);
         Ok(())
     }
 
-    /// Its gradient `∇E[V]/ε`, a dense row of `u.len()`, into `values`.
+    /// Their gradients, dense rows of `u.len()`, into `values`.
     pub(crate) fn limit_jacobian(&mut self, u: &[f64], values: &mut [f64]) -> EvalResult {
-        let Some((_, eps)) = self.limits else {
+        if self.limits.is_none() {
             return Ok(());
-        };
+        }
         if self.hard_rows() {
             values.copy_from_slice(&self.rows_eval(u)?.jac);
             return Ok(());
         }
-        let e = self.limit_eval(u)?;
-        for (d, v) in values.iter_mut().zip(&e.grad) {
-            *d = v / eps;
-        }
+        let ((lo, up), eps) = (self.motion_bounds(), self.row_tolerance());
+        let mut c = vec![0.0; lo.len()];
+        self.rows_eval(u)?.means(&lo, &up, &mut c, Some(values));
+        values.iter_mut().for_each(|v| *v /= eps);
         Ok(())
     }
 
-    /// Add the multiplier `λ` times the limit constraint's Gauss–Newton-like curvature
-    /// `H/ε` (`objectives/limits.rs`) into the first entries of `values` (the lower triangle
-    /// over the controls, row by row).
+    /// Add the multipliers `λ` times the curvature of `c_r/ε_r` (Gauss–Newton:
+    /// [`LimitRows::add_mean_curvature`]) into the first entries of `values` (the lower
+    /// triangle over the controls, row by row). The hard rows of `worst` are linear in
+    /// their violations and add none.
     pub(crate) fn add_limit_hessian(
         &mut self,
         u: &[f64],
         lambda: &[f64],
         values: &mut [f64],
     ) -> EvalResult {
-        let (Some((_, eps)), Some(&l)) = (self.limits, lambda.first()) else {
-            return Ok(());
-        };
-        if self.hard_rows() {
-            // the rows' curvature is left out (Gauss–Newton: they are linearized)
+        if self.limits.is_none() || self.hard_rows() || lambda.iter().all(|l| *l == 0.0) {
             return Ok(());
         }
-        if l == 0.0 {
-            return Ok(());
-        }
-        let c = l / eps;
-        let e = self.limit_eval(u)?;
-        let mut k = 0;
-        for r in 0..u.len() {
-            for col in 0..=r {
-                values[k] += c * e.gauss_newton[(r, col)];
-                k += 1;
-            }
-        }
+        let ((lo, up), eps) = (self.motion_bounds(), self.row_tolerance());
+        let scaled: Vec<f64> = lambda.iter().map(|l| l / eps).collect();
+        self.rows_eval(u)?
+            .add_mean_curvature(&lo, &up, &scaled, values);
         Ok(())
     }
 
@@ -463,8 +474,9 @@ pub(crate) struct LimitProjection<'p, 'o> {
 impl LimitProjection<'_, '_> {
     /// Whether `u` is outside the limit constraints (by more than `tol` in their units).
     pub(crate) fn outside(problem: &mut ReferencePointProblem<'_>, u: &[f64], tol: f64) -> bool {
-        // the hard rows only: projecting onto `E[V] ≤ ε` made the arm's expected-mode solves
-        // slower (and did not help where they fail)
+        // the hard rows only: projecting onto the rows of `expected` (or onto the hard rows
+        // first) made the arm's and the wall's expected-mode solves slower or jump to another
+        // class, and left the UR5's far-outside start where it was
         if !problem.hard_rows() {
             return false;
         }

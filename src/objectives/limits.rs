@@ -11,36 +11,44 @@
 //!
 //! in each limit's own units scaled by its range: `sᵢ = qᵘᵢ − qˡᵢ` where both bounds are
 //! finite, else 1 (rad or m); `vᵢ` the velocity limit. `Vⱼ = 0` exactly when sample `j` keeps
-//! every limit, and `Vⱼ` is continuously differentiable in the nodes. With `[pareto] limits =
-//! "expected"` ([`LimitMode`]) every front solve has the constraint
+//! every limit, and `Vⱼ` is continuously differentiable in the nodes. Each term is one *row*
+//! `r` (a limit at a node or interval): the row's scaled value `g_{jr}` (`q_{k,i}/sᵢ`,
+//! `(q_{k+1,i} − q_{k,i})/(h vᵢ)`, a path constraint over its range), its scaled bounds and
+//! its excess `e_{jr} ≥ 0` beyond them, `Vⱼ = Σ_r e_{jr}²` ([`StateLimits::row_values`]).
+//!
+//! With `[pareto] limits = "expected"` ([`LimitMode`]) every front solve keeps, for each of
+//! the `R` rows of a motion, the expected squared excess within its share of `ε`:
 //!
 //! ```text
-//!   E[V]/ε = Σⱼ wⱼ⁺ Vⱼ / ε ≤ 1        wⱼ⁺ = max(wⱼ, 0) (a negative weight of a sparse grid
-//!                                   would reward a violation)
+//!   c_r = Σⱼ wⱼ⁺ e_{jr}² ≤ ε/R   (r = 1 … R),   so  E[V] = Σ_r c_r ≤ ε
+//!   wⱼ⁺ = max(wⱼ, 0)   (a negative weight of a sparse grid would reward a violation)
+//!   ∇c_r = Σⱼ 2 wⱼ⁺ e_{jr} ∇e_{jr},   curvature Σⱼ 2 wⱼ⁺ ∇e_{jr}∇e_{jr}ᵀ (Gauss–Newton)
 //! ```
 //!
-//! The gradients `∇Vⱼ` are exact discrete adjoints (`Adjoint::backward_nodes`,
-//! `vi/adjoint.rs`): the node derivatives `∂Vⱼ/∂q_k` seed one backward sweep per sample that
-//! violates a limit (a sample within every limit costs no sweep). The curvature given to the
-//! solver is the Gauss–Newton-like `H = Σⱼ wⱼ⁺ ∇Vⱼ∇Vⱼᵀ / (2Vⱼ)` (exact `∇²Vⱼ` when one term
-//! of `Vⱼ` is active: for `Vⱼ = e²` it is `2∇e∇eᵀ`).
+//! ([`LimitRows::means`]); the row gradients `∇g_{jr}` come from the node sensitivities
+//! `∂q_k/∂u` (forward, tangent-linear: `vi/adjoint.rs`, `node_sensitivities`) of the samples
+//! that leave a limit somewhere ([`RowGradients::Violating`]: a sample within every limit
+//! costs no sensitivities). One aggregated constraint `E[V] ≤ ε` (gradient by one
+//! node-seeded adjoint per violating sample, `Adjoint::backward_nodes`, still what
+//! [`LimitEvaluation`] reports) did not converge where several pieces were active at once
+//! (the wall of `tests/path.rs`, touched at several intervals: 3000 iterations; with one
+//! constraint per row: 8–117 iterations).
 //!
 //! `E[V] ≤ ε` weighs a sample by its probability: a sample of small weight may still leave
 //! a limit (the report's `worst`). `[pareto] limits = "worst"` keeps every sample within
-//! every limit: the hard rows (`StateLimits::row_values`), one constraint per sample, limit
-//! and node or interval, linear in each violation, with Jacobians from the node sensitivities
-//! `∂q_k/∂u` (forward, tangent-linear: `vi/adjoint.rs`, `node_sensitivities`) and no
-//! curvature (Gauss–Newton: the rows are linearized). Three smooth forms of a worst-sample
+//! every limit: the hard rows themselves, one constraint per sample, limit and node or
+//! interval, linear in each violation, with the same Jacobians and no curvature
+//! (Gauss–Newton: the rows are linearized). Three smooth forms of a worst-sample
 //! constraint were tried first and did not converge from the deterministic start on the arm
 //! of `tests/limits.rs` — a log-sum-exp maximum `(1/β) ln Σⱼ exp(βVⱼ) ≤ ε` (with the
 //! sharpness that keeps it within `ε` of the maximum, `β ~ ln(n)/ε`, a hard maximum for any
 //! start outside the limits), one constraint `Vⱼ/ε ≤ 1` per sample, and `√(Vⱼ/ε) ≤ 1` —
 //! though part of that failure was Ipopt's initial barrier parameter, which front solves
 //! with limits now set small (`moo/control.rs`, `LIMIT_MU_INIT`). `√(E[V]/ε) ≤ 1`, linear in
-//! a violation, stalls on the kink where a sample starts to touch a limit. A front with a
-//! path constraint touched at several intervals (the wall of `tests/path.rs`) does not
-//! converge under `expected` (one aggregated constraint with several active pieces), and
-//! does under `worst`.
+//! a violation, stalls on the kink where a sample starts to touch a limit. A start far
+//! outside the limits (the UR5 of `problems/ur5_reach.toml` with `limits = "urdf"`: `c_r`
+//! 10⁹ times its share at the deterministic controls) does not converge under `expected`;
+//! `worst` first projects such a start onto its rows (`moo/refpoint.rs`, `LimitProjection`).
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -441,6 +449,19 @@ impl StateLimits {
     }
 }
 
+/// Which gradients of the hard rows an evaluation gives
+/// ([`crate::objectives::UncertainObjectives::evaluate_limit_rows`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RowGradients {
+    /// Values only.
+    None,
+    /// Every sample's rows (`worst`).
+    Every,
+    /// The rows of samples that leave a limit somewhere; the others' are zero (`expected`:
+    /// only a violation has a gradient).
+    Violating,
+}
+
 /// The hard rows of every sample at one `u`
 /// ([`crate::objectives::UncertainObjectives::evaluate_limit_rows`]).
 #[derive(Debug, Clone, Default)]
@@ -449,8 +470,101 @@ pub struct LimitRows {
     pub per_sample: usize,
     /// Every sample's row values, sample by sample.
     pub values: Vec<f64>,
-    /// Their gradients, rows of `nu` (with the Jacobian).
+    /// Their gradients, rows of `nu` (with gradients; zero where [`RowGradients::Violating`]
+    /// skipped a sample).
     pub jac: Vec<f64>,
+    /// The samples' weights `wⱼ⁺ = max(wⱼ, 0)`.
+    pub weights: Vec<f64>,
+}
+
+impl LimitRows {
+    /// The scaled violation `e` of value `g` against `[lo, up]` and its sign `∂e/∂g`.
+    fn excess(g: f64, lo: f64, up: f64) -> (f64, f64) {
+        if g > up {
+            (g - up, 1.0)
+        } else if g < lo {
+            (lo - g, -1.0)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+
+    /// The expected squared violation of every row, `c_r = Σⱼ wⱼ⁺ e_{jr}²` (`Σ_r c_r = E[V]`),
+    /// into `values` (`per_sample` entries) and, with `jac` (`per_sample × nu`), its gradient
+    /// `∇c_r = Σⱼ 2 wⱼ⁺ e_{jr} ∂e_{jr}/∂g ∇g_{jr}`, summed in sample order.
+    pub fn means(
+        &self,
+        lower: &[f64],
+        upper: &[f64],
+        values: &mut [f64],
+        mut jac: Option<&mut [f64]>,
+    ) {
+        let rows = self.per_sample;
+        let nu = if rows == 0 || self.values.is_empty() {
+            0
+        } else {
+            self.jac.len() / self.values.len()
+        };
+        values.fill(0.0);
+        if let Some(j) = jac.as_deref_mut() {
+            j.fill(0.0);
+        }
+        for (s, (v, w)) in self
+            .values
+            .chunks(rows.max(1))
+            .zip(&self.weights)
+            .enumerate()
+        {
+            for r in 0..rows {
+                let (e, sign) = Self::excess(v[r], lower[r], upper[r]);
+                if e == 0.0 || *w == 0.0 {
+                    continue;
+                }
+                values[r] += w * e * e;
+                if let Some(j) = jac.as_deref_mut() {
+                    let c = 2.0 * w * e * sign;
+                    let g = &self.jac[(s * rows + r) * nu..(s * rows + r + 1) * nu];
+                    for (d, x) in j[r * nu..(r + 1) * nu].iter_mut().zip(g) {
+                        *d += c * x;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Add `Σ_r λ_r Σⱼ 2 wⱼ⁺ ∇g_{jr}∇g_{jr}ᵀ` over the violated rows (the Gauss–Newton
+    /// curvature of the `c_r`, exact but for the rows' own curvature) into the lower triangle
+    /// `values` (row by row, `nu(nu + 1)/2` entries).
+    pub fn add_mean_curvature(
+        &self,
+        lower: &[f64],
+        upper: &[f64],
+        lambda: &[f64],
+        values: &mut [f64],
+    ) {
+        let rows = self.per_sample;
+        if rows == 0 || self.values.is_empty() {
+            return;
+        }
+        let nu = self.jac.len() / self.values.len();
+        for (s, (v, w)) in self.values.chunks(rows).zip(&self.weights).enumerate() {
+            for r in 0..rows {
+                let c = 2.0 * w * lambda[r];
+                if c == 0.0 || Self::excess(v[r], lower[r], upper[r]).0 == 0.0 {
+                    continue;
+                }
+                let g = &self.jac[(s * rows + r) * nu..(s * rows + r + 1) * nu];
+                let mut k = 0;
+                for a in 0..nu {
+                    let ca = c * g[a];
+                    for b in &g[..=a] {
+                        values[k] += ca * b;
+                        k += 1;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// The limits over all samples at one `u` ([`crate::objectives::UncertainObjectives::evaluate_limits`]).

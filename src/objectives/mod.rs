@@ -200,11 +200,11 @@ pub trait UncertainObjectives: Send {
     }
     /// Simulate every sample at `u` and give the hard rows of [`Self::state_limits`]
     /// ([`limits::LimitRows`]: every sample's limits at every node and interval, scaled), with
-    /// their gradients when `jacobian` is set. Without limits the default leaves no rows.
+    /// the `gradients` asked for. Without limits the default leaves no rows.
     fn evaluate_limit_rows(
         &mut self,
         _u: &[f64],
-        _jacobian: bool,
+        _gradients: limits::RowGradients,
         out: &mut limits::LimitRows,
     ) -> Result<(), SampleError> {
         *out = limits::LimitRows::default();

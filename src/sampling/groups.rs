@@ -66,7 +66,7 @@ use rayon::prelude::*;
 use super::tree::{self, Part, SplitObjectives};
 use crate::lanes::{self, L4, LANES};
 use crate::mechanics::{LagDerivLanes, LagrangianSystem, Task};
-use crate::objectives::limits::{LimitRows, MotionViolation};
+use crate::objectives::limits::{LimitRows, MotionViolation, RowGradients};
 use crate::objectives::{
     Cancel, Evaluation, Level, LimitEvaluation, Measure, SampleError, SampleReport, StateLimits,
     SweepStats, UncertainObjectives,
@@ -319,7 +319,7 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
     fn limit_rows_impl(
         &mut self,
         u: &[f64],
-        jacobian: bool,
+        gradients: RowGradients,
         out: &mut LimitRows,
     ) -> Result<(), SampleError> {
         let Some(limits) = &self.limits else {
@@ -330,7 +330,15 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
         assert_eq!(u.len(), nu, "control vector length");
         let (ns, kk) = (self.samples.len(), self.intervals);
         let rows = limits.rows_per_motion(kk);
+        let jacobian = gradients != RowGradients::None;
+        let (mut lower, mut upper) = (vec![0.0; rows], vec![0.0; rows]);
+        if gradients == RowGradients::Violating {
+            limits.row_bounds(kk, &mut lower, &mut upper);
+        }
         out.per_sample = rows;
+        out.weights.clear();
+        out.weights
+            .extend(self.samples.weights.iter().map(|w| w.max(0.0)));
         out.values.resize(ns * rows, 0.0);
         out.jac
             .resize(if jacobian { ns * rows * nu } else { 0 }, 0.0);
@@ -363,20 +371,37 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
                     }
                     let xi = &this.samples.params[j];
                     let mut st = SweepStats::default();
-                    let sim = Self::simulate_sample(integ, pr, x0, u, xi, &mut ws, &mut st)
-                        .and_then(|_| match jacobian {
-                            true => node_sensitivities(integ, &ws.traj, &mut ws.sens),
-                            false => Ok(()),
-                        });
-                    if let Err(e) = sim {
+                    if let Err(e) = Self::simulate_sample(integ, pr, x0, u, xi, &mut ws, &mut st) {
                         *err = Some((j, e));
                         break;
                     }
                     let q = ws.traj.q.as_flattened();
                     let v = &mut vals[l * rows..(l + 1) * rows];
-                    let jr = jacobian.then(|| &mut jac[l * width..(l + 1) * width]);
-                    let sens = jacobian.then_some(&ws.sens[..]);
-                    limits.row_values(q, u, xi, h, sens, v, jr);
+                    // with `Violating`, the values first: a sample inside needs no sensitivities
+                    let wanted = match gradients {
+                        RowGradients::None => false,
+                        RowGradients::Every => true,
+                        RowGradients::Violating => {
+                            limits.row_values(q, u, xi, h, None, v, None);
+                            let out = v.iter().zip(lower.iter().zip(&upper));
+                            let outside = out.into_iter().any(|(g, (lo, up))| g > up || g < lo);
+                            if !outside {
+                                jac[l * width..(l + 1) * width].fill(0.0);
+                            }
+                            outside
+                        }
+                    };
+                    if wanted {
+                        if let Err(e) = node_sensitivities(integ, &ws.traj, &mut ws.sens) {
+                            *err = Some((j, e));
+                            break;
+                        }
+                    }
+                    if wanted || gradients != RowGradients::Violating {
+                        let jr = wanted.then(|| &mut jac[l * width..(l + 1) * width]);
+                        let sens = wanted.then_some(&ws.sens[..]);
+                        limits.row_values(q, u, xi, h, sens, v, jr);
+                    }
                 }
                 this.pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
             });
@@ -1357,10 +1382,10 @@ impl<S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize> UncertainObject
     fn evaluate_limit_rows(
         &mut self,
         u: &[f64],
-        jacobian: bool,
+        gradients: RowGradients,
         out: &mut LimitRows,
     ) -> Result<(), SampleError> {
-        self.limit_rows_impl(u, jacobian, out)
+        self.limit_rows_impl(u, gradients, out)
     }
 }
 

@@ -828,10 +828,10 @@ impl UncertainObjectives for Distributed<'_> {
     fn evaluate_limit_rows(
         &mut self,
         u: &[f64],
-        jacobian: bool,
+        gradients: crate::objectives::limits::RowGradients,
         out: &mut crate::objectives::limits::LimitRows,
     ) -> Result<(), SampleError> {
-        self.inner.evaluate_limit_rows(u, jacobian, out)
+        self.inner.evaluate_limit_rows(u, gradients, out)
     }
 
     fn evaluate(
