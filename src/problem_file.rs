@@ -179,6 +179,14 @@ pub struct OcpSection {
     /// second a chosen one. The deterministic problem keeps `r = 0`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub terminal_weights: Option<Vec<f64>>,
+    /// The unit of each terminal residual component (`"m"`, `"rad/s"`, …), for `front.json`'s
+    /// `objectives` and the figures; overrides what dmoc knows (URDF and built-in systems
+    /// know theirs; a `lagrangian` system's are not declared otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub terminal_units: Option<Vec<String>>,
+    /// The unit of each control (`"N m"`, `"N"`, …), as `terminal_units`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_units: Option<Vec<String>>,
     /// Short names of the `terminal` components for reports (default `r0`, `r1`, …).
     #[serde(default)]
     pub terminal_names: Option<Vec<String>>,

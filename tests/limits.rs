@@ -525,6 +525,12 @@ fn the_front_keeps_the_expected_violation_of_the_limits_within_its_tolerance() {
     };
     let kept = run("");
     assert_eq!(kept.points.len(), 3, "{:?}", kept.failed);
+    let names = &kept
+        .objectives
+        .as_ref()
+        .expect("front.json says what J1, J2 are")
+        .residuals;
+    assert_eq!(names[0].name, "tip_x");
     for p in &kept.points {
         assert!(p.solved(), "{}", p.outcome());
         let v = p.limit_violation.as_ref().expect("a report per point");
@@ -655,4 +661,66 @@ fn the_worst_mode_keeps_every_sample_within_the_limits_on_every_point() {
     let min_j1 =
         |f: &dmoc::moo::FrontState| f.points.iter().map(|p| p.j1).fold(f64::INFINITY, f64::min);
     assert!(min_j1(&front) > min_j1(&expected_front));
+}
+
+/// Issue 29, item 4: `front.json`'s `objectives` says what `J1` and `J2` are, with every
+/// control's and residual component's name, unit and weight: the URDF's own units (a frame
+/// target: m, then the joints' rad/s), those the arm's file declares, and errors naming the
+/// key for lists of the wrong length.
+#[test]
+fn the_objectives_are_defined_with_names_units_and_weights() {
+    use dmoc::config::Measure;
+    let ur5 = Problem::from_toml(&ur5_one_second(""), "ur5.toml").unwrap();
+    let d = ur5.objective_definitions(Measure::Mean);
+    let units: Vec<&str> = d.residuals.iter().map(|c| c.unit.as_str()).collect();
+    assert_eq!(
+        units,
+        ["m", "m", "m", "rad/s", "rad/s", "rad/s", "rad/s", "rad/s", "rad/s"]
+    );
+    assert_eq!(d.residuals[3].name, "shoulder_pan_joint_dot");
+    assert!(d.controls.iter().all(|c| c.unit == "N m") && d.controls.len() == 6);
+    assert_eq!(d.j1_unit, "(N m)² s");
+    assert!((d.step_s - 0.05).abs() < 1e-15);
+    let text = std::fs::read_to_string(root().join("problems/two_link_symbolic.toml")).unwrap();
+    let weighted = text.replacen(
+        "terminal_names",
+        "terminal_weights = [1.0, 1.0, 0.25, 0.25]\nterminal_names",
+        1,
+    );
+    let arm = Problem::from_toml(&weighted, "arm.toml").unwrap();
+    let d = arm.objective_definitions(Measure::Mean);
+    let got: Vec<(&str, &str, f64)> = d
+        .residuals
+        .iter()
+        .map(|c| (c.name.as_str(), c.unit.as_str(), c.weight.unwrap()))
+        .collect();
+    assert_eq!(
+        got,
+        [
+            ("tip_x", "m", 1.0),
+            ("tip_y", "m", 1.0),
+            ("tip_vx", "m/s", 0.25),
+            ("tip_vy", "m/s", 0.25)
+        ]
+    );
+    assert!(d.j2.starts_with("J2 = Σⱼ ρⱼ Yⱼ") && d.j1.starts_with("J1 = (h/2)"));
+    for (from, to, key) in [
+        (
+            "terminal_units = [\"m\", \"m\", \"m/s\", \"m/s\"]",
+            "terminal_units = [\"m\"]",
+            "ocp.terminal_units needs 4",
+        ),
+        (
+            "control_units = [\"N m\", \"N m\"]",
+            "control_units = [\"N m\"]",
+            "ocp.control_units needs 2",
+        ),
+    ] {
+        assert!(text.contains(from));
+        let e = Problem::from_toml(&text.replace(from, to), "arm.toml")
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(key), "{e}");
+    }
 }

@@ -1,7 +1,7 @@
 //! From a problem file to a [`Model`]: the system, its task and the OCP, with the dimension
 //! chosen at run time from a registry of `N = 1..=`[`MAX_DOF`].
 
-use super::model::{EndEffector, Goal, Model, ModelImpl};
+use super::model::{EndEffector, Goal, Model, ModelImpl, Units};
 use super::model_check::{check_input_matrix, check_model_at, ExpressionTexts};
 use crate::dmoc::{OcpSpec, PathSpec};
 use crate::error::Error;
@@ -280,6 +280,7 @@ fn model<S, Tk, const N: usize>(
     guess_final: &[f64],
     end_effector: Option<EndEffector>,
     urdf_limits: Option<&UrdfLimits>,
+    units: Units,
 ) -> Result<Box<dyn Model>, Error>
 where
     S: LagrangianSystem<N> + Send + 'static,
@@ -328,6 +329,34 @@ where
         }
         Some(w) => w.iter().map(|w| w.sqrt()).collect(),
     };
+    // the units: the file's lists override what the system knows
+    let mut units = units;
+    for (key, list, len, what, into) in [
+        (
+            "terminal_units",
+            &o.terminal_units,
+            dim,
+            "terminal residual component",
+            &mut units.residuals,
+        ),
+        (
+            "control_units",
+            &o.control_units,
+            sys.num_controls(),
+            "control",
+            &mut units.controls,
+        ),
+    ] {
+        if let Some(v) = list {
+            if v.len() != len {
+                return Err(Error::InvalidProblem(format!(
+                    "ocp.{key} needs {len} entries (one per {what}), found {}",
+                    v.len()
+                )));
+            }
+            *into = v.clone();
+        }
+    }
     let goal = Goal {
         configuration: task.goal().or_else(|| {
             let q = o.q_final.clone()?;
@@ -350,6 +379,7 @@ where
         goal,
         texts,
         sqrt_weights,
+        units,
     }))
 }
 
@@ -402,6 +432,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 &guess,
                 Some(arm_tip),
                 None,
+                Units::of(&["m", "m", "m/s", "m/s"], &["N m", "N m"]),
             )
         }
         SystemSpec::CartPole {
@@ -426,6 +457,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 &guess,
                 Some(cart_pole_tip),
                 None,
+                Units::of(&["m", "rad", "m/s", "rad/s"], &["N"]),
             )
         }
         SystemSpec::Lagrangian {
@@ -464,6 +496,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 .unwrap_or_else(|| o.q0.clone());
             let params = sys.nominal_params().to_vec();
             let n = sys.dof();
+            let m = input_matrix.first().map_or(0, |r| r.len());
             match (&o.terminal, &o.q_final) {
                 (Some(t), _) => {
                     let names = o
@@ -481,7 +514,8 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         params,
                         &guess,
                         None,
-                        None
+                        None,
+                        Units::unknown(t.len(), m)
                     ))
                 }
                 (None, Some(qf)) => {
@@ -505,7 +539,8 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         params,
                         &guess,
                         None,
-                        None
+                        None,
+                        Units::unknown(2 * n, m)
                     ))
                 }
                 (None, None) => Err(Error::InvalidProblem(
@@ -652,6 +687,12 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
     let coordinates = sys.joint_names();
     let params = sys.nominal_params().to_vec();
     let limits = sys.limits();
+    let joint = sys.joint_units();
+    let rates: Vec<String> = joint.iter().map(|u| format!("{u}/s")).collect();
+    let mut units = Units {
+        residuals: joint.iter().map(|u| u.to_string()).collect(),
+        controls: sys.control_units().iter().map(|u| u.to_string()).collect(),
+    };
     let guess = o
         .q_guess
         .clone()
@@ -664,6 +705,11 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
                 (Some(v), None) => FinalVelocity::Frame(array(v)),
                 (None, None) => FinalVelocity::Frame([0.0; 3]),
             };
+            units.residuals = vec!["m".into(); 3];
+            match &velocity {
+                FinalVelocity::Frame(_) => units.residuals.extend(vec!["m/s".into(); 3]),
+                FinalVelocity::Joints(_) => units.residuals.extend(rates.iter().cloned()),
+            }
             let task = FrameTask {
                 sys: sys.clone(),
                 target: array(t),
@@ -677,12 +723,14 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
                 params,
                 &guess,
                 None,
-                Some(&limits)
+                Some(&limits),
+                units
             ))
         }
         None => {
             let qf = required(o.q_final.as_deref(), "ocp.q_final", n)?.to_vec();
             let vf = o.qdot_final.clone().unwrap_or(vec![0.0; n]);
+            units.residuals.extend(rates.iter().cloned());
             with_dof!(n, |N| model::<FileSystem, FileTask<N>, N>(
                 pf,
                 Either::Second(sys),
@@ -694,7 +742,8 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
                 params,
                 &guess,
                 None,
-                Some(&limits)
+                Some(&limits),
+                units
             ))
         }
     }

@@ -51,6 +51,10 @@ pub trait Model: Send + Sync {
     fn state_limits(&self) -> Option<StateLimits>;
     /// Names of the terminal residual components.
     fn residual_names(&self) -> Vec<String>;
+    /// Units of the residual components and of the controls (`""` where not known).
+    fn units(&self) -> &Units;
+    /// `√wᵢ` of the miss's weights, one per residual component.
+    fn sqrt_weights(&self) -> &[f64];
     /// Names of the system parameters, in order.
     fn param_names(&self) -> Vec<String>;
     /// Nominal parameter values.
@@ -111,6 +115,37 @@ pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
     /// `√wᵢ` of the miss's weights `[ocp] terminal_weights`, one per residual component
     /// (ones by default): `Y = Σ wᵢ rᵢ²` ([`crate::mechanics::Weighted`]).
     pub(crate) sqrt_weights: Vec<f64>,
+    /// The units of the residual components and of the controls (empty strings where they
+    /// are not known).
+    pub units: Units,
+}
+
+/// The units of a model's residual components and controls (`""`: not known).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Units {
+    /// One per terminal residual component.
+    pub residuals: Vec<String>,
+    /// One per control.
+    pub controls: Vec<String>,
+}
+
+impl Units {
+    /// Units from string slices.
+    pub fn of(residuals: &[&str], controls: &[&str]) -> Self {
+        let own = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
+        Units {
+            residuals: own(residuals),
+            controls: own(controls),
+        }
+    }
+
+    /// Not known: `dim` residual components, `m` controls.
+    pub fn unknown(dim: usize, m: usize) -> Self {
+        Units {
+            residuals: vec![String::new(); dim],
+            controls: vec![String::new(); m],
+        }
+    }
 }
 
 /// One motion checked ([`Model::check_motion`]).
@@ -216,6 +251,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
     pub fn new(name: &str, sys: S, task: Tk, spec: OcpSpec<N>) -> Self {
         let configuration = task.goal();
         let sqrt_weights = vec![1.0; task.dim()];
+        let sys_m = sys.num_controls();
         ModelImpl {
             name: name.to_string(),
             sys,
@@ -228,6 +264,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
                 configuration,
                 end_effector: None,
             },
+            units: Units::unknown(sqrt_weights.len(), sys_m),
             sqrt_weights,
             texts: None,
         }
@@ -314,6 +351,14 @@ where
 
     fn residual_names(&self) -> Vec<String> {
         self.task.component_names()
+    }
+
+    fn units(&self) -> &Units {
+        &self.units
+    }
+
+    fn sqrt_weights(&self) -> &[f64] {
+        &self.sqrt_weights
     }
 
     fn param_names(&self) -> Vec<String> {

@@ -29,6 +29,7 @@ use crate::error::Error;
 use crate::moo::chance::{chance_constrained_with, ChanceCaps, ChanceResult, ChanceStart};
 use crate::moo::control::{capped_settings, Caps, Observer, Silent, Stage, StageKind};
 use crate::moo::spread::{start_in_spread, try_values, Spread, SpreadSolver};
+use crate::moo::state::{Component, ObjectiveDefinitions};
 use crate::moo::{
     FrontDriver, FrontMethod, FrontState, MethodDriver, MethodSettings, ObjectivePoint,
     ParetoSettings, RunControl,
@@ -462,6 +463,7 @@ impl Problem {
                 s
             }
         };
+        state.objectives = Some(self.objective_definitions(pareto.measure));
         let mut objectives = self.objectives()?;
         objectives.set_measure(pareto.measure);
         // the deadline and stop requests are looked at between groups of samples too
@@ -570,6 +572,53 @@ impl Problem {
         )?;
         s.spread = spread;
         Ok(s)
+    }
+
+    /// What `J1` and `J2` of this problem's fronts are (`front.json`'s `objectives`).
+    pub fn objective_definitions(&self, measure: Measure) -> ObjectiveDefinitions {
+        let model = self.model();
+        let units = model.units();
+        let controls: Vec<Component> = (0..model.num_controls())
+            .map(|i| Component {
+                name: format!("u{}", i + 1),
+                unit: units.controls.get(i).cloned().unwrap_or_default(),
+                weight: None,
+            })
+            .collect();
+        let residuals = model
+            .residual_names()
+            .into_iter()
+            .enumerate()
+            .map(|(i, name)| Component {
+                name,
+                unit: units.residuals.get(i).cloned().unwrap_or_default(),
+                weight: model.sqrt_weights().get(i).map(|w| w * w),
+            })
+            .collect();
+        // (N m)² s when every control shares a known unit
+        let first = &controls.first().map_or(String::new(), |c| c.unit.clone());
+        let j1_unit = match !first.is_empty() && controls.iter().all(|c| &c.unit == first) {
+            true if first.contains(' ') => format!("({first})² s"),
+            true => format!("{first}² s"),
+            false => String::new(),
+        };
+        let y = "Yⱼ = Σᵢ wᵢ rᵢ(ξⱼ)² (the weighted squared miss of sample j)";
+        let j2 = match measure {
+            Measure::Mean => format!("J2 = Σⱼ ρⱼ Yⱼ, {y}"),
+            Measure::Variance => format!("J2 = Σⱼ ρⱼ Yⱼ² − (Σⱼ ρⱼ Yⱼ)², {y}"),
+            Measure::Cvar { beta, .. } => format!("J2 = smoothed CVaR at level {beta} of Yⱼ, {y}"),
+            Measure::FailureProbability { tolerance, .. } => format!(
+                "J2 = smoothed Σⱼ ρⱼ [|r(ξⱼ)| > {tolerance}] (the probability of missing by more than the tolerance)"
+            ),
+        };
+        ObjectiveDefinitions {
+            j1: "J1 = (h/2) Σ_k |u_k|², k = 0 … K−1 (the control effort)".into(),
+            j1_unit,
+            j2,
+            step_s: model.t_final() / model.intervals() as f64,
+            controls,
+            residuals,
+        }
     }
 
     /// An error when the sweeps over this process's share of the samples would keep more

@@ -660,6 +660,29 @@ impl UrdfSystem {
             .collect()
     }
 
+    /// The unit of each coordinate: `"m"` for a prismatic joint, `"rad"` otherwise.
+    pub fn joint_units(&self) -> Vec<&'static str> {
+        self.0.coords.iter().map(|&j| self.unit_of(j)).collect()
+    }
+
+    /// The unit of each control (in input order): `"N"` on a prismatic joint, `"N m"`
+    /// otherwise.
+    pub fn control_units(&self) -> Vec<&'static str> {
+        let inner = &self.0;
+        let units = |k: usize| match self.unit_of(inner.coords[k]) {
+            "m" => "N",
+            _ => "N m",
+        };
+        inner.inputs.iter().map(|&k| units(k)).collect()
+    }
+
+    fn unit_of(&self, joint: usize) -> &'static str {
+        match self.0.robot.joints[joint].kind {
+            JointType::Prismatic => "m",
+            _ => "rad",
+        }
+    }
+
     /// The mimic joints as `name = a · leader + b` (rad or m), depth-first.
     pub fn mimic_joints(&self) -> Vec<String> {
         let r = &self.0.robot;

@@ -364,6 +364,43 @@ pub struct FrontState {
     /// in the files of earlier versions, which cannot be resumed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fingerprint: Option<serde_json::Value>,
+    /// What `J1` and `J2` are: formulas, the controls' and the residual components' names,
+    /// units and weights (`None` in the files of earlier versions and for objectives built
+    /// without a problem file's model).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objectives: Option<ObjectiveDefinitions>,
+}
+
+/// The definitions of a front's two objectives, for readers of `front.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectiveDefinitions {
+    /// `J1`'s formula.
+    #[serde(rename = "J1")]
+    pub j1: String,
+    /// `J1`'s unit (from the controls' units; `""` where they are not known).
+    #[serde(rename = "J1_unit")]
+    pub j1_unit: String,
+    /// `J2`'s formula (with the measure of the miss in use).
+    #[serde(rename = "J2")]
+    pub j2: String,
+    /// The time step `h = t_f/K` (s).
+    pub step_s: f64,
+    /// The controls `u_{k,1} … u_{k,m}` of an interval.
+    pub controls: Vec<Component>,
+    /// The terminal residual components `rᵢ` and their weights `wᵢ`.
+    pub residuals: Vec<Component>,
+}
+
+/// One control or residual component: its name, unit (`""`: not known) and weight.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Component {
+    /// Its name.
+    pub name: String,
+    /// Its unit (`"m"`, `"rad/s"`, `"N m"`; `""` where not known).
+    pub unit: String,
+    /// The weight `wᵢ` of a residual component in the miss (absent for a control).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weight: Option<f64>,
 }
 
 /// One solved stage of the continuation.
@@ -451,6 +488,7 @@ impl FrontState {
             progress: None,
             quality: None,
             fingerprint: None,
+            objectives: None,
         })
     }
 
