@@ -227,7 +227,8 @@ pub struct OcpSection {
     /// Upper control limits, one per control (N m or N; `inf` for none).
     #[serde(default, skip_serializing_if = "Option::is_none", with = "limit_list")]
     pub u_upper: Option<Vec<f64>>,
-    /// Path constraints `[[ocp.path]]`, on every interval (`lagrangian` systems).
+    /// Path constraints `[[ocp.path]]`, on every interval (`lagrangian` and `urdf` systems; for
+    /// `urdf` ones with the link positions `frame_x/y/z("LINK")`, `mechanics/frame_path.rs`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub path: Vec<PathEntry>,
     /// Inverse-kinematics branch the initial guess of the two-link arm interpolates towards:

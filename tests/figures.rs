@@ -61,10 +61,11 @@ fn a_short_front_gives_all_figures_with_their_labels() {
             figures::FIG2,
             figures::FIG3_FRONT,
             figures::FIG3_TRAJECTORIES,
-            figures::FIG4
+            figures::FIG4,
+            figures::FIG5
         ]
     );
-    let expect: [&[&str]; 5] = [
+    let expect: [&[&str]; 6] = [
         &["Probability P", "L1", "L2", "5 × 5 nodes"],
         &[
             "tip x (m)",
@@ -87,6 +88,7 @@ fn a_short_front_gives_all_figures_with_their_labels() {
             "(f) PP3: final tip velocities",
             "tip y (m)",
         ],
+        &["Controls u(t)", "u1 (N m)", "u2 (N m)", "time t (s)"],
     ];
     for (f, labels) in files.iter().zip(expect) {
         let text = std::fs::read_to_string(f).unwrap();
@@ -112,4 +114,47 @@ fn figures_refuse_a_front_of_another_sample_set() {
     let (_, state) = small_front(3, 1);
     let err = problem_of(&pf).figure_data(&state).unwrap_err();
     assert!(err.to_string().contains("samples"), "{err}");
+}
+
+/// Issue 29, item 6: the limits of a motion in its figures — the elbow's position limit
+/// dashed in its panel of the trajectories, the controls over time with their bounds dashed.
+#[test]
+fn the_figures_draw_the_position_limits_and_the_control_bounds() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("problems/two_link_symbolic.toml"))
+        .unwrap()
+        .replace("nodes = 34", "nodes = 5")
+        .replace("points = 36", "points = 3")
+        .replace(
+            "q_guess =",
+            "q_upper = [inf, 2.6]\nu_lower = [-60, -60]\nu_upper = [60, 18]\nq_guess =",
+        );
+    let p = dmoc::Problem::from_toml(&text, "arm.toml").unwrap();
+    let state = p.front(FrontMethod::ReferencePoint).unwrap();
+    let data = p.figure_data(&state).unwrap();
+    assert_eq!(data.trajectory_limits[1], (f64::NEG_INFINITY, 2.6));
+    assert!(data.trajectory_limits[0].1.is_infinite());
+    assert_eq!(data.control_bounds, [(-60.0, 60.0), (-60.0, 18.0)]);
+    assert_eq!(data.controls.len(), 3);
+    assert_eq!(data.controls[0].values.len(), 19);
+    assert_eq!(data.controls[0].t.len(), 20);
+    let out = scratch_dir("figure-limits");
+    let files = figures::write_all(&state, &data, &out).unwrap();
+    let read = |name: &str| {
+        let f = files.iter().find(|f| f.ends_with(name)).unwrap();
+        std::fs::read_to_string(f).unwrap()
+    };
+    let traj = read(figures::FIG3_TRAJECTORIES);
+    // (an SVG text element holds its text on a line of its own)
+    assert_eq!(
+        traj.matches("\nlimit of t2\n").count(),
+        1,
+        "t2's limit, labelled"
+    );
+    assert!(!traj.contains("limit of t1"), "t1 has none");
+    let controls = read(figures::FIG5);
+    // u2's bound 18 is near its controls (up to about 16 N m) and drawn; ±60 are far away
+    // and are not (they would squeeze the controls flat)
+    assert_eq!(controls.matches("\nbound\n").count(), 1);
+    std::fs::remove_dir_all(&out).unwrap();
 }

@@ -230,16 +230,142 @@ fn bad_path_constraints_are_errors_naming_the_key() {
     assert!(e.contains("ocp.path[0]"), "{e}");
     let e = err("path = [{ expr = \"t1\", upper = 1, uper = 2 }]");
     assert!(e.contains("uper"), "{e}");
-    let ur5 = std::fs::read_to_string(root().join("problems/ur5_reach.toml"))
+    // a built-in system has no names for path expressions
+    let builtin = std::fs::read_to_string(root().join("problems/two_link.toml"))
         .unwrap()
-        .replace(
-            "q_guess =",
-            "path = [{ expr = \"shoulder_pan_joint\", upper = 1 }]\nq_guess =",
-        )
-        .replace("\"../tests/", &format!("\"{}/tests/", root().display()));
-    let e = match Problem::from_toml(&ur5, "ur5.toml") {
-        Ok(_) => panic!("accepted a path on a URDF system"),
+        .replacen(
+            "[ocp]\n",
+            "[ocp]\npath = [{ expr = \"theta1\", upper = 1 }]\n",
+            1,
+        );
+    let e = match Problem::from_toml(&builtin, "two_link.toml") {
+        Ok(_) => panic!("accepted a path on a built-in system"),
         Err(e) => e.to_string(),
     };
-    assert!(e.contains("ocp.path") && e.contains("lagrangian"), "{e}");
+    assert!(
+        e.contains("ocp.path") && e.contains("lagrangian") && e.contains("urdf"),
+        "{e}"
+    );
+}
+
+/// The 3-joint UR5 arm of `problems/ur5_arm3_reach.toml` (URDF paths made absolute) with
+/// `path` added to its `[ocp]`.
+fn ur5_arm3_with(path: &str) -> String {
+    let urdf = root().join("tests/data/urdf/ur5_arm3.urdf");
+    std::fs::read_to_string(root().join("problems/ur5_arm3_reach.toml"))
+        .unwrap()
+        .replace(
+            "file = \"../tests/data/urdf/ur5_arm3.urdf\"",
+            &format!("file = {:?}", urdf.display().to_string()),
+        )
+        .replace("q_guess =", &format!("{path}\nq_guess ="))
+        .replace("points = 5\n", "points = 3\n")
+}
+
+const FLOOR: &str = "path = [{ expr = \"frame_z(\\\"tool0\\\")\", lower = 0.35 }]";
+
+/// Issue 29, item 3 for urdf systems: `frame_z("tool0") >= 0.35`, a floor under the tool
+/// flange, holds at every interval's midpoint and is touched (the free motion dips to 0.29 and
+/// costs J1 304.6; with the floor 648.8). The heights are checked with the system's own
+/// frame (`FrameTask`'s `frame_position`, not the path's link lookup).
+#[test]
+fn the_ur5_arm_keeps_its_tool_flange_above_a_floor() {
+    let p = Problem::from_toml(&ur5_arm3_with(FLOOR), "arm3.toml").unwrap();
+    let r = p.ocp().unwrap();
+    assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
+    let pf = ProblemFile::parse(&ur5_arm3_with(""), "arm3.toml").unwrap();
+    let dmoc::problem_file::SystemSpec::Urdf { file, .. } = &pf.system else {
+        panic!("a urdf system")
+    };
+    let robot = dmoc::urdf::Robot::load(Path::new(file)).unwrap();
+    let opts = dmoc::mechanics::urdf::UrdfOptions {
+        frame: Some("tool0".into()),
+        payload: 0.5,
+        ..Default::default()
+    };
+    let sys = dmoc::mechanics::urdf::UrdfSystem::new(robot, &opts).unwrap();
+    let params = sys.nominal_params().to_vec();
+    let z: Vec<f64> =
+        r.q.windows(2)
+            .map(|w| {
+                let mid: [f64; 3] = std::array::from_fn(|i| 0.5 * (w[0][i] + w[1][i]));
+                sys.frame_position(&mid, &params)[2]
+            })
+            .collect();
+    let lowest = z.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(lowest >= 0.35 - 1e-7, "{z:?}");
+    assert!(lowest < 0.35 + 1e-6, "the floor is touched: {z:?}");
+    let free = Problem::from_toml(&ur5_arm3_with(""), "arm3.toml")
+        .unwrap()
+        .ocp()
+        .unwrap();
+    assert!(r.j1 > free.j1 + 100.0, "{} vs {}", r.j1, free.j1);
+}
+
+/// The transcription with link positions of several links and axes, a velocity and a
+/// control (every block of the chain rule through the forward kinematics) passes the
+/// derivative checker.
+#[test]
+fn the_frame_path_transcription_passes_the_derivative_checker() {
+    let path = "path = [{ expr = \"frame_z('tool0') + 0.05*shoulder_pan_joint_dot\", lower = 0.3 }, \
+                { expr = \"(frame_x(tool0) - 0.3)^2 + frame_y(\\\"wrist_1_link\\\")^2 + 1e-4*u1^2\", lower = 0.01 }]";
+    let pf = ProblemFile::parse(&ur5_arm3_with(path), "arm3.toml").unwrap();
+    let model = dmoc::app::build(&pf).unwrap();
+    let mut nlp = model.transcription().unwrap();
+    let mut x = vec![0.0; nlp.num_variables()];
+    nlp.initial_point(&mut x);
+    for (i, v) in x.iter_mut().enumerate() {
+        *v += 0.2 * ((i as f64) * 0.7).sin();
+    }
+    let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
+    assert!(r.passed(), "{r}");
+    assert!(r.jacobian.is_some() && r.hessian.is_some());
+}
+
+/// The floor over the payload and upper-arm samples on the front: in expectation (every
+/// point's `E[V] ≤ ε`, the floor binding) and for every sample (`worst`: no sample below).
+#[test]
+fn the_floor_holds_over_the_samples_on_the_ur5_arms_front() {
+    for (mode, every) in [("expected", false), ("worst", true)] {
+        let text =
+            ur5_arm3_with(FLOOR).replace("[pareto]\n", &format!("[pareto]\nlimits = {mode:?}\n"));
+        let front = Problem::from_toml(&text, "arm3.toml")
+            .unwrap()
+            .front(dmoc::moo::FrontMethod::ReferencePoint)
+            .unwrap();
+        assert_eq!(front.points.len(), 3, "{mode}: {:?}", front.failed);
+        for v in violations(&front) {
+            assert!(v.expected <= 1e-8 * (1.0 + 1e-6), "{mode}: {v:?}");
+            if every {
+                assert!(v.worst <= 1e-12 && v.amount <= 1e-6, "{v:?}");
+            } else {
+                assert!(v.expected > 1e-10, "the floor binds: {v:?}");
+                assert!(v.limit.as_deref().unwrap().contains("frame_z"), "{v:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_frame_paths_are_errors_naming_the_key() {
+    let err = |path: &str| match Problem::from_toml(&ur5_arm3_with(path), "arm3.toml") {
+        Ok(_) => panic!("accepted: {path}"),
+        Err(e) => e.to_string(),
+    };
+    let e = err("path = [{ expr = \"frame_z(\\\"tool9\\\")\", lower = 0 }]");
+    assert!(
+        e.contains("ocp.path[0].expr") && e.contains("tool9") && e.contains("links"),
+        "{e}"
+    );
+    let e = err("path = [{ expr = \"frame_w(tool0)\", lower = 0 }]");
+    assert!(
+        e.contains("ocp.path[0].expr") && e.contains("frame_w"),
+        "{e}"
+    );
+    let e = err("path = [{ expr = \"frame_x(tool0\", lower = 0 }]");
+    assert!(e.contains("closing parenthesis"), "{e}");
+    let e = err("path = [{ expr = \"frame_x + 1\", lower = 0 }]");
+    assert!(e.contains("frame_x needs a link name"), "{e}");
+    let e = err("path = [{ expr = \"frame_x(tool0) + elbow_joint_dott\", lower = 0 }]");
+    assert!(e.contains("elbow_joint_dott"), "{e}");
 }

@@ -6,6 +6,7 @@ use super::model_check::{check_input_matrix, check_model_at, ExpressionTexts};
 use crate::dmoc::{OcpSpec, PathSpec};
 use crate::error::Error;
 use crate::mechanics::cart_pole::{pole_tip, CartPole};
+use crate::mechanics::frame_path::FramePath;
 use crate::mechanics::robot_arm::{inverse_kinematics, tip, tip_velocity, TipTask, TwoLinkArm};
 use crate::mechanics::symbolic::{Entry, SymbolicPath, SymbolicSpec, SymbolicSystem, SymbolicTask};
 use crate::mechanics::urdf::{
@@ -236,21 +237,23 @@ fn ocp_spec<const N: usize>(
 }
 
 /// The compiled `[[ocp.path]]` constraints of a `lagrangian` system (`None` without any).
-fn path_constraints(
+fn path_constraints<const N: usize>(
     pf: &ProblemFile,
     coordinates: &[String],
     params: &[String],
     controls: usize,
+    urdf: Option<&UrdfSystem>,
 ) -> Result<Option<PathSpec>, Error> {
     let path = &pf.ocp.path;
     if path.is_empty() {
         return Ok(None);
     }
-    if !matches!(pf.system, SystemSpec::Lagrangian { .. }) {
+    if !matches!(
+        pf.system,
+        SystemSpec::Lagrangian { .. } | SystemSpec::Urdf { .. }
+    ) {
         return Err(Error::InvalidProblem(
-            "ocp.path needs a `lagrangian` system (path constraints of URDF robots, with \
-             frame positions, are not implemented yet)"
-                .into(),
+            "ocp.path needs a `lagrangian` or `urdf` system".into(),
         ));
     }
     let exprs: Vec<(String, f64, f64)> = path
@@ -263,9 +266,17 @@ fn path_constraints(
             )
         })
         .collect();
-    let f =
-        SymbolicPath::new(coordinates, params, controls, &exprs).map_err(Error::InvalidProblem)?;
-    Ok(Some(PathSpec(std::sync::Arc::new(f))))
+    let f: std::sync::Arc<dyn crate::objectives::limits::PathFunction> = match urdf {
+        Some(sys) => std::sync::Arc::new(
+            FramePath::<N>::new(sys, coordinates, params, controls, &exprs)
+                .map_err(Error::InvalidProblem)?,
+        ),
+        None => std::sync::Arc::new(
+            SymbolicPath::new(coordinates, params, controls, &exprs)
+                .map_err(Error::InvalidProblem)?,
+        ),
+    };
+    Ok(Some(PathSpec(f)))
 }
 
 /// The model of a problem file: its system, task, coordinate names, nominal parameters,
@@ -279,15 +290,17 @@ fn model<S, Tk, const N: usize>(
     params: Vec<f64>,
     guess_final: &[f64],
     end_effector: Option<EndEffector>,
-    urdf_limits: Option<&UrdfLimits>,
+    urdf: Option<&UrdfSystem>,
     units: Units,
 ) -> Result<Box<dyn Model>, Error>
 where
     S: LagrangianSystem<N> + Send + 'static,
     Tk: Task<N> + Send + 'static,
 {
-    let mut spec = ocp_spec::<N>(pf, sys.num_controls(), params, guess_final, urdf_limits)?;
-    spec.path = path_constraints(pf, &coordinates, &sys.param_names(), sys.num_controls())?;
+    let limits = urdf.map(UrdfSystem::limits);
+    let (m, pnames) = (sys.num_controls(), sys.param_names());
+    let mut spec = ocp_spec::<N>(pf, m, params, guess_final, limits.as_ref())?;
+    spec.path = path_constraints::<N>(pf, &coordinates, &pnames, m, urdf)?;
     // the model must be finite (with finite derivatives) and its mass matrix positive
     // definite where the motion starts and where the initial guess goes, before any solve
     let texts = ExpressionTexts::of(pf);
@@ -432,7 +445,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 &guess,
                 Some(arm_tip),
                 None,
-                Units::of(&["m", "m", "m/s", "m/s"], &["N m", "N m"]),
+                Units::of(&["rad", "rad"], &["m", "m", "m/s", "m/s"], &["N m", "N m"]),
             )
         }
         SystemSpec::CartPole {
@@ -457,7 +470,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                 &guess,
                 Some(cart_pole_tip),
                 None,
-                Units::of(&["m", "rad", "m/s", "rad/s"], &["N"]),
+                Units::of(&["m", "rad"], &["m", "rad", "m/s", "rad/s"], &["N"]),
             )
         }
         SystemSpec::Lagrangian {
@@ -515,7 +528,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         &guess,
                         None,
                         None,
-                        Units::unknown(t.len(), m)
+                        Units::unknown(n, t.len(), m)
                     ))
                 }
                 (None, Some(qf)) => {
@@ -540,7 +553,7 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         &guess,
                         None,
                         None,
-                        Units::unknown(2 * n, m)
+                        Units::unknown(n, 2 * n, m)
                     ))
                 }
                 (None, None) => Err(Error::InvalidProblem(
@@ -686,10 +699,11 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
     }
     let coordinates = sys.joint_names();
     let params = sys.nominal_params().to_vec();
-    let limits = sys.limits();
     let joint = sys.joint_units();
+    let urdf = sys.clone();
     let rates: Vec<String> = joint.iter().map(|u| format!("{u}/s")).collect();
     let mut units = Units {
+        coordinates: joint.iter().map(|u| u.to_string()).collect(),
         residuals: joint.iter().map(|u| u.to_string()).collect(),
         controls: sys.control_units().iter().map(|u| u.to_string()).collect(),
     };
@@ -723,7 +737,7 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
                 params,
                 &guess,
                 None,
-                Some(&limits),
+                Some(&urdf),
                 units
             ))
         }
@@ -742,7 +756,7 @@ fn urdf_model(pf: &ProblemFile, file: &str) -> Result<Box<dyn Model>, Error> {
                 params,
                 &guess,
                 None,
-                Some(&limits),
+                Some(&urdf),
                 units
             ))
         }

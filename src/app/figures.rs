@@ -69,7 +69,18 @@ impl Problem {
                         }
                     })
                     .collect();
-                (panels, model.coordinate_names())
+                // the coordinates with their units where known
+                let units = &model.units().coordinates;
+                let names = model
+                    .coordinate_names()
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, n)| match units.get(i).filter(|u| !u.is_empty()) {
+                        Some(u) => format!("{n} ({u})"),
+                        None => n,
+                    })
+                    .collect();
+                (panels, names)
             }
         };
         let project = |q: &[f64], qdot: &[f64], p: &[f64]| -> Vec<[f64; 2]> {
@@ -98,9 +109,17 @@ impl Problem {
         let deterministic = cloud(&state.deterministic.controls)?;
         let mut clouds = Vec::new();
         let mut motions = Vec::new();
+        let mut controls = Vec::new();
+        let (m, kk) = (model.num_controls(), model.intervals());
+        let h = model.t_final() / kk as f64;
+        let series = |u: &[f64]| Series {
+            t: (0..=kk).map(|k| k as f64 * h).collect(),
+            values: u.chunks(m).map(<[f64]>::to_vec).collect(),
+        };
         for &i in &marked {
             let u = &state.points[i].controls;
             clouds.push(cloud(u)?);
+            controls.push(series(u));
             let m = model.simulate(u, &nominal)?;
             let values: Vec<Vec<f64>> =
                 m.q.iter()
@@ -120,6 +139,28 @@ impl Problem {
                 None => vec![None; model.dof()],
             },
         };
+        // the position limits of the coordinate curves, the controls' bounds
+        let free = (f64::NEG_INFINITY, f64::INFINITY);
+        let trajectory_limits = match (end_effector, model.state_limits()) {
+            (None, Some(l)) => l
+                .q_lower
+                .iter()
+                .copied()
+                .zip(l.q_upper.iter().copied())
+                .collect(),
+            _ => vec![free; trajectory_names.len()],
+        };
+        let control_bounds = match model.control_bounds() {
+            Some((lo, up)) => lo.into_iter().zip(up).collect(),
+            None => vec![free; m],
+        };
+        let units = &model.units().controls;
+        let control_names = (0..m)
+            .map(|c| match units.get(c).filter(|u| !u.is_empty()) {
+                Some(u) => format!("u{} ({u})", c + 1),
+                None => format!("u{}", c + 1),
+            })
+            .collect();
         Ok(FigureData {
             samples,
             marked,
@@ -135,6 +176,11 @@ impl Problem {
             trajectory_goals: goal_values,
             motions,
             t_final: model.t_final(),
+            trajectory_limits,
+            controls,
+            deterministic_controls: series(&state.deterministic.controls),
+            control_names,
+            control_bounds,
         })
     }
 }

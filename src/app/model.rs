@@ -123,6 +123,8 @@ pub struct ModelImpl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> {
 /// The units of a model's residual components and controls (`""`: not known).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Units {
+    /// One per coordinate.
+    pub coordinates: Vec<String>,
     /// One per terminal residual component.
     pub residuals: Vec<String>,
     /// One per control.
@@ -131,17 +133,19 @@ pub struct Units {
 
 impl Units {
     /// Units from string slices.
-    pub fn of(residuals: &[&str], controls: &[&str]) -> Self {
+    pub fn of(coordinates: &[&str], residuals: &[&str], controls: &[&str]) -> Self {
         let own = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
         Units {
+            coordinates: own(coordinates),
             residuals: own(residuals),
             controls: own(controls),
         }
     }
 
-    /// Not known: `dim` residual components, `m` controls.
-    pub fn unknown(dim: usize, m: usize) -> Self {
+    /// Not known: `n` coordinates, `dim` residual components, `m` controls.
+    pub fn unknown(n: usize, dim: usize, m: usize) -> Self {
         Units {
+            coordinates: vec![String::new(); n],
             residuals: vec![String::new(); dim],
             controls: vec![String::new(); m],
         }
@@ -264,7 +268,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> ModelImpl<S, Tk, N> {
                 configuration,
                 end_effector: None,
             },
-            units: Units::unknown(sqrt_weights.len(), sys_m),
+            units: Units::unknown(N, sqrt_weights.len(), sys_m),
             sqrt_weights,
             texts: None,
         }

@@ -183,6 +183,7 @@ const OUTPUTS: &[&str] = &[
     report::figures::FIG3_FRONT,
     report::figures::FIG3_TRAJECTORIES,
     report::figures::FIG4,
+    report::figures::FIG5,
 ];
 
 pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {

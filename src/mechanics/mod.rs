@@ -22,6 +22,7 @@
 //! the goal, at rest); it is also the residual of the performance measure `Y = |r|²`.
 
 pub mod cart_pole;
+pub mod frame_path;
 pub mod robot_arm;
 pub mod symbolic;
 pub mod urdf;

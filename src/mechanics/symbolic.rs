@@ -455,6 +455,8 @@ impl<const N: usize> Task<N> for SymbolicTask {
 pub struct SymbolicPath {
     n: usize,
     m: usize,
+    /// Inputs after the controls ([`SymbolicPath::with_inputs`]).
+    extra: usize,
     names: Vec<String>,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -470,6 +472,18 @@ impl SymbolicPath {
         controls: usize,
         exprs: &[(String, f64, f64)],
     ) -> Result<Self, String> {
+        Self::with_inputs(coordinates, params, controls, &[], exprs)
+    }
+
+    /// [`Self::new`] with more inputs named `extra` after the controls: the arguments are
+    /// `(q̄, q̇, u, e)` (URDF frame positions, `mechanics/frame_path.rs`).
+    pub fn with_inputs(
+        coordinates: &[String],
+        params: &[String],
+        controls: usize,
+        extra: &[String],
+        exprs: &[(String, f64, f64)],
+    ) -> Result<Self, String> {
         let n = coordinates.len();
         let dots: Vec<String> = coordinates.iter().map(|c| format!("{c}_dot")).collect();
         let us: Vec<String> = (1..=controls).map(|j| format!("u{j}")).collect();
@@ -480,7 +494,12 @@ impl SymbolicPath {
         }
         let mut g = Graph::new();
         let mut names: Vec<(&str, Id)> = Vec::new();
-        let all = coordinates.iter().chain(&dots).chain(&us).chain(params);
+        let all = coordinates
+            .iter()
+            .chain(&dots)
+            .chain(&us)
+            .chain(extra)
+            .chain(params);
         for (i, c) in all.enumerate() {
             names.push((c.as_str(), g.input(i as u32)));
         }
@@ -504,17 +523,29 @@ impl SymbolicPath {
         Ok(SymbolicPath {
             n,
             m: controls,
+            extra: extra.len(),
             names: exprs.iter().map(|e| e.0.clone()).collect(),
             lower: exprs.iter().map(|e| e.1).collect(),
             upper: exprs.iter().map(|e| e.2).collect(),
-            tape: Tape::compile(&g, &outs, 2 * n + controls + params.len()),
+            tape: Tape::compile(&g, &outs, 2 * n + controls + extra.len() + params.len()),
         })
     }
 
-    fn eval_t<T: Real>(&self, x: &[T], params: &[f64], out: &mut [T]) {
-        let (n, m) = (self.n, self.m);
-        self.tape
-            .eval(&[&x[..n], &x[n..2 * n], &x[2 * n..2 * n + m]], params, out);
+    /// `g(x)` for `x = (q̄, q̇, u, e)` in any number type.
+    pub(crate) fn eval_t<T: Real>(&self, x: &[T], params: &[f64], out: &mut [T]) {
+        let (n, m, e) = (self.n, self.m, self.extra);
+        let groups = [
+            &x[..n],
+            &x[n..2 * n],
+            &x[2 * n..2 * n + m],
+            &x[2 * n + m..2 * n + m + e],
+        ];
+        self.tape.eval(&groups, params, out);
+    }
+
+    /// The names of the constraints (the expressions as written).
+    pub(crate) fn set_names(&mut self, names: Vec<String>) {
+        self.names = names;
     }
 }
 

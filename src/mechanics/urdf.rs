@@ -952,6 +952,42 @@ impl UrdfSystem {
         (h, inertia)
     }
 
+    /// Index of the link named `name`, if the robot has it.
+    pub fn link_index(&self, name: &str) -> Option<usize> {
+        self.0.robot.link(name)
+    }
+
+    /// Names of the robot's links.
+    pub fn link_names(&self) -> Vec<&str> {
+        self.0.robot.links.iter().map(|l| l.name.as_str()).collect()
+    }
+
+    /// Position of link `link`'s origin (world) at `q` (links merged into a body by fixed or
+    /// locked joints keep their placement in it).
+    pub fn link_position<T: Real, const N: usize>(
+        &self,
+        link: usize,
+        q: &[T; N],
+        p: &[f64],
+    ) -> [T; 3] {
+        by_bodies!(self.link_position_in::<T, @ N>(link, q, p))
+    }
+
+    fn link_position_in<T: Real, const N: usize, const B: usize>(
+        &self,
+        link: usize,
+        q: &[T; N],
+        p: &[f64],
+    ) -> [T; 3] {
+        let pl = self.placed::<N, B>(p);
+        let ps = self.poses(&pl, q);
+        let place = self.link_placement(link, p);
+        match self.0.link_body[link] {
+            Some(b) => add3(&ps.pos[b], &mv_tf(&ps.rot[b], &place.1)),
+            None => place.1.map(T::cst),
+        }
+    }
+
     /// Position of the system's frame origin (world) at `q`.
     pub fn frame_position<T: Real, const N: usize>(&self, q: &[T; N], p: &[f64]) -> [T; 3] {
         by_bodies!(self.frame_position_in::<T, @ N>(q, p))

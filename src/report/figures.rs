@@ -9,6 +9,7 @@
 //! | `fig3_front.svg` | the front, `J₁` (control effort) against `J₂` (mean squared terminal miss), as line and points; the deterministic solution as a blue cross; PP1–PP3 marked | Fig. 3 left |
 //! | `fig3_trajectories.svg` | tip coordinates over time for PP1–PP3 at the nominal lengths (`x` solid, `y` dashed, one colour per point) | Fig. 3 right |
 //! | `fig4_final_clouds.svg` | final tip positions (left column) and velocities (right column) of all samples for PP1 (a, b), PP2 (c, d) and PP3 (e, f), coloured by `P`, on common axes per column | Fig. 4 |
+//! | `fig5_controls.svg` | the controls `u(t)` of PP1–PP3 and of the deterministic solution (grey), piecewise constant over the intervals, one panel per control, their bounds dashed | — |
 //!
 //! Colours follow the paper: PP1 red, PP2 green, PP3 magenta, the deterministic point blue.
 //! The sample clouds are drawn in order of increasing probability (the likeliest on top) with
@@ -21,7 +22,8 @@
 //! Systems without an end effector (any `lagrangian` system) get the same figures in their
 //! own terms: the clouds show the terminal residual components in pairs `(r₀, r₁), (r₂, r₃),
 //! …` with the goal at the origin, and figure 3 right shows every coordinate over time (one
-//! panel per coordinate). The figures draw what they are given ([`FigureData`], computed by
+//! panel per coordinate, its position limits dashed where it has them). The figures draw what
+//! they are given ([`FigureData`], computed by
 //! [`crate::Problem::figure_data`]); nothing is simulated here.
 //!
 //! PP1–PP3 are chosen by [`marked_points`]:
@@ -54,6 +56,10 @@ pub const FIG3_FRONT: &str = "fig3_front.svg";
 pub const FIG3_TRAJECTORIES: &str = "fig3_trajectories.svg";
 /// File name of figure 4 (final-state clouds of PP1–PP3).
 pub const FIG4: &str = "fig4_final_clouds.svg";
+/// File name of figure 5 (the controls of PP1–PP3 over time, with their bounds).
+pub const FIG5: &str = "fig5_controls.svg";
+/// Colour of the deterministic solution's controls.
+const DET_CONTROL_COLOUR: RGBColor = RGBColor(140, 140, 140);
 
 /// Colours of PP1, PP2, PP3 (red, green, magenta as in the paper).
 const PP_COLOURS: [RGBColor; 3] = [
@@ -166,6 +172,17 @@ pub struct FigureData {
     pub motions: Vec<Series>,
     /// Final time `t_f` (s), the right end of the motions' time axis.
     pub t_final: f64,
+    /// The limits `(lower, upper)` of each curve of the motions (`±∞`: none), drawn dashed.
+    pub trajectory_limits: Vec<(f64, f64)>,
+    /// Controls of PP1–PP3: `values[k][c]`, control `c` on `[t[k], t[k + 1])` (`t` has the
+    /// `K + 1` node times).
+    pub controls: Vec<Series>,
+    /// The deterministic solution's controls (drawn for comparison).
+    pub deterministic_controls: Series,
+    /// Names of the controls with their units (`"u1 (N m)"`).
+    pub control_names: Vec<String>,
+    /// Bounds `(lower, upper)` of each control (`±∞`: none), drawn dashed.
+    pub control_bounds: Vec<(f64, f64)>,
 }
 
 /// Write all figures for `state` from `data` into `out`; returns the files written.
@@ -200,6 +217,13 @@ pub fn write_all(state: &FrontState, data: &FigureData, out: &Path) -> Result<Ve
         (120 + 440 * np as u32, 1250),
         |a| fig4(a, data, &weights),
     )?);
+    let nu = data.control_names.len();
+    let size = if nu <= 1 {
+        (800, 560)
+    } else {
+        (900, 60 + 300 * nu.div_ceil(2) as u32)
+    };
+    files.push(render(&out.join(FIG5), size, |a| fig5_controls(a, data))?);
     Ok(files)
 }
 
@@ -278,6 +302,44 @@ fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     });
     let width = (hi - lo).max(1e-9 * lo.abs().max(hi.abs())).max(1e-12);
     (lo - pad * width, hi + pad * width)
+}
+
+/// `r` extended to each finite limit of `limits` that lies within one width of `r` (a limit
+/// the motion comes near is shown; one far away would squeeze the motion flat).
+fn with_limits(r: (f64, f64), limits: (f64, f64)) -> (f64, f64) {
+    let w = r.1 - r.0;
+    let near = |v: f64| v.is_finite() && v > r.0 - w && v < r.1 + w;
+    let (mut lo, mut hi) = r;
+    for v in [limits.0, limits.1].into_iter().filter(|v| near(*v)) {
+        (lo, hi) = (lo.min(v - 0.05 * w), hi.max(v + 0.05 * w));
+    }
+    (lo, hi)
+}
+
+/// The finite limits of `limits` that are inside the chart's y range `y` as dashed black lines
+/// over `[0, t_final]`, labelled once.
+fn limit_lines(
+    chart: &mut Chart,
+    limits: (f64, f64),
+    y: (f64, f64),
+    t_final: f64,
+    label: &str,
+) -> DrawResult {
+    let mut labelled = false;
+    for v in [limits.0, limits.1] {
+        if !(v.is_finite() && v >= y.0 && v <= y.1) {
+            continue;
+        }
+        let line = DashedLineSeries::new([(0.0, v), (t_final, v)], 6, 4, BLACK.stroke_width(1));
+        let drawn = chart.draw_series(line)?;
+        if !labelled {
+            drawn
+                .label(label)
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 8, y)], BLACK));
+            labelled = true;
+        }
+    }
+    Ok(())
 }
 
 /// `r` extended upwards by `fraction` of its width (room for a legend above the data).
@@ -638,8 +700,18 @@ fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
                 .iter()
                 .flat_map(|m| m.values.iter().map(move |v| v[c]))
                 .chain(data.trajectory_goals[c]);
-            let box_ = [(0.0, t_final), range(values, 0.05)];
-            let mut chart = chart(&panels[c], name, ("time t (s)", name.as_str()), box_)?;
+            let limits = data
+                .trajectory_limits
+                .get(c)
+                .copied()
+                .unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            let y = with_limits(range(values, 0.05), limits);
+            let mut chart = chart(
+                &panels[c],
+                name,
+                ("time t (s)", name.as_str()),
+                [(0.0, t_final), y],
+            )?;
             for (k, m) in data.motions.iter().enumerate() {
                 let colour = PP_COLOURS[k % 3].stroke_width(2);
                 chart.draw_series(LineSeries::new(
@@ -650,6 +722,10 @@ fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
             if let Some(g) = data.trajectory_goals[c] {
                 chart.draw_series(goal_marker((t_final, g)))?;
             }
+            limit_lines(&mut chart, limits, y, t_final, "limit")?;
+            if limits.0.is_finite() || limits.1.is_finite() {
+                legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+            }
         }
         return Ok(());
     }
@@ -659,7 +735,10 @@ fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
         .iter()
         .flat_map(|m| m.values.iter().flatten().copied())
         .chain(goals.iter().copied());
-    let box_ = [(0.0, t_final), headroom(range(values, 0.05), 0.3)];
+    let free = (f64::NEG_INFINITY, f64::INFINITY);
+    let limits = |c: usize| data.trajectory_limits.get(c).copied().unwrap_or(free);
+    let y = (0..names.len()).fold(range(values, 0.05), |y, c| with_limits(y, limits(c)));
+    let box_ = [(0.0, t_final), headroom(y, 0.3)];
     let solid = names.first().cloned().unwrap_or_default();
     let dashed = names.get(1).cloned().unwrap_or_default();
     let title = format!("Nominal motion of PP1–PP3 ({solid} solid, {dashed} dashed)");
@@ -711,7 +790,70 @@ fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
             .label(format!("goal at t_f: {label}"))
             .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
     }
+    for (c, name) in names.iter().enumerate() {
+        limit_lines(
+            &mut chart,
+            limits(c),
+            box_[1],
+            t_final,
+            &format!("limit of {name}"),
+        )?;
+    }
     legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+/// The controls of PP1–PP3 over time (steps over the intervals), the deterministic ones grey,
+/// one panel per control with its bounds dashed.
+fn fig5_controls(area: &Area, data: &FigureData) -> DrawResult {
+    let names = &data.control_names;
+    let (title_strip, rest) = area.split_vertically(40);
+    title_strip.draw(&Text::new(
+        "Controls u(t) of PP1 (red), PP2 (green), PP3 (magenta), deterministic (grey); bounds dashed",
+        (20, 10),
+        (FONT, 18).into_font(),
+    ))?;
+    let panels = match names.len() {
+        0 | 1 => vec![rest],
+        n => rest.split_evenly((n.div_ceil(2), 2)),
+    };
+    let steps = |m: &Series, c: usize| -> Vec<(f64, f64)> {
+        m.values
+            .iter()
+            .enumerate()
+            .flat_map(|(k, v)| [(m.t[k], v[c]), (m.t[k + 1], v[c])])
+            .collect()
+    };
+    for (c, name) in names.iter().enumerate() {
+        let all = data.controls.iter().chain([&data.deterministic_controls]);
+        let values = all.flat_map(|m| m.values.iter().map(move |v| v[c]));
+        let bounds = data
+            .control_bounds
+            .get(c)
+            .copied()
+            .unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        let y = with_limits(range(values, 0.05), bounds);
+        let mut chart = chart(
+            &panels[c],
+            name,
+            ("time t (s)", name.as_str()),
+            [(0.0, data.t_final), y],
+        )?;
+        chart.draw_series(LineSeries::new(
+            steps(&data.deterministic_controls, c),
+            DET_CONTROL_COLOUR.stroke_width(2),
+        ))?;
+        for (k, m) in data.controls.iter().enumerate() {
+            chart.draw_series(LineSeries::new(
+                steps(m, c),
+                PP_COLOURS[k % 3].stroke_width(2),
+            ))?;
+        }
+        limit_lines(&mut chart, bounds, y, data.t_final, "bound")?;
+        if bounds.0.is_finite() || bounds.1.is_finite() {
+            legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
