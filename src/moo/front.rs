@@ -44,8 +44,8 @@ use super::ParetoSettings;
 use crate::config::HessianChoice;
 use crate::error::Error;
 use crate::nlp::{Nlp, WarmStart};
-use crate::objectives::UncertainObjectives;
 use crate::objectives::{Evaluation, Level, Objective, PAPER_OBJECTIVES};
+use crate::objectives::{LimitMode, UncertainObjectives};
 use crate::solver::{SolverKind, SolverSettings};
 
 /// Highest order of the extrapolation predictor along the front
@@ -266,42 +266,66 @@ impl<'o> FrontDriver<'o> {
         }
         // with limit constraints: a small initial barrier parameter
         let settings = with_limit_barrier(&self.solver_settings, prob.limit_rows() > 0);
+        let caps = Self::caps(&state.settings);
         let mut projection_iterations = 0;
-        let at = prob.start.clone();
-        if LimitProjection::outside(&mut prob, &at, 1e-9) {
-            let u0 = prob.start.clone();
-            let mut proj = LimitProjection {
-                problem: &mut prob,
-                u0: u0.clone(),
-            };
-            let warm = WarmStart::primal(u0);
-            match capped_solve(
+        if prob.limit_mode() == Some(LimitMode::Worst) {
+            match Self::project_start(
                 self.solver,
-                &settings,
-                Self::caps(&state.settings),
-                &mut proj,
-                Some(&warm),
                 &self.control,
+                &mut prob,
+                &settings,
+                caps,
                 observer,
             ) {
-                Ok(Solved::Done(sol)) if sol.status.is_success() => {
-                    projection_iterations = sol.iterations;
-                    prob.start = sol.x;
-                }
-                Ok(Solved::Abandoned(r, _)) => return Ok(Attempt::Abandoned(r)),
-                _ => {}
+                Err(r) => return Ok(Attempt::Abandoned(r)),
+                Ok(it) => projection_iterations = it.unwrap_or(0),
             }
         }
-        let warm = WarmStart::primal(prob.start.clone());
-        let solved = capped_solve(
+        let at = prob.start.clone();
+        let warm = WarmStart::primal(at.clone());
+        let mut solved = capped_solve(
             self.solver,
             &settings,
-            Self::caps(&state.settings),
+            caps,
             &mut prob,
             Some(&warm),
             &self.control,
             observer,
         );
+        // `expected` from a start far outside the limits may not converge (the full UR5 of
+        // `problems/ur5_reach.toml`): once more from the start projected onto the hard rows
+        if let Ok(Solved::Done(sol)) = &solved {
+            if !sol.status.is_success() && prob.limit_mode() == Some(LimitMode::Expected) {
+                let failed = sol.iterations;
+                prob.set_limit_mode(LimitMode::Worst);
+                let projected = Self::project_start(
+                    self.solver,
+                    &self.control,
+                    &mut prob,
+                    &settings,
+                    caps,
+                    observer,
+                );
+                prob.set_limit_mode(LimitMode::Expected);
+                match projected {
+                    Err(r) => return Ok(Attempt::Abandoned(r)),
+                    Ok(Some(it)) => {
+                        projection_iterations = failed + it;
+                        let warm = WarmStart::primal(prob.start.clone());
+                        solved = capped_solve(
+                            self.solver,
+                            &settings,
+                            caps,
+                            &mut prob,
+                            Some(&warm),
+                            &self.control,
+                            observer,
+                        );
+                    }
+                    Ok(None) => prob.start = at,
+                }
+            }
+        }
         let target = norm.invert(target_n);
         let sol = match solved {
             Ok(Solved::Done(sol)) => sol,
@@ -351,6 +375,45 @@ impl<'o> FrontDriver<'o> {
             limit_violation: prob.limit_report(&sol.x),
         };
         Ok(Attempt::Point(point, s))
+    }
+
+    /// Move `prob.start` onto the hard limit rows when it is outside them (`min ½|u − u₀|²`,
+    /// [`LimitProjection`]; `prob` in `worst` mode): the projection's iterations when it
+    /// moved the start, `None` when the start was inside or the projection failed, `Err` when
+    /// the run's control abandoned it.
+    fn project_start(
+        solver: SolverKind,
+        control: &RunControl,
+        prob: &mut ReferencePointProblem<'_>,
+        settings: &SolverSettings,
+        caps: Caps,
+        observer: &mut dyn Observer,
+    ) -> Result<Option<usize>, StopReason> {
+        let at = prob.start.clone();
+        if !LimitProjection::outside(prob, &at, 1e-9) {
+            return Ok(None);
+        }
+        let mut proj = LimitProjection {
+            problem: prob,
+            u0: at.clone(),
+        };
+        let warm = WarmStart::primal(at);
+        match capped_solve(
+            solver,
+            settings,
+            caps,
+            &mut proj,
+            Some(&warm),
+            control,
+            observer,
+        ) {
+            Ok(Solved::Done(sol)) if sol.status.is_success() => {
+                prob.start = sol.x;
+                Ok(Some(sol.iterations))
+            }
+            Ok(Solved::Abandoned(r, _)) => Err(r),
+            _ => Ok(None),
+        }
     }
 
     /// Solve for `target_n`, pushing it away along `-normal` while it is reachable.

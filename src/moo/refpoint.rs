@@ -82,8 +82,8 @@ pub(crate) struct ReferencePointProblem<'o> {
     /// The last limit evaluation and its `u` (with the gradient when the constraint is
     /// `expected`).
     limit_cache: Option<(Vec<f64>, LimitEvaluation)>,
-    /// The last hard rows and their `u`.
-    rows_cache: Option<(Vec<f64>, LimitRows)>,
+    /// The last hard rows, their `u` and which gradients they have.
+    rows_cache: Option<(Vec<f64>, RowGradients, LimitRows)>,
 }
 
 impl<'o> ReferencePointProblem<'o> {
@@ -131,6 +131,19 @@ impl<'o> ReferencePointProblem<'o> {
         }
     }
 
+    /// The limit mode of the constraints (`None` without limit constraints).
+    pub(crate) fn limit_mode(&self) -> Option<LimitMode> {
+        self.limits.map(|(m, _)| m)
+    }
+
+    /// Switch the mode of the limit constraints (a problem with them only): the start of an
+    /// `expected` solve is projected onto the hard rows of `worst`.
+    pub(crate) fn set_limit_mode(&mut self, mode: LimitMode) {
+        if let Some((m, _)) = &mut self.limits {
+            *m = mode;
+        }
+    }
+
     /// Whether the constraints are the hard rows.
     fn hard_rows(&self) -> bool {
         matches!(self.limits, Some((LimitMode::Worst, _)))
@@ -142,14 +155,15 @@ impl<'o> ReferencePointProblem<'o> {
             true => RowGradients::Every,
             false => RowGradients::Violating,
         };
-        if self.rows_cache.as_ref().is_none_or(|(v, _)| v != u) {
+        let fresh = |(v, g, _): &(Vec<f64>, RowGradients, LimitRows)| v == u && *g == gradients;
+        if !self.rows_cache.as_ref().is_some_and(fresh) {
             let mut r = LimitRows::default();
             self.objectives
                 .evaluate_limit_rows(u, gradients, &mut r)
                 .map_err(EvalError::caused_by)?;
-            self.rows_cache = Some((u.to_vec(), r));
+            self.rows_cache = Some((u.to_vec(), gradients, r));
         }
-        Ok(&self.rows_cache.as_ref().expect("filled").1)
+        Ok(&self.rows_cache.as_ref().expect("filled").2)
     }
 
     /// One motion's row bounds (scaled).
@@ -474,9 +488,10 @@ pub(crate) struct LimitProjection<'p, 'o> {
 impl LimitProjection<'_, '_> {
     /// Whether `u` is outside the limit constraints (by more than `tol` in their units).
     pub(crate) fn outside(problem: &mut ReferencePointProblem<'_>, u: &[f64], tol: f64) -> bool {
-        // the hard rows only: projecting onto the rows of `expected` (or onto the hard rows
-        // first) made the arm's and the wall's expected-mode solves slower or jump to another
-        // class, and left the UR5's far-outside start where it was
+        // the hard rows only: projecting every start of `expected` (onto its rows or onto
+        // the hard rows) made the arm's and the wall's solves slower or jump to another
+        // class; an `expected` solve that fails is retried from the hard-row projection
+        // (`moo/front.rs`)
         if !problem.hard_rows() {
             return false;
         }
