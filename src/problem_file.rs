@@ -199,10 +199,9 @@ pub struct OcpSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_step_change: Option<f64>,
     /// Where the limits of the motion come from: `"urdf"` (the robot's `<limit>` elements:
-    /// positions at every node, velocities of every interval, efforts of every control; a
-    /// `urdf` system only) or `"none"` (the default for now: the front's single-shooting
-    /// problems do not keep limits yet, so a limited deterministic point would start a front
-    /// that leaves them). `q_lower` … `u_upper` override what the URDF says.
+    /// positions at every node, velocities of every interval, efforts of every control; the
+    /// default for a `urdf` system) or `"none"` (the default for every other system).
+    /// `q_lower` … `u_upper` override what the URDF says.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limits: Option<LimitsSource>,
     /// A fraction of every limit kept free (default 0): position ranges shrink by it at both

@@ -13,11 +13,13 @@ fn root() -> &'static Path {
 }
 
 /// The UR5 reach of `problems/ur5_reach.toml` over 1 s in 20 steps, where the unlimited
-/// optimum spins the wrists (wrist 3 by −37 rad, far beyond its 3.2 rad/s), with `edit`.
+/// optimum spins the wrists (wrist 3 by −37 rad, far beyond its 3.2 rad/s), with `edit`
+/// (and the file's `limits = "none"` taken out: the URDF's limits are the default).
 fn ur5_one_second(edit: &str) -> String {
     let urdf = root().join("tests/data/urdf/ur5_robot.urdf");
     std::fs::read_to_string(root().join("problems/ur5_reach.toml"))
         .unwrap()
+        .replace("\nlimits = \"none\"\n", "\n")
         .replace("t_final = 0.5\n", "t_final = 1.0\n")
         .replace("intervals = 25\n", &format!("intervals = 20\n{edit}\n"))
         .replace(
@@ -72,14 +74,15 @@ fn assert_within_urdf_limits(urdf: &str, problem: &Problem, r: &dmoc::app::OcpRe
 
 #[test]
 fn the_ur5_within_its_urdf_limits_at_every_node_interval_and_control() {
-    let problem = Problem::from_toml(&ur5_one_second("limits = \"urdf\""), "ur5.toml").unwrap();
+    // the URDF's limits are the default of a urdf system
+    let problem = Problem::from_toml(&ur5_one_second(""), "ur5.toml").unwrap();
     let r = problem.ocp().unwrap();
     assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
     let velocity_active = assert_within_urdf_limits("tests/data/urdf/ur5_robot.urdf", &problem, &r);
     // the limits shape the solution: velocity limits are reached, and the effort is higher
     // than without them (J1 201.6, wrist 3 at −37 rad)
     assert!(velocity_active > 0);
-    let free = Problem::from_toml(&ur5_one_second(""), "ur5.toml")
+    let free = Problem::from_toml(&ur5_one_second("limits = \"none\""), "ur5.toml")
         .unwrap()
         .ocp()
         .unwrap();
@@ -723,4 +726,38 @@ fn the_objectives_are_defined_with_names_units_and_weights() {
             .to_string();
         assert!(e.contains(key), "{e}");
     }
+}
+
+/// Issue 29: the 7-joint Panda to a frame target (its tool centre point where the goal
+/// posture of `problems/panda_reach.toml` puts it) within its URDF limits, the default:
+/// optimal with every node, discrete velocity and control within the URDF's numbers (J1
+/// 166.0); without the limits the redundant arm swings joint 7 past its ±2.9 rad (J1 136.5).
+#[test]
+fn the_panda_reaches_a_frame_target_within_its_urdf_limits() {
+    let text = std::fs::read_to_string(root().join("problems/panda_reach.toml"))
+        .unwrap()
+        .replace("\nlimits = \"none\"\n", "\n")
+        .replace(
+            "q_final = [0.6, -0.3, 0.2, -1.9, 0.1, 1.7, 0.785]",
+            "target = [0.3162363690857414, 0.364264441024671, 0.5267368708703123]",
+        )
+        .replace("\"../tests/", &format!("\"{}/tests/", root().display()));
+    assert!(text.contains("target = [") && !text.lines().any(|l| l.starts_with("limits")));
+    let problem = Problem::from_toml(&text, "panda.toml").unwrap();
+    let r = problem.ocp().unwrap();
+    assert_eq!(r.status, Status::Optimal, "{}", r.resolution.summary());
+    assert_within_urdf_limits("tests/data/urdf/panda_arm7.urdf", &problem, &r);
+    assert!((r.j1 - 166.0).abs() < 0.1, "{}", r.j1);
+    let free = Problem::from_toml(
+        &text.replace("[ocp]\n", "[ocp]\nlimits = \"none\"\n"),
+        "panda.toml",
+    )
+    .unwrap()
+    .ocp()
+    .unwrap();
+    assert!((free.j1 - 136.5).abs() < 0.1, "{}", free.j1);
+    assert!(
+        free.q.iter().any(|q| q[6].abs() > 2.9),
+        "joint 7 stays within its limit"
+    );
 }

@@ -140,7 +140,12 @@ fn ocp_spec<const N: usize>(
     };
     // the URDF's limits (ocp.limits = "urdf"), narrowed by the margin δ
     let (mut q_lower, mut q_upper, mut qdot_max, mut u_limits) = (None, None, None, None);
-    if o.limits == Some(LimitsSource::Urdf) {
+    // the URDF's limits by default for a urdf system (`ocp.limits = "none"` drops them)
+    let source = o.limits.unwrap_or(match urdf_limits {
+        Some(_) => LimitsSource::Urdf,
+        None => LimitsSource::None,
+    });
+    if source == LimitsSource::Urdf {
         let l =
             urdf_limits.ok_or_else(|| bad("ocp.limits = \"urdf\" needs a urdf system".into()))?;
         let d = o.limit_margin.unwrap_or(0.0);
