@@ -581,6 +581,25 @@ where
     }
 }
 
+/// Jacobian (row-major `m × n`, `m = outputs`) of a vector function `f(x, out)` by `n`
+/// forward passes (for small `n`, outside hot loops).
+pub fn jacobian<F>(mut f: F, x: &[f64], outputs: usize, jac: &mut [f64])
+where
+    F: FnMut(&[Dual<f64>], &mut [Dual<f64>]),
+{
+    let n = x.len();
+    let mut xd: Vec<Dual<f64>> = x.iter().map(|&v| Dual::cst(v)).collect();
+    let mut od = vec![Dual::cst(0.0); outputs];
+    for d in 0..n {
+        xd[d].eps = 1.0;
+        f(&xd, &mut od);
+        for (c, o) in od.iter().enumerate() {
+            jac[c * n + d] = o.eps;
+        }
+        xd[d].eps = 0.0;
+    }
+}
+
 /// Dense Hessian (row-major `n × n`) of a scalar function by `n(n+1)/2` hyper-dual passes.
 pub fn hessian<F>(f: F, x: &[f64], hess: &mut [f64])
 where

@@ -249,7 +249,7 @@ fn bad_path_constraints_are_errors_naming_the_key() {
 }
 
 /// The 3-joint UR5 arm of `problems/ur5_arm3_reach.toml` (URDF paths made absolute) with
-/// `path` added to its `[ocp]`, without the URDF's joint limits (only the path constrains).
+/// `path` added to its `[ocp]` (the file sets `limits = "none"`: only the path constrains).
 fn ur5_arm3_with(path: &str) -> String {
     let urdf = root().join("tests/data/urdf/ur5_arm3.urdf");
     std::fs::read_to_string(root().join("problems/ur5_arm3_reach.toml"))
@@ -258,10 +258,7 @@ fn ur5_arm3_with(path: &str) -> String {
             "file = \"../tests/data/urdf/ur5_arm3.urdf\"",
             &format!("file = {:?}", urdf.display().to_string()),
         )
-        .replace(
-            "q_guess =",
-            &format!("{path}\nlimits = \"none\"\nq_guess ="),
-        )
+        .replace("q_guess =", &format!("{path}\nq_guess ="))
         .replace("points = 5\n", "points = 3\n")
 }
 

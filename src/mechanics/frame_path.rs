@@ -161,18 +161,13 @@ impl<const N: usize> PathFunction for FramePath<N> {
         let mut ext = Vec::with_capacity(x.len() + self.frames.len());
         self.eval_t(x, params, &mut ext, out);
         if let Some(jac) = jac {
-            let nx = x.len();
-            let mut xd: Vec<Dual<f64>> = x.iter().map(|&v| Dual::cst(v)).collect();
-            let mut ed = Vec::with_capacity(nx + self.frames.len());
-            let mut od = vec![Dual::cst(0.0); out.len()];
-            for d in 0..nx {
-                xd[d].eps = 1.0;
-                self.eval_t(&xd, params, &mut ed, &mut od);
-                for (c, o) in od.iter().enumerate() {
-                    jac[c * nx + d] = o.eps;
-                }
-                xd[d].eps = 0.0;
-            }
+            let mut ed: Vec<Dual<f64>> = Vec::with_capacity(ext.capacity());
+            crate::ad::jacobian(
+                |xd, od| self.eval_t(xd, params, &mut ed, od),
+                x,
+                out.len(),
+                jac,
+            );
         }
     }
     fn weighted_hessian(&self, x: &[f64], params: &[f64], w: &[f64], out: &mut [f64]) {

@@ -17,7 +17,7 @@
 //! is a programming error caught by a debug assertion).
 
 use super::{LagDerivs, LagrangianSystem, SystemError, Task};
-use crate::ad::{Dual, Dual2, Real};
+use crate::ad::{Dual2, Real};
 use crate::symbolic::parse::{parse_with_limits, Limits};
 use crate::symbolic::{Graph, Id, Tape};
 
@@ -565,17 +565,7 @@ impl crate::objectives::limits::PathFunction for SymbolicPath {
     fn eval(&self, x: &[f64], params: &[f64], out: &mut [f64], jac: Option<&mut [f64]>) {
         self.eval_t(x, params, out);
         if let Some(jac) = jac {
-            let nx = x.len();
-            let mut xd: Vec<Dual<f64>> = x.iter().map(|&v| Dual::cst(v)).collect();
-            let mut od = vec![Dual::cst(0.0); out.len()];
-            for d in 0..nx {
-                xd[d].eps = 1.0;
-                self.eval_t(&xd, params, &mut od);
-                for (c, o) in od.iter().enumerate() {
-                    jac[c * nx + d] = o.eps;
-                }
-                xd[d].eps = 0.0;
-            }
+            crate::ad::jacobian(|xd, od| self.eval_t(xd, params, od), x, out.len(), jac);
         }
     }
     fn weighted_hessian(&self, x: &[f64], params: &[f64], w: &[f64], out: &mut [f64]) {

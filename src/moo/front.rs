@@ -281,46 +281,35 @@ impl<'o> FrontDriver<'o> {
                 Ok(it) => projection_iterations = it.unwrap_or(0),
             }
         }
+        let (solver, control) = (self.solver, &self.control);
+        let solve = |prob: &mut ReferencePointProblem<'_>, observer: &mut dyn Observer| {
+            let warm = WarmStart::primal(prob.start.clone());
+            capped_solve(
+                solver,
+                &settings,
+                caps,
+                prob,
+                Some(&warm),
+                control,
+                observer,
+            )
+        };
         let at = prob.start.clone();
-        let warm = WarmStart::primal(at.clone());
-        let mut solved = capped_solve(
-            self.solver,
-            &settings,
-            caps,
-            &mut prob,
-            Some(&warm),
-            &self.control,
-            observer,
-        );
+        let mut solved = solve(&mut prob, observer);
         // `expected` from a start far outside the limits may not converge (the full UR5 of
         // `problems/ur5_reach.toml`): once more from the start projected onto the hard rows
         if let Ok(Solved::Done(sol)) = &solved {
             if !sol.status.is_success() && prob.limit_mode() == Some(LimitMode::Expected) {
                 let failed = sol.iterations;
                 prob.set_limit_mode(LimitMode::Worst);
-                let projected = Self::project_start(
-                    self.solver,
-                    &self.control,
-                    &mut prob,
-                    &settings,
-                    caps,
-                    observer,
-                );
+                let projected =
+                    Self::project_start(solver, control, &mut prob, &settings, caps, observer);
                 prob.set_limit_mode(LimitMode::Expected);
                 match projected {
                     Err(r) => return Ok(Attempt::Abandoned(r)),
                     Ok(Some(it)) => {
                         projection_iterations = failed + it;
-                        let warm = WarmStart::primal(prob.start.clone());
-                        solved = capped_solve(
-                            self.solver,
-                            &settings,
-                            caps,
-                            &mut prob,
-                            Some(&warm),
-                            &self.control,
-                            observer,
-                        );
+                        solved = solve(&mut prob, observer);
                     }
                     Ok(None) => prob.start = at,
                 }
