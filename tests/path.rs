@@ -265,8 +265,8 @@ fn ur5_arm3_with(path: &str) -> String {
 const FLOOR: &str = "path = [{ expr = \"frame_z(\\\"tool0\\\")\", lower = 0.35 }]";
 
 /// Issue 29, item 3 for urdf systems: `frame_z("tool0") >= 0.35`, a floor under the tool
-/// flange, holds at every interval's midpoint and is touched (the free motion dips to 0.29 and
-/// costs J1 304.6; with the floor 648.8). The heights are checked with the system's own
+/// flange, holds at every interval's midpoint and is touched (the free motion goes below it
+/// and costs J1 304.6; with the floor 648.8). The heights are checked with the system's own
 /// frame (`FrameTask`'s `frame_position`, not the path's link lookup).
 #[test]
 fn the_ur5_arm_keeps_its_tool_flange_above_a_floor() {
@@ -285,21 +285,35 @@ fn the_ur5_arm_keeps_its_tool_flange_above_a_floor() {
     };
     let sys = dmoc::mechanics::urdf::UrdfSystem::new(robot, &opts).unwrap();
     let params = sys.nominal_params().to_vec();
-    let z: Vec<f64> =
-        r.q.windows(2)
+    let heights = |q: &[Vec<f64>]| -> Vec<f64> {
+        q.windows(2)
             .map(|w| {
                 let mid: [f64; 3] = std::array::from_fn(|i| 0.5 * (w[0][i] + w[1][i]));
                 sys.frame_position(&mid, &params)[2]
             })
-            .collect();
-    let lowest = z.iter().copied().fold(f64::INFINITY, f64::min);
-    assert!(lowest >= 0.35 - 1e-7, "{z:?}");
-    assert!(lowest < 0.35 + 1e-6, "the floor is touched: {z:?}");
+            .collect()
+    };
+    let lowest = |z: &[f64]| z.iter().copied().fold(f64::INFINITY, f64::min);
+    let z = heights(&r.q);
+    let lowest_z = lowest(&z);
+    assert!(lowest_z >= 0.35 - 1e-7, "{z:?}");
+    assert!(lowest_z < 0.35 + 1e-6, "the floor is touched: {z:?}");
     let free = Problem::from_toml(&ur5_arm3_with(""), "arm3.toml")
         .unwrap()
         .ocp()
         .unwrap();
-    assert!(r.j1 > free.j1 + 100.0, "{} vs {}", r.j1, free.j1);
+    let free_z = heights(&free.q);
+    assert!(
+        lowest(&free_z) < 0.34,
+        "the free motion goes below the floor: {free_z:?}"
+    );
+    // the README's figures
+    assert!(
+        (r.j1 - 648.77).abs() < 0.05 && (free.j1 - 304.56).abs() < 0.05,
+        "{} vs {}",
+        r.j1,
+        free.j1
+    );
 }
 
 /// The transcription with link positions of several links and axes, a velocity and a
