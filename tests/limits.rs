@@ -416,14 +416,34 @@ fn the_torque_limited_pendulum_pumps_within_its_limit() {
         points: 4,
         ..p.pareto_settings().clone()
     };
-    let front = p
-        .with_pareto(settings)
-        .unwrap()
-        .front(dmoc::moo::FrontMethod::ReferencePoint)
-        .unwrap();
+    let p = p.with_pareto(settings).unwrap();
+    let front = p.front(dmoc::moo::FrontMethod::ReferencePoint).unwrap();
     assert!(front.points.len() >= 3, "{:?}", front.failed);
     for q in &front.points {
         assert!(q.controls.iter().all(|u| u.abs() <= 2.0 + 1e-9), "{q:?}");
+    }
+    // check-samples reports the effort kind: nothing at the optimum, and for the controls
+    // scaled to a peak of 3 N m the bound's excess (scaled by the range 4 N m) with its interval
+    let u = r.controls_flat();
+    let within = p.check_samples(&u).unwrap();
+    assert!(within
+        .rows
+        .iter()
+        .all(|row| row.limits.unwrap().effort.amount <= 1e-8));
+    let peak = u.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    let big: Vec<f64> = u.iter().map(|v| v * 3.0 / peak).collect();
+    let (k, most) =
+        big.iter().enumerate().fold(
+            (0, 0.0_f64),
+            |a, (k, v)| if v.abs() > a.1 { (k, v.abs()) } else { a },
+        );
+    let over = p.check_samples(&big).unwrap();
+    for row in &over.rows {
+        let e = row.limits.expect("limits per sample").effort;
+        assert!(
+            (e.amount - (most - 2.0) / 4.0).abs() < 1e-12 && e.step == k,
+            "{e:?}"
+        );
     }
 }
 

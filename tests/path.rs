@@ -81,13 +81,19 @@ fn the_path_transcription_passes_the_derivative_checker() {
     // a constraint of velocities and controls too, so that every block of A is exercised
     let path = "path = [{ expr = \"L1*cos(t1) + L2*cos(t2)\", upper = 0.5 }, \
                 { expr = \"t1_dot*u1 + sin(t2)*u2^2 - t2_dot^2\", lower = -30 }]";
-    let pf = ProblemFile::parse(&arm_with_wall(3, path), "arm.toml").unwrap();
+    transcription_passes_the_checker(&arm_with_wall(3, path), 0.3);
+}
+
+/// The DMOC transcription of the problem `text` passes the derivative checker (Jacobian and
+/// Hessian) away from its initial guess, by up to `amplitude`.
+fn transcription_passes_the_checker(text: &str, amplitude: f64) {
+    let pf = ProblemFile::parse(text, "problem.toml").unwrap();
     let model = dmoc::app::build(&pf).unwrap();
     let mut nlp = model.transcription().unwrap();
     let mut x = vec![0.0; nlp.num_variables()];
     nlp.initial_point(&mut x);
     for (i, v) in x.iter_mut().enumerate() {
-        *v += 0.3 * ((i as f64) * 0.7).sin();
+        *v += amplitude * ((i as f64) * 0.7).sin();
     }
     let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
     assert!(r.passed(), "{r}");
@@ -323,17 +329,7 @@ fn the_ur5_arm_keeps_its_tool_flange_above_a_floor() {
 fn the_frame_path_transcription_passes_the_derivative_checker() {
     let path = "path = [{ expr = \"frame_z('tool0') + 0.05*shoulder_pan_joint_dot\", lower = 0.3 }, \
                 { expr = \"(frame_x(tool0) - 0.3)^2 + frame_y(\\\"wrist_1_link\\\")^2 + 1e-4*u1^2\", lower = 0.01 }]";
-    let pf = ProblemFile::parse(&ur5_arm3_with(path), "arm3.toml").unwrap();
-    let model = dmoc::app::build(&pf).unwrap();
-    let mut nlp = model.transcription().unwrap();
-    let mut x = vec![0.0; nlp.num_variables()];
-    nlp.initial_point(&mut x);
-    for (i, v) in x.iter_mut().enumerate() {
-        *v += 0.2 * ((i as f64) * 0.7).sin();
-    }
-    let r = check_derivatives(nlp.as_mut(), Some(&x), &CheckOptions::default()).unwrap();
-    assert!(r.passed(), "{r}");
-    assert!(r.jacobian.is_some() && r.hessian.is_some());
+    transcription_passes_the_checker(&ur5_arm3_with(path), 0.2);
 }
 
 /// The floor over the payload and upper-arm samples on the front: in expectation (every

@@ -546,6 +546,20 @@ where
                 ),
                 Err(e) => (e.step().min(self.spec.intervals), None),
             };
+        // the controls' bounds, the same for every sample
+        let effort = self
+            .spec
+            .control_bounds
+            .as_ref()
+            .map(|(lo, up)| crate::objectives::limits::control_violation(u, lo, up));
+        let limits = match (limits, effort) {
+            (Some(l), Some(effort)) => Some(MotionViolation { effort, ..l }),
+            (None, Some(effort)) if done == self.spec.intervals => Some(MotionViolation {
+                effort,
+                ..Default::default()
+            }),
+            (l, _) => l,
+        };
         MotionCheck {
             model_error: self.diagnose(&traj.q[..=done], params, "the simulated motion"),
             limits,

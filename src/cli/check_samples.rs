@@ -102,15 +102,18 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             .state_limits()
             .and_then(|l| l.path)
             .map_or_else(Vec::new, |f| f.names().to_vec());
+        let control_names: Vec<String> = (1..=problem.model().num_controls())
+            .map(|j| format!("u{j}"))
+            .collect();
         let outside: Vec<_> = r
             .rows
             .iter()
             .filter_map(|row| row.limits.map(|l| (row.sample, l)))
-            .filter(|(_, l)| l.v > 0.0)
+            .filter(|(_, l)| l.v > 0.0 || l.effort.amount > 0.0)
             .collect();
         if r.rows.iter().any(|row| row.limits.is_some()) {
             println!(
-                "limits: {} of {} samples leave a position, velocity or path limit",
+                "limits: {} of {} samples leave a position, velocity, effort or path limit",
                 outside.len(),
                 r.samples
             );
@@ -132,10 +135,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 }
             };
             println!(
-                "sample {sample:>6}  V {:.3e}{}{}{}",
+                "sample {sample:>6}  V {:.3e}{}{}{}{}",
                 l.v,
                 kind("position", &l.position, &names, "at node"),
                 kind("velocity", &l.velocity, &names, "in interval"),
+                kind("effort", &l.effort, &control_names, "in interval"),
                 kind("path", &l.path, &path_names, "in interval")
             );
         }

@@ -154,6 +154,32 @@ pub struct MotionViolation {
     /// The largest path-constraint violation (`coordinate`: the constraint's index).
     #[serde(default)]
     pub path: KindViolation,
+    /// The largest control (effort) violation (`coordinate`: the control's index, `step`: the
+    /// interval). The controls are shared by every sample, so it is the same for all of them
+    /// and not part of `Vⱼ` (fronts keep the controls within their bounds as bounds of their
+    /// variables); `dmoc check-samples` reports it for controls from elsewhere.
+    #[serde(default)]
+    pub effort: KindViolation,
+}
+
+/// The largest scaled violation of the control bounds `[lower, upper]` (one entry per control
+/// of an interval) by the controls `u` (`K·m`, interval by interval), scaled by each bound's
+/// range (1 where a bound is infinite).
+pub fn control_violation(u: &[f64], lower: &[f64], upper: &[f64]) -> KindViolation {
+    let m = lower.len().max(1);
+    let mut worst = KindViolation::default();
+    for (i, v) in u.iter().enumerate() {
+        let (j, k) = (i % m, i / m);
+        let excess = (v - upper[j]).max(lower[j] - v).max(0.0) / range_scale(lower[j], upper[j]);
+        if excess > worst.amount {
+            worst = KindViolation {
+                amount: excess,
+                coordinate: j,
+                step: k,
+            };
+        }
+    }
+    worst
 }
 
 impl StateLimits {
