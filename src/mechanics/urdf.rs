@@ -990,17 +990,7 @@ impl UrdfSystem {
 
     /// Position of the system's frame origin (world) at `q`.
     pub fn frame_position<T: Real, const N: usize>(&self, q: &[T; N], p: &[f64]) -> [T; 3] {
-        by_bodies!(self.frame_position_in::<T, @ N>(q, p))
-    }
-
-    fn frame_position_in<T: Real, const N: usize, const B: usize>(
-        &self,
-        q: &[T; N],
-        p: &[f64],
-    ) -> [T; 3] {
-        let pl = self.placed::<N, B>(p);
-        let ps = self.poses(&pl, q);
-        self.frame_point(&pl, &ps)
+        self.link_position(self.0.frame, q, p)
     }
 
     fn frame_point<T: Real, const B: usize>(&self, pl: &Placed<B>, ps: &Poses<T, B>) -> [T; 3] {

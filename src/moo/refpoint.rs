@@ -84,6 +84,8 @@ pub(crate) struct ReferencePointProblem<'o> {
     limit_cache: Option<(Vec<f64>, LimitEvaluation)>,
     /// The last hard rows, their `u` and which gradients they have.
     rows_cache: Option<(Vec<f64>, RowGradients, LimitRows)>,
+    /// One motion's row bounds (scaled; set with the limits).
+    row_bounds: (Vec<f64>, Vec<f64>),
 }
 
 impl<'o> ReferencePointProblem<'o> {
@@ -108,6 +110,7 @@ impl<'o> ReferencePointProblem<'o> {
             cache: EvalCache::new(nu),
             limit_cache: None,
             rows_cache: None,
+            row_bounds: (Vec::new(), Vec::new()),
         }
     }
 
@@ -116,6 +119,12 @@ impl<'o> ReferencePointProblem<'o> {
     pub(crate) fn with_limits(mut self, mode: LimitMode, eps: f64) -> Self {
         let on = mode.constrains() && self.objectives.state_limits().is_some();
         self.limits = on.then_some((mode, eps));
+        if let (true, Some(l)) = (on, self.objectives.state_limits()) {
+            let rows = l.rows_per_motion(l.intervals);
+            let (mut lo, mut up) = (vec![0.0; rows], vec![0.0; rows]);
+            l.row_bounds(l.intervals, &mut lo, &mut up);
+            self.row_bounds = (lo, up);
+        }
         self
     }
 
@@ -166,13 +175,9 @@ impl<'o> ReferencePointProblem<'o> {
         Ok(&self.rows_cache.as_ref().expect("filled").2)
     }
 
-    /// One motion's row bounds (scaled).
-    fn motion_bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        let l = self.objectives.state_limits().expect("limits");
-        let rows = l.rows_per_motion(l.intervals);
-        let (mut lo, mut up) = (vec![0.0; rows], vec![0.0; rows]);
-        l.row_bounds(l.intervals, &mut lo, &mut up);
-        (lo, up)
+    /// The hard rows of the last [`Self::rows_eval`].
+    fn cached_rows(&self) -> &LimitRows {
+        &self.rows_cache.as_ref().expect("evaluated").2
     }
 
     /// `ε_r = ε / R` of the `R` rows of `expected` (so that `E[V] = Σ_r c_r ≤ ε`).
@@ -187,10 +192,10 @@ impl<'o> ReferencePointProblem<'o> {
             return;
         }
         if self.hard_rows() {
-            let (lo, up) = self.motion_bounds();
+            let (lo, up) = &self.row_bounds;
             for (l, u) in lower.chunks_mut(lo.len()).zip(upper.chunks_mut(lo.len())) {
-                l.copy_from_slice(&lo);
-                u.copy_from_slice(&up);
+                l.copy_from_slice(lo);
+                u.copy_from_slice(up);
             }
             return;
         }
@@ -220,8 +225,10 @@ impl<'o> ReferencePointProblem<'o> {
             g.copy_from_slice(&self.rows_eval(u)?.values);
             return Ok(());
         }
-        let ((lo, up), eps) = (self.motion_bounds(), self.row_tolerance());
-        self.rows_eval(u)?.means(&lo, &up, g, None);
+        let eps = self.row_tolerance();
+        self.rows_eval(u)?;
+        let (lo, up) = &self.row_bounds;
+        self.cached_rows().means(lo, up, g, None);
         g.iter_mut().for_each(|v| *v /= eps);
         Ok(())
     }
@@ -235,9 +242,11 @@ impl<'o> ReferencePointProblem<'o> {
             values.copy_from_slice(&self.rows_eval(u)?.jac);
             return Ok(());
         }
-        let ((lo, up), eps) = (self.motion_bounds(), self.row_tolerance());
+        let eps = self.row_tolerance();
+        self.rows_eval(u)?;
+        let (lo, up) = &self.row_bounds;
         let mut c = vec![0.0; lo.len()];
-        self.rows_eval(u)?.means(&lo, &up, &mut c, Some(values));
+        self.cached_rows().means(lo, up, &mut c, Some(values));
         values.iter_mut().for_each(|v| *v /= eps);
         Ok(())
     }
@@ -255,10 +264,12 @@ impl<'o> ReferencePointProblem<'o> {
         if self.limits.is_none() || self.hard_rows() || lambda.iter().all(|l| *l == 0.0) {
             return Ok(());
         }
-        let ((lo, up), eps) = (self.motion_bounds(), self.row_tolerance());
+        let eps = self.row_tolerance();
         let scaled: Vec<f64> = lambda.iter().map(|l| l / eps).collect();
-        self.rows_eval(u)?
-            .add_mean_curvature(&lo, &up, &scaled, values);
+        self.rows_eval(u)?;
+        let (lo, up) = &self.row_bounds;
+        self.cached_rows()
+            .add_mean_curvature(lo, up, &scaled, values);
         Ok(())
     }
 

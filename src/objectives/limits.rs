@@ -170,7 +170,7 @@ pub fn control_violation(u: &[f64], lower: &[f64], upper: &[f64]) -> KindViolati
     let mut worst = KindViolation::default();
     for (i, v) in u.iter().enumerate() {
         let (j, k) = (i % m, i / m);
-        let excess = (v - upper[j]).max(lower[j] - v).max(0.0) / range_scale(lower[j], upper[j]);
+        let excess = LimitRows::excess(*v, lower[j], upper[j]).0 / range_scale(lower[j], upper[j]);
         if excess > worst.amount {
             worst = KindViolation {
                 amount: excess,

@@ -316,15 +316,18 @@ fn with_limits(r: (f64, f64), limits: (f64, f64)) -> (f64, f64) {
     (lo, hi)
 }
 
+/// No limits: `(−∞, ∞)`.
+const FREE: (f64, f64) = (f64::NEG_INFINITY, f64::INFINITY);
+
 /// The finite limits of `limits` that are inside the chart's y range `y` as dashed black lines
-/// over `[0, t_final]`, labelled once.
+/// over `[0, t_final]`, labelled once; whether any was drawn.
 fn limit_lines(
     chart: &mut Chart,
     limits: (f64, f64),
     y: (f64, f64),
     t_final: f64,
     label: &str,
-) -> DrawResult {
+) -> DrawResult<bool> {
     let mut labelled = false;
     for v in [limits.0, limits.1] {
         if !(v.is_finite() && v >= y.0 && v <= y.1) {
@@ -339,7 +342,7 @@ fn limit_lines(
             labelled = true;
         }
     }
-    Ok(())
+    Ok(labelled)
 }
 
 /// `r` extended upwards by `fraction` of its width (room for a legend above the data).
@@ -700,11 +703,7 @@ fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
                 .iter()
                 .flat_map(|m| m.values.iter().map(move |v| v[c]))
                 .chain(data.trajectory_goals[c]);
-            let limits = data
-                .trajectory_limits
-                .get(c)
-                .copied()
-                .unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            let limits = data.trajectory_limits.get(c).copied().unwrap_or(FREE);
             let y = with_limits(range(values, 0.05), limits);
             let mut chart = chart(
                 &panels[c],
@@ -722,8 +721,7 @@ fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
             if let Some(g) = data.trajectory_goals[c] {
                 chart.draw_series(goal_marker((t_final, g)))?;
             }
-            limit_lines(&mut chart, limits, y, t_final, "limit")?;
-            if limits.0.is_finite() || limits.1.is_finite() {
+            if limit_lines(&mut chart, limits, y, t_final, "limit")? {
                 legend(&mut chart, SeriesLabelPosition::UpperRight)?;
             }
         }
@@ -735,8 +733,7 @@ fn fig3_trajectories(area: &Area, data: &FigureData) -> DrawResult {
         .iter()
         .flat_map(|m| m.values.iter().flatten().copied())
         .chain(goals.iter().copied());
-    let free = (f64::NEG_INFINITY, f64::INFINITY);
-    let limits = |c: usize| data.trajectory_limits.get(c).copied().unwrap_or(free);
+    let limits = |c: usize| data.trajectory_limits.get(c).copied().unwrap_or(FREE);
     let y = (0..names.len()).fold(range(values, 0.05), |y, c| with_limits(y, limits(c)));
     let box_ = [(0.0, t_final), headroom(y, 0.3)];
     let solid = names.first().cloned().unwrap_or_default();
@@ -826,11 +823,7 @@ fn fig5_controls(area: &Area, data: &FigureData) -> DrawResult {
     for (c, name) in names.iter().enumerate() {
         let all = data.controls.iter().chain([&data.deterministic_controls]);
         let values = all.flat_map(|m| m.values.iter().map(move |v| v[c]));
-        let bounds = data
-            .control_bounds
-            .get(c)
-            .copied()
-            .unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        let bounds = data.control_bounds.get(c).copied().unwrap_or(FREE);
         let y = with_limits(range(values, 0.05), bounds);
         let mut chart = chart(
             &panels[c],
@@ -848,8 +841,7 @@ fn fig5_controls(area: &Area, data: &FigureData) -> DrawResult {
                 PP_COLOURS[k % 3].stroke_width(2),
             ))?;
         }
-        limit_lines(&mut chart, bounds, y, data.t_final, "bound")?;
-        if bounds.0.is_finite() || bounds.1.is_finite() {
+        if limit_lines(&mut chart, bounds, y, data.t_final, "bound")? {
             legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
     }

@@ -377,30 +377,26 @@ impl<'a, S: LagrangianSystem<N>, Tk: Task<N> + Send, const N: usize>
                     }
                     let q = ws.traj.q.as_flattened();
                     let v = &mut vals[l * rows..(l + 1) * rows];
-                    // with `Violating`, the values first: a sample inside needs no sensitivities
+                    // the values first, unless every sample's gradients are wanted anyway; with
+                    // `Violating` a sample inside every limit needs no sensitivities
                     let wanted = match gradients {
-                        RowGradients::None => false,
                         RowGradients::Every => true,
-                        RowGradients::Violating => {
+                        _ => {
                             limits.row_values(q, u, xi, h, None, v, None);
-                            let out = v.iter().zip(lower.iter().zip(&upper));
-                            let outside = out.into_iter().any(|(g, (lo, up))| g > up || g < lo);
-                            if !outside {
-                                jac[l * width..(l + 1) * width].fill(0.0);
-                            }
-                            outside
+                            let mut out = v.iter().zip(lower.iter().zip(&upper));
+                            gradients == RowGradients::Violating
+                                && out.any(|(g, (lo, up))| g > up || g < lo)
                         }
                     };
+                    let jr = &mut jac[l * width..(l + 1) * width];
                     if wanted {
                         if let Err(e) = node_sensitivities(integ, &ws.traj, &mut ws.sens) {
                             *err = Some((j, e));
                             break;
                         }
-                    }
-                    if wanted || gradients != RowGradients::Violating {
-                        let jr = wanted.then(|| &mut jac[l * width..(l + 1) * width]);
-                        let sens = wanted.then_some(&ws.sens[..]);
-                        limits.row_values(q, u, xi, h, sens, v, jr);
+                        limits.row_values(q, u, xi, h, Some(&ws.sens), v, Some(jr));
+                    } else {
+                        jr.fill(0.0);
                     }
                 }
                 this.pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
