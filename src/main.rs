@@ -30,6 +30,9 @@ enum Command {
     Check(cli::check::Args),
     /// Solve the deterministic optimal control problem (DMOC) of a problem file.
     Ocp(cli::ocp::Args),
+    /// The homotopy classes of the deterministic problem: DMOC solves from many initial
+    /// guesses, grouped by their motions.
+    Classes(cli::classes::Args),
     /// Print a URDF robot's model at one configuration: joints, mass matrix, gravity torque,
     /// frame position.
     Model(cli::model::Args),
@@ -117,6 +120,7 @@ fn main() -> std::process::ExitCode {
         Command::Pareto(_)
             | Command::Chance(_)
             | Command::Ocp(_)
+            | Command::Classes(_)
             | Command::Study(_)
             | Command::CheckSamples(_)
             | Command::Bench(_)
@@ -153,6 +157,7 @@ fn main() -> std::process::ExitCode {
         Command::Hs(a) => cli::hs::run(a),
         Command::Check(a) => cli::check::run(a),
         Command::Ocp(a) => cli::ocp::run(a),
+        Command::Classes(a) => cli::classes::run(a),
         Command::Model(a) => cli::model::run(a),
         Command::Pareto(a) => cli::pareto::run(a, signals.expect("installed")),
         Command::Compare(a) => cli::compare::run(a),

@@ -49,6 +49,9 @@ pub struct ProblemFile {
     /// Settings of the other front methods (`dmoc pareto --method`).
     #[serde(default)]
     pub methods: Option<MethodSettings>,
+    /// `[classes]`: the search for homotopy classes (`dmoc classes`, `--global`).
+    #[serde(default)]
+    pub classes: Option<crate::config::ClassSettings>,
 }
 
 /// The mechanical system.
@@ -90,6 +93,10 @@ pub enum SystemSpec {
         potential: Scalar,
         /// `n × m` input map `B` (`f = B u`): numbers or expressions of the parameters.
         input_matrix: Vec<Vec<Scalar>>,
+        /// The coordinates that are angles (rad): their final configurations are wound by
+        /// whole turns in the search for classes (`dmoc classes`). Default: none.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        angles: Vec<String>,
     },
     /// A robot described in URDF (see [`crate::mechanics::urdf`]): the coordinates are its
     /// movable joints in depth-first order; parameters `payload.mass` and the uncertain
@@ -497,10 +504,29 @@ impl ProblemFile {
     fn check(&self) -> Result<(), String> {
         let o = &self.ocp;
         let dof = self.system.dof();
-        if let SystemSpec::Lagrangian { coordinates, .. } = &self.system {
+        if let SystemSpec::Lagrangian {
+            coordinates,
+            angles,
+            ..
+        } = &self.system
+        {
             if coordinates.is_empty() {
                 return Err("system.coordinates: at least one coordinate is needed".into());
             }
+            for (i, a) in angles.iter().enumerate() {
+                if !coordinates.contains(a) {
+                    return Err(format!(
+                        "system.angles: `{a}` is not a coordinate (coordinates: {})",
+                        coordinates.join(", ")
+                    ));
+                }
+                if angles[..i].contains(a) {
+                    return Err(format!("system.angles: `{a}` is listed twice"));
+                }
+            }
+        }
+        if let Some(c) = &self.classes {
+            c.validate().map_err(|e| e.to_string())?;
         }
         // a URDF system's dimension is known once its file is read (checked then)
         let sized = |key: &str, v: &[f64]| -> Result<(), String> {

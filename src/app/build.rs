@@ -484,7 +484,13 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
             mass_matrix,
             potential,
             input_matrix,
+            angles,
         } => {
+            // a declared angle is in rad (and is wound in the search for classes)
+            let coordinate_units: Vec<String> = coordinates
+                .iter()
+                .map(|c| if angles.contains(c) { "rad" } else { "" }.to_string())
+                .collect();
             let spec = SymbolicSpec {
                 coordinates: coordinates.clone(),
                 parameters: parameters.iter().map(|(k, v)| (k.clone(), *v)).collect(),
@@ -533,7 +539,10 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         &guess,
                         None,
                         None,
-                        Units::unknown(n, t.len(), m)
+                        Units {
+                            coordinates: coordinate_units,
+                            ..Units::unknown(n, t.len(), m)
+                        }
                     ))
                 }
                 (None, Some(qf)) => {
@@ -558,7 +567,19 @@ fn build_model(pf: &ProblemFile) -> Result<Box<dyn Model>, Error> {
                         &guess,
                         None,
                         None,
-                        Units::unknown(n, 2 * n, m)
+                        Units {
+                            // q_K − q_final and q̇_K − q̇_final
+                            residuals: coordinate_units
+                                .iter()
+                                .cloned()
+                                .chain(coordinate_units.iter().map(|u| match u.as_str() {
+                                    "" => String::new(),
+                                    u => format!("{u}/s"),
+                                }))
+                                .collect(),
+                            coordinates: coordinate_units,
+                            ..Units::unknown(n, 2 * n, m)
+                        }
                     ))
                 }
                 (None, None) => Err(Error::InvalidProblem(

@@ -18,6 +18,7 @@
 //! front methods, the reports — works on `dyn` interfaces and is compiled once.
 
 mod build;
+pub mod classes;
 mod figures;
 pub mod fingerprint;
 mod model;
@@ -29,5 +30,6 @@ mod tests;
 
 pub use build::{build, urdf_summary, MAX_DOF};
 pub use model::{EndEffector, Goal, Model, ModelImpl, Motion, MotionCheck, OcpResult};
-pub use problem::{ChanceSpec, CheckReport, CheckRow, Problem};
+pub use classes::{Class, ClassReport, ClassSettings, Guess};
+pub use problem::{better_class_notice, ChanceSpec, CheckReport, CheckRow, Problem};
 pub use run::FrontRun;

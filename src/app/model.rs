@@ -88,6 +88,24 @@ pub trait Model: Send + Sync {
     fn end_effector(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Option<[f64; 4]>;
     /// What the task asks for, where it can be drawn in the figures.
     fn goal(&self) -> Goal;
+    /// The initial configuration `q₀`.
+    fn q0(&self) -> Vec<f64>;
+    /// The final configuration the OCP's own initial guess goes to (`[ocp] q_guess`).
+    fn guess_final(&self) -> Vec<f64>;
+    /// The position limits of the nodes `(lower, upper)` (`±∞`: unbounded), if any.
+    fn position_bounds(&self) -> Option<(Vec<f64>, Vec<f64>)>;
+    /// Which coordinates are angles: those in rad ([`Model::units`]; a `lagrangian` file's
+    /// `[system] angles`, URDF revolute and continuous joints, the built-in arm's joints).
+    fn angles(&self) -> Vec<bool> {
+        self.units()
+            .coordinates
+            .iter()
+            .map(|u| u == "rad")
+            .collect()
+    }
+    /// The DMOC starting point of a guess: nodes `q_k = (1 − s)q₀ + s q_f + sin(π s) b`,
+    /// `s = k/K`, going to `q_final` with a bulge `bump` halfway, and zero controls.
+    fn start_point(&self, q_final: &[f64], bump: &[f64]) -> WarmStart;
 }
 
 /// A model instance (see [`super::build`]).
@@ -575,6 +593,32 @@ where
 
     fn end_effector(&self, q: &[f64], qdot: &[f64], params: &[f64]) -> Option<[f64; 4]> {
         self.end_effector.map(|f| f(q, qdot, params))
+    }
+
+    fn q0(&self) -> Vec<f64> {
+        self.spec.q0.to_vec()
+    }
+
+    fn guess_final(&self) -> Vec<f64> {
+        self.spec.guess_final.to_vec()
+    }
+
+    fn position_bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.spec.q_bounds.clone()
+    }
+
+    fn start_point(&self, q_final: &[f64], bump: &[f64]) -> WarmStart {
+        let k_int = self.spec.intervals;
+        let mut x = vec![0.0; (k_int + 1) * N + k_int * self.sys.num_controls()];
+        for k in 0..=k_int {
+            let s = k as f64 / k_int as f64;
+            let bulge = (std::f64::consts::PI * s).sin();
+            for i in 0..N {
+                x[k * N + i] =
+                    (1.0 - s) * self.spec.q0[i] + s * q_final[i] + bulge * bump.get(i).unwrap_or(&0.0);
+            }
+        }
+        WarmStart::primal(x)
     }
 
     fn goal(&self) -> Goal {

@@ -21,6 +21,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::classes::{self, Class, ClassReport, ClassSettings, Guess, Miss};
 use super::fingerprint;
 use super::model::{Model, MotionCheck, OcpResult};
 use super::run::FrontRun;
@@ -68,6 +69,11 @@ pub struct Problem {
     /// The `uncertainty` key of the fingerprint: the sample rule the samples come from.
     uncertainty: serde_json::Value,
     comm: Arc<CommLog>,
+    /// `[classes]`: the search for classes.
+    classes: ClassSettings,
+    /// The initial guess of the deterministic solve, when not the file's own (a class's
+    /// front: [`Self::with_guess`]).
+    guess: Option<Arc<Guess>>,
 }
 
 impl std::fmt::Debug for Problem {
@@ -180,9 +186,11 @@ impl Problem {
             solver: pf.solver.clone(),
             pareto: pf.pareto.clone().unwrap_or_default(),
             methods: pf.methods.clone().unwrap_or_default(),
+            classes: pf.classes.clone().unwrap_or_default(),
             file: Some(Arc::new(WireProblem::new(&pf))),
             uncertainty,
             comm: Arc::default(),
+            guess: None,
         })
     }
 
@@ -203,6 +211,8 @@ impl Problem {
             file: None,
             uncertainty: serde_json::Value::Null,
             comm: Arc::default(),
+            classes: ClassSettings::default(),
+            guess: None,
         }
     }
 
@@ -339,7 +349,184 @@ impl Problem {
         settings: &SolverSettings,
         warm: Option<&WarmStart>,
     ) -> Result<OcpResult, Error> {
-        self.model.solve_ocp(kind, settings, warm)
+        let own = self.start_point();
+        self.model.solve_ocp(kind, settings, warm.or(own.as_ref()))
+    }
+
+    /// The starting point of the deterministic solve when its guess is not the file's.
+    fn start_point(&self) -> Option<WarmStart> {
+        self.guess
+            .as_ref()
+            .filter(|g| !g.is_file())
+            .map(|g| self.model.start_point(&g.q_final, &g.bump))
+    }
+
+    /// The same problem with its deterministic solve started from `guess` (a class's front:
+    /// `dmoc pareto --global`); recorded in the fingerprint of its fronts.
+    pub fn with_guess(&self, guess: Guess) -> Result<Self, Error> {
+        let n = self.model.dof();
+        if guess.q_final.len() != n || guess.bump.len() != n {
+            return Err(Error::InvalidProblem(format!(
+                "a guess needs {n} entries in q_final and bump, found {} and {}",
+                guess.q_final.len(),
+                guess.bump.len()
+            )));
+        }
+        Ok(Problem {
+            guess: Some(Arc::new(guess)),
+            ..self.clone()
+        })
+    }
+
+    /// The settings of the search for classes (`[classes]`).
+    pub fn class_settings(&self) -> &ClassSettings {
+        &self.classes
+    }
+
+    /// The same problem with other settings of the search for classes (checked).
+    pub fn with_class_settings(mut self, s: ClassSettings) -> Result<Self, Error> {
+        s.validate()?;
+        self.classes = s;
+        Ok(self)
+    }
+
+    /// The homotopy classes of the deterministic problem (`dmoc classes`; the guesses and
+    /// the grouping in [`super::classes`]): every guess solved with the problem's solver,
+    /// each capped at `[pareto] max_iter` iterations and `max_time_s` seconds, the classes
+    /// sorted by `J1` with `J2` at their deterministic controls where there are samples.
+    pub fn classes(&self) -> Result<ClassReport, Error> {
+        let s = &self.classes;
+        s.validate()?;
+        let model = self.model.as_ref();
+        let kind = self.solver();
+        let settings = capped_settings(
+            &self.solver_settings(kind)?,
+            Caps {
+                max_iter: self.pareto.max_iter,
+                max_time_s: self.pareto.max_time_s,
+            },
+        );
+        let mut found: Vec<(Class, usize)> = Vec::new();
+        let mut no_class = Vec::new();
+        let mut file_class = None;
+        let guesses = classes::guesses(model, s);
+        for (order, g) in guesses.iter().enumerate() {
+            let warm = (!g.is_file()).then(|| model.start_point(&g.q_final, &g.bump));
+            let r = match model.solve_ocp(kind, &settings, warm.as_ref()) {
+                Ok(r) if r.status.is_success() => r,
+                Ok(r) => {
+                    no_class.push(Miss {
+                        label: g.label.clone(),
+                        outcome: r.status.to_string(),
+                    });
+                    continue;
+                }
+                Err(e) => {
+                    no_class.push(Miss {
+                        label: g.label.clone(),
+                        outcome: e.to_string(),
+                    });
+                    continue;
+                }
+            };
+            let at = found
+                .iter()
+                .position(|(c, _)| classes::same_class(&c.solution.q, &r.q, s.tolerance));
+            let at = match at {
+                Some(i) => {
+                    found[i].0.starts += 1;
+                    i
+                }
+                None => {
+                    found.push((
+                        Class {
+                            q_final: r.q_final.clone(),
+                            turns: None,
+                            j1: r.j1,
+                            j2_at_deterministic: None,
+                            j2_note: None,
+                            status: r.status,
+                            iterations: r.iterations,
+                            starts: 1,
+                            guess: g.clone(),
+                            solution: r,
+                        },
+                        order,
+                    ));
+                    found.len() - 1
+                }
+            };
+            if g.is_file() {
+                file_class = Some(at);
+            }
+        }
+        // by J1, ties in the order found
+        let mut order: Vec<usize> = (0..found.len()).collect();
+        order.sort_by(|&a, &b| found[a].0.j1.total_cmp(&found[b].0.j1).then(found[a].1.cmp(&found[b].1)));
+        let file_class = file_class.and_then(|f| order.iter().position(|&i| i == f));
+        let mut list: Vec<Class> = order.iter().map(|&i| found[i].0.clone()).collect();
+        let angles = model.angles();
+        if let Some(f) = file_class {
+            let reference = list[f].q_final.clone();
+            for c in &mut list {
+                c.turns = Some(classes::turns_from(&c.q_final, &reference, &angles));
+            }
+        }
+        if !self.uncertainty.is_null() {
+            let mut objectives = self.objectives()?;
+            let nu = objectives.num_controls();
+            for c in &mut list {
+                let mut e = crate::objectives::Evaluation::new(nu);
+                match objectives.evaluate(
+                    &c.solution.controls_flat(),
+                    crate::objectives::Level::Value,
+                    &mut e,
+                ) {
+                    Ok(()) => c.j2_at_deterministic = Some(e.miss),
+                    Err(err) => c.j2_note = Some(err.to_string()),
+                }
+            }
+        }
+        Ok(ClassReport {
+            problem: model.name().to_string(),
+            coordinates: model.coordinate_names(),
+            angles,
+            classes: list,
+            file_class,
+            guesses: guesses.len(),
+            no_class,
+            settings: s.clone(),
+        })
+    }
+
+    /// The cheap check after a plain deterministic solve `det` (`[classes] check_starts`
+    /// structured guesses, each capped at `3 × det`'s iterations + 50): a better class's
+    /// solve, if one is found (its `J1` below `det`'s by more than 1e-6 relative).
+    pub fn better_class(&self, det: &OcpResult) -> Result<Option<OcpResult>, Error> {
+        if !det.status.is_success() {
+            return Ok(None);
+        }
+        let model = self.model.as_ref();
+        let kind = self.solver();
+        let settings = capped_settings(
+            &self.solver_settings(kind)?,
+            Caps {
+                max_iter: 3 * det.iterations + 50,
+                max_time_s: self.pareto.max_time_s,
+            },
+        );
+        let mut best: Option<OcpResult> = None;
+        for g in classes::check_guesses(model, det, &self.classes) {
+            let warm = model.start_point(&g.q_final, &g.bump);
+            let Ok(r) = model.solve_ocp(kind, &settings, Some(&warm)) else {
+                continue;
+            };
+            let bar = best.as_ref().map_or(det.j1, |b| b.j1);
+            if r.status.is_success() && r.j1 < bar * (1.0 - 1e-6) {
+                best = Some(r);
+            }
+        }
+        Ok(best)
     }
 
     /// The problem's own front run of `method`: its solver, settings, `[pareto]` and
@@ -374,6 +561,14 @@ impl Problem {
             fingerprint::samples_summary(&self.samples),
         );
         m.extend(fingerprint::run_parts(run)?);
+        if let Some(g) = &self.guess {
+            m.insert(
+                "guess".into(),
+                serde_json::to_value(g.as_ref()).map_err(|e| {
+                    Error::InvalidProblem(format!("the guess as JSON: {e}"))
+                })?,
+            );
+        }
         Ok(serde_json::Value::Object(m))
     }
 
@@ -502,8 +697,16 @@ impl Problem {
             run.solver,
             &run.settings,
             pareto.max_time_s,
+            self.start_point().as_ref(),
             observer,
         )?;
+        // a class's front (--global) is where it is meant to be; a plain run says when a
+        // better class exists
+        if self.guess.is_none() {
+            if let Some(b) = self.better_class(&det)? {
+                observer.end(&better_class_notice(&det, &b, None));
+            }
+        }
         let u = det.controls_flat();
         let mut source = SpreadSource {
             problem: self,
@@ -647,7 +850,14 @@ impl Problem {
         observer: &mut dyn Observer,
     ) -> Result<ChanceResult, Error> {
         let model = self.model.as_ref();
-        let det = deterministic_stage(model, kind, settings, caps.max_time_s, observer)?;
+        let det = deterministic_stage(
+            model,
+            kind,
+            settings,
+            caps.max_time_s,
+            self.start_point().as_ref(),
+            observer,
+        )?;
         observer.end(&format!(
             "deterministic DMOC solution: {} iter, {:.2} s",
             det.iterations, det.time_s
@@ -800,13 +1010,29 @@ impl Spread for SpreadSource<'_> {
     }
 }
 
+/// The one-line notice of a better class `better` than `det` (`file`: the problem file's
+/// path in the command it advises, if known).
+pub fn better_class_notice(det: &OcpResult, better: &OcpResult, file: Option<&str>) -> String {
+    let q: Vec<String> = better.q_final.iter().map(|v| format!("{v:.4}")).collect();
+    let file = file.map(|f| format!(" {f}")).unwrap_or_default();
+    format!(
+        "notice: a better class exists: J1 {:.4} (final q ({})) against {:.4} from the file's \
+         guess; `dmoc ocp{file} --global` solves it, `dmoc classes{file}` lists the classes, \
+         `dmoc pareto{file} --global` gives the global front",
+        better.j1,
+        q.join(", "),
+        det.j1
+    )
+}
+
 /// Solve the deterministic problem, with an error if it did not end successfully.
 fn deterministic(
     model: &dyn Model,
     kind: SolverKind,
     settings: &SolverSettings,
+    warm: Option<&WarmStart>,
 ) -> Result<OcpResult, Error> {
-    let det = model.solve_ocp(kind, settings, None)?;
+    let det = model.solve_ocp(kind, settings, warm)?;
     if !det.status.is_success() {
         let why = if det.status == Status::Unresolved {
             det.resolution.summary()
@@ -828,6 +1054,7 @@ fn deterministic_stage(
     kind: SolverKind,
     settings: &SolverSettings,
     max_time_s: f64,
+    warm: Option<&WarmStart>,
     observer: &mut dyn Observer,
 ) -> Result<OcpResult, Error> {
     observer.begin(&Stage {
@@ -842,7 +1069,7 @@ fn deterministic_stage(
         max_iter: usize::MAX,
         max_time_s,
     };
-    deterministic(model, kind, &capped_settings(settings, caps))
+    deterministic(model, kind, &capped_settings(settings, caps), warm)
 }
 
 /// Bounds of every control variable (the per-interval bounds repeated).

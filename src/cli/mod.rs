@@ -6,6 +6,7 @@ pub mod bench_eval;
 pub mod chance;
 pub mod check;
 pub mod check_samples;
+pub mod classes;
 pub mod compare;
 pub mod hs;
 pub mod model;

@@ -23,6 +23,11 @@ pub struct Args {
     /// Show the solver's console output.
     #[arg(long, short)]
     verbose: bool,
+    /// The best class's solution (`dmoc classes`) instead of the file's guess's.
+    #[arg(long)]
+    global: bool,
+    #[command(flatten)]
+    search: super::classes::SearchArgs,
 }
 
 /// Load the problem file named on the command line, or the built-in one.
@@ -41,10 +46,70 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     for o in &a.options {
         settings.set(kind, o)?;
     }
-    let r = Problem::from_problem_file(pf)?.ocp_with(kind, &settings, None)?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+    let classes = a.search.settings(pf.classes.as_ref())?;
+    let options: Vec<String> = pf.solver.options.iter().chain(&a.options).cloned().collect();
+    let problem = Problem::from_problem_file(pf)?
+        .with_solver(kind, &options)?
+        .with_class_settings(classes)?;
+    let file_arg = a.file.as_ref().map(|f| f.display().to_string());
+    let mut notice = None;
+    let (r, class_line) = if a.global {
+        let report = problem.classes()?;
+        let Some(best) = report.best() else {
+            anyhow::bail!(
+                "no guess of the search gave an optimal motion ({} guesses: {})",
+                report.guesses,
+                report
+                    .no_class
+                    .iter()
+                    .map(|m| format!("{}: {}", m.label, m.outcome))
+                    .take(3)
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            );
+        };
+        let file = report
+            .file_class
+            .map(|f| {
+                format!(
+                    "; the file's guess gives class {} (J1 {:.4})",
+                    f + 1,
+                    report.classes[f].j1
+                )
+            })
+            .unwrap_or_else(|| "; the file's guess gives no class".into());
+        let line = format!(
+            "1 of {} (the best J1 of {} guesses, guess `{}`){file}",
+            report.classes.len(),
+            report.guesses,
+            best.guess.label
+        );
+        let r = best.solution.clone();
+        (r, Some(line))
     } else {
+        let r = problem.ocp_with(kind, &settings, None)?;
+        if let Some(b) = problem.better_class(&r)? {
+            notice = Some(dmoc::app::better_class_notice(
+                &r,
+                &b,
+                file_arg.as_deref(),
+            ));
+        }
+        (r, None)
+    };
+    if a.json {
+        let mut v = serde_json::to_value(&r)?;
+        if let (Some(l), Some(m)) = (&class_line, v.as_object_mut()) {
+            m.insert("class".into(), l.clone().into());
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        if let Some(n) = &notice {
+            eprintln!("{n}");
+        }
+    } else {
+        if let Some(l) = &class_line {
+            println!("class          {l}");
+        }
         println!(
             "problem        {} ({} variables, {} constraints)",
             r.problem, r.n_variables, r.n_constraints
@@ -96,6 +161,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         );
         println!("iterations     {}", r.iterations);
         println!("time           {:.2} ms", r.time_s * 1e3);
+        if let Some(n) = &notice {
+            println!("{n}");
+        }
     }
     Ok(if r.status.is_success() {
         ExitCode::SUCCESS

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use dmoc::app::FrontRun;
-use dmoc::moo::{FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
+use dmoc::moo::{FrontClass, FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
 use dmoc::report;
 use dmoc::solver::SolverKind;
 use dmoc::Problem;
@@ -73,6 +73,16 @@ pub struct Args {
     /// No progress output (the summary and errors only).
     #[arg(long, short)]
     quiet: bool,
+    /// The global front: fronts in the most promising homotopy classes (`dmoc classes`),
+    /// each in DIR/class-N, merged into one non-dominated front in DIR.
+    #[arg(long)]
+    global: bool,
+    /// With --global: how many classes get a front (default: every class whose
+    /// deterministic point no other class's dominates, at most 4).
+    #[arg(long, value_name = "K", requires = "global")]
+    classes: Option<usize>,
+    #[command(flatten)]
+    search: super::classes::SearchArgs,
 }
 
 /// `A,B` (as `--help` writes it).
@@ -199,12 +209,45 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     }
     let json = out.join("front.json");
     let csv = out.join("front.csv");
+    if a.classes == Some(0) {
+        anyhow::bail!("--classes 0: a global front needs the front of at least one class");
+    }
     let resume = match &a.resume {
-        Some(_) => Some(
-            report::read_front_json(&json)
-                .with_context(|| format!("cannot resume from {}", out.display()))?,
-        ),
+        // a global front is resumed class by class (DIR/class-N/front.json)
+        Some(_) if a.global => None,
+        Some(_) => {
+            let saved = report::read_front_json(&json)
+                .with_context(|| format!("cannot resume from {}", out.display()))?;
+            if !saved.classes.is_empty() {
+                anyhow::bail!(
+                    "{} holds a global front (dmoc pareto --global): continue it with --global \
+                     --resume {}",
+                    json.display(),
+                    out.display()
+                );
+            }
+            Some(saved)
+        }
         None => {
+            let class_fronts = class_dirs(&out)?;
+            if let (Some(d), false) = (class_fronts.first(), a.force) {
+                anyhow::bail!(
+                    "{} already holds the front of a class ({}); continue the global front with \
+                     --global --resume {}, or overwrite it with --force",
+                    out.display(),
+                    d.display(),
+                    out.display()
+                );
+            }
+            for d in &class_fronts {
+                for f in OUTPUTS {
+                    let p = d.join(f);
+                    if p.exists() {
+                        std::fs::remove_file(&p)
+                            .with_context(|| format!("cannot remove {}", p.display()))?;
+                    }
+                }
+            }
             if json.exists() && !a.force {
                 let what = report::read_front_json(&json).map_or_else(
                     |_| "a front.json".to_string(),
@@ -304,7 +347,8 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
     let control = RunControl::new()
         .with_stop_flag(signals.flag.clone())
         .with_max_time(a.max_time);
-    let problem = Problem::from_problem_file(pf)?;
+    let class_settings = a.search.settings(pf.classes.as_ref())?;
+    let problem = Problem::from_problem_file(pf)?.with_class_settings(class_settings)?;
     let run = FrontRun {
         method,
         solver: kind,
@@ -316,8 +360,38 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
         // before the run: the message names the file (the library checks again)
         problem.check_fingerprint(&run, saved, &json.display().to_string())?;
     }
+    if a.global {
+        drop(progress);
+        return global(&a, &problem, &run, control, signals, &out);
+    }
     let result = problem.front_with(&run, resume, control, &mut progress);
     progress.clear();
+    let resume_hint = format!("dmoc pareto {}--resume {}", file_arg(&a), out.display());
+    let state = match settled(result, &save, &json, signals, &a, &resume_hint)? {
+        Ok(state) => state,
+        Err(code) => return Ok(code),
+    };
+    summary(&a, &problem, &state, &out, &json, &resume_hint)
+}
+
+/// The problem file as the first argument of an advised command (`""` for the built-in one).
+fn file_arg(a: &Args) -> String {
+    a.file
+        .as_ref()
+        .map(|f| format!("{} ", f.display()))
+        .unwrap_or_default()
+}
+
+/// A front run's result: the state to report on, or (`Err`) the exit code of a run that
+/// stopped early, with its state saved by `save` into `json` and how to resume printed.
+fn settled(
+    result: Result<FrontState, dmoc::Error>,
+    save: &dyn Fn(&FrontState) -> Result<(), dmoc::Error>,
+    json: &Path,
+    signals: &Signals,
+    a: &Args,
+    resume_hint: &str,
+) -> anyhow::Result<Result<FrontState, ExitCode>> {
     let stop_text = |stop: StopReason| match stop {
         StopReason::Interrupted => format!("stopped by {}", signals.name()),
         StopReason::TimeLimit => format!("stopped at --max-time {}", a.max_time.unwrap_or(0.0)),
@@ -334,16 +408,10 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
                 stop_text(stop),
                 json.display()
             );
-            return Ok(stop_code(stop));
+            return Ok(Err(stop_code(stop)));
         }
         r => r?,
     };
-    let file_arg = a
-        .file
-        .as_ref()
-        .map(|f| format!("{} ", f.display()))
-        .unwrap_or_default();
-    let resume_hint = format!("dmoc pareto {file_arg}--resume {}", out.display());
     if let Some(stop) = state.stop {
         let what = stop_text(stop);
         // the finished points were saved as they came; this records why the run stopped
@@ -354,8 +422,147 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
             state.failed.len(),
             json.display()
         );
-        return Ok(stop_code(stop));
+        return Ok(Err(stop_code(stop)));
     }
+    Ok(Ok(state))
+}
+
+/// The class folders `DIR/class-N` that hold a front.
+fn class_dirs(out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut dirs = Vec::new();
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return Ok(dirs);
+    };
+    for e in entries {
+        let e = e.with_context(|| format!("cannot list {}", out.display()))?;
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.starts_with("class-") && e.path().join("front.json").exists() {
+            dirs.push(e.path());
+        }
+    }
+    dirs.sort();
+    Ok(dirs)
+}
+
+/// `dmoc pareto --global`: the classes, a front in each promising one (`DIR/class-N`,
+/// resumable one by one), merged into the global front in `DIR`.
+fn global(
+    a: &Args,
+    problem: &Problem,
+    run: &FrontRun,
+    control: RunControl,
+    signals: &Signals,
+    out: &Path,
+) -> anyhow::Result<ExitCode> {
+    let t = std::time::Instant::now();
+    let found = problem.classes()?;
+    if !a.quiet {
+        super::classes::print_table(&found);
+        println!("classes found in {:.2} s", t.elapsed().as_secs_f64());
+    }
+    let chosen = found.promising(a.classes);
+    if chosen.is_empty() {
+        anyhow::bail!(
+            "no guess of the search gave an optimal motion ({} guesses), so there is no class \
+             to compute a front in",
+            found.guesses
+        );
+    }
+    let mut table: Vec<FrontClass> = found
+        .classes
+        .iter()
+        .map(|c| FrontClass {
+            q_final: c.q_final.clone(),
+            j1: c.j1,
+            j2_at_deterministic: c.j2_at_deterministic,
+            status: c.status,
+            starts: c.starts,
+            front: None,
+            points: 0,
+            kept: 0,
+            evaluations: 0,
+        })
+        .collect();
+    let resume_hint = format!(
+        "dmoc pareto {}--global --resume {}",
+        file_arg(a),
+        out.display()
+    );
+    let mut fronts = Vec::new();
+    for (k, &c) in chosen.iter().enumerate() {
+        let name = format!("class-{}", c + 1);
+        let dir = out.join(&name);
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        let (json, csv) = (dir.join("front.json"), dir.join("front.csv"));
+        let saved = match (&a.resume, json.exists()) {
+            (Some(_), true) => Some(
+                report::read_front_json(&json)
+                    .with_context(|| format!("cannot resume from {}", dir.display()))?,
+            ),
+            _ => None,
+        };
+        let p = problem.with_guess(found.classes[c].guess.clone())?;
+        if let Some(s) = &saved {
+            p.check_fingerprint(run, s, &json.display().to_string())?;
+        }
+        if !a.quiet {
+            println!(
+                "front {} of {}: class {} (deterministic J1 {:.4}) in {}{}",
+                k + 1,
+                chosen.len(),
+                c + 1,
+                found.classes[c].j1,
+                dir.display(),
+                if saved.is_some() { " (resumed)" } else { "" }
+            );
+        }
+        let save = |state: &FrontState| {
+            report::write_front_json(&json, state)?;
+            report::write_atomic(&csv, report::front_csv(state).as_bytes())
+        };
+        let mut progress = Progress::new(a.quiet).with_save(Box::new(save));
+        let result = p.front_with(run, saved, control.clone(), &mut progress);
+        progress.clear();
+        let state = match settled(result, &save, &json, signals, a, &resume_hint)? {
+            Ok(state) => state,
+            Err(code) => return Ok(code),
+        };
+        let passes: usize = state.sample_passes.iter().sum();
+        println!(
+            "class {}: {} points, {} sample passes ({:.1} per point), {:.2} s",
+            c + 1,
+            state.points.len(),
+            passes,
+            passes as f64 / state.points.len().max(1) as f64,
+            state.timing.total_s
+        );
+        table[c].front = Some(name);
+        fronts.push((c, state));
+    }
+    let merged = dmoc::moo::merge_class_fronts(&fronts, table)?;
+    let (json, csv) = (out.join("front.json"), out.join("front.csv"));
+    report::write_front_json(&json, &merged)?;
+    report::write_atomic(&csv, report::front_csv(&merged).as_bytes())?;
+    println!(
+        "global front: {} points from {} classes ({} points of a class dominated by another \
+         class's)",
+        merged.points.len(),
+        fronts.len(),
+        merged.dominated_by_class.len()
+    );
+    summary(a, problem, &merged, out, &json, &resume_hint)
+}
+
+/// The summary of a finished (or partial) front, its figures and the exit code.
+fn summary(
+    a: &Args,
+    problem: &Problem,
+    state: &FrontState,
+    out: &Path,
+    json: &Path,
+    resume_hint: &str,
+) -> anyhow::Result<ExitCode> {
     let start = match (&state.spread, state.dominated_starts.first()) {
         (Some(sp), _) => format!(
             "deterministic J1 {:.5} (samples fail there), start after the spread continuation",

@@ -3,11 +3,13 @@
 //! names the key; none of them computes anything. The steps re-export them where they are
 //! used ([`crate::vi::NewtonSettings`], [`crate::moo::ParetoSettings`], ...).
 
+mod classes;
 mod measure;
 mod methods;
 mod newton;
 mod pareto;
 
+pub use classes::ClassSettings;
 pub use measure::Measure;
 
 /// A setting that is out of its range: the key (as in a problem file, e.g. `pareto.points`)

@@ -362,6 +362,7 @@ impl<'o> FrontDriver<'o> {
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
             limit_violation: prob.limit_report(&sol.x),
+            class: None,
         };
         Ok(Attempt::Point(point, s))
     }

@@ -274,6 +274,7 @@ impl<'o> MethodDriver<'o> {
             pushes: 0,
             time_s: t0.elapsed().as_secs_f64(),
             limit_violation,
+            class: None,
         };
         Ok(Attempt::Point(p, norm.apply(f)))
     }
@@ -898,6 +899,7 @@ impl<'o> MethodDriver<'o> {
                         pushes: 0,
                         time_s: time / front.len().max(1) as f64,
                         limit_violation: None,
+                        class: None,
                     }
                 })
                 .collect();

@@ -10,6 +10,7 @@
 //!   on the same objectives; [`indicators`]: hypervolume, spacing, spread, coverage.
 //! - [`state`]: what a front computation produced (the schema of `front.json`).
 //! - [`chance`]: the chance-constrained problem; [`control`]: caps, stops and progress.
+//! - [`merge`]: the fronts of several homotopy classes merged into the global front.
 //! - [`spread`]: a front's start by continuation in the uncertainty's spread, when samples
 //!   cannot be simulated at the deterministic controls.
 
@@ -17,6 +18,7 @@ pub mod chance;
 pub mod control;
 pub(crate) mod front;
 pub mod indicators;
+pub mod merge;
 pub(crate) mod methods;
 pub(crate) mod nsga2;
 pub(crate) mod refpoint;
@@ -34,7 +36,8 @@ pub use nsga2::{Nsga2Checkpoint, SavedIndividual};
 pub use refpoint::Normalization;
 pub(crate) use refpoint::ReferencePointProblem;
 pub use settings::{HessianChoice, ParetoSettings};
+pub use merge::merge_class_fronts;
 pub use state::{
-    FrontMethod, FrontQuality, FrontState, MethodProgress, ObjectivePoint, Origin, ParetoPoint,
+    ClassDominated, FrontClass, FrontMethod, FrontQuality, FrontState, MethodProgress, ObjectivePoint, Origin, ParetoPoint,
     SpreadStage, SpreadStart, StopReason, Timing,
 };

@@ -221,6 +221,10 @@ pub struct ParetoPoint {
     /// controls (`objectives/limits.rs`; absent without limits).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limit_violation: Option<Box<LimitViolation>>,
+    /// The homotopy class whose front the point belongs to: an index into
+    /// [`FrontState::classes`] (a global front, `dmoc pareto --global`; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub class: Option<usize>,
 }
 
 impl ParetoPoint {
@@ -246,6 +250,7 @@ impl ParetoPoint {
             pushes: 0,
             time_s,
             limit_violation: None,
+            class: None,
         }
     }
 
@@ -369,6 +374,62 @@ pub struct FrontState {
     /// without a problem file's model).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub objectives: Option<ObjectiveDefinitions>,
+    /// The homotopy classes of a global front (`dmoc pareto --global`; empty otherwise):
+    /// every class the search found, by increasing deterministic `J1`, with the fronts
+    /// computed in some of them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub classes: Vec<FrontClass>,
+    /// Points of a class's front that the merge into the global front removed, each with a
+    /// class whose point dominates it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dominated_by_class: Vec<ClassDominated>,
+}
+
+/// One homotopy class of a global front (`dmoc classes`, `app/classes.rs`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrontClass {
+    /// The final configuration of the class's deterministic motion.
+    pub q_final: Vec<f64>,
+    /// The deterministic `J1` of the class.
+    #[serde(rename = "J1")]
+    pub j1: f64,
+    /// `J2` at the class's deterministic controls (`None`: some sample cannot be simulated
+    /// there).
+    #[serde(rename = "J2_at_deterministic")]
+    pub j2_at_deterministic: Option<f64>,
+    /// The solver's status of the deterministic motion.
+    pub status: Status,
+    /// How many guesses of the search landed in the class.
+    pub starts: usize,
+    /// The subfolder of the output holding the class's own front (`None`: no front was
+    /// computed in it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub front: Option<String>,
+    /// Points of the class's front (0 without one).
+    #[serde(default)]
+    pub points: usize,
+    /// Of those, the points in the global front.
+    #[serde(default)]
+    pub kept: usize,
+    /// Sample passes of the class's front run (values, gradients and Gauss–Newton Hessians
+    /// together).
+    #[serde(default)]
+    pub evaluations: usize,
+}
+
+/// A point of a class's front that another class's point dominates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassDominated {
+    /// The class of the point (an index into [`FrontState::classes`]).
+    pub class: usize,
+    /// The class of a point that dominates it.
+    pub by_class: usize,
+    /// The point's `J1`.
+    #[serde(rename = "J1")]
+    pub j1: f64,
+    /// The point's `J2`.
+    #[serde(rename = "J2")]
+    pub j2: f64,
 }
 
 /// The definitions of a front's two objectives, for readers of `front.json`.
@@ -489,6 +550,8 @@ impl FrontState {
             quality: None,
             fingerprint: None,
             objectives: None,
+            classes: Vec::new(),
+            dominated_by_class: Vec::new(),
         })
     }
 

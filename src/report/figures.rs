@@ -886,6 +886,7 @@ mod tests {
                 pushes: 0,
                 time_s: 0.0,
                 limit_violation: None,
+                class: None,
             });
         }
         s
