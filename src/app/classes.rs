@@ -159,7 +159,9 @@ impl ClassReport {
             let a = point(&self.classes[i]);
             (0..i).any(|j| {
                 let b = point(&self.classes[j]);
-                (0..2).all(|k| a[k] == b[k] || (a[k] - b[k]).abs() <= 1e-8 * a[k].abs().max(b[k].abs()))
+                (0..2).all(|k| {
+                    a[k] == b[k] || (a[k] - b[k]).abs() <= 1e-8 * a[k].abs().max(b[k].abs())
+                })
             })
         };
         let distinct: Vec<usize> = (0..self.classes.len()).filter(|&i| !twin(i)).collect();
@@ -228,7 +230,10 @@ pub(crate) fn check_guesses(model: &dyn Model, det: &OcpResult, s: &ClassSetting
         return Vec::new();
     }
     let tol = s.tolerance * 10.0;
-    let settings = ClassSettings { ik_roots: 2, ..s.clone() };
+    let settings = ClassSettings {
+        ik_roots: 2,
+        ..s.clone()
+    };
     let mut out: Vec<Guess> = ik_roots(model, &settings)
         .into_iter()
         .filter(|r| !same_modulo_turns(r, &det.q_final, &angles, tol))
@@ -243,7 +248,10 @@ pub(crate) fn check_guesses(model: &dyn Model, det: &OcpResult, s: &ClassSetting
         for t in [-1.0, 1.0] {
             let mut q = det.q_final.clone();
             q[i] += TAU * t;
-            if bounds.as_ref().is_some_and(|(lo, up)| q[i] < lo[i] || q[i] > up[i]) {
+            if bounds
+                .as_ref()
+                .is_some_and(|(lo, up)| q[i] < lo[i] || q[i] > up[i])
+            {
                 continue;
             }
             out.push(Guess {
@@ -272,7 +280,9 @@ fn same_modulo_turns(a: &[f64], b: &[f64], angles: &[usize], tol: f64) -> bool {
 
 fn angle_indices(model: &dyn Model) -> Vec<usize> {
     let angles = model.angles();
-    (0..model.dof()).filter(|&i| angles.get(i) == Some(&true)).collect()
+    (0..model.dof())
+        .filter(|&i| angles.get(i) == Some(&true))
+        .collect()
 }
 
 /// The turn vectors `t ∈ {−w … w}^a` in order of `Σ|tᵢ|` (then lexicographic): all of them
@@ -346,7 +356,7 @@ fn ik_roots(model: &dyn Model, s: &ClassSettings) -> Vec<Vec<f64>> {
     let g = model.guess_final();
     let angles = angle_indices(model);
     let bounds = model.position_bounds();
-    let mut rng = Rng::new(s.seed ^ 0x1c_0f_fee);
+    let mut rng = Rng::new(s.seed ^ 0x01c0_ffee);
     let mut starts = vec![g.clone(), model.q0()];
     for _ in 0..4 * s.ik_roots {
         starts.push(random_guess(model, &angles, bounds.as_ref(), &mut rng).0);
@@ -437,9 +447,11 @@ pub(crate) fn same_class(a: &[Vec<f64>], b: &[Vec<f64>], tolerance: f64) -> bool
         let n = q.first().map_or(0, |x| x.len());
         (0..n)
             .map(|i| {
-                let (lo, hi) = q.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
-                    (l.min(x[i]), h.max(x[i]))
-                });
+                let (lo, hi) = q
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                        (l.min(x[i]), h.max(x[i]))
+                    });
                 hi - lo
             })
             .fold(0.0_f64, f64::max)
@@ -456,7 +468,13 @@ pub(crate) fn turns_from(q: &[f64], reference: &[f64], angles: &[bool]) -> Vec<i
     q.iter()
         .zip(reference)
         .zip(angles)
-        .map(|((a, b), &is)| if is { ((a - b) / TAU).round() as i64 } else { 0 })
+        .map(|((a, b), &is)| {
+            if is {
+                ((a - b) / TAU).round() as i64
+            } else {
+                0
+            }
+        })
         .collect()
 }
 
@@ -469,11 +487,15 @@ mod tests {
         let all = windings(2, 1, 48);
         assert_eq!(all.len(), 9);
         assert_eq!(all[0], vec![0, 0]);
-        assert!(all[1..5].iter().all(|t| t.iter().map(|v| v.abs()).sum::<i64>() == 1));
+        assert!(all[1..5]
+            .iter()
+            .all(|t| t.iter().map(|v| v.abs()).sum::<i64>() == 1));
         // 3^6 = 729 > 48: one angle at a time
         let single = windings(6, 1, 48);
         assert_eq!(single.len(), 13);
-        assert!(single.iter().all(|t| t.iter().filter(|v| **v != 0).count() <= 1));
+        assert!(single
+            .iter()
+            .all(|t| t.iter().filter(|v| **v != 0).count() <= 1));
         assert_eq!(windings(0, 1, 48), vec![Vec::<i64>::new()]);
     }
 
@@ -485,8 +507,21 @@ mod tests {
         assert!(same_class(&a, &b, 1e-3)); // range 2: tolerance 2e-3
         b[1][0] += 1e-3;
         assert!(!same_class(&a, &b, 1e-3));
-        assert!(same_modulo_turns(&[0.1, 7.0], &[0.1 + TAU, 7.0 - TAU], &[0, 1], 1e-9));
-        assert!(!same_modulo_turns(&[0.1, 7.0], &[0.1 + TAU, 7.0], &[1], 1e-9));
-        assert_eq!(turns_from(&[0.1 - TAU, 3.0], &[0.1, 3.0], &[true, false]), vec![-1, 0]);
+        assert!(same_modulo_turns(
+            &[0.1, 7.0],
+            &[0.1 + TAU, 7.0 - TAU],
+            &[0, 1],
+            1e-9
+        ));
+        assert!(!same_modulo_turns(
+            &[0.1, 7.0],
+            &[0.1 + TAU, 7.0],
+            &[1],
+            1e-9
+        ));
+        assert_eq!(
+            turns_from(&[0.1 - TAU, 3.0], &[0.1, 3.0], &[true, false]),
+            vec![-1, 0]
+        );
     }
 }

@@ -29,7 +29,7 @@ mod run;
 mod tests;
 
 pub use build::{build, urdf_summary, MAX_DOF};
-pub use model::{EndEffector, Goal, Model, ModelImpl, Motion, MotionCheck, OcpResult};
 pub use classes::{Class, ClassReport, ClassSettings, Guess};
+pub use model::{EndEffector, Goal, Model, ModelImpl, Motion, MotionCheck, OcpResult};
 pub use problem::{better_class_notice, ChanceSpec, CheckReport, CheckRow, Problem};
 pub use run::FrontRun;

@@ -614,8 +614,9 @@ where
             let s = k as f64 / k_int as f64;
             let bulge = (std::f64::consts::PI * s).sin();
             for i in 0..N {
-                x[k * N + i] =
-                    (1.0 - s) * self.spec.q0[i] + s * q_final[i] + bulge * bump.get(i).unwrap_or(&0.0);
+                x[k * N + i] = (1.0 - s) * self.spec.q0[i]
+                    + s * q_final[i]
+                    + bulge * bump.get(i).unwrap_or(&0.0);
             }
         }
         WarmStart::primal(x)

@@ -462,7 +462,13 @@ impl Problem {
         }
         // by J1, ties in the order found
         let mut order: Vec<usize> = (0..found.len()).collect();
-        order.sort_by(|&a, &b| found[a].0.j1.total_cmp(&found[b].0.j1).then(found[a].1.cmp(&found[b].1)));
+        order.sort_by(|&a, &b| {
+            found[a]
+                .0
+                .j1
+                .total_cmp(&found[b].0.j1)
+                .then(found[a].1.cmp(&found[b].1))
+        });
         let file_class = file_class.and_then(|f| order.iter().position(|&i| i == f));
         let mut list: Vec<Class> = order.iter().map(|&i| found[i].0.clone()).collect();
         let angles = model.angles();
@@ -564,9 +570,8 @@ impl Problem {
         if let Some(g) = &self.guess {
             m.insert(
                 "guess".into(),
-                serde_json::to_value(g.as_ref()).map_err(|e| {
-                    Error::InvalidProblem(format!("the guess as JSON: {e}"))
-                })?,
+                serde_json::to_value(g.as_ref())
+                    .map_err(|e| Error::InvalidProblem(format!("the guess as JSON: {e}")))?,
             );
         }
         Ok(serde_json::Value::Object(m))

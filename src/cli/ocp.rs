@@ -47,7 +47,13 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         settings.set(kind, o)?;
     }
     let classes = a.search.settings(pf.classes.as_ref())?;
-    let options: Vec<String> = pf.solver.options.iter().chain(&a.options).cloned().collect();
+    let options: Vec<String> = pf
+        .solver
+        .options
+        .iter()
+        .chain(&a.options)
+        .cloned()
+        .collect();
     let problem = Problem::from_problem_file(pf)?
         .with_solver(kind, &options)?
         .with_class_settings(classes)?;
@@ -89,11 +95,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     } else {
         let r = problem.ocp_with(kind, &settings, None)?;
         if let Some(b) = problem.better_class(&r)? {
-            notice = Some(dmoc::app::better_class_notice(
-                &r,
-                &b,
-                file_arg.as_deref(),
-            ));
+            notice = Some(dmoc::app::better_class_notice(&r, &b, file_arg.as_deref()));
         }
         (r, None)
     };

@@ -614,8 +614,8 @@ fn summary(
         return Ok(ExitCode::FAILURE);
     }
     if !a.no_figures {
-        let data = problem.figure_data(&state)?;
-        for f in report::figures::write_all(&state, &data, &out)? {
+        let data = problem.figure_data(state)?;
+        for f in report::figures::write_all(state, &data, out)? {
             println!("figure {}", f.display());
         }
     }

@@ -100,3 +100,98 @@ pub fn merge_class_fronts(
     merged.classes = classes;
     Ok(merged)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::moo::{ObjectivePoint, ParetoPoint, ParetoSettings};
+    use crate::nlp::Status;
+    use crate::solver::SolverKind;
+
+    fn front(det: [f64; 2], points: &[[f64; 2]], passes: usize) -> FrontState {
+        let start = ObjectivePoint {
+            j1: det[0],
+            j2: det[1],
+            controls: vec![0.0],
+        };
+        let mut s = FrontState::new(
+            "t",
+            SolverKind::Ipopt,
+            1,
+            ParetoSettings::default(),
+            start,
+            0.0,
+        )
+        .unwrap();
+        for (k, p) in points.iter().enumerate() {
+            let mut q = ParetoPoint::failed(Status::Optimal, String::new(), &[0.0], 0.0);
+            (q.j1, q.j2, q.note, q.along) = (p[0], p[1], None, k as i32);
+            q.target = [p[0] - 1.0, p[1] - 1.0];
+            s.points.push(q);
+        }
+        s.sample_passes = [0, 0, passes];
+        s.complete = true;
+        s
+    }
+
+    fn class(j1: f64) -> FrontClass {
+        FrontClass {
+            q_final: vec![0.0],
+            j1,
+            j2_at_deterministic: Some(1.0),
+            status: Status::Optimal,
+            starts: 1,
+            front: None,
+            points: 0,
+            kept: 0,
+            evaluations: 0,
+        }
+    }
+
+    #[test]
+    fn the_merge_keeps_the_non_dominated_points_and_names_who_dominates_the_rest() {
+        // class 0 dominates class 2's first point only; class 2's second point is beyond it
+        let a = front([2.0, 2.0], &[[1.0, 3.0], [2.0, 2.0], [3.0, 1.5]], 30);
+        let b = front([4.0, 4.0], &[[2.5, 2.5], [5.0, 0.5]], 10);
+        let m = merge_class_fronts(&[(0, a), (2, b)], vec![class(2.0), class(3.0), class(4.0)])
+            .unwrap();
+        let kept: Vec<(f64, Option<usize>)> = m.points.iter().map(|p| (p.j1, p.class)).collect();
+        assert_eq!(
+            kept,
+            vec![
+                (1.0, Some(0)),
+                (2.0, Some(0)),
+                (3.0, Some(0)),
+                (5.0, Some(2))
+            ]
+        );
+        assert_eq!(m.dominated_by_class.len(), 1);
+        let d = &m.dominated_by_class[0];
+        assert_eq!((d.class, d.by_class, d.j1, d.j2), (2, 0, 2.5, 2.5));
+        assert_eq!(
+            (
+                m.classes[0].points,
+                m.classes[0].kept,
+                m.classes[0].evaluations
+            ),
+            (3, 3, 30)
+        );
+        assert_eq!(
+            (
+                m.classes[2].points,
+                m.classes[2].kept,
+                m.classes[2].evaluations
+            ),
+            (2, 1, 10)
+        );
+        assert_eq!(m.classes[1].points, 0);
+        assert_eq!(m.sample_passes, [0, 0, 40]);
+        assert_eq!(m.deterministic.j1, 2.0, "the first front's start");
+        // the targets renormalized with the first front's scale
+        assert_eq!(m.points[3].target_normalized, [4.0 / 2.0, -0.5 / 2.0]);
+        assert!(m.complete);
+        assert!(merge_class_fronts(&[], vec![class(1.0)]).is_err());
+        let c = front([1.0, 1.0], &[], 0);
+        assert!(merge_class_fronts(&[(5, c)], vec![class(1.0)]).is_err());
+    }
+}

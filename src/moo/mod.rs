@@ -31,13 +31,13 @@ pub use crate::config::{MethodSettings, Nsga2Settings};
 pub use chance::{ChanceCaps, ChanceResult, ChanceStage};
 pub use control::{Observer, RunControl, Silent, Stage, StageKind};
 pub(crate) use front::FrontDriver;
+pub use merge::merge_class_fronts;
 pub(crate) use methods::MethodDriver;
 pub use nsga2::{Nsga2Checkpoint, SavedIndividual};
 pub use refpoint::Normalization;
 pub(crate) use refpoint::ReferencePointProblem;
 pub use settings::{HessianChoice, ParetoSettings};
-pub use merge::merge_class_fronts;
 pub use state::{
-    ClassDominated, FrontClass, FrontMethod, FrontQuality, FrontState, MethodProgress, ObjectivePoint, Origin, ParetoPoint,
-    SpreadStage, SpreadStart, StopReason, Timing,
+    ClassDominated, FrontClass, FrontMethod, FrontQuality, FrontState, MethodProgress,
+    ObjectivePoint, Origin, ParetoPoint, SpreadStage, SpreadStart, StopReason, Timing,
 };

@@ -638,27 +638,95 @@ fn fig4(area: &Area, data: &FigureData, weights: &Weights) -> DrawResult {
 }
 
 /// The front with the deterministic point and PP1–PP3 (paper's Fig. 3 left).
+/// Colours of the classes' fronts in a global front (cycled).
+const CLASS_COLOURS: [RGBColor; 4] = [
+    RGBColor(0, 158, 115),
+    RGBColor(230, 159, 0),
+    RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+];
+
+/// One class's front in a global front's figure: the class's index, its points and its
+/// deterministic point (where its `J2` is known).
+type ClassFront = (usize, Vec<(f64, f64)>, Option<(f64, f64)>);
+
+/// The fronts of the classes of a global front (`state.classes`): each class's points, kept
+/// in the global front or dominated by another class's, by increasing `J1`.
+fn class_fronts(state: &FrontState) -> Vec<ClassFront> {
+    state
+        .classes
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.front.is_some())
+        .map(|(i, c)| {
+            let mut pts: Vec<(f64, f64)> = state
+                .points
+                .iter()
+                .filter(|p| p.class == Some(i))
+                .map(|p| (p.j1, p.j2))
+                .chain(
+                    state
+                        .dominated_by_class
+                        .iter()
+                        .filter(|d| d.class == i)
+                        .map(|d| (d.j1, d.j2)),
+                )
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            (i, pts, c.j2_at_deterministic.map(|j2| (c.j1, j2)))
+        })
+        .collect()
+}
+
 fn fig3_front(area: &Area, state: &FrontState, marked: &[usize; 3]) -> DrawResult {
     let det = &state.deterministic;
     let mut front: Vec<(f64, f64)> = state.points.iter().map(|p| (p.j1, p.j2)).collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let all = || front.iter().copied().chain([(det.j1, det.j2)]);
+    let classes = class_fronts(state);
+    let all = || {
+        front.iter().copied().chain([(det.j1, det.j2)]).chain(
+            classes
+                .iter()
+                .flat_map(|(_, p, d)| p.iter().copied().chain(*d)),
+        )
+    };
     let box_ = [
         range(all().map(|p| p.0), 0.08),
         headroom(range(all().map(|p| p.1), 0.08), 0.35),
     ];
     let labels = ("J1: control effort", "J2: mean squared terminal miss");
-    let title = match &state.quality {
-        Some(q) => format!("Pareto front ({})", q.method),
-        None => "Pareto front (reference-point method)".to_string(),
+    let title = match (&state.quality, classes.len()) {
+        (Some(q), 0) => format!("Pareto front ({})", q.method),
+        (None, 0) => "Pareto front (reference-point method)".to_string(),
+        (q, n) => format!(
+            "Global Pareto front ({}, {n} classes)",
+            q.as_ref()
+                .map_or("reference-point".to_string(), |q| q.method.to_string())
+        ),
     };
     let mut chart = chart(area, &title, labels, box_)?;
+    for (k, (i, pts, class_det)) in classes.iter().enumerate() {
+        let c = CLASS_COLOURS[k % CLASS_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(5)))?
+            .label(format!("class {} front ({} points)", i + 1, pts.len()))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(5)));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+        if let Some(d) = *class_det {
+            chart.draw_series(std::iter::once(Cross::new(d, 6, c.stroke_width(2))))?;
+        }
+    }
+    let name = if classes.is_empty() {
+        "Pareto front"
+    } else {
+        "global front"
+    };
     chart
         .draw_series(LineSeries::new(
             front.iter().copied(),
             BLACK.stroke_width(2),
         ))?
-        .label(format!("Pareto front ({} points)", front.len()))
+        .label(format!("{name} ({} points)", front.len()))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     chart.draw_series(front.iter().map(|&p| Circle::new(p, 3, BLACK.filled())))?;
     chart
