@@ -681,8 +681,67 @@ impl Problem {
             Err(Error::Stopped(r)) => state.stop = Some(r),
             r => r?,
         }
+        // a plain run says where its method left the start's class (a class's own front,
+        // --global, is merged with the others instead)
+        if self.guess.is_none() {
+            if let Some(line) = self.mark_other_classes(&mut state) {
+                observer.end(&line);
+                observer.save(&state)?;
+            }
+        }
         stamp(&mut state, &self.comm);
         Ok(state)
+    }
+
+    /// Mark the points of `state` whose nominal motion ends in another class than the
+    /// front's start (some coordinate of the final configuration more than
+    /// [`OTHER_CLASS`] from the start's: another winding or inverse-kinematics branch): a note
+    /// on each, and the notice line, if there are any.
+    pub(crate) fn mark_other_classes(&self, state: &mut FrontState) -> Option<String> {
+        let end = |u: &[f64]| {
+            self.model
+                .simulate(u, self.model.nominal_params())
+                .ok()
+                .and_then(|m| m.q.last().cloned())
+        };
+        let reference = end(&state.deterministic.controls)?;
+        let mut marked = 0;
+        for p in &mut state.points {
+            let Some(q) = end(&p.controls) else { continue };
+            if q.iter()
+                .zip(&reference)
+                .any(|(a, b)| (a - b).abs() > OTHER_CLASS)
+            {
+                let list: Vec<String> = q.iter().map(|v| format!("{v:.4}")).collect();
+                let note = format!(
+                    "another class than the start's: the nominal motion ends at ({})",
+                    list.join(", ")
+                );
+                p.note = Some(match p.note.take() {
+                    Some(n) => format!("{n}; {note}"),
+                    None => note,
+                });
+                marked += 1;
+            }
+        }
+        let dropped = state
+            .failed
+            .iter()
+            .filter(|p| p.note.as_deref().is_some_and(|n| n.starts_with("dropped:")))
+            .count();
+        let dropped = match dropped {
+            0 => String::new(),
+            n => format!("; {n} points they dominate were dropped"),
+        };
+        (marked > 0).then(|| {
+            format!(
+                "notice: {marked} of {} points are in another class than the deterministic \
+                 solution (their nominal motions end elsewhere, see their notes){dropped}: \
+                 `dmoc classes` lists the classes, `dmoc pareto --global` computes a front in \
+                 each",
+                state.points.len()
+            )
+        })
     }
 
     /// The start of a new front: the deterministic DMOC solution and its objectives under
@@ -1014,6 +1073,10 @@ impl Spread for SpreadSource<'_> {
         f(objectives.as_mut())
     }
 }
+
+/// How far (rad or m) a coordinate of a front point's final configuration may be from the
+/// start's before the point counts as another class ([`Problem::front_with`]'s notice).
+pub const OTHER_CLASS: f64 = 0.5;
 
 /// The one-line notice of a better class `better` than `det` (`file`: the problem file's
 /// path in the command it advises, if known).

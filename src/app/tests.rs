@@ -61,3 +61,52 @@ fn scalarized_problems_pass_the_derivative_checker_on_the_cart_pole() {
         assert!(r.passed(), "{kind:?}: {r}");
     }
 }
+
+/// A front point whose nominal motion ends in another class than the front's start is
+/// marked (the notice of a method that strays, e.g. NBI into the arm's best class).
+#[test]
+fn front_points_of_another_class_are_marked() {
+    use crate::moo::{FrontState, ObjectivePoint, ParetoPoint, ParetoSettings};
+    use crate::nlp::Status;
+    let text = include_str!("../../problems/two_link_symbolic.toml");
+    let problem = crate::Problem::from_toml(text, "problems/two_link_symbolic.toml").unwrap();
+    let paper = problem.ocp().unwrap();
+    let mut q = paper.q_final.clone();
+    q[1] -= std::f64::consts::TAU;
+    let guess = super::Guess {
+        label: "winding".into(),
+        q_final: q,
+        bump: vec![0.0; 2],
+    };
+    let best = problem.with_guess(guess).unwrap().ocp().unwrap();
+    assert!((best.j1 - 37.1763465).abs() < 1e-5, "{}", best.j1);
+    let start = ObjectivePoint {
+        j1: paper.j1,
+        j2: 1.0,
+        controls: paper.controls_flat(),
+    };
+    let mut state = FrontState::new(
+        "arm",
+        crate::solver::SolverKind::Ipopt,
+        1,
+        ParetoSettings::default(),
+        start,
+        0.0,
+    )
+    .unwrap();
+    for u in [paper.controls_flat(), best.controls_flat()] {
+        let mut p = ParetoPoint::failed(Status::Optimal, String::new(), &u, 0.0);
+        p.note = None;
+        state.points.push(p);
+    }
+    let notice = problem.mark_other_classes(&mut state).expect("a notice");
+    assert!(notice.contains("1 of 2 points"), "{notice}");
+    assert!(state.points[0].note.is_none());
+    let note = state.points[1].note.as_deref().unwrap();
+    assert!(
+        note.contains("another class") && note.contains("-3.98"),
+        "{note}"
+    );
+    state.points.pop();
+    assert!(problem.mark_other_classes(&mut state).is_none());
+}
