@@ -204,26 +204,29 @@ fn global_beats_fifty_random_guesses_on_a_urdf_arm() {
 fn the_global_front_dominates_the_paper_class() {
     let dir = tmp_dir("classes", "global");
     let file = problem_path("two_link_symbolic.toml");
-    let out = dmoc()
-        .args([
-            "pareto",
-            file.to_str().unwrap(),
-            "--global",
-            "--classes",
-            "2",
-        ])
-        .args([
-            "--points",
-            "6",
-            "--solver",
-            "sqp",
-            "--no-figures",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let global_run = |last: &str| {
+        dmoc()
+            .args([
+                "pareto",
+                file.to_str().unwrap(),
+                "--global",
+                "--classes",
+                "2",
+            ])
+            .args([
+                "--points",
+                "6",
+                "--solver",
+                "sqp",
+                "--no-figures",
+                "--quiet",
+                last,
+            ])
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    let out = global_run("--out");
     assert!(out.status.success(), "{}", output_text(&out));
     let text = String::from_utf8_lossy(&out.stdout);
     for class in ["class 1: 6 points", "class 3: 6 points"] {
@@ -261,26 +264,7 @@ fn the_global_front_dominates_the_paper_class() {
         .iter()
         .all(|d| d["class"] == 2 && d["by_class"] == 0));
     // resumed class by class: both fronts are complete, nothing is solved again
-    let again = dmoc()
-        .args([
-            "pareto",
-            file.to_str().unwrap(),
-            "--global",
-            "--classes",
-            "2",
-        ])
-        .args([
-            "--points",
-            "6",
-            "--solver",
-            "sqp",
-            "--no-figures",
-            "--quiet",
-            "--resume",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let again = global_run("--resume");
     assert!(again.status.success(), "{}", output_text(&again));
     let resumed: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("front.json")).unwrap()).unwrap();

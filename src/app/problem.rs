@@ -395,6 +395,12 @@ impl Problem {
     /// each capped at `[pareto] max_iter` iterations and `max_time_s` seconds, the classes
     /// sorted by `J1` with `J2` at their deterministic controls where there are samples.
     pub fn classes(&self) -> Result<ClassReport, Error> {
+        self.classes_with(&mut |_| {})
+    }
+
+    /// [`Self::classes`] with `progress` called after every guess's solve (one line: the
+    /// guess's number and label, its status, `J1`, iterations and time).
+    pub fn classes_with(&self, progress: &mut dyn FnMut(&str)) -> Result<ClassReport, Error> {
         let s = &self.classes;
         s.validate()?;
         let model = self.model.as_ref();
@@ -412,7 +418,21 @@ impl Problem {
         let guesses = classes::guesses(model, s);
         for (order, g) in guesses.iter().enumerate() {
             let warm = (!g.is_file()).then(|| model.start_point(&g.q_final, &g.bump));
-            let r = match model.solve_ocp(kind, &settings, warm.as_ref()) {
+            let solved = model.solve_ocp(kind, &settings, warm.as_ref());
+            progress(&match &solved {
+                Ok(r) => format!(
+                    "guess {}/{} ({}): {}, J1 {:.6}, {} iter, {:.2} s",
+                    order + 1,
+                    guesses.len(),
+                    g.label,
+                    r.status,
+                    r.j1,
+                    r.iterations,
+                    r.time_s
+                ),
+                Err(e) => format!("guess {}/{} ({}): {e}", order + 1, guesses.len(), g.label),
+            });
+            let r = match solved {
                 Ok(r) if r.status.is_success() => r,
                 Ok(r) => {
                     no_class.push(Miss {

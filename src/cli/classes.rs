@@ -57,11 +57,14 @@ impl SearchArgs {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let pf = super::ocp::load(&a.file)?;
+    let pf = match &a.file {
+        Some(p) => dmoc::problem_file::ProblemFile::load(p)?,
+        None => dmoc::problem_file::ProblemFile::builtin()?,
+    };
     let settings = a.search.settings(pf.classes.as_ref())?;
     let problem = Problem::from_problem_file(pf)?.with_class_settings(settings)?;
     let t = std::time::Instant::now();
-    let report = problem.classes()?;
+    let report = problem.classes_with(&mut |line| eprintln!("{line}"))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -60,7 +60,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let file_arg = a.file.as_ref().map(|f| f.display().to_string());
     let mut notice = None;
     let (r, class_line) = if a.global {
-        let report = problem.classes()?;
+        let report = problem.classes_with(&mut |line| eprintln!("{line}"))?;
         let Some(best) = report.best() else {
             anyhow::bail!(
                 "no guess of the search gave an optimal motion ({} guesses: {})",

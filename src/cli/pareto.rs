@@ -455,7 +455,12 @@ fn global(
     out: &Path,
 ) -> anyhow::Result<ExitCode> {
     let t = std::time::Instant::now();
-    let found = problem.classes()?;
+    let quiet = a.quiet;
+    let found = problem.classes_with(&mut |line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    })?;
     if !a.quiet {
         super::classes::print_table(&found);
         println!("classes found in {:.2} s", t.elapsed().as_secs_f64());
