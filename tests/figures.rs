@@ -147,7 +147,7 @@ fn the_figures_draw_the_position_limits_and_the_control_bounds() {
     let traj = read(figures::FIG3_TRAJECTORIES);
     // (an SVG text element holds its text on a line of its own)
     assert_eq!(
-        traj.matches("\nlimit of t2\n").count(),
+        traj.matches("\nlimit of t2 (rad)\n").count(),
         1,
         "t2's limit, labelled"
     );
