@@ -513,6 +513,11 @@ impl ProblemFile {
             if coordinates.is_empty() {
                 return Err("system.coordinates: at least one coordinate is needed".into());
             }
+            for (i, c) in coordinates.iter().enumerate() {
+                if coordinates[..i].contains(c) {
+                    return Err(format!("system.coordinates: the name `{c}` is used twice"));
+                }
+            }
             for (i, a) in angles.iter().enumerate() {
                 if !coordinates.contains(a) {
                     return Err(format!(
