@@ -499,6 +499,12 @@ fn global(
         let dir = out.join(&name);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
+        // the folder is DIR's (locked by this run): a killed run's temporaries go
+        for p in report::remove_stale_temporaries(&dir, OUTPUTS)? {
+            if !a.quiet {
+                eprintln!("removed a stale temporary file {}", p.display());
+            }
+        }
         let (json, csv) = (dir.join("front.json"), dir.join("front.csv"));
         let saved = match (&a.resume, json.exists()) {
             (Some(_), true) => Some(
@@ -519,7 +525,11 @@ fn global(
                 c + 1,
                 found.classes[c].j1,
                 dir.display(),
-                if saved.is_some() { " (resumed)" } else { "" }
+                match (&saved, &a.resume) {
+                    (Some(_), _) => " (resumed)",
+                    (None, Some(_)) => " (nothing saved there: started)",
+                    (None, None) => "",
+                }
             );
         }
         let save = |state: &FrontState| {
