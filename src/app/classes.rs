@@ -39,6 +39,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model::Model;
 use super::OcpResult;
+use crate::moo::FrontClass;
 use crate::nlp::Status;
 use crate::uncertainty::sequences::Rng;
 
@@ -138,6 +139,24 @@ impl ClassReport {
     /// The best class (lowest `J1`).
     pub fn best(&self) -> Option<&Class> {
         self.classes.first()
+    }
+
+    /// The `classes` table of a global front (`front.json`): every class, with no front yet.
+    pub fn front_table(&self) -> Vec<FrontClass> {
+        self.classes
+            .iter()
+            .map(|c| FrontClass {
+                q_final: c.q_final.clone(),
+                j1: c.j1,
+                j2_at_deterministic: c.j2_at_deterministic,
+                status: c.status,
+                starts: c.starts,
+                front: None,
+                points: 0,
+                kept: 0,
+                evaluations: 0,
+            })
+            .collect()
     }
 
     /// The classes to compute fronts in: those whose deterministic point `(J1, J2)` no other

@@ -610,15 +610,8 @@ where
     fn start_point(&self, q_final: &[f64], bump: &[f64]) -> WarmStart {
         let k_int = self.spec.intervals;
         let mut x = vec![0.0; (k_int + 1) * N + k_int * self.sys.num_controls()];
-        for k in 0..=k_int {
-            let s = k as f64 / k_int as f64;
-            let bulge = (std::f64::consts::PI * s).sin();
-            for i in 0..N {
-                x[k * N + i] = (1.0 - s) * self.spec.q0[i]
-                    + s * q_final[i]
-                    + bulge * bump.get(i).unwrap_or(&0.0);
-            }
-        }
+        let bump: [f64; N] = std::array::from_fn(|i| bump.get(i).copied().unwrap_or(0.0));
+        self.spec.guess_point(&array(q_final), Some(&bump), &mut x);
         WarmStart::primal(x)
     }
 

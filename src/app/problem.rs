@@ -412,9 +412,9 @@ impl Problem {
                 max_time_s: self.pareto.max_time_s,
             },
         );
-        let mut found: Vec<(Class, usize)> = Vec::new();
+        // each class with whether the file's own guess landed there
+        let mut found: Vec<(Class, bool)> = Vec::new();
         let mut no_class = Vec::new();
-        let mut file_class = None;
         let guesses = classes::guesses(model, s);
         for (order, g) in guesses.iter().enumerate() {
             let warm = (!g.is_file()).then(|| model.start_point(&g.q_final, &g.bump));
@@ -449,48 +449,35 @@ impl Problem {
                     continue;
                 }
             };
-            let at = found
-                .iter()
-                .position(|(c, _)| classes::same_class(&c.solution.q, &r.q, s.tolerance));
-            let at = match at {
-                Some(i) => {
-                    found[i].0.starts += 1;
-                    i
+            match found
+                .iter_mut()
+                .find(|(c, _)| classes::same_class(&c.solution.q, &r.q, s.tolerance))
+            {
+                Some((c, file)) => {
+                    c.starts += 1;
+                    *file |= g.is_file();
                 }
-                None => {
-                    found.push((
-                        Class {
-                            q_final: r.q_final.clone(),
-                            turns: None,
-                            j1: r.j1,
-                            j2_at_deterministic: None,
-                            j2_note: None,
-                            status: r.status,
-                            iterations: r.iterations,
-                            starts: 1,
-                            guess: g.clone(),
-                            solution: r,
-                        },
-                        order,
-                    ));
-                    found.len() - 1
-                }
-            };
-            if g.is_file() {
-                file_class = Some(at);
+                None => found.push((
+                    Class {
+                        q_final: r.q_final.clone(),
+                        turns: None,
+                        j1: r.j1,
+                        j2_at_deterministic: None,
+                        j2_note: None,
+                        status: r.status,
+                        iterations: r.iterations,
+                        starts: 1,
+                        guess: g.clone(),
+                        solution: r,
+                    },
+                    g.is_file(),
+                )),
             }
         }
-        // by J1, ties in the order found
-        let mut order: Vec<usize> = (0..found.len()).collect();
-        order.sort_by(|&a, &b| {
-            found[a]
-                .0
-                .j1
-                .total_cmp(&found[b].0.j1)
-                .then(found[a].1.cmp(&found[b].1))
-        });
-        let file_class = file_class.and_then(|f| order.iter().position(|&i| i == f));
-        let mut list: Vec<Class> = order.iter().map(|&i| found[i].0.clone()).collect();
+        // by J1, ties in the order found (a stable sort)
+        found.sort_by(|a, b| a.0.j1.total_cmp(&b.0.j1));
+        let file_class = found.iter().position(|(_, file)| *file);
+        let mut list: Vec<Class> = found.into_iter().map(|(c, _)| c).collect();
         let angles = model.angles();
         if let Some(f) = file_class {
             let reference = list[f].q_final.clone();
@@ -500,9 +487,8 @@ impl Problem {
         }
         if !self.uncertainty.is_null() {
             let mut objectives = self.objectives()?;
-            let nu = objectives.num_controls();
+            let mut e = crate::objectives::Evaluation::new(objectives.num_controls());
             for c in &mut list {
-                let mut e = crate::objectives::Evaluation::new(nu);
                 match objectives.evaluate(
                     &c.solution.controls_flat(),
                     crate::objectives::Level::Value,

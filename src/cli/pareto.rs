@@ -13,7 +13,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use dmoc::app::FrontRun;
-use dmoc::moo::{FrontClass, FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
+use dmoc::moo::{FrontMethod, FrontState, HessianChoice, RunControl, StopReason};
 use dmoc::report;
 use dmoc::solver::SolverKind;
 use dmoc::Problem;
@@ -239,15 +239,6 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
                     out.display()
                 );
             }
-            for d in &class_fronts {
-                for f in OUTPUTS {
-                    let p = d.join(f);
-                    if p.exists() {
-                        std::fs::remove_file(&p)
-                            .with_context(|| format!("cannot remove {}", p.display()))?;
-                    }
-                }
-            }
             if json.exists() && !a.force {
                 let what = report::read_front_json(&json).map_or_else(
                     |_| "a front.json".to_string(),
@@ -268,12 +259,8 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
                     out.display()
                 );
             }
-            for f in OUTPUTS {
-                let p = out.join(f);
-                if p.exists() {
-                    std::fs::remove_file(&p)
-                        .with_context(|| format!("cannot remove {}", p.display()))?;
-                }
+            for d in class_fronts.iter().chain([&out]) {
+                remove_outputs(d)?;
             }
             None
         }
@@ -339,10 +326,7 @@ pub fn run(a: Args, signals: &Signals) -> anyhow::Result<ExitCode> {
             if resume.is_some() { " (resumed)" } else { "" }
         );
     }
-    let save = |state: &FrontState| {
-        report::write_front_json(&json, state)?;
-        report::write_atomic(&csv, report::front_csv(state).as_bytes())
-    };
+    let save = |state: &FrontState| save_front(&json, &csv, state);
     let mut progress = Progress::new(quiet).with_save(Box::new(save));
     let control = RunControl::new()
         .with_stop_flag(signals.flag.clone())
@@ -427,6 +411,23 @@ fn settled(
     Ok(Ok(state))
 }
 
+/// Write `state` to `json` and `csv` (atomically, each).
+fn save_front(json: &Path, csv: &Path, state: &FrontState) -> Result<(), dmoc::Error> {
+    report::write_front_json(json, state)?;
+    report::write_atomic(csv, report::front_csv(state).as_bytes())
+}
+
+/// Remove the outputs of an earlier run from `dir`.
+fn remove_outputs(dir: &Path) -> anyhow::Result<()> {
+    for f in OUTPUTS {
+        let p = dir.join(f);
+        if p.exists() {
+            std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// The class folders `DIR/class-N` that hold a front.
 fn class_dirs(out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut dirs = Vec::new();
@@ -473,21 +474,7 @@ fn global(
             found.guesses
         );
     }
-    let mut table: Vec<FrontClass> = found
-        .classes
-        .iter()
-        .map(|c| FrontClass {
-            q_final: c.q_final.clone(),
-            j1: c.j1,
-            j2_at_deterministic: c.j2_at_deterministic,
-            status: c.status,
-            starts: c.starts,
-            front: None,
-            points: 0,
-            kept: 0,
-            evaluations: 0,
-        })
-        .collect();
+    let mut table = found.front_table();
     let resume_hint = format!(
         "dmoc pareto {}--global --resume {}",
         file_arg(a),
@@ -532,10 +519,7 @@ fn global(
                 }
             );
         }
-        let save = |state: &FrontState| {
-            report::write_front_json(&json, state)?;
-            report::write_atomic(&csv, report::front_csv(state).as_bytes())
-        };
+        let save = |state: &FrontState| save_front(&json, &csv, state);
         let mut progress = Progress::new(a.quiet).with_save(Box::new(save));
         let result = p.front_with(run, saved, control.clone(), &mut progress);
         progress.clear();
@@ -557,8 +541,7 @@ fn global(
     }
     let merged = dmoc::moo::merge_class_fronts(&fronts, table)?;
     let (json, csv) = (out.join("front.json"), out.join("front.csv"));
-    report::write_front_json(&json, &merged)?;
-    report::write_atomic(&csv, report::front_csv(&merged).as_bytes())?;
+    save_front(&json, &csv, &merged)?;
     println!(
         "global front: {} points from {} classes ({} points of a class dominated by another \
          class's)",

@@ -88,6 +88,26 @@ impl PartialEq for PathSpec {
 }
 
 impl<const N: usize> OcpSpec<N> {
+    /// The DMOC variables `x` (nodes `q_0 … q_K`, then `m` controls per interval) of an
+    /// initial guess: `q_k = (1 − s)q₀ + s q_f + sin(πs) b`, `s = k/K`, zero controls. With
+    /// `q_f` = [`OcpSpec::guess_final`] and no bulge, the transcription's own start.
+    pub fn guess_point(&self, q_final: &[f64; N], bump: Option<&[f64; N]>, x: &mut [f64]) {
+        let k_int = self.intervals;
+        for k in 0..=k_int {
+            let s = k as f64 / k_int as f64;
+            for i in 0..N {
+                x[k * N + i] = (1.0 - s) * self.q0[i] + s * q_final[i];
+            }
+            if let Some(b) = bump {
+                let bulge = (std::f64::consts::PI * s).sin();
+                for i in 0..N {
+                    x[k * N + i] += bulge * b[i];
+                }
+            }
+        }
+        x[(k_int + 1) * N..].fill(0.0);
+    }
+
     /// The bound on `|q_{k+1,i} − q_{k,i}|` of coordinate `i` from
     /// [`OcpSpec::max_step_change`] and [`OcpSpec::qdot_max`] (`∞`: none).
     pub fn step_bound(&self, i: usize) -> f64 {
@@ -743,14 +763,7 @@ impl<S: LagrangianSystem<N>, Tk: Task<N>, const N: usize> Nlp for DmocProblem<'_
         }
     }
     fn initial_point(&self, x: &mut [f64]) {
-        let k_int = self.spec.intervals;
-        for k in 0..=k_int {
-            let s = k as f64 / k_int as f64;
-            for i in 0..N {
-                x[k * N + i] = (1.0 - s) * self.spec.q0[i] + s * self.spec.guess_final[i];
-            }
-        }
-        x[self.nq()..].fill(0.0);
+        self.spec.guess_point(&self.spec.guess_final, None, x);
     }
     fn objective(&mut self, x: &[f64]) -> EvalResult<f64> {
         Ok(0.5 * self.h * x[self.nq()..].iter().map(|u| u * u).sum::<f64>())
